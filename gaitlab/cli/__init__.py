@@ -1,0 +1,36 @@
+"""Command-line interface: thin commands over the library, one module per command group.
+
+Each command parses its options, calls one library function, and lets :func:`main` turn a
+:class:`~gaitlab.errors.GaitlabError` into a one-line ``error: …`` on stderr and exit code 2.
+Heavy imports happen inside the commands so ``gaitlab --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+from gaitlab.cli import info as _info  # noqa: F401  (registers its commands)
+from gaitlab.cli._app import app
+from gaitlab.errors import GaitlabError
+
+__all__ = ["app", "main"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the gaitlab CLI; return its exit code (0 ok, 1 a failed result, 2 a user error)."""
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s")
+    try:
+        app(args=argv, prog_name="gaitlab")
+    except GaitlabError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+    except SystemExit as err:  # typer ends every run with SystemExit
+        if err.code is None or isinstance(err.code, int):
+            return err.code or 0
+        print(f"error: {err.code}", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,1 @@
+"""Reading and writing: bags, motion-capture files, tables and atomic outputs."""

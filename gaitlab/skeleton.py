@@ -1,0 +1,266 @@
+"""The skeleton, the frames and the table layouts that every stage of gaitlab shares.
+
+This is the one place where the 17 keypoints, their 16 connections, the left/right pairs, the
+coordinate-frame names and the column layout of the trajectory and event tables are defined
+(see DESIGN.md, "Skeleton", "Frames and units" and "Data between stages"). Every other module
+imports them from here; none redefines them.
+
+Keypoint order is the order of arrays, CSV columns and model outputs everywhere::
+
+    0 pelvis      6 l_shoulder  12 r_toe
+    1 mid_spine   7 l_elbow     13 l_hip
+    2 neck        8 l_wrist     14 l_knee
+    3 r_shoulder  9 r_hip       15 l_heel
+    4 r_elbow    10 r_knee      16 l_toe
+    5 r_wrist    11 r_heel
+
+There is no ankle keypoint: the heel stands in for the distal end of the shank.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Final, Literal
+
+import numpy as np
+import pandas as pd
+
+from gaitlab.errors import InputError
+
+KEYPOINTS: Final[tuple[str, ...]] = (
+    "pelvis",
+    "mid_spine",
+    "neck",
+    "r_shoulder",
+    "r_elbow",
+    "r_wrist",
+    "l_shoulder",
+    "l_elbow",
+    "l_wrist",
+    "r_hip",
+    "r_knee",
+    "r_heel",
+    "r_toe",
+    "l_hip",
+    "l_knee",
+    "l_heel",
+    "l_toe",
+)
+"""Names of the 17 keypoints, in the order used everywhere."""
+
+N_KEYPOINTS: Final[int] = len(KEYPOINTS)
+KEYPOINT_INDEX: Final[dict[str, int]] = {name: i for i, name in enumerate(KEYPOINTS)}
+
+CONNECTIONS: Final[tuple[tuple[str, str], ...]] = (
+    ("pelvis", "mid_spine"),
+    ("mid_spine", "neck"),
+    ("neck", "r_shoulder"),
+    ("r_shoulder", "r_elbow"),
+    ("r_elbow", "r_wrist"),
+    ("neck", "l_shoulder"),
+    ("l_shoulder", "l_elbow"),
+    ("l_elbow", "l_wrist"),
+    ("pelvis", "r_hip"),
+    ("r_hip", "r_knee"),
+    ("r_knee", "r_heel"),
+    ("r_heel", "r_toe"),
+    ("pelvis", "l_hip"),
+    ("l_hip", "l_knee"),
+    ("l_knee", "l_heel"),
+    ("l_heel", "l_toe"),
+)
+"""The 16 connections (limb segments) as (proximal, distal) keypoint names."""
+
+N_CONNECTIONS: Final[int] = len(CONNECTIONS)
+CONNECTION_INDICES: Final[np.ndarray] = np.array(
+    [(KEYPOINT_INDEX[a], KEYPOINT_INDEX[b]) for a, b in CONNECTIONS], dtype=np.intp
+)
+"""Connections as an integer array of shape (16, 2): (proximal index, distal index)."""
+
+Side = Literal["left", "right"]
+SIDES: Final[tuple[Side, Side]] = ("left", "right")
+SIDE_PREFIX: Final[dict[str, str]] = {"left": "l_", "right": "r_"}
+
+LEFT_RIGHT_PAIRS: Final[tuple[tuple[str, str], ...]] = tuple(
+    (name, "r_" + name[2:]) for name in KEYPOINTS if name.startswith("l_")
+)
+"""(left, right) keypoint-name pairs: shoulder, elbow, wrist, hip, knee, heel, toe."""
+
+MIRROR_INDEX: Final[np.ndarray] = np.array(
+    [
+        KEYPOINT_INDEX[
+            "r_" + n[2:] if n.startswith("l_") else "l_" + n[2:] if n.startswith("r_") else n
+        ]
+        for n in KEYPOINTS
+    ],
+    dtype=np.intp,
+)
+"""For each keypoint, the index of its left/right mirror (itself on the midline)."""
+
+
+def keypoint_side(name: str) -> Side | None:
+    """Return ``'left'``, ``'right'`` or ``None`` (midline) for a keypoint name."""
+    if name.startswith("l_"):
+        return "left"
+    if name.startswith("r_"):
+        return "right"
+    return None
+
+
+def side_keypoint(side: str, part: str) -> str:
+    """Return the keypoint name of a body part on one side, e.g. ``('left', 'heel') → 'l_heel'``."""
+    if side not in SIDE_PREFIX:
+        raise InputError(f"side must be one of {', '.join(SIDES)}, got {side!r}")
+    name = SIDE_PREFIX[side] + part
+    if name not in KEYPOINT_INDEX:
+        raise InputError(f"no keypoint {name!r} in the skeleton (known: {', '.join(KEYPOINTS)})")
+    return name
+
+
+# --- frames -------------------------------------------------------------------------------
+
+WALKER_FRAME: Final[str] = "walker"
+"""Walker frame: origin on the floor below the posture camera, x forward, y left, z up (REP-103)."""
+POSTURE_CAMERA: Final[str] = "posture_camera"
+"""Upper camera (torso and arms); its optical frame is x right, y down, z forward."""
+GAIT_CAMERA: Final[str] = "gait_camera"
+"""Lower camera (legs and feet); its optical frame is x right, y down, z forward."""
+CAMERAS: Final[tuple[str, str]] = (POSTURE_CAMERA, GAIT_CAMERA)
+FRAMES: Final[tuple[str, ...]] = (WALKER_FRAME, POSTURE_CAMERA, GAIT_CAMERA)
+
+
+def optical_frame_id(camera: str) -> str:
+    """Return the ROS ``frame_id`` of a camera's optical frame (depth is registered to colour)."""
+    if camera not in CAMERAS:
+        raise InputError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
+    return f"{camera}_optical_frame"
+
+
+# --- trajectory table ---------------------------------------------------------------------
+
+TIME_COLUMN: Final[str] = "time_s"
+AXES: Final[tuple[str, str, str]] = ("x", "y", "z")
+PIXEL_AXES: Final[tuple[str, str]] = ("u", "v")
+
+
+def trajectory_columns(keypoints: Sequence[str] = KEYPOINTS) -> list[str]:
+    """Column names of a trajectory table: ``time_s``, then ``{name}_x/_y/_z/_conf`` each."""
+    cols = [TIME_COLUMN]
+    for name in keypoints:
+        cols.extend([f"{name}_x", f"{name}_y", f"{name}_z", f"{name}_conf"])
+    return cols
+
+
+def keypoints_to_table(
+    time_s: np.ndarray,
+    keypoints_m: np.ndarray,
+    /,
+    *,
+    conf: np.ndarray | None = None,
+) -> pd.DataFrame:
+    """Build a trajectory table from arrays.
+
+    Parameters
+    ----------
+    time_s : ndarray, shape (n_frames,)
+        Frame times in seconds.
+    keypoints_m : ndarray, shape (n_frames, 17, 3)
+        Keypoint positions in metres, in one named frame (the walker frame for trajectories).
+        NaN marks a keypoint that is missing in a frame.
+    conf : ndarray, shape (n_frames, 17), optional
+        Confidence in [0, 1] per keypoint; 1 where a keypoint is present and 0 where it is NaN
+        when not given.
+
+    Returns
+    -------
+    DataFrame
+        Columns as :func:`trajectory_columns`.
+    """
+    time_s = np.asarray(time_s, dtype=np.float64)
+    kp = np.asarray(keypoints_m, dtype=np.float64)
+    if kp.ndim != 3 or kp.shape[1:] != (N_KEYPOINTS, 3):
+        raise InputError(f"keypoints must have shape (n_frames, {N_KEYPOINTS}, 3), got {kp.shape}")
+    if time_s.shape != (kp.shape[0],):
+        raise InputError(
+            f"time_s must have shape ({kp.shape[0]},) to match the keypoints, got {time_s.shape}"
+        )
+    if conf is None:
+        conf = np.where(np.isnan(kp).any(axis=2), 0.0, 1.0)
+    conf = np.asarray(conf, dtype=np.float64)
+    if conf.shape != kp.shape[:2]:
+        raise InputError(f"conf must have shape {kp.shape[:2]}, got {conf.shape}")
+    data = np.concatenate([kp, conf[:, :, None]], axis=2).reshape(kp.shape[0], -1)
+    table = pd.DataFrame(data, columns=trajectory_columns()[1:])
+    table.insert(0, TIME_COLUMN, time_s)
+    return table
+
+
+def table_to_keypoints(
+    table: pd.DataFrame, /, *, source: str = "trajectory table"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Split a trajectory table into arrays.
+
+    Parameters
+    ----------
+    table : DataFrame
+        Columns as :func:`trajectory_columns`; extra columns are ignored. A missing ``_conf``
+        column reads as confidence 1 where the keypoint is present.
+    source : str
+        Name of the table's origin (a file name), used in error messages.
+
+    Returns
+    -------
+    time_s : ndarray, shape (n_frames,)
+    keypoints_m : ndarray, shape (n_frames, 17, 3)
+    conf : ndarray, shape (n_frames, 17)
+    """
+    missing = [c for c in trajectory_columns() if not c.endswith("_conf") and c not in table]
+    if missing:
+        shown = ", ".join(missing[:6]) + (" …" if len(missing) > 6 else "")
+        raise InputError(
+            f"{source} lacks trajectory columns {shown} "
+            f"(expected time_s and {{keypoint}}_x/_y/_z for the 17 keypoints of gaitlab.skeleton)"
+        )
+    time_s = table[TIME_COLUMN].to_numpy(dtype=np.float64)
+    xyz = [f"{n}_{a}" for n in KEYPOINTS for a in AXES]
+    kp = table[xyz].to_numpy(dtype=np.float64).reshape(len(table), N_KEYPOINTS, 3)
+    conf = np.empty((len(table), N_KEYPOINTS))
+    for i, name in enumerate(KEYPOINTS):
+        col = f"{name}_conf"
+        if col in table:
+            conf[:, i] = table[col].to_numpy(dtype=np.float64)
+        else:
+            conf[:, i] = np.where(np.isnan(kp[:, i]).any(axis=1), 0.0, 1.0)
+    return time_s, kp, conf
+
+
+def pixel_columns(camera: str, keypoints: Sequence[str] = KEYPOINTS) -> list[str]:
+    """Column names of a 2D keypoint table for one camera: ``{camera}_{name}_u/_v/_visible``."""
+    if camera not in CAMERAS:
+        raise InputError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
+    cols = []
+    for name in keypoints:
+        cols.extend([f"{camera}_{name}_u", f"{camera}_{name}_v", f"{camera}_{name}_visible"])
+    return cols
+
+
+# --- events --------------------------------------------------------------------------------
+
+EventKind = Literal["heel_strike", "toe_off"]
+EVENT_KINDS: Final[tuple[EventKind, EventKind]] = ("heel_strike", "toe_off")
+EVENT_COLUMNS: Final[tuple[str, str, str]] = ("time_s", "side", "kind")
+"""Columns of an events table: time in s, ``side`` in SIDES, ``kind`` in EVENT_KINDS."""
+
+
+def events_table(rows: Sequence[tuple[float, str, str]] = ()) -> pd.DataFrame:
+    """Build an events table sorted by time from ``(time_s, side, kind)`` rows, checking values."""
+    for _, side, kind in rows:
+        if side not in SIDES:
+            raise InputError(f"event side must be one of {', '.join(SIDES)}, got {side!r}")
+        if kind not in EVENT_KINDS:
+            raise InputError(f"event kind must be one of {', '.join(EVENT_KINDS)}, got {kind!r}")
+    table = pd.DataFrame(list(rows), columns=list(EVENT_COLUMNS))
+    table["time_s"] = table["time_s"].astype(np.float64)
+    table["side"] = table["side"].astype(str)
+    table["kind"] = table["kind"].astype(str)
+    return table.sort_values("time_s", kind="stable").reset_index(drop=True)
