@@ -56,6 +56,10 @@ def test_layout_and_raw_payload(tmp_path: Path, fmt: str) -> None:
                 v_lateral_m_s=0.0,
                 yaw_rate_rad_s=0.0,
             )
+    if fmt != "ros1":
+        suffix = ".mcap" if fmt == "mcap" else ".db3"
+        assert sorted(p.name for p in path.iterdir()) == ["metadata.yaml", path.name + suffix]
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]
     topics = TopicNames.default()
     with AnyReader([path]) as reader:
         counts = {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}

@@ -159,6 +159,7 @@ class SessionBagWriter:
         self._conns: dict[str, Any] = {}
         self._seq: dict[str, int] = {}
         self._tf_pending = True
+        self._writer_path = self.path
         self._closed = False
 
     # --- lifecycle ---------------------------------------------------------------------------
@@ -196,6 +197,7 @@ class SessionBagWriter:
                     writer.set_compression(_ROS1_COMPRESSION[self.compression])
             writer.open()
             self._writer = writer
+            self._writer_path = tmp
             for cam in CAMERAS:
                 ct = self.topics.camera(cam)
                 self._add_camera(cam, ct)
@@ -221,6 +223,8 @@ class SessionBagWriter:
             if self._tf_pending:
                 self._write_tf_static(1)
             self._writer.close()
+            if self._ros2:
+                self._rename_storage_file()
         except BaseException as err:
             self._abort(type(err), err, err.__traceback__)
             raise OutputError(f"cannot finish bag {self.path}: {err}") from err
@@ -231,6 +235,17 @@ class SessionBagWriter:
         except OSError as err:
             raise OutputError(f"cannot move the finished bag to {self.path}: {err}") from err
         log.info("wrote %s (%s)", self.path, ", ".join(f"{t}: {n}" for t, n in self.counts.items()))
+
+    def _rename_storage_file(self) -> None:
+        # rosbags names the storage file after its folder, here the temporary one: give it the
+        # final name and update metadata.yaml, which lists it by relative path.
+        folder = Path(self._writer_path)
+        for old in folder.iterdir():
+            if old.name.startswith(folder.name) and old.suffix in (".mcap", ".db3"):
+                new = folder / f"{self.path.name}{old.suffix}"
+                old.rename(new)
+                meta = folder / "metadata.yaml"
+                meta.write_text(meta.read_text().replace(old.name, new.name))
 
     def _abort(
         self,
