@@ -152,7 +152,7 @@ def normalize_2d(uv_camera_px: np.ndarray, camera_index: np.ndarray, /) -> np.nd
         640×960 stacked frame: u in [−1, 1], v in [−1.5, 1.5] (Martinez et al. 2017).
     """
     uv = np.asarray(uv_camera_px, dtype=np.float64)
-    cam = np.asarray(camera_index)
+    cam = np.asarray(camera_index, dtype=np.int64)
     height, width = CAMERA_SIZE
     u = 2.0 * uv[..., 0] / width - 1.0
     v = 2.0 * (uv[..., 1] + cam * height) / width - 2.0 * height / width

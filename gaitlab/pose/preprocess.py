@@ -109,7 +109,8 @@ def preprocess_frame_set(
     out = np.empty((N_CHANNELS, height, width), dtype=np.float32)
     out[0] = cv2.resize(gray, (width, height), interpolation=cv2.INTER_AREA)
     depth_small = cv2.resize(
-        np.ascontiguousarray(depth, dtype=np.uint16), (width, height),
+        np.ascontiguousarray(depth, dtype=np.uint16),
+        (width, height),
         interpolation=cv2.INTER_NEAREST,
     )
     out[1] = np.clip(depth_small.astype(np.float32) / np.float32(1000.0 * depth_range_m), 0, 1)
@@ -145,7 +146,7 @@ def model_to_camera_px(
     u = (uv[..., 0] + 0.5) / sx - 0.5
     v_stacked = (uv[..., 1] + 0.5) / sy - 0.5
     camera = (v_stacked >= CAMERA_SIZE[0] - 0.5).astype(np.int8)
-    v = v_stacked - camera * CAMERA_SIZE[0]
+    v = v_stacked - camera.astype(np.float64) * CAMERA_SIZE[0]
     return np.stack([u, v], axis=-1), camera
 
 
@@ -158,7 +159,7 @@ def camera_to_model_px(
 ) -> np.ndarray:
     """Inverse of :func:`model_to_camera_px`: camera pixels (..., 2) to model-image pixels."""
     uv = np.asarray(uv_camera_px, dtype=np.float64)
-    cam = np.asarray(camera_index)
+    cam = np.asarray(camera_index, dtype=np.int64)
     height, width = size
     sx = width / CAMERA_SIZE[1]
     sy = height / (2 * CAMERA_SIZE[0])

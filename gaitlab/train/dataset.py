@@ -1,0 +1,303 @@
+"""Training and evaluation datasets: cached, prepared tensors per recorded session.
+
+A dataset is a folder of *session caches*, one sub-folder per session, each built once from
+
+- a simulated bag and its ground truth (``<bag>.truth/``, :func:`cache_simulated_session`), or
+- a trial folder of the Smart Walker Database, read by :mod:`gaitlab.io.swdb`
+  (:func:`cache_swdb_trial`),
+
+so training never re-renders or re-decodes. Frame sets are sub-sampled to 10 Hz as the paper
+does ("Dataset Preparation"). A session cache holds:
+
+============================  =======================  ==========================================
+file                          shape, dtype             content
+============================  =======================  ==========================================
+``inputs.npy``                (N, 2, 224, 128) f16     the model input (``preprocess_frame_set``)
+``depth_posture_mm.npy``      (N, 480, 640) u16        full-resolution depth (for the 3D-Stage)
+``depth_gait_mm.npy``         (N, 480, 640) u16
+``keypoints_2d_px.npy``       (N, 17, 2) f32           true 2D keypoint in its camera, NaN if unseen
+``camera_index.npy``          (N, 17) i8               0 posture, 1 gait
+``visible.npy``               (N, 17) bool
+``keypoints_posture_m.npy``   (N, 17, 3) f32           true 3D keypoints, posture camera frame
+``time_s.npy``                (N,) f64                 frame-set time
+``session.json``              —                        source, kind, subject, rig, scenario
+============================  =======================  ==========================================
+
+The 2D target of a keypoint is its projection in the camera that sees it; a keypoint seen by
+both cameras (near the seam) takes the camera its body part belongs to (torso and arms:
+posture; legs: gait); one seen by neither is masked out of the 2D loss.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+
+from gaitlab.calibration import Rig
+from gaitlab.errors import DatasetError
+from gaitlab.io.atomic import atomic_path, check_output_path
+from gaitlab.pose.preprocess import MODEL_SIZE, N_CHANNELS, camera_to_model_px
+from gaitlab.skeleton import KEYPOINT_INDEX, N_KEYPOINTS
+
+log = logging.getLogger(__name__)
+
+CACHE_FILES: Final[dict[str, tuple[tuple[int, ...], str]]] = {
+    "inputs.npy": ((N_CHANNELS, *MODEL_SIZE), "float16"),
+    "depth_posture_mm.npy": ((480, 640), "uint16"),
+    "depth_gait_mm.npy": ((480, 640), "uint16"),
+    "keypoints_2d_px.npy": ((N_KEYPOINTS, 2), "float32"),
+    "camera_index.npy": ((N_KEYPOINTS,), "int8"),
+    "visible.npy": ((N_KEYPOINTS,), "bool"),
+    "keypoints_posture_m.npy": ((N_KEYPOINTS, 3), "float32"),
+    "time_s.npy": ((), "float64"),
+}
+"""Files of a session cache: per-frame shape (after the frame axis) and dtype."""
+SESSION_FILE: Final[str] = "session.json"
+TRAIN_RATE_HZ: Final[float] = 10.0
+
+GAIT_PARTS: Final[frozenset[str]] = frozenset(
+    n for n in KEYPOINT_INDEX if n.endswith(("hip", "knee", "heel", "toe"))
+)
+PREFERRED_CAMERA: Final[np.ndarray] = np.array(
+    [1 if name in GAIT_PARTS else 0 for name in KEYPOINT_INDEX], dtype=np.int8
+)
+"""Camera each keypoint's 2D target comes from when both cameras see it."""
+
+
+def choose_target_camera(
+    uv_posture_px: np.ndarray,
+    visible_posture: np.ndarray,
+    uv_gait_px: np.ndarray,
+    visible_gait: np.ndarray,
+    /,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pick each keypoint's 2D target camera.
+
+    Parameters
+    ----------
+    uv_posture_px, uv_gait_px : ndarray, shape (N, 17, 2)
+        Projections in each camera (640×480 px).
+    visible_posture, visible_gait : ndarray of bool, shape (N, 17)
+
+    Returns
+    -------
+    uv_px : ndarray, shape (N, 17, 2)
+        The projection in the chosen camera; NaN where neither sees the keypoint.
+    camera_index : ndarray of int8, shape (N, 17)
+    visible : ndarray of bool, shape (N, 17)
+    """
+    vp = np.asarray(visible_posture, dtype=bool)
+    vg = np.asarray(visible_gait, dtype=bool)
+    prefer_gait = np.broadcast_to(PREFERRED_CAMERA == 1, vp.shape)
+    cam = np.where(vp & vg, prefer_gait, vg).astype(np.int8)
+    uv = np.where((cam == 1)[..., None], uv_gait_px, uv_posture_px).astype(np.float64)
+    visible = vp | vg
+    uv[~visible] = np.nan
+    return uv, cam, visible
+
+
+def subsample_indices(time_s: np.ndarray, /, *, rate_hz: float = TRAIN_RATE_HZ) -> np.ndarray:
+    """Indices of the frames kept when sub-sampling to ``rate_hz`` (first of each slot)."""
+    t = np.asarray(time_s, dtype=np.float64)
+    if t.size == 0:
+        return np.zeros(0, dtype=np.intp)
+    slot = np.floor((t - t[0]) * rate_hz + 1e-6).astype(np.int64)
+    _, first = np.unique(slot, return_index=True)
+    return np.sort(first)
+
+
+def write_session_cache(
+    folder: Path | str,
+    /,
+    *,
+    arrays: dict[str, np.ndarray],
+    info: dict[str, Any],
+    overwrite: bool = False,
+) -> Path:
+    """Write one session cache atomically (see the module docstring for the files)."""
+    folder = Path(folder)
+    check_output_path(folder, overwrite=overwrite, what="session cache")
+    n = len(arrays["time_s.npy"])
+    for name, (shape, _dtype) in CACHE_FILES.items():
+        if name not in arrays:
+            raise DatasetError(f"session cache {folder}: no array for {name}")
+        a = arrays[name]
+        if a.shape != (n, *shape):
+            raise DatasetError(
+                f"session cache {folder}: {name} has shape {a.shape}, expected {(n, *shape)}"
+            )
+    with atomic_path(folder, directory=True) as tmp:
+        for name, (_, dtype) in CACHE_FILES.items():
+            np.save(tmp / name, np.ascontiguousarray(arrays[name], dtype=dtype))
+        (tmp / SESSION_FILE).write_text(
+            json.dumps({**info, "n_frames": n}, indent=2), encoding="utf-8"
+        )
+    return folder
+
+
+@dataclass
+class SessionCache:
+    """One cached session, arrays memory-mapped (see the module docstring)."""
+
+    folder: Path
+    info: dict[str, Any]
+    arrays: dict[str, np.ndarray]
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frame sets."""
+        return int(self.arrays["time_s.npy"].shape[0])
+
+    @property
+    def rig(self) -> Rig:
+        """The session's calibration."""
+        return Rig.from_dict(self.info["rig"], source=str(self.folder / SESSION_FILE))
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.arrays[name]
+
+
+def load_session_cache(folder: Path | str, /) -> SessionCache:
+    """Open a session cache, checking every file and that all hold the same number of frames.
+
+    Raises
+    ------
+    DatasetError
+        A file is missing or unreadable, has the wrong shape or dtype, or the frame counts
+        differ between files.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise DatasetError(f"dataset folder {folder} does not exist")
+    expected = ", ".join([*CACHE_FILES, SESSION_FILE])
+    missing = [n for n in [*CACHE_FILES, SESSION_FILE] if not (folder / n).is_file()]
+    if missing:
+        raise DatasetError(
+            f"session cache {folder} lacks {', '.join(missing)} (expected {expected}; "
+            "build it with `gaitlab dataset build`)"
+        )
+    try:
+        info = json.loads((folder / SESSION_FILE).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise DatasetError(f"cannot read {folder / SESSION_FILE}: {err}") from err
+    if not isinstance(info, dict) or "rig" not in info:
+        raise DatasetError(f"{folder / SESSION_FILE} lacks the 'rig' entry (the calibration)")
+    arrays: dict[str, np.ndarray] = {}
+    for name, (shape, dtype) in CACHE_FILES.items():
+        try:
+            a = np.load(folder / name, mmap_mode="r")
+        except (OSError, ValueError) as err:
+            raise DatasetError(f"cannot read {folder / name}: {err}") from err
+        if a.shape[1:] != shape or a.dtype != np.dtype(dtype):
+            raise DatasetError(
+                f"{folder / name} has shape {a.shape} and dtype {a.dtype}, "
+                f"expected (N, {', '.join(map(str, shape))}) {dtype}".replace(", )", ")")
+            )
+        arrays[name] = a
+    counts = {name: a.shape[0] for name, a in arrays.items()}
+    if len(set(counts.values())) != 1:
+        n_ref = counts["time_s.npy"]
+        bad = next(name for name, c in counts.items() if c != n_ref)
+        raise DatasetError(
+            f"session cache {folder}: mismatched frame counts, {bad} has {counts[bad]} frames "
+            f"but time_s.npy has {n_ref}"
+        )
+    declared = info.get("n_frames")
+    if declared is not None and declared != counts["time_s.npy"]:
+        raise DatasetError(
+            f"session cache {folder}: {SESSION_FILE} says {declared} frames, "
+            f"the arrays hold {counts['time_s.npy']}"
+        )
+    return SessionCache(folder=folder, info=info, arrays=arrays)
+
+
+def find_session_caches(roots: Iterable[Path | str], /) -> list[Path]:
+    """Session-cache folders among ``roots``: each root is a cache or a folder of caches."""
+    out: list[Path] = []
+    for root in map(Path, roots):
+        if (root / SESSION_FILE).is_file():
+            out.append(root)
+            continue
+        if not root.is_dir():
+            raise DatasetError(f"dataset folder {root} does not exist")
+        found = sorted(p.parent for p in root.glob(f"*/{SESSION_FILE}"))
+        partial = sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith("."))
+        if not found:
+            raise DatasetError(
+                f"dataset folder {root} holds no session caches (expected sub-folders with "
+                f"{SESSION_FILE} and the arrays of `gaitlab dataset build`"
+                + (f"; found {', '.join(p.name for p in partial[:3])}" if partial else "")
+                + ")"
+            )
+        out.extend(found)
+    return out
+
+
+class PoseDataset:
+    """Several session caches concatenated; the model inputs are held in memory.
+
+    Parameters
+    ----------
+    roots : sequence of Path
+        Session caches or folders of them.
+    """
+
+    def __init__(self, roots: Sequence[Path | str], /) -> None:
+        self.sessions = [load_session_cache(p) for p in find_session_caches(roots)]
+        if not self.sessions:
+            raise DatasetError("no session caches given")
+        self.inputs = np.concatenate([np.asarray(s["inputs.npy"]) for s in self.sessions])
+        self.uv_camera_px = np.concatenate([s["keypoints_2d_px.npy"] for s in self.sessions])
+        self.camera_index = np.concatenate([s["camera_index.npy"] for s in self.sessions])
+        self.visible = np.concatenate([s["visible.npy"] for s in self.sessions])
+        self.keypoints_posture_m = np.concatenate(
+            [s["keypoints_posture_m.npy"] for s in self.sessions]
+        ).astype(np.float64)
+        self.session_of = np.concatenate(
+            [np.full(s.n_frames, i, dtype=np.intp) for i, s in enumerate(self.sessions)]
+        )
+        self.index_in_session = np.concatenate([np.arange(s.n_frames) for s in self.sessions])
+        uv = camera_to_model_px(np.nan_to_num(self.uv_camera_px), self.camera_index)
+        uv[~self.visible] = np.nan
+        self.uv_model_px = uv
+
+    def __len__(self) -> int:
+        return int(self.inputs.shape[0])
+
+    def depth_frames(self, indices: np.ndarray, /) -> tuple[np.ndarray, np.ndarray]:
+        """Full-resolution depth (posture, gait), each (len(indices), 480, 640) uint16."""
+        idx = np.asarray(indices)
+        posture = np.empty((len(idx), 480, 640), dtype=np.uint16)
+        gait = np.empty_like(posture)
+        for j, i in enumerate(idx):
+            s = self.sessions[self.session_of[i]]
+            k = self.index_in_session[i]
+            posture[j] = s["depth_posture_mm.npy"][k]
+            gait[j] = s["depth_gait_mm.npy"][k]
+        return posture, gait
+
+    def rigs(self, indices: np.ndarray, /) -> list[Rig]:
+        """Calibration of each sample's session."""
+        cache: dict[int, Rig] = {}
+        out = []
+        for i in np.asarray(indices):
+            si = int(self.session_of[i])
+            if si not in cache:
+                cache[si] = self.sessions[si].rig
+            out.append(cache[si])
+        return out
+
+    def describe(self) -> str:
+        """One line: sessions, frames and sources (for the model's ``training_data``)."""
+        kinds = sorted({str(s.info.get("kind", "unknown")) for s in self.sessions})
+        subjects = sorted({str(s.info.get("subject", s.folder.name)) for s in self.sessions})
+        return (
+            f"{len(self.sessions)} sessions ({', '.join(kinds)}), {len(self)} frame sets at "
+            f"{TRAIN_RATE_HZ:g} Hz, {len(subjects)} subjects"
+        )

@@ -1,0 +1,566 @@
+"""The training run: 2D-Stage first, then the 3D-Stage on the frozen 2D outputs, then export.
+
+Recipe of the paper ("Implementation Details"): Adam, learning rate 2e-3 decaying to 1e-5 on a
+cosine schedule, gradient values clipped to ±0.2, weight decay 1e-5, batch 16 (2D) and 32 (3D).
+The budget is a number of optimiser steps (sample-steps = steps × batch), not epochs: on these
+CPUs a full run takes many hours.
+
+- **Resumable**: the latest checkpoint (``<run>/pose2d.pt``, ``<run>/lift3d.pt``) is rewritten
+  atomically every few minutes and at the end; running again with the same run folder continues
+  from it, and a finished stage is skipped.
+- **Deterministic per seed**: sample order, augmentation and dropout of step ``k`` are drawn
+  from generators seeded by ``(seed, k)``, so a resumed run takes the same steps as an
+  uninterrupted one (up to the floating-point nondeterminism of the device).
+- **Progress**: a log line with loss, pixel error, throughput and ETA every few steps, and the
+  same in ``<run>/progress.jsonl``.
+- Runs unchanged on CUDA when ``torch.cuda.is_available()``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from gaitlab.errors import DatasetError, InputError
+from gaitlab.io.atomic import atomic_path
+from gaitlab.pose.heatmaps import target_heatmaps
+from gaitlab.pose.keypoints import lifter_features, sample_depth
+from gaitlab.pose.preprocess import MODEL_SIZE, model_to_camera_px
+from gaitlab.train.augment import AugmentConfig, augment_sample
+from gaitlab.train.dataset import PoseDataset
+from gaitlab.train.losses import log_cosh_loss, pose2d_loss
+from gaitlab.train.models import Lifter3D, Lifter3DConfig, Pose2D, Pose2DConfig
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class StageConfig:
+    """Optimisation of one stage.
+
+    Attributes
+    ----------
+    steps : int
+        Optimiser steps (the budget in sample-steps is ``steps × batch_size``).
+    batch_size : int
+    lr, lr_min : float
+        Start and end of the cosine schedule.
+    clip_value : float
+        Gradient values are clipped to ±this.
+    weight_decay : float
+    seed : int
+    checkpoint_every_s : float
+    log_every : int
+        Steps between progress lines.
+    """
+
+    steps: int = 1000
+    batch_size: int = 16
+    lr: float = 2e-3
+    lr_min: float = 1e-5
+    clip_value: float = 0.2
+    weight_decay: float = 1e-5
+    seed: int = 0
+    checkpoint_every_s: float = 180.0
+    log_every: int = 10
+
+    def __post_init__(self) -> None:
+        if self.steps < 1 or self.batch_size < 1:
+            raise InputError(
+                f"steps and batch_size must be ≥ 1, got {self.steps}, {self.batch_size}"
+            )
+
+    def lr_at(self, step: int) -> float:
+        """Cosine-annealed learning rate of a step."""
+        frac = min(1.0, step / max(1, self.steps))
+        return self.lr_min + 0.5 * (self.lr - self.lr_min) * (1.0 + math.cos(math.pi * frac))
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything a training run needs besides the data."""
+
+    pose2d: Pose2DConfig = field(default_factory=Pose2DConfig)
+    lift3d: Lifter3DConfig = field(default_factory=Lifter3DConfig)
+    stage2d: StageConfig = field(default_factory=StageConfig)
+    stage3d: StageConfig = field(
+        default_factory=lambda: StageConfig(steps=3000, batch_size=32, checkpoint_every_s=60)
+    )
+    augment: AugmentConfig = field(default_factory=AugmentConfig)
+    lifter_augmented_copies: int = 1
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready parameters."""
+        return asdict(self)
+
+
+def pick_device(name: str | None = None) -> torch.device:
+    """``cuda`` when available (or asked for), else ``cpu``."""
+    if name:
+        return torch.device(name)
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
+def _save(path: Path, state: dict[str, Any]) -> None:
+    with atomic_path(path) as tmp:
+        torch.save(state, tmp)
+
+
+def _load(path: Path) -> dict[str, Any] | None:
+    if not path.is_file():
+        return None
+    try:
+        return torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as err:  # torch raises many unrelated types for a corrupt file
+        raise DatasetError(f"checkpoint {path} cannot be read: {err}") from err
+
+
+def _progress(run_dir: Path, stage: str, record: dict[str, Any]) -> None:
+    with (run_dir / "progress.jsonl").open("a", encoding="utf-8") as fh:
+        fh.write(json.dumps({"stage": stage, **record}) + "\n")
+
+
+def _batch_indices(n: int, batch: int, step: int, seed: int) -> np.ndarray:
+    """Samples of a step: consecutive slices of a per-epoch permutation seeded by (seed, epoch)."""
+    start = step * batch
+    out = []
+    while len(out) < batch:
+        epoch, offset = divmod(start + len(out), n)
+        perm = np.random.default_rng([seed, epoch]).permutation(n)
+        out.extend(perm[offset : offset + batch - len(out)].tolist())
+    return np.asarray(out, dtype=np.intp)
+
+
+def make_2d_batch(
+    data: PoseDataset,
+    indices: np.ndarray,
+    *,
+    step: int,
+    seed: int,
+    augment: AugmentConfig | None,
+) -> dict[str, torch.Tensor]:
+    """Inputs, targets and heatmaps of a batch (augmented when ``augment`` is given)."""
+    xs, uvs, viss, kms, cms = [], [], [], [], []
+    for j, i in enumerate(indices):
+        x = np.asarray(data.inputs[i], dtype=np.float32)
+        uv = data.uv_model_px[i]
+        vis = data.visible[i].copy()
+        if augment is not None:
+            rng = np.random.default_rng([seed, step, j])
+            x, uv, vis = augment_sample(x, np.nan_to_num(uv), vis, rng, config=augment)
+        km, cm = target_heatmaps(
+            np.nan_to_num(uv), vis, data.camera_index[i], model_size=MODEL_SIZE
+        )
+        xs.append(x)
+        uvs.append(np.nan_to_num(uv))
+        viss.append(vis)
+        kms.append(km)
+        cms.append(cm)
+    return {
+        "x": torch.from_numpy(np.stack(xs)),
+        "uv": torch.from_numpy(np.stack(uvs).astype(np.float32)),
+        "visible": torch.from_numpy(np.stack(viss)),
+        "keypoint_maps": torch.from_numpy(np.stack(kms)),
+        "connection_maps": torch.from_numpy(np.stack(cms)),
+    }
+
+
+def build_pose2d(config: Pose2DConfig, device: torch.device) -> Pose2D:
+    """A 2D-Stage on ``device`` (channels-last memory layout: faster on CPU)."""
+    return Pose2D(config).to(device=device, memory_format=torch.channels_last)
+
+
+def train_pose2d(
+    data: PoseDataset,
+    run_dir: Path | str,
+    /,
+    *,
+    config: RunConfig,
+    device: torch.device | None = None,
+    max_seconds: float | None = None,
+) -> Pose2D:
+    """Train (or resume, or just load a finished) 2D-Stage; returns it in eval mode.
+
+    Parameters
+    ----------
+    data : PoseDataset
+        Training samples.
+    run_dir : Path
+        Run folder: checkpoint ``pose2d.pt`` and ``progress.jsonl``.
+    config : RunConfig
+    device : torch.device, optional
+    max_seconds : float, optional
+        Stop (with a checkpoint) after this much wall time; a later call resumes.
+    """
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    device = device or pick_device()
+    sc = config.stage2d
+    ckpt_path = run_dir / "pose2d.pt"
+    torch.manual_seed(sc.seed)
+    model = build_pose2d(config.pose2d, device)
+    opt = torch.optim.Adam(model.parameters(), lr=sc.lr, weight_decay=sc.weight_decay)
+    step, elapsed = 0, 0.0
+    state = _load(ckpt_path)
+    if state is not None:
+        if state["pose2d_config"] != config.pose2d.to_dict():
+            raise InputError(
+                f"checkpoint {ckpt_path} was trained with model {state['pose2d_config']}, "
+                f"not {config.pose2d.to_dict()} (use another run folder)"
+            )
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        step, elapsed = int(state["step"]), float(state["elapsed_s"])
+        log.info("resuming the 2D-Stage from %s at step %d of %d", ckpt_path, step, sc.steps)
+
+    def save() -> None:
+        _save(
+            ckpt_path,
+            {
+                "model": model.state_dict(),
+                "optimizer": opt.state_dict(),
+                "step": step,
+                "elapsed_s": elapsed,
+                "pose2d_config": config.pose2d.to_dict(),
+                "run_config": config.to_dict(),
+                "samples_seen": step * sc.batch_size,
+                "training_data": data.describe(),
+            },
+        )
+
+    model.train()
+    t_start, t_ckpt = time.monotonic(), time.monotonic()
+    base_elapsed, base_step = elapsed, step
+    running: list[float] = []
+    while step < sc.steps:
+        idx = _batch_indices(len(data), sc.batch_size, step, sc.seed)
+        batch = make_2d_batch(data, idx, step=step, seed=sc.seed, augment=config.augment)
+        torch.manual_seed(sc.seed * 1_000_003 + step)
+        for g in opt.param_groups:
+            g["lr"] = sc.lr_at(step)
+        x = batch["x"].to(device).contiguous(memory_format=torch.channels_last)
+        out = model(x)
+        loss, parts = pose2d_loss(
+            out,
+            batch["uv"].to(device),
+            batch["visible"].to(device),
+            batch["keypoint_maps"].to(device),
+            batch["connection_maps"].to(device),
+        )
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_value_(model.parameters(), sc.clip_value)
+        opt.step()
+        step += 1
+        running.append(parts["l1_px"])
+        now = time.monotonic()
+        elapsed = base_elapsed + (now - t_start)
+        if step % sc.log_every == 0 or step == sc.steps:
+            rate = (step - base_step) * sc.batch_size / max(now - t_start, 1e-9)
+            eta = (sc.steps - step) * sc.batch_size / max(rate, 1e-9)
+            l1 = float(np.mean(running))
+            running.clear()
+            log.info(
+                "2D-Stage step %d/%d loss %.3f L1 %.2f px, %.1f samples/s, ETA %s",
+                step,
+                sc.steps,
+                float(loss.detach()),
+                l1,
+                rate,
+                _hms(eta),
+            )
+            _progress(
+                run_dir,
+                "pose2d",
+                {
+                    "step": step,
+                    "loss": float(loss.detach()),
+                    "l1_px": l1,
+                    "lr": sc.lr_at(step),
+                    "samples_per_s": rate,
+                    "eta_s": eta,
+                    "elapsed_s": elapsed,
+                    **parts,
+                },
+            )
+        if now - t_ckpt >= sc.checkpoint_every_s:
+            save()
+            t_ckpt = now
+        if max_seconds is not None and now - t_start >= max_seconds:
+            log.info("2D-Stage: time budget reached at step %d; checkpoint saved", step)
+            break
+    save()
+    return model.eval()
+
+
+def load_pose2d(checkpoint: Path | str, /, *, device: torch.device | None = None) -> Pose2D:
+    """A 2D-Stage from a checkpoint written by :func:`train_pose2d`, in eval mode."""
+    state = _load(Path(checkpoint))
+    if state is None:
+        raise DatasetError(f"checkpoint {checkpoint} does not exist")
+    model = build_pose2d(Pose2DConfig(**state["pose2d_config"]), device or torch.device("cpu"))
+    model.load_state_dict(state["model"])
+    return model.eval()
+
+
+@torch.no_grad()
+def predict_2d(
+    model: Pose2D,
+    inputs: np.ndarray,
+    /,
+    *,
+    batch_size: int = 32,
+    device: torch.device | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Run a torch 2D-Stage on model inputs (N, 2, H, W) → uv (N, 17, 2) model px, conf (N, 17)."""
+    device = device or next(model.parameters()).device
+    model.eval()
+    uvs, confs = [], []
+    for s in range(0, len(inputs), batch_size):
+        x = torch.from_numpy(np.asarray(inputs[s : s + batch_size], dtype=np.float32)).to(device)
+        out = model(x.contiguous(memory_format=torch.channels_last))
+        uvs.append(out["uv"].cpu().numpy())
+        confs.append(out["conf"].cpu().numpy())
+    return np.concatenate(uvs).astype(np.float64), np.concatenate(confs).astype(np.float64)
+
+
+def lifter_training_set(
+    model: Pose2D,
+    data: PoseDataset,
+    /,
+    *,
+    config: RunConfig,
+    chunk: int = 64,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Lifter features from the frozen 2D-Stage's outputs, and their 3D targets.
+
+    Each sample is taken once clean and ``config.lifter_augmented_copies`` times with the
+    image-level augmentations (no affine: it would break the link between the pixels and the
+    3D truth), so the lifter sees 2D errors like those of unseen subjects.
+    """
+    aug = replace(config.augment, affine_p=0.0)
+    feats, targets = [], []
+    n = len(data)
+    for copy in range(1 + config.lifter_augmented_copies):
+        for s in range(0, n, chunk):
+            idx = np.arange(s, min(n, s + chunk))
+            x = np.asarray(data.inputs[idx], dtype=np.float32)
+            if copy > 0:
+                for j, i in enumerate(idx):
+                    rng = np.random.default_rng([config.stage3d.seed, 7919, copy, int(i)])
+                    x[j], _, _ = augment_sample(
+                        x[j], np.zeros((17, 2)), np.ones(17, bool), rng, config=aug
+                    )
+            uv_model, _ = predict_2d(model, x)
+            uv_cam, cam = model_to_camera_px(uv_model)
+            depth_m, _ = sample_depth(data.depth_frames(idx), uv_cam, cam)
+            rigs = data.rigs(idx)
+            for j in range(len(idx)):
+                feats.append(
+                    lifter_features(uv_cam[j : j + 1], cam[j : j + 1], depth_m[j : j + 1], rigs[j])
+                )
+            targets.append(data.keypoints_posture_m[idx])
+    return np.concatenate(feats).astype(np.float32), np.concatenate(targets).astype(np.float32)
+
+
+def train_lifter(
+    features: np.ndarray,
+    targets_m: np.ndarray,
+    run_dir: Path | str,
+    /,
+    *,
+    config: RunConfig,
+    device: torch.device | None = None,
+) -> Lifter3D:
+    """Train (or resume, or load a finished) 3D-Stage on lifter features; returns it (eval)."""
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    device = device or pick_device()
+    sc = config.stage3d
+    ckpt_path = run_dir / "lift3d.pt"
+    torch.manual_seed(sc.seed)
+    model = Lifter3D(config.lift3d).to(device)
+    f = torch.from_numpy(np.asarray(features, dtype=np.float32))
+    y = torch.from_numpy(np.asarray(targets_m, dtype=np.float32))
+    model.set_output_mean(torch.nanmean(y, dim=0).to(device))
+    opt = torch.optim.Adam(model.parameters(), lr=sc.lr, weight_decay=sc.weight_decay)
+    step, elapsed = 0, 0.0
+    state = _load(ckpt_path)
+    if state is not None:
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        step, elapsed = int(state["step"]), float(state["elapsed_s"])
+
+    def save() -> None:
+        _save(
+            ckpt_path,
+            {
+                "model": model.state_dict(),
+                "optimizer": opt.state_dict(),
+                "step": step,
+                "elapsed_s": elapsed,
+                "lift3d_config": config.lift3d.to_dict(),
+                "samples_seen": step * sc.batch_size,
+            },
+        )
+
+    model.train()
+    t0, t_ckpt = time.monotonic(), time.monotonic()
+    base_elapsed, base_step = elapsed, step
+    while step < sc.steps:
+        idx = _batch_indices(len(f), sc.batch_size, step, sc.seed)
+        torch.manual_seed(sc.seed * 1_000_003 + step)
+        for g in opt.param_groups:
+            g["lr"] = sc.lr_at(step)
+        pred = model(f[idx].to(device))
+        loss = log_cosh_loss(pred, y[idx].to(device))
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_value_(model.parameters(), sc.clip_value)
+        opt.step()
+        step += 1
+        now = time.monotonic()
+        elapsed = base_elapsed + now - t0
+        if step % (sc.log_every * 20) == 0 or step == sc.steps:
+            rate = (step - base_step) * sc.batch_size / max(now - t0, 1e-9)
+            eta = (sc.steps - step) * sc.batch_size / max(rate, 1e-9)
+            log.info(
+                "3D-Stage step %d/%d log-cosh %.4f, %.0f samples/s, ETA %s",
+                step,
+                sc.steps,
+                float(loss.detach()),
+                rate,
+                _hms(eta),
+            )
+            _progress(
+                run_dir,
+                "lift3d",
+                {
+                    "step": step,
+                    "loss": float(loss.detach()),
+                    "samples_per_s": rate,
+                    "eta_s": eta,
+                    "elapsed_s": elapsed,
+                },
+            )
+        if now - t_ckpt >= sc.checkpoint_every_s:
+            save()
+            t_ckpt = now
+    save()
+    return model.eval()
+
+
+def load_lifter(checkpoint: Path | str, /) -> Lifter3D:
+    """A 3D-Stage from a checkpoint written by :func:`train_lifter`, in eval mode."""
+    state = _load(Path(checkpoint))
+    if state is None:
+        raise DatasetError(f"checkpoint {checkpoint} does not exist")
+    model = Lifter3D(Lifter3DConfig(**state["lift3d_config"]))
+    model.load_state_dict(state["model"])
+    return model.eval()
+
+
+def _hms(seconds: float) -> str:
+    s = int(max(0, seconds))
+    return f"{s // 3600:d}:{s % 3600 // 60:02d}:{s % 60:02d}"
+
+
+def run_training(
+    train_roots: list[Path] | list[str],
+    run_dir: Path | str,
+    /,
+    *,
+    config: RunConfig,
+    device: str | None = None,
+    max_seconds_2d: float | None = None,
+    export_to: Path | str | None = None,
+) -> dict[str, Any]:
+    """The whole run: 2D-Stage, lifter features from its frozen outputs, 3D-Stage, export.
+
+    Parameters
+    ----------
+    train_roots : list of Path
+        Session caches (or folders of them) to train on.
+    run_dir : Path
+        Run folder (checkpoints, progress); running again resumes.
+    config : RunConfig
+    device : str, optional
+        ``cpu`` or ``cuda``; CUDA when available by default.
+    max_seconds_2d : float, optional
+        Wall-time budget of this call for the 2D-Stage; when it runs out the run stops after a
+        checkpoint (no 3D-Stage, no export) and a later call resumes.
+    export_to : Path, optional
+        Folder for ``pose2d.onnx`` and ``lift3d.onnx`` (default ``<run>/models``).
+
+    Returns
+    -------
+    dict
+        ``finished`` (bool), ``steps_2d``, ``samples_2d``, ``elapsed_2d_s``, ``models`` (folder).
+    """
+    from gaitlab.pose.onnx import LIFT3D_FILE, POSE2D_FILE
+    from gaitlab.train.export import export_lifter, export_pose2d
+    from gaitlab.train.models import parameter_count
+
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    dev = pick_device(device)
+    if dev.type == "cpu":
+        torch.set_num_threads(max(1, torch.get_num_threads()))
+    data = PoseDataset(train_roots)
+    log.info("training on %s", data.describe())
+    (run_dir / "run.json").write_text(
+        json.dumps(
+            {"config": config.to_dict(), "training_data": data.describe(), "device": str(dev)},
+            indent=2,
+        )
+    )
+    pose2d = train_pose2d(data, run_dir, config=config, device=dev, max_seconds=max_seconds_2d)
+    state = torch.load(run_dir / "pose2d.pt", map_location="cpu", weights_only=False)
+    result: dict[str, Any] = {
+        "steps_2d": int(state["step"]),
+        "samples_2d": int(state["samples_seen"]),
+        "elapsed_2d_s": float(state["elapsed_s"]),
+        "finished": int(state["step"]) >= config.stage2d.steps,
+    }
+    if not result["finished"]:
+        return result
+    pose2d = pose2d.to("cpu").eval()
+    feats, targets = lifter_training_set(pose2d, data, config=config)
+    lifter = train_lifter(feats, targets, run_dir, config=config, device=dev).to("cpu").eval()
+    out = Path(export_to) if export_to is not None else run_dir / "models"
+    out.mkdir(parents=True, exist_ok=True)
+    recipe = (
+        f"2D: {result['samples_2d']} sample-steps, batch {config.stage2d.batch_size}, "
+        f"Adam {config.stage2d.lr:g} cosine to {config.stage2d.lr_min:g}; "
+        f"3D: {config.stage3d.steps * config.stage3d.batch_size} sample-steps"
+    )
+    export_pose2d(
+        pose2d,
+        out / POSE2D_FILE,
+        training_data=data.describe(),
+        extra={
+            "recipe": recipe,
+            "model_config": json.dumps(config.pose2d.to_dict()),
+            "parameters": parameter_count(pose2d),
+        },
+    )
+    export_lifter(
+        lifter,
+        out / LIFT3D_FILE,
+        training_data=data.describe(),
+        extra={
+            "recipe": recipe,
+            "model_config": json.dumps(config.lift3d.to_dict()),
+            "parameters": parameter_count(lifter),
+        },
+    )
+    result["models"] = str(out)
+    return result
