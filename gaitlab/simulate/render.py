@@ -1,0 +1,440 @@
+"""Ray casting of one RGB-D camera's view: depth, colour and a label buffer.
+
+The scene is made of few, simple solids (DESIGN.md: capsules for the body and the walker's
+tubes, planes or vertical cylinders for floor, walls and ceiling), so each camera ray is
+intersected analytically with numpy rather than rasterised by a graphics library: OpenGL needs
+a display or EGL driver that these machines lack, and the analytic intersection gives exact
+depth, which is what the ground truth is checked against.
+
+Rays go through pixel centres; a ray's direction in the optical frame is ``((u - cx)/fx,
+(v - cy)/fy, 1)``, so the ray parameter at a hit is the depth ``z`` itself (what a registered
+depth image stores). Everything fixed to the walker (floor, walls, ceiling, the walker's frame)
+is cast once per camera; each frame only casts the body's capsules, each inside its projected
+bounding box (the culling that makes it fast), and z-tests them against the static depth.
+
+The label buffer says what each pixel shows: 0 nothing (beyond every surface), the scene's
+surfaces (:data:`~gaitlab.simulate.scene.FLOOR_LABEL` …) or a body part
+(``BODY_LABEL_BASE + index`` into :data:`~gaitlab.simulate.body.BODY_PARTS`). The ground truth's
+visibility flags are read from it (:func:`keypoint_visibility`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gaitlab.calibration import CameraCalibration, Intrinsics
+from gaitlab.errors import InputError
+from gaitlab.simulate.body import Capsules, keypoint_thickness_m
+from gaitlab.simulate.scene import (
+    BODY_LABEL_BASE,
+    CEILING_LABEL,
+    FLOOR_LABEL,
+    WALKER_LABEL,
+    WALL_LABEL,
+    Scene,
+    walker_frame_capsules,
+)
+
+__all__ = ["CameraRenderer", "RenderBuffers", "keypoint_visibility"]
+
+_NEAR_M = 0.02
+
+
+@dataclass(frozen=True)
+class RenderBuffers:
+    """What one camera saw in one frame, at the renderer's resolution.
+
+    Attributes
+    ----------
+    depth_m : ndarray of float32, shape (H, W)
+        Depth (optical-axis z) of the first surface, m; ``inf`` where there is none.
+    label : ndarray of uint8, shape (H, W)
+        What each pixel shows (see the module docstring).
+    color : ndarray of float32, shape (H, W, 3) or None
+        Shaded linear RGB in [0, 1] (before sensor noise); None for a depth-only render.
+    """
+
+    depth_m: np.ndarray
+    label: np.ndarray
+    color: np.ndarray | None
+
+
+def _capsule_hits(
+    x: np.ndarray,
+    y: np.ndarray,
+    dd: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    r: float,
+) -> np.ndarray:
+    """Depth of the first hit of rays ``(x, y, 1)`` with one capsule (``inf`` for a miss).
+
+    Parameters
+    ----------
+    x : ndarray, shape (w,)
+        Ray slopes ``(u - cx)/fx`` of the region's columns.
+    y : ndarray, shape (h,)
+        Ray slopes ``(v - cy)/fy`` of its rows.
+    dd : ndarray, shape (h, w)
+        ``x² + y² + 1`` per ray.
+    a, b : ndarray, shape (3,)
+        Capsule end points, optical frame.
+    r : float
+        Radius.
+
+    Notes
+    -----
+    The capsule is the union of a finite cylinder and two end spheres; its first hit is the
+    nearest of the three pieces' entry points (a ray entering the cylinder through its end disc
+    enters the end sphere first). Quadratics in the ray parameter, written out for rays from
+    the optical centre.
+    """
+    f32 = np.float32
+    da = x * f32(a[0]) + (y * f32(a[1]) + f32(a[2]))[:, None]  # d·a
+    db = x * f32(b[0]) + (y * f32(b[1]) + f32(b[2]))[:, None]  # d·b
+    ba = b - a
+    baba = float(ba @ ba)
+    r2 = r * r
+    out = np.full(dd.shape, np.inf, dtype=np.float32)
+    for dc, cc in ((da, float(a @ a)), (db, float(b @ b))):
+        disc = dc * dc - dd * f32(cc - r2)
+        hit = disc >= 0
+        t = (dc - np.sqrt(np.maximum(disc, 0))) / dd
+        np.minimum(out, np.where(hit & (t > 0), t, np.inf), out=out)
+    if baba > 1e-10:
+        baoa = -float(ba @ a)
+        bard = db - da
+        qa = f32(baba) * dd - bard * bard
+        qb = f32(-baba) * da - f32(baoa) * bard
+        qc = f32(baba * float(a @ a) - baoa * baoa - r2 * baba)
+        disc = qb * qb - qa * qc
+        ok = (disc >= 0) & (qa > 1e-9)
+        t = (-qb - np.sqrt(np.maximum(disc, 0))) / np.where(ok, qa, 1)
+        along = f32(baoa) + t * bard
+        ok &= (along > 0) & (along < baba) & (t > 0)
+        np.minimum(out, np.where(ok, t, np.inf), out=out)
+    return out
+
+
+class CameraRenderer:
+    """Render one camera's view of a scene and a body, frame by frame.
+
+    Parameters
+    ----------
+    camera : CameraCalibration
+        Intrinsics and ``walker_from_camera`` (full resolution).
+    scene : Scene
+    width, height : int, optional
+        Render at this resolution instead (intrinsics scaled, pixel-centre convention); for
+        fast tests. Both or neither.
+
+    Notes
+    -----
+    Cost at 640×480 on one core of the measured machine: see benchmarks/bench_simulate.py.
+    """
+
+    def __init__(
+        self,
+        camera: CameraCalibration,
+        scene: Scene,
+        /,
+        *,
+        width: int | None = None,
+        height: int | None = None,
+    ) -> None:
+        k = camera.intrinsics
+        if (width is None) != (height is None):
+            raise InputError("render width and height must be given together")
+        if width is not None and height is not None:
+            if not (8 <= width <= 4096 and 8 <= height <= 4096):
+                raise InputError(f"render size must be 8–4096 px, got {width}×{height}")
+            k = k.scaled(width, height)
+        self.camera = camera
+        self.intrinsics: Intrinsics = k
+        self.scene = scene
+        self.camera_from_walker = camera.camera_from_walker
+        w, h = k.width, k.height
+        self._x = ((np.arange(w) - k.cx) / k.fx).astype(np.float32)
+        self._y = ((np.arange(h) - k.cy) / k.fy).astype(np.float32)
+        self._dd = (self._x[None, :] ** 2 + self._y[:, None] ** 2 + 1).astype(np.float32)
+        light = np.asarray(scene.lighting.direction_walker, dtype=np.float64)
+        self._light_cam = (self.camera_from_walker[:3, :3] @ light).astype(np.float32)
+        self._tint = np.asarray(scene.lighting.tint_rgb, dtype=np.float32)
+        self._cast_static()
+
+    # --- static part ---------------------------------------------------------------------------
+
+    def _cast_static(self) -> None:
+        sc = self.scene
+        h, w = self._dd.shape
+        rot = self.camera.walker_from_camera[:3, :3].astype(np.float32)
+        origin = self.camera.walker_from_camera[:3, 3]
+        d = np.stack(np.broadcast_arrays(self._x[None, :], self._y[:, None], np.float32(1)), -1)
+        dw = d @ rot.T  # ray directions in the walker frame, (h, w, 3)
+        cx, cy, cz = (float(c) for c in origin)
+        inf = np.float32(np.inf)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_floor = np.where(dw[..., 2] < -1e-6, -cz / dw[..., 2], inf)
+            t_ceil = np.where(dw[..., 2] > 1e-6, (sc.ceiling_m - cz) / dw[..., 2], inf)
+            if sc.path == "straight":
+                t_wall = np.where(
+                    dw[..., 1] > 1e-6,
+                    (sc.wall_left_m - cy) / dw[..., 1],
+                    np.where(dw[..., 1] < -1e-6, (-sc.wall_right_m - cy) / dw[..., 1], inf),
+                )
+            else:
+                sign = 1.0 if sc.path == "left" else -1.0
+                big_r = sc.turn_radius_m
+                inner = big_r - (sc.wall_left_m if sign > 0 else sc.wall_right_m)
+                outer = big_r + (sc.wall_right_m if sign > 0 else sc.wall_left_m)
+                px, py = cx, cy - sign * big_r  # camera relative to the turn's centre
+                qa = dw[..., 0] ** 2 + dw[..., 1] ** 2
+                qb = px * dw[..., 0] + py * dw[..., 1]
+                t_wall = np.full((h, w), inf, dtype=np.float32)
+                for rho, far in ((inner, False), (outer, True)):
+                    qc = px * px + py * py - rho * rho
+                    disc = qb * qb - qa * qc
+                    root = np.sqrt(np.maximum(disc, 0))
+                    t = (-qb + root) / qa if far else (-qb - root) / qa
+                    t_wall = np.minimum(t_wall, np.where((disc >= 0) & (t > 0), t, inf))
+        depth = np.minimum(np.minimum(t_floor, t_ceil), t_wall).astype(np.float32)
+        label = np.zeros((h, w), dtype=np.uint8)
+        label[np.isfinite(depth) & (depth == t_floor)] = FLOOR_LABEL
+        label[np.isfinite(depth) & (depth == t_ceil)] = CEILING_LABEL
+        label[np.isfinite(depth) & (depth == t_wall)] = WALL_LABEL
+        hit_w = origin.astype(np.float32) + dw * np.where(np.isfinite(depth), depth, 0)[..., None]
+
+        # Surface normals (walker frame) for the shading of planes and walls.
+        normal_w = np.zeros((h, w, 3), dtype=np.float32)
+        normal_w[label == FLOOR_LABEL] = (0, 0, 1)
+        normal_w[label == CEILING_LABEL] = (0, 0, -1)
+        wall = label == WALL_LABEL
+        if sc.path == "straight":
+            normal_w[wall] = np.where(hit_w[wall][:, 1:2] > 0, (0, -1, 0), (0, 1, 0))
+        else:
+            sign = 1.0 if sc.path == "left" else -1.0
+            rel = hit_w[wall][:, :2] - np.array([0.0, sign * sc.turn_radius_m], dtype=np.float32)
+            radial = rel / np.linalg.norm(rel, axis=1, keepdims=True)
+            dist = np.linalg.norm(rel, axis=1, keepdims=True)
+            towards = np.where(dist < sc.turn_radius_m, radial, -radial)
+            normal_w[wall] = np.concatenate([towards, np.zeros_like(dist)], axis=1)
+
+        # The walker's frame parts, cast like body capsules.
+        parts = walker_frame_capsules(sc.walker, sc.walker_albedo).transformed(
+            self.camera_from_walker
+        )
+        cap_idx = np.full((h, w), -1, dtype=np.int16)
+        self._cast_capsules(parts, depth, cap_idx)
+        label[cap_idx >= 0] = WALKER_LABEL
+        shade = self._shade_planes(normal_w)
+        color = np.zeros((h, w, 3), dtype=np.float32)
+        ceiling = label == CEILING_LABEL
+        color[ceiling] = np.float32(0.92) * shade[ceiling][:, None]
+        self._shade_capsules(parts, depth, cap_idx, color)
+        self.static_depth = depth
+        self.static_label = label
+        self._static_color = color
+        self._static_shade = shade
+        # Texture coordinates of floor and wall pixels.
+        floor = np.flatnonzero(label == FLOOR_LABEL)
+        fh, fw = sc.floor_texture.shape[:2]
+        self._floor_pix = floor
+        self._floor_x = hit_w.reshape(-1, 3)[floor, 0] / sc.floor_texel_m
+        fy = np.floor(hit_w.reshape(-1, 3)[floor, 1] / sc.floor_texel_m + fh / 2).astype(np.int64)
+        self._floor_row = (fy % fh) * fw
+        self._floor_tex = sc.floor_texture.reshape(-1, 3)
+        walls = np.flatnonzero(label == WALL_LABEL)
+        wh, ww = sc.wall_texture.shape[:2]
+        hw = hit_w.reshape(-1, 3)[walls]
+        if sc.path == "straight":
+            along = hw[:, 0]
+            scroll = np.ones(len(walls), dtype=np.float32)
+        else:
+            sign = 1.0 if sc.path == "left" else -1.0
+            rel = hw[:, :2] - np.array([0.0, sign * sc.turn_radius_m], dtype=np.float32)
+            rho = np.linalg.norm(rel, axis=1)
+            ang = np.arctan2(rel[:, 0], -sign * rel[:, 1])
+            along = (rho * ang).astype(np.float32)
+            scroll = (rho / sc.turn_radius_m).astype(np.float32)
+        self._wall_pix = walls
+        self._wall_along = along / sc.wall_texel_m
+        self._wall_scroll = scroll / sc.wall_texel_m
+        wz = np.clip(np.floor(hw[:, 2] / sc.wall_texel_m), 0, wh - 1).astype(np.int64)
+        self._wall_row = wz * ww
+        self._wall_tex = sc.wall_texture.reshape(-1, 3)
+
+    def _shade_planes(self, normal_walker: np.ndarray) -> np.ndarray:
+        lw = np.asarray(self.scene.lighting.direction_walker, dtype=np.float32)
+        lam = np.maximum(normal_walker @ lw, 0)
+        lt = self.scene.lighting
+        return (np.float32(lt.ambient) + np.float32(lt.diffuse) * lam).astype(np.float32)
+
+    # --- capsules ------------------------------------------------------------------------------
+
+    def _bbox(self, a: np.ndarray, b: np.ndarray, r: float) -> tuple[int, int, int, int] | None:
+        """Pixel bounding box (u0, u1, v0, v1) of a capsule's projection, or None if unseen."""
+        k = self.intrinsics
+        lo_x, hi_x, lo_y, hi_y = np.inf, -np.inf, np.inf, -np.inf
+        for c in (a, b):
+            zn, zf = c[2] - r, c[2] + r
+            if zf <= _NEAR_M:
+                continue
+            if zn <= _NEAR_M:
+                return 0, k.width, 0, k.height
+            for lo_hi, comp in ((0, c[0]), (1, c[1])):
+                lo = (comp - r) / (zf if comp - r >= 0 else zn)
+                hi = (comp + r) / (zn if comp + r >= 0 else zf)
+                if lo_hi == 0:
+                    lo_x, hi_x = min(lo_x, lo), max(hi_x, hi)
+                else:
+                    lo_y, hi_y = min(lo_y, lo), max(hi_y, hi)
+        if not np.isfinite(lo_x):
+            return None
+        u0 = max(int(np.floor(k.fx * lo_x + k.cx)), 0)
+        u1 = min(int(np.ceil(k.fx * hi_x + k.cx)) + 1, k.width)
+        v0 = max(int(np.floor(k.fy * lo_y + k.cy)), 0)
+        v1 = min(int(np.ceil(k.fy * hi_y + k.cy)) + 1, k.height)
+        if u0 >= u1 or v0 >= v1:
+            return None
+        return u0, u1, v0, v1
+
+    def _cast_capsules(self, caps: Capsules, depth: np.ndarray, cap_idx: np.ndarray) -> None:
+        for i in range(len(caps)):
+            a, b, r = caps.a_m[i], caps.b_m[i], float(caps.radius_m[i])
+            box = self._bbox(a, b, r)
+            if box is None:
+                continue
+            u0, u1, v0, v1 = box
+            t = _capsule_hits(self._x[u0:u1], self._y[v0:v1], self._dd[v0:v1, u0:u1], a, b, r)
+            region = depth[v0:v1, u0:u1]
+            nearer = t < region
+            region[nearer] = t[nearer]
+            cap_idx[v0:v1, u0:u1][nearer] = i
+
+    def _shade_capsules(
+        self,
+        caps: Capsules,
+        depth: np.ndarray,
+        cap_idx: np.ndarray,
+        color: np.ndarray,
+    ) -> None:
+        """Lambert-shade the pixels won by capsules (colour gets albedo × texture × light)."""
+        rows, cols = np.nonzero(cap_idx >= 0)
+        if rows.size == 0:
+            return
+        k = cap_idx[rows, cols].astype(np.intp)
+        t = depth[rows, cols]
+        p = np.stack([self._x[cols] * t, self._y[rows] * t, t], axis=1)
+        a = caps.a_m[k].astype(np.float32)
+        ab = (caps.b_m[k] - caps.a_m[k]).astype(np.float32)
+        ab2 = np.maximum((ab * ab).sum(axis=1), np.float32(1e-10))
+        s = np.clip(((p - a) * ab).sum(axis=1) / ab2, 0, 1)
+        n = p - a - s[:, None] * ab
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), np.float32(1e-6))
+        lt = self.scene.lighting
+        lam = np.maximum(n @ self._light_cam, 0)
+        # A little extra light from the front (the room behind the cameras) keeps shadows soft.
+        fill = np.float32(0.15) * np.maximum(-n[:, 2], 0)
+        shade = np.float32(lt.ambient) + np.float32(lt.diffuse) * lam + fill
+        albedo = caps.albedo[k].astype(np.float32)
+        period = caps.stripe_m[k]
+        textured = period > 0
+        if textured.any():
+            along = s[textured] * np.sqrt(ab2[textured])
+            stripes = 1 + caps.contrast[k][textured] * np.sign(
+                np.sin(2 * np.pi * along / period[textured])
+            )
+            albedo[textured] *= stripes[:, None].astype(np.float32)
+        color[rows, cols] = albedo * shade[:, None]
+
+    # --- one frame -----------------------------------------------------------------------------
+
+    def render(self, body_walker: Capsules, /, *, travel_m: float = 0.0, color: bool = True
+               ) -> RenderBuffers:
+        """Render one frame.
+
+        Parameters
+        ----------
+        body_walker : Capsules
+            The body (from :func:`~gaitlab.simulate.body.body_capsules`), walker frame.
+        travel_m : float
+            Distance the walker has travelled (scrolls the floor and wall textures), m.
+        color : bool
+            Also shade the colour image (False: depth and labels only).
+
+        Returns
+        -------
+        RenderBuffers
+        """
+        caps = body_walker.transformed(self.camera_from_walker)
+        depth = self.static_depth.copy()
+        cap_idx = np.full(depth.shape, -1, dtype=np.int16)
+        self._cast_capsules(caps, depth, cap_idx)
+        label = self.static_label.copy()
+        body = cap_idx >= 0
+        label[body] = (BODY_LABEL_BASE + caps.label[cap_idx[body]]).astype(np.uint8)
+        if not color:
+            return RenderBuffers(depth_m=depth, label=label, color=None)
+        img = self._static_color.copy()
+        flat = img.reshape(-1, 3)
+        shade = self._static_shade.reshape(-1)
+        fx = np.floor(self._floor_x + np.float32(travel_m / self.scene.floor_texel_m))
+        fw = self.scene.floor_texture.shape[1]
+        ftex = self._floor_tex[self._floor_row + (fx.astype(np.int64) % fw)]
+        flat[self._floor_pix] = ftex * shade[self._floor_pix, None]
+        ww = self.scene.wall_texture.shape[1]
+        wx = np.floor(self._wall_along + self._wall_scroll * np.float32(travel_m))
+        wtex = self._wall_tex[self._wall_row + (wx.astype(np.int64) % ww)]
+        flat[self._wall_pix] = wtex * shade[self._wall_pix, None]
+        self._shade_capsules(caps, depth, cap_idx, img)
+        img *= self._tint
+        return RenderBuffers(depth_m=depth, label=label, color=img)
+
+
+def keypoint_visibility(
+    keypoints_walker_m: np.ndarray,
+    body_walker: Capsules,
+    buffers: RenderBuffers,
+    renderer: CameraRenderer,
+    /,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Project keypoints into a rendered view and decide which ones the camera sees.
+
+    A keypoint is visible when its projection lies inside the image, the pixel there shows the
+    body (label buffer), and the rendered depth there is no more than the keypoint's body
+    thickness (:func:`~gaitlab.simulate.body.keypoint_thickness_m`) in front of or behind the
+    keypoint — otherwise something else (another limb, the walker) hides it.
+
+    Parameters
+    ----------
+    keypoints_walker_m : ndarray, shape (17, 3)
+    body_walker : Capsules
+        The body the view was rendered with, walker frame.
+    buffers : RenderBuffers
+    renderer : CameraRenderer
+
+    Returns
+    -------
+    uv_px : ndarray, shape (17, 2)
+        Projection at the camera's full resolution (its calibration's intrinsics).
+    visible : ndarray of bool, shape (17,)
+    """
+    cam = renderer.camera
+    kp_cam = cam.from_walker(keypoints_walker_m)
+    uv_full = cam.intrinsics.project(kp_cam)
+    uv = renderer.intrinsics.project(kp_cam)
+    thick = keypoint_thickness_m(kp_cam, body_walker.transformed(renderer.camera_from_walker))
+    h, w = buffers.depth_m.shape
+    visible = np.zeros(len(kp_cam), dtype=bool)
+    with np.errstate(invalid="ignore"):
+        inside = (uv[:, 0] >= -0.5) & (uv[:, 0] < w - 0.5) & (uv[:, 1] >= -0.5) & (
+            uv[:, 1] < h - 0.5
+        )
+    for j in np.flatnonzero(inside):
+        iu, iv = int(np.floor(uv[j, 0] + 0.5)), int(np.floor(uv[j, 1] + 0.5))
+        if buffers.label[iv, iu] < BODY_LABEL_BASE or not np.isfinite(thick[j]):
+            continue
+        visible[j] = abs(float(kp_cam[j, 2]) - float(buffers.depth_m[iv, iu])) <= thick[j]
+    return uv_full, visible

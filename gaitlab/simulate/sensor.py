@@ -1,0 +1,214 @@
+"""Sensor defects of an Orbbec-Astra-like structured-light RGB-D camera.
+
+Depth (uint16 millimetres, 0 = no reading) is made from the renderer's exact depth by:
+
+1. **disparity quantisation**: a structured-light camera measures the disparity
+   ``δ = f·b / z`` of the projected pattern with sub-pixel steps (1/8 px here), so the depth
+   step grows with the square of the distance, ``Δz ≈ z² Δδ / (f·b)`` — about 3 mm at 1 m and
+   27 mm at 3 m for the Astra's 75 mm baseline (Khoshelham & Elberink 2012, Sensors 12:1437,
+   for the same principle in the Kinect); a little disparity noise before rounding;
+2. **projector shadows**: the projector sits beside the IR camera, so background just beside
+   a foreground edge is not lit by the pattern and reads 0; a background pixel is shadowed
+   when a nearer pixel within its row's disparity range blocks it: pixel ``u`` is dark when
+   ``δ(u + k) − k > δ(u)`` for some ``k > 0`` (in pixels);
+3. **edge dropout**: pixels on depth discontinuities drop out with some probability
+   (mixed returns at silhouettes);
+4. **random dead patches and pixels**: a few elliptical holes (specular or dark surfaces,
+   interference) and scattered dead pixels;
+5. **range limits**: nothing nearer than ``min_range_m`` or beyond ``max_range_m``.
+
+Colour is the renderer's shaded image with exposure, a slight blur (optics), Gaussian noise
+and 8-bit quantisation.
+
+Every random choice comes from the generator passed in, seeded per frame by the caller, so a
+session is the same bytes whatever the number of worker processes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+__all__ = ["ColorSensorModel", "DepthSensorModel", "color_image", "depth_image"]
+
+
+@dataclass(frozen=True)
+class DepthSensorModel:
+    """Parameters of the depth defects (defaults after the Orbbec Astra's datasheet).
+
+    Attributes
+    ----------
+    baseline_m : float
+        Projector–IR-camera baseline, m.
+    subpixel : float
+        Disparity step, px.
+    disparity_noise_px : float
+        Standard deviation of the disparity noise before quantisation, px.
+    min_range_m, max_range_m : float
+        Working range; outside it the sensor reads 0.
+    edge_jump_m : float
+        A depth step larger than this between neighbours is an edge.
+    edge_dropout : float
+        Probability that an edge pixel reads 0.
+    patches_per_frame : float
+        Mean number of elliptical holes per frame.
+    patch_radius_px : float
+        Mean radius of a hole at 640 px image width.
+    dead_pixel_rate : float
+        Fraction of scattered dead pixels.
+    shadows : bool
+        Model the projector's shadows.
+    """
+
+    baseline_m: float = 0.075
+    subpixel: float = 1.0 / 8.0
+    disparity_noise_px: float = 0.04
+    min_range_m: float = 0.4
+    max_range_m: float = 10.0
+    edge_jump_m: float = 0.05
+    edge_dropout: float = 0.5
+    patches_per_frame: float = 2.0
+    patch_radius_px: float = 9.0
+    dead_pixel_rate: float = 0.003
+    shadows: bool = True
+
+
+@dataclass(frozen=True)
+class ColorSensorModel:
+    """Parameters of the colour image.
+
+    Attributes
+    ----------
+    exposure : float
+        Gain from linear radiance to the 8-bit range.
+    noise_dn : float
+        Standard deviation of the read noise, in 8-bit steps.
+    blur_sigma_px : float
+        Gaussian blur of the optics at 640 px width (0 = none).
+    """
+
+    exposure: float = 1.0
+    noise_dn: float = 2.5
+    blur_sigma_px: float = 0.6
+
+
+def _shadow_mask(disparity: np.ndarray) -> np.ndarray:
+    """Pixels in the projector's shadow (projector to the right of the IR camera).
+
+    ``m(u) = max_{k≥1} δ(u+k) − k`` obeys ``m(u) = max(δ(u+1), m(u+1)) − 1``; one sweep from the
+    right edge computes it for all rows at once.
+    """
+    h, w = disparity.shape
+    shadow = np.zeros((h, w), dtype=bool)
+    running = np.full(h, -np.inf, dtype=np.float32)
+    for u in range(w - 2, -1, -1):
+        running = np.maximum(running, disparity[:, u + 1]) - 1.0
+        shadow[:, u] = running > disparity[:, u] + 0.5
+    return shadow
+
+
+def depth_image(
+    depth_m: np.ndarray,
+    /,
+    *,
+    fx_px: float,
+    rng: np.random.Generator,
+    model: DepthSensorModel = DepthSensorModel(),
+) -> np.ndarray:
+    """Turn exact depth into what the sensor reports.
+
+    Parameters
+    ----------
+    depth_m : ndarray of float, shape (H, W)
+        Exact depth from the renderer, m; ``inf`` where nothing is hit.
+    fx_px : float
+        Focal length at this image size, px (sets the disparity scale).
+    rng : Generator
+        Per-frame generator.
+    model : DepthSensorModel
+
+    Returns
+    -------
+    ndarray of uint16, shape (H, W)
+        Millimetres, 0 = no reading.
+    """
+    z = np.asarray(depth_m, dtype=np.float32)
+    h, w = z.shape
+    scale = w / 640.0
+    valid = np.isfinite(z) & (z > 0)
+    fb = np.float32(fx_px * model.baseline_m)
+    disparity = np.where(valid, fb / np.where(valid, z, 1), 0).astype(np.float32)
+    noisy = disparity + np.float32(model.disparity_noise_px * scale) * rng.standard_normal(
+        (h, w), dtype=np.float32
+    )
+    step = np.float32(model.subpixel * scale)
+    quantised = np.round(noisy / step) * step
+    with np.errstate(divide="ignore"):
+        z_out = np.where(quantised > 0, fb / quantised, 0)
+    ok = valid & (z >= model.min_range_m) & (z <= model.max_range_m)
+    if model.shadows:
+        ok &= ~_shadow_mask(disparity)
+    # Edge dropout: depth steps between 4-neighbours.
+    zf = np.where(valid, z, np.float32(1e3))
+    edge = np.zeros((h, w), dtype=bool)
+    jump_x = np.abs(np.diff(zf, axis=1)) > model.edge_jump_m
+    jump_y = np.abs(np.diff(zf, axis=0)) > model.edge_jump_m
+    edge[:, 1:] |= jump_x
+    edge[:, :-1] |= jump_x
+    edge[1:] |= jump_y
+    edge[:-1] |= jump_y
+    ey, ex = np.nonzero(edge)
+    drop = rng.random(ey.size) < model.edge_dropout
+    ok[ey[drop], ex[drop]] = False
+    # Holes and dead pixels.
+    holes = np.zeros((h, w), dtype=np.uint8)
+    for _ in range(int(rng.poisson(model.patches_per_frame))):
+        centre = (int(rng.integers(0, w)), int(rng.integers(0, h)))
+        axes = tuple(
+            max(1, int(rng.exponential(model.patch_radius_px * scale))) for _ in range(2)
+        )
+        cv2.ellipse(holes, centre, axes, float(rng.uniform(0, 180)), 0, 360, 1, -1)
+    ok &= holes == 0
+    n_dead = int(rng.binomial(h * w, model.dead_pixel_rate))
+    dead = rng.integers(0, h * w, n_dead)
+    ok.reshape(-1)[dead] = False
+    mm = np.where(ok, np.round(z_out * 1000.0), 0)
+    return np.clip(mm, 0, 65535).astype(np.uint16)
+
+
+def color_image(
+    radiance: np.ndarray,
+    /,
+    *,
+    rng: np.random.Generator,
+    model: ColorSensorModel = ColorSensorModel(),
+) -> np.ndarray:
+    """Turn the renderer's shaded colour into an 8-bit RGB image.
+
+    Parameters
+    ----------
+    radiance : ndarray of float32, shape (H, W, 3)
+        Shaded linear RGB, about [0, 1].
+    rng : Generator
+        Per-frame generator.
+    model : ColorSensorModel
+
+    Returns
+    -------
+    ndarray of uint8, shape (H, W, 3)
+    """
+    img = np.asarray(radiance, dtype=np.float32) * np.float32(255.0 * model.exposure)
+    h, w = img.shape[:2]
+    sigma = model.blur_sigma_px * w / 640.0
+    if sigma > 0.2:
+        img = cv2.GaussianBlur(img, (0, 0), sigma)
+    if model.noise_dn > 0:
+        # Noise at a quarter of the pixels' count, enlarged: cheaper than per-pixel draws and
+        # close to the sensor's slightly correlated (demosaicked) noise.
+        small = rng.standard_normal((h // 2 + 1, w // 2 + 1, 3), dtype=np.float32)
+        noise = cv2.resize(small, (w // 2 * 2 + 2, h // 2 * 2 + 2),
+                           interpolation=cv2.INTER_NEAREST)[:h, :w]
+        img += np.float32(model.noise_dn) * noise
+    return np.clip(img + 0.5, 0, 255).astype(np.uint8)
