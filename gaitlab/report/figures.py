@@ -1,0 +1,301 @@
+"""The report's figures, drawn with matplotlib and returned as inline SVG text.
+
+SVG keeps the figures vector in both outputs: the browser draws it in the HTML and WeasyPrint
+draws the same markup into the PDF. Text stays text (``svg.fonttype = 'none'``), so the PDF is
+searchable and small. Colours are Okabe & Ito's colour-blind-safe palette, left and right the
+same everywhere (:data:`SIDE_COLOURS`).
+"""
+
+from __future__ import annotations
+
+import io
+import itertools
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # the report never opens a window
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from gaitlab.report.norms import CurveNorm
+
+SIDE_COLOURS: dict[str, str] = {"left": "#0072B2", "right": "#D55E00"}
+"""Okabe–Ito blue for left, vermillion for right: distinct under the common colour-vision
+deficiencies and in greyscale (different lightness)."""
+NORM_COLOUR = "#9a9a9a"
+OVERLAY_DASHES = [(0, (4, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2))]
+"""Line styles of earlier sessions' curves, oldest first."""
+SIDE_LABELS = {"left": "Left", "right": "Right"}
+
+CURVE_TITLES: dict[str, str] = {
+    "hip_flexion_deg": "Hip flexion (+) / extension (−)",
+    "knee_flexion_deg": "Knee flexion (+) / extension (−)",
+    "ankle_dorsiflexion_deg": "Ankle dorsiflexion (+) / plantarflexion (−)",
+    "pelvic_obliquity_deg": "Pelvic obliquity (+ up)",
+    "trunk_inclination_sagittal_deg": "Trunk inclination, sagittal (+ forward)",
+    "trunk_inclination_frontal_deg": "Trunk inclination, frontal",
+    "shoulder_flexion_deg": "Shoulder flexion (+) / extension (−)",
+    "elbow_flexion_deg": "Elbow flexion",
+}
+
+_RC: dict[str, Any] = {
+    "svg.fonttype": "none",
+    "font.family": "sans-serif",
+    "font.size": 8.0,
+    "axes.titlesize": 8.5,
+    "axes.labelsize": 8.0,
+    "xtick.labelsize": 7.5,
+    "ytick.labelsize": 7.5,
+    "legend.fontsize": 7.0,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "svg.hashsalt": "gaitlab",  # stable element ids: the same data gives the same SVG
+}
+
+
+@dataclass(frozen=True)
+class SideCurve:
+    """Mean and SD of one variable for one side over the gait cycle (shape (n,) each)."""
+
+    pct: np.ndarray
+    mean: np.ndarray
+    sd: np.ndarray
+    n_cycles: int
+
+
+@dataclass(frozen=True)
+class Overlay:
+    """An earlier session's mean curves, drawn thin and dashed for comparison."""
+
+    label: str
+    curves: dict[str, SideCurve]
+
+
+def _svg(fig: Figure) -> str:
+    buf = io.StringIO()
+    fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
+    plt.close(fig)
+    text = buf.getvalue()
+    # Drop the XML prolog and DOCTYPE (the SVG is inlined into HTML) and the fixed size, so
+    # the figure scales to its container in the browser and in the PDF.
+    start = text.find("<svg")
+    text = text[start:]
+    text = re.sub(r'<svg([^>]*?) width="[^"]*" height="[^"]*"', r"<svg\1", text, count=1)
+    return text
+
+
+def curves_from_table(curves: pd.DataFrame | None, variable: str) -> dict[str, SideCurve]:
+    """Extract one variable's per-side curves from a ``curves.csv`` table."""
+    if curves is None:
+        return {}
+    out = {}
+    rows = curves[curves["variable"] == variable]
+    for side in ("left", "right"):
+        part = rows[rows["side"] == side].sort_values("pct")
+        if part.empty:
+            continue
+        mean = part["mean"].to_numpy(dtype=np.float64)
+        if not np.isfinite(mean).any():
+            continue
+        n = part["n_cycles"].to_numpy(dtype=np.float64)
+        out[side] = SideCurve(
+            pct=part["pct"].to_numpy(dtype=np.float64),
+            mean=mean,
+            sd=np.nan_to_num(part["sd"].to_numpy(dtype=np.float64), nan=0.0),
+            n_cycles=int(np.nanmax(n)) if np.isfinite(n).any() else 0,
+        )
+    return out
+
+
+def curve_figure(
+    variable: str,
+    sides: dict[str, SideCurve],
+    /,
+    *,
+    norm: CurveNorm | None = None,
+    toe_off_pct: dict[str, float] | None = None,
+    overlays: Sequence[Overlay] = (),
+    unit: str = "°",
+) -> str:
+    """One kinematic variable over the gait cycle: mean ± 1 SD per side, band, toe-off.
+
+    Parameters
+    ----------
+    variable : str
+        Curve variable name (``curves.csv``).
+    sides : dict of side to SideCurve
+        This session's curves.
+    norm : CurveNorm, optional
+        Normative mean ± 1 SD, drawn as a grey band behind the curves.
+    toe_off_pct : dict of side to float, optional
+        Mean toe-off of each side, % of the cycle, drawn as a vertical line in the side colour.
+    overlays : sequence of Overlay
+        Earlier sessions' means (dashed; the darker the more recent).
+
+    Returns
+    -------
+    str
+        SVG markup.
+    """
+    with plt.rc_context(_RC):  # type: ignore[arg-type]
+        fig, ax = plt.subplots(figsize=(3.55, 2.3), layout="constrained")
+        if norm is not None:
+            band_pct = np.arange(101, dtype=np.float64)
+            m, s = norm.on(band_pct)
+            ax.fill_between(band_pct, m - s, m + s, color=NORM_COLOUR, alpha=0.35, lw=0,
+                            label="norm ± 1 SD")
+        for side in ("left", "right"):
+            if side not in sides:
+                continue
+            c = sides[side]
+            colour = SIDE_COLOURS[side]
+            ax.fill_between(c.pct, c.mean - c.sd, c.mean + c.sd, color=colour, alpha=0.18, lw=0)
+            ax.plot(c.pct, c.mean, color=colour, lw=1.4,
+                    label=f"{SIDE_LABELS[side]} (n = {c.n_cycles})")
+        for i, overlay in enumerate(overlays):
+            dash = OVERLAY_DASHES[i % 3]
+            for side in ("left", "right"):
+                if side in overlay.curves:
+                    c = overlay.curves[side]
+                    ax.plot(c.pct, c.mean, color=SIDE_COLOURS[side], lw=0.9, ls=dash, alpha=0.8,
+                            label=f"{SIDE_LABELS[side][0]}, {overlay.label}")
+        for side, pct in (toe_off_pct or {}).items():
+            if side in SIDE_COLOURS and np.isfinite(pct):
+                ax.axvline(pct, color=SIDE_COLOURS[side], lw=0.8, ls=(0, (2, 2)))
+        ax.set_xlim(0, 100)
+        ax.set_xticks([0, 20, 40, 60, 80, 100])
+        ax.set_xlabel("gait cycle (%)")
+        ax.set_ylabel(f"angle ({unit})")
+        ax.set_title(CURVE_TITLES.get(variable, variable), loc="left")
+        ax.axhline(0.0, color="#444444", lw=0.4)
+        ax.grid(True, color="#e6e6e6", lw=0.5)
+        return _svg(fig)
+
+
+
+def curve_legend(*, norm_label: str | None, overlay_labels: Sequence[str] = ()) -> str:
+    """The legend shared by all curve figures (drawn once above them), as SVG."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles: list[Line2D | Patch] = [
+        Line2D([], [], color=SIDE_COLOURS["left"], lw=1.6, label="Left mean ± 1 SD"),
+        Line2D([], [], color=SIDE_COLOURS["right"], lw=1.6, label="Right mean ± 1 SD"),
+        Line2D([], [], color="#555555", lw=0.9, ls=(0, (2, 2)), label="toe-off (side colour)"),
+    ]
+    if norm_label:
+        handles.append(Patch(color=NORM_COLOUR, alpha=0.35, label=norm_label))
+    for i, label in enumerate(overlay_labels):
+        handles.append(Line2D([], [], color="#333333", lw=0.9, ls=OVERLAY_DASHES[i % 3],
+                              label=label))
+    with plt.rc_context(_RC):  # type: ignore[arg-type]
+        fig = plt.figure(figsize=(7.2, 0.32 * (1 + (len(handles) - 1) // 4)))
+        fig.legend(handles=handles, loc="center", ncols=4, frameon=False, fontsize=7.5)
+        return _svg(fig)
+
+
+def _decimate(t: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Bin a long signal to at most ``max_points`` means (keeps the SVG small; NaN bins stay)."""
+    if len(t) <= max_points:
+        return t, y
+    edges = np.linspace(0, len(t), max_points + 1).astype(int)
+    tb = np.array([t[a:b].mean() for a, b in itertools.pairwise(edges)])
+    with np.errstate(all="ignore"):
+        yb = np.array(
+            [np.nanmean(y[a:b]) if np.isfinite(y[a:b]).any() else np.nan
+             for a, b in itertools.pairwise(edges)]
+        )
+    return tb, yb
+
+
+def trunk_figure(
+    *,
+    cycles: pd.DataFrame,
+    signal: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> str | None:
+    """Trunk inclination over the session: per cycle (points) and, when given, continuously.
+
+    Parameters
+    ----------
+    cycles : DataFrame
+        ``cycles.csv`` rows (valid ones are drawn filled, invalid hollow).
+    signal : (time_s, sagittal_deg, frontal_deg), optional
+        Continuous inclination, each shape (n_frames,).
+
+    Returns
+    -------
+    str or None
+        SVG markup, or None when there is nothing to draw.
+    """
+    cols = [("trunk_inclination_sagittal_deg", "sagittal (+ forward)", "#009E73"),
+            ("trunk_inclination_frontal_deg", "frontal", "#CC79A7")]
+    have = [c for c in cols if c[0] in cycles and cycles[c[0]].notna().any()]
+    if not have and signal is None:
+        return None
+    with plt.rc_context(_RC):  # type: ignore[arg-type]
+        fig, ax = plt.subplots(figsize=(7.2, 2.1), layout="constrained")
+        if signal is not None:
+            t, sag, fro = signal
+            for y, (_, label, colour) in zip((sag, fro), cols, strict=True):
+                tb, yb = _decimate(t, y, 1500)
+                ax.plot(tb, yb, color=colour, lw=0.7, alpha=0.55, label=f"{label}, per frame")
+        mid = 0.5 * (cycles["start_s"] + cycles["end_s"]) if not cycles.empty else None
+        for k, (col, label, colour) in enumerate(have):
+            assert mid is not None
+            valid = cycles["valid"].to_numpy(bool)
+            y = cycles[col].to_numpy(dtype=np.float64)
+            ax.plot(mid[valid], y[valid], "o", ms=2.2, color=colour,
+                    label=f"{label}, cycle mean")
+            if (~valid).any():
+                ax.plot(mid[~valid], y[~valid], "o", ms=2.2, mfc="none", color=colour, mew=0.6,
+                        label="hollow: invalid cycle" if k == 0 else None)
+        ax.set_xlabel("time in session (s)")
+        ax.set_ylabel("inclination (°)")
+        ax.axhline(0.0, color="#444444", lw=0.4)
+        ax.grid(True, color="#e6e6e6", lw=0.5)
+        fig.legend(loc="outside upper center", frameon=False, ncols=4)
+        return _svg(fig)
+
+
+def timeline_figure(
+    *, events: pd.DataFrame | None, cycles: pd.DataFrame, duration_s: float | None
+) -> str | None:
+    """Gait events over the session, one lane per side; invalid cycles shaded.
+
+    Returns
+    -------
+    str or None
+        SVG markup, or None when the session has neither events nor cycles.
+    """
+    if (events is None or events.empty) and cycles.empty:
+        return None
+    with plt.rc_context(_RC):  # type: ignore[arg-type]
+        fig, ax = plt.subplots(figsize=(7.2, 1.55), layout="constrained")
+        lanes = {"left": 1.0, "right": 0.0}
+        for side, y in lanes.items():
+            rows = cycles[(cycles["side"] == side) & ~cycles["valid"]]
+            for start, end in zip(rows["start_s"], rows["end_s"], strict=True):
+                ax.axvspan(start, end, ymin=(y + 0.05) / 2.0, ymax=(y + 0.95) / 2.0,
+                           color="#bbbbbb", alpha=0.6, lw=0)
+            if events is not None and not events.empty:
+                ev = events[events["side"] == side]
+                hs = ev[ev["kind"] == "heel_strike"]["time_s"].to_numpy(dtype=np.float64)
+                to = ev[ev["kind"] == "toe_off"]["time_s"].to_numpy(dtype=np.float64)
+                ax.vlines(hs, y + 0.1, y + 0.9, color=SIDE_COLOURS[side], lw=0.6)
+                ax.vlines(to, y + 0.3, y + 0.7, color=SIDE_COLOURS[side], lw=0.6, alpha=0.6)
+        ax.set_yticks([0.5, 1.5], ["Right", "Left"])
+        ax.set_ylim(0, 2)
+        if duration_s:
+            ax.set_xlim(0, duration_s)
+        ax.set_xlabel("time in session (s) — tall ticks: heel strike, short: toe-off, "
+                      "grey: invalid cycle")
+        ax.spines["left"].set_visible(False)
+        ax.tick_params(axis="y", length=0)
+        return _svg(fig)

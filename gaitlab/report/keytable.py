@@ -1,0 +1,176 @@
+"""The headline parameters of the report's key table, computed from ``cycles.csv``.
+
+Every number in the key table is the mean (± SD, n) of one column of ``cycles.csv`` over the
+valid cycles, per side or over both sides, converted to the display unit at the very end; the
+table's numbers are therefore the cycles table's numbers, nothing re-derived.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from gaitlab.report.norms import Norms, ParameterNorm
+
+
+@dataclass(frozen=True)
+class KeyParameter:
+    """A row of the key table.
+
+    Attributes
+    ----------
+    column : str
+        Column of ``cycles.csv`` (SI units).
+    label : str
+        What the physician reads.
+    per_side : bool
+        One value per side (with symmetry) or one over both sides.
+    unit : str
+        Display unit; ``scale`` converts the SI value into it.
+    decimals : int
+        Decimals shown.
+    """
+
+    column: str
+    label: str
+    per_side: bool
+    unit: str
+    scale: float = 1.0
+    decimals: int = 1
+
+
+KEY_PARAMETERS: tuple[KeyParameter, ...] = (
+    KeyParameter("speed_m_s", "Walking speed", False, "m/s", 1.0, 2),
+    KeyParameter("cadence_steps_per_min", "Cadence", False, "steps/min", 1.0, 1),
+    KeyParameter("step_length_m", "Step length", True, "cm", 100.0, 1),
+    KeyParameter("stance_pct", "Stance", True, "% cycle", 1.0, 1),
+    KeyParameter("double_support_pct", "Double support", False, "% cycle", 1.0, 1),
+    KeyParameter("step_width_m", "Step width", False, "cm", 100.0, 1),
+    KeyParameter("knee_rom_deg", "Knee range of motion", True, "°", 1.0, 1),
+    KeyParameter(
+        "trunk_inclination_sagittal_deg", "Trunk inclination, sagittal (+ forward)", False, "°",
+        1.0, 1,
+    ),
+)
+"""The headline parameters, in the order of the key table (issue 6)."""
+
+
+@dataclass(frozen=True)
+class Stat:
+    """Mean, SD and count of one parameter over valid cycles, in SI units."""
+
+    mean: float
+    sd: float
+    n: int
+
+    @property
+    def available(self) -> bool:
+        """Whether there is at least one finite value."""
+        return self.n > 0 and math.isfinite(self.mean)
+
+
+def stat(valid: pd.DataFrame, column: str, side: str | None = None) -> Stat:
+    """Mean, SD (ddof 1; 0 for one cycle) and n of ``column`` over ``valid`` rows of one side."""
+    if column not in valid:
+        return Stat(math.nan, math.nan, 0)
+    rows = valid if side is None else valid[valid["side"] == side]
+    values = rows[column].to_numpy(dtype=np.float64)
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return Stat(math.nan, math.nan, 0)
+    sd = float(values.std(ddof=1)) if values.size > 1 else 0.0
+    return Stat(float(values.mean()), sd, int(values.size))
+
+
+def symmetry_index_pct(left: float, right: float) -> float:
+    """Symmetry index, %: 100·(L − R) / (½(L + R)) (Robinson et al. 1987); 0 = symmetric.
+
+    NaN when either side is missing or the mean of the two is zero.
+    """
+    denom = 0.5 * (left + right)
+    if not (math.isfinite(left) and math.isfinite(right)) or denom == 0:
+        return math.nan
+    return 100.0 * (left - right) / denom
+
+
+def fmt(value: float | None, decimals: int, *, signed: bool = False) -> str:
+    """Format a number with fixed decimals; an en dash-free "n/a" when missing."""
+    if value is None or not math.isfinite(value):
+        return "n/a"
+    text = f"{value:+.{decimals}f}" if signed else f"{value:.{decimals}f}"
+    return text.replace("-", "−")
+
+
+@dataclass(frozen=True)
+class KeyValue:
+    """One displayed value of the key table with its flag against the normal range."""
+
+    side: str  # "left", "right" or "both"
+    stat: Stat
+    display: str
+    sd_display: str
+    outside: bool
+
+
+@dataclass(frozen=True)
+class KeyRow:
+    """A row of the key table, ready for the template."""
+
+    param: KeyParameter
+    values: tuple[KeyValue, ...]
+    norm: ParameterNorm | None
+    range_display: str
+    range_source: str
+    symmetry_display: str
+    symmetry_index: float
+
+    @property
+    def any_outside(self) -> bool:
+        """Whether any of the row's values is outside the normal range."""
+        return any(v.outside for v in self.values)
+
+
+def key_rows(valid: pd.DataFrame, norms: Norms | None) -> list[KeyRow]:
+    """Build the key table from the valid cycles and the norms' parameter ranges."""
+    rows = []
+    for p in KEY_PARAMETERS:
+        norm = norms.parameters.get(p.column) if norms is not None else None
+        sides = ("left", "right") if p.per_side else ("both",)
+        values = []
+        for side in sides:
+            s = stat(valid, p.column, None if side == "both" else side)
+            outside = bool(norm is not None and s.available and not norm.contains(s.mean))
+            values.append(
+                KeyValue(
+                    side=side,
+                    stat=s,
+                    display=fmt(s.mean * p.scale, p.decimals),
+                    sd_display=fmt(s.sd * p.scale, p.decimals),
+                    outside=outside,
+                )
+            )
+        if norm is not None:
+            range_display = (
+                f"{fmt(norm.low * p.scale, p.decimals)}–{fmt(norm.high * p.scale, p.decimals)}"
+            )
+            range_source = norm.source or "norms file"
+        else:
+            range_display, range_source = "not available", ""
+        si = math.nan
+        if p.per_side:
+            si = symmetry_index_pct(values[0].stat.mean, values[1].stat.mean)
+        rows.append(
+            KeyRow(
+                param=p,
+                values=tuple(values),
+                norm=norm,
+                range_display=range_display,
+                range_source=range_source,
+                symmetry_display=fmt(si, 1, signed=True) if p.per_side else "",
+                symmetry_index=si,
+            )
+        )
+    return rows

@@ -1,0 +1,689 @@
+"""The physician's report: one template, a self-contained HTML page and a PDF made from it.
+
+The PDF is the same HTML printed by WeasyPrint.
+:func:`build_context` turns a session folder into plain display values (every number already
+formatted with its unit), :func:`render_html` fills the template, :func:`render_pdf` prints
+that same HTML, and :func:`write_report` writes both atomically.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import logging
+import math
+import os
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import jinja2
+import numpy as np
+
+from gaitlab.errors import OutputError, ReportError
+from gaitlab.io.atomic import atomic_path, check_output_path
+from gaitlab.report import anonymize as anon
+from gaitlab.report import figures
+from gaitlab.report.compare import change_table, interval_days, order_earlier
+from gaitlab.report.keytable import KEY_PARAMETERS, fmt, key_rows, stat
+from gaitlab.report.norms import (
+    CURVE_VARIABLES,
+    PARAMETER_UNITS,
+    Norms,
+    load_norms,
+    readable_by_all,
+)
+from gaitlab.report.session import Session, load_session
+
+log = logging.getLogger(__name__)
+
+TEMPLATES_ENV = "GAITLAB_REPORT_TEMPLATES"
+"""Environment variable naming a folder of templates that override the packaged ones."""
+TEMPLATE_NAME = "report.html.j2"
+
+# What makes a report "built on poor data" (stated in a banner at the top of the report).
+MIN_VALID_CYCLES_PER_SIDE = 3
+MIN_VALID_FRACTION = 0.5
+MAX_DROPPED_FRACTION = 0.10
+MIN_MEAN_CONF = 0.5
+
+DETAIL_COLUMNS: tuple[tuple[str, str, str, float, int], ...] = (
+    # (cycles.csv column, header, unit, scale, decimals)
+    ("start_s", "Start", "s", 1.0, 2),
+    ("stride_time_s", "Stride time", "s", 1.0, 3),
+    ("cadence_steps_per_min", "Cadence", "steps/min", 1.0, 1),
+    ("stance_pct", "Stance", "%", 1.0, 1),
+    ("double_support_pct", "Double support", "%", 1.0, 1),
+    ("step_length_m", "Step length", "cm", 100.0, 1),
+    ("stride_length_m", "Stride length", "cm", 100.0, 1),
+    ("step_width_m", "Step width", "cm", 100.0, 1),
+    ("speed_m_s", "Speed", "m/s", 1.0, 2),
+    ("knee_rom_deg", "Knee ROM", "°", 1.0, 1),
+    ("hip_rom_deg", "Hip ROM", "°", 1.0, 1),
+    ("trunk_inclination_sagittal_deg", "Trunk sag.", "°", 1.0, 1),
+    ("mean_conf", "Conf.", "", 1.0, 2),
+)
+"""Columns of the per-cycle detail table."""
+
+SUMMARY_PARAMETERS: tuple[tuple[str, str, str, float, int], ...] = (
+    ("stride_time_s", "Stride time", "s", 1.0, 3),
+    ("step_time_s", "Step time", "s", 1.0, 3),
+    ("cadence_steps_per_min", "Cadence", "steps/min", 1.0, 1),
+    ("stance_pct", "Stance", "% cycle", 1.0, 1),
+    ("swing_pct", "Swing", "% cycle", 1.0, 1),
+    ("double_support_pct", "Double support", "% cycle", 1.0, 1),
+    ("single_support_pct", "Single support", "% cycle", 1.0, 1),
+    ("step_length_m", "Step length", "cm", 100.0, 1),
+    ("stride_length_m", "Stride length", "cm", 100.0, 1),
+    ("step_width_m", "Step width", "cm", 100.0, 1),
+    ("speed_m_s", "Speed", "m/s", 1.0, 2),
+    ("knee_rom_deg", "Knee ROM", "°", 1.0, 1),
+    ("knee_flexion_max_deg", "Peak knee flexion", "°", 1.0, 1),
+    ("knee_flexion_max_timing_pct", "Timing of peak knee flexion", "% cycle", 1.0, 1),
+    ("hip_rom_deg", "Hip ROM", "°", 1.0, 1),
+    ("ankle_rom_deg", "Ankle ROM", "°", 1.0, 1),
+    ("pelvic_obliquity_rom_deg", "Pelvic obliquity ROM", "°", 1.0, 1),
+    ("trunk_inclination_sagittal_deg", "Trunk inclination, sagittal", "°", 1.0, 1),
+    ("trunk_inclination_frontal_deg", "Trunk inclination, frontal", "°", 1.0, 1),
+    ("shoulder_flexion_rom_deg", "Shoulder flexion ROM", "°", 1.0, 1),
+    ("elbow_flexion_rom_deg", "Elbow flexion ROM", "°", 1.0, 1),
+)
+"""Rows of the per-side spatio-temporal detail table."""
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    """What :func:`write_report` wrote."""
+
+    html_path: Path | None
+    pdf_path: Path | None
+    pseudonym: str | None = None
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+
+# --- helpers ------------------------------------------------------------------------------
+
+
+def _duration(seconds: float | None) -> str:
+    if seconds is None or not math.isfinite(seconds):
+        return "not available"
+    total = round(seconds)
+    minutes, secs = divmod(total, 60)
+    return f"{minutes} min {secs:02d} s" if minutes else f"{seconds:.1f} s"
+
+
+def _num(value: Any) -> float | None:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    return float(value) if math.isfinite(value) else None
+
+
+def _models(run: dict[str, Any]) -> list[dict[str, str]]:
+    models = run.get("models")
+    if not isinstance(models, list):
+        return []
+    out = []
+    for m in models:
+        if not isinstance(m, dict):
+            continue
+        sha = str(m.get("sha256") or "")
+        out.append({
+            "name": str(m.get("name") or "unnamed"),
+            "version": str(m.get("version") or "not available"),
+            "sha256": sha[:12] if sha else "not available",
+            "training_data": str(m.get("training_data") or "not stated"),
+        })
+    return out
+
+
+def _warnings(session: Session) -> list[str]:
+    seen: dict[str, None] = {}
+    for src in (session.run.get("warnings"), session.summary.get("warnings")):
+        if isinstance(src, list):
+            for w in src:
+                seen.setdefault(str(w), None)
+    return list(seen)
+
+
+def _quality(session: Session) -> dict[str, Any]:
+    cycles = session.cycles
+    run = session.run
+    sets_doc = run.get("frame_sets")
+    sets: dict[str, Any] = sets_doc if isinstance(sets_doc, dict) else {}
+    analysed = _num(sets.get("analysed"))
+    dropped = _num(sets.get("dropped"))
+    unmatched = _num(sets.get("unmatched"))
+    conf = _num(run.get("mean_conf"))
+    conf_source = "run.json"
+    if conf is None and "mean_conf" in cycles and cycles["mean_conf"].notna().any():
+        conf = float(cycles["mean_conf"].mean())
+        conf_source = "mean over cycles"
+    per_side = {}
+    for side in ("left", "right"):
+        rows = cycles[cycles["side"] == side]
+        per_side[side] = {"valid": int(rows["valid"].sum()), "total": len(rows)}
+    reasons: Counter[str] = Counter()
+    if "invalid_reason" in cycles:
+        for reason in cycles.loc[~cycles["valid"], "invalid_reason"]:
+            for part in str(reason).split(";"):
+                part = part.strip()
+                reasons[part or "no reason given"] += 1
+    else:
+        reasons.update({"no reason given": int((~cycles["valid"]).sum())})
+    n_valid = int(cycles["valid"].sum())
+    n_total = len(cycles)
+    poor: list[str] = []
+    if n_valid == 0:
+        poor.append(
+            "No valid gait cycle in this session: no parameter, curve or normal-range comparison "
+            "can be reported."
+        )
+    else:
+        for side in ("left", "right"):
+            if per_side[side]["valid"] < MIN_VALID_CYCLES_PER_SIDE:
+                poor.append(
+                    f"Only {per_side[side]['valid']} valid {side} cycle(s) (fewer than "
+                    f"{MIN_VALID_CYCLES_PER_SIDE}): {side} values are unreliable."
+                )
+        if n_total and n_valid / n_total < MIN_VALID_FRACTION:
+            poor.append(
+                f"Only {n_valid} of {n_total} cycles ({100 * n_valid / n_total:.0f} %) are valid."
+            )
+    if analysed is not None and dropped is not None and analysed + dropped > 0:
+        frac = dropped / (analysed + dropped)
+        if frac > MAX_DROPPED_FRACTION:
+            poor.append(
+                f"{100 * frac:.0f} % of the frame sets were dropped (more than "
+                f"{100 * MAX_DROPPED_FRACTION:.0f} %)."
+            )
+    if conf is not None and conf < MIN_MEAN_CONF:
+        poor.append(f"Mean keypoint confidence is low ({conf:.2f}, below {MIN_MEAN_CONF:.2f}).")
+    return {
+        "analysed": fmt(analysed, 0) if analysed is not None else "not available",
+        "dropped": fmt(dropped, 0) if dropped is not None else "not available",
+        "unmatched": fmt(unmatched, 0) if unmatched is not None else "not available",
+        "mean_conf": fmt(conf, 2) if conf is not None else "not available",
+        "mean_conf_source": conf_source if conf is not None else "",
+        "per_side": per_side,
+        "n_valid": n_valid,
+        "n_total": n_total,
+        "reasons": sorted(reasons.items(), key=lambda kv: (-kv[1], kv[0])),
+        "warnings": _warnings(session),
+        "poor": poor,
+    }
+
+
+def _side_summary(session: Session) -> list[dict[str, Any]]:
+    valid = session.valid_cycles
+    rows = []
+    for column, label, unit, scale, dec in SUMMARY_PARAMETERS:
+        if column not in session.cycles:
+            continue
+        cells = []
+        for side in ("left", "right"):
+            s = stat(valid, column, side)
+            cv = 100 * s.sd / abs(s.mean) if s.available and s.mean != 0 and s.n > 1 else math.nan
+            cells.append({
+                "mean": fmt(s.mean * scale, dec),
+                "sd": fmt(s.sd * scale, dec),
+                "cv": fmt(cv, 1),
+                "n": s.n,
+            })
+        rows.append({"label": label, "unit": unit, "cells": cells})
+    return rows
+
+
+def _detail_rows(session: Session, scrub: Any) -> tuple[list[dict[str, Any]], list[Any]]:
+    cycles = session.cycles.sort_values(["start_s", "side"], kind="stable")
+    cols = [c for c in DETAIL_COLUMNS if c[0] in cycles]
+    arrays = {c[0]: cycles[c[0]].to_numpy(dtype=np.float64) for c in cols}
+    sides = cycles["side"].to_numpy()
+    numbers = cycles["cycle"].to_numpy()
+    valid = cycles["valid"].to_numpy(bool)
+    reason = (
+        cycles["invalid_reason"].to_numpy() if "invalid_reason" in cycles else [""] * len(cycles)
+    )
+    out = []
+    for i in range(len(cycles)):
+        out.append({
+            "side": "L" if sides[i] == "left" else "R",
+            "cycle": str(numbers[i]),
+            "values": [fmt(arrays[c[0]][i] * c[3], c[4]) for c in cols],
+            "valid": bool(valid[i]),
+            "reason": "" if valid[i] else scrub(str(reason[i]) or "no reason given"),
+        })
+    return out, cols
+
+
+def _toe_off(session: Session) -> dict[str, float]:
+    out = {}
+    for side in ("left", "right"):
+        s = stat(session.valid_cycles, "stance_pct", side)
+        if s.available:
+            out[side] = s.mean
+    return out
+
+
+def _load_templates(templates_dir: Path | str | None) -> jinja2.Environment:
+    loaders: list[jinja2.BaseLoader] = []
+    folder = templates_dir or os.environ.get(TEMPLATES_ENV)
+    if folder:
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise ReportError(f"report templates folder {folder} not found")
+        loaders.append(jinja2.FileSystemLoader(str(folder)))
+    loaders.append(jinja2.PackageLoader("gaitlab.report", "templates"))
+    env = jinja2.Environment(
+        loader=jinja2.ChoiceLoader(loaders),
+        autoescape=True,
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+    return env
+
+
+# --- context ------------------------------------------------------------------------------
+
+
+def build_context(
+    session: Session,
+    /,
+    *,
+    norms: Norms | None = None,
+    norms_requested: str | None = None,
+    earlier: Sequence[Session] = (),
+    anonymize: bool = False,
+    pseudonym_key: str | None = None,
+    trunk_signal: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> dict[str, Any]:
+    """Everything the template shows, as display strings and SVG markup.
+
+    Parameters
+    ----------
+    session : Session
+        The session to report.
+    norms : Norms, optional
+        Normative bands and parameter ranges; none shown when None.
+    norms_requested : str, optional
+        What the user asked for (for the note when norms is None).
+    earlier : sequence of Session
+        Earlier sessions to compare with.
+    anonymize : bool
+        Replace the patient identifier by a pseudonym and remove every identifying text.
+    pseudonym_key : str, optional
+        Secret for stable pseudonyms (see :func:`gaitlab.report.anonymize.pseudonym`).
+    trunk_signal : (time_s, sagittal_deg, frontal_deg), optional
+        Continuous trunk inclination for the over-time plot.
+    """
+    from gaitlab import __version__
+
+    info = session.session_info
+    earlier = order_earlier(earlier)
+    secrets: list[str] = []
+    pseudonym = None
+    if anonymize:
+        secrets = anon.identifying_strings(
+            patient_ids=[session.patient_id, *(e.patient_id for e in earlier)],
+            paths=[
+                info.get("path"),
+                str(session.folder.resolve()),
+                *(e.session_info.get("path") for e in earlier),
+                *(str(e.folder.resolve()) for e in earlier),
+            ],
+            dates=[session.session_date, *(e.session_date for e in earlier)],
+        )
+        pseudonym = anon.pseudonym(session.patient_id, key=pseudonym_key)
+
+    def scrub(text: str) -> str:
+        return anon.scrub_text(text, secrets) if anonymize else text
+
+    protocol_doc = info.get("protocol")
+    protocol: dict[str, Any] = protocol_doc if isinstance(protocol_doc, dict) else {}
+    speed = _num(protocol.get("speed_m_s"))
+    header = {
+        "patient_label": "Pseudonym" if anonymize else "Patient",
+        "patient": pseudonym if anonymize else (session.patient_id or "not available"),
+        "session_date": (
+            "withheld (anonymized)" if anonymize else (session.session_date or "not available")
+        ),
+        "duration": _duration(session.duration_s),
+        "protocol_speed": f"{fmt(speed, 2)} m/s" if speed is not None else "not available",
+        "protocol_path": scrub(str(protocol.get("path") or "not available")),
+        "walker": scrub(str(session.run.get("walker") or "not recorded")),
+        "analysis_version": scrub(str(session.run.get("gaitlab_version") or "not available")),
+        "report_version": __version__,
+        "models": [{k: scrub(v) for k, v in m.items()} for m in _models(session.run)],
+        "recording": None if anonymize else (str(info.get("path")) if info.get("path") else None),
+        "folder": None if anonymize else str(session.folder),
+    }
+    quality = _quality(session)
+    quality["warnings"] = [scrub(w) for w in quality["warnings"]]
+    quality["reasons"] = [(scrub(r), n) for r, n in quality["reasons"]]
+    valid = session.valid_cycles
+    has_valid = not valid.empty
+
+    # Norms: name the population, or say why there is no band.
+    if norms is None:
+        norms_note = (
+            "No normative reference was selected, so the curves have no band and the key table no "
+            "normal ranges. Pass a norms file (`--norms`): ideally one built from your lab's own "
+            "healthy walker sessions with `gaitlab norms build`."
+            if not norms_requested
+            else f"Norms {norms_requested} not used."
+        )
+        norms_info = None
+    else:
+        norms_note = ""
+        norms_info = {
+            "population": norms.population,
+            "source": norms.source,
+            "licence": norms.licence,
+            "attribution": norms.attribution,
+            "method": norms.method,
+            "n": (
+                f"{norms.n_sessions} sessions" + (
+                    f", {norms.n_subjects} subjects" if norms.n_subjects else ""
+                ) if norms.n_sessions else ""
+            ),
+            "notes": list(norms.notes),
+            "file": "" if anonymize else Path(norms.path).name,
+        }
+
+    rows = key_rows(valid, norms) if has_valid else []
+    key_params_without_range = [r.param.label for r in rows if r.norm is None]
+
+    # Curves.
+    overlays = []
+    for i, e in enumerate(earlier):
+        days = interval_days(e, session)
+        label = (
+            f"{days} d earlier" if days is not None and anonymize
+            else (e.session_date or f"earlier {i + 1}") if not anonymize
+            else f"earlier {i + 1}"
+        )
+        overlays.append((label, e))
+    toe_off = _toe_off(session)
+    curve_items = []
+    missing_band = []
+    for variable in CURVE_VARIABLES:
+        sides = figures.curves_from_table(session.curves, variable) if has_valid else {}
+        band = norms.curves.get(variable) if norms is not None else None
+        if norms is not None and band is None:
+            missing_band.append(figures.CURVE_TITLES.get(variable, variable))
+        if not sides:
+            curve_items.append({
+                "variable": variable,
+                "title": figures.CURVE_TITLES.get(variable, variable),
+                "svg": None,
+                "note": "not available: no valid cycle with this angle"
+                if session.curves is not None or not has_valid
+                else "not available: the session has no curves.csv",
+            })
+            continue
+        ov = [
+            figures.Overlay(label, figures.curves_from_table(e.curves, variable))
+            for label, e in overlays
+            if not e.valid_cycles.empty
+        ]
+        svg = figures.curve_figure(variable, sides, norm=band, toe_off_pct=toe_off, overlays=ov)
+        curve_items.append({
+            "variable": variable,
+            "title": figures.CURVE_TITLES.get(variable, variable),
+            "svg": svg,
+            "note": (
+                "" if norms is None
+                else "band: " + norms.population if band is not None
+                else "no band: the norms file has no data for this variable"
+            ),
+        })
+
+    curve_legend = figures.curve_legend(
+        norm_label=("norm mean ± 1 SD" if norms is not None else None),
+        overlay_labels=[f"earlier: {label}" for label, e in overlays if not e.valid_cycles.empty],
+    ) if has_valid else None
+
+    # Compare.
+    comparison = None
+    if earlier:
+        latest = earlier[-1]
+        changes = change_table(latest, session)
+        cols = []
+        for (label, e) in overlays:
+            cols.append({
+                "label": label,
+                "values": {
+                    (c.param.column, c.side): fmt(
+                        stat(e.valid_cycles, c.param.column, None if c.side == "both" else c.side)
+                        .mean * c.param.scale, c.param.decimals,
+                    )
+                    for c in changes
+                },
+                "n_valid": len(e.valid_cycles),
+            })
+        comparison = {
+            "against": overlays[-1][0],
+            "sessions": cols,
+            "rows": [
+                {**c.row(), "key": (c.param.column, c.side)} for c in changes
+            ],
+            "n_beyond": sum(1 for c in changes if c.beyond_variability),
+        }
+
+    # Figures over the session.
+    trunk_svg = figures.trunk_figure(cycles=session.cycles, signal=trunk_signal)
+    timeline_svg = figures.timeline_figure(
+        events=session.events, cycles=session.cycles, duration_s=session.duration_s
+    )
+    detail_rows, detail_cols = _detail_rows(session, scrub)
+
+    filt = session.run.get("filter")
+    filter_text = (
+        ", ".join(f"{k} = {v}" for k, v in filt.items()) if isinstance(filt, dict) and filt
+        else str(filt) if filt else "not available"
+    )
+    speed_source = session.summary.get("speed_source")
+    title_id = pseudonym if anonymize else (session.patient_id or "")
+    return {
+        "title": "Gait analysis report" + (f" — {title_id}" if title_id else ""),
+        "generated": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "anonymized": anonymize,
+        "header": header,
+        "quality": quality,
+        "poor": quality["poor"],
+        "has_valid": has_valid,
+        "key_rows": rows,
+        "key_params_without_range": key_params_without_range,
+        "speed_source": scrub(str(speed_source)) if speed_source else "",
+        "norms": norms_info,
+        "norms_note": norms_note,
+        "missing_band": missing_band,
+        "curves": curve_items,
+        "curve_legend": curve_legend,
+        "toe_off": {s: fmt(v, 1) for s, v in toe_off.items()},
+        "comparison": comparison,
+        "side_summary": _side_summary(session) if has_valid else [],
+        "detail_cols": [{"header": c[1], "unit": c[2]} for c in detail_cols],
+        "detail_rows": detail_rows,
+        "trunk_svg": trunk_svg,
+        "timeline_svg": timeline_svg,
+        "method": {
+            "event_method": scrub(str(session.run.get("event_method") or "not available")),
+            "filter": scrub(filter_text),
+        },
+        "colours": figures.SIDE_COLOURS,
+    }
+
+
+# --- rendering ------------------------------------------------------------------------------
+
+
+def render_html(context: dict[str, Any], /, *, templates_dir: Path | str | None = None) -> str:
+    """Fill the report template with a context from :func:`build_context`."""
+    env = _load_templates(templates_dir)
+    try:
+        template = env.get_template(TEMPLATE_NAME)
+        return template.render(**context)
+    except jinja2.TemplateError as err:
+        raise ReportError(f"report template {TEMPLATE_NAME} failed: {err}") from err
+
+
+def _no_fetch(url: str, *args: Any, **kwargs: Any) -> dict[str, Any]:
+    # The report is self-contained: any URL in it is a template bug, and the report must not
+    # reach the network. WeasyPrint logs the refusal and leaves the resource out.
+    raise ReportError(f"the report refers to an external resource ({url[:60]}); it must not")
+
+
+def render_pdf(html: str, /) -> bytes:
+    """Print the report's HTML to PDF with WeasyPrint (A4, the template's print CSS)."""
+    try:
+        import weasyprint
+    except (ImportError, OSError) as err:  # OSError: Pango/HarfBuzz libraries missing
+        raise ReportError(
+            f"cannot make the PDF: WeasyPrint is not usable here ({err}); it needs Pango ≥ 1.44"
+        ) from err
+    logging.getLogger("weasyprint").setLevel(logging.ERROR)
+    logging.getLogger("fontTools").setLevel(logging.ERROR)
+    doc = weasyprint.HTML(string=html, base_url=None, url_fetcher=_no_fetch)
+    return bytes(doc.write_pdf())
+
+
+def _resolve_norms(norms: Norms | str | Path | None) -> tuple[Norms | None, str | None]:
+    if norms is None:
+        return None, None
+    if isinstance(norms, Norms):
+        return norms, norms.path or "given"
+    return load_norms(norms), str(norms)
+
+
+def write_report(
+    session_folder: Path | str,
+    /,
+    *,
+    out_dir: Path | str | None = None,
+    norms: Norms | str | Path | None = None,
+    compare: Sequence[Path | str] = (),
+    anonymize: bool = False,
+    pseudonym_key: str | None = None,
+    formats: Sequence[str] = ("html", "pdf"),
+    basename: str | None = None,
+    overwrite: bool = False,
+    templates_dir: Path | str | None = None,
+) -> ReportResult:
+    """Write ``report.html`` and ``report.pdf`` for a session folder.
+
+    Parameters
+    ----------
+    session_folder : Path
+        Folder written by ``gaitlab analyze`` (needs ``cycles.csv``; uses ``curves.csv``,
+        ``events.csv``, ``summary.json``, ``run.json`` and ``trajectories.csv`` when present).
+    out_dir : Path, optional
+        Where to write (default: the session folder).
+    norms : Norms, path or shipped name, optional
+        Normative reference (see :mod:`gaitlab.report.norms`). A path that does not exist is an
+        error; None means no bands and no ranges.
+    compare : sequence of Path
+        Earlier session folders to overlay and compare against.
+    anonymize : bool
+        Pseudonym instead of the patient identifier; no date, path or other identifying text.
+    pseudonym_key : str, optional
+        Secret for stable pseudonyms (default ``$GAITLAB_PSEUDONYM_KEY``; random without one).
+    formats : sequence of {"html", "pdf"}
+        Which outputs to write.
+    basename : str, optional
+        File name stem (default ``report``, or ``report_anonymized`` with ``anonymize``).
+    overwrite : bool
+        Replace existing reports.
+    templates_dir : Path, optional
+        Folder whose templates override the packaged ones (default ``$GAITLAB_REPORT_TEMPLATES``).
+
+    Returns
+    -------
+    ReportResult
+
+    Raises
+    ------
+    ReportError
+        Missing session tables, a missing or invalid norms file, a template error.
+    OutputError
+        An output exists without ``overwrite`` or cannot be written. Nothing is written then:
+        both files are rendered in memory first and each is renamed into place complete.
+    """
+    unknown = sorted(set(formats) - {"html", "pdf"})
+    if unknown or not formats:
+        raise ReportError(f"report formats must be html and/or pdf, got {list(formats)!r}")
+    folder = Path(session_folder)
+    out = Path(out_dir) if out_dir is not None else folder
+    stem = basename or ("report_anonymized" if anonymize else "report")
+    targets = {fmt_: out / f"{stem}.{fmt_}" for fmt_ in formats}
+    session = load_session(folder, trajectories=False)
+    norms_obj, requested = _resolve_norms(norms)
+    earlier = [load_session(p) for p in compare]
+    for path in targets.values():
+        check_output_path(path, overwrite=overwrite, what="report")
+    context = build_context(
+        session,
+        norms=norms_obj,
+        norms_requested=requested,
+        earlier=earlier,
+        anonymize=anonymize,
+        pseudonym_key=pseudonym_key,
+        trunk_signal=_trunk_signal(folder),
+    )
+    html = render_html(context, templates_dir=templates_dir)
+    pdf = render_pdf(html) if "pdf" in targets else None
+    try:
+        if "html" in targets:
+            with atomic_path(targets["html"]) as tmp:
+                tmp.write_text(html, encoding="utf-8")
+                readable_by_all(tmp)
+        if pdf is not None:
+            with atomic_path(targets["pdf"]) as tmp:
+                tmp.write_bytes(pdf)
+                readable_by_all(tmp)
+    except OSError as err:
+        raise OutputError(f"cannot write the report into {out}: {err.strerror or err}") from err
+    return ReportResult(
+        html_path=targets.get("html"),
+        pdf_path=targets.get("pdf"),
+        pseudonym=context["header"]["patient"] if anonymize else None,
+        notes=tuple(context["poor"]),
+    )
+
+
+def _trunk_signal(folder: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Continuous trunk inclination from ``trajectories.csv``, when the metrics engine offers it.
+
+    The inclination's definition belongs to the metrics engine (``gaitlab.gait``); the report
+    only plots what that engine computes, and falls back to the per-cycle values of
+    ``cycles.csv`` when the engine or the trajectories are not there.
+    """
+    path = folder / "trajectories.csv"
+    if not path.is_file():
+        return None
+    try:
+        from gaitlab.gait import trunk_inclination_deg  # type: ignore[attr-defined]
+    except ImportError:
+        return None
+    import pandas as pd
+
+    try:
+        table = pd.read_csv(path)
+        time_s = table["time_s"].to_numpy(dtype=np.float64)
+        sagittal, frontal = trunk_inclination_deg(table)
+    except (OSError, ValueError, KeyError) as err:
+        log.warning("no trunk-over-time plot: %s", err)
+        return None
+    return time_s, np.asarray(sagittal, dtype=np.float64), np.asarray(frontal, dtype=np.float64)
+
+
+__all__ = [
+    "KEY_PARAMETERS",
+    "PARAMETER_UNITS",
+    "ReportResult",
+    "build_context",
+    "render_html",
+    "render_pdf",
+    "write_report",
+]

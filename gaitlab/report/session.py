@@ -1,0 +1,179 @@
+"""Reading a session folder (what ``gaitlab analyze`` writes) for the report.
+
+Only ``cycles.csv`` is required. Everything else (``curves.csv``, ``events.csv``,
+``summary.json``, ``run.json``, ``trajectories.csv``) is optional: the report shows "not
+available" where a file or a field is missing rather than inventing it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from gaitlab.errors import ReportError
+
+CYCLE_ID_COLUMNS: tuple[str, ...] = ("side", "cycle")
+REQUIRED_CYCLE_COLUMNS: tuple[str, ...] = ("side", "cycle", "start_s", "end_s", "valid")
+CURVE_COLUMNS: tuple[str, ...] = ("variable", "side", "pct", "mean", "sd", "n_cycles")
+
+
+@dataclass
+class Session:
+    """The tables and metadata of one analysed session.
+
+    Attributes
+    ----------
+    folder : Path
+        The session folder.
+    cycles : DataFrame
+        ``cycles.csv``: one row per gait cycle, ``valid`` as bool.
+    curves : DataFrame or None
+        ``curves.csv`` (variable, side, pct, mean, sd, n_cycles).
+    events : DataFrame or None
+        ``events.csv`` (time_s, side, kind).
+    summary : dict
+        ``summary.json`` ({} when missing).
+    run : dict
+        ``run.json`` ({} when missing).
+    trajectories : DataFrame or None
+        ``trajectories.csv`` (trajectory layout), read only when asked for.
+    """
+
+    folder: Path
+    cycles: pd.DataFrame
+    curves: pd.DataFrame | None = None
+    events: pd.DataFrame | None = None
+    summary: dict[str, Any] = field(default_factory=dict)
+    run: dict[str, Any] = field(default_factory=dict)
+    trajectories: pd.DataFrame | None = None
+
+    @property
+    def valid_cycles(self) -> pd.DataFrame:
+        """The rows of ``cycles`` flagged valid."""
+        return self.cycles[self.cycles["valid"]]
+
+    @property
+    def session_info(self) -> dict[str, Any]:
+        """``run.json["session"]`` ({} when missing)."""
+        info = self.run.get("session", {})
+        return info if isinstance(info, dict) else {}
+
+    @property
+    def patient_id(self) -> str | None:
+        """The patient identifier from ``run.json``, if any."""
+        pid = self.session_info.get("patient_id")
+        return None if pid is None or str(pid) == "" else str(pid)
+
+    @property
+    def session_date(self) -> str | None:
+        """The session date from ``run.json`` (ISO text), if any."""
+        date = self.session_info.get("session_date")
+        return None if date is None or str(date) == "" else str(date)
+
+    @property
+    def duration_s(self) -> float | None:
+        """Recording duration, s: ``run.json``, else the span of the cycles and events."""
+        value = self.session_info.get("duration_s")
+        if isinstance(value, int | float) and np.isfinite(value):
+            return float(value)
+        spans = []
+        if not self.cycles.empty:
+            spans.append(float(self.cycles["end_s"].max()))
+        if self.events is not None and not self.events.empty:
+            spans.append(float(self.events["time_s"].max()))
+        return max(spans) if spans else None
+
+
+def _read_csv(path: Path, required: tuple[str, ...]) -> pd.DataFrame:
+    try:
+        table = pd.read_csv(path)
+    except FileNotFoundError:
+        raise
+    except (OSError, ValueError, pd.errors.ParserError) as err:
+        raise ReportError(f"cannot read {path}: {err}") from err
+    missing = [c for c in required if c not in table]
+    if missing:
+        raise ReportError(
+            f"{path} lacks the columns {', '.join(missing)} (expected {', '.join(required)}, …)"
+        )
+    return table
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    if not path.is_file():
+        return {}
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ReportError(f"cannot read {path}: not valid JSON ({err})") from err
+    if not isinstance(doc, dict):
+        raise ReportError(f"{path} must hold a JSON object")
+    return doc
+
+
+def _as_bool(series: pd.Series, path: Path) -> pd.Series:
+    if series.dtype == bool:
+        return series
+    text = series.astype(str).str.strip().str.lower()
+    truth = {"true": True, "1": True, "1.0": True, "false": False, "0": False, "0.0": False}
+    unknown = sorted(set(text) - set(truth))
+    if unknown:
+        raise ReportError(f"{path}: column 'valid' must be true/false, got {unknown[0]!r}")
+    return text.map(truth).astype(bool)
+
+
+def load_session(folder: Path | str, /, *, trajectories: bool = False) -> Session:
+    """Read a session folder.
+
+    Parameters
+    ----------
+    folder : Path
+        Folder written by ``gaitlab analyze`` (or by the metrics engine's ``GaitResult.write``).
+    trajectories : bool
+        Also read ``trajectories.csv`` (for the trunk-over-time plot) when it exists.
+
+    Raises
+    ------
+    ReportError
+        The folder or its ``cycles.csv`` is missing, or a table lacks its key columns.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ReportError(f"session folder {folder} not found")
+    cycles_path = folder / "cycles.csv"
+    if not cycles_path.is_file():
+        raise ReportError(
+            f"session folder {folder} has no cycles.csv (run `gaitlab analyze` first)"
+        )
+    cycles = _read_csv(cycles_path, REQUIRED_CYCLE_COLUMNS)
+    cycles["valid"] = _as_bool(cycles["valid"], cycles_path)
+    cycles["side"] = cycles["side"].astype(str)
+    if "invalid_reason" in cycles:
+        cycles["invalid_reason"] = cycles["invalid_reason"].fillna("").astype(str)
+    bad_side = sorted(set(cycles["side"]) - {"left", "right"})
+    if bad_side:
+        raise ReportError(f"{cycles_path}: side must be left or right, got {bad_side[0]!r}")
+    curves = None
+    if (folder / "curves.csv").is_file():
+        curves = _read_csv(folder / "curves.csv", CURVE_COLUMNS)
+        curves["side"] = curves["side"].astype(str)
+    events = None
+    if (folder / "events.csv").is_file():
+        events = _read_csv(folder / "events.csv", ("time_s", "side", "kind"))
+    traj = None
+    if trajectories and (folder / "trajectories.csv").is_file():
+        traj = _read_csv(folder / "trajectories.csv", ("time_s",))
+    return Session(
+        folder=folder,
+        cycles=cycles,
+        curves=curves,
+        events=events,
+        summary=_read_json(folder / "summary.json"),
+        run=_read_json(folder / "run.json"),
+        trajectories=traj,
+    )
