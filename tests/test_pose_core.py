@@ -39,7 +39,7 @@ def test_preprocess_shape_range_and_layout():
 
 
 def test_preprocess_depth_nearest_never_invents_values():
-    pc, pd, gc, gd = _frames(1)
+    _, pd, _, gd = _frames(1)
     pd[:] = 0
     pd[:, ::2] = 3000  # alternating columns: area interpolation would give 1500
     x = preprocess_frame_set(None, pd, None, gd)
