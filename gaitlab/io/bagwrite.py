@@ -364,6 +364,8 @@ class SessionBagWriter:
         stream: Literal["color", "depth"],
         stamp_ns: int,
         image: np.ndarray,
+        *,
+        record_ns: int | None = None,
     ) -> None:
         """Write one image and its ``CameraInfo`` with the same stamp.
 
@@ -376,6 +378,9 @@ class SessionBagWriter:
         image : ndarray
             Colour: uint8, shape (H, W, 3), RGB. Depth: uint16, shape (H, W), millimetres,
             0 = no reading. H, W must match the camera's intrinsics.
+        record_ns : int, optional
+            Bag (receive) time, ns; ``stamp_ns`` when not given. A record time later than the
+            stamp models transport latency, and readers see messages in record order.
         """
         if camera not in CAMERAS:
             raise InputError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
@@ -424,8 +429,9 @@ class SessionBagWriter:
                 step=step,
                 data=img.reshape(-1).view(np.uint8),
             )
-        self._write(topic, stamp_ns, msg)
-        self._write(info_topic, stamp_ns, self._camera_info(info_topic, stamp_ns, camera, k))
+        when = stamp_ns if record_ns is None else int(record_ns)
+        self._write(topic, when, msg)
+        self._write(info_topic, when, self._camera_info(info_topic, stamp_ns, camera, k))
 
     def write_odometry(
         self,

@@ -1,0 +1,230 @@
+"""Bad input to the bag reader: each case a one-line GaitlabError naming what is wrong."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_bag_read import PERIOD, STAMP0, RawBag, frames, small_rig, write_session
+
+from gaitlab.errors import BagError, CalibrationError
+from gaitlab.io.bagread import SessionReader
+from gaitlab.io.calibration_files import load_calibration
+from gaitlab.io.sync import iter_frame_sets
+
+
+def one_line(err: pytest.ExceptionInfo[BaseException]) -> str:
+    text = str(err.value)
+    assert "\n" not in text and "Traceback" not in text
+    return text
+
+
+def test_not_a_bag(tmp_path: Path) -> None:
+    p = tmp_path / "notes.bag"
+    p.write_text("hello, this is not a bag\n")
+    with pytest.raises(BagError) as err:
+        SessionReader(p).open()
+    assert "notes.bag is not a ROS1 bag" in one_line(err)
+    q = tmp_path / "image.png"
+    q.write_bytes(b"\x89PNG....")
+    with pytest.raises(BagError, match=r"image\.png is not a ROS bag"):
+        SessionReader(q).open()
+    d = tmp_path / "folder"
+    d.mkdir()
+    with pytest.raises(BagError, match="folder is not a ROS2 bag folder"):
+        SessionReader(d).open()
+    with pytest.raises(BagError, match="does not exist"):
+        SessionReader(tmp_path / "missing.bag").open()
+
+
+def test_truncated_bag(tmp_path: Path) -> None:
+    p = tmp_path / "s.bag"
+    write_session(p, n=4)
+    data = p.read_bytes()
+    p.write_bytes(data[: len(data) * 2 // 3])
+    with pytest.raises(BagError) as err:
+        SessionReader(p).open()
+    assert "s.bag is truncated or its index is damaged" in one_line(err)
+
+
+def test_truncated_ros2_bag(tmp_path: Path) -> None:
+    p = tmp_path / "s_mcap"
+    write_session(p, fmt="mcap", n=4)
+    store = p / "s_mcap.mcap"
+    data = store.read_bytes()
+    store.write_bytes(data[: len(data) // 2])
+    with pytest.raises(BagError) as err:
+        with SessionReader(p) as reader:
+            list(iter_frame_sets(reader))
+    assert "s_mcap" in one_line(err)
+
+
+def one_camera_bag(path: Path, *, info: bool = True) -> None:
+    rig = small_rig()
+    bag = RawBag(path)
+    bag.tf(STAMP0, [("walker", "gait_camera_optical_frame", rig.gait.walker_from_camera)])
+    for i in range(3):
+        f, s = frames(i), STAMP0 + i * PERIOD
+        bag.image(
+            "/gait_camera/color/image_raw", s, "gait_camera_optical_frame", "rgb8", f["gait_color"]
+        )
+        bag.image(
+            "/gait_camera/depth/image_raw", s, "gait_camera_optical_frame", "16UC1", f["gait_depth"]
+        )
+        if info:
+            bag.info("/gait_camera/color/camera_info", s, "gait_camera_optical_frame", rig.gait)
+    bag.close()
+
+
+def test_one_camera_only(tmp_path: Path) -> None:
+    p = tmp_path / "half.bag"
+    one_camera_bag(p)
+    with pytest.raises(BagError) as err:
+        SessionReader(p).open()
+    msg = one_line(err)
+    assert "half.bag has only the gait_camera" in msg
+    assert "posture_camera" in msg and "--single-camera" in msg
+    with SessionReader(p, single_camera=True) as reader:
+        assert reader.cameras == ("gait_camera",)
+        assert reader.missing == ["posture_camera"]
+        got = list(iter_frame_sets(reader))
+    assert len(got) == 3
+    assert got[0].posture_depth is None and got[0].posture_color is None
+    np.testing.assert_array_equal(got[2].gait_depth, frames(2)["gait_depth"])
+    assert got[2].time_ns == STAMP0 + 2 * PERIOD
+
+
+def test_missing_depth_topic_names_what_was_found(tmp_path: Path) -> None:
+    rig = small_rig()
+    p = tmp_path / "session.bag"
+    bag = RawBag(p)
+    f = frames(0)
+    bag.image("/gait/color/image_raw", STAMP0, "g", "rgb8", f["gait_color"])
+    bag.image("/posture/color/image_raw", STAMP0, "p", "rgb8", f["posture_color"])
+    bag.image("/posture/depth/image_raw", STAMP0, "p", "16UC1", f["posture_depth"])
+    bag.info("/posture/color/camera_info", STAMP0, "p", rig.posture)
+    bag.close()
+    with pytest.raises(BagError) as err:
+        SessionReader(p).open()
+    assert one_line(err) == (
+        "no depth topic for camera 'gait' in session.bag (found: /gait/color/image_raw)"
+    )
+
+
+def test_no_camera_info_and_no_calibration(tmp_path: Path) -> None:
+    p = tmp_path / "noinfo.bag"
+    one_camera_bag(p, info=False)
+    with pytest.raises(CalibrationError) as err:
+        SessionReader(p, single_camera=True).open()
+    assert "no camera_info for the gait_camera in noinfo.bag and no calibration file" in one_line(
+        err
+    )
+    cal = tmp_path / "rig.json"
+    cal.write_text(__import__("json").dumps(small_rig().to_dict()))
+    with SessionReader(p, single_camera=True, calibration=cal) as reader:
+        assert reader.rig.gait.intrinsics == small_rig().gait.intrinsics
+
+
+def test_no_tf_static(tmp_path: Path) -> None:
+    rig = small_rig()
+    p = tmp_path / "notf.bag"
+    bag = RawBag(p)
+    f = frames(0)
+    for cam in ("posture", "gait"):
+        fr = f"{cam}_camera_optical_frame"
+        bag.image(f"/{cam}_camera/color/image_raw", STAMP0, fr, "rgb8", f[f"{cam}_color"])
+        bag.image(f"/{cam}_camera/depth/image_raw", STAMP0, fr, "16UC1", f[f"{cam}_depth"])
+        bag.info(f"/{cam}_camera/color/camera_info", STAMP0, fr, rig.camera(f"{cam}_camera"))
+    bag.close()
+    with pytest.raises(CalibrationError) as err:
+        SessionReader(p).open()
+    assert "no /tf_static transforms from a walker frame" in one_line(err)
+
+
+def test_unknown_encoding(tmp_path: Path) -> None:
+    rig = small_rig()
+    p = tmp_path / "yuv.bag"
+    bag = RawBag(p)
+    bag.tf(
+        STAMP0,
+        [
+            ("walker", c.name + "_optical_frame", c.walker_from_camera)
+            for c in (rig.posture, rig.gait)
+        ],
+    )
+    f = frames(0)
+    for cam in ("posture", "gait"):
+        fr = f"{cam}_camera_optical_frame"
+        enc = "yuv422" if cam == "gait" else "rgb8"
+        arr = f[f"{cam}_color"] if cam == "posture" else f["gait_color"][:, :, :2]
+        bag.image(f"/{cam}_camera/color/image_raw", STAMP0, fr, enc, arr)
+        bag.image(f"/{cam}_camera/depth/image_raw", STAMP0, fr, "16UC1", f[f"{cam}_depth"])
+        bag.info(f"/{cam}_camera/color/camera_info", STAMP0, fr, rig.camera(f"{cam}_camera"))
+    bag.compressed(
+        "/posture_camera/depth/rvl/compressedDepth",
+        STAMP0,
+        "x",
+        "16UC1; compressedDepth rvl",
+        np.zeros(20, np.uint8),
+    )
+    bag.close()
+    with SessionReader(p) as reader, pytest.raises(BagError) as err:
+        list(iter_frame_sets(reader))
+    assert one_line(err).startswith(
+        "/gait_camera/color/image_raw in yuv.bag: unknown colour encoding 'yuv422'"
+    )
+    with SessionReader(p, topics=None, profile=None) as reader:
+        msgs = [m for s, _, m in reader.messages() if s == "posture_depth"]
+        assert len(msgs) == 1  # the raw depth is preferred over the RVL topic
+    from gaitlab.io.images import decode_compressed_depth
+
+    class Msg:
+        format = "16UC1; compressedDepth rvl"
+        data = np.zeros(20, np.uint8)
+
+    with pytest.raises(BagError, match="RVL is not supported"):
+        decode_compressed_depth(Msg(), where="/d in x.bag")
+
+
+def test_mismatched_resolutions(tmp_path: Path) -> None:
+    rig = small_rig()
+    p = tmp_path / "sizes.bag"
+    bag = RawBag(p)
+    bag.tf(
+        STAMP0,
+        [
+            ("walker", c.name + "_optical_frame", c.walker_from_camera)
+            for c in (rig.posture, rig.gait)
+        ],
+    )
+    for i in range(2):
+        f, s = frames(i), STAMP0 + i * PERIOD
+        big = frames(i, 2 * 64, 2 * 48)
+        for cam in ("posture", "gait"):
+            fr = f"{cam}_camera_optical_frame"
+            color = big[f"{cam}_color"] if cam == "gait" else f[f"{cam}_color"]
+            bag.image(f"/{cam}_camera/color/image_raw", s, fr, "rgb8", color)
+            bag.image(f"/{cam}_camera/depth/image_raw", s, fr, "16UC1", f[f"{cam}_depth"])
+            bag.info(f"/{cam}_camera/color/camera_info", s, fr, rig.camera(f"{cam}_camera"))
+    bag.close()
+    with SessionReader(p) as reader, pytest.raises(BagError) as err:
+        list(iter_frame_sets(reader))
+    msg = one_line(err)
+    assert "colour (/gait_camera/color/image_raw, 128×96) and depth" in msg
+    assert "(/gait_camera/depth/image_raw, 64×48) of the gait camera differ in size" in msg
+    with SessionReader(p) as reader:
+        got = list(iter_frame_sets(reader, resize_color=True))
+    assert got[1].gait_color is not None and got[1].gait_color.shape == (48, 64, 3)
+
+
+def test_bad_calibration_files(tmp_path: Path) -> None:
+    bad = tmp_path / "rig.json"
+    bad.write_text("{not json")
+    with pytest.raises(CalibrationError, match=r"rig\.json is not valid JSON"):
+        load_calibration(bad)
+    bad.write_text('{"posture_camera": {"width": 640}}')
+    with pytest.raises(CalibrationError, match="lacks 'height'"):
+        load_calibration(bad)
+    with pytest.raises(CalibrationError, match="does not exist"):
+        load_calibration(tmp_path / "none.json")

@@ -1,0 +1,366 @@
+"""Reading session bags back: round trips over formats and transports, discovery, calibration."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pytest
+from rosbags.rosbag1 import Writer as Writer1
+from scipy.spatial.transform import Rotation
+
+from gaitlab.calibration import CameraCalibration, Rig, camera_mount, default_rig
+from gaitlab.errors import BagError
+from gaitlab.io.bagread import SessionReader, open_session
+from gaitlab.io.bagwrite import SessionBagWriter, make_typestore
+from gaitlab.io.sync import iter_frame_sets
+from gaitlab.io.topics import CameraTopics, TopicNames
+
+STAMP0 = 1_700_000_000_000_000_000
+PERIOD = 33_333_333
+W, H = 64, 48
+
+
+def small_rig(width: int = W, height: int = H) -> Rig:
+    rig = default_rig(posture_height_m=1.05, gait_pitch_deg=-40.0)
+    cams = [
+        CameraCalibration(
+            name=c.name,
+            intrinsics=c.intrinsics.scaled(width, height),
+            walker_from_camera=c.walker_from_camera,
+        )
+        for c in (rig.posture, rig.gait)
+    ]
+    return Rig(posture=cams[0], gait=cams[1])
+
+
+def frames(i: int, width: int = W, height: int = H) -> dict[str, np.ndarray]:
+    """Smooth colour (JPEG-friendly) and noisy depth with holes, different per frame and camera."""
+    yy, xx = np.mgrid[0:height, 0:width]
+    out = {}
+    for j, cam in enumerate(("posture", "gait")):
+        phase = 0.3 * i + j
+        color = np.stack(
+            [
+                127 + 100 * np.sin(xx / 9.0 + phase),
+                127 + 100 * np.cos(yy / 7.0 - phase),
+                127 + 80 * np.sin((xx + yy) / 13.0),
+            ],
+            axis=-1,
+        ).astype(np.uint8)
+        rng = np.random.default_rng(100 * i + j)
+        depth = rng.integers(400, 6000, (height, width)).astype(np.uint16)
+        depth[rng.random((height, width)) < 0.1] = 0
+        out[f"{cam}_color"] = color
+        out[f"{cam}_depth"] = depth
+    return out
+
+
+def write_session(
+    path: Path, *, fmt: str = "ros1", compressed: bool = False, n: int = 10, **kw: Any
+) -> Rig:
+    rig = kw.pop("rig", None) or small_rig()
+    with SessionBagWriter(path, fmt=fmt, compressed=compressed, rig=rig, **kw) as bag:
+        for i in range(n):
+            imgs = frames(i, rig.posture.intrinsics.width, rig.posture.intrinsics.height)
+            for cam in ("posture", "gait"):
+                stamp = STAMP0 + i * PERIOD + (1_000_000 if cam == "gait" else 0)
+                bag.write_image(f"{cam}_camera", "color", stamp, imgs[f"{cam}_color"])
+                bag.write_image(f"{cam}_camera", "depth", stamp, imgs[f"{cam}_depth"])
+    return rig
+
+
+def bag_path(tmp_path: Path, fmt: str) -> Path:
+    return tmp_path / ("session.bag" if fmt == "ros1" else f"session_{fmt}")
+
+
+def assert_rig_equal(a: Rig, b: Rig) -> None:
+    for name in ("posture_camera", "gait_camera"):
+        ca, cb = a.camera(name), b.camera(name)
+        assert ca.intrinsics == cb.intrinsics
+        np.testing.assert_allclose(ca.walker_from_camera, cb.walker_from_camera, atol=1e-12)
+
+
+@pytest.mark.parametrize("compressed", [False, True], ids=["raw", "compressed"])
+@pytest.mark.parametrize("fmt", ["ros1", "mcap", "sqlite3"])
+def test_round_trip(tmp_path: Path, fmt: str, compressed: bool) -> None:
+    path = bag_path(tmp_path, fmt)
+    rig = write_session(path, fmt=fmt, compressed=compressed)
+    with SessionReader(path) as reader:
+        assert reader.cameras == ("posture_camera", "gait_camera")
+        assert reader.calibration_source == "bag"
+        assert_rig_equal(reader.rig, rig)
+        assert reader.topics.posture == CameraTopics.default(
+            "posture_camera", compressed=compressed
+        )
+        stream = iter_frame_sets(reader)
+        got = list(stream)
+    assert len(got) == 10
+    assert stream.stats.frame_sets == 10 and stream.stats.dropped == 0
+    assert stream.stats.achieved_rate_hz == pytest.approx(1e9 / PERIOD, rel=1e-6)
+    for i, fs in enumerate(got):
+        want = frames(i)
+        assert fs.index == i
+        assert fs.time_ns == STAMP0 + i * PERIOD
+        assert fs.stamps["gait_depth"] == STAMP0 + i * PERIOD + 1_000_000
+        for key in ("posture_depth", "gait_depth"):
+            np.testing.assert_array_equal(fs.image(key), want[key])  # raw and PNG: exact
+        for key in ("posture_color", "gait_color"):
+            img = fs.image(key)
+            assert img is not None and img.shape == (H, W, 3) and img.dtype == np.uint8
+            if compressed:  # JPEG q80 on a smooth image: a few grey levels
+                err = np.abs(img.astype(int) - want[key].astype(int))
+                assert err.mean() < 4.0 and np.percentile(err, 99) < 25
+            else:
+                np.testing.assert_array_equal(img, want[key])
+
+
+@pytest.mark.parametrize("compression", ["bz2", "lz4"])
+def test_ros1_chunk_compression(tmp_path: Path, compression: str) -> None:
+    path = tmp_path / "c.bag"
+    rig = write_session(path, compression=compression, n=4)
+    assert b"compression=" + compression.encode() in path.read_bytes()[:200_000]
+    with SessionReader(path) as reader:
+        assert_rig_equal(reader.rig, rig)
+        got = list(iter_frame_sets(reader))
+    assert len(got) == 4
+    np.testing.assert_array_equal(got[3].gait_color, frames(3)["gait_color"])
+    np.testing.assert_array_equal(got[2].posture_depth, frames(2)["posture_depth"])
+
+
+def test_full_resolution_compressed_threads(tmp_path: Path) -> None:
+    path = tmp_path / "full.bag"
+    rig = write_session(path, compressed=True, n=3, rig=default_rig())
+    with open_session(path) as reader:
+        assert_rig_equal(reader.rig, rig)
+        got = list(iter_frame_sets(reader, threads=2))
+    assert [fs.index for fs in got] == [0, 1, 2]
+    assert got[2].gait_color is not None and got[2].gait_color.shape == (480, 640, 3)
+    np.testing.assert_array_equal(got[2].gait_depth, frames(2, 640, 480)["gait_depth"])
+
+
+# --- hand-written ROS1 bags with foreign layouts -------------------------------------------
+
+
+class RawBag:
+    """A ROS1 bag written message by message, for layouts the session writer never makes."""
+
+    def __init__(self, path: Path) -> None:
+        self.store = make_typestore(ros2=False)
+        self.t = self.store.types
+        self.writer = Writer1(path)
+        self.writer.open()
+        self.conns: dict[str, Any] = {}
+
+    def header(self, stamp: int, frame: str) -> Any:
+        sec, nsec = divmod(stamp, 10**9)
+        return self.t["std_msgs/msg/Header"](
+            seq=0,
+            stamp=self.t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec),
+            frame_id=frame,
+        )
+
+    def write(self, topic: str, msg: Any, record: int) -> None:
+        if topic not in self.conns:
+            self.conns[topic] = self.writer.add_connection(
+                topic, msg.__msgtype__, typestore=self.store
+            )
+        self.writer.write(
+            self.conns[topic], record, self.store.serialize_ros1(msg, msg.__msgtype__)
+        )
+
+    def image(self, topic: str, stamp: int, frame: str, enc: str, arr: np.ndarray) -> None:
+        data = np.ascontiguousarray(arr)
+        h, w = data.shape[:2]
+        msg = self.t["sensor_msgs/msg/Image"](
+            header=self.header(stamp, frame),
+            height=h,
+            width=w,
+            encoding=enc,
+            is_bigendian=0,
+            step=data.nbytes // h,
+            data=data.reshape(-1).view(np.uint8),
+        )
+        self.write(topic, msg, stamp)
+
+    def compressed(self, topic: str, stamp: int, frame: str, fmt: str, data: np.ndarray) -> None:
+        msg = self.t["sensor_msgs/msg/CompressedImage"](
+            header=self.header(stamp, frame), format=fmt, data=data
+        )
+        self.write(topic, msg, stamp)
+
+    def info(self, topic: str, stamp: int, frame: str, cam: CameraCalibration) -> None:
+        k = cam.intrinsics
+        msg = self.t["sensor_msgs/msg/CameraInfo"](
+            header=self.header(stamp, frame),
+            height=k.height,
+            width=k.width,
+            distortion_model="plumb_bob",
+            D=np.zeros(5),
+            K=k.matrix.reshape(-1),
+            R=np.eye(3).reshape(-1),
+            P=np.hstack([k.matrix, np.zeros((3, 1))]).reshape(-1),
+            binning_x=0,
+            binning_y=0,
+            roi=self.t["sensor_msgs/msg/RegionOfInterest"](
+                x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+            ),
+        )
+        self.write(topic, msg, stamp)
+
+    def tf(self, stamp: int, edges: list[tuple[str, str, np.ndarray]]) -> None:
+        t = self.t
+        transforms = []
+        for parent, child, m in edges:
+            q = Rotation.from_matrix(m[:3, :3]).as_quat()
+            transforms.append(
+                t["geometry_msgs/msg/TransformStamped"](
+                    header=self.header(stamp, parent),
+                    child_frame_id=child,
+                    transform=t["geometry_msgs/msg/Transform"](
+                        translation=t["geometry_msgs/msg/Vector3"](x=m[0, 3], y=m[1, 3], z=m[2, 3]),
+                        rotation=t["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]),
+                    ),
+                )
+            )
+        self.write("/tf_static", t["tf2_msgs/msg/TFMessage"](transforms=transforms), stamp)
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+def test_foreign_layout_by_height_and_chain(tmp_path: Path) -> None:
+    """Ambiguous names (/cam_a, /cam_b), bgr8/mono8 colour, 32FC1 depth, a base_link chain."""
+    rig = small_rig()
+    path = tmp_path / "foreign.bag"
+    bag = RawBag(path)
+    # base_link → mount_a → cam_a_optical (posture), base_link → cam_b_optical (gait).
+    mount = np.eye(4)
+    mount[:3, 3] = (0.1, 0.0, 0.5)
+    mount_to_a = np.linalg.inv(mount) @ rig.posture.walker_from_camera
+    bag.tf(
+        STAMP0,
+        [
+            ("base_link", "mount_a", mount),
+            ("mount_a", "cam_a_optical", mount_to_a),
+            ("base_link", "cam_b_optical", rig.gait.walker_from_camera),
+        ],
+    )
+    for i in range(5):
+        f = frames(i)
+        s = STAMP0 + i * PERIOD
+        bag.image("/cam_b/rgb/image_raw", s, "cam_b_optical", "bgr8", f["gait_color"][:, :, ::-1])
+        depth_m = f["gait_depth"].astype(np.float32) / 1000.0
+        depth_m[f["gait_depth"] == 0] = np.nan
+        bag.image("/cam_b/depth/image_raw", s, "cam_b_optical", "32FC1", depth_m)
+        gray = cv2.cvtColor(f["posture_color"], cv2.COLOR_RGB2GRAY)
+        bag.image("/cam_a/rgb/image_raw", s, "cam_a_optical", "mono8", gray)
+        bag.image("/cam_a/depth/image_raw", s, "cam_a_optical", "16UC1", f["posture_depth"])
+        bag.info("/cam_a/rgb/camera_info", s, "cam_a_optical", rig.posture)
+        bag.info("/cam_b/rgb/camera_info", s, "cam_b_optical", rig.gait)
+    bag.close()
+    with SessionReader(path) as reader:
+        assert reader.topics.posture.color == "/cam_a/rgb/image_raw"
+        assert reader.topics.gait.depth == "/cam_b/depth/image_raw"
+        assert reader.topics.gait.depth_info == "/cam_b/rgb/camera_info"  # the only one there
+        assert reader.base_frame == "base_link"
+        assert_rig_equal(reader.rig, rig)
+        got = list(iter_frame_sets(reader))
+    assert len(got) == 5
+    f = frames(4)
+    np.testing.assert_array_equal(got[4].gait_color, f["gait_color"])
+    np.testing.assert_array_equal(got[4].gait_depth, f["gait_depth"])  # mm → m → mm, NaN → 0
+    gray = got[4].posture_color
+    assert gray is not None and gray.shape == (H, W)
+
+
+def test_compressed_png_colour_and_headerless_depth_png(tmp_path: Path) -> None:
+    rig = small_rig()
+    path = tmp_path / "png.bag"
+    bag = RawBag(path)
+    bag.tf(
+        STAMP0,
+        [
+            ("walker", c.name + "_optical_frame", c.walker_from_camera)
+            for c in (rig.posture, rig.gait)
+        ],
+    )
+    f = frames(0)
+    for cam in ("posture", "gait"):
+        frame = f"{cam}_camera_optical_frame"
+        _, png = cv2.imencode(".png", cv2.cvtColor(f[f"{cam}_color"], cv2.COLOR_RGB2BGR))
+        bag.compressed(f"/{cam}/color/image_raw/compressed", STAMP0, frame, "png", png.reshape(-1))
+        _, dpng = cv2.imencode(".png", f[f"{cam}_depth"])
+        bag.compressed(f"/{cam}/depth/image_raw/compressed", STAMP0, frame, "png", dpng.reshape(-1))
+        bag.info(f"/{cam}/color/camera_info", STAMP0, frame, rig.camera(f"{cam}_camera"))
+    bag.close()
+    with SessionReader(path) as reader:
+        (fs,) = list(iter_frame_sets(reader))
+    np.testing.assert_array_equal(fs.posture_color, f["posture_color"])
+    np.testing.assert_array_equal(fs.gait_depth, f["gait_depth"])
+
+
+def test_profile_overrides_topics(tmp_path: Path) -> None:
+    rig = small_rig()
+    path = tmp_path / "p.bag"
+    bag = RawBag(path)
+    bag.tf(
+        STAMP0,
+        [
+            ("walker", "p_opt", rig.posture.walker_from_camera),
+            ("walker", "g_opt", rig.gait.walker_from_camera),
+        ],
+    )
+    f = frames(0)
+    for ns, cam, frame in (("/one", "posture", "p_opt"), ("/two", "gait", "g_opt")):
+        bag.image(f"{ns}/color/image_raw", STAMP0, frame, "rgb8", f[f"{cam}_color"])
+        bag.image(f"{ns}/depth/image_raw", STAMP0, frame, "16UC1", f[f"{cam}_depth"])
+        bag.info(f"{ns}/color/camera_info", STAMP0, frame, rig.camera(f"{cam}_camera"))
+    bag.close()
+    profile = tmp_path / "profile.toml"
+    profile.write_text(
+        '[posture_camera]\ncolor = "/two/color/image_raw"\ndepth = "/two/depth/image_raw"\n'
+        'color_info = "/two/color/camera_info"\ndepth_info = "/two/color/camera_info"\n'
+        '[gait_camera]\ncolor = "/one/color/image_raw"\ndepth = "/one/depth/image_raw"\n'
+        'color_info = "/one/color/camera_info"\ndepth_info = "/one/color/camera_info"\n'
+    )
+    with SessionReader(path, profile=profile) as reader:
+        assert reader.topics.posture.depth == "/two/depth/image_raw"
+        (fs,) = list(iter_frame_sets(reader))
+        # The profile swapped them: the posture stream now carries the "gait" images.
+        np.testing.assert_array_equal(fs.posture_depth, f["gait_depth"])
+    # Without a profile the two namespaces are told apart by their mounting heights.
+    with SessionReader(path) as reader:
+        assert reader.topics.posture.depth == "/one/depth/image_raw"
+    # A topic override that is not in the bag names it and what was found.
+    topics = TopicNames(
+        posture=CameraTopics("/nope", None, None, None), gait=CameraTopics(None, None, None, None)
+    )
+    with pytest.raises(BagError, match=r"color topic /nope .* not in p.bag \(found: "):
+        SessionReader(path, topics=topics).open()
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"posture_camera": {"colour": "/x"}}))
+    with pytest.raises(BagError, match="may only set"):
+        SessionReader(path, profile=bad)
+
+
+def test_calibration_file_overrides_bag(tmp_path: Path) -> None:
+    path = tmp_path / "s.bag"
+    write_session(path, n=2)
+    other = Rig(
+        posture=CameraCalibration(
+            name="posture_camera",
+            intrinsics=small_rig().posture.intrinsics,
+            walker_from_camera=camera_mount(x_m=0.0, y_m=0.0, z_m=1.2, pitch_deg=10.0),
+        ),
+        gait=small_rig().gait,
+    )
+    cal = tmp_path / "rig.json"
+    cal.write_text(json.dumps(other.to_dict()))
+    with SessionReader(path, calibration=cal) as reader:
+        assert reader.calibration_source == str(cal)
+        assert_rig_equal(reader.rig, other)
+        assert reader.frame_ids["gait_camera"] == "gait_camera_optical_frame"
