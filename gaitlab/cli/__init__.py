@@ -11,6 +11,7 @@ import logging
 import sys
 
 from gaitlab.cli import info as _info  # noqa: F401  (registers its commands)
+from gaitlab.cli import report as _report  # noqa: F401
 from gaitlab.cli._app import app
 from gaitlab.errors import GaitlabError
 
