@@ -16,7 +16,8 @@ afresh on the new time base. Forward gaps longer than ``clock_jump_s`` are count
 pauses or forward jumps; matching needs nothing special for them).
 
 Memory is bounded: at most ``reorder_depth`` messages per stream wait for reordering and at most
-``max_pending`` per stream wait for a partner; nothing else is held.
+``max_pending`` reference images (twice that per other stream) wait for a partner; nothing else
+is held.
 """
 
 from __future__ import annotations
@@ -194,8 +195,8 @@ class Synchronizer:
     clock_jump_ns : int
         A stamp this far behind the stream's latest is a clock jump.
     max_pending : int
-        Most items per stream waiting for a partner; beyond it the oldest is decided as if its
-        partners' streams had ended.
+        Most reference items waiting for partners; beyond it the oldest is decided as if its
+        partners' streams had ended. Other streams hold at most twice as many.
 
     Examples
     --------
@@ -213,7 +214,7 @@ class Synchronizer:
         tolerance_ns: int,
         reorder_depth: int = 8,
         clock_jump_ns: int = 1_000_000_000,
-        max_pending: int = 64,
+        max_pending: int = 32,
     ) -> None:
         if reference not in streams:
             raise InputError(f"reference stream {reference!r} is not among {list(streams)}")
@@ -296,11 +297,6 @@ class Synchronizer:
         out: list[Match] = []
         ref = self._s[self.reference]
         tol = self.tolerance_ns
-        for name in self.others:  # a partner queue that overflows loses its oldest
-            q = self._s[name].queue
-            while len(q) > self.max_pending:
-                q.popleft()
-                self._s[name].stats.unmatched += 1
         while ref.queue:
             t = ref.queue[0][0]
             force = final or len(ref.queue) > self.max_pending
@@ -309,6 +305,9 @@ class Synchronizer:
             for name in self.others:
                 st = self._s[name]
                 q = st.queue
+                if force:  # a stalled stream's last images may still sit in its reorder buffer
+                    while st.heap and st.heap[0][0] <= t + tol:
+                        self._release(st)
                 while q and q[0][0] < t - tol:
                     q.popleft()
                     st.stats.unmatched += 1
@@ -346,6 +345,13 @@ class Synchronizer:
             if stats.first_time_ns is None:
                 stats.first_time_ns = t_ref
             stats.last_time_ns = t_ref
+        # A partner queue that overflows loses its oldest image. Its bound is twice the
+        # reference's, so that references forced out by the reference bound still find theirs.
+        for name in self.others:
+            q = self._s[name].queue
+            while len(q) > 2 * self.max_pending:
+                q.popleft()
+                self._s[name].stats.unmatched += 1
         return out
 
 
@@ -494,7 +500,7 @@ def iter_frame_sets(
     decode: bool = True,
     threads: int = 1,
     resize_color: bool = False,
-    max_pending: int = 64,
+    max_pending: int = 32,
 ) -> FrameSetStream:
     """Synchronised frame sets of an open session, streamed with bounded memory.
 
