@@ -1,0 +1,158 @@
+"""Joint and segment angles from the 17 keypoints, and their time-normalised curves.
+
+Conventions (clinical, after the ISB recommendations and Plug-in Gait's output sign), written
+once here and quoted in the report's method section. Every angle is in degrees, computed in
+the local frame of :mod:`gaitlab.gait.frames` (forward = local heading, up = vertical,
+left = up × forward); sagittal angles use the projections of the segments on the
+forward–up plane.
+
+``hip_flexion_deg``
+    Thigh (hip → knee) against the trunk (neck → pelvis), sagittal; flexion +. Plug-in Gait's
+    hip angle is the thigh against the *pelvis*, which is tilted ≈ 10° anteriorly, so gaitlab's
+    hip flexion reads lower by roughly (pelvic tilt − trunk inclination).
+``knee_flexion_deg``
+    Thigh (hip → knee) against shank, sagittal; 0° = straight, flexion +. There is no ankle
+    keypoint: the **heel stands in for the distal end of the shank**, so the shank line runs
+    knee → heel instead of knee → ankle. The heel lies ≈ 5 cm behind and below the ankle on a
+    ≈ 40 cm shank, which tilts the line backwards by ≈ 5–8° at a neutral ankle and makes the
+    offset change with the ankle angle (the heel turns with the foot): expect knee flexion to
+    read several degrees higher than a true knee angle, most in early stance and swing.
+``ankle_dorsiflexion_deg``
+    Foot (heel → toe) against the shank (knee → heel), sagittal; 0° = foot perpendicular to
+    the shank (neutral), dorsiflexion +.
+``pelvic_obliquity_deg``
+    Line between the hip centres against the horizontal, frontal; per side, + when that
+    side's hip is higher (Plug-in Gait: pelvis up on that side).
+``trunk_inclination_sagittal_deg``
+    Pelvis → neck line against the vertical, sagittal; forward lean +.
+``trunk_inclination_frontal_deg``
+    Pelvis → neck line against the vertical, frontal; + when the neck is to the subject's
+    right of the pelvis (a lean towards the right), as :mod:`gaitlab.simulate.truth` defines
+    it.
+``shoulder_flexion_deg``
+    Upper arm (shoulder → elbow) against the trunk (neck → pelvis), sagittal; flexion
+    (arm forward) +.
+``elbow_flexion_deg``
+    Angle between upper arm and forearm (elbow → wrist) in 3D; 0° = straight, flexion +.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+import numpy as np
+
+from gaitlab import skeleton
+from gaitlab.gait.frames import LocalFrame
+
+__all__ = ["ANGLE_VARIABLES", "N_PCT", "joint_angles", "normalise_cycle"]
+
+ANGLE_VARIABLES: Final[tuple[str, ...]] = (
+    "hip_flexion_deg",
+    "knee_flexion_deg",
+    "ankle_dorsiflexion_deg",
+    "pelvic_obliquity_deg",
+    "trunk_inclination_sagittal_deg",
+    "trunk_inclination_frontal_deg",
+    "shoulder_flexion_deg",
+    "elbow_flexion_deg",
+)
+"""Variables of the curves table, in report order."""
+
+N_PCT: Final[int] = 101
+"""Samples of a time-normalised cycle: 0, 1, …, 100 % of the cycle."""
+
+#: Sign of the frontal trunk inclination: +1 when a lean to the subject's right is positive.
+FRONTAL_RIGHT_POSITIVE: Final[float] = 1.0
+
+KP = skeleton.KEYPOINT_INDEX
+
+
+def _dot(v: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    return np.einsum("ij,ij->i", v, np.broadcast_to(axis, v.shape))
+
+
+def _sagittal_from_down(v: np.ndarray, frame: LocalFrame) -> np.ndarray:
+    """Sagittal angle of a segment vector from straight down, forward +, degrees."""
+    return np.degrees(np.arctan2(_dot(v, frame.forward), -_dot(v, frame.vertical)))
+
+
+def joint_angles(kp: np.ndarray, frame: LocalFrame, /) -> dict[str, dict[str, np.ndarray]]:
+    """Angles of every frame, per variable and side.
+
+    Parameters
+    ----------
+    kp : ndarray, shape (n_frames, 17, 3)
+        Keypoints, m, NaN where missing.
+    frame : LocalFrame
+
+    Returns
+    -------
+    dict
+        ``variable → side → ndarray (n_frames,)``, degrees, variables as
+        :data:`ANGLE_VARIABLES`; midline variables (trunk) have the same values for both
+        sides.
+    """
+    pelvis, neck = kp[:, KP["pelvis"]], kp[:, KP["neck"]]
+    trunk = neck - pelvis
+    trunk_sag = np.degrees(np.arctan2(_dot(trunk, frame.forward), _dot(trunk, frame.vertical)))
+    trunk_front = FRONTAL_RIGHT_POSITIVE * np.degrees(
+        np.arctan2(-_dot(trunk, frame.left), _dot(trunk, frame.vertical))
+    )
+    out: dict[str, dict[str, np.ndarray]] = {v: {} for v in ANGLE_VARIABLES}
+    for side in skeleton.SIDES:
+        p = skeleton.SIDE_PREFIX[side]
+        other = skeleton.SIDE_PREFIX["right" if side == "left" else "left"]
+        hip, knee, heel, toe = (kp[:, KP[p + j]] for j in ("hip", "knee", "heel", "toe"))
+        shoulder, elbow, wrist = (kp[:, KP[p + j]] for j in ("shoulder", "elbow", "wrist"))
+        thigh = _sagittal_from_down(knee - hip, frame)
+        shank = _sagittal_from_down(heel - knee, frame)
+        foot = toe - heel
+        foot_up = np.degrees(np.arctan2(_dot(foot, frame.vertical), _dot(foot, frame.forward)))
+        arm = _sagittal_from_down(elbow - shoulder, frame)
+        across = hip - kp[:, KP[other + "hip"]]
+        rise = _dot(across, frame.vertical)
+        flat = np.linalg.norm(across - rise[:, None] * frame.vertical, axis=1)
+        upper = shoulder - elbow
+        fore = wrist - elbow
+        cos_elbow = _dot(upper, fore) / (
+            np.linalg.norm(upper, axis=1) * np.linalg.norm(fore, axis=1)
+        )
+        out["hip_flexion_deg"][side] = thigh + trunk_sag
+        out["knee_flexion_deg"][side] = thigh - shank
+        out["ankle_dorsiflexion_deg"][side] = foot_up - shank
+        out["pelvic_obliquity_deg"][side] = np.degrees(np.arctan2(rise, flat))
+        out["trunk_inclination_sagittal_deg"][side] = trunk_sag
+        out["trunk_inclination_frontal_deg"][side] = trunk_front
+        out["shoulder_flexion_deg"][side] = arm + trunk_sag
+        out["elbow_flexion_deg"][side] = 180.0 - np.degrees(
+            np.arccos(np.clip(cos_elbow, -1.0, 1.0))
+        )
+    return out
+
+
+def normalise_cycle(
+    time_s: np.ndarray, values: np.ndarray, start_s: float, end_s: float, /
+) -> np.ndarray:
+    """Resample one cycle of a signal at 0, 1, …, 100 % of its duration.
+
+    Linear interpolation between frames; a percentage whose neighbouring frames include a NaN
+    is NaN.
+
+    Returns
+    -------
+    ndarray, shape (101,)
+    """
+    pct_t = start_s + (end_s - start_s) * np.linspace(0.0, 1.0, N_PCT)
+    i0 = max(0, int(np.searchsorted(time_s, start_s)) - 1)
+    i1 = min(len(time_s), int(np.searchsorted(time_s, end_s)) + 1)
+    t, v = time_s[i0:i1], values[i0:i1]
+    if len(t) < 2:
+        return np.full(N_PCT, np.nan)
+    out = np.interp(pct_t, t, v)
+    bad = np.isnan(v)
+    if bad.any():
+        # A NaN sample poisons the interval on both of its sides.
+        j = np.clip(np.searchsorted(t, pct_t), 1, len(t) - 1)
+        out[bad[j] | bad[j - 1]] = np.nan
+    return out
