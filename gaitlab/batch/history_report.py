@@ -1,0 +1,334 @@
+"""A patient's longitudinal report: the headline measures over the session dates.
+
+For each of the report's key parameters (walking speed, cadence, step length, stance, double
+support, step width, knee range of motion, trunk inclination) the report plots the session
+means over dates with their 95 % confidence interval, and tabulates for each session the
+mean ± SD, the number of valid cycles, the within-session coefficient of variation and the
+change from the previous session.
+
+A change is *beyond variability* when it exceeds the minimal detectable change built from the
+two sessions' stride-to-stride variability,
+
+    MDC95 = 1.96 · √(SD₁²/n₁ + SD₂²/n₂),
+
+the half-width of the 95 % confidence interval of the difference of two session means
+(Welch), the same criterion as the session report's comparison (:mod:`gaitlab.report.compare`).
+It only removes stride-to-stride noise: day-to-day variability (fatigue, footwear, the walker's
+set-up) is not in it, so it is a lower bound on the change that matters; test–retest MDCs from
+the literature (e.g. gait speed ≈ 0.1 m/s, Perera et al. 2006) are a stricter yardstick.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import io
+import math
+import os
+import urllib.parse
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gaitlab.batch.history import SESSIONS_FOLDER, HistoryIndex, SessionRecord, rebuild_index
+from gaitlab.batch.index_html import render_template
+from gaitlab.errors import InputError, OutputError, ReportError
+from gaitlab.io.atomic import atomic_path
+
+Z_95 = 1.96
+
+
+@dataclass(frozen=True)
+class TrendPoint:
+    """One session's value of one measure (SI units), with its change from the previous one."""
+
+    session_key: str
+    date: dt.date
+    mean: float
+    sd: float
+    n: int
+    change: float | None = None
+    mdc95: float | None = None
+
+    @property
+    def ci95(self) -> float:
+        """Half-width of the 95 % confidence interval of the session mean (NaN for n < 2)."""
+        return Z_95 * self.sd / math.sqrt(self.n) if self.n >= 2 else math.nan
+
+    @property
+    def cv_pct(self) -> float:
+        """Within-session coefficient of variation, % (NaN when the mean is 0)."""
+        return 100.0 * self.sd / abs(self.mean) if self.mean else math.nan
+
+    @property
+    def beyond(self) -> bool:
+        """Whether the change from the previous session exceeds its MDC95."""
+        return (
+            self.change is not None
+            and self.mdc95 is not None
+            and math.isfinite(self.mdc95)
+            and abs(self.change) > self.mdc95
+        )
+
+
+def mdc95(sd_a: float, n_a: int, sd_b: float, n_b: int) -> float:
+    """Minimal detectable change of a difference of two session means (see module notes).
+
+    Parameters
+    ----------
+    sd_a, sd_b : float
+        Stride-to-stride SDs of the two sessions.
+    n_a, n_b : int
+        Their numbers of valid cycles.
+
+    Returns
+    -------
+    float
+        1.96 · √(SD₁²/n₁ + SD₂²/n₂); NaN when either session has fewer than 2 cycles.
+    """
+    if n_a < 2 or n_b < 2:
+        return math.nan
+    return Z_95 * math.sqrt(sd_a**2 / n_a + sd_b**2 / n_b)
+
+
+def trend(records: Sequence[SessionRecord], measure: str, side: str, /) -> list[TrendPoint]:
+    """The dated values of one measure over a patient's sessions, oldest first.
+
+    Sessions without a date or without a value of the measure are left out.
+    """
+    points: list[TrendPoint] = []
+    dated = [r for r in records if r.session_date]
+    dated.sort(key=lambda r: (str(r.session_date), r.session_key))
+    for r in dated:
+        value = r.measure(measure, side)
+        if value is None or value.n == 0 or not math.isfinite(value.mean):
+            continue
+        day = dt.date.fromisoformat(str(r.session_date)[:10])
+        change = mdc = None
+        if points:
+            prev = points[-1]
+            change = value.mean - prev.mean
+            mdc = mdc95(prev.sd, prev.n, value.sd, value.n)
+        points.append(TrendPoint(r.session_key, day, value.mean, value.sd, value.n, change, mdc))
+    return points
+
+
+def _trend_svg(
+    series: dict[str, list[TrendPoint]], *, label: str, unit: str, scale: float
+) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from gaitlab.report.figures import SIDE_COLOURS
+
+    colours = {**SIDE_COLOURS, "both": "#222222"}
+    rc = {"svg.fonttype": "none", "svg.hashsalt": "gaitlab", "font.size": 8.0}
+    with plt.rc_context(rc):  # type: ignore[arg-type]
+        fig, ax = plt.subplots(figsize=(7.0, 2.4), layout="constrained")
+        for side, points in series.items():
+            if not points:
+                continue
+            x = np.array([p.date for p in points], dtype="datetime64[D]")
+            y = [p.mean * scale for p in points]
+            err = [0.0 if math.isnan(p.ci95) else p.ci95 * scale for p in points]
+            ax.errorbar(
+                x, y, yerr=err, marker="o", ms=4, capsize=3, lw=1.2, color=colours[side],
+                label={"both": "both sides"}.get(side, side),
+            )
+            beyond = [p for p in points if p.beyond]
+            if beyond:
+                ax.plot(
+                    np.array([p.date for p in beyond], dtype="datetime64[D]"),
+                    [p.mean * scale for p in beyond],
+                    ls="none",
+                    marker="o", ms=9, mfc="none", mec="#8a1c00", mew=1.5,
+                )
+        ax.set_title(label)
+        ax.set_ylabel(unit)
+        ax.grid(alpha=0.3)
+        if len(series) > 1:
+            ax.legend(loc="best", frameon=False)
+        fig.autofmt_xdate()
+        buf = io.StringIO()
+        fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
+        plt.close(fig)
+    text = buf.getvalue()
+    return text[text.index("<svg") :]
+
+
+def _fmt(value: float | None, decimals: int, *, signed: bool = False) -> str:
+    from gaitlab.report.keytable import fmt
+
+    return "n/a" if value is None else fmt(value, decimals, signed=signed)
+
+
+def history_context(
+    patient_id: str, records: Sequence[SessionRecord], /, *, link_base: Path | None = None,
+    out: Path | None = None,
+) -> dict[str, Any]:
+    """Everything the history template shows, as display strings and SVG.
+
+    Parameters
+    ----------
+    patient_id : str
+    records : sequence of SessionRecord
+        The patient's sessions.
+    link_base : Path, optional
+        Folder the report will be written to (links to the session reports are relative to
+        it); no links when not given.
+    out : Path, optional
+        The batch output folder the sessions lie in.
+    """
+    from gaitlab import __version__
+    from gaitlab.report.keytable import KEY_PARAMETERS
+
+    measures: list[dict[str, Any]] = []
+    for p in KEY_PARAMETERS:
+        sides = ("left", "right") if p.per_side else ("both",)
+        series = {side: trend(records, p.column, side) for side in sides}
+        if not any(series.values()):
+            measures.append({"label": p.label, "unit": p.unit, "svg": None, "rows": []})
+            continue
+        rows = []
+        for side, points in series.items():
+            for q in points:
+                rows.append(
+                    {
+                        "date": q.date.isoformat(),
+                        "side": side,
+                        "mean": _fmt(q.mean * p.scale, p.decimals),
+                        "sd": _fmt(q.sd * p.scale, p.decimals),
+                        "n": q.n,
+                        "ci95": _fmt(q.ci95 * p.scale, p.decimals),
+                        "cv": _fmt(q.cv_pct, 1),
+                        "change": _fmt(
+                            None if q.change is None else q.change * p.scale, p.decimals,
+                            signed=True,
+                        ),
+                        "mdc": _fmt(None if q.mdc95 is None else q.mdc95 * p.scale, p.decimals),
+                        "beyond": q.beyond,
+                    }
+                )
+        rows.sort(key=lambda r: (r["date"], r["side"]))
+        overall = []
+        for side, points in series.items():
+            if len(points) >= 2:
+                a, b = points[0], points[-1]
+                m = mdc95(a.sd, a.n, b.sd, b.n)
+                overall.append(
+                    {
+                        "side": side,
+                        "first": a.date.isoformat(),
+                        "last": b.date.isoformat(),
+                        "change": _fmt((b.mean - a.mean) * p.scale, p.decimals, signed=True),
+                        "mdc": _fmt(m * p.scale, p.decimals),
+                        "beyond": math.isfinite(m) and abs(b.mean - a.mean) > m,
+                    }
+                )
+        measures.append(
+            {
+                "label": p.label,
+                "unit": p.unit,
+                "svg": _trend_svg(series, label=p.label, unit=p.unit, scale=p.scale),
+                "rows": rows,
+                "overall": overall,
+            }
+        )
+    sessions = []
+    for r in sorted(records, key=lambda r: (r.session_date or "\uffff", r.session_key)):
+        href = None
+        if link_base is not None and out is not None:
+            target = Path(out) / SESSIONS_FOLDER / r.session_key / "report.html"
+            href = urllib.parse.quote(os.path.relpath(target, link_base))
+        sessions.append(
+            {
+                "date": r.session_date or "not given",
+                "protocol": r.protocol or "",
+                "notes": r.notes or "",
+                "key": r.session_key,
+                "href": href,
+            }
+        )
+    return {
+        "title": f"Gait history — patient {patient_id}",
+        "patient": patient_id,
+        "version": __version__,
+        "generated": dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "n_sessions": len(records),
+        "n_undated": sum(1 for r in records if not r.session_date),
+        "sessions": sessions,
+        "measures": measures,
+    }
+
+
+def write_history_report(
+    out: Path,
+    patient_id: str,
+    dest: Path,
+    /,
+    *,
+    rebuild: bool = False,
+    overwrite: bool = True,
+) -> Path:
+    """Render a patient's history from a batch output folder to HTML or PDF.
+
+    Parameters
+    ----------
+    out : Path
+        The batch output folder (or its ``gaitlab-history.sqlite``).
+    patient_id : str
+        The patient's id, verbatim.
+    dest : Path
+        ``.html`` or ``.pdf`` file to write (atomically).
+    rebuild : bool
+        Rebuild the database from the session folders first.
+    overwrite : bool
+        Replace an existing ``dest``.
+
+    Returns
+    -------
+    Path
+        ``dest``.
+
+    Raises
+    ------
+    ReportError
+        When the patient has no session in the index.
+    OutputError
+        When ``dest`` cannot be written.
+    """
+    out, dest = Path(out), Path(dest)
+    folder = out.parent if out.suffix == ".sqlite" else out
+    if dest.suffix.lower() not in (".html", ".htm", ".pdf"):
+        raise InputError(f"history --out {dest} must end in .html or .pdf")
+    if dest.exists() and not overwrite:
+        raise OutputError(f"history report {dest} exists (pass --overwrite to replace it)")
+    if rebuild:
+        rebuild_index(folder)
+    with HistoryIndex(out, create=False) as index:
+        records = index.sessions(patient_id)
+        known = index.patients()
+    if not records:
+        shown = ", ".join(repr(p) for p in known[:10]) or "none"
+        raise ReportError(
+            f"no session of patient {patient_id!r} in {folder} (patients: {shown})"
+        )
+    dest_dir = dest.parent if str(dest.parent) else Path(".")
+    context = history_context(patient_id, records, link_base=dest_dir.resolve(), out=folder)
+    html = render_template("history.html.j2", **context)
+    try:
+        dest_dir.mkdir(parents=True, exist_ok=True)
+        with atomic_path(dest) as tmp:
+            if dest.suffix.lower() == ".pdf":
+                from gaitlab.report.render import render_pdf
+
+                tmp.write_bytes(render_pdf(html))
+            else:
+                tmp.write_text(html, encoding="utf-8")
+    except OSError as err:
+        raise OutputError(f"cannot write history report {dest}: {err.strerror or err}") from err
+    return dest

@@ -1,0 +1,150 @@
+"""``index.html`` in the batch output: every session with its key figures and links.
+
+Rendered with Jinja2 and the report's stylesheet (the templates of :mod:`gaitlab.report`
+are on the loader path, so the index looks like the reports it links to). Autoescaping is on:
+patient ids, notes and file names are text, whatever they hold.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import math
+import urllib.parse
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import jinja2
+
+from gaitlab.batch.history import SESSIONS_FOLDER, SessionRecord
+from gaitlab.errors import ReportError
+from gaitlab.io.atomic import write_text_atomic
+
+if TYPE_CHECKING:
+    from gaitlab.batch.run import BatchResult
+
+INDEX_MEASURES: tuple[str, ...] = (
+    "speed_m_s",
+    "cadence_steps_per_min",
+    "step_length_m",
+    "stance_pct",
+    "knee_rom_deg",
+    "trunk_inclination_sagittal_deg",
+)
+"""The key figures of the index (issue 7's history measures), in the report's units."""
+
+
+def template_env() -> jinja2.Environment:
+    """The batch templates, with the report's templates (``report.css``) behind them."""
+    return jinja2.Environment(
+        loader=jinja2.ChoiceLoader(
+            [
+                jinja2.PackageLoader("gaitlab.batch", "templates"),
+                jinja2.PackageLoader("gaitlab.report", "templates"),
+            ]
+        ),
+        autoescape=True,
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+
+
+def render_template(name: str, /, **context: Any) -> str:
+    """Render one of the batch templates.
+
+    Raises
+    ------
+    ReportError
+        When the template fails.
+    """
+    try:
+        return template_env().get_template(name).render(**context)
+    except jinja2.TemplateError as err:
+        raise ReportError(f"template {name} failed: {err}") from err
+
+
+def key_parameters() -> dict[str, Any]:
+    """The report's key parameters by ``cycles.csv`` column (label, unit, scale, decimals)."""
+    from gaitlab.report.keytable import KEY_PARAMETERS
+
+    return {p.column: p for p in KEY_PARAMETERS}
+
+
+def display_value(record: SessionRecord, measure: str, /) -> str:
+    """A session's both-sides mean of one measure in the report's display unit."""
+    from gaitlab.report.keytable import fmt
+
+    param = key_parameters()[measure]
+    value = record.measure(measure, "both")
+    if value is None or value.n == 0 or not math.isfinite(value.mean):
+        return "n/a"
+    return fmt(value.mean * param.scale, param.decimals)
+
+
+def session_href(record: SessionRecord, /) -> str:
+    """The URL of a session folder relative to the batch output folder."""
+    return urllib.parse.quote(f"{SESSIONS_FOLDER}/{record.session_key}")
+
+
+def render_index_html(
+    records: Sequence[SessionRecord], /, *, result: BatchResult | None = None
+) -> str:
+    """The index page as HTML text (see the module notes)."""
+    from gaitlab import __version__
+
+    params = key_parameters()
+    columns = [
+        {"label": params[m].label, "unit": params[m].unit} for m in INDEX_MEASURES if m in params
+    ]
+    measures = [m for m in INDEX_MEASURES if m in params]
+    sessions = [
+        {
+            "key": r.session_key,
+            "patient": r.patient_id or "not given",
+            "date": r.session_date or "not given",
+            "protocol": r.protocol or "",
+            "notes": r.notes or "",
+            "values": [display_value(r, m) for m in measures],
+            "href": session_href(r),
+        }
+        for r in sorted(
+            records, key=lambda r: (r.patient_id or "\uffff", r.session_date or "", r.session_key)
+        )
+    ]
+    failures, missing, batch = [], [], None
+    if result is not None:
+        failures = [
+            {"name": o.name, "origin": o.origin, "reason": o.reason}
+            for o in result.with_status("failed")
+        ]
+        missing = [
+            {"name": o.name, "missing": " and no ".join(o.missing_metadata)}
+            for o in result.outcomes
+            if o.missing_metadata and o.status != "failed"
+        ]
+        counts = result.to_dict()["counts"]
+        batch = {
+            "counts": ", ".join(f"{n} {status}" for status, n in counts.items()),
+            "executor": result.executor,
+        }
+    return render_template(
+        "index.html.j2",
+        title="gaitlab — sessions",
+        version=__version__,
+        generated=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        n_sessions=len(records),
+        n_patients=len({r.patient_id for r in records if r.patient_id is not None}),
+        columns=columns,
+        sessions=sessions,
+        failures=failures,
+        missing=missing,
+        batch=batch,
+    )
+
+
+def write_index_html(
+    path: Path, records: Sequence[SessionRecord], /, *, result: BatchResult | None = None
+) -> None:
+    """Write the index page atomically."""
+    write_text_atomic(Path(path), render_index_html(records, result=result))

@@ -1,0 +1,636 @@
+"""Run a batch: find the sessions, decide what to (re)do, run it in parallel, index the results.
+
+Output folder layout::
+
+    OUT/
+      sessions/<patient>/<date>_<name>/   one session folder per session (what analyze writes)
+      gaitlab-history.sqlite              the patient-history index (gaitlab.batch.history)
+      index.html                          every session with its key figures and links
+      sessions.csv                        one row per session, the summary columns
+      batch.json                          the last batch: every session's outcome and reason
+      logs/<key>.log                      tracebacks of unexpected errors
+
+``<patient>`` and ``<name>`` are :func:`~gaitlab.batch.discover.safe_name` of the patient id
+and of the session's path relative to the input, so no metadata can place a file outside
+``OUT``; a session without a patient id goes to ``_no-patient-id/``, one without a date is
+``undated_<name>``.
+
+Missing patient id or date (see :mod:`gaitlab.batch.discover`): the session is still analysed
+(the gait analysis does not need them) but it is listed as *missing metadata* in the summary,
+its report says "not given", and it cannot appear in a patient's history; with
+``strict_metadata`` it fails instead, without being analysed.
+
+Duplicates: a session listed twice (the same path, or a copy with the same checksum) is
+analysed once; the repeat is *skipped* with the reason, or *failed* when its metadata disagree
+(the same recording cannot belong to two patients or dates).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import fcntl
+import hashlib
+import json
+import logging
+import os
+import tempfile
+import time
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Final, Literal
+
+from gaitlab.batch.discover import METADATA_FIELDS, SessionSpec, discover, safe_name
+from gaitlab.batch.history import SESSIONS_FOLDER, HistoryIndex, record_from_folder
+from gaitlab.batch.resume import input_checksum, resume_decision, stat_key
+from gaitlab.batch.task import SessionTask, TaskResult, run_session_task, with_threads
+from gaitlab.errors import GaitlabError, InputError, OutputError
+from gaitlab.io.atomic import write_text_atomic
+
+log = logging.getLogger(__name__)
+
+Status = Literal["done", "skipped", "failed"]
+NO_PATIENT_FOLDER: Final[str] = "_no-patient-id"
+LOCK_NAME: Final[str] = ".gaitlab-batch.lock"
+SUMMARY_NAME: Final[str] = "batch.json"
+
+
+@dataclass
+class SessionOutcome:
+    """What the batch did with one session.
+
+    Attributes
+    ----------
+    name : str
+        The session's name in the input.
+    origin : str
+        Where it was listed (``folder scan``, ``manifest.csv row 4``).
+    input_path : str
+        The bag file or folder.
+    status : str
+        ``done``, ``skipped`` or ``failed``.
+    reason : str
+        One line: why it was skipped or failed, or ``analysed``.
+    key : str or None
+        Its folder relative to ``OUT/sessions`` (``None`` when it never got one).
+    missing_metadata : tuple of str
+        Required metadata that it lacks (``patient_id``, ``session_date``).
+    attempts : int
+        Processes started for it (more than 1 when a worker died).
+    elapsed_s : float
+        Wall time of its analysis, s.
+    peak_rss_mb : float
+        Peak memory of the process that analysed it, MiB.
+    worker : str
+        ``host:pid`` of that process.
+    """
+
+    name: str
+    origin: str
+    input_path: str
+    status: Status
+    reason: str
+    key: str | None = None
+    missing_metadata: tuple[str, ...] = ()
+    attempts: int = 0
+    elapsed_s: float = 0.0
+    peak_rss_mb: float = 0.0
+    worker: str = ""
+
+
+@dataclass
+class BatchResult:
+    """The outcome of a batch.
+
+    Attributes
+    ----------
+    out : Path
+        The output folder.
+    outcomes : list of SessionOutcome
+        One per session found, in input order.
+    executor : str
+        ``local (N jobs)`` or ``dask tcp://…``.
+    elapsed_s : float
+        Wall time of the whole batch, s.
+    """
+
+    out: Path
+    outcomes: list[SessionOutcome] = field(default_factory=list)
+    executor: str = ""
+    elapsed_s: float = 0.0
+
+    def with_status(self, status: Status) -> list[SessionOutcome]:
+        """The outcomes of one status."""
+        return [o for o in self.outcomes if o.status == status]
+
+    @property
+    def ok(self) -> bool:
+        """Whether no session failed."""
+        return not self.with_status("failed")
+
+    def summary_lines(self) -> list[str]:
+        """The end-of-batch summary, one line each."""
+        done, skipped, failed = (self.with_status(s) for s in ("done", "skipped", "failed"))
+        lines = [
+            f"{len(done)} done, {len(skipped)} skipped, {len(failed)} failed "
+            f"in {self.elapsed_s:.1f} s ({self.executor}); results in {self.out}"
+        ]
+        for o in skipped:
+            if o.reason != "up to date":
+                lines.append(f"skipped {o.name}: {o.reason}")
+        for o in failed:
+            lines.append(f"failed {o.name}: {o.reason}")
+        for o in self.outcomes:
+            if o.missing_metadata and o.status != "failed":
+                lines.append(
+                    f"missing metadata {o.name}: no {' and no '.join(o.missing_metadata)} "
+                    f"(analysed, but not in any patient history)"
+                )
+        return lines
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (what ``batch.json`` holds)."""
+        return {
+            "executor": self.executor,
+            "elapsed_s": self.elapsed_s,
+            "counts": {s: len(self.with_status(s)) for s in ("done", "skipped", "failed")},
+            "sessions": [dataclasses.asdict(o) for o in self.outcomes],
+        }
+
+
+@dataclass
+class _Planned:
+    spec: SessionSpec
+    outcome: SessionOutcome
+    sha256: str | None = None
+    folder: Path | None = None
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+
+# --- output folder ---------------------------------------------------------------------------
+
+
+def prepare_output(out: Path, /) -> Path:
+    """Create the output folder and prove it writable by writing into it.
+
+    Raises
+    ------
+    OutputError
+        When it cannot be created or written (read-only disk, no permission, no space).
+    """
+    out = Path(os.path.abspath(out))
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"batch output {out} exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".gaitlab-write-test-", dir=out)
+        try:
+            os.write(fd, b"x" * 4096)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+            os.unlink(probe)
+    except OSError as err:
+        raise OutputError(
+            f"cannot write batch output folder {out}: {err.strerror or err}"
+        ) from err
+    return out
+
+
+@contextlib.contextmanager
+def output_lock(out: Path, /) -> Iterator[None]:
+    """Hold the batch lock of ``out`` (a second batch on the same folder is refused).
+
+    Raises
+    ------
+    OutputError
+        When another batch holds it.
+    """
+    path = Path(out) / LOCK_NAME
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as err:
+        raise OutputError(f"cannot create lock file {path}: {err.strerror or err}") from err
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError as err:
+            raise OutputError(
+                f"another gaitlab batch is writing {out} (lock {path} is held); wait for it"
+            ) from err
+        yield
+    finally:
+        os.close(fd)
+
+
+def session_key(spec: SessionSpec, /) -> str:
+    """The session's folder relative to ``OUT/sessions``: ``<patient>/<date>_<name>``."""
+    md = spec.metadata
+    patient = NO_PATIENT_FOLDER if md.patient_id is None else safe_name(md.patient_id)
+    date = md.session_date or "undated"
+    return f"{patient}/{date}_{safe_name(spec.name.replace('/', '__'), max_chars=80)}"
+
+
+# --- planning -------------------------------------------------------------------------------
+
+
+def _same_metadata(a: SessionSpec, b: SessionSpec) -> list[str]:
+    return [n for n in METADATA_FIELDS if getattr(a.metadata, n) != getattr(b.metadata, n)]
+
+
+def _outcome(spec: SessionSpec, status: Status, reason: str) -> SessionOutcome:
+    return SessionOutcome(
+        name=spec.name,
+        origin=spec.origin,
+        input_path=str(spec.path),
+        status=status,
+        reason=reason,
+        missing_metadata=spec.metadata.missing,
+    )
+
+
+def _checksums(
+    planned: Sequence[_Planned], *, index: HistoryIndex | None, jobs: int
+) -> None:
+    """Fill in the input checksums, ``jobs`` inputs at a time (hashlib releases the GIL).
+
+    With ``index``, a checksum is reused while the input's stat is unchanged (see
+    :mod:`gaitlab.batch.resume`); the cache is read and written by this thread only.
+    """
+    todo: list[tuple[_Planned, str | None]] = []
+    for item in planned:
+        if item.outcome.status != "done":
+            continue
+        stat = None
+        if index is not None:
+            try:
+                stat = stat_key(item.spec.path)
+            except GaitlabError as err:
+                item.outcome.status, item.outcome.reason = "failed", str(err)
+                continue
+            item.sha256 = index.get_checksum(item.spec.path, stat)
+            if item.sha256 is not None:
+                continue
+        todo.append((item, stat))
+
+    def one(item: _Planned) -> str:
+        return input_checksum(item.spec.path)
+
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        futures = [pool.submit(one, item) for item, _ in todo]
+        for (item, stat), future in zip(todo, futures, strict=True):
+            try:
+                item.sha256 = future.result()
+            except GaitlabError as err:
+                item.outcome.status, item.outcome.reason = "failed", str(err)
+                continue
+            # A file that changed while it was hashed must not be cached.
+            if index is not None and stat is not None and stat_key(item.spec.path) == stat:
+                index.put_checksum(item.spec.path, stat, item.sha256)
+
+
+def plan_sessions(
+    specs: Sequence[SessionSpec],
+    out: Path,
+    /,
+    *,
+    index: HistoryIndex | None,
+    jobs: int = 1,
+    strict_metadata: bool = False,
+) -> list[_Planned]:
+    """Check, checksum, de-duplicate and place every session (no analysis yet).
+
+    Returns the planned sessions in input order; those that will not run already carry their
+    final outcome (failed or skipped with the reason).
+    """
+    planned = []
+    for spec in specs:
+        if spec.problem is not None:
+            planned.append(_Planned(spec, _outcome(spec, "failed", spec.problem)))
+        elif strict_metadata and spec.metadata.missing:
+            missing = " and ".join(spec.metadata.missing)
+            planned.append(
+                _Planned(
+                    spec,
+                    _outcome(
+                        spec,
+                        "failed",
+                        f"{spec.origin}: no {missing} (give it in a sidecar or the manifest; "
+                        "--strict-metadata is on)",
+                    ),
+                )
+            )
+        else:
+            planned.append(_Planned(spec, _outcome(spec, "done", "to analyse")))
+    # The same path listed twice needs no checksum to be recognised.
+    by_path: dict[str, _Planned] = {}
+    for item in planned:
+        if item.outcome.status == "failed":
+            continue
+        real = os.path.realpath(item.spec.path)
+        first = by_path.get(real)
+        if first is None:
+            by_path[real] = item
+            continue
+        _mark_duplicate(item, first, what="the same session as")
+    _checksums(planned, index=index, jobs=jobs)
+    by_sum: dict[str, _Planned] = {}
+    for item in planned:
+        if item.outcome.status != "done" or item.sha256 is None:
+            continue
+        first = by_sum.get(item.sha256)
+        if first is None:
+            by_sum[item.sha256] = item
+            continue
+        _mark_duplicate(item, first, what="a copy (same SHA-256) of")
+    # Folders: distinct sessions that would share one get the hash of their path appended.
+    live = [p for p in planned if p.outcome.status == "done"]
+    keys: dict[str, list[_Planned]] = {}
+    for item in live:
+        keys.setdefault(session_key(item.spec), []).append(item)
+    sessions_root = (Path(out) / SESSIONS_FOLDER).resolve()
+    for key, items in keys.items():
+        for item in items:
+            final = key
+            if len(items) > 1:
+                tag = hashlib.sha256(str(item.spec.path).encode()).hexdigest()[:6]
+                final = f"{key}-{tag}"
+            folder = (sessions_root / final).resolve()
+            if not folder.is_relative_to(sessions_root):  # safe_name makes this impossible
+                raise OutputError(f"session folder {folder} would lie outside {sessions_root}")
+            item.folder = folder
+            item.outcome.key = final
+            item.metadata = {
+                **item.spec.metadata.to_dict(),
+                "batch_key": final,
+                "input_path": str(item.spec.path),
+            }
+    return planned
+
+
+def _mark_duplicate(item: _Planned, first: _Planned, *, what: str) -> None:
+    differ = _same_metadata(item.spec, first.spec)
+    if differ:
+        item.outcome.status = "failed"
+        item.outcome.reason = (
+            f"{item.spec.origin}: {what} {first.spec.origin} ({first.spec.path}) "
+            f"but with a different {', '.join(differ)}"
+        )
+    else:
+        item.outcome.status = "skipped"
+        item.outcome.reason = f"duplicate: {what} {first.spec.origin} ({first.spec.path})"
+
+
+# --- running --------------------------------------------------------------------------------
+
+
+def default_config() -> Any:
+    """``gaitlab.analyze.AnalyzeConfig()``."""
+    from gaitlab.analyze import AnalyzeConfig
+
+    return AnalyzeConfig()
+
+
+def available_cores() -> int:
+    """CPU cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def _write_log(out: Path, key: str, text: str) -> None:
+    logs = out / "logs"
+    with contextlib.suppress(OSError):
+        logs.mkdir(exist_ok=True)
+        write_text_atomic(logs / f"{safe_name(key.replace('/', '__'))}.log", text)
+
+
+def run_batch(
+    source: Path,
+    out: Path,
+    /,
+    *,
+    config: Any = None,
+    jobs: int = 1,
+    scheduler: str | None = None,
+    strict_metadata: bool = False,
+    rehash: bool = False,
+    progress: bool = True,
+    task_fn: Callable[[SessionTask], TaskResult] = run_session_task,
+) -> BatchResult:
+    """Analyse every session of ``source`` into ``out``, resumably and in parallel.
+
+    Parameters
+    ----------
+    source : Path
+        A folder of sessions, one bag, or a manifest CSV (:func:`gaitlab.batch.discover.discover`).
+    out : Path
+        The batch output folder (layout in the module notes).
+    config : AnalyzeConfig, optional
+        Analysis configuration; ``AnalyzeConfig()`` when not given. Its thread budget is
+        replaced by ``cores // jobs`` per session (at least 1).
+    jobs : int
+        Sessions analysed at a time by local worker processes.
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a Dask scheduler: run the sessions there instead (``jobs`` is
+        then ignored; the thread budget is the workers' cores per worker thread).
+    strict_metadata : bool
+        Fail sessions without patient id or date instead of analysing them.
+    rehash : bool
+        Hash every input instead of trusting the checksum cache.
+    progress : bool
+        Show a progress bar over sessions on stderr.
+    task_fn : callable
+        The per-session function (tests replace it to exercise the plumbing).
+
+    Returns
+    -------
+    BatchResult
+        Every session's outcome; ``result.ok`` when none failed.
+
+    Raises
+    ------
+    GaitlabError
+        For problems of the whole batch: unreadable input, unwritable output, another batch
+        running on ``out``, missing models, an unreachable scheduler.
+    """
+    start = time.perf_counter()
+    if jobs < 1:
+        raise InputError(f"--jobs must be at least 1, got {jobs}")
+    out = prepare_output(out)
+    with output_lock(out):
+        specs = discover(Path(source), exclude=[out])
+        if config is None:
+            config = default_config()
+        client = None
+        if scheduler is not None:
+            from gaitlab.batch.cluster import cluster_thread_budget, connect
+
+            client = connect(scheduler)
+            threads = cluster_thread_budget(client)
+            executor = f"dask {scheduler}"
+        else:
+            threads = max(1, available_cores() // jobs)
+            executor = f"local, {jobs} job{'s' if jobs > 1 else ''}"
+        try:
+            task_config = with_threads(config, threads)
+            fingerprint, model_sha = _fingerprints(task_config, task_fn)
+            result = BatchResult(out, executor=executor)
+            with HistoryIndex(out) as index:
+                planned = plan_sessions(
+                    specs,
+                    out,
+                    index=None if rehash else index,
+                    jobs=jobs,
+                    strict_metadata=strict_metadata,
+                )
+                tasks = _resume(planned, index, out, fingerprint, model_sha, task_config, threads)
+                _execute(
+                    tasks, planned, index, out, task_fn, client=client, jobs=jobs,
+                    progress=progress,
+                )
+            result.outcomes = [p.outcome for p in planned]
+        finally:
+            if client is not None:
+                client.close()
+        result.elapsed_s = time.perf_counter() - start
+        write_batch_outputs(out, result)
+    for line in result.summary_lines():
+        log.info("%s", line)
+    return result
+
+
+def _fingerprints(config: Any, task_fn: Callable[..., Any]) -> tuple[str, list[str]]:
+    fingerprint = config.fingerprint() if hasattr(config, "fingerprint") else repr(config)
+    if task_fn is run_session_task:
+        from gaitlab.analyze import model_hashes
+
+        return fingerprint, list(model_hashes(config))
+    hashes = getattr(config, "model_sha256", [])
+    return fingerprint, list(hashes)
+
+
+def _resume(
+    planned: Sequence[_Planned],
+    index: HistoryIndex,
+    out: Path,
+    fingerprint: str,
+    model_sha: Sequence[str],
+    config: Any,
+    threads: int,
+) -> list[SessionTask]:
+    tasks = []
+    indexed = index.keys()
+    for item in planned:
+        if item.outcome.status != "done":
+            continue
+        assert item.folder is not None and item.sha256 is not None
+        decision = resume_decision(
+            item.folder,
+            input_sha256=item.sha256,
+            config_fingerprint=fingerprint,
+            model_sha256=model_sha,
+            metadata=item.metadata,
+        )
+        if not decision.run:
+            item.outcome.status, item.outcome.reason = "skipped", decision.reason
+            if item.outcome.key not in indexed:
+                _index_folder(index, out, item)
+            continue
+        log.info("session %s: %s", item.spec.name, decision.reason)
+        item.outcome.reason = decision.reason
+        item.folder.parent.mkdir(parents=True, exist_ok=True)
+        assert item.outcome.key is not None
+        tasks.append(
+            SessionTask(
+                key=item.outcome.key,
+                input_path=str(item.spec.path),
+                out_dir=str(item.folder),
+                config=config,
+                metadata=item.metadata,
+                threads=threads,
+            )
+        )
+    return tasks
+
+
+def _index_folder(index: HistoryIndex, out: Path, item: _Planned) -> None:
+    assert item.folder is not None
+    try:
+        index.upsert(record_from_folder(out, item.folder))
+    except GaitlabError as err:
+        log.warning("session %s analysed but not indexed: %s", item.spec.name, err)
+
+
+def _execute(
+    tasks: Sequence[SessionTask],
+    planned: Sequence[_Planned],
+    index: HistoryIndex,
+    out: Path,
+    task_fn: Callable[[SessionTask], TaskResult],
+    *,
+    client: Any,
+    jobs: int,
+    progress: bool,
+) -> None:
+    by_key = {p.outcome.key: p for p in planned if p.outcome.key is not None}
+    if not tasks:
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    bar = Progress(
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        disable=not progress,
+    )
+
+    def on_start(task: SessionTask, attempt: int) -> None:
+        item = by_key[task.key]
+        item.outcome.attempts = attempt
+
+    def on_result(res: TaskResult) -> None:
+        item = by_key[res.key]
+        o = item.outcome
+        o.attempts = max(o.attempts, 1)
+        o.elapsed_s, o.peak_rss_mb, o.worker = res.elapsed_s, res.peak_rss_mb, res.worker
+        if res.ok:
+            o.status, o.reason = "done", "analysed"
+            _index_folder(index, out, item)
+        else:
+            o.status, o.reason = "failed", res.reason or "failed"
+            if res.detail:
+                _write_log(out, res.key, res.detail)
+        bar.advance(bar_task)
+        bar.update(bar_task, description=f"sessions (last: {item.spec.name}, {o.status})")
+
+    with bar:
+        bar_task = bar.add_task("sessions", total=len(tasks))
+        if client is not None:
+            from gaitlab.batch.cluster import run_dask
+
+            run_dask(task_fn, tasks, client=client, on_result=on_result)
+        else:
+            from gaitlab.batch.pool import run_local
+
+            run_local(task_fn, tasks, jobs=jobs, on_result=on_result, on_start=on_start)
+
+
+def write_batch_outputs(out: Path, result: BatchResult, /) -> None:
+    """Write ``batch.json``, ``index.html`` and ``sessions.csv`` of ``out`` (atomically)."""
+    from gaitlab.batch.export import write_sessions_csv
+    from gaitlab.batch.index_html import write_index_html
+
+    write_text_atomic(
+        out / SUMMARY_NAME, json.dumps(result.to_dict(), indent=2, sort_keys=True) + "\n"
+    )
+    with HistoryIndex(out) as index:
+        records = index.sessions()
+    write_sessions_csv(out / "sessions.csv", records)
+    write_index_html(out / "index.html", records, result=result)

@@ -1,0 +1,199 @@
+"""One session's work, as it runs in a worker process (local pool or Dask worker).
+
+A :class:`SessionTask` is plain, picklable data; :func:`run_session_task` analyses it and
+returns a :class:`TaskResult` instead of raising, so one failing session never stops the
+others. The same function runs under both executors, so their results are the same.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import logging
+import os
+import resource
+import shutil
+import socket
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from gaitlab.errors import GaitlabError
+
+log = logging.getLogger(__name__)
+
+THREAD_ENV_VARS: tuple[str, ...] = (
+    "OMP_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "NUMEXPR_NUM_THREADS",
+)
+
+
+@dataclass(frozen=True)
+class SessionTask:
+    """What a worker needs to analyse one session.
+
+    Attributes
+    ----------
+    key : str
+        The session's key in the batch (its folder relative to the batch output).
+    input_path : str
+        The bag file or folder.
+    out_dir : str
+        The session folder to write (atomically, by ``analyze_session``).
+    config : object
+        The ``AnalyzeConfig`` (with its thread budget already set).
+    metadata : dict
+        Passed to ``analyze_session(metadata=…)``; lands in ``run.json["session"]``.
+    threads : int
+        CPU threads this session may use (onnxruntime, OpenCV, BLAS).
+    """
+
+    key: str
+    input_path: str
+    out_dir: str
+    config: Any
+    metadata: dict[str, Any] = field(default_factory=dict)
+    threads: int = 1
+
+
+@dataclass(frozen=True)
+class TaskResult:
+    """How one attempt at a session ended.
+
+    Attributes
+    ----------
+    key : str
+        The session's key.
+    ok : bool
+        Whether the session folder was written.
+    reason : str or None
+        One-line reason of a failure.
+    detail : str or None
+        The traceback of an unexpected error (for the batch's log folder).
+    elapsed_s : float
+        Wall time of the attempt, s.
+    peak_rss_mb : float
+        Peak resident memory of the worker process so far, MiB.
+    worker : str
+        ``host:pid`` of the process that ran it.
+    """
+
+    key: str
+    ok: bool
+    reason: str | None = None
+    detail: str | None = None
+    elapsed_s: float = 0.0
+    peak_rss_mb: float = 0.0
+    worker: str = ""
+
+
+def with_threads(config: Any, threads: int, /) -> Any:
+    """A copy of an ``AnalyzeConfig`` whose onnxruntime thread budget is ``threads``.
+
+    The budget field is ``threads`` (or ``intra_op_threads``); a config without such a field
+    is returned unchanged.
+    """
+    if dataclasses.is_dataclass(config) and not isinstance(config, type):
+        names = {f.name for f in dataclasses.fields(config)}
+        for name in ("threads", "intra_op_threads", "n_threads"):
+            if name in names:
+                return dataclasses.replace(config, **{name: threads})
+    return config
+
+
+def clean_partials(out_dir: Path, /) -> list[Path]:
+    """Remove what a killed earlier attempt left beside a session folder.
+
+    ``gaitlab.io.atomic`` names its temporaries ``.<name>.partial-*`` and ``.<name>.old-*``;
+    a process killed with SIGKILL cannot remove them. Only the session's own leftovers are
+    touched, and only while no other attempt at it runs.
+
+    Returns
+    -------
+    list of Path
+        What was removed.
+    """
+    out_dir = Path(out_dir)
+    removed: list[Path] = []
+    if not out_dir.parent.is_dir():
+        return removed
+    for pattern in (f".{out_dir.name}.partial-*", f".{out_dir.name}.old-*"):
+        for leftover in out_dir.parent.glob(pattern):
+            if leftover.is_dir() and not leftover.is_symlink():
+                shutil.rmtree(leftover, ignore_errors=True)
+            else:
+                with contextlib.suppress(FileNotFoundError):
+                    leftover.unlink()
+            removed.append(leftover)
+    return removed
+
+
+def set_thread_budget(threads: int, /) -> None:
+    """Limit the numeric libraries of this process to ``threads`` threads."""
+    for var in THREAD_ENV_VARS:
+        os.environ[var] = str(threads)
+    try:
+        import cv2
+
+        cv2.setNumThreads(threads)
+    except ImportError:  # pragma: no cover - OpenCV is a runtime dependency
+        pass
+
+
+def peak_rss_mb() -> float:
+    """Peak resident set size of this process, MiB (Linux reports KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def run_session_task(task: SessionTask, /) -> TaskResult:
+    """Analyse one session; never raises for a session's own failure.
+
+    Parameters
+    ----------
+    task : SessionTask
+
+    Returns
+    -------
+    TaskResult
+        ``ok`` with the folder written, or the one-line reason (a ``GaitlabError``'s message,
+        or ``internal error: Type: message`` with the traceback in ``detail``).
+    """
+    start = time.perf_counter()
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    set_thread_budget(task.threads)
+    out_dir = Path(task.out_dir)
+    clean_partials(out_dir)
+    try:
+        from gaitlab.analyze import analyze_session
+
+        analyze_session(
+            Path(task.input_path),
+            out_dir,
+            config=with_threads(task.config, task.threads),
+            overwrite=True,
+            progress=False,
+            metadata=task.metadata,
+        )
+    except GaitlabError as err:
+        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        return TaskResult(
+            task.key, False, reason, None, time.perf_counter() - start, peak_rss_mb(), worker
+        )
+    except Exception as err:  # one session's bug must not stop the batch; logged in full
+        first = str(err).splitlines()[0] if str(err) else ""
+        return TaskResult(
+            task.key,
+            False,
+            f"internal error: {type(err).__name__}: {first}",
+            traceback.format_exc(),
+            time.perf_counter() - start,
+            peak_rss_mb(),
+            worker,
+        )
+    return TaskResult(
+        task.key, True, None, None, time.perf_counter() - start, peak_rss_mb(), worker
+    )

@@ -1,0 +1,138 @@
+"""Helpers of the batch tests: session folders with known cycles, and a test double of
+``analyze_session`` that exercises the batch plumbing (processes, resume, faults) without the
+pose models.
+
+The double reads a *fake bag*: a ``.bag`` file whose text is a JSON object with the per-cycle
+values to write (``{"cadence": 100, "speed": 0.5, ...}``), and optionally ``"fail"`` (a
+one-line error, like a corrupt bag), ``"sleep_s"`` (to be killed mid-session) or ``"crash"``
+(the worker process dies). The real analyze is exercised in ``test_batch_analyze.py``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from gaitlab.batch.resume import SESSION_OUTPUTS, input_checksum
+from gaitlab.batch.task import SessionTask, TaskResult
+from gaitlab.io.atomic import atomic_path
+
+
+@dataclass(frozen=True)
+class FakeConfig:
+    """Stands in for AnalyzeConfig: a fingerprint, model hashes and a thread budget."""
+
+    label: str = "v1"
+    threads: int = 1
+    model_sha256: tuple[str, ...] = ("a" * 64,)
+
+    def fingerprint(self) -> str:
+        return hashlib.sha256(self.label.encode()).hexdigest()
+
+
+def cycles_table(
+    *, n: int = 6, speed: float = 0.5, cadence: float = 100.0, step_length: float = 0.3,
+    spread: float = 0.02, seed: int = 0,
+) -> pd.DataFrame:
+    """``n`` valid cycles per side with known means: values = mean × (1 + spread · z), z sums
+    to 0 per side, so every side's mean is exactly the given one."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for side in ("left", "right"):
+        z = rng.standard_normal(n)
+        z -= z.mean()
+        for i in range(n):
+            f = 1.0 + spread * z[i]
+            rows.append(
+                {
+                    "side": side,
+                    "cycle": i,
+                    "start_s": i * 1.2,
+                    "end_s": i * 1.2 + 1.2,
+                    "valid": True,
+                    "speed_m_s": speed * f,
+                    "cadence_steps_per_min": cadence * f,
+                    "step_length_m": step_length * f,
+                    "stance_pct": 62.0 * f,
+                    "double_support_pct": 24.0 * f,
+                    "step_width_m": 0.12 * f,
+                    "knee_rom_deg": 55.0 * f,
+                    "trunk_inclination_sagittal_deg": 5.0 * f,
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def write_session_folder(
+    folder: Path, *, cycles: pd.DataFrame, run: dict[str, Any]
+) -> None:
+    """Write a complete session folder (every SESSION_OUTPUTS file) atomically."""
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(folder, directory=True) as tmp:
+        cycles.to_csv(tmp / "cycles.csv", index=False)
+        (tmp / "summary.json").write_text(json.dumps({"n_cycles": len(cycles)}))
+        (tmp / "run.json").write_text(json.dumps(run))
+        for name in SESSION_OUTPUTS:
+            if not (tmp / name).exists():
+                (tmp / name).write_text(f"{name}\n")
+
+
+def write_fake_bag(path: Path, **spec: Any) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(spec))
+    return path
+
+
+def fake_analyze(task: SessionTask) -> TaskResult:
+    """Test double of run_session_task: 'analyses' a fake bag into a session folder."""
+    start = time.perf_counter()
+    try:
+        spec = json.loads(Path(task.input_path).read_text())
+    except (OSError, ValueError):
+        return TaskResult(task.key, False, f"{task.input_path} is not a bag (test double)")
+    if "crash" in spec:
+        os._exit(3)
+    if "sleep_s" in spec:
+        time.sleep(float(spec["sleep_s"]))
+    if "fail" in spec:
+        return TaskResult(task.key, False, str(spec["fail"]))
+    cfg = task.config
+    cycles = cycles_table(
+        speed=spec.get("speed", 0.5),
+        cadence=spec.get("cadence", 100.0),
+        step_length=spec.get("step_length", 0.3),
+        spread=spec.get("spread", 0.02),
+    )
+    run = {
+        "input_sha256": input_checksum(Path(task.input_path)),
+        "config_fingerprint": cfg.fingerprint(),
+        "models": [{"sha256": h} for h in cfg.model_sha256],
+        "threads": task.threads,
+        "session": dict(task.metadata),
+    }
+    write_session_folder(Path(task.out_dir), cycles=cycles, run=run)
+    return TaskResult(task.key, True, elapsed_s=time.perf_counter() - start,
+                      worker=f"pid:{os.getpid()}")
+
+
+def echo_task(task: Any) -> TaskResult:
+    """A trivial picklable task for the executors: sleeps ``task.sleep_s`` and succeeds."""
+    time.sleep(getattr(task, "sleep_s", 0.0))
+    if getattr(task, "fail", None):
+        return TaskResult(task.key, False, task.fail)
+    return TaskResult(task.key, True, worker=f"pid:{os.getpid()}")
+
+
+@dataclass(frozen=True)
+class EchoTask:
+    key: str
+    sleep_s: float = 0.0
+    fail: str | None = None
