@@ -425,7 +425,7 @@ class FrameSetStream(Iterator[FrameSet]):
     def _run(self) -> Generator[FrameSet, None, None]:
         if self.threads == 1:
             for match in self._matches():
-                yield self._build(match)
+                yield self._build(match, next(self._index))
             return
         # OpenCV's decoders release the GIL: a few frame sets decode in parallel while the
         # next are read. At most 2 × threads frame sets are in flight.
@@ -433,7 +433,8 @@ class FrameSetStream(Iterator[FrameSet]):
         with ThreadPoolExecutor(self.threads, thread_name_prefix="gaitlab-decode") as pool:
             try:
                 for match in self._matches():
-                    pending.append(pool.submit(self._build, match))
+                    # The running number is taken here, in order, not in the threads.
+                    pending.append(pool.submit(self._build, match, next(self._index)))
                     if len(pending) >= 2 * self.threads:
                         yield pending.popleft().result()
                 while pending:
@@ -442,7 +443,7 @@ class FrameSetStream(Iterator[FrameSet]):
                 for fut in pending:
                     fut.cancel()
 
-    def _build(self, match: Match) -> FrameSet:
+    def _build(self, match: Match, index: int) -> FrameSet:
         t, items = match
         imgs: dict[str, np.ndarray | None] = dict.fromkeys(STREAMS)
         if self.decode:
@@ -451,7 +452,7 @@ class FrameSetStream(Iterator[FrameSet]):
             for cam in ("posture", "gait"):
                 self._check_sizes(cam, imgs)
         return FrameSet(
-            index=next(self._index),
+            index=index,
             time_ns=t,
             posture_color=imgs["posture_color"],
             posture_depth=imgs["posture_depth"],
