@@ -63,7 +63,7 @@ class Pose2DConfig:
     width: float = 1.0
     depth: float = 1.0
     aspp_channels: int = 96
-    decoder_channels: int = 48
+    decoder_channels: int = 32
     refine_channels: int = 32
     spatial_dropout: float = 0.2
 
@@ -200,7 +200,8 @@ class DecoderBranch(nn.Module):
     def forward(self, x: torch.Tensor, skips: list[torch.Tensor]) -> torch.Tensor:
         """Run the module."""
         for block, skip in zip(self.blocks, skips, strict=True):
-            x = F.interpolate(x, size=skip.shape[2:], mode="bilinear", align_corners=False)
+            # nearest: ONNX Runtime's bilinear Resize costs more than the convolutions here
+            x = F.interpolate(x, size=skip.shape[2:], mode="nearest")
             x = block(torch.cat([x, skip], dim=1))
         return self.head(x)
 
@@ -243,10 +244,14 @@ class Pose2D(nn.Module):
             cfg.aspp_channels, skips, cfg.decoder_channels, N_CONNECTIONS, cfg.spatial_dropout
         )
         rc = cfg.refine_channels
+        # Shallow and depthwise-separable: it runs at half the input resolution, where full
+        # 3×3 convolutions would cost more than the whole backbone.
         self.refine = nn.Sequential(
-            _conv_bn(N_KEYPOINTS + N_CONNECTIONS + in_channels, rc, 3),
+            _conv_bn(N_KEYPOINTS + N_CONNECTIONS + in_channels, rc, 1),
+            _conv_bn(rc, rc, 3, groups=rc),
+            _conv_bn(rc, rc, 1),
             nn.Dropout2d(cfg.spatial_dropout),
-            _conv_bn(rc, rc, 3),
+            _conv_bn(rc, rc, 3, groups=rc, dil=2),
             nn.Conv2d(rc, N_KEYPOINTS, 1),
         )
         head = self.refine[-1]
