@@ -10,10 +10,15 @@ one-line error, like a corrupt bag), ``"sleep_s"`` (to be killed mid-session) or
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
+import socket
+import subprocess
+import sys
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -124,11 +129,15 @@ def fake_analyze(task: SessionTask) -> TaskResult:
 
 
 def echo_task(task: Any) -> TaskResult:
-    """A trivial picklable task for the executors: sleeps ``task.sleep_s`` and succeeds."""
-    time.sleep(getattr(task, "sleep_s", 0.0))
-    if getattr(task, "fail", None):
+    """A trivial picklable task for the executors: records its pid, sleeps, succeeds."""
+    if task.pid_dir:
+        (Path(task.pid_dir) / f"{task.key}.{os.getpid()}.pid").write_text(str(os.getpid()))
+    if task.crash:
+        os._exit(3)
+    time.sleep(task.sleep_s)
+    if task.fail:
         return TaskResult(task.key, False, task.fail)
-    return TaskResult(task.key, True, worker=f"pid:{os.getpid()}")
+    return TaskResult(task.key, True, worker=f"{socket.gethostname()}:{os.getpid()}")
 
 
 @dataclass(frozen=True)
@@ -136,3 +145,65 @@ class EchoTask:
     key: str
     sleep_s: float = 0.0
     fail: str | None = None
+    crash: bool = False
+    pid_dir: str | None = None
+
+
+def wait_for(predicate: Any, *, timeout_s: float, what: str) -> Any:
+    """Poll ``predicate()`` until it returns something truthy."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+
+
+@contextlib.contextmanager
+def local_dask_cluster(tmp: Path, *, n_workers: int = 2) -> Iterator[str]:
+    """A real Dask cluster on loopback: `dask scheduler` and `dask worker` subprocesses.
+
+    Yields the scheduler address. The workers can import this module (PYTHONPATH=tests).
+    """
+    dask = Path(sys.executable).with_name("dask")
+    scheduler_file = tmp / "scheduler.json"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent),
+                                                        os.environ.get("PYTHONPATH", "")])}
+    logs = tmp / "dask-logs"
+    logs.mkdir(exist_ok=True)
+    procs = []
+    try:
+        procs.append(subprocess.Popen(
+            [str(dask), "scheduler", "--host", "127.0.0.1", "--port", "0",
+             "--no-dashboard", "--scheduler-file", str(scheduler_file)],
+            env=env, stdout=subprocess.DEVNULL, stderr=(logs / "scheduler.log").open("w"),
+        ))
+        wait_for(scheduler_file.exists, timeout_s=60, what="the Dask scheduler")
+        address = wait_for(
+            lambda: _read_address(scheduler_file), timeout_s=10, what="scheduler address"
+        )
+        for i in range(n_workers):
+            procs.append(subprocess.Popen(
+                [str(dask), "worker", address, "--nthreads", "1", "--no-dashboard",
+                 "--host", "127.0.0.1", "--name", f"w{i}"],
+                env=env, stdout=subprocess.DEVNULL,
+                stderr=(logs / f"worker{i}.log").open("w"),
+            ))
+        yield address
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+        for proc in reversed(procs):
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def _read_address(path: Path) -> str | None:
+    try:
+        return str(json.loads(path.read_text())["address"])
+    except (OSError, ValueError, KeyError):
+        return None

@@ -133,7 +133,7 @@ def run_dask(
     ]
     by_key = {f.key: t for f, t in zip(futures, tasks, strict=True)}
     try:
-        for future in distributed.as_completed(futures):
+        for future in distributed.as_completed(futures, loop=client.loop):
             task = by_key[future.key]
             try:
                 result = future.result()
