@@ -24,8 +24,9 @@ file                          shape, dtype             content
 ============================  =======================  ==========================================
 
 The 2D target of a keypoint is its projection in the camera that sees it; a keypoint seen by
-both cameras (near the seam) takes the camera its body part belongs to (torso and arms:
-posture; legs: gait); one seen by neither is masked out of the 2D loss.
+both cameras (near the seam) takes the camera its body part belongs to (torso, arms and hips:
+posture, as the simulator sets its cameras up; knees and feet: gait); one seen by neither is
+masked out of the 2D loss.
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ SESSION_FILE: Final[str] = "session.json"
 TRAIN_RATE_HZ: Final[float] = 10.0
 
 GAIT_PARTS: Final[frozenset[str]] = frozenset(
-    n for n in KEYPOINT_INDEX if n.endswith(("hip", "knee", "heel", "toe"))
+    n for n in KEYPOINT_INDEX if n.endswith(("knee", "heel", "toe"))
 )
 PREFERRED_CAMERA: Final[np.ndarray] = np.array(
     [1 if name in GAIT_PARTS else 0 for name in KEYPOINT_INDEX], dtype=np.int8
@@ -301,3 +302,163 @@ class PoseDataset:
             f"{len(self.sessions)} sessions ({', '.join(kinds)}), {len(self)} frame sets at "
             f"{TRAIN_RATE_HZ:g} Hz, {len(subjects)} subjects"
         )
+
+
+def _subsampler(rate_hz: float) -> Any:
+    last: list[int | None] = [None]
+
+    def keep(t_s: float) -> bool:
+        slot = int(np.floor(t_s * rate_hz + 1e-6))
+        if last[0] is not None and slot == last[0]:
+            return False
+        last[0] = slot
+        return True
+
+    return keep
+
+
+def cache_simulated_session(
+    bag: Path | str,
+    out: Path | str,
+    /,
+    *,
+    rate_hz: float = TRAIN_RATE_HZ,
+    overwrite: bool = False,
+) -> Path:
+    """Build the session cache of a simulated bag and its ground truth ``<bag>.truth/``.
+
+    Parameters
+    ----------
+    bag : Path
+        ROS1 ``.bag`` or ROS2 folder written by ``gaitlab simulate``.
+    out : Path
+        The session-cache folder to write.
+    rate_hz : float
+        Frame sets kept per second (the paper trains at 10 Hz).
+    overwrite : bool
+
+    Raises
+    ------
+    DatasetError
+        No truth beside the bag, images not 640×480, or no frame set matched to the truth.
+    """
+    from gaitlab.errors import GaitlabError
+    from gaitlab.io.bagread import open_session
+    from gaitlab.io.sync import iter_frame_sets
+    from gaitlab.pose.preprocess import preprocess_frame_set
+    from gaitlab.simulate.session import load_truth
+    from gaitlab.skeleton import pixel_columns, table_to_keypoints
+
+    bag = Path(bag)
+    out = Path(out)
+    check_output_path(out, overwrite=overwrite, what="session cache")
+    try:
+        truth = load_truth(bag)
+    except GaitlabError as err:
+        raise DatasetError(f"cannot build a training session from {bag}: {err}") from err
+    t_truth, kp_post, _ = table_to_keypoints(
+        truth.trajectories_posture_camera, source=str(truth.truth_dir)
+    )
+    table2d = truth.keypoints_2d
+    uv_vis = {}
+    for cam in ("posture_camera", "gait_camera"):
+        cols = pixel_columns(cam)
+        missing = [c for c in cols if c not in table2d]
+        if missing:
+            raise DatasetError(
+                f"{truth.truth_dir / 'keypoints_2d.csv'} lacks {missing[0]} "
+                "(expected time_s and {camera}_{keypoint}_u/_v/_visible for both cameras)"
+            )
+        a = table2d[cols].to_numpy(dtype=np.float64).reshape(len(table2d), N_KEYPOINTS, 3)
+        uv_vis[cam] = (a[..., :2], a[..., 2] > 0.5)
+    t2d = table2d["time_s"].to_numpy(dtype=np.float64)
+    if len(t2d) != len(t_truth) or not np.allclose(t2d, t_truth, atol=1e-6):
+        raise DatasetError(
+            f"{truth.truth_dir}: keypoints_2d.csv and trajectories_posture_camera.csv have "
+            f"different frame times ({len(t2d)} and {len(t_truth)} rows)"
+        )
+    tol_s = 0.5 / float(truth.scenario.fps)
+    keep = _subsampler(rate_hz)
+    rows: list[int] = []
+    xs, dps, dgs, times = [], [], [], []
+    with open_session(bag) as reader:
+        rig = reader.rig
+        for fs in iter_frame_sets(reader):
+            if fs.posture_depth is None or fs.gait_depth is None:
+                continue
+            t = (fs.time_ns - truth.start_stamp_ns) / 1e9
+            j = int(np.argmin(np.abs(t_truth - t)))
+            if abs(t_truth[j] - t) > tol_s or not keep(t):
+                continue
+            if fs.posture_depth.shape != (480, 640) or fs.gait_depth.shape != (480, 640):
+                raise DatasetError(
+                    f"{bag}: images are {fs.posture_depth.shape[1]}×{fs.posture_depth.shape[0]}"
+                    ", the pose models need 640×480 (simulate without a reduced render size)"
+                )
+            xs.append(
+                preprocess_frame_set(
+                    fs.posture_color, fs.posture_depth, fs.gait_color, fs.gait_depth
+                ).astype(np.float16)
+            )
+            dps.append(np.array(fs.posture_depth, dtype=np.uint16))
+            dgs.append(np.array(fs.gait_depth, dtype=np.uint16))
+            times.append(t)
+            rows.append(j)
+    if not rows:
+        raise DatasetError(
+            f"no frame set of {bag} matches a ground-truth frame of "
+            f"{truth.truth_dir} (within {tol_s * 1000:.0f} ms)"
+        )
+    idx = np.asarray(rows)
+    uv, cam, visible = choose_target_camera(
+        uv_vis["posture_camera"][0][idx],
+        uv_vis["posture_camera"][1][idx],
+        uv_vis["gait_camera"][0][idx],
+        uv_vis["gait_camera"][1][idx],
+    )
+    scen = truth.scenario
+    info = {
+        "kind": "simulated",
+        "source": str(bag),
+        "subject": f"sim-seed{scen.seed}",
+        "scenario": scen.to_dict(),
+        "rig": rig.to_dict(),
+        "rate_hz": rate_hz,
+    }
+    arrays = {
+        "inputs.npy": np.stack(xs),
+        "depth_posture_mm.npy": np.stack(dps),
+        "depth_gait_mm.npy": np.stack(dgs),
+        "keypoints_2d_px.npy": uv.astype(np.float32),
+        "camera_index.npy": cam,
+        "visible.npy": visible,
+        "keypoints_posture_m.npy": kp_post[idx].astype(np.float32),
+        "time_s.npy": np.asarray(times, dtype=np.float64),
+    }
+    log.info("cached %d frame sets of %s into %s", len(rows), bag, out)
+    return write_session_cache(out, arrays=arrays, info=info, overwrite=overwrite)
+
+
+def build_session_cache(
+    source: Path | str,
+    out: Path | str,
+    /,
+    *,
+    rate_hz: float = TRAIN_RATE_HZ,
+    overwrite: bool = False,
+) -> Path:
+    """Cache one source: a simulated bag (with its truth) or a Smart Walker Database trial.
+
+    A folder holding ``gait_depth_registered`` is read as a Smart Walker Database trial
+    (:func:`cache_swdb_trial`); anything else as a simulated bag
+    (:func:`cache_simulated_session`).
+    """
+    src = Path(source)
+    if not src.exists():
+        raise DatasetError(f"dataset source {src} does not exist")
+    if src.is_dir() and (src / "gait_depth_registered").is_dir():
+        raise DatasetError(
+            f"{src} looks like a Smart Walker Database trial; reading those needs "
+            "gaitlab.io.swdb, which this version does not have yet"
+        )
+    return cache_simulated_session(src, out, rate_hz=rate_hz, overwrite=overwrite)
