@@ -176,14 +176,14 @@ def cycles_table(
         intervals = _stance_intervals(hs[other], to[other])
         starts = hs[side]
         for k in range(len(starts) - 1):
-            t0, t1 = float(starts[k]), float(starts[k + 1])
-            toe = to[side][(to[side] > t0) & (to[side] < t1)]
-            contra = hs[other][hs[other] < t1]
-            if len(toe) != 1 or len(contra) == 0 or contra[-1] <= t0:
+            a, b = float(starts[k]), float(starts[k + 1])
+            toe = to[side][(to[side] > a) & (to[side] < b)]
+            contra = hs[other][hs[other] < b]
+            if len(toe) != 1 or len(contra) == 0 or contra[-1] <= a:
                 continue
-            t_to = float(toe[0])
-            ds = sum(max(0.0, min(t_to, hi, t1) - max(t0, lo)) for lo, hi in intervals if hi > t0)
-            found.append((side, t0, t1, t_to, float(contra[-1]), ds))
+            c = float(toe[0])
+            dsup = sum(max(0.0, min(c, hi, b) - max(a, lo)) for lo, hi in intervals)
+            found.append((side, a, b, c, float(contra[-1]), dsup))
     if not found:
         return _typed(pd.DataFrame(columns=list(CYCLE_COLUMNS)))
 
@@ -201,14 +201,14 @@ def cycles_table(
     stride = t1 - t0
 
     # angle summaries over the dense samples with start ≤ t ≤ end
-    lo = np.searchsorted(time_s, t0 - 1e-9, side="left")
-    hi = np.searchsorted(time_s, t1 + 1e-9, side="right")
+    lo = np.atleast_1d(np.searchsorted(time_s, t0 - 1e-9, side="left"))
+    hi = np.atleast_1d(np.searchsorted(time_s, t1 + 1e-9, side="right"))
     knee_max = np.empty(n)
     knee_min = np.empty(n)
     hip_rom = np.empty(n)
     trunk_mean = np.empty((n, 2))
     for i in range(n):
-        sl = slice(lo[i], hi[i])
+        sl = slice(int(lo[i]), int(hi[i]))
         kn = knee[str(side_arr[i])][sl]
         hp = hip[str(side_arr[i])][sl]
         knee_max[i], knee_min[i] = kn.max(), kn.min()
