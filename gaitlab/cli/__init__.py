@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import sys
 
+from gaitlab.cli import analyze as _analyze  # noqa: F401
 from gaitlab.cli import batch as _batch  # noqa: F401
 from gaitlab.cli import info as _info  # noqa: F401  (registers its commands)
 from gaitlab.cli import report as _report  # noqa: F401

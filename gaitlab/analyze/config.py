@@ -1,0 +1,146 @@
+"""Options of ``gaitlab analyze``, validated in one place and fingerprinted for batch resume."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+from gaitlab.errors import InputError
+
+FILTERS: tuple[str, ...] = ("lowpass", "one_euro", "none")
+"""Temporal filters: zero-phase Butterworth (offline default), the paper's One-Euro, none."""
+
+EVENT_METHODS: tuple[str, ...] = ("zeni", "velocity", "zeni+velocity")
+
+REPORT_FORMATS: tuple[str, ...] = ("html", "pdf")
+
+# Options that change how fast a result comes, never what it is: left out of the fingerprint.
+_SPEED_ONLY = frozenset({"threads", "decode_threads", "batch_size"})
+
+
+@dataclass(frozen=True)
+class AnalyzeConfig:
+    """Everything that decides how a session is analysed.
+
+    Attributes
+    ----------
+    model_dir : str or None
+        Folder with ``pose2d.onnx`` and ``lift3d.onnx``; ``None`` uses the shipped models.
+    calibration : tuple of str
+        Calibration file(s) overriding the bag's camera_info and ``/tf_static`` (gaitlab JSON or
+        the Smart Walker Database's intrinsic + extrinsic JSON files).
+    profile : str or None
+        A topic profile file (see :func:`gaitlab.io.bagread.read_profile`).
+    topics : dict of str to str
+        Topic overrides by stream key (``posture_color``, ``posture_depth``, ``gait_color``,
+        ``gait_depth``, ``odom``).
+    single_camera : bool
+        Analyse a bag that has one camera only (the keypoints of the other half are missing).
+    depth_only : bool
+        Ignore the colour streams (the model then sees depth only, as on the Smart Walker
+        Database).
+    sync_tolerance_s : float or None
+        Largest stamp difference inside a frame set; half a frame period when ``None``.
+    conf_threshold : float
+        Keypoints whose 2D confidence is below this become NaN.
+    filter : str
+        ``lowpass`` (zero-phase Butterworth; default, see README for the measured errors),
+        ``one_euro`` (causal, the paper's) or ``none``.
+    cutoff_hz, filter_order : float, int
+        Butterworth cut-off and order.
+    max_gap_s : float
+        Gaps up to this long are interpolated before filtering; longer ones stay NaN.
+    one_euro_min_cutoff_hz, one_euro_beta, one_euro_d_cutoff_hz : float
+        One-Euro parameters (paper: fc_min = 1.5 Hz, β = 0.15).
+    event_method : str
+        Gait event detector (:mod:`gaitlab.gait.events`).
+    norms : str or None
+        Normative reference for the report (a file or a shipped name); ``None`` for the default.
+    report_formats : tuple of str
+        Which report files to write (empty: none).
+    threads : int or None
+        ONNX Runtime intra-op threads (default: all cores minus the decode thread, at least 1).
+    decode_threads : int or None
+        Image decoding threads (default 1; 2 on compressed bags with ≥ 4 cores).
+    batch_size : int
+        Frame sets per model call.
+    """
+
+    model_dir: str | None = None
+    calibration: tuple[str, ...] = ()
+    profile: str | None = None
+    topics: dict[str, str] = field(default_factory=dict)
+    single_camera: bool = False
+    depth_only: bool = False
+    sync_tolerance_s: float | None = None
+    conf_threshold: float = 0.05
+    filter: str = "lowpass"
+    cutoff_hz: float = 6.0
+    filter_order: int = 4
+    max_gap_s: float = 0.2
+    one_euro_min_cutoff_hz: float = 1.5
+    one_euro_beta: float = 0.15
+    one_euro_d_cutoff_hz: float = 1.0
+    event_method: str = "zeni"
+    norms: str | None = None
+    report_formats: tuple[str, ...] = REPORT_FORMATS
+    threads: int | None = None
+    decode_threads: int | None = None
+    batch_size: int = 16
+
+    def __post_init__(self) -> None:
+        if self.filter not in FILTERS:
+            raise InputError(f"filter must be one of {', '.join(FILTERS)}, got {self.filter!r}")
+        if self.event_method not in EVENT_METHODS:
+            raise InputError(
+                f"event method must be one of {', '.join(EVENT_METHODS)}, got {self.event_method!r}"
+            )
+        if not 0.0 <= self.conf_threshold <= 1.0:
+            raise InputError(f"conf_threshold must be in [0, 1], got {self.conf_threshold!r}")
+        if not 0.5 <= self.cutoff_hz <= 14.0:
+            raise InputError(f"cutoff_hz must be between 0.5 and 14 Hz, got {self.cutoff_hz!r}")
+        if self.filter_order not in (1, 2, 3, 4, 5, 6, 8):
+            raise InputError(f"filter_order must be 1–6 or 8, got {self.filter_order!r}")
+        if not 0.0 <= self.max_gap_s <= 2.0:
+            raise InputError(f"max_gap_s must be between 0 and 2 s, got {self.max_gap_s!r}")
+        if not self.one_euro_min_cutoff_hz > 0 or not self.one_euro_d_cutoff_hz > 0:
+            raise InputError("One-Euro cut-offs must be positive")
+        if self.one_euro_beta < 0:
+            raise InputError(f"one_euro_beta must be ≥ 0, got {self.one_euro_beta!r}")
+        bad = [f for f in self.report_formats if f not in REPORT_FORMATS]
+        if bad:
+            raise InputError(
+                f"report format must be one of {', '.join(REPORT_FORMATS)}, got {bad[0]!r}"
+            )
+        for name in ("threads", "decode_threads"):
+            value = getattr(self, name)
+            if value is not None and not (isinstance(value, int) and value >= 1):
+                raise InputError(f"{name} must be an integer ≥ 1, got {value!r}")
+        if not (isinstance(self.batch_size, int) and 1 <= self.batch_size <= 1024):
+            raise InputError(f"batch_size must be between 1 and 1024, got {self.batch_size!r}")
+        if self.sync_tolerance_s is not None and not 0 < self.sync_tolerance_s <= 1.0:
+            raise InputError(
+                f"sync_tolerance_s must be in (0, 1] s, got {self.sync_tolerance_s!r}"
+            )
+        known = {"posture_color", "posture_depth", "gait_color", "gait_depth", "odom"}
+        for key in self.topics:
+            if key not in known:
+                raise InputError(
+                    f"unknown topic override {key!r} (known: {', '.join(sorted(known))})"
+                )
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict of every option."""
+        out = dataclasses.asdict(self)
+        out["calibration"] = list(self.calibration)
+        out["report_formats"] = list(self.report_formats)
+        return out
+
+    def fingerprint(self) -> str:
+        """SHA-256 of the options that affect results (not threads or batch size)."""
+        relevant = {k: v for k, v in self.to_dict().items() if k not in _SPEED_ONLY}
+        text = json.dumps(relevant, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()

@@ -1,0 +1,724 @@
+"""``analyze``: a recorded walker session in, the session folder out.
+
+The chain (DESIGN.md, "The stages"): read + synchronise the four streams → pre-process →
+2D-Stage → depth at the keypoints → 3D-Stage → walker frame → temporal filter → gait events,
+cycles and metrics → report. Frame sets stream through with bounded memory: images are decoded,
+pre-processed and handed to the models in small batches, and only the keypoints (a few hundred
+bytes a frame set) are kept, so a 30-minute session needs no more memory than a 30-second one.
+
+Reading and decoding run in the caller's thread (OpenCV's decoders release the GIL), the models
+in a second thread (ONNX Runtime releases it too), so the two overlap on a two-core machine.
+
+Everything is written into a temporary folder beside the output and renamed at the end: an
+interrupted run leaves the previous result (or nothing) in place, never half a session.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import platform
+import queue
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from gaitlab import __version__, skeleton
+from gaitlab.analyze.config import AnalyzeConfig
+from gaitlab.calibration import Rig
+from gaitlab.errors import BagError, GaitlabError, InputError, MetricsError, OutputError
+from gaitlab.io.atomic import atomic_path
+from gaitlab.progress import Progress
+
+__all__ = ["AnalyzeResult", "PoseTrack", "analyze_session", "default_output_dir", "model_hashes"]
+
+log = logging.getLogger(__name__)
+
+TRAJECTORIES_FILE = "trajectories.csv"
+RAW_TRAJECTORIES_FILE = "trajectories_raw.csv"
+KEYPOINTS_2D_FILE = "keypoints_2d.csv"
+RUN_FILE = "run.json"
+
+
+# --- inputs ---------------------------------------------------------------------------------
+
+
+def default_output_dir(session: Path | str, /) -> Path:
+    """The session folder ``analyze`` writes by default: beside the input, named after it."""
+    path = Path(session)
+    name = path.name
+    for suffix in (".bag", ".mcap", ".db3"):
+        if name.endswith(suffix):
+            name = name[: -len(suffix)]
+    return path.parent / f"{name}.gaitlab"
+
+
+def _sha256_of(path: Path) -> str:
+    """SHA-256 of a file, or of a folder's files (names and contents, sorted)."""
+    h = hashlib.sha256()
+    files = [path] if path.is_file() else sorted(p for p in path.rglob("*") if p.is_file())
+    for f in files:
+        if path.is_dir():
+            h.update(str(f.relative_to(path)).encode() + b"\0")
+        with f.open("rb") as fh:
+            while chunk := fh.read(1 << 20):
+                h.update(chunk)
+    return h.hexdigest()
+
+
+def _model_dir(config: AnalyzeConfig) -> Path:
+    if config.model_dir is not None:
+        return Path(config.model_dir)
+    from gaitlab.pose.onnx import DEFAULT_MODEL_DIR
+
+    return Path(DEFAULT_MODEL_DIR)
+
+
+def model_hashes(config: AnalyzeConfig | None = None, /) -> list[str]:
+    """SHA-256 of the two model files a configuration uses (for provenance and resume)."""
+    config = config or AnalyzeConfig()
+    from gaitlab.pose.onnx import LIFT3D_FILE, POSE2D_FILE
+
+    folder = _model_dir(config)
+    out = []
+    for name in (POSE2D_FILE, LIFT3D_FILE):
+        path = folder / name
+        if not path.is_file():
+            raise GaitlabError(f"model file {path} does not exist")
+        out.append(_sha256_of(path))
+    return out
+
+
+def _is_swdb_trial(path: Path) -> bool:
+    return path.is_dir() and any(path.glob("*depth_registered"))
+
+
+def _topic_names(config: AnalyzeConfig) -> Any:
+    """TopicNames with the user's overrides (None fields are discovered)."""
+    if not config.topics:
+        return None
+    from gaitlab.io.topics import CameraTopics, TopicNames
+
+    t = config.topics
+    return TopicNames(
+        posture=CameraTopics(t.get("posture_color"), t.get("posture_depth"), None, None),
+        gait=CameraTopics(t.get("gait_color"), t.get("gait_depth"), None, None),
+        odom=t.get("odom", "/odom"),
+    )
+
+
+# --- the pose loop --------------------------------------------------------------------------
+
+
+@dataclass
+class PoseTrack:
+    """The per-frame-set output of the pose stages for a whole session.
+
+    Attributes
+    ----------
+    time_ns : ndarray of int64, shape (n,)
+        Frame-set reference stamps (posture depth), ns.
+    keypoints_walker_m : ndarray, shape (n, 17, 3)
+        Unfiltered 3D keypoints in the walker frame, m; NaN below the confidence threshold.
+    conf : ndarray, shape (n, 17)
+        2D-Stage confidence.
+    uv_px : ndarray, shape (n, 17, 2)
+        2D keypoints in the 640×480 pixels of the camera each was found in.
+    camera_index : ndarray of int8, shape (n, 17)
+        0 posture camera, 1 gait camera.
+    """
+
+    time_ns: np.ndarray
+    keypoints_walker_m: np.ndarray
+    conf: np.ndarray
+    uv_px: np.ndarray
+    camera_index: np.ndarray
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+
+def _blank_depth(shape: tuple[int, int]) -> np.ndarray:
+    return np.zeros(shape, dtype=np.uint16)
+
+
+def estimate_track(
+    frame_sets: Iterator[Any],
+    estimator: Any,
+    rig: Rig,
+    /,
+    *,
+    batch_size: int = 16,
+    progress: Progress | None = None,
+) -> PoseTrack:
+    """Run the pose stages over a stream of frame sets.
+
+    Parameters
+    ----------
+    frame_sets : iterator of FrameSet
+        From :func:`gaitlab.io.sync.iter_frame_sets` (or a dataset folder reader).
+    estimator : PoseEstimator
+        Both models (:class:`gaitlab.pose.onnx.PoseEstimator`).
+    rig : Rig
+        The session's calibration; 3D keypoints come out of the model in the posture camera's
+        frame and are mapped to the walker frame with it.
+    batch_size : int
+        Frame sets per model call.
+    progress : Progress, optional
+        Updated once per frame set.
+
+    Returns
+    -------
+    PoseTrack
+    """
+    from gaitlab.pose.preprocess import preprocess_frame_set
+
+    size_hw = estimator.contract.input_size_hw
+    depth_range_m = estimator.contract.depth_range_m
+    work: queue.Queue[Any] = queue.Queue(maxsize=2)
+    results: list[tuple[np.ndarray, Any]] = []
+    failure: list[BaseException] = []
+    busy = {"pose": 0.0}
+
+    def infer() -> None:
+        while True:
+            item = work.get()
+            if item is None:
+                return
+            if failure:
+                continue
+            times, inputs, posture_depth, gait_depth = item
+            t0 = time.perf_counter()
+            try:
+                est = estimator.estimate(inputs, (posture_depth, gait_depth), rig)
+            except BaseException as err:  # re-raised in the caller's thread
+                failure.append(err)
+                continue
+            busy["pose"] += time.perf_counter() - t0
+            results.append((times, est))
+
+    worker = threading.Thread(target=infer, name="gaitlab-pose", daemon=True)
+    worker.start()
+    timings = {"read_decode": 0.0, "preprocess": 0.0}
+    batch: list[Any] = []
+    shapes: dict[str, tuple[int, int]] = {}
+
+    def flush() -> None:
+        if not batch:
+            return
+        t0 = time.perf_counter()
+        posture_shape = shapes.get("posture", (480, 640))
+        gait_shape = shapes.get("gait", (480, 640))
+        inputs = np.stack([b[1] for b in batch])
+        pd_ = np.stack([b[2] if b[2] is not None else _blank_depth(posture_shape) for b in batch])
+        gd_ = np.stack([b[3] if b[3] is not None else _blank_depth(gait_shape) for b in batch])
+        times = np.array([b[0] for b in batch], dtype=np.int64)
+        timings["preprocess"] += time.perf_counter() - t0
+        batch.clear()
+        while True:  # put with a timeout so a dead worker cannot hang the reader
+            if failure:
+                return
+            try:
+                work.put((times, inputs, pd_, gd_), timeout=0.5)
+                return
+            except queue.Full:
+                continue
+
+    try:
+        t_read = time.perf_counter()
+        for fs in frame_sets:
+            timings["read_decode"] += time.perf_counter() - t_read
+            t0 = time.perf_counter()
+            if fs.posture_depth is not None:
+                shapes["posture"] = fs.posture_depth.shape
+            if fs.gait_depth is not None:
+                shapes["gait"] = fs.gait_depth.shape
+            x = preprocess_frame_set(
+                fs.posture_color,
+                fs.posture_depth,
+                fs.gait_color,
+                fs.gait_depth,
+                size=size_hw,
+                depth_range_m=depth_range_m,
+            )
+            batch.append((fs.time_ns, x, fs.posture_depth, fs.gait_depth))
+            timings["preprocess"] += time.perf_counter() - t0
+            if len(batch) >= batch_size:
+                flush()
+            if failure:
+                break
+            if progress is not None:
+                progress.update()
+            t_read = time.perf_counter()
+        flush()
+    finally:
+        work.put(None)
+        worker.join()
+    if failure:
+        err = failure[0]
+        if isinstance(err, GaitlabError):
+            raise err
+        raise GaitlabError(f"pose estimation failed: {err}") from err
+    timings["pose"] = busy["pose"]
+    n_kp = skeleton.N_KEYPOINTS
+    if not results:
+        empty = np.zeros((0, n_kp, 3))
+        return PoseTrack(
+            np.zeros(0, np.int64), empty, np.zeros((0, n_kp)), np.zeros((0, n_kp, 2)),
+            np.zeros((0, n_kp), np.int8), timings,
+        )
+    t0 = time.perf_counter()
+    time_ns = np.concatenate([r[0] for r in results])
+    kp_posture = np.concatenate([r[1].keypoints_posture_m for r in results])
+    track = PoseTrack(
+        time_ns=time_ns,
+        keypoints_walker_m=rig.posture.to_walker(kp_posture),
+        conf=np.concatenate([r[1].conf for r in results]),
+        uv_px=np.concatenate([r[1].keypoints_2d_px for r in results]),
+        camera_index=np.concatenate([r[1].camera_index for r in results]).astype(np.int8),
+        timings_s=timings,
+    )
+    order = np.argsort(track.time_ns, kind="stable")
+    if not np.array_equal(order, np.arange(len(order))):
+        for name in ("time_ns", "keypoints_walker_m", "conf", "uv_px", "camera_index"):
+            setattr(track, name, getattr(track, name)[order])
+    timings["to_walker"] = time.perf_counter() - t0
+    return track
+
+
+# --- filtering ------------------------------------------------------------------------------
+
+
+def filter_track(
+    time_s: np.ndarray, keypoints_m: np.ndarray, /, *, config: AnalyzeConfig
+) -> np.ndarray:
+    """Apply the configured temporal filter to (n, 17, 3) trajectories; NaN gaps kept."""
+    from gaitlab import filters
+
+    if config.filter == "none" or len(time_s) < 2:
+        return keypoints_m.copy()
+    if config.filter == "one_euro":
+        return np.asarray(
+            filters.one_euro(
+                keypoints_m,
+                time_s=time_s,
+                min_cutoff_hz=config.one_euro_min_cutoff_hz,
+                beta=config.one_euro_beta,
+                d_cutoff_hz=config.one_euro_d_cutoff_hz,
+            )
+        )
+    return np.asarray(
+        filters.lowpass(
+            keypoints_m,
+            time_s=time_s,
+            cutoff_hz=config.cutoff_hz,
+            order=config.filter_order,
+            max_gap_s=config.max_gap_s,
+        )
+    )
+
+
+# --- writing --------------------------------------------------------------------------------
+
+
+def _keypoints_2d_table(time_s: np.ndarray, track: PoseTrack) -> pd.DataFrame:
+    """``time_s`` then ``{camera}_{kp}_u/_v/_visible`` for both cameras (NaN where not found)."""
+    cols: dict[str, np.ndarray] = {"time_s": time_s}
+    for cam_i, cam in enumerate(skeleton.CAMERAS):
+        for k, name in enumerate(skeleton.KEYPOINTS):
+            here = track.camera_index[:, k] == cam_i
+            cols[f"{cam}_{name}_u"] = np.where(here, track.uv_px[:, k, 0], np.nan)
+            cols[f"{cam}_{name}_v"] = np.where(here, track.uv_px[:, k, 1], np.nan)
+            cols[f"{cam}_{name}_visible"] = here.astype(np.int8)
+    return pd.DataFrame(cols)
+
+
+def _jitter_m_s2(time_s: np.ndarray, keypoints_m: np.ndarray) -> float | None:
+    """Mean frame-to-frame acceleration magnitude over all keypoints, m/s² (a jitter index)."""
+    if len(time_s) < 3:
+        return None
+    dt = np.diff(time_s)
+    vel = np.diff(keypoints_m, axis=0) / dt[:, None, None]
+    acc = np.diff(vel, axis=0) / (0.5 * (dt[1:] + dt[:-1]))[:, None, None]
+    mag = np.linalg.norm(acc, axis=2)
+    return float(np.nanmean(mag)) if np.isfinite(mag).any() else None
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"gaitlab": __version__, "python": platform.python_version()}
+    for pkg in ("numpy", "scipy", "pandas", "onnxruntime", "opencv-python-headless", "rosbags"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+@dataclass
+class AnalyzeResult:
+    """What ``analyze`` wrote: the folder, the run record and the warnings."""
+
+    out_dir: Path
+    run: dict[str, Any]
+    warnings: list[str]
+
+    @property
+    def n_frame_sets(self) -> int:
+        """Frame sets analysed."""
+        return int(self.run["frame_sets"]["analysed"])
+
+
+def _default_threads(config: AnalyzeConfig) -> tuple[int, int]:
+    cores = os.cpu_count() or 1
+    decode = config.decode_threads or 1
+    infer = config.threads or max(1, cores - decode)
+    return infer, decode
+
+
+def analyze_session(
+    session: Path | str,
+    out_dir: Path | str | None = None,
+    /,
+    *,
+    config: AnalyzeConfig | None = None,
+    overwrite: bool = False,
+    progress: bool = True,
+    metadata: dict[str, Any] | None = None,
+) -> AnalyzeResult:
+    """Analyse one recorded session and write its session folder.
+
+    Parameters
+    ----------
+    session : Path
+        A ROS1 ``.bag``, a ROS2 bag folder (sqlite3 or mcap), or a Smart Walker Database trial
+        folder (depth only).
+    out_dir : Path, optional
+        The session folder; default :func:`default_output_dir`.
+    config : AnalyzeConfig
+        Topics, calibration, models, filter, threads …
+    overwrite : bool
+        Replace an existing session folder (only once the new one is complete).
+    progress : bool
+        Show a progress bar on stderr (frame sets/s and ETA).
+    metadata : dict, optional
+        Session metadata for the report and the batch index: ``patient_id``, ``session_date``,
+        ``protocol`` (dict), ``notes``.
+
+    Returns
+    -------
+    AnalyzeResult
+
+    Raises
+    ------
+    GaitlabError
+        With a one-line message: an unreadable input, a missing calibration or model, an
+        existing output without ``overwrite``, or a session in which nobody was seen.
+    """
+    config = config or AnalyzeConfig()
+    session = Path(session)
+    if not session.exists():
+        raise InputError(f"session {session} does not exist")
+    out = Path(out_dir) if out_dir is not None else default_output_dir(session)
+    if out.exists() and not overwrite:
+        raise OutputError(f"output folder {out} exists (pass --overwrite to replace it)")
+    parent = out.parent if str(out.parent) else Path(".")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputError(f"cannot create folder {parent}: {err.strerror}") from err
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot write output folder {out}: {parent} is not writable")
+
+    t_start = time.perf_counter()
+    warnings: list[str] = []
+    infer_threads, decode_threads = _default_threads(config)
+
+    from gaitlab.pose.onnx import PoseEstimator
+
+    model_dir = _model_dir(config)
+    estimator = PoseEstimator(
+        model_dir,
+        threads=infer_threads,
+        conf_threshold=config.conf_threshold,
+        batch_size=config.batch_size,
+    )
+    hashes = model_hashes(config)
+    input_sha = _sha256_of(session)
+
+    t0 = time.perf_counter()
+    source = _open_source(session, config)
+    timings: dict[str, float] = {"open": time.perf_counter() - t0}
+    try:
+        stream = source.frame_sets(decode_threads=decode_threads)
+        with Progress(
+            source.expected_frame_sets, label=f"analyzing {session.name}", unit="frame sets",
+            enabled=progress,
+        ) as bar:
+            track = estimate_track(
+                stream, estimator, source.rig, batch_size=config.batch_size, progress=bar
+            )
+        sync_stats = source.sync_stats(stream)
+        odometry = source.odometry()
+        describe = source.describe()
+        warnings.extend(source.warnings)
+    finally:
+        source.close()
+    timings.update(track.timings_s)
+
+    n = len(track.time_ns)
+    if n == 0:
+        raise BagError(f"{session.name}: no synchronised frame set could be formed")
+    found = np.isfinite(track.keypoints_walker_m).all(axis=2)
+    if not found.any():
+        raise BagError(
+            f"{session.name}: nobody was detected in any of its {n} frame sets "
+            f"(confidence below {config.conf_threshold})"
+        )
+    empty_frames = int((~found.any(axis=1)).sum())
+    if empty_frames:
+        warnings.append(
+            f"{empty_frames} of {n} frame sets had no keypoint above the confidence threshold "
+            "(nobody in view, or a poor view); they are gaps in the trajectories"
+        )
+    origin_ns = int(track.time_ns[0])
+    time_s = (track.time_ns - origin_ns) * 1e-9
+
+    t0 = time.perf_counter()
+    filtered = filter_track(time_s, track.keypoints_walker_m, config=config)
+    timings["filter"] = time.perf_counter() - t0
+    raw_table = skeleton.keypoints_to_table(time_s, track.keypoints_walker_m, conf=track.conf)
+    conf_f = np.where(np.isfinite(filtered).all(axis=2), track.conf, 0.0)
+    table = skeleton.keypoints_to_table(time_s, filtered, conf=conf_f)
+
+    odo_table = None
+    if odometry is not None:
+        odo_table = pd.DataFrame(
+            {
+                "time_s": (odometry["stamp_ns"].to_numpy() - origin_ns) * 1e-9,
+                "linear_x_m_s": odometry["linear_x_m_s"].to_numpy(),
+                "angular_z_rad_s": odometry["angular_z_rad_s"].to_numpy(),
+            }
+        )
+
+    from gaitlab.gait import compute_gait
+
+    t0 = time.perf_counter()
+    gait = None
+    metrics_error = None
+    try:
+        gait = compute_gait(
+            table,
+            odometry=odo_table,
+            event_method=config.event_method,
+            max_gap_s=max(config.max_gap_s, 0.25),
+            source=session.name,
+        )
+    except MetricsError as err:
+        metrics_error = str(err)
+        gait = getattr(err, "partial", None)
+        warnings.append(f"gait metrics: {err}")
+    timings["metrics"] = time.perf_counter() - t0
+    if gait is not None:
+        warnings.extend(str(w) for w in gait.warnings)
+
+    meta = dict(metadata or {})
+    run: dict[str, Any] = {
+        "gaitlab_version": __version__,
+        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "command": "analyze",
+        "session": {
+            "path": str(session),
+            "name": session.name,
+            "patient_id": meta.get("patient_id"),
+            "session_date": meta.get("session_date"),
+            "protocol": meta.get("protocol"),
+            "notes": meta.get("notes"),
+            "duration_s": float(time_s[-1]) if n > 1 else 0.0,
+        },
+        "input_sha256": input_sha,
+        "input": describe,
+        "time_origin_ns": origin_ns,
+        "frames": {"trajectories": skeleton.WALKER_FRAME, "model_output": "posture_camera"},
+        "units": {"position": "m", "time": "s"},
+        "models": _models_record(estimator, model_dir, hashes),
+        "config": config.to_dict(),
+        "config_fingerprint": config.fingerprint(),
+        "threads": {"inference": infer_threads, "decode": decode_threads},
+        "filter": _filter_record(config),
+        "event_method": config.event_method,
+        "frame_sets": {
+            "analysed": n,
+            "with_nobody": empty_frames,
+            **sync_stats,
+        },
+        "mean_conf": float(np.mean(track.conf)),
+        "keypoints_found_fraction": float(found.mean()),
+        "jitter_m_s2": {
+            "raw": _jitter_m_s2(time_s, track.keypoints_walker_m),
+            "filtered": _jitter_m_s2(time_s, filtered),
+        },
+        "odometry": odometry is not None,
+        "metrics_error": metrics_error,
+        "versions": _versions(),
+        "warnings": warnings,
+    }
+
+    with atomic_path(out, directory=True) as tmp:
+        t0 = time.perf_counter()
+        table.to_csv(tmp / TRAJECTORIES_FILE, index=False, float_format="%.6f")
+        raw_table.to_csv(tmp / RAW_TRAJECTORIES_FILE, index=False, float_format="%.6f")
+        _keypoints_2d_table(time_s, track).to_csv(
+            tmp / KEYPOINTS_2D_FILE, index=False, float_format="%.3f"
+        )
+        if gait is not None:
+            gait.write(tmp, overwrite=True)
+        timings["write_tables"] = time.perf_counter() - t0
+        # run.json first without the report timings, so the report can read it
+        run["timings_s"] = {k: round(v, 4) for k, v in timings.items()}
+        (tmp / RUN_FILE).write_text(json.dumps(_json_ready(run), indent=2) + "\n", "utf-8")
+        if config.report_formats and gait is not None:
+            from gaitlab.report import write_report
+
+            t0 = time.perf_counter()
+            write_report(
+                tmp, norms=config.norms, formats=config.report_formats, overwrite=True
+            )
+            timings["report"] = time.perf_counter() - t0
+        elif config.report_formats:
+            warnings.append("no report: the gait metrics could not be computed")
+        timings["total"] = time.perf_counter() - t_start
+        run["timings_s"] = {k: round(v, 4) for k, v in timings.items()}
+        run["throughput_frame_sets_s"] = n / timings["total"] if timings["total"] > 0 else None
+        (tmp / RUN_FILE).write_text(json.dumps(_json_ready(run), indent=2) + "\n", "utf-8")
+    for w in warnings:
+        log.warning("%s: %s", session.name, w)
+    return AnalyzeResult(out_dir=out, run=run, warnings=warnings)
+
+
+def _json_ready(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating | float):
+        f = float(value)
+        return f if np.isfinite(f) else None
+    if isinstance(value, np.ndarray):
+        return _json_ready(value.tolist())
+    return value
+
+
+def _models_record(estimator: Any, model_dir: Path, hashes: list[str]) -> list[dict[str, Any]]:
+    from gaitlab.pose.onnx import LIFT3D_FILE, POSE2D_FILE
+
+    contracts = estimator.contract.to_dict()
+    out = []
+    for key, name, sha in (("pose2d", POSE2D_FILE, hashes[0]), ("lift3d", LIFT3D_FILE, hashes[1])):
+        c = contracts[key]
+        out.append(
+            {
+                "name": name,
+                "path": str(model_dir / name),
+                "sha256": sha,
+                "version": c.get("version"),
+                "training_data": c.get("training_data"),
+                "contract": c,
+            }
+        )
+    return out
+
+
+def _filter_record(config: AnalyzeConfig) -> dict[str, Any]:
+    if config.filter == "lowpass":
+        return {
+            "name": "butterworth_zero_phase",
+            "cutoff_hz": config.cutoff_hz,
+            "order": config.filter_order,
+            "max_gap_s": config.max_gap_s,
+        }
+    if config.filter == "one_euro":
+        return {
+            "name": "one_euro",
+            "min_cutoff_hz": config.one_euro_min_cutoff_hz,
+            "beta": config.one_euro_beta,
+            "d_cutoff_hz": config.one_euro_d_cutoff_hz,
+            "reference": "Casiez, Roussel & Vogel 2012",
+        }
+    return {"name": "none"}
+
+
+# --- sources --------------------------------------------------------------------------------
+
+
+class _BagSource:
+    """A ROS bag opened for analysis."""
+
+    def __init__(self, path: Path, config: AnalyzeConfig) -> None:
+        from gaitlab.io.bagread import SessionReader
+
+        self.path = path
+        self.config = config
+        self.reader = SessionReader(
+            path,
+            topics=_topic_names(config),
+            profile=config.profile,
+            calibration=list(config.calibration) or None,
+            single_camera=config.single_camera,
+            depth_only=config.depth_only,
+        )
+        self.reader.open()
+        self.rig = self.reader.rig
+        self.warnings: list[str] = []
+        if self.reader.missing:
+            self.warnings.append(
+                f"camera(s) {', '.join(self.reader.missing)} missing from the bag: only the "
+                "other half of the body is analysed"
+            )
+        ref = "posture_depth" if "posture_depth" in self.reader.streams else "gait_depth"
+        self.expected_frame_sets: int | None = self.reader.stream_count(ref)
+
+    def frame_sets(self, *, decode_threads: int) -> Any:
+        from gaitlab.io.sync import iter_frame_sets
+
+        return iter_frame_sets(
+            self.reader, tolerance_s=self.config.sync_tolerance_s, threads=decode_threads
+        )
+
+    def sync_stats(self, stream: Any) -> dict[str, Any]:
+        stats = stream.stats
+        return {
+            "dropped_images": int(stats.dropped),
+            "unmatched_images": int(sum(s.unmatched for s in stats.streams.values())),
+            "clock_jumps": int(stats.clock_jumps),
+            "sync": stats.to_dict(),
+        }
+
+    def odometry(self) -> pd.DataFrame | None:
+        from gaitlab.io.odometry import read_odometry
+
+        return read_odometry(self.reader)
+
+    def describe(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"kind": "ros_bag", **self.reader.describe()}
+        return out
+
+    def close(self) -> None:
+        self.reader.close()
+
+
+def _open_source(session: Path, config: AnalyzeConfig) -> Any:
+    if _is_swdb_trial(session):
+        from gaitlab.analyze.swdb_source import SwdbSource
+
+        return SwdbSource(session, config)
+    return _BagSource(session, config)

@@ -1,0 +1,105 @@
+"""A small progress bar on stderr: items done, rate and ETA, redrawn at most a few times a second.
+
+Written here rather than taken from a library because the runtime dependencies carry none
+(click is not a dependency of typer's current releases) and the needs are tiny. It draws only
+on a terminal unless ``force`` is set, so logs and CI output stay clean.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from types import TracebackType
+from typing import TextIO
+
+
+def _clock(seconds: float) -> str:
+    seconds = max(0, round(seconds))
+    h, rest = divmod(seconds, 3600)
+    m, s = divmod(rest, 60)
+    return f"{h:d}:{m:02d}:{s:02d}" if h else f"{m:02d}:{s:02d}"
+
+
+class Progress:
+    """Progress of a long loop, shown on stderr.
+
+    Parameters
+    ----------
+    total : int or None
+        Number of items expected (None: unknown, no ETA).
+    label : str
+        What is being done, e.g. ``"analyzing"``.
+    unit : str
+        Name of one item, e.g. ``"frame sets"``.
+    enabled : bool
+        Draw anything at all.
+    force : bool
+        Draw even when stderr is not a terminal.
+    """
+
+    def __init__(
+        self,
+        total: int | None,
+        /,
+        *,
+        label: str,
+        unit: str = "items",
+        enabled: bool = True,
+        force: bool = False,
+        stream: TextIO | None = None,
+    ) -> None:
+        self.total = total
+        self.label = label
+        self.unit = unit
+        self.stream = stream or sys.stderr
+        self.enabled = enabled and (force or self.stream.isatty())
+        self.done = 0
+        self._start = time.perf_counter()
+        self._last_draw = 0.0
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    @property
+    def rate(self) -> float:
+        """Items per second so far."""
+        elapsed = time.perf_counter() - self._start
+        return self.done / elapsed if elapsed > 0 else 0.0
+
+    def update(self, n: int = 1, /) -> None:
+        """Count ``n`` more items done."""
+        self.done += n
+        now = time.perf_counter()
+        if self.enabled and now - self._last_draw >= 0.25:
+            self._last_draw = now
+            self._draw(final=False)
+
+    def _draw(self, *, final: bool) -> None:
+        rate = self.rate
+        if self.total:
+            frac = min(1.0, self.done / self.total)
+            bar = "#" * int(frac * 24)
+            eta = (self.total - self.done) / rate if rate > 0 else float("nan")
+            eta_text = _clock(eta) if eta == eta else "--:--"
+            text = (
+                f"\r{self.label} [{bar:<24}] {self.done}/{self.total} {self.unit} "
+                f"{rate:.1f}/s ETA {eta_text}"
+            )
+        else:
+            text = f"\r{self.label} {self.done} {self.unit} {rate:.1f}/s"
+        self.stream.write(text + ("\n" if final else ""))
+        self.stream.flush()
+
+    def close(self) -> None:
+        """Draw the final state and end the line."""
+        if self.enabled:
+            self._draw(final=True)
+            self.enabled = False
