@@ -10,6 +10,7 @@ from __future__ import annotations
 import io
 import logging
 import subprocess
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -94,7 +95,9 @@ def _write_onnx(
     module = module.eval()
     buf = io.BytesIO()
     dynamic = {input_name: {0: "batch"}, **{o: {0: "batch"} for o in outputs}}
-    with torch.no_grad():
+    # The TorchScript exporter is deprecated in favour of dynamo, which cannot write opset 17.
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
         torch.onnx.export(
             module,
             (example,),
