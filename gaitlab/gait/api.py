@@ -297,8 +297,10 @@ def compute_gait(
             cycle_curves[variable][side][side_row[k]] = normalise_cycle(
                 time_s, angles[variable][side], a, b
             )
-        knee = cycle_curves["knee_flexion_deg"][side][side_row[k]]
+        # ROM and peak from a finer resampling than the 101-point curve (a sharp peak).
+        knee = normalise_cycle(time_s, angles["knee_flexion_deg"][side], a, b, n_samples=1001)
         rom, peak, when = _angle_summaries(knee)
+        when /= 10.0
         kin_cols["knee_rom_deg"][k] = rom
         kin_cols["knee_flexion_max_deg"][k] = peak
         kin_cols["knee_flexion_max_timing_pct"][k] = when
@@ -309,7 +311,8 @@ def compute_gait(
             ("shoulder_flexion_deg", "shoulder_flexion_rom_deg"),
             ("elbow_flexion_deg", "elbow_flexion_rom_deg"),
         ):
-            kin_cols[col][k] = _angle_summaries(cycle_curves[variable][side][side_row[k]])[0]
+            fine = normalise_cycle(time_s, angles[variable][side], a, b, n_samples=1001)
+            kin_cols[col][k] = _angle_summaries(fine)[0]
         for variable in ("trunk_inclination_sagittal_deg", "trunk_inclination_frontal_deg"):
             curve = cycle_curves[variable][side][side_row[k]]
             if np.isnan(curve).mean() <= 0.1:

@@ -134,7 +134,7 @@ def cycle_timing(events: pd.DataFrame, /, *, max_stride_time_s: float = 4.0) -> 
         other = _other(side)
         hs = times[(side, "heel_strike")]
         hs_flag = flags[(side, "heel_strike")]
-        n = 0
+        n = -1
         for k in range(len(hs) - 1):
             a, b = float(hs[k]), float(hs[k + 1])
             if b - a > max_stride_time_s:

@@ -50,6 +50,7 @@ from gaitlab.gait.signals import lowpass_nan, parabolic_offset
 __all__ = ["EVENT_METHODS", "EventOptions", "detect_events", "zeni_signals"]
 
 EVENT_METHODS: Final[tuple[str, ...]] = ("zeni", "velocity", "zeni+velocity")
+HS_REFINEMENTS: Final[tuple[str, ...]] = ("median_offset", "heel_landing", "none")
 
 KP = skeleton.KEYPOINT_INDEX
 
@@ -78,15 +79,28 @@ class EventOptions:
         Constant corrections subtracted from detected heel-strike / toe-off times (0 unless
         the caller has a calibration for its own data).
     hs_refine : str
-        ``"heel_minimum"``: move each heel strike to the heel's first height minimum (the
-        upward zero crossing of its vertical velocity, sub-frame) within
-        ``hs_refine_window_s`` after the detected one, where the heel lands; ``"none"`` keeps
-        the detector's time. The Zeni heel maximum comes before contact (the heel is still
-        descending), 30–60 ms early on the real C3D files.
+        The Zeni heel maximum comes before contact (the heel is still descending): 37–62 ms
+        early on the real C3D files, 37 ms early on the simulator's truth. A second method
+        finds each heel's *landing*: the instant the heel's descent has slowed to
+        ``hs_refine_fraction`` of its fastest descent within ``hs_refine_window_s`` after the
+        detected heel strike (the heel height levels off), sub-frame by linear interpolation
+        of forward differences. ``"heel_landing"`` moves every heel strike to its landing;
+        ``"median_offset"`` (default) shifts every heel strike by the median landing −
+        detector offset of its side over the session — a bias correction measured on the
+        session itself, which keeps the detector's low stride-to-stride jitter (at 30 fps the
+        per-event landing scatters by ±10 ms, enough to break a 1 % cadence); ``"none"``
+        keeps the detector's times.
     hs_refine_window_s : float
-        Search window of the heel-minimum refinement.
+        Search window of the heel-strike refinement.
     hs_refine_lowpass_hz : float
-        Low-pass of the heel height before the refinement (0: none).
+        Low-pass of the heel height before the refinement (0: none; use one for noisy,
+        unfiltered trajectories).
+    hs_refine_fraction : float
+        Fraction of the fastest descent at which the heel counts as landed. 0.4 was chosen
+        from a sweep of 0.2–0.6 on the three real C3D files and five simulated walks at 30 fps
+        (``examples/metrics_c3d_validation.py`` prints the real files' figures): real-file
+        median errors 14 / 14 / 9 ms at 0.4 (≤ 15 ms for 0.2–0.4, up to 22 ms at 0.6);
+        simulated walks +4…+9 ms mean at 0.4 (+17 ms at 0.2, −5 ms at 0.6).
     """
 
     method: str = "zeni"
@@ -97,10 +111,10 @@ class EventOptions:
     gap_margin_s: float = 0.1
     hs_bias_s: float = 0.0
     to_bias_s: float = 0.0
-    hs_refine: str = "heel_minimum"
+    hs_refine: str = "median_offset"
     hs_refine_window_s: float = 0.2
-    hs_refine_lowpass_hz: float = 12.0
-    hs_refine_fraction: float = 0.1
+    hs_refine_lowpass_hz: float = 0.0
+    hs_refine_fraction: float = 0.4
 
     def __post_init__(self) -> None:
         if self.method not in EVENT_METHODS:
@@ -109,8 +123,10 @@ class EventOptions:
             )
         if not self.min_step_time_s > 0:
             raise InputError(f"min_step_time_s must be > 0, got {self.min_step_time_s}")
-        if self.hs_refine not in ("heel_minimum", "none"):
-            raise InputError(f"hs_refine must be 'heel_minimum' or 'none', got {self.hs_refine!r}")
+        if self.hs_refine not in HS_REFINEMENTS:
+            raise InputError(
+                f"hs_refine must be one of {', '.join(HS_REFINEMENTS)}, got {self.hs_refine!r}"
+            )
         if not 0 < self.velocity_threshold < 1:
             raise InputError(f"velocity_threshold must be in (0, 1), got {self.velocity_threshold}")
 
@@ -319,15 +335,18 @@ def _one_toe_off_per_stride(
 def _refine_heel_minimum(
     hpos: np.ndarray, heel: np.ndarray, frame: LocalFrame, rate_hz: float, options: EventOptions
 ) -> np.ndarray:
-    """Move heel strikes to the first upward zero crossing of heel vertical velocity after them."""
+    """The heel's landing after each detected heel strike (NaN where none is found)."""
     if len(hpos) == 0:
         return hpos
     z = heel @ frame.vertical
     if options.hs_refine_lowpass_hz:
         z = lowpass_nan(z, cutoff_hz=options.hs_refine_lowpass_hz, rate_hz=rate_hz)
-    vz = np.gradient(z)
+    # Forward differences (they belong half a frame after the sample they start at): a central
+    # difference smears the landing over two frames, measurably later on 30 fps data.
+    vz = np.append(np.diff(z), np.nan)
+    shift = 0.5
     window = max(2, round(options.hs_refine_window_s * rate_hz))
-    out = hpos.copy()
+    out = np.full(len(hpos), np.nan)
     for k, x in enumerate(hpos):
         i0 = int(np.floor(x))
         seg = vz[i0 : i0 + window + 1]
@@ -339,7 +358,7 @@ def _refine_heel_minimum(
         if len(up):
             j = int(up[0])
             a, b = s[j], s[j + 1]
-            out[k] = max(x, i0 + j + a / (a - b))
+            out[k] = max(x, i0 + j + shift + a / (a - b))
     return out
 
 
@@ -406,6 +425,8 @@ def detect_events(
         to[side] = _merge_close(tpos, tprom, 2 * min_step)
     hs = _enforce_alternation(hs, min_step)
     rows: list[tuple[float, str, str]] = []
+    hs_final: dict[str, np.ndarray] = {}
+    landing: dict[str, np.ndarray] = {}
     for side in skeleton.SIDES:
         hpos = hs[side][0]
         tpos = _one_toe_off_per_stride(to[side][0], to[side][1], hpos)
@@ -420,17 +441,31 @@ def detect_events(
                 window = options.refine_window_s * rate_hz
                 hpos = _snap_to(hpos, vh, window)
                 tpos = _snap_to(tpos, vt, window)
-        if options.hs_refine == "heel_minimum":
+        hs_final[side] = hpos
+        if options.hs_refine != "none":
             heel_point = keypoints_m[:, KP[skeleton.SIDE_PREFIX[side] + "heel"]]
-            hpos = _refine_heel_minimum(hpos, heel_point, frame, rate_hz, options)
-        for x in hpos:
-            rows.append(
-                (float(np.interp(x, np.arange(n), time_s)) - options.hs_bias_s, side, "heel_strike")
-            )
+            landing[side] = _refine_heel_minimum(hpos, heel_point, frame, rate_hz, options)
         for x in tpos:
             rows.append(
                 (float(np.interp(x, np.arange(n), time_s)) - options.to_bias_s, side, "toe_off")
             )
+    if options.hs_refine == "heel_landing":
+        hs_final = {s: np.where(np.isfinite(landing[s]), landing[s], hs_final[s]) for s in landing}
+    elif options.hs_refine == "median_offset":
+        # Per side (an impaired side lands differently), pooled when a side has few landings.
+        offsets = {s: landing[s] - hs_final[s] for s in skeleton.SIDES}
+        offsets = {s: o[np.isfinite(o)] for s, o in offsets.items()}
+        pooled = np.concatenate(list(offsets.values()))
+        for s in skeleton.SIDES:
+            use = offsets[s] if len(offsets[s]) >= 3 else pooled
+            if len(use):
+                shift = float(np.median(use))
+                hs_final[s] = np.minimum(hs_final[s] + shift, n - 1)
+    frames = np.arange(n)
+    for side in skeleton.SIDES:
+        for x in hs_final[side]:
+            t = float(np.interp(x, frames, time_s)) - options.hs_bias_s
+            rows.append((t, side, "heel_strike"))
     events = skeleton.events_table(rows)
     # Events at the edges of the recording are as uncertain as events beside a gap.
     margin = options.gap_margin_s

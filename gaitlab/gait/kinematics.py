@@ -7,11 +7,14 @@ left = up × forward); sagittal angles use the projections of the segments on th
 forward–up plane.
 
 ``hip_flexion_deg``
-    Thigh (hip → knee) against the trunk (neck → pelvis), sagittal; flexion +. Plug-in Gait's
-    hip angle is the thigh against the *pelvis*, which is tilted ≈ 10° anteriorly, so gaitlab's
-    hip flexion reads lower by roughly (pelvic tilt − trunk inclination).
+    Thigh (hip → knee) against the downward vertical, sagittal; flexion (knee forward) +: a
+    thigh angle, as :mod:`gaitlab.simulate.truth` defines it, so that it exists for lab files
+    without trunk markers. Plug-in Gait's hip angle is the thigh against the *pelvis*, which is
+    tilted ≈ 10° anteriorly: expect it ≈ pelvic tilt higher, with about the same ROM when the
+    pelvic tilt barely changes over the cycle.
 ``knee_flexion_deg``
-    Thigh (hip → knee) against shank, sagittal; 0° = straight, flexion +. There is no ankle
+    Angle between the thigh (hip → knee) and the shank line, in 3D (as
+    :func:`gaitlab.simulate.truth.knee_flexion_deg`); 0° = straight, flexion +. There is no ankle
     keypoint: the **heel stands in for the distal end of the shank**, so the shank line runs
     knee → heel instead of knee → ankle. The heel lies ≈ 5 cm behind and below the ankle on a
     ≈ 40 cm shank, which tilts the line backwards by ≈ 5–8° at a neutral ankle and makes the
@@ -27,8 +30,8 @@ forward–up plane.
     Pelvis → neck line against the vertical, sagittal; forward lean +.
 ``trunk_inclination_frontal_deg``
     Pelvis → neck line against the vertical, frontal; + when the neck is to the subject's
-    right of the pelvis (a lean towards the right), as :mod:`gaitlab.simulate.truth` defines
-    it.
+    left of the pelvis (a lean towards the left, +y of the walker frame), as
+    :mod:`gaitlab.simulate.truth` defines it.
 ``shoulder_flexion_deg``
     Upper arm (shoulder → elbow) against the trunk (neck → pelvis), sagittal; flexion
     (arm forward) +.
@@ -41,6 +44,7 @@ from __future__ import annotations
 from typing import Final
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from gaitlab import skeleton
 from gaitlab.gait.frames import LocalFrame
@@ -62,8 +66,6 @@ ANGLE_VARIABLES: Final[tuple[str, ...]] = (
 N_PCT: Final[int] = 101
 """Samples of a time-normalised cycle: 0, 1, …, 100 % of the cycle."""
 
-#: Sign of the frontal trunk inclination: +1 when a lean to the subject's right is positive.
-FRONTAL_RIGHT_POSITIVE: Final[float] = 1.0
 
 KP = skeleton.KEYPOINT_INDEX
 
@@ -75,6 +77,12 @@ def _dot(v: np.ndarray, axis: np.ndarray) -> np.ndarray:
 def _sagittal_from_down(v: np.ndarray, frame: LocalFrame) -> np.ndarray:
     """Sagittal angle of a segment vector from straight down, forward +, degrees."""
     return np.degrees(np.arctan2(_dot(v, frame.forward), -_dot(v, frame.vertical)))
+
+
+def _angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle between row vectors in 3D, degrees (0 when parallel)."""
+    cos = _dot(a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
 def joint_angles(kp: np.ndarray, frame: LocalFrame, /) -> dict[str, dict[str, np.ndarray]]:
@@ -96,9 +104,7 @@ def joint_angles(kp: np.ndarray, frame: LocalFrame, /) -> dict[str, dict[str, np
     pelvis, neck = kp[:, KP["pelvis"]], kp[:, KP["neck"]]
     trunk = neck - pelvis
     trunk_sag = np.degrees(np.arctan2(_dot(trunk, frame.forward), _dot(trunk, frame.vertical)))
-    trunk_front = FRONTAL_RIGHT_POSITIVE * np.degrees(
-        np.arctan2(-_dot(trunk, frame.left), _dot(trunk, frame.vertical))
-    )
+    trunk_front = np.degrees(np.arctan2(_dot(trunk, frame.left), _dot(trunk, frame.vertical)))
     out: dict[str, dict[str, np.ndarray]] = {v: {} for v in ANGLE_VARIABLES}
     for side in skeleton.SIDES:
         p = skeleton.SIDE_PREFIX[side]
@@ -113,46 +119,51 @@ def joint_angles(kp: np.ndarray, frame: LocalFrame, /) -> dict[str, dict[str, np
         across = hip - kp[:, KP[other + "hip"]]
         rise = _dot(across, frame.vertical)
         flat = np.linalg.norm(across - rise[:, None] * frame.vertical, axis=1)
-        upper = shoulder - elbow
-        fore = wrist - elbow
-        cos_elbow = _dot(upper, fore) / (
-            np.linalg.norm(upper, axis=1) * np.linalg.norm(fore, axis=1)
-        )
-        out["hip_flexion_deg"][side] = thigh + trunk_sag
-        out["knee_flexion_deg"][side] = thigh - shank
+        out["hip_flexion_deg"][side] = thigh
+        out["knee_flexion_deg"][side] = _angle_between(knee - hip, heel - knee)
         out["ankle_dorsiflexion_deg"][side] = foot_up - shank
         out["pelvic_obliquity_deg"][side] = np.degrees(np.arctan2(rise, flat))
         out["trunk_inclination_sagittal_deg"][side] = trunk_sag
         out["trunk_inclination_frontal_deg"][side] = trunk_front
         out["shoulder_flexion_deg"][side] = arm + trunk_sag
-        out["elbow_flexion_deg"][side] = 180.0 - np.degrees(
-            np.arccos(np.clip(cos_elbow, -1.0, 1.0))
-        )
+        out["elbow_flexion_deg"][side] = _angle_between(elbow - shoulder, wrist - elbow)
     return out
 
 
 def normalise_cycle(
-    time_s: np.ndarray, values: np.ndarray, start_s: float, end_s: float, /
+    time_s: np.ndarray,
+    values: np.ndarray,
+    start_s: float,
+    end_s: float,
+    /,
+    *,
+    n_samples: int = N_PCT,
 ) -> np.ndarray:
-    """Resample one cycle of a signal at 0, 1, …, 100 % of its duration.
+    """Resample one cycle of a signal at ``n_samples`` instants from 0 to 100 % of its duration.
 
-    Linear interpolation between frames; a percentage whose neighbouring frames include a NaN
-    is NaN.
+    A cubic spline through the frames (two beyond each end for support): at 30 fps linear
+    interpolation clips the sharp swing peak of the knee by several degrees, a cubic does not.
+    Where the cycle's frames hold a NaN, linear interpolation is used instead and a
+    percentage next to a NaN frame is NaN.
 
     Returns
     -------
-    ndarray, shape (101,)
+    ndarray, shape (n_samples,)
     """
-    pct_t = start_s + (end_s - start_s) * np.linspace(0.0, 1.0, N_PCT)
-    i0 = max(0, int(np.searchsorted(time_s, start_s)) - 1)
-    i1 = min(len(time_s), int(np.searchsorted(time_s, end_s)) + 1)
+    pct_t = start_s + (end_s - start_s) * np.linspace(0.0, 1.0, n_samples)
+    i0 = max(0, int(np.searchsorted(time_s, start_s)) - 2)
+    i1 = min(len(time_s), int(np.searchsorted(time_s, end_s)) + 2)
     t, v = time_s[i0:i1], values[i0:i1]
     if len(t) < 2:
-        return np.full(N_PCT, np.nan)
-    out = np.interp(pct_t, t, v)
+        return np.full(n_samples, np.nan)
     bad = np.isnan(v)
-    if bad.any():
-        # A NaN sample poisons the interval on both of its sides.
-        j = np.clip(np.searchsorted(t, pct_t), 1, len(t) - 1)
-        out[bad[j] | bad[j - 1]] = np.nan
+    if not bad.any() and len(t) >= 4:
+        return CubicSpline(t, v, bc_type="not-a-knot", extrapolate=True)(pct_t)
+    good = ~bad
+    if good.sum() < 2:
+        return np.full(n_samples, np.nan)
+    out = np.interp(pct_t, t[good], v[good])
+    # A NaN sample poisons the interval on both of its sides.
+    j = np.clip(np.searchsorted(t, pct_t), 1, len(t) - 1)
+    out[bad[j] | bad[j - 1]] = np.nan
     return out

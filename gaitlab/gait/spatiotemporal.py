@@ -150,7 +150,9 @@ def spatial_parameters(
     end = cycles["end_s"].to_numpy(np.float64)
     contra = cycles["contra_hs_s"].to_numpy(np.float64)
     sides = cycles["side"].to_numpy(str)
-    heel: dict[str, np.ndarray] = {s: keypoints_m[:, KP[skeleton.SIDE_PREFIX[s] + "heel"]] for s in skeleton.SIDES}
+    heel: dict[str, np.ndarray] = {
+        s: keypoints_m[:, KP[skeleton.SIDE_PREFIX[s] + "heel"]] for s in skeleton.SIDES
+    }
     fwd_end = frame.forward[_frame_index(time_s, end)]
     left_end = frame.left[_frame_index(time_s, end)]
     fwd_c = frame.forward[_frame_index(time_s, contra)]
