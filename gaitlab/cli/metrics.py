@@ -1,0 +1,112 @@
+"""``gaitlab metrics``: gait events, cycles, curves and summary from trajectories or a C3D."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from gaitlab.cli._app import app
+
+
+def _find_input(path: Path) -> Path:
+    """A trajectory CSV or C3D file; a session or truth folder gives its trajectory table."""
+    from gaitlab.errors import InputError
+
+    if path.is_dir():
+        for name in ("trajectories.csv", "trajectories_walker.csv"):
+            if (path / name).is_file():
+                return path / name
+        raise InputError(
+            f"folder {path} has no trajectories.csv (session) or trajectories_walker.csv "
+            "(simulator truth)"
+        )
+    if not path.exists():
+        raise InputError(f"input {path} does not exist (expected a trajectory CSV or a C3D)")
+    return path
+
+
+@app.command()
+def metrics(
+    source: Path = typer.Argument(  # noqa: B008
+        ..., help="Trajectory table (CSV), C3D file, or a session / simulator-truth folder."
+    ),
+    out: Path | None = typer.Option(  # noqa: B008
+        None, "--out", "-o", help="Output folder (default: SOURCE's name + '.metrics' beside it)."
+    ),
+    odometry: Path | None = typer.Option(  # noqa: B008
+        None, help="CSV with time_s and linear_x_m_s (walker odometry) for speed and stride."
+    ),
+    event_method: str = typer.Option(
+        "zeni", help="Event detector: zeni, velocity or zeni+velocity."
+    ),
+    min_cycles: int = typer.Option(2, min=1, help="Fewest valid cycles for a summary."),
+    export_c3d: Path | None = typer.Option(  # noqa: B008
+        None, help="Also write the keypoints and detected events as a C3D file."
+    ),
+    overwrite: bool = typer.Option(False, help="Replace existing outputs."),
+) -> None:
+    """Compute gait events, cycles, curves and a summary of a walk.
+
+    Writes events.csv, cycles.csv, curves.csv and summary.json. Events are on the input's own
+    time base (a C3D's: the time of its events). With fewer valid cycles than --min-cycles the
+    partial tables are still written, with summary.json saying so, and the command fails.
+    """
+    import pandas as pd
+
+    from gaitlab import skeleton
+    from gaitlab.errors import InputError, MetricsError
+    from gaitlab.gait import compute_gait, metrics_from_c3d, read_trajectories
+    from gaitlab.gait.events import EventOptions
+
+    source = _find_input(source)
+    out_dir = out if out is not None else source.with_name(source.stem + ".metrics")
+    options = EventOptions(method=event_method)
+    is_c3d = source.suffix.lower() == ".c3d"
+    time_s = keypoints = None
+    try:
+        if is_c3d:
+            result, trial = metrics_from_c3d(source, event_options=options, min_cycles=min_cycles)
+            from gaitlab.io.c3d import mocap_to_keypoints
+
+            if export_c3d is not None:
+                time_s, keypoints, _ = mocap_to_keypoints(trial)
+        else:
+            table = read_trajectories(source)
+            odom = None
+            if odometry is not None:
+                try:
+                    odom = pd.read_csv(odometry)
+                except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as err:
+                    raise InputError(f"cannot read odometry {odometry}: {err}") from err
+            result = compute_gait(
+                table,
+                odometry=odom,
+                event_options=options,
+                min_cycles=min_cycles,
+                source=str(source),
+            )
+            if export_c3d is not None:
+                time_s, keypoints, _ = skeleton.table_to_keypoints(table, source=str(source))
+    except MetricsError as err:
+        partial = getattr(err, "partial", None)
+        if partial is None:
+            raise
+        partial.write(out_dir, overwrite=overwrite)
+        raise MetricsError(f"{err} (partial tables written to {out_dir})") from err
+    result.write(out_dir, overwrite=overwrite)
+    if export_c3d is not None and time_s is not None and keypoints is not None:
+        from gaitlab.io.c3d import write_c3d
+
+        write_c3d(export_c3d, time_s, keypoints, result.events, overwrite=overwrite)
+    s = result.summary
+    cad = s["parameters"]["cadence_steps_per_min"]["both"]["mean"]
+    speed = s["speed"]["mean_m_s"]
+    typer.echo(
+        f"{s['n_cycles']['valid_left']}+{s['n_cycles']['valid_right']} valid cycles "
+        f"(left+right), cadence {cad:.1f} steps/min, speed {speed:.2f} m/s "
+        f"({s['speed']['source']}), progression {s['frame']['progression']}, "
+        f"vertical {s['frame']['vertical']} → {out_dir}"
+    )
+    for line in result.warnings:
+        typer.echo(f"warning: {line}", err=True)
