@@ -77,14 +77,18 @@ def cycles_table(
 
 
 def write_session_folder(
-    folder: Path, *, cycles: pd.DataFrame, run: dict[str, Any]
+    folder: Path, *, cycles: pd.DataFrame, run: dict[str, Any], pause_s: float = 0.0
 ) -> None:
-    """Write a complete session folder (every SESSION_OUTPUTS file) atomically."""
+    """Write a complete session folder (every SESSION_OUTPUTS file) atomically; ``pause_s``
+    waits half-way, to be killed with a half-written temporary folder."""
     folder.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(folder, directory=True) as tmp:
         cycles.to_csv(tmp / "cycles.csv", index=False)
+        time.sleep(pause_s)
         (tmp / "summary.json").write_text(json.dumps({"n_cycles": len(cycles)}))
         (tmp / "run.json").write_text(json.dumps(run))
+        (tmp / "curves.csv").write_text("variable,side,pct,mean,sd,n_cycles\n")
+        (tmp / "events.csv").write_text("time_s,side,kind\n")
         for name in SESSION_OUTPUTS:
             if not (tmp / name).exists():
                 (tmp / name).write_text(f"{name}\n")
@@ -103,6 +107,9 @@ def fake_analyze(task: SessionTask) -> TaskResult:
         spec = json.loads(Path(task.input_path).read_text())
     except (OSError, ValueError):
         return TaskResult(task.key, False, f"{task.input_path} is not a bag (test double)")
+    if "pid_dir" in spec:
+        pid = os.getpid()
+        (Path(spec["pid_dir"]) / f"{Path(task.input_path).stem}.{pid}.pid").write_text(str(pid))
     if "crash" in spec:
         os._exit(3)
     if "sleep_s" in spec:
@@ -123,7 +130,9 @@ def fake_analyze(task: SessionTask) -> TaskResult:
         "threads": task.threads,
         "session": dict(task.metadata),
     }
-    write_session_folder(Path(task.out_dir), cycles=cycles, run=run)
+    write_session_folder(
+        Path(task.out_dir), cycles=cycles, run=run, pause_s=float(spec.get("pause_s", 0.0))
+    )
     return TaskResult(task.key, True, elapsed_s=time.perf_counter() - start,
                       worker=f"pid:{os.getpid()}")
 

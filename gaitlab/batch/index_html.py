@@ -105,7 +105,7 @@ def render_index_html(
             "date": r.session_date or "not given",
             "protocol": r.protocol or "",
             "notes": r.notes or "",
-            "values": [display_value(r, m) for m in measures],
+            "figures": [display_value(r, m) for m in measures],
             "href": session_href(r),
         }
         for r in sorted(

@@ -45,7 +45,13 @@ from typing import Any, Final, Literal
 from gaitlab.batch.discover import METADATA_FIELDS, SessionSpec, discover, safe_name
 from gaitlab.batch.history import SESSIONS_FOLDER, HistoryIndex, record_from_folder
 from gaitlab.batch.resume import input_checksum, resume_decision, stat_key
-from gaitlab.batch.task import SessionTask, TaskResult, run_session_task, with_threads
+from gaitlab.batch.task import (
+    SessionTask,
+    TaskResult,
+    clean_partials,
+    run_session_task,
+    with_threads,
+)
 from gaitlab.errors import GaitlabError, InputError, OutputError
 from gaitlab.io.atomic import write_text_atomic
 
@@ -543,6 +549,7 @@ def _resume(
         log.info("session %s: %s", item.spec.name, decision.reason)
         item.outcome.reason = decision.reason
         item.folder.parent.mkdir(parents=True, exist_ok=True)
+        clean_partials(item.folder)
         assert item.outcome.key is not None
         tasks.append(
             SessionTask(
@@ -620,6 +627,9 @@ def _execute(
             from gaitlab.batch.pool import run_local
 
             run_local(task_fn, tasks, jobs=jobs, on_result=on_result, on_start=on_start)
+    # What killed attempts left behind (their retries wrote the session atomically).
+    for task in tasks:
+        clean_partials(Path(task.out_dir))
 
 
 def write_batch_outputs(out: Path, result: BatchResult, /) -> None:

@@ -110,7 +110,8 @@ def clean_partials(out_dir: Path, /) -> list[Path]:
 
     ``gaitlab.io.atomic`` names its temporaries ``.<name>.partial-*`` and ``.<name>.old-*``;
     a process killed with SIGKILL cannot remove them. Only the session's own leftovers are
-    touched, and only while no other attempt at it runs.
+    touched, and only while no attempt at it runs: the batch's parent process calls this before
+    it starts a session and after all its attempts have ended.
 
     Returns
     -------
@@ -166,7 +167,6 @@ def run_session_task(task: SessionTask, /) -> TaskResult:
     worker = f"{socket.gethostname()}:{os.getpid()}"
     set_thread_budget(task.threads)
     out_dir = Path(task.out_dir)
-    clean_partials(out_dir)
     try:
         from gaitlab.analyze import analyze_session
 
