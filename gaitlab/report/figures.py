@@ -23,6 +23,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.patches import PathPatch
+from matplotlib.path import Path as MplPath
 
 from gaitlab.report.norms import CurveNorm
 
@@ -32,6 +34,8 @@ deficiencies and in greyscale (different lightness)."""
 NORM_COLOUR = "#9a9a9a"
 OVERLAY_DASHES = [(0, (4, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2))]
 """Line styles of earlier sessions' curves, oldest first."""
+MAX_MARKERS = 150
+"""Most per-cycle markers drawn in the trunk plot; longer sessions get a line only."""
 SIDE_LABELS = {"left": "Left", "right": "Right"}
 
 CURVE_TITLES: dict[str, str] = {
@@ -251,9 +255,13 @@ def trunk_figure(
             assert mid is not None
             valid = cycles["valid"].to_numpy(bool)
             y = cycles[col].to_numpy(dtype=np.float64)
-            ax.plot(mid[valid], y[valid], "o", ms=2.2, color=colour,
+            order = np.argsort(mid.to_numpy())
+            ok = order[valid[order]]
+            # Markers only for short sessions: thousands of SVG markers make the PDF slow.
+            style = "o-" if ok.size <= MAX_MARKERS else "-"
+            ax.plot(mid.to_numpy()[ok], y[ok], style, ms=2.2, lw=0.6, color=colour,
                     label=f"{label}, cycle mean")
-            if (~valid).any():
+            if (~valid).any() and (~valid).sum() <= MAX_MARKERS:
                 ax.plot(mid[~valid], y[~valid], "o", ms=2.2, mfc="none", color=colour, mew=0.6,
                         label="hollow: invalid cycle" if k == 0 else None)
         ax.set_xlabel("time in session (s)")
@@ -262,6 +270,14 @@ def trunk_figure(
         ax.grid(True, color="#e6e6e6", lw=0.5)
         fig.legend(loc="outside upper center", frameon=False, ncols=4)
         return _svg(fig)
+
+
+def _ticks(x: np.ndarray, y0: float, y1: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vertical ticks at ``x`` as one NaN-separated polyline (a single SVG path)."""
+    xs = np.repeat(x, 3)
+    ys = np.tile([y0, y1, np.nan], x.size)
+    xs[2::3] = np.nan
+    return xs, ys
 
 
 def timeline_figure(
@@ -281,15 +297,22 @@ def timeline_figure(
         lanes = {"left": 1.0, "right": 0.0}
         for side, y in lanes.items():
             rows = cycles[(cycles["side"] == side) & ~cycles["valid"]]
-            for start, end in zip(rows["start_s"], rows["end_s"], strict=True):
-                ax.axvspan(start, end, ymin=(y + 0.05) / 2.0, ymax=(y + 0.95) / 2.0,
-                           color="#bbbbbb", alpha=0.6, lw=0)
+            if not rows.empty:
+                # One compound path for all invalid spans (one SVG element, not hundreds).
+                rects = [
+                    MplPath([(a, y + 0.05), (b, y + 0.05), (b, y + 0.95), (a, y + 0.95),
+                             (a, y + 0.05)], closed=True)
+                    for a, b in zip(rows["start_s"], rows["end_s"], strict=True)
+                ]
+                ax.add_patch(PathPatch(MplPath.make_compound_path(*rects), color="#bbbbbb",
+                                       alpha=0.6, lw=0))
             if events is not None and not events.empty:
                 ev = events[events["side"] == side]
                 hs = ev[ev["kind"] == "heel_strike"]["time_s"].to_numpy(dtype=np.float64)
                 to = ev[ev["kind"] == "toe_off"]["time_s"].to_numpy(dtype=np.float64)
-                ax.vlines(hs, y + 0.1, y + 0.9, color=SIDE_COLOURS[side], lw=0.6)
-                ax.vlines(to, y + 0.3, y + 0.7, color=SIDE_COLOURS[side], lw=0.6, alpha=0.6)
+                ax.plot(*_ticks(hs, y + 0.1, y + 0.9), color=SIDE_COLOURS[side], lw=0.6)
+                ax.plot(*_ticks(to, y + 0.3, y + 0.7), color=SIDE_COLOURS[side], lw=0.6,
+                        alpha=0.6)
         ax.set_yticks([0.5, 1.5], ["Right", "Left"])
         ax.set_ylim(0, 2)
         if duration_s:

@@ -49,22 +49,27 @@ MAX_DROPPED_FRACTION = 0.10
 MIN_MEAN_CONF = 0.5
 
 DETAIL_COLUMNS: tuple[tuple[str, str, str, float, int], ...] = (
-    # (cycles.csv column, header, unit, scale, decimals)
+    # (cycles.csv column, short header, unit, scale, decimals)
     ("start_s", "Start", "s", 1.0, 2),
-    ("stride_time_s", "Stride time", "s", 1.0, 3),
-    ("cadence_steps_per_min", "Cadence", "steps/min", 1.0, 1),
+    ("stride_time_s", "Stride", "s", 1.0, 3),
+    ("cadence_steps_per_min", "Cadence", "st/min", 1.0, 1),
     ("stance_pct", "Stance", "%", 1.0, 1),
-    ("double_support_pct", "Double support", "%", 1.0, 1),
-    ("step_length_m", "Step length", "cm", 100.0, 1),
-    ("stride_length_m", "Stride length", "cm", 100.0, 1),
-    ("step_width_m", "Step width", "cm", 100.0, 1),
+    ("double_support_pct", "DblSup", "%", 1.0, 1),
+    ("step_length_m", "StepL", "cm", 100.0, 1),
+    ("stride_length_m", "StrideL", "cm", 100.0, 1),
+    ("step_width_m", "StepW", "cm", 100.0, 1),
     ("speed_m_s", "Speed", "m/s", 1.0, 2),
-    ("knee_rom_deg", "Knee ROM", "°", 1.0, 1),
-    ("hip_rom_deg", "Hip ROM", "°", 1.0, 1),
-    ("trunk_inclination_sagittal_deg", "Trunk sag.", "°", 1.0, 1),
-    ("mean_conf", "Conf.", "", 1.0, 2),
+    ("knee_rom_deg", "KneeROM", "°", 1.0, 1),
+    ("hip_rom_deg", "HipROM", "°", 1.0, 1),
+    ("trunk_inclination_sagittal_deg", "Trunk", "°", 1.0, 1),
+    ("mean_conf", "Conf", "0-1", 1.0, 2),
 )
 """Columns of the per-cycle detail table."""
+DETAIL_LABELS: tuple[str, ...] = (
+    "cycle start", "stride time", "cadence", "stance", "double support", "step length",
+    "stride length", "step width", "speed", "knee range of motion", "hip range of motion",
+    "trunk inclination (sagittal)", "mean keypoint confidence",
+)
 
 SUMMARY_PARAMETERS: tuple[tuple[str, str, str, float, int], ...] = (
     ("stride_time_s", "Stride time", "s", 1.0, 3),
@@ -234,26 +239,42 @@ def _side_summary(session: Session) -> list[dict[str, Any]]:
     return rows
 
 
-def _detail_rows(session: Session, scrub: Any) -> tuple[list[dict[str, Any]], list[Any]]:
+def _detail_rows(session: Session, scrub: Any) -> tuple[list[dict[str, Any]], list[str]]:
+    """Per-cycle rows as fixed-width text lines (and the two header lines).
+
+    The columns are aligned in monospace text, one table cell per row plus one for the
+    validity, rather than a cell per number: WeasyPrint lays out each table cell at a cost of
+    about half a millisecond, and a 10-minute session has ~1000 cycles × 15 numbers.
+    """
     cycles = session.cycles.sort_values(["start_s", "side"], kind="stable")
     cols = [c for c in DETAIL_COLUMNS if c[0] in cycles]
-    arrays = {c[0]: cycles[c[0]].to_numpy(dtype=np.float64) for c in cols}
+    cells = [
+        [fmt(v * c[3], c[4]) for v in cycles[c[0]].to_numpy(dtype=np.float64)] for c in cols
+    ]
+    numbers = [str(n) for n in cycles["cycle"].to_numpy()]
+    widths = [max(len(c[1]), len(c[2]) + 2, *(len(x) for x in col)) for c, col in
+              zip(cols, cells, strict=True)]
+    cycle_w = max(5, *(len(n) for n in numbers)) if numbers else 5
+    head1 = "Cycle".rjust(cycle_w) + "".join(
+        "  " + c[1].rjust(w) for c, w in zip(cols, widths, strict=True))
+    head2 = "".rjust(cycle_w) + "".join(
+        "  " + f"({c[2]})".rjust(w) for c, w in zip(cols, widths, strict=True))
     sides = cycles["side"].to_numpy()
-    numbers = cycles["cycle"].to_numpy()
     valid = cycles["valid"].to_numpy(bool)
     reason = (
         cycles["invalid_reason"].to_numpy() if "invalid_reason" in cycles else [""] * len(cycles)
     )
     out = []
     for i in range(len(cycles)):
+        text = numbers[i].rjust(cycle_w) + "".join(
+            "  " + col[i].rjust(w) for col, w in zip(cells, widths, strict=True))
         out.append({
             "side": "L" if sides[i] == "left" else "R",
-            "cycle": str(numbers[i]),
-            "values": [fmt(arrays[c[0]][i] * c[3], c[4]) for c in cols],
+            "text": text,
             "valid": bool(valid[i]),
             "reason": "" if valid[i] else scrub(str(reason[i]) or "no reason given"),
         })
-    return out, cols
+    return out, [head1, head2]
 
 
 def _toe_off(session: Session) -> dict[str, float]:
@@ -504,7 +525,10 @@ def build_context(
         "toe_off": {s: fmt(v, 1) for s, v in toe_off.items()},
         "comparison": comparison,
         "side_summary": _side_summary(session) if has_valid else [],
-        "detail_cols": [{"header": c[1], "unit": c[2]} for c in detail_cols],
+        "detail_head": detail_cols,
+        "detail_legend": ", ".join(
+            f"{c[1]} = {lbl}" for c, lbl in zip(DETAIL_COLUMNS, DETAIL_LABELS, strict=True)
+        ),
         "detail_rows": detail_rows,
         "trunk_svg": trunk_svg,
         "timeline_svg": timeline_svg,
@@ -544,6 +568,7 @@ def render_pdf(html: str, /) -> bytes:
             f"cannot make the PDF: WeasyPrint is not usable here ({err}); it needs Pango ≥ 1.44"
         ) from err
     logging.getLogger("weasyprint").setLevel(logging.ERROR)
+    logging.getLogger("weasyprint.progress").setLevel(logging.ERROR)
     logging.getLogger("fontTools").setLevel(logging.ERROR)
     doc = weasyprint.HTML(string=html, base_url=None, url_fetcher=_no_fetch)
     return bytes(doc.write_pdf())
