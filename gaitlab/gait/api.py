@@ -55,6 +55,10 @@ class GaitResult:
     warnings : list of str
     frame : LocalFrame or None
         The frame the metrics were computed in.
+    time_s : ndarray or None, shape (n_frames,)
+        The input's frame times.
+    angles : dict or None
+        Per-frame angles, ``variable → side → ndarray (n_frames,)`` (degrees).
     """
 
     events: pd.DataFrame
@@ -64,6 +68,8 @@ class GaitResult:
     summary: dict[str, Any]
     warnings: list[str] = field(default_factory=list)
     frame: LocalFrame | None = None
+    time_s: np.ndarray | None = None
+    angles: dict[str, dict[str, np.ndarray]] | None = None
 
     def cycle_curves_table(self) -> pd.DataFrame:
         """Per-cycle curves in long format: ``variable, side, cycle, pct, value``."""
@@ -391,6 +397,8 @@ def compute_gait(
         summary=summary,
         warnings=warnings,
         frame=frame,
+        time_s=time_s,
+        angles=angles,
     )
     if n_valid < min_cycles:
         msg = (
