@@ -1,0 +1,135 @@
+import json
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gaitlab import skeleton
+from gaitlab.analyze import AnalyzeConfig, analyze_session, default_output_dir
+from gaitlab.cli import main
+from gaitlab.errors import BagError, InputError, OutputError
+
+
+def _config(models, **kw):
+    # untrained models give near-zero confidences: keep every keypoint for the plumbing tests
+    return AnalyzeConfig(model_dir=str(models), conf_threshold=0.0, report_formats=(), **kw)
+
+
+def test_analyze_writes_a_complete_session_folder(short_session, tiny_models, tmp_path):
+    out = tmp_path / "s.gaitlab"
+    result = analyze_session(short_session, out, config=_config(tiny_models), progress=False)
+    assert result.out_dir == out
+    names = {p.name for p in out.iterdir()}
+    assert {"trajectories.csv", "trajectories_raw.csv", "keypoints_2d.csv", "run.json"} <= names
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary left
+
+    run = json.loads((out / "run.json").read_text())
+    assert run["frame_sets"]["analysed"] == 45  # 1.5 s at 30 fps, nothing dropped
+    assert run["frames"]["trajectories"] == "walker"
+    assert len(run["models"]) == 2 and all(len(m["sha256"]) == 64 for m in run["models"])
+    assert run["config"]["filter"] == "lowpass" and len(run["config_fingerprint"]) == 64
+    assert run["input_sha256"] and run["input"]["calibration_source"]
+    assert {"read_decode", "preprocess", "pose", "filter", "total"} <= set(run["timings_s"])
+
+    traj = pd.read_csv(out / "trajectories.csv")
+    assert list(traj.columns) == skeleton.trajectory_columns()
+    truth_dir = short_session.with_suffix(".truth")
+    truth = pd.read_csv(truth_dir / "trajectories_walker.csv")
+    start_ns = json.loads((truth_dir / "scenario.json").read_text())["start_stamp_ns"]
+    # one row per frame set; both time bases are stamps less a stated origin
+    shift_s = (run["time_origin_ns"] - start_ns) * 1e-9
+    np.testing.assert_allclose(traj["time_s"] + shift_s, truth["time_s"], atol=1e-6)
+    kp2d = pd.read_csv(out / "keypoints_2d.csv")
+    assert set(skeleton.pixel_columns("gait_camera")) <= set(kp2d.columns)
+
+
+def test_existing_output_is_refused_then_replaced_atomically(short_session, tiny_models, tmp_path):
+    out = tmp_path / "s.gaitlab"
+    out.mkdir()
+    (out / "keep.txt").write_text("old result")
+    with pytest.raises(OutputError, match="exists"):
+        analyze_session(short_session, out, config=_config(tiny_models), progress=False)
+    assert (out / "keep.txt").read_text() == "old result"
+    analyze_session(
+        short_session, out, config=_config(tiny_models), progress=False, overwrite=True
+    )
+    assert not (out / "keep.txt").exists() and (out / "run.json").is_file()
+
+
+def test_failure_midway_leaves_the_previous_result(short_session, tiny_models, tmp_path):
+    out = tmp_path / "s.gaitlab"
+    out.mkdir()
+    (out / "keep.txt").write_text("old result")
+    broken = tmp_path / "broken_models"
+    shutil.copytree(tiny_models, broken)
+    (broken / "lift3d.onnx").write_bytes(b"not an onnx file")
+    with pytest.raises(Exception):  # noqa: B017  (the model error type is the pose stage's)
+        analyze_session(short_session, out, config=_config(broken), progress=False, overwrite=True)
+    assert (out / "keep.txt").read_text() == "old result"
+
+
+def test_filters_are_selectable_and_recorded(short_session, tiny_models, tmp_path):
+    raw = None
+    for name in ("none", "one_euro", "lowpass"):
+        out = tmp_path / name
+        analyze_session(
+            short_session, out, config=_config(tiny_models, filter=name), progress=False
+        )
+        run = json.loads((out / "run.json").read_text())
+        assert run["config"]["filter"] == name
+        traj = pd.read_csv(out / "trajectories.csv")
+        if name == "none":
+            raw = traj
+            pd.testing.assert_frame_equal(traj, pd.read_csv(out / "trajectories_raw.csv"))
+        else:
+            assert not np.allclose(traj["l_heel_x"], raw["l_heel_x"])
+            assert run["jitter_m_s2"]["filtered"] < run["jitter_m_s2"]["raw"]
+
+
+def test_default_output_dir_is_beside_the_session(tmp_path):
+    assert default_output_dir(tmp_path / "a.bag") == tmp_path / "a.gaitlab"
+    assert default_output_dir(tmp_path / "ros2session") == tmp_path / "ros2session.gaitlab"
+
+
+def test_bad_config_values_name_the_parameter():
+    with pytest.raises(InputError, match="filter must be one of lowpass, one_euro, none"):
+        AnalyzeConfig(filter="kalman")
+    with pytest.raises(InputError, match="unknown topic override 'depth'"):
+        AnalyzeConfig(topics={"depth": "/x"})
+    assert AnalyzeConfig(threads=1).fingerprint() == AnalyzeConfig(threads=2).fingerprint()
+    assert AnalyzeConfig(cutoff_hz=5).fingerprint() != AnalyzeConfig().fingerprint()
+
+
+def test_not_a_bag_is_a_one_line_error(tmp_path, tiny_models, capsys):
+    bogus = tmp_path / "notes.bag"
+    bogus.write_text("this is not a bag")
+    with pytest.raises(BagError):
+        analyze_session(bogus, config=_config(tiny_models), progress=False)
+    code = main(["analyze", str(bogus), "--model-dir", str(tiny_models), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert err.startswith("error: ") and "notes.bag" in err and "\n" not in err
+    assert not (tmp_path / "notes.gaitlab").exists()
+
+
+def test_truncated_bag_is_a_one_line_error(short_session, tiny_models, tmp_path, capsys):
+    cut = tmp_path / "cut.bag"
+    data = short_session.read_bytes()
+    cut.write_bytes(data[: len(data) // 3])
+    code = main(["analyze", str(cut), "--model-dir", str(tiny_models), "--quiet", "--no-report"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2, err
+    assert err.startswith("error: ") and "cut.bag" in err and "\n" not in err
+    assert not (tmp_path / "cut.gaitlab").exists()
+
+
+def test_missing_session_and_unwritable_output(tmp_path, tiny_models, short_session):
+    with pytest.raises(InputError, match="does not exist"):
+        analyze_session(tmp_path / "nope.bag", config=_config(tiny_models), progress=False)
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    with pytest.raises(OutputError, match="cannot create folder"):
+        analyze_session(
+            short_session, blocker / "out", config=_config(tiny_models), progress=False
+        )
