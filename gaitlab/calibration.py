@@ -281,18 +281,21 @@ class Rig:
 
 def default_rig(
     *,
-    posture_height_m: float = 1.00,
-    posture_pitch_deg: float = 8.0,
-    gait_height_m: float = 0.42,
-    gait_pitch_deg: float = -42.0,
+    posture_height_m: float = 1.35,
+    posture_pitch_deg: float = -20.0,
+    gait_height_m: float = 0.90,
+    gait_pitch_deg: float = -55.0,
     gait_x_m: float = 0.02,
 ) -> Rig:
     """The walker's rig with default Astra intrinsics and a front mounting like the ASBGo's.
 
-    The posture camera (origin of the walker frame's x and y) looks slightly up at the torso and
-    arms; the gait camera, lower on the frame, looks down at the legs and feet. With the defaults
-    and a user 0.4–0.7 m behind the walker the two views meet near the hips without overlapping
-    on the body.
+    The posture camera (origin of the walker frame's x and y) looks down at the trunk, hips and
+    arms from above the handles; the gait camera, lower on the frame, looks steeply down at the
+    legs and feet. The defaults were chosen with the simulator's subjects (1.45–2.00 m tall,
+    0.4–0.7 m behind the posture camera): no keypoint of one camera's set (hips and above for the
+    posture camera, knees and below for the gait camera) ever projects into the other camera's
+    image, and the gait camera sees about 92 % of the leg keypoints in image; the posture
+    camera, this close, sees only part of the trunk (see benchmarks/bench_simulate.py).
     """
     return Rig(
         posture=CameraCalibration(

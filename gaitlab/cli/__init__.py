@@ -15,6 +15,7 @@ from gaitlab.cli import batch as _batch  # noqa: F401
 from gaitlab.cli import info as _info  # noqa: F401  (registers its commands)
 from gaitlab.cli import metrics as _metrics  # noqa: F401
 from gaitlab.cli import report as _report  # noqa: F401
+from gaitlab.cli import simulate as _simulate  # noqa: F401
 from gaitlab.cli import train as _train  # noqa: F401
 from gaitlab.cli._app import app
 from gaitlab.errors import GaitlabError

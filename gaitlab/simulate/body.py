@@ -366,8 +366,11 @@ def body_capsules(
             app.trousers_rgb, app.trousers_stripe_m)
         add(knee, heel, shape.limb_radius_m[(side + "knee", side + "heel")], "shank",
             app.trousers_rgb, app.trousers_stripe_m)
-        add(heel, toe, shape.limb_radius_m[(side + "heel", side + "toe")], "foot",
-            app.shoes_rgb, 0.0)
+        # A shoe is fuller than the heel→toe line's own radius: at least 3.2 cm, reaching a
+        # little beyond both keypoints.
+        foot_dir = _unit(toe - heel, np.array([1.0, 0.0, 0.0]))
+        r_foot = max(shape.limb_radius_m[(side + "heel", side + "toe")], 0.032)
+        add(heel - 0.01 * foot_dir, toe + 0.02 * foot_dir, r_foot, "foot", app.shoes_rgb, 0.0)
 
     n = len(rows)
     contrast = np.where(np.array([r[5] for r in rows]) > 0, app.texture_contrast, 0.0)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from gaitlab.calibration import CameraCalibration, Intrinsics
@@ -86,36 +87,40 @@ def _capsule_hits(
 
     Notes
     -----
-    The capsule is the union of a finite cylinder and two end spheres; its first hit is the
-    nearest of the three pieces' entry points (a ray entering the cylinder through its end disc
-    enters the end sphere first). Quadratics in the ray parameter, written out for rays from
-    the optical centre.
+    The capsule is a finite cylinder closed by two spheres. A ray that misses the infinite
+    cylinder misses it; one that enters the infinite cylinder between the ends hits the side
+    there; one that enters beyond an end hits that end's sphere or nothing (the formulation of
+    I. Quilez's capsule intersection). Quadratics in the ray parameter, written out for rays
+    from the optical centre.
     """
     f32 = np.float32
     da = x * f32(a[0]) + (y * f32(a[1]) + f32(a[2]))[:, None]  # d·a
-    db = x * f32(b[0]) + (y * f32(b[1]) + f32(b[2]))[:, None]  # d·b
+    r2 = r * r
+    aa = float(a @ a)
     ba = b - a
     baba = float(ba @ ba)
-    r2 = r * r
-    out = np.full(dd.shape, np.inf, dtype=np.float32)
-    for dc, cc in ((da, float(a @ a)), (db, float(b @ b))):
-        disc = dc * dc - dd * f32(cc - r2)
-        hit = disc >= 0
-        t = (dc - np.sqrt(np.maximum(disc, 0))) / dd
-        np.minimum(out, np.where(hit & (t > 0), t, np.inf), out=out)
-    if baba > 1e-10:
-        baoa = -float(ba @ a)
-        bard = db - da
-        qa = f32(baba) * dd - bard * bard
-        qb = f32(-baba) * da - f32(baoa) * bard
-        qc = f32(baba * float(a @ a) - baoa * baoa - r2 * baba)
-        disc = qb * qb - qa * qc
-        ok = (disc >= 0) & (qa > 1e-9)
-        t = (-qb - np.sqrt(np.maximum(disc, 0))) / np.where(ok, qa, 1)
-        along = f32(baoa) + t * bard
-        ok &= (along > 0) & (along < baba) & (t > 0)
-        np.minimum(out, np.where(ok, t, np.inf), out=out)
-    return out
+    if baba <= 1e-10:  # a sphere
+        disc = da * da - dd * f32(aa - r2)
+        t = (da - np.sqrt(np.maximum(disc, 0))) / dd
+        return np.where((disc >= 0) & (t > 0), t, f32(np.inf))
+    db = x * f32(b[0]) + (y * f32(b[1]) + f32(b[2]))[:, None]  # d·b
+    baoa = -float(ba @ a)
+    bard = db - da
+    qa = np.maximum(f32(baba) * dd - bard * bard, f32(1e-9))
+    qb = f32(-baba) * da - f32(baoa) * bard
+    qc = f32(baba * aa - baoa * baoa - r2 * baba)
+    disc = qb * qb - qa * qc
+    hit = disc >= 0  # a ray that misses the infinite cylinder misses the capsule
+    t = (-qb - np.sqrt(np.maximum(disc, 0))) / qa
+    along = f32(baoa) + t * bard
+    on_side = (along > 0) & (along < f32(baba))
+    # Entering beyond an end: the end's sphere is hit first, or nothing (Quilez's capsule).
+    at_a = along <= 0
+    dc = np.where(at_a, da, db)
+    disc_cap = dc * dc - dd * (np.where(at_a, f32(aa), f32(float(b @ b))) - f32(r2))
+    t_cap = (dc - np.sqrt(np.maximum(disc_cap, 0))) / dd
+    t = np.where(on_side, t, np.where(disc_cap >= 0, t_cap, f32(np.inf)))
+    return np.where(hit & (t > 0), t, f32(np.inf))
 
 
 class CameraRenderer:
@@ -226,44 +231,42 @@ class CameraRenderer:
             self.camera_from_walker
         )
         cap_idx = np.full((h, w), -1, dtype=np.int16)
-        self._cast_capsules(parts, depth, cap_idx)
+        cap_shade = np.zeros((h, w), dtype=np.float32)
+        self._cast_capsules(parts, depth, cap_idx, cap_shade)
         label[cap_idx >= 0] = WALKER_LABEL
         shade = self._shade_planes(normal_w)
         color = np.zeros((h, w, 3), dtype=np.float32)
         ceiling = label == CEILING_LABEL
         color[ceiling] = np.float32(0.92) * shade[ceiling][:, None]
-        self._shade_capsules(parts, depth, cap_idx, color)
+        self._paint(parts, cap_idx, cap_shade, color)
         self.static_depth = depth
         self.static_label = label
         self._static_color = color
-        self._static_shade = shade
-        # Texture coordinates of floor and wall pixels.
-        floor = np.flatnonzero(label == FLOOR_LABEL)
-        fh, fw = sc.floor_texture.shape[:2]
-        self._floor_pix = floor
-        self._floor_x = hit_w.reshape(-1, 3)[floor, 0] / sc.floor_texel_m
-        fy = np.floor(hit_w.reshape(-1, 3)[floor, 1] / sc.floor_texel_m + fh / 2).astype(np.int64)
-        self._floor_row = (fy % fh) * fw
-        self._floor_tex = sc.floor_texture.reshape(-1, 3)
-        walls = np.flatnonzero(label == WALL_LABEL)
-        wh, ww = sc.wall_texture.shape[:2]
-        hw = hit_w.reshape(-1, 3)[walls]
+        floor = label == FLOOR_LABEL
+        walls = label == WALL_LABEL
+        self._floor_shade = np.where(floor, shade, 0).astype(np.float32)[..., None]
+        self._wall_shade = np.where(walls, shade, 0).astype(np.float32)[..., None]
+        # Texture coordinates (in texels) of floor and wall pixels, for cv2.remap with wrap.
+        fh = sc.floor_texture.shape[0]
+        self._floor_map_x = np.where(floor, hit_w[..., 0] / sc.floor_texel_m, 0).astype(
+            np.float32
+        )
+        self._floor_map_y = np.where(floor, hit_w[..., 1] / sc.floor_texel_m + fh / 2, 0).astype(
+            np.float32
+        )
         if sc.path == "straight":
-            along = hw[:, 0]
-            scroll = np.ones(len(walls), dtype=np.float32)
+            along = hit_w[..., 0]
+            scroll = np.ones((h, w), dtype=np.float32)
         else:
             sign = 1.0 if sc.path == "left" else -1.0
-            rel = hw[:, :2] - np.array([0.0, sign * sc.turn_radius_m], dtype=np.float32)
-            rho = np.linalg.norm(rel, axis=1)
-            ang = np.arctan2(rel[:, 0], -sign * rel[:, 1])
-            along = (rho * ang).astype(np.float32)
-            scroll = (rho / sc.turn_radius_m).astype(np.float32)
-        self._wall_pix = walls
-        self._wall_along = along / sc.wall_texel_m
-        self._wall_scroll = scroll / sc.wall_texel_m
-        wz = np.clip(np.floor(hw[:, 2] / sc.wall_texel_m), 0, wh - 1).astype(np.int64)
-        self._wall_row = wz * ww
-        self._wall_tex = sc.wall_texture.reshape(-1, 3)
+            rel_x = hit_w[..., 0]
+            rel_y = hit_w[..., 1] - np.float32(sign * sc.turn_radius_m)
+            rho = np.hypot(rel_x, rel_y)
+            along = rho * np.arctan2(rel_x, -sign * rel_y)
+            scroll = rho / np.float32(sc.turn_radius_m)
+        self._wall_map_x = np.where(walls, along / sc.wall_texel_m, 0).astype(np.float32)
+        self._wall_scroll = np.where(walls, scroll / sc.wall_texel_m, 0).astype(np.float32)
+        self._wall_map_y = np.where(walls, hit_w[..., 2] / sc.wall_texel_m, 0).astype(np.float32)
 
     def _shade_planes(self, normal_walker: np.ndarray) -> np.ndarray:
         lw = np.asarray(self.scene.lighting.direction_walker, dtype=np.float32)
@@ -300,54 +303,58 @@ class CameraRenderer:
             return None
         return u0, u1, v0, v1
 
-    def _cast_capsules(self, caps: Capsules, depth: np.ndarray, cap_idx: np.ndarray) -> None:
+    def _cast_capsules(
+        self, caps: Capsules, depth: np.ndarray, cap_idx: np.ndarray, shade: np.ndarray
+    ) -> None:
+        """Z-test every capsule inside its bounding box; record its index and Lambert shade.
+
+        The shade of a capsule's pixels comes from the hit point's normal, written out per
+        region with broadcasting (no per-pixel gathers): with ``P = t·d`` and ``s`` the hit's
+        position along the axis, ``n·L = (t d·L − a·L − s ab·L) / r``.
+        """
+        lt = self.scene.lighting
+        light = self._light_cam
+        f32 = np.float32
         for i in range(len(caps)):
             a, b, r = caps.a_m[i], caps.b_m[i], float(caps.radius_m[i])
             box = self._bbox(a, b, r)
             if box is None:
                 continue
             u0, u1, v0, v1 = box
-            t = _capsule_hits(self._x[u0:u1], self._y[v0:v1], self._dd[v0:v1, u0:u1], a, b, r)
+            x, y = self._x[u0:u1], self._y[v0:v1]
+            t = _capsule_hits(x, y, self._dd[v0:v1, u0:u1], a, b, r)
             region = depth[v0:v1, u0:u1]
             nearer = t < region
-            region[nearer] = t[nearer]
-            cap_idx[v0:v1, u0:u1][nearer] = i
+            if not nearer.any():
+                continue
+            np.copyto(region, t, where=nearer)
+            np.copyto(cap_idx[v0:v1, u0:u1], np.int16(i), where=nearer)
+            ts = np.where(nearer, t, f32(0))
+            ab = b - a
+            ab2 = max(float(ab @ ab), 1e-10)
+            d_ab = x * f32(ab[0]) + (y * f32(ab[1]) + f32(ab[2]))[:, None]
+            along = np.clip((ts * d_ab - f32(a @ ab)) / f32(ab2), 0, 1)
+            d_l = x * light[0] + (y * light[1] + light[2])[:, None]
+            n_l = (ts * d_l - f32(a @ light) - along * f32(ab @ light)) * f32(1 / r)
+            n_z = (ts - f32(a[2]) - along * f32(ab[2])) * f32(1 / r)
+            # Lambert shading, plus a little light from the cameras' side (the room behind
+            # them) so surfaces turned away from the lamp are not black.
+            val = f32(lt.ambient) + f32(lt.diffuse) * np.maximum(n_l, 0) + f32(
+                0.15
+            ) * np.maximum(-n_z, 0)
+            period = float(caps.stripe_m[i])
+            if period > 0:
+                phase = along * f32(2 * np.pi * np.sqrt(ab2) / period)
+                val *= 1 + f32(caps.contrast[i]) * np.sign(np.sin(phase))
+            np.copyto(shade[v0:v1, u0:u1], val, where=nearer)
 
-    def _shade_capsules(
-        self,
-        caps: Capsules,
-        depth: np.ndarray,
-        cap_idx: np.ndarray,
-        color: np.ndarray,
-    ) -> None:
-        """Lambert-shade the pixels won by capsules (colour gets albedo × texture × light)."""
-        rows, cols = np.nonzero(cap_idx >= 0)
-        if rows.size == 0:
-            return
-        k = cap_idx[rows, cols].astype(np.intp)
-        t = depth[rows, cols]
-        p = np.stack([self._x[cols] * t, self._y[rows] * t, t], axis=1)
-        a = caps.a_m[k].astype(np.float32)
-        ab = (caps.b_m[k] - caps.a_m[k]).astype(np.float32)
-        ab2 = np.maximum((ab * ab).sum(axis=1), np.float32(1e-10))
-        s = np.clip(((p - a) * ab).sum(axis=1) / ab2, 0, 1)
-        n = p - a - s[:, None] * ab
-        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), np.float32(1e-6))
-        lt = self.scene.lighting
-        lam = np.maximum(n @ self._light_cam, 0)
-        # A little extra light from the front (the room behind the cameras) keeps shadows soft.
-        fill = np.float32(0.15) * np.maximum(-n[:, 2], 0)
-        shade = np.float32(lt.ambient) + np.float32(lt.diffuse) * lam + fill
-        albedo = caps.albedo[k].astype(np.float32)
-        period = caps.stripe_m[k]
-        textured = period > 0
-        if textured.any():
-            along = s[textured] * np.sqrt(ab2[textured])
-            stripes = 1 + caps.contrast[k][textured] * np.sign(
-                np.sin(2 * np.pi * along / period[textured])
-            )
-            albedo[textured] *= stripes[:, None].astype(np.float32)
-        color[rows, cols] = albedo * shade[:, None]
+    @staticmethod
+    def _paint(caps: Capsules, cap_idx: np.ndarray, shade: np.ndarray, color: np.ndarray) -> None:
+        """Colour = albedo × shade on the pixels the capsules won."""
+        lut = np.vstack([np.zeros((1, 3)), caps.albedo]).astype(np.float32)
+        rgb = np.take(lut, cap_idx.astype(np.intp) + 1, axis=0)
+        rgb *= shade[..., None]
+        np.copyto(color, rgb, where=(cap_idx >= 0)[..., None])
 
     # --- one frame -----------------------------------------------------------------------------
 
@@ -371,24 +378,24 @@ class CameraRenderer:
         caps = body_walker.transformed(self.camera_from_walker)
         depth = self.static_depth.copy()
         cap_idx = np.full(depth.shape, -1, dtype=np.int16)
-        self._cast_capsules(caps, depth, cap_idx)
+        shade = np.zeros(depth.shape, dtype=np.float32)
+        self._cast_capsules(caps, depth, cap_idx, shade)
         label = self.static_label.copy()
         body = cap_idx >= 0
         label[body] = (BODY_LABEL_BASE + caps.label[cap_idx[body]]).astype(np.uint8)
         if not color:
             return RenderBuffers(depth_m=depth, label=label, color=None)
-        img = self._static_color.copy()
-        flat = img.reshape(-1, 3)
-        shade = self._static_shade.reshape(-1)
-        fx = np.floor(self._floor_x + np.float32(travel_m / self.scene.floor_texel_m))
-        fw = self.scene.floor_texture.shape[1]
-        ftex = self._floor_tex[self._floor_row + (fx.astype(np.int64) % fw)]
-        flat[self._floor_pix] = ftex * shade[self._floor_pix, None]
-        ww = self.scene.wall_texture.shape[1]
-        wx = np.floor(self._wall_along + self._wall_scroll * np.float32(travel_m))
-        wtex = self._wall_tex[self._wall_row + (wx.astype(np.int64) % ww)]
-        flat[self._wall_pix] = wtex * shade[self._wall_pix, None]
-        self._shade_capsules(caps, depth, cap_idx, img)
+        sc = self.scene
+        fw = sc.floor_texture.shape[1]
+        ww = sc.wall_texture.shape[1]
+        f_off = np.float32((travel_m / sc.floor_texel_m) % fw)
+        floor = cv2.remap(sc.floor_texture, self._floor_map_x + f_off, self._floor_map_y,
+                          cv2.INTER_NEAREST, borderMode=cv2.BORDER_WRAP)
+        w_off = np.float32(travel_m % (ww * sc.wall_texel_m))
+        wall = cv2.remap(sc.wall_texture, self._wall_map_x + self._wall_scroll * w_off,
+                         self._wall_map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_WRAP)
+        img = self._static_color + floor * self._floor_shade + wall * self._wall_shade
+        self._paint(caps, cap_idx, shade, img)
         img *= self._tint
         return RenderBuffers(depth_m=depth, label=label, color=img)
 

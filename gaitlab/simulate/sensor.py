@@ -97,16 +97,15 @@ class ColorSensorModel:
 def _shadow_mask(disparity: np.ndarray) -> np.ndarray:
     """Pixels in the projector's shadow (projector to the right of the IR camera).
 
-    ``m(u) = max_{k≥1} δ(u+k) − k`` obeys ``m(u) = max(δ(u+1), m(u+1)) − 1``; one sweep from the
-    right edge computes it for all rows at once.
+    ``max_{k≥1} δ(u+k) − k = max_{j>u} (δ(j) − j) + u``: a running maximum from the right edge.
     """
     h, w = disparity.shape
-    shadow = np.zeros((h, w), dtype=bool)
-    running = np.full(h, -np.inf, dtype=np.float32)
-    for u in range(w - 2, -1, -1):
-        running = np.maximum(running, disparity[:, u + 1]) - 1.0
-        shadow[:, u] = running > disparity[:, u] + 0.5
-    return shadow
+    cols = np.arange(w, dtype=np.float32)
+    g = disparity - cols
+    running = np.maximum.accumulate(g[:, ::-1], axis=1)[:, ::-1]
+    blocker = np.full((h, w), -np.inf, dtype=np.float32)
+    blocker[:, :-1] = running[:, 1:] + cols[:-1]
+    return blocker > disparity + 0.5
 
 
 def depth_image(
@@ -199,7 +198,7 @@ def color_image(
     -------
     ndarray of uint8, shape (H, W, 3)
     """
-    img = np.asarray(radiance, dtype=np.float32) * np.float32(255.0 * model.exposure)
+    img: np.ndarray = np.asarray(radiance, dtype=np.float32) * np.float32(255.0 * model.exposure)
     h, w = img.shape[:2]
     sigma = model.blur_sigma_px * w / 640.0
     if sigma > 0.2:
