@@ -26,7 +26,7 @@ How the motion is built
    sways towards the stance leg once per stride, bobs twice per stride (highest in mid single
    support), rotates (the swing side forward) and tilts (the swing side lower). Its height is
    the bob template, lowered wherever a stance leg could not otherwise reach its planted heel
-   with the knee flexed at least 3° (an erosion + Gaussian smoothing keeps it smooth).
+   with the knee flexed at least 5° (an erosion + Gaussian smoothing keeps it smooth).
 4. **Legs.** The leg chain is hip→knee→heel (the skeleton has no ankle: the heel keypoint is
    the distal joint of the shank, see :mod:`gaitlab.simulate.anthropometry`). In stance the
    knee follows from inverse kinematics onto the planted heel; in swing the hip→heel vector is
@@ -36,7 +36,7 @@ How the motion is built
    at ``45° + 20°·(speed − 0.3)``, lower at slow speed, as reported for slow walking (Lelas et al.
    2003, Gait Posture 17:106). The foot is lifted where needed to keep the toe and heel clear of
    the floor (minimum clearance 2 cm·H/1.75 at mid swing). Sagittal hip, knee and foot angles
-   hence follow the normal shapes: knee ≈ 3–8° at heel strike, a loading-response flexion, ≈ 40°
+   hence follow the normal shapes: knee ≈ 5° at heel strike, a loading-response flexion, ≈ 40°
    at toe off, peak in early swing; thigh from ≈ +20° to −15°.
 5. **Trunk and arms.** The pelvis→neck line leans forward by 10–16° (drawn per subject; walker
    users lean on the handles) plus ``forward_lean``, and sideways by ``lateral_lean``, with
@@ -46,7 +46,9 @@ How the motion is built
 
 Impairments (magnitudes in [0, 1], :data:`gaitlab.simulate.scenario.IMPAIRMENTS`)
 -----------------------------------------------------------------------------------
-``stiff_knee`` scales the swing-peak knee flexion by ``1 − 0.6·m``; ``forward_lean`` adds
+``stiff_knee`` scales the swing-peak knee flexion by ``1 − 0.6·m`` and clears the floor instead by
+hiking the swing-side hip (pelvic obliquity reversed by up to 6°·m), circumducting (8 cm·m) and a
+lower clearance, with a weaker push-off (toe-off foot angle ``1 − 0.6·m``); ``forward_lean`` adds
 ``20°·m`` of sagittal trunk lean (and a little crouch); ``lateral_lean`` adds ``10°·m`` of frontal
 lean towards ``impaired_side``; ``shuffling`` shortens steps by ``1 − 0.5·m`` (so cadence rises to
 keep the walker's speed), lowers the foot clearance, the heel-strike foot angle and the swing
@@ -90,7 +92,7 @@ HANDLE_HALF_SPACING_M: float = 0.22
 
 _SIDE_SIGN = {"left": 1.0, "right": -1.0}  # +y is left in the walker frame
 _RNG_STREAM_GAIT = 202
-_MIN_KNEE_DEG = 3.0
+_MIN_KNEE_DEG = 5.0
 
 
 # --- published relationships --------------------------------------------------------------
@@ -226,12 +228,12 @@ class Motion:
         if t.ndim != 1:
             raise InputError(f"time_s must be one-dimensional, got shape {t.shape}")
         tol = 1e-9
-        if t.size and (
-            not np.all(np.isfinite(t)) or t.min() < -tol or t.max() > self.duration_s + tol
-        ):
+        if not np.all(np.isfinite(t)):
+            raise InputError(f"sample times must lie in [0, {self.duration_s:g}] s, got NaN/inf")
+        if t.size and (t.min() < -tol or t.max() > self.duration_s + tol):
             raise InputError(
                 f"sample times must lie in [0, {self.duration_s:g}] s, got "
-                f"[{np.nanmin(t):g}, {np.nanmax(t):g}]"
+                f"[{t.min():g}, {t.max():g}]"
             )
         t = np.clip(t, 0.0, self.duration_s)
         if self._exact is not None:
@@ -387,13 +389,16 @@ class _ParametricGait:
         self.pelvis_yaw_rad = math.radians(2.0 + 3.0 * v0)
         self.l_hs_deg = (8.0 + 10.0 * v0) * (1.0 - 0.8 * imp["shuffling"])
         self.l_to_deg = (25.0 + 20.0 * v0) * (1.0 - 0.5 * imp["shuffling"])
-        self.clearance_m = 0.02 * scale * (1.0 - 0.7 * imp["shuffling"])
+        self.l_to_deg *= 1.0 - 0.6 * imp["stiff_knee"]  # a weaker push-off
+        self.clearance_m = 0.02 * scale * (1.0 - 0.7 * max(imp["shuffling"], imp["stiff_knee"]))
+        # a stiff knee clears the floor by hiking the swing-side hip and circumducting
+        self.hike_rad = math.radians(6.0) * imp["stiff_knee"]
         peak = 45.0 + 20.0 * (v0 - 0.3)
         peak *= (1.0 - 0.6 * imp["stiff_knee"]) * (1.0 - 0.4 * imp["shuffling"])
         self.knee_peak_deg: dict[str, float] = {side: peak for side in SIDES}
         self.knee_peak_deg[self.impaired] = peak * (1.0 - 0.3 * imp["asymmetry"])
-        self.circumduction_m: dict[str, float] = {side: 0.0 for side in SIDES}
-        self.circumduction_m[self.impaired] = 0.06 * imp["asymmetry"]
+        self.circumduction_m: dict[str, float] = {side: 0.08 * imp["stiff_knee"] for side in SIDES}
+        self.circumduction_m[self.impaired] += 0.06 * imp["asymmetry"]
         s0 = model_stance_fraction(v0)
         self.stance: dict[str, float] = {side: s0 + 0.04 * imp["asymmetry"] for side in SIDES}
         self.stance[self.impaired] = s0 - 0.08 * imp["asymmetry"]
@@ -537,7 +542,7 @@ class _ParametricGait:
         lat = self._lateral(t)
         vert = self._vertical(t)
         yaw = self.pelvis_yaw_rad * self._yaw(t)
-        obliquity = self.obliquity_rad * lat
+        obliquity = (self.obliquity_rad - self.hike_rad) * lat
         x = -self.distance(t)
         y = self.sway_m * lat
         lean_sign = _SIDE_SIGN[self.impaired]
@@ -619,26 +624,37 @@ class _ParametricGait:
         n = math.ceil((t1 - t0) * rate_hz) + 1
         t = np.linspace(t0, t1, n)
         pf = self.pelvis_frame(t)
-        pose = self.walker_pose(t)
         l1, l2 = b.thigh_m, b.shank_m
         top = b.heel_height_m + float(_leg_reach(math.radians(self.crouch_deg), l1, l2))
         z = top - self.bob_m * (1.0 - pf["vert"])
-        reach = float(_leg_reach(math.radians(_MIN_KNEE_DEG), l1, l2))
         for side in SIDES:
             j = self.cycle_of(side, t)
             stance = t < self.to_t[j]
-            js, ts = j[stance], t[stance]
-            heel, _, _, _ = self.stance_foot(js, ts, pose[stance])
-            off = self.hip_offsets({k: v[stance] for k, v in pf.items()}, side)
-            dx = heel[:, 0] - (pf["x"][stance] + off[:, 0])
-            dy = heel[:, 1] - (pf["y"][stance] + off[:, 1])
-            bound = heel[:, 2] + np.sqrt(np.maximum(reach**2 - dx * dx - dy * dy, 0.0)) - off[:, 2]
+            bound = self._height_bound(j[stance], t[stance], side)
             z[stance] = np.minimum(z[stance], bound)
+            # the bound is lowest at the heel strike itself, between two grid points
+            strikes = self.side_index[side]
+            strikes = strikes[(self.hs_t[strikes] >= t0) & (self.hs_t[strikes] <= t1)]
+            at_strike = self._height_bound(strikes, self.hs_t[strikes], side)
+            i = np.clip(np.searchsorted(t, self.hs_t[strikes]), 1, n - 1)
+            z[i] = np.minimum(z[i], at_strike)
+            z[i - 1] = np.minimum(z[i - 1], at_strike)
         half = max(1, round(0.07 * rate_hz))
         z = minimum_filter1d(z, 2 * half + 1, mode="nearest")
         z = gaussian_filter1d(z, half / 3.5, mode="nearest", truncate=3.5)
         self._z_grid_t = t
         self._z_grid = z
+
+    def _height_bound(self, j: np.ndarray, t: np.ndarray, side: str) -> np.ndarray:
+        """Highest pelvis at which the stance leg of heel strike ``j`` keeps its knee flexed."""
+        b = self.body
+        reach = float(_leg_reach(math.radians(_MIN_KNEE_DEG), b.thigh_m, b.shank_m))
+        pf = self.pelvis_frame(t)
+        heel, _, _, _ = self.stance_foot(j, t, self.walker_pose(t))
+        off = self.hip_offsets(pf, side)
+        dx = heel[:, 0] - (pf["x"] + off[:, 0])
+        dy = heel[:, 1] - (pf["y"] + off[:, 1])
+        return heel[:, 2] + np.sqrt(np.maximum(reach**2 - dx * dx - dy * dy, 0.0)) - off[:, 2]
 
     def pelvis_z(self, t: np.ndarray) -> np.ndarray:
         return np.interp(t, self._z_grid_t, self._z_grid)
