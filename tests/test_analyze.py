@@ -133,3 +133,27 @@ def test_missing_session_and_unwritable_output(tmp_path, tiny_models, short_sess
         analyze_session(
             short_session, blocker / "out", config=_config(tiny_models), progress=False
         )
+
+
+def test_analyze_reads_a_smart_walker_database_trial(short_session, tiny_models, tmp_path):
+    from gaitlab.io.bagread import SessionReader
+    from gaitlab.io.swdb import write_swdb_trial
+    from gaitlab.io.sync import iter_frame_sets
+
+    with SessionReader(short_session) as reader:
+        rig = reader.rig
+        sets = list(iter_frame_sets(reader))[:20]
+    trial = write_swdb_trial(
+        tmp_path / "db",
+        rig=rig,
+        time_ns=np.array([fs.time_ns for fs in sets]),
+        posture_depth_mm=[fs.posture_depth for fs in sets],
+        gait_depth_mm=[fs.gait_depth for fs in sets],
+    )
+    out = tmp_path / "trial.gaitlab"
+    result = analyze_session(trial, out, config=_config(tiny_models), progress=False)
+    run = result.run
+    assert run["frame_sets"]["analysed"] == 20
+    assert run["input"]["kind"] == "smart_walker_database_trial"
+    assert any("depth only" in w for w in run["warnings"])
+    assert len(pd.read_csv(out / "trajectories.csv")) == 20

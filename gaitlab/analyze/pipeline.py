@@ -97,10 +97,6 @@ def model_hashes(config: AnalyzeConfig | None = None, /) -> list[str]:
     return out
 
 
-def _is_swdb_trial(path: Path) -> bool:
-    return path.is_dir() and any(path.glob("*depth_registered"))
-
-
 def _topic_names(config: AnalyzeConfig) -> Any:
     """TopicNames with the user's overrides (None fields are discovered)."""
     if not config.topics:
@@ -717,7 +713,9 @@ class _BagSource:
 
 
 def _open_source(session: Path, config: AnalyzeConfig) -> Any:
-    if _is_swdb_trial(session):
+    from gaitlab.io.swdb import is_swdb_trial
+
+    if is_swdb_trial(session):
         from gaitlab.analyze.swdb_source import SwdbSource
 
         return SwdbSource(session, config)
