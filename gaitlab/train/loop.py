@@ -186,6 +186,7 @@ def train_pose2d(
     config: RunConfig,
     device: torch.device | None = None,
     max_seconds: float | None = None,
+    stop_at_step: int | None = None,
 ) -> Pose2D:
     """Train (or resume, or just load a finished) 2D-Stage; returns it in eval mode.
 
@@ -199,6 +200,8 @@ def train_pose2d(
     device : torch.device, optional
     max_seconds : float, optional
         Stop (with a checkpoint) after this much wall time; a later call resumes.
+    stop_at_step : int, optional
+        Stop (with a checkpoint) once this step is reached; a later call resumes.
     """
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -294,6 +297,8 @@ def train_pose2d(
         if now - t_ckpt >= sc.checkpoint_every_s:
             save()
             t_ckpt = now
+        if stop_at_step is not None and step >= stop_at_step:
+            break
         if max_seconds is not None and now - t_start >= max_seconds:
             log.info("2D-Stage: time budget reached at step %d; checkpoint saved", step)
             break

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import torch
 
-HEATMAP_WEIGHT = 100.0
+HEATMAP_WEIGHT = 1000.0
 """Weight of each heatmap MSE against the integral L1 (px): both end up of similar size."""
 LOGCOSH_SCALE_M = 0.01
 """Errors enter the log-cosh in centimetres: quadratic below ~1 cm, linear (robust) above."""

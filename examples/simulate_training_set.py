@@ -1,0 +1,117 @@
+"""Simulate walker sessions and cache them as a pose-model dataset (train and held-out test).
+
+Each session is one simulated subject (its seed draws body shape, clothing and scene); the test
+split uses seeds and body parameters never seen in training. Sessions are simulated directly at
+10 frames per second, which is what the paper's 10 Hz sub-sampling of 30 fps recordings keeps,
+at a third of the rendering cost. Bags are deleted once cached unless ``--keep-bags``.
+
+Usage::
+
+    python examples/simulate_training_set.py OUT --train 32 --test 4 --duration-s 8 --workers 2
+
+writes ``OUT/train/<session>/`` and ``OUT/test/<session>/`` (see gaitlab.train.dataset), then::
+
+    gaitlab train OUT/train --run runs/mine
+    gaitlab evaluate OUT/test --models runs/mine/models
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from gaitlab.simulate.scenario import IMPAIRMENTS, PATHS, Scenario
+from gaitlab.simulate.session import simulate_session, truth_path
+from gaitlab.train.dataset import cache_simulated_session
+
+log = logging.getLogger("simulate_training_set")
+
+
+def draw_scenario(
+    rng: np.random.Generator,
+    seed: int,
+    *,
+    duration_s: float,
+    height_m: float | None = None,
+    body_width: float | None = None,
+) -> Scenario:
+    """A random subject and walk covering the protocol (speeds, paths, impairments)."""
+    impairments: dict[str, float] = {}
+    if rng.random() < 0.45:
+        for name in rng.choice(list(IMPAIRMENTS), size=int(rng.integers(1, 3)), replace=False):
+            impairments[str(name)] = float(np.round(rng.uniform(0.3, 1.0), 2))
+    return Scenario(
+        seed=seed,
+        duration_s=duration_s,
+        speed_m_s=float(np.round(rng.choice([0.3, 0.5, 0.7]) + rng.uniform(-0.05, 0.05), 3)),
+        height_m=float(np.round(height_m if height_m is not None else rng.uniform(1.50, 1.95), 3)),
+        body_width=float(
+            np.round(body_width if body_width is not None else rng.uniform(0.8, 1.25), 3)
+        ),
+        path=str(rng.choice(PATHS)),
+        turn_radius_m=float(np.round(rng.uniform(2.0, 5.0), 2)),
+        impairments=impairments,
+        impaired_side=str(rng.choice(["left", "right"])),
+        walker_distance_m=float(np.round(rng.uniform(0.42, 0.68), 3)),
+        fps=10.0,
+    )
+
+
+def main() -> None:
+    """Simulate and cache the train and test splits."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--train", type=int, default=32, help="training sessions")
+    ap.add_argument("--test", type=int, default=4, help="held-out test sessions")
+    ap.add_argument("--duration-s", type=float, default=8.0)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--keep-bags", action="store_true")
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    rng = np.random.default_rng(args.seed)
+    plan = []
+    for i in range(args.train):
+        plan.append(("train", draw_scenario(rng, 1000 + i, duration_s=args.duration_s)))
+    # Held-out subjects: their own seeds, heights spread over the range, widths off-centre.
+    test_heights = np.linspace(1.53, 1.92, max(1, args.test))
+    test_widths = np.resize([0.85, 1.18, 0.95, 1.1], max(1, args.test))
+    for i in range(args.test):
+        plan.append(
+            (
+                "test",
+                draw_scenario(
+                    rng,
+                    9000 + i,
+                    duration_s=args.duration_s,
+                    height_m=float(test_heights[i]),
+                    body_width=float(test_widths[i]),
+                ),
+            )
+        )
+    bags = args.out / "bags"
+    bags.mkdir(parents=True, exist_ok=True)
+    manifest = []
+    for split, scen in plan:
+        name = f"sim{scen.seed:05d}"
+        cache = args.out / split / name
+        manifest.append({"split": split, "name": name, "scenario": scen.to_dict()})
+        if cache.exists():
+            continue
+        bag = bags / f"{name}.bag"
+        simulate_session(bag, scen, overwrite=True, workers=args.workers, progress=False)
+        cache_simulated_session(bag, cache, overwrite=True)
+        if not args.keep_bags:
+            bag.unlink()
+            shutil.rmtree(truth_path(bag), ignore_errors=True)
+        log.info("%s/%s done", split, name)
+    (args.out / "manifest.json").write_text(json.dumps(manifest, indent=2), encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()
