@@ -89,8 +89,12 @@ class SessionMetadata:
         return tuple(name for name in REQUIRED_METADATA if getattr(self, name) is None)
 
     def to_dict(self) -> dict[str, Any]:
-        """The fields as a JSON-ready dict (what ``analyze_session(metadata=…)`` receives)."""
+        """The fields as a JSON-ready dict (what ``analyze_session(metadata=…)`` receives).
+
+        ``protocol`` becomes the record the report reads (:func:`protocol_record`).
+        """
         out: dict[str, Any] = {name: getattr(self, name) for name in METADATA_FIELDS}
+        out["protocol"] = protocol_record(self.protocol)
         out["extra"] = dict(self.extra)
         out["metadata_sources"] = dict(self.sources)
         return out
@@ -122,6 +126,37 @@ class SessionSpec:
     origin: str
     metadata: SessionMetadata = field(default_factory=SessionMetadata)
     problem: str | None = None
+
+
+_PROTOCOL = re.compile(r"^(straight|left|right)[_ ]([0-9]*\.?[0-9]+)\s*(?:m/s)?(?:[/_ ,;].*)?$")
+
+
+def protocol_record(text: str | None, /) -> dict[str, Any] | None:
+    """The protocol as the session report reads it.
+
+    ``{"name": text}``, plus ``path`` and ``speed_m_s`` when the text follows the Smart Walker
+    protocol's naming (``straight_0.5``, ``left 0.3 m/s``, ``right_0.7/corner2``).
+    """
+    if text is None:
+        return None
+    record: dict[str, Any] = {"name": text}
+    match = _PROTOCOL.match(text.strip())
+    if match:
+        record["path"] = match.group(1)
+        record["speed_m_s"] = float(match.group(2))
+    return record
+
+
+def protocol_text(value: Any, /) -> str | None:
+    """The text of a recorded protocol (a :func:`protocol_record` or plain text)."""
+    if value is None or value == "":
+        return None
+    if isinstance(value, dict):
+        if value.get("name"):
+            return str(value["name"])
+        parts = [str(value[k]) for k in ("path", "speed_m_s") if value.get(k) is not None]
+        return " ".join(parts) or None
+    return str(value)
 
 
 # --- names -----------------------------------------------------------------------------------

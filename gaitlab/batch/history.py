@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
+from gaitlab.batch.discover import protocol_text
 from gaitlab.batch.resume import read_run_json
 from gaitlab.errors import GaitlabError, OutputError, ReportError
 
@@ -171,7 +172,7 @@ def record_from_folder(out: Path, session_dir: Path, /) -> SessionRecord:
         session_key=key,
         patient_id=_text(info.get("patient_id")),
         session_date=_text(info.get("session_date")),
-        protocol=_text(info.get("protocol")),
+        protocol=protocol_text(info.get("protocol")),
         notes=_text(info.get("notes")),
         input_path=_text(info.get("input_path") or run.get("input_path") or run.get("input")),
         input_sha256=_text(run.get("input_sha256")),

@@ -6,11 +6,11 @@ as the run about to start; anything else is redone. ``analyze`` writes the sessi
 atomically, so an interrupted batch leaves either a complete previous result or none.
 
 The input checksum is the SHA-256 of the bag file, or for a folder session (ROS2 bag, Smart
-Walker Database trial) the SHA-256 of the sorted list of its files' relative paths, sizes and
-SHA-256s. Files are streamed (bags are gigabytes). Because hashing a year of recordings takes
-minutes, a checksum may be reused from a cache while the input's size, modification time and
-inode are unchanged (as ``make``, ``rsync`` and ``git`` decide); ``gaitlab batch --rehash``
-always hashes.
+Walker Database trial) of its files' relative paths and contents (:func:`input_checksum`, the
+same definition as ``run.json["input_sha256"]``). Files are streamed (bags are gigabytes).
+Because hashing a year of recordings takes minutes, a checksum may be reused from a cache
+while the input's size, modification time and inode are unchanged (as ``make``, ``rsync`` and
+``git`` decide); ``gaitlab batch --rehash`` always hashes.
 """
 
 from __future__ import annotations
@@ -26,17 +26,25 @@ from typing import Any, Final, Protocol
 from gaitlab.batch.discover import METADATA_FIELDS
 from gaitlab.errors import InputError
 
-SESSION_OUTPUTS: Final[tuple[str, ...]] = (
+BASE_OUTPUTS: Final[tuple[str, ...]] = (
     "trajectories.csv",
-    "events.csv",
-    "cycles.csv",
-    "curves.csv",
-    "summary.json",
-    "report.html",
-    "report.pdf",
+    "trajectories_raw.csv",
+    "keypoints_2d.csv",
     "run.json",
 )
-"""Files every complete session folder holds (docs/contracts.md, "Session folder")."""
+"""Files of every analysed session folder (docs/contracts.md, "Session folder")."""
+METRICS_OUTPUTS: Final[tuple[str, ...]] = ("events.csv", "cycles.csv", "curves.csv", "summary.json")
+"""Files written when the gait metrics could be computed (``run.json["metrics_error"]`` null)."""
+SESSION_OUTPUTS: Final[tuple[str, ...]] = (
+    *BASE_OUTPUTS,
+    *METRICS_OUTPUTS,
+    "report.html",
+    "report.pdf",
+)
+"""Every file of a complete session folder analysed with the default configuration."""
+
+
+CHUNK_BYTES: Final[int] = 1 << 20
 
 
 def _files_below(folder: Path) -> Iterator[tuple[str, Path]]:
@@ -47,13 +55,20 @@ def _files_below(folder: Path) -> Iterator[tuple[str, Path]]:
             yield path.relative_to(folder).as_posix(), path
 
 
-def _file_sha256(path: Path) -> str:
-    with path.open("rb") as f:
-        return hashlib.file_digest(f, "sha256").hexdigest()
+def _update_with_file(digest: Any, path: Path, buffer: bytearray) -> None:
+    view = memoryview(buffer)
+    with path.open("rb", buffering=0) as f:
+        while n := f.readinto(view):
+            digest.update(view[:n])
 
 
 def input_checksum(path: Path, /) -> str:
-    """SHA-256 (hex) of a session's input: a bag file, or a folder's files (see module notes).
+    """SHA-256 (hex) of a session's input, as ``analyze`` records it in ``run.json``.
+
+    A file: the SHA-256 of its bytes. A folder: one SHA-256 over its files in sorted path
+    order, each as its relative path, a NUL byte, then its bytes (the definition of
+    ``gaitlab.analyze``'s ``input_sha256``, so that the two can be compared). Files are
+    streamed in 1 MiB chunks.
 
     Raises
     ------
@@ -61,16 +76,17 @@ def input_checksum(path: Path, /) -> str:
         When the input cannot be read.
     """
     path = Path(path)
+    buffer = bytearray(CHUNK_BYTES)
+    digest = hashlib.sha256()
     try:
         if path.is_file():
-            return _file_sha256(path)
+            _update_with_file(digest, path, buffer)
+            return digest.hexdigest()
         if path.is_dir():
-            listing = hashlib.sha256()
-            for rel, file in sorted(_files_below(path)):
-                digest = _file_sha256(file)
-                size = file.stat().st_size
-                listing.update(f"{rel}\0{size}\0{digest}\n".encode())
-            return listing.hexdigest()
+            for file in sorted(p for p in path.rglob("*") if p.is_file()):
+                digest.update(str(file.relative_to(path)).encode() + b"\0")
+                _update_with_file(digest, file, buffer)
+            return digest.hexdigest()
     except OSError as err:
         raise InputError(f"cannot read session input {path}: {err.strerror or err}") from err
     raise InputError(f"session input {path} does not exist")
@@ -170,11 +186,18 @@ def recorded_model_hashes(run: Mapping[str, Any], /) -> list[str]:
 
 
 def expected_outputs(run: Mapping[str, Any], /) -> list[str]:
-    """The files a session folder must hold: :data:`SESSION_OUTPUTS` and any ``run.json`` lists."""
-    listed = run.get("outputs")
-    names = list(SESSION_OUTPUTS)
-    if isinstance(listed, list | dict):
-        names.extend(str(n) for n in listed if str(n) not in names)
+    """The files a session folder must hold, given what its ``run.json`` says was done.
+
+    The base tables always; the metrics tables unless ``metrics_error`` is set; one report per
+    ``config.report_formats`` (both by default) when the metrics were computed.
+    """
+    names = list(BASE_OUTPUTS)
+    if run.get("metrics_error"):
+        return names
+    names.extend(METRICS_OUTPUTS)
+    config = run.get("config") if isinstance(run.get("config"), dict) else None
+    formats = config.get("report_formats", ("html", "pdf")) if config else ("html", "pdf")
+    names.extend(f"report.{fmt}" for fmt in formats if fmt in ("html", "pdf"))
     return names
 
 

@@ -44,7 +44,7 @@ from typing import Any, Final, Literal
 
 from gaitlab.batch.discover import METADATA_FIELDS, SessionSpec, discover, safe_name
 from gaitlab.batch.history import SESSIONS_FOLDER, HistoryIndex, record_from_folder
-from gaitlab.batch.resume import input_checksum, resume_decision, stat_key
+from gaitlab.batch.resume import input_checksum, read_run_json, resume_decision, stat_key
 from gaitlab.batch.task import (
     SessionTask,
     TaskResult,
@@ -542,6 +542,12 @@ def _resume(
             metadata=item.metadata,
         )
         if not decision.run:
+            error = _metrics_error(item.folder)
+            if error is not None:
+                # Same input, configuration and models: analysing again would fail the same way.
+                item.outcome.status = "failed"
+                item.outcome.reason = f"no gait metrics (unchanged, not redone): {error}"
+                continue
             item.outcome.status, item.outcome.reason = "skipped", decision.reason
             if item.outcome.key not in indexed:
                 _index_folder(index, out, item)
@@ -562,6 +568,13 @@ def _resume(
             )
         )
     return tasks
+
+
+def _metrics_error(folder: Path) -> str | None:
+    """The ``metrics_error`` a session folder's ``run.json`` records (``None``: metrics fine)."""
+    run = read_run_json(folder)
+    error = None if run is None else run.get("metrics_error")
+    return str(error).splitlines()[0] if error else None
 
 
 def _index_folder(index: HistoryIndex, out: Path, item: _Planned) -> None:
@@ -607,7 +620,10 @@ def _execute(
         o = item.outcome
         o.attempts = max(o.attempts, 1)
         o.elapsed_s, o.peak_rss_mb, o.worker = res.elapsed_s, res.peak_rss_mb, res.worker
-        if res.ok:
+        error = _metrics_error(item.folder) if res.ok and item.folder is not None else None
+        if res.ok and error is not None:
+            o.status, o.reason = "failed", f"no gait metrics: {error}"
+        elif res.ok:
             o.status, o.reason = "done", "analysed"
             _index_folder(index, out, item)
         else:
