@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from gaitlab import __version__, skeleton
+from gaitlab.analyze.accuracy import jitter_m_s2
 from gaitlab.analyze.config import AnalyzeConfig
 from gaitlab.calibration import Rig
 from gaitlab.errors import BagError, GaitlabError, InputError, MetricsError, OutputError
@@ -335,17 +336,6 @@ def _keypoints_2d_table(time_s: np.ndarray, track: PoseTrack) -> pd.DataFrame:
     return pd.DataFrame(cols)
 
 
-def _jitter_m_s2(time_s: np.ndarray, keypoints_m: np.ndarray) -> float | None:
-    """Mean frame-to-frame acceleration magnitude over all keypoints, m/s² (a jitter index)."""
-    if len(time_s) < 3:
-        return None
-    dt = np.diff(time_s)
-    vel = np.diff(keypoints_m, axis=0) / dt[:, None, None]
-    acc = np.diff(vel, axis=0) / (0.5 * (dt[1:] + dt[:-1]))[:, None, None]
-    mag = np.linalg.norm(acc, axis=2)
-    return float(np.nanmean(mag)) if np.isfinite(mag).any() else None
-
-
 def _versions() -> dict[str, str]:
     from importlib.metadata import PackageNotFoundError, version
 
@@ -558,8 +548,8 @@ def analyze_session(
         "mean_conf": float(np.mean(track.conf)),
         "keypoints_found_fraction": float(found.mean()),
         "jitter_m_s2": {
-            "raw": _jitter_m_s2(time_s, track.keypoints_walker_m),
-            "filtered": _jitter_m_s2(time_s, filtered),
+            "raw": jitter_m_s2(time_s, track.keypoints_walker_m),
+            "filtered": jitter_m_s2(time_s, filtered),
         },
         "odometry": odometry is not None,
         "metrics_error": metrics_error,

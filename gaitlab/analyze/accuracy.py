@@ -1,0 +1,211 @@
+"""How close an analysed session came to the simulator's ground truth.
+
+Used by the demo, the tests and the accuracy figures of the README: the session folder that
+``analyze`` wrote is lined up with the truth folder that ``simulate`` wrote beside the bag, row
+by row on the shared clock (both time bases are header stamps less a stated origin:
+``run.json["time_origin_ns"]`` and ``scenario.json["start_stamp_ns"]``).
+
+Figures (all in the walker frame):
+
+* MPJPE, mm: mean Euclidean keypoint error after aligning the pelvis (root-relative, the paper's
+  main figure), and A-MPJPE, mm: without alignment;
+* PCK@75 mm of the root-relative errors;
+* jitter, m/s²: mean magnitude of the frame-to-frame acceleration of all keypoints (the truth's
+  own is the floor a filter can reach);
+* the gait parameters of the matched cycles against the true ones.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from gaitlab import skeleton
+from gaitlab.errors import InputError
+from gaitlab.pose.metrics import keypoint_errors_3d
+
+__all__ = ["align_to_truth", "compare_gait", "compare_to_truth", "jitter_m_s2", "track_errors"]
+
+_TRUTH_TRAJECTORIES = "trajectories_walker.csv"
+
+
+def jitter_m_s2(time_s: np.ndarray, keypoints_m: np.ndarray, /) -> float:
+    """Mean frame-to-frame acceleration magnitude over all keypoints and frames, m/s².
+
+    Parameters
+    ----------
+    time_s : ndarray, shape (n,)
+    keypoints_m : ndarray, shape (n, 17, 3)
+
+    Notes
+    -----
+    Second differences over non-uniform steps: ``a_i = (v_{i+1/2} − v_{i−1/2}) / Δt_i``. A frame
+    missing a keypoint drops the two accelerations that need it (NaN-aware mean).
+    """
+    if len(time_s) < 3:
+        return float("nan")
+    dt = np.diff(time_s)
+    vel = np.diff(keypoints_m, axis=0) / dt[:, None, None]
+    acc = np.diff(vel, axis=0) / (0.5 * (dt[1:] + dt[:-1]))[:, None, None]
+    mag = np.linalg.norm(acc, axis=2)
+    return float(np.nanmean(mag)) if np.isfinite(mag).any() else float("nan")
+
+
+def align_to_truth(
+    estimate: pd.DataFrame, truth: pd.DataFrame, /, *, shift_s: float, tolerance_s: float = 2e-3
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Pair estimate rows with truth rows at the same instant.
+
+    Parameters
+    ----------
+    estimate, truth : DataFrame
+        Trajectory tables.
+    shift_s : float
+        Added to the estimate's ``time_s`` to put it on the truth's time base.
+    tolerance_s : float
+        Largest time difference of a pair.
+
+    Returns
+    -------
+    (DataFrame, DataFrame)
+        The paired rows, in the same order, on the truth's time base.
+    """
+    est = estimate.copy()
+    est["time_s"] = est["time_s"] + shift_s
+    t_true = truth["time_s"].to_numpy()
+    t_est = est["time_s"].to_numpy()
+    last = len(t_true) - 1
+    idx = np.clip(np.searchsorted(t_true, t_est), 1, max(1, last))
+    right = np.minimum(idx, last)
+    left = np.abs(t_est - t_true[idx - 1]) <= np.abs(t_est - t_true[right])
+    nearest = np.where(left, idx - 1, right)
+    ok = np.abs(t_true[nearest] - t_est) <= tolerance_s
+    if not ok.any():
+        raise InputError(
+            "no frame of the estimate lines up with the truth within "
+            f"{tolerance_s * 1e3:.1f} ms (check the time origins)"
+        )
+    return est[ok].reset_index(drop=True), truth.iloc[nearest[ok]].reset_index(drop=True)
+
+
+def track_errors(estimate: pd.DataFrame, truth: pd.DataFrame, /) -> dict[str, Any]:
+    """Errors of paired trajectory tables (see :func:`align_to_truth`).
+
+    Returns
+    -------
+    dict
+        ``mpjpe_mm`` (pelvis-aligned), ``a_mpjpe_mm``, ``pck75_pct``, ``per_keypoint_mm``
+        (pelvis-aligned), ``found_pct`` (keypoints with an estimate), ``jitter_m_s2`` of the
+        estimate and of the truth, ``n_frames``.
+    """
+    t, est, _ = skeleton.table_to_keypoints(estimate, source="estimate")
+    _, gt, _ = skeleton.table_to_keypoints(truth, source="truth")
+    rel = keypoint_errors_3d(est, gt, align="root")
+    absolute = keypoint_errors_3d(est, gt, align="none")
+    finite = np.isfinite(rel)
+    rel_nonroot = rel[:, 1:]
+    return {
+        "n_frames": len(t),
+        "mpjpe_mm": float(np.nanmean(rel_nonroot) * 1e3),
+        "a_mpjpe_mm": float(np.nanmean(absolute) * 1e3),
+        "pck75_pct": float(100.0 * np.mean(rel_nonroot[np.isfinite(rel_nonroot)] < 0.075)),
+        "per_keypoint_mm": {
+            name: float(np.nanmean(absolute[:, i]) * 1e3)
+            for i, name in enumerate(skeleton.KEYPOINTS)
+        },
+        "found_pct": float(100.0 * finite.mean()),
+        "jitter_m_s2": jitter_m_s2(t, est),
+        "truth_jitter_m_s2": jitter_m_s2(t, gt),
+    }
+
+
+_GAIT_PARAMETERS = (
+    ("cadence_steps_per_min", 1.0, "steps/min"),
+    ("step_length_m", 100.0, "cm"),
+    ("step_width_m", 100.0, "cm"),
+    ("stance_pct", 1.0, "%"),
+    ("knee_rom_deg", 1.0, "°"),
+    ("trunk_inclination_sagittal_deg", 1.0, "°"),
+)
+
+
+def compare_gait(
+    cycles: pd.DataFrame, truth_cycles: pd.DataFrame, /, *, shift_s: float, tolerance_s: float = 0.1
+) -> dict[str, Any]:
+    """Per-cycle gait parameters against the true cycles (matched by side and start time).
+
+    Returns
+    -------
+    dict
+        ``matched`` cycles, and per parameter the mean and the mean absolute error in the
+        display unit (``cadence_steps_per_min``: steps/min; lengths: cm; percentages; degrees).
+    """
+    est = cycles.copy()
+    est["start_s"] = est["start_s"] + shift_s
+    rows = []
+    for _, c in est.iterrows():
+        same = truth_cycles[truth_cycles["side"] == c["side"]]
+        if same.empty:
+            continue
+        j = (same["start_s"] - c["start_s"]).abs().idxmin()
+        if abs(same.loc[j, "start_s"] - c["start_s"]) <= tolerance_s:
+            rows.append((c, same.loc[j]))
+    out: dict[str, Any] = {"matched": len(rows), "estimated": len(est), "true": len(truth_cycles)}
+    for name, scale, unit in _GAIT_PARAMETERS:
+        pairs = [
+            (float(c[name]), float(t[name]))
+            for c, t in rows
+            if name in c and name in t and np.isfinite(c[name]) and np.isfinite(t[name])
+        ]
+        if not pairs:
+            continue
+        e, g = np.array(pairs).T
+        out[name] = {
+            "unit": unit,
+            "estimate_mean": float(np.mean(e) * scale),
+            "truth_mean": float(np.mean(g) * scale),
+            "mean_abs_error": float(np.mean(np.abs(e - g)) * scale),
+        }
+    return out
+
+
+def compare_to_truth(session_folder: Path | str, truth_folder: Path | str, /) -> dict[str, Any]:
+    """All figures of an analysed simulated session against its truth.
+
+    Parameters
+    ----------
+    session_folder : Path
+        What ``analyze`` wrote (``trajectories.csv``, ``trajectories_raw.csv``, ``run.json``,
+        ``cycles.csv`` when the metrics ran).
+    truth_folder : Path
+        The ``.truth`` folder beside the simulated bag.
+
+    Returns
+    -------
+    dict
+        ``filtered`` and ``raw``: :func:`track_errors`; ``gait``: :func:`compare_gait` (when
+        both have cycles); ``shift_s``: the time-base shift applied.
+    """
+    folder, truth_dir = Path(session_folder), Path(truth_folder)
+    for path in (folder / "run.json", folder / "trajectories.csv", truth_dir / "scenario.json"):
+        if not path.is_file():
+            raise InputError(f"cannot compare to truth: {path} is missing")
+    run = json.loads((folder / "run.json").read_text("utf-8"))
+    scenario = json.loads((truth_dir / "scenario.json").read_text("utf-8"))
+    shift_s = (int(run["time_origin_ns"]) - int(scenario["start_stamp_ns"])) * 1e-9
+    truth = pd.read_csv(truth_dir / _TRUTH_TRAJECTORIES)
+    out: dict[str, Any] = {"shift_s": shift_s}
+    for key, name in (("filtered", "trajectories.csv"), ("raw", "trajectories_raw.csv")):
+        path = folder / name
+        if path.is_file():
+            est, gt = align_to_truth(pd.read_csv(path), truth, shift_s=shift_s)
+            out[key] = track_errors(est, gt)
+    if (folder / "cycles.csv").is_file() and (truth_dir / "cycles.csv").is_file():
+        cycles = pd.read_csv(folder / "cycles.csv")
+        valid = cycles[cycles["valid"].astype(str).str.lower().isin(["true", "1"])]
+        out["gait"] = compare_gait(valid, pd.read_csv(truth_dir / "cycles.csv"), shift_s=shift_s)
+    return out
