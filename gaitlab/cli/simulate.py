@@ -74,6 +74,19 @@ def _rig(posture_height: float | None, posture_pitch: float | None, gait_height:
     return default_rig(**{k: v for k, v in given.items() if v is not None})
 
 
+def _image_size(spec: str | None) -> tuple[int, int] | None:
+    if spec is None:
+        return None
+    w, sep, h = spec.lower().partition("x")
+    try:
+        size = (int(w), int(h))
+    except ValueError:
+        size = (0, 0)
+    if not sep or not (16 <= size[0] <= 4096 and 16 <= size[1] <= 4096):
+        raise InputError(f"--image-size must be WIDTHxHEIGHT with 16–4096 px each, got {spec!r}")
+    return size
+
+
 def _summary(truth: Any, elapsed_s: float | None = None) -> list[str]:
     """Lines describing a simulated session (for the console)."""
     sc = truth.scenario
@@ -149,6 +162,9 @@ def simulate(
                            ] = None,
     gait_pitch: Annotated[float | None, typer.Option(
         help="Gait camera tilt, deg (negative looks down).")] = None,
+    image_size: Annotated[str | None, typer.Option(
+        help="Render smaller images, WIDTHxHEIGHT (quick looks, tests); default 640x480.")
+    ] = None,
     no_odometry: Annotated[bool, typer.Option(help="Leave out /odom.")] = False,
     workers: Annotated[int | None, typer.Option(help="Rendering processes (default: CPUs).")
                        ] = None,
@@ -193,6 +209,7 @@ def simulate(
         workers=workers,
         progress=not quiet,
         rig=rig,
+        render_size=_image_size(image_size),
     )
     if not quiet:
         for line in _summary(truth, time.perf_counter() - t0):

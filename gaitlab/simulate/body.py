@@ -347,9 +347,9 @@ def body_capsules(
     r_head = shape.head_radius_m
     head_centre = p["neck"] + up * (shape.head_offset_m or 1.25 * r_head)
     add(p["neck"], head_centre - up * 0.5 * r_head, 0.42 * r_head, "neck", app.skin_rgb, 0.0)
-    add(head_centre, head_centre + up * 1e-4, r_head, "head", app.skin_rgb, 0.0)
-    add(head_centre + up * 0.25 * r_head, head_centre + up * 0.2501 * r_head, 0.9 * r_head,
-        "head", app.hair_rgb, 0.0)
+    add(head_centre, head_centre + up * 1e-5, r_head, "head", app.skin_rgb, 0.0)
+    hair = head_centre + up * 0.25 * r_head
+    add(hair, hair + up * 1e-5, 0.9 * r_head, "head", app.hair_rgb, 0.0)
     # Limbs.
     for side in ("r_", "l_"):
         sh, el, wr = p[side + "shoulder"], p[side + "elbow"], p[side + "wrist"]

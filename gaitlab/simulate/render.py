@@ -99,14 +99,14 @@ def _capsule_hits(
     aa = float(a @ a)
     ba = b - a
     baba = float(ba @ ba)
-    if baba <= 1e-10:  # a sphere
+    if baba < 1e-8:  # a sphere (a capsule shorter than 0.1 mm)
         disc = da * da - dd * f32(aa - r2)
         t = (da - np.sqrt(np.maximum(disc, 0))) / dd
         return np.where((disc >= 0) & (t > 0), t, f32(np.inf))
     db = x * f32(b[0]) + (y * f32(b[1]) + f32(b[2]))[:, None]  # d·b
     baoa = -float(ba @ a)
     bard = db - da
-    qa = np.maximum(f32(baba) * dd - bard * bard, f32(1e-9))
+    qa = np.maximum(f32(baba) * dd - bard * bard, f32(1e-7 * baba))
     qb = f32(-baba) * da - f32(baoa) * bard
     qc = f32(baba * aa - baoa * baoa - r2 * baba)
     disc = qb * qb - qa * qc
