@@ -363,14 +363,24 @@ def _refine_heel_minimum(
 
 
 def _snap_to(reference: np.ndarray, candidates: np.ndarray, window: float) -> np.ndarray:
-    """Move each reference event to the nearest candidate within ``window`` (frames)."""
-    if len(candidates) == 0:
-        return reference
+    """Move each reference event to its nearest candidate within ``window`` (frames).
+
+    One-to-one: a candidate already taken by a nearer reference is not used twice.
+    """
     out = reference.copy()
-    for k, x in enumerate(reference):
-        j = int(np.argmin(np.abs(candidates - x)))
-        if abs(candidates[j] - x) <= window:
-            out[k] = candidates[j]
+    if len(candidates) == 0 or len(reference) == 0:
+        return out
+    dist = np.abs(reference[:, None] - candidates[None, :])
+    taken: set[int] = set()
+    for k in np.argsort(dist.min(axis=1)):
+        order = np.argsort(dist[k])
+        for j in order:
+            if dist[k, j] > window:
+                break
+            if int(j) not in taken:
+                taken.add(int(j))
+                out[k] = candidates[j]
+                break
     return out
 
 

@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, Final
 
 import numpy as np
@@ -121,8 +122,8 @@ def mean_curves(
         for side in skeleton.SIDES:
             curves = cycle_curves[variable][side][valid[side]]
             count = np.sum(np.isfinite(curves), axis=0) if len(curves) else np.zeros(N_PCT)
-            with np.errstate(invalid="ignore"), np.testing.suppress_warnings() as sup:
-                sup.filter(RuntimeWarning)
+            with np.errstate(invalid="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns
                 mean = np.nanmean(curves, axis=0) if len(curves) else np.full(N_PCT, np.nan)
                 sd = (
                     np.nanstd(curves, axis=0, ddof=1) if len(curves) > 1 else np.full(N_PCT, np.nan)
