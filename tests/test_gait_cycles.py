@@ -111,7 +111,7 @@ def _footprints(travel: bool) -> tuple[np.ndarray, np.ndarray, pd.DataFrame]:
         x = 1.0 * (n_strike + phase) + 0.25  # 1 m stride, half a step ahead at strike
         heel = np.stack([x, np.full_like(t, y), np.full_like(t, 0.05)], axis=1)
         kp[:, KP[p + "heel"]] = heel
-        kp[:, KP[p + "toe"]] = heel + [0.2, 0, -0.02]
+        kp[:, KP[p + "toe"]] = heel + np.array([0.2, 0, -0.02])
         kp[:, KP[p + "hip"]] = np.stack([t, np.full_like(t, y), np.full_like(t, 0.9)], axis=1)
         kp[:, KP[p + "knee"]] = kp[:, KP[p + "hip"]] + [0.05, 0, -0.43]
     kp[:, KP["pelvis"]] = 0.5 * (kp[:, KP["l_hip"]] + kp[:, KP["r_hip"]])

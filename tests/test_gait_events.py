@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import logging
 from pathlib import Path
 
@@ -118,7 +119,7 @@ def test_spurious_extremum_removed_and_gap_flagged() -> None:
     ev = detect_events(t, kp, frame, options=EventOptions(hs_refine="none", lowpass_hz=0))
     hs = ev[ev.kind == "heel_strike"].sort_values("time_s")
     sides = hs.side.to_numpy()
-    assert all(a != b for a, b in zip(sides[:-1], sides[1:], strict=True))
+    assert all(a != b for a, b in itertools.pairwise(sides))
     # A long gap in the right heel: the events next to it are flagged.
     gap = (t > 4.0) & (t < 4.6)
     long_gaps = np.zeros((len(t), 17), dtype=bool)

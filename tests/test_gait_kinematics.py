@@ -88,8 +88,8 @@ def test_straight_leg_and_neutral_ankle_are_zero() -> None:
     kp = _pose()
     for p in ("l_", "r_"):
         hip = kp[KP[p + "hip"]]
-        kp[KP[p + "knee"]] = hip + [0, 0, -0.42]
-        kp[KP[p + "heel"]] = hip + [0, 0, -0.85]
+        kp[KP[p + "knee"]] = hip + np.array([0, 0, -0.42])
+        kp[KP[p + "heel"]] = hip + np.array([0, 0, -0.85])
         kp[KP[p + "toe"]] = kp[KP[p + "heel"]] + [0.2, 0, 0]
     series = np.repeat(kp[None], 10, axis=0)
     angles = joint_angles(series, find_local_frame(np.arange(10) / 30, series))
