@@ -219,6 +219,7 @@ class SessionReader:
         self.base_frame_arg = base_frame or self._profile.get("base_frame")
         self.tf_topic = self._profile.get("tf_static", TF_STATIC_TOPIC)
         self._reader: AnyReader | None = None
+        self.bag_opened = False  # the file opened as a bag (discovery may still have failed)
         self.found: list[TopicSummary] = []
         self.topics = TopicNames(
             posture=CameraTopics(None, None, None, None),
@@ -259,6 +260,7 @@ class SessionReader:
         except (AnyReaderError, OSError, ValueError, KeyError, AssertionError) as err:
             raise BagError(self._open_error(err)) from err
         self._reader = reader
+        self.bag_opened = True
         try:
             self.found = [TopicSummary(c.topic, c.msgtype, c.msgcount) for c in reader.connections]
             self._discover()
