@@ -149,3 +149,61 @@ def write_session(
         kp = rng.normal(0, 0.01, (len(t), N_KEYPOINTS, 3))
         keypoints_to_table(t, kp).to_csv(folder / "trajectories.csv", index=False)
     return folder
+
+
+def write_real_session(
+    folder: Path,
+    *,
+    seed: int = 0,
+    duration_s: float = 16.0,
+    speed_m_s: float = 0.5,
+    impairments: dict[str, float] | None = None,
+    patient_id: str = "PAT-0002",
+    session_date: str = "2026-12-01",
+    rate_hz: float = 30.0,
+) -> Path:
+    """A session folder from the real metrics engine on simulator ground truth.
+
+    ``gaitlab.simulate.generate_motion`` gives the true keypoints (and the walker's odometry);
+    ``gaitlab.gait.compute_gait`` computes events, cycles, curves and the summary from them and
+    writes its tables; this fixture adds the ``trajectories.csv`` and a ``run.json`` of the
+    shape ``gaitlab analyze`` writes (there are no camera images or models involved).
+    """
+    from gaitlab.gait import compute_gait
+    from gaitlab.simulate.motion import generate_motion
+    from gaitlab.simulate.scenario import Scenario
+    from gaitlab.skeleton import keypoints_to_table
+
+    scenario = Scenario(
+        seed=seed, duration_s=duration_s, speed_m_s=speed_m_s, impairments=impairments or {}
+    )
+    motion = generate_motion(scenario)
+    t = np.arange(0.0, motion.duration_s, 1.0 / rate_hz)
+    table = keypoints_to_table(t, motion.sample(t))
+    odometry = pd.DataFrame({"time_s": motion.time_s, "linear_x_m_s": motion.walker_twist[:, 0]})
+    result = compute_gait(table, odometry=odometry)
+    folder.mkdir(parents=True, exist_ok=True)
+    result.write(folder, overwrite=True)
+    table.to_csv(folder / "trajectories.csv", index=False, float_format="%.6f")
+    run = {
+        "gaitlab_version": "0.1.0",
+        "command": "analyze",
+        "session": {
+            "path": f"/clinic/{patient_id}/walk_{session_date}.bag",
+            "name": f"walk_{session_date}",
+            "patient_id": patient_id,
+            "session_date": session_date,
+            "protocol": {"speed_m_s": speed_m_s, "path": "straight"},
+            "duration_s": float(t[-1]),
+        },
+        "models": [{"name": "ground truth (no model)", "sha256": "", "version": "",
+                    "training_data": "not applicable: simulator truth"}],
+        "filter": {"kind": "none"},
+        "event_method": "zeni",
+        "frame_sets": {"analysed": len(t), "with_nobody": 0, "dropped_images": 0,
+                       "unmatched_images": 0},
+        "mean_conf": 1.0,
+        "warnings": list(result.warnings),
+    }
+    (folder / "run.json").write_text(json.dumps(run, ensure_ascii=False))
+    return folder

@@ -86,18 +86,27 @@ def stat(valid: pd.DataFrame, column: str, side: str | None = None) -> Stat:
 
 
 def symmetry_index_pct(left: float, right: float) -> float:
-    """Symmetry index, %: 100·(L − R) / (½(L + R)) (Robinson et al. 1987); 0 = symmetric.
+    """Signed symmetry index, %: 200·(L − R) / |L + R| (Robinson et al. 1987); 0 = symmetric.
 
-    NaN when either side is missing or the mean of the two is zero.
+    Its magnitude is ``summary.json``'s ``symmetry_index_pct``; the sign says which side is
+    larger (+ left). NaN when either side is missing or L + R is zero.
     """
-    denom = 0.5 * (left + right)
-    if not (math.isfinite(left) and math.isfinite(right)) or denom == 0:
+    denom = abs(left + right)
+    if not (math.isfinite(left) and math.isfinite(right)) or denom < 1e-12:
         return math.nan
-    return 100.0 * (left - right) / denom
+    return 200.0 * (left - right) / denom
+
+
+def symmetry_text(si: float) -> str:
+    """``'2.1 % (L > R)'``: the magnitude and which side is larger."""
+    if not math.isfinite(si):
+        return "n/a"
+    side = "L > R" if si > 0 else "R > L" if si < 0 else "L = R"
+    return f"{abs(si):.1f} % ({side})"
 
 
 def fmt(value: float | None, decimals: int, *, signed: bool = False) -> str:
-    """Format a number with fixed decimals; an en dash-free "n/a" when missing."""
+    """Format a number with fixed decimals and a true minus sign; "n/a" when missing."""
     if value is None or not math.isfinite(value):
         return "n/a"
     text = f"{value:+.{decimals}f}" if signed else f"{value:.{decimals}f}"
@@ -169,7 +178,7 @@ def key_rows(valid: pd.DataFrame, norms: Norms | None) -> list[KeyRow]:
                 norm=norm,
                 range_display=range_display,
                 range_source=range_source,
-                symmetry_display=fmt(si, 1, signed=True) if p.per_side else "",
+                symmetry_display=symmetry_text(si) if p.per_side else "",
                 symmetry_index=si,
             )
         )

@@ -157,8 +157,13 @@ def _quality(session: Session) -> dict[str, Any]:
     sets_doc = run.get("frame_sets")
     sets: dict[str, Any] = sets_doc if isinstance(sets_doc, dict) else {}
     analysed = _num(sets.get("analysed"))
-    dropped = _num(sets.get("dropped"))
-    unmatched = _num(sets.get("unmatched"))
+    nobody = _num(sets.get("with_nobody"))
+    # `gaitlab analyze` counts dropped images (4 streams per frame set); the contract's
+    # "dropped" counts frame sets. Accept either and say which.
+    dropped_images = _num(sets.get("dropped_images"))
+    dropped = dropped_images if dropped_images is not None else _num(sets.get("dropped"))
+    dropped_what = "images" if dropped_images is not None else "frame sets"
+    unmatched = _num(sets.get("unmatched_images", sets.get("unmatched")))
     conf = _num(run.get("mean_conf"))
     conf_source = "run.json"
     if conf is None and "mean_conf" in cycles and cycles["mean_conf"].notna().any():
@@ -196,17 +201,25 @@ def _quality(session: Session) -> dict[str, Any]:
                 f"Only {n_valid} of {n_total} cycles ({100 * n_valid / n_total:.0f} %) are valid."
             )
     if analysed is not None and dropped is not None and analysed + dropped > 0:
-        frac = dropped / (analysed + dropped)
+        per_set = 4 if dropped_what == "images" else 1
+        frac = dropped / (per_set * analysed + dropped)
         if frac > MAX_DROPPED_FRACTION:
             poor.append(
-                f"{100 * frac:.0f} % of the frame sets were dropped (more than "
+                f"{100 * frac:.0f} % of the {dropped_what} were dropped (more than "
                 f"{100 * MAX_DROPPED_FRACTION:.0f} %)."
             )
+    if analysed and nobody is not None and nobody / analysed > MAX_DROPPED_FRACTION:
+        poor.append(f"Nobody was detected in {100 * nobody / analysed:.0f} % of the frame sets.")
+    metrics_error = session.run.get("metrics_error")
+    if metrics_error:
+        poor.append(f"The gait metrics failed: {metrics_error}")
     if conf is not None and conf < MIN_MEAN_CONF:
         poor.append(f"Mean keypoint confidence is low ({conf:.2f}, below {MIN_MEAN_CONF:.2f}).")
     return {
         "analysed": fmt(analysed, 0) if analysed is not None else "not available",
         "dropped": fmt(dropped, 0) if dropped is not None else "not available",
+        "dropped_what": dropped_what,
+        "nobody": fmt(nobody, 0) if nobody is not None else None,
         "unmatched": fmt(unmatched, 0) if unmatched is not None else "not available",
         "mean_conf": fmt(conf, 2) if conf is not None else "not available",
         "mean_conf_source": conf_source if conf is not None else "",
@@ -349,6 +362,8 @@ def build_context(
             patient_ids=[session.patient_id, *(e.patient_id for e in earlier)],
             paths=[
                 info.get("path"),
+                info.get("name"),
+                *(e.session_info.get("name") for e in earlier),
                 str(session.folder.resolve()),
                 *(e.session_info.get("path") for e in earlier),
                 *(str(e.folder.resolve()) for e in earlier),
@@ -377,10 +392,10 @@ def build_context(
         "report_version": __version__,
         "models": [{k: scrub(v) for k, v in m.items()} for m in _models(session.run)],
         "recording": None if anonymize else (str(info.get("path")) if info.get("path") else None),
-        "folder": None if anonymize else str(session.folder),
     }
     quality = _quality(session)
     quality["warnings"] = [scrub(w) for w in quality["warnings"]]
+    quality["poor"] = [scrub(p) for p in quality["poor"]]
     quality["reasons"] = [(scrub(r), n) for r, n in quality["reasons"]]
     valid = session.valid_cycles
     has_valid = not valid.empty
@@ -504,11 +519,17 @@ def build_context(
         ", ".join(f"{k} = {v}" for k, v in filt.items()) if isinstance(filt, dict) and filt
         else str(filt) if filt else "not available"
     )
-    speed_source = session.summary.get("speed_source")
+    speed_doc = session.summary.get("speed")
+    speed_source = session.summary.get("speed_source") or (
+        speed_doc.get("source") if isinstance(speed_doc, dict) else None
+    )
     title_id = pseudonym if anonymize else (session.patient_id or "")
     return {
         "title": "Gait analysis report" + (f" — {title_id}" if title_id else ""),
-        "generated": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        # an anonymized report carries no date at all: a same-day report would give it away
+        "generated": None if anonymize else _dt.datetime.now(_dt.UTC).strftime(
+            "%Y-%m-%d %H:%M UTC"
+        ),
         "anonymized": anonymize,
         "header": header,
         "quality": quality,
@@ -678,28 +699,34 @@ def write_report(
 
 
 def _trunk_signal(folder: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """Continuous trunk inclination from ``trajectories.csv``, when the metrics engine offers it.
+    """Per-frame trunk inclination from ``trajectories.csv``, computed by the metrics engine.
 
-    The inclination's definition belongs to the metrics engine (``gaitlab.gait``); the report
-    only plots what that engine computes, and falls back to the per-cycle values of
-    ``cycles.csv`` when the engine or the trajectories are not there.
+    The inclination's definition belongs to the metrics engine (``gaitlab.gait.kinematics``,
+    the pelvis→neck line against the session's own vertical); the report only plots what that
+    engine computes, and shows the per-cycle values of ``cycles.csv`` alone when the
+    trajectories are missing or unusable.
     """
     path = folder / "trajectories.csv"
     if not path.is_file():
         return None
     try:
-        from gaitlab.gait import trunk_inclination_deg  # type: ignore[attr-defined]
-    except ImportError:
+        from gaitlab import skeleton
+        from gaitlab.errors import GaitlabError
+        from gaitlab.gait.frames import find_local_frame
+        from gaitlab.gait.kinematics import joint_angles
+    except ImportError:  # the metrics engine is not installed: per-cycle values only
         return None
     import pandas as pd
 
     try:
         table = pd.read_csv(path)
-        time_s = table["time_s"].to_numpy(dtype=np.float64)
-        sagittal, frontal = trunk_inclination_deg(table)
-    except (OSError, ValueError, KeyError) as err:
-        log.warning("no trunk-over-time plot: %s", err)
+        time_s, kp, _ = skeleton.table_to_keypoints(table, source=str(path))
+        angles = joint_angles(kp, find_local_frame(time_s, kp, source=str(path)))
+    except (OSError, ValueError, KeyError, GaitlabError) as err:
+        log.warning("no per-frame trunk plot: %s", err)
         return None
+    sagittal = angles["trunk_inclination_sagittal_deg"]["left"]
+    frontal = angles["trunk_inclination_frontal_deg"]["left"]
     return time_s, np.asarray(sagittal, dtype=np.float64), np.asarray(frontal, dtype=np.float64)
 
 
