@@ -58,6 +58,12 @@ class Pose2DConfig:
     aspp_channels, decoder_channels, refine_channels : int
     spatial_dropout : float
         Dropout2d probability in the decoder and refine module (paper: 0.2).
+    upsample_heatmaps : bool
+        Up-sample the refined heatmaps bilinearly to the input size before the soft-argmax, as
+        the paper does. Off by default: the soft-argmax is then taken on the half-resolution
+        map and its coordinates scaled to input pixels (``u = 2 u_half + 0.5``). The expectation
+        is sub-pixel either way; the up-sampling and the 4× larger softmax cost about a third
+        of the 2D-Stage's CPU latency (benchmarks/bench_pose.py).
     """
 
     width: float = 1.0
@@ -66,6 +72,7 @@ class Pose2DConfig:
     decoder_channels: int = 32
     refine_channels: int = 32
     spatial_dropout: float = 0.2
+    upsample_heatmaps: bool = False
 
     def to_dict(self) -> dict[str, float | int]:
         """JSON-ready parameters."""
@@ -267,8 +274,12 @@ class Pose2D(nn.Module):
         conn = self.connection_branch(bottleneck, [f8, f4, f2])
         small = F.avg_pool2d(x, 2)
         refined = self.refine(torch.cat([torch.sigmoid(kp), torch.sigmoid(conn), small], dim=1))
-        up = F.interpolate(refined, size=x.shape[2:], mode="bilinear", align_corners=False)
-        uv, conf = soft_argmax_2d(up)
+        if self.config.upsample_heatmaps:
+            up = F.interpolate(refined, size=x.shape[2:], mode="bilinear", align_corners=False)
+            uv, conf = soft_argmax_2d(up)
+        else:
+            uv_half, conf = soft_argmax_2d(refined)
+            uv = 2.0 * uv_half + 0.5  # half-resolution pixel centres → input pixels
         return {
             "keypoint_logits": kp,
             "connection_logits": conn,

@@ -1,0 +1,171 @@
+"""Benchmark of the pose models: latency per stage at batch 1, batched throughput, int8.
+
+Usage::
+
+    python benchmarks/bench_pose.py [--models DIR] [--data TEST_CACHES...] [--int8]
+
+- latency (median of ``--repeats`` runs) at batch 1 on ONE thread: pre-processing of a frame
+  set, the 2D-Stage, depth sampling + lifter features, the 3D-Stage, and their sum;
+- throughput of the 2D-Stage at batch 16 on 1 and 2 threads;
+- with ``--int8``: static int8 quantisation of the 2D-Stage (QDQ, per-channel, calibrated on
+  ``--data`` frames), its latency and, with ``--data``, the change in MPJPE_2D.
+
+Prints a Markdown table; ``--json`` writes the numbers too. The issue's target: both stages
+≤ 10 ms per frame set at batch 1 on one thread.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import onnxruntime as ort
+
+from gaitlab.calibration import default_rig
+from gaitlab.pose.keypoints import lifter_features, sample_depth
+from gaitlab.pose.onnx import DEFAULT_MODEL_DIR, LIFT3D_FILE, POSE2D_FILE, PoseEstimator
+from gaitlab.pose.preprocess import model_to_camera_px, preprocess_frame_set
+
+
+def median_ms(fn, repeats: int) -> float:
+    for _ in range(5):
+        fn()
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return 1000 * float(np.median(ts))
+
+
+def session(path: Path, threads: int) -> ort.InferenceSession:
+    o = ort.SessionOptions()
+    o.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    o.intra_op_num_threads = threads
+    o.inter_op_num_threads = 1
+    o.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    return ort.InferenceSession(str(path), o, providers=["CPUExecutionProvider"])
+
+
+def load_frames(roots: list[Path], limit: int) -> dict[str, np.ndarray]:
+    from gaitlab.train.dataset import PoseDataset
+
+    data = PoseDataset(roots)
+    idx = np.unique(np.linspace(0, len(data) - 1, min(limit, len(data))).round().astype(int))
+    return {
+        "x": np.asarray(data.inputs[idx], dtype=np.float32),
+        "uv_model": data.uv_model_px[idx],
+        "visible": data.visible[idx],
+    }
+
+
+def quantize_int8(src: Path, dst: Path, calib: np.ndarray) -> None:
+    from onnxruntime.quantization import (
+        CalibrationDataReader,
+        QuantFormat,
+        QuantType,
+        quantize_static,
+    )
+    from onnxruntime.quantization.shape_inference import quant_pre_process
+
+    class Reader(CalibrationDataReader):
+        def __init__(self) -> None:
+            self.items = iter([{"input": calib[i : i + 1]} for i in range(len(calib))])
+
+        def get_next(self):
+            return next(self.items, None)
+
+    pre = dst.with_suffix(".pre.onnx")
+    quant_pre_process(str(src), str(pre))
+    quantize_static(
+        str(pre),
+        str(dst),
+        Reader(),
+        quant_format=QuantFormat.QDQ,
+        per_channel=True,
+        activation_type=QuantType.QUInt8,
+        weight_type=QuantType.QInt8,
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--models", type=Path, default=DEFAULT_MODEL_DIR)
+    ap.add_argument("--data", type=Path, nargs="*", default=[])
+    ap.add_argument("--repeats", type=int, default=100)
+    ap.add_argument("--int8", action="store_true")
+    ap.add_argument("--json", type=Path)
+    args = ap.parse_args()
+
+    est = PoseEstimator(args.models, threads=1)
+    rng = np.random.default_rng(0)
+    color = rng.integers(0, 256, (480, 640, 3), dtype=np.uint8)
+    depth = rng.integers(400, 4000, (480, 640)).astype(np.uint16)
+    frames = load_frames(args.data, 200) if args.data else None
+    x1 = frames["x"][:1] if frames else preprocess_frame_set(color, depth, color, depth)[None]
+    rig = default_rig()
+    uv_model, _ = est.infer_2d(x1)
+    uv_cam, cam = model_to_camera_px(uv_model)
+    d1 = (depth[None], depth[None])
+
+    def features():
+        dm, _ = sample_depth(d1, uv_cam, cam)
+        return lifter_features(uv_cam, cam, dm, rig)
+
+    f1 = features()
+    res: dict[str, float] = {
+        "preprocess_ms": median_ms(
+            lambda: preprocess_frame_set(color, depth, color, depth), args.repeats
+        ),
+        "pose2d_ms": median_ms(lambda: est.infer_2d(x1), args.repeats),
+        "depth_features_ms": median_ms(features, args.repeats),
+        "lift3d_ms": median_ms(lambda: est.lift(f1), args.repeats),
+    }
+    res["both_stages_ms"] = res["pose2d_ms"] + res["depth_features_ms"] + res["lift3d_ms"]
+    res["total_ms"] = res["both_stages_ms"] + res["preprocess_ms"]
+    xb = np.repeat(x1, 16, axis=0)
+    for threads in (1, 2):
+        s = session(args.models / POSE2D_FILE, threads)
+        ms = median_ms(lambda s=s: s.run(None, {"input": xb}), max(5, args.repeats // 10))
+        res[f"pose2d_batch16_{threads}thread_samples_per_s"] = 16 / (ms / 1000)
+    s3 = session(args.models / LIFT3D_FILE, 1)
+    fb = np.repeat(f1, 1024, axis=0)
+    ms = median_ms(lambda: s3.run(None, {"features": fb}), 20)
+    res["lift3d_batch1024_samples_per_s"] = 1024 / (ms / 1000)
+
+    if args.int8:
+        calib = frames["x"][:64] if frames else np.repeat(x1, 8, axis=0)
+        with tempfile.TemporaryDirectory() as tmp:
+            q = Path(tmp) / "pose2d_int8.onnx"
+            quantize_int8(args.models / POSE2D_FILE, q, calib)
+            sq = session(q, 1)
+            res["pose2d_int8_ms"] = median_ms(lambda: sq.run(None, {"input": x1}), args.repeats)
+            if frames:
+                s1 = session(args.models / POSE2D_FILE, 1)
+                vis = frames["visible"]
+                errs = {}
+                for name, sess in (("fp32", s1), ("int8", sq)):
+                    uv = np.concatenate(
+                        [
+                            sess.run(["keypoints_uv"], {"input": frames["x"][i : i + 16]})[0]
+                            for i in range(0, len(frames["x"]), 16)
+                        ]
+                    )
+                    e = np.linalg.norm(uv - np.nan_to_num(frames["uv_model"]), axis=-1)
+                    errs[name] = float(e[vis].mean())
+                res["mpjpe_2d_fp32_px"] = errs["fp32"]
+                res["mpjpe_2d_int8_px"] = errs["int8"]
+
+    print("| measure | value |\n|---|---|")
+    for k, v in res.items():
+        print(f"| {k} | {v:.3f} |")
+    if args.json:
+        args.json.write_text(json.dumps(res, indent=2))
+
+
+if __name__ == "__main__":
+    main()
