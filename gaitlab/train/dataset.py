@@ -227,7 +227,9 @@ def find_session_caches(roots: Iterable[Path | str], /) -> list[Path]:
             continue
         if not root.is_dir():
             raise DatasetError(f"dataset folder {root} does not exist")
-        found = sorted(p.parent for p in root.glob(f"*/{SESSION_FILE}"))
+        found = sorted(
+            p.parent for p in root.glob(f"*/{SESSION_FILE}") if not p.parent.name.startswith(".")
+        )
         partial = sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith("."))
         if not found:
             raise DatasetError(
