@@ -25,7 +25,7 @@ W, H = 64, 48
 
 
 def small_rig(width: int = W, height: int = H) -> Rig:
-    rig = default_rig(posture_height_m=1.05, gait_pitch_deg=-40.0)
+    rig = default_rig(posture_height_m=1.05, posture_pitch_deg=8.0, gait_pitch_deg=-40.0)
     cams = [
         CameraCalibration(
             name=c.name,

@@ -620,11 +620,27 @@ class SessionReader:
         """Number of messages of a stream in the bag."""
         return int(self._conns[self.stream_topic(stream)].msgcount)
 
-    def nominal_period_ns(self, stream: str | None = None) -> int | None:
-        """Mean message period of a stream from its count and the bag span (None if unknown)."""
+    def nominal_period_ns(self, stream: str | None = None, *, sample: int = 64) -> int | None:
+        """Frame period of a stream: the median header-stamp step of its first messages.
+
+        Dropped frames and late records do not bias the median; with fewer than three stamps
+        the mean period over the bag's span is used. None if neither is known.
+        """
         stream = stream or self.streams[0]
-        n = self.stream_count(stream)
-        span = self.reader.duration
+        conn = self._conns[self.stream_topic(stream)]
+        stamps: list[int] = []
+        try:
+            for c, _, raw in self.reader.messages(connections=[conn]):
+                st = self.reader.deserialize(raw, c.msgtype).header.stamp  # type: ignore[attr-defined]
+                stamps.append(int(st.sec) * 1_000_000_000 + int(st.nanosec))
+                if len(stamps) >= sample:
+                    break
+        except (AnyReaderError, AssertionError, ValueError, KeyError, IndexError) as err:
+            raise BagError(f"{self.name}: cannot read {conn.topic}: {err}") from err
+        steps = np.diff(np.unique(stamps))
+        if steps.size >= 2:
+            return int(np.median(steps))
+        n, span = self.stream_count(stream), self.reader.duration
         if n < 2 or span <= 0:
             return None
         return round(span / (n - 1))
