@@ -185,6 +185,9 @@ class Motion:
         The subject's dimensions.
     source : str
         ``parametric`` or the recorded motion file it was driven by.
+    source_time_s : ndarray, shape (n,), optional
+        For a recorded motion, the time in the recording (its own time base) each sample was
+        taken from (recordings are looped over whole cycles); ``None`` for a parametric one.
     """
 
     rate_hz: float
@@ -196,6 +199,7 @@ class Motion:
     walker_twist: np.ndarray
     anthropometry: Anthropometry
     source: str = "parametric"
+    source_time_s: np.ndarray | None = None
     _exact: Callable[[np.ndarray], np.ndarray] | None = field(
         default=None, repr=False, compare=False
     )

@@ -1,0 +1,485 @@
+"""Motion driven by a recorded file (C3D markers or BVH joints) instead of the parametric gait.
+
+Pipeline (:func:`recorded_motion`)
+----------------------------------
+1. **Read and map.** C3D through :mod:`gaitlab.io.c3d` (``read_c3d`` + ``mocap_to_keypoints``:
+   Plug-in Gait-like markers, Harrington hip centres, its documented ``DEFAULT_MAPPING``, which
+   ``c3d_mapping`` overrides per keypoint). BVH through :mod:`gaitlab.io.bvh` with
+   :data:`DEFAULT_BVH_MAPPING` (keypoint → candidate joint names, first present wins, matched
+   case-insensitively and without a ``namespace:`` prefix; ``bvh_mapping`` overrides per
+   keypoint). BVH has no heel: its ankle (``LeftFoot``) stands in for the heel keypoint, as the
+   skeleton's heel is the distal end of the shank. BVH units come from ``bvh_scale_m`` (metres per
+   file unit); by default they are inferred from the hip height (m, cm, mm or inches, whichever
+   puts the hips nearest 0.9 m). BVH is Y-up unless ``bvh_up_axis='z'``. Short gaps (NaN) are
+   interpolated linearly.
+2. **Events.** The file's own labelled events when it has heel strikes on both sides (C3D);
+   otherwise they are detected from the foot trajectories after Zeni et al. 2008 (Gait Posture
+   27:710): heel strike at each maximum of the heel's position ahead of the pelvis along the
+   progression, toe off at each minimum of the toe's, refined to sub-frame times by a parabola.
+3. **Progression removed.** The subject's mean progression is fitted on the pelvis: the line
+   through its horizontal positions at the start and end of the loop segment (or, when the
+   recording is long enough not to loop, the least-squares line over the whole recording). The
+   keypoints are rotated so that progression is +x and the fitted progression is subtracted, so
+   the pelvis stays on average ``walker_distance_m`` behind the posture camera on the walker's
+   centre line; the walker moves instead along a straight line at the recorded speed
+   (``walker_pose_world``; cornering is not applied to recorded motion). Heights are kept (the
+   lab floor is z = 0), raised only if a foot point lies below the floor.
+4. **Loop or clip.** A recording shorter than the scenario is looped over whole cycles: from
+   the first to the last heel strike of the side with the most cycles. The small mismatch of
+   each keypoint between the loop's end and start is spread linearly over the loop, so the
+   motion is continuous (its stance feet then drift by that mismatch per loop, typically a few
+   mm). A longer recording is clipped to the scenario's duration.
+5. **Missing keypoints.** A lower-body file has no trunk or arms: the trunk is then built from
+   the pelvis leaning forward 12° (walker posture) with the scenario subject's proportions, and
+   the arms reach for the walker's handles as in the parametric body. Recorded arms are kept.
+
+The truth of a recorded motion is the recording itself: its events (labelled or detected) and
+the per-cycle values of :mod:`gaitlab.simulate.truth` evaluated on its keypoints. The subject's
+dimensions (:class:`Anthropometry`) take the height implied by the recorded leg length.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.signal import find_peaks
+
+from gaitlab.errors import InputError, MotionFileError
+from gaitlab.simulate.anthropometry import BMI_RANGE, Anthropometry, anthropometry
+from gaitlab.simulate.motion import (
+    Motion,
+    _two_link,
+    _unit,
+    handle_positions_walker_m,
+    interpolate_uniform,
+)
+from gaitlab.simulate.scenario import Scenario
+from gaitlab.simulate.truth import cycles_table
+from gaitlab.skeleton import KEYPOINT_INDEX, KEYPOINTS, N_KEYPOINTS, SIDES, events_table
+
+logger = logging.getLogger(__name__)
+
+K = KEYPOINT_INDEX
+
+DEFAULT_BVH_MAPPING: dict[str, tuple[str, ...]] = {
+    "pelvis": ("Hips", "Pelvis", "Hip", "Root"),
+    "mid_spine": ("Spine1", "Spine", "Chest", "Abdomen", "Spine2"),
+    "neck": ("Neck", "Neck1", "LowerNeck"),
+    "r_shoulder": ("RightArm", "RightUpperArm", "RShldr", "RightShoulder"),
+    "r_elbow": ("RightForeArm", "RightLowerArm", "RForeArm", "RightElbow"),
+    "r_wrist": ("RightHand", "RHand", "RightWrist"),
+    "l_shoulder": ("LeftArm", "LeftUpperArm", "LShldr", "LeftShoulder"),
+    "l_elbow": ("LeftForeArm", "LeftLowerArm", "LForeArm", "LeftElbow"),
+    "l_wrist": ("LeftHand", "LHand", "LeftWrist"),
+    "r_hip": ("RightUpLeg", "RightUpperLeg", "RThigh", "RightHip"),
+    "r_knee": ("RightLeg", "RightLowerLeg", "RShin", "RightKnee"),
+    "r_heel": ("RightFoot", "RFoot", "RightAnkle"),
+    "r_toe": ("RightToeBase", "RightToe", "RToe", "RightFoot_end"),
+    "l_hip": ("LeftUpLeg", "LeftUpperLeg", "LThigh", "LeftHip"),
+    "l_knee": ("LeftLeg", "LeftLowerLeg", "LShin", "LeftKnee"),
+    "l_heel": ("LeftFoot", "LFoot", "LeftAnkle"),
+    "l_toe": ("LeftToeBase", "LeftToe", "LToe", "LeftFoot_end"),
+}
+"""BVH joint names → gaitlab keypoints: candidates in order (CMU, Mixamo, Poser/DAZ names)."""
+
+_LOWER = ("pelvis", "l_hip", "r_hip", "l_knee", "r_knee", "l_heel", "r_heel", "l_toe", "r_toe")
+_RNG_STREAM_MASS = 101
+_UPPER_LEAN_DEG = 12.0
+
+
+# --- reading -------------------------------------------------------------------------------
+
+
+def _norm_name(name: str) -> str:
+    return name.rsplit(":", 1)[-1].lower()
+
+
+def bvh_keypoints(
+    path: Path | str,
+    /,
+    *,
+    mapping: Mapping[str, str | Sequence[str]] | None = None,
+    scale_m: float | None = None,
+    up_axis: str = "y",
+) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
+    """Read a BVH file and map its joints onto the 17 keypoints.
+
+    Parameters
+    ----------
+    path : Path or str
+        The BVH file.
+    mapping : mapping, optional
+        Overrides of :data:`DEFAULT_BVH_MAPPING`: keypoint → a joint name or candidate names.
+    scale_m : float, optional
+        Metres per file unit; inferred from the hip height when not given.
+    up_axis : str
+        ``'y'`` (BVH's usual convention) or ``'z'``: the file's vertical axis.
+
+    Returns
+    -------
+    time_s : ndarray, shape (n,)
+    keypoints_m : ndarray, shape (n, 17, 3)
+        Z-up lab frame, m; NaN for keypoints without a joint.
+    sources : dict
+        Keypoint → the joint it was taken from.
+    """
+    from gaitlab.io.bvh import read_bvh
+
+    if up_axis not in ("y", "z"):
+        raise InputError(f"up_axis must be 'y' or 'z', got {up_axis!r}")
+    bvh = read_bvh(path)
+    table: dict[str, tuple[str, ...]] = dict(DEFAULT_BVH_MAPPING)
+    for key, value in (mapping or {}).items():
+        if key not in K:
+            raise InputError(f"BVH mapping key {key!r} is not a gaitlab keypoint")
+        table[key] = (value,) if isinstance(value, str) else tuple(value)
+    by_name = {_norm_name(n): i for i, n in enumerate(bvh.names)}
+    raw = bvh.positions(scale_m=1.0)
+    if up_axis == "y":  # (x, y up, z) → (x, −z, y): right-handed, z up
+        raw = np.stack([raw[..., 0], -raw[..., 2], raw[..., 1]], axis=-1)
+    kp = np.full((bvh.n_frames, N_KEYPOINTS, 3), np.nan)
+    sources: dict[str, str] = {}
+    for name in KEYPOINTS:
+        for cand in table.get(name, ()):
+            idx = by_name.get(_norm_name(cand))
+            if idx is not None:
+                kp[:, K[name]] = raw[:, idx]
+                sources[name] = bvh.names[idx]
+                break
+    missing = [k for k in _LOWER if k not in sources]
+    if missing:
+        raise MotionFileError(
+            f"{path}: no BVH joints for keypoints {', '.join(missing)} "
+            f"(joints: {', '.join(bvh.names[:30])}; pass a mapping keypoint → joint name)"
+        )
+    if scale_m is None:
+        hips = 0.5 * (kp[:, K["l_hip"], 2] + kp[:, K["r_hip"], 2])
+        feet = np.minimum(kp[:, K["l_heel"], 2], kp[:, K["r_heel"], 2])
+        height = float(np.median(hips - feet))
+        if not height > 0:
+            raise MotionFileError(
+                f"{path}: the hips are not above the feet along the {up_axis} axis "
+                "(pass up_axis or scale_m)"
+            )
+        units = np.array([1.0, 0.01, 0.001, 0.0254])
+        scale_m = float(units[np.argmin(np.abs(np.log(height * units / 0.85)))])
+    elif not (math.isfinite(scale_m) and scale_m > 0):
+        raise InputError(f"scale_m must be a positive number of metres per unit, got {scale_m!r}")
+    return bvh.time_s, kp * scale_m, sources
+
+
+def _fill_gaps(kp: np.ndarray, time_s: np.ndarray, source: str) -> np.ndarray:
+    """Interpolate NaN gaps over time per keypoint (edges take the nearest value)."""
+    out = kp.copy()
+    for j in range(N_KEYPOINTS):
+        bad = np.isnan(out[:, j]).any(axis=1)
+        if bad.all() or not bad.any():
+            continue
+        good = ~bad
+        if good.sum() < 2:
+            raise MotionFileError(f"{source}: keypoint {KEYPOINTS[j]} is present in < 2 frames")
+        for a in range(3):
+            out[bad, j, a] = np.interp(time_s[bad], time_s[good], out[good, j, a])
+    return out
+
+
+# --- events --------------------------------------------------------------------------------
+
+
+def detect_events(time_s: np.ndarray, keypoints_m: np.ndarray, /) -> pd.DataFrame:
+    """Gait events from foot trajectories (Zeni et al. 2008, coordinate-based).
+
+    Parameters
+    ----------
+    time_s : ndarray, shape (n,)
+        Uniform frame times, s.
+    keypoints_m : ndarray, shape (n, 17, 3)
+        Keypoints with the progression along +x (any origin), m.
+
+    Returns
+    -------
+    DataFrame
+        Events table; heel strike at maxima of ``heel_x − pelvis_x``, toe off at minima of
+        ``toe_x − pelvis_x``, sub-frame by parabolic interpolation.
+    """
+    dt = float(np.median(np.diff(time_s)))
+    rows: list[tuple[float, str, str]] = []
+    for side in SIDES:
+        pre = "l_" if side == "left" else "r_"
+        for part, kind, sign in (("heel", "heel_strike", 1.0), ("toe", "toe_off", -1.0)):
+            sig = sign * (keypoints_m[:, K[pre + part], 0] - keypoints_m[:, K["pelvis"], 0])
+            peaks, _ = find_peaks(sig, distance=max(1, int(0.35 / dt)), prominence=0.05)
+            for p in peaks:
+                if 0 < p < len(sig) - 1:
+                    y0, y1, y2 = sig[p - 1], sig[p], sig[p + 1]
+                    den = y0 - 2 * y1 + y2
+                    frac = 0.5 * (y0 - y2) / den if den != 0 else 0.0
+                    rows.append((float(time_s[p] + np.clip(frac, -0.5, 0.5) * dt), side, kind))
+    return events_table(rows)
+
+
+def _has_events(events: pd.DataFrame | None) -> bool:
+    if events is None or events.empty:
+        return False
+    strikes = events[events.kind == "heel_strike"]
+    return all((strikes.side == s).any() for s in SIDES) and (events.kind == "toe_off").any()
+
+
+# --- the motion ----------------------------------------------------------------------------
+
+
+def _progression(pelvis_xy: np.ndarray, time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares line through the pelvis: (origin at time 0, velocity), each shape (2,)."""
+    a = np.stack([np.ones_like(time_s), time_s], axis=1)
+    coef, *_ = np.linalg.lstsq(a, pelvis_xy, rcond=None)
+    return coef[0], coef[1]
+
+
+def _synthesize_upper_body(kp: np.ndarray, body: Anthropometry) -> np.ndarray:
+    """Trunk (12° forward lean) and arms reaching the handles, walker frame, where missing."""
+    out = kp.copy()
+    n = len(kp)
+    pelvis = kp[:, K["pelvis"]]
+    missing = [name for name in KEYPOINTS if np.isnan(kp[:, K[name]]).all()]
+    if not missing:
+        return out
+    if "neck" in missing:
+        lean = math.radians(_UPPER_LEAN_DEG)
+        out[:, K["neck"]] = pelvis + body.trunk_m * np.array([math.sin(lean), 0, math.cos(lean)])
+    neck = out[:, K["neck"]]
+    if "mid_spine" in missing:
+        out[:, K["mid_spine"]] = 0.5 * (pelvis + neck)
+    axis = _unit(neck - pelvis)
+    hips = kp[:, K["l_hip"]] - kp[:, K["r_hip"]]
+    lateral = _unit(hips - np.sum(hips * axis, axis=1, keepdims=True) * axis)
+    handles = handle_positions_walker_m(body.height_m)
+    for i, side in enumerate(SIDES):
+        pre = "l_" if side == "left" else "r_"
+        sgn = 1.0 if side == "left" else -1.0
+        if pre + "shoulder" in missing:
+            out[:, K[pre + "shoulder"]] = neck + sgn * 0.5 * body.shoulder_width_m * lateral
+        if pre + "elbow" in missing or pre + "wrist" in missing:
+            shoulder = out[:, K[pre + "shoulder"]]
+            wrist = np.broadcast_to(handles[i] + np.array([-0.02, 0.0, 0.03]), (n, 3)).copy()
+            pole = np.broadcast_to(_unit(np.array([-0.6, 0.5 * sgn, -0.6])), (n, 3))
+            elbow, wrist = _two_link(
+                shoulder, wrist, np.asarray(pole), body.upper_arm_m, body.forearm_m
+            )
+            out[:, K[pre + "elbow"]] = elbow
+            out[:, K[pre + "wrist"]] = wrist
+    return out
+
+
+def recorded_motion(
+    scenario: Scenario,
+    /,
+    *,
+    rate_hz: float = 300.0,
+    c3d_mapping: Mapping[str, Sequence[Sequence[str]]] | None = None,
+    bvh_mapping: Mapping[str, str | Sequence[str]] | None = None,
+    bvh_scale_m: float | None = None,
+    bvh_up_axis: str = "y",
+) -> Motion:
+    """The motion of ``scenario.motion_file`` (C3D or BVH) behind the walker.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        ``motion_file`` must be set; ``duration_s``, ``walker_distance_m``, ``mass_kg``,
+        ``body_width`` and ``seed`` are used. Speed, height, impairments and variability come
+        from the recording; ``path`` must be ``straight``.
+    rate_hz : float
+        Dense output rate, Hz.
+    c3d_mapping, bvh_mapping : mapping, optional
+        Overrides of the marker/joint → keypoint mappings (module notes).
+    bvh_scale_m : float, optional
+        Metres per BVH unit (inferred when not given).
+    bvh_up_axis : str
+        Vertical axis of a BVH file, ``'y'`` or ``'z'``.
+
+    Returns
+    -------
+    Motion
+        With ``source`` the file path and the recording's own events and per-cycle truth.
+
+    Raises
+    ------
+    InputError
+        For a missing motion file, an unknown extension or a cornering path.
+    MotionFileError
+        When the file cannot be read or mapped, has no gait cycle, or does not progress.
+    """
+    if scenario.motion_file is None:
+        raise InputError("recorded_motion needs scenario.motion_file (a .c3d or .bvh file)")
+    path = Path(scenario.motion_file)
+    if scenario.path != "straight":
+        raise InputError(
+            f"path {scenario.path!r} is not available with a recorded motion ({path.name}): "
+            "recorded walks are replayed on a straight path"
+        )
+    suffix = path.suffix.lower()
+    events: pd.DataFrame | None = None
+    if suffix == ".c3d":
+        from gaitlab.io.c3d import mocap_to_keypoints, read_c3d
+
+        trial = read_c3d(path)
+        time_s, kp, _ = mocap_to_keypoints(trial, mapping=c3d_mapping)
+        events = trial.events
+    elif suffix == ".bvh":
+        time_s, kp, _ = bvh_keypoints(
+            path, mapping=bvh_mapping, scale_m=bvh_scale_m, up_axis=bvh_up_axis
+        )
+    else:
+        raise InputError(f"motion file {path} must be a .c3d or .bvh file")
+    if len(time_s) < 10:
+        raise MotionFileError(f"{path}: {len(time_s)} frames are too few for a gait cycle")
+    kp = _fill_gaps(np.asarray(kp, dtype=np.float64), time_s, str(path))
+    dt = float(np.median(np.diff(time_s)))
+
+    # heading of the walk from the whole recording, then progression along +x
+    _, velocity = _progression(kp[:, K["pelvis"], :2], time_s)
+    speed = float(np.linalg.norm(velocity))
+    if speed < 0.1:
+        raise MotionFileError(
+            f"{path}: the pelvis progresses at {speed:.2f} m/s; an overground walk is needed "
+            "(≥ 0.1 m/s), not a treadmill or standing trial"
+        )
+    heading = math.atan2(velocity[1], velocity[0])
+    c, s = math.cos(heading), math.sin(heading)
+    rot = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    kp = kp @ rot.T
+    if not _has_events(events):
+        events = detect_events(time_s, kp)
+        source_events = "detected (Zeni 2008)"
+    else:
+        source_events = "labelled in the file"
+    assert events is not None
+    if not _has_events(events):
+        raise MotionFileError(f"{path}: no gait cycle found (heel strikes on both sides needed)")
+
+    duration = scenario.duration_s
+    span = float(time_s[-1] - time_s[0])
+    loop = duration > span
+    if not loop:
+        seg0, seg1 = float(time_s[0]), float(time_s[0]) + duration
+    else:
+        best = None
+        for side in SIDES:
+            hs = np.sort(events.loc[(events.side == side) & (events.kind == "heel_strike")].time_s)
+            hs = hs[(hs >= time_s[0]) & (hs <= time_s[-1])]
+            if len(hs) >= 2 and (best is None or (len(hs), hs[-1] - hs[0]) > best[0]):
+                best = ((len(hs), hs[-1] - hs[0]), float(hs[0]), float(hs[-1]))
+        if best is None:
+            raise MotionFileError(f"{path}: no complete gait cycle to loop over")
+        seg0, seg1 = best[1], best[2]
+
+    def fit(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Progression of the pelvis: position at time 0 and velocity (3,)."""
+        if loop:
+            ends = interpolate_uniform(time_s, points, np.array([seg0, seg1]))[:, K["pelvis"]]
+            v = (ends[1] - ends[0]) / (seg1 - seg0)
+            o = ends[0] - v * seg0
+        else:
+            o2, v2 = _progression(points[:, K["pelvis"], :2], time_s)
+            o, v = np.array([o2[0], o2[1], 0.0]), np.array([v2[0], v2[1], 0.0])
+        o[2] = v[2] = 0.0
+        return o, v
+
+    # align the fitted progression exactly with +x, so planted feet stay planted in the world
+    base, vel = fit(kp)
+    residual = math.atan2(vel[1], vel[0])
+    c, s = math.cos(residual), math.sin(residual)
+    kp = kp @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]).T
+    base, vel = fit(kp)
+    vel[1] = 0.0
+    # walker-relative keypoints on the recording's own time base
+    rel = kp - (base[None, None, :] + time_s[:, None, None] * vel[None, None, :])
+    in_seg = (time_s >= seg0 - 1e-9) & (time_s <= seg1 + 1e-9)
+    shift = np.array(
+        [
+            -scenario.walker_distance_m - float(np.mean(rel[in_seg, K["pelvis"], 0])),
+            -float(np.mean(rel[in_seg, K["pelvis"], 1])),
+            0.0,
+        ]
+    )
+    rel = rel + shift
+    feet = rel[:, [K["l_heel"], K["r_heel"], K["l_toe"], K["r_toe"]], 2]
+    if np.nanmin(feet) < 0.0:
+        rel[..., 2] -= float(np.nanmin(feet))
+
+    # dense output: file time of each output sample
+    n = math.ceil(duration * rate_hz - 1e-9) + 1
+    out_t = np.linspace(0.0, duration, n)
+    seg_len = seg1 - seg0
+    if loop:
+        src_t = seg0 + np.mod(out_t, seg_len)
+        lap = np.floor(out_t / seg_len)
+        at0 = interpolate_uniform(time_s, rel, np.array([seg0]))[0]
+        at1 = interpolate_uniform(time_s, rel, np.array([seg1]))[0]
+        mismatch = at0 - at1
+    else:
+        src_t = seg0 + out_t
+        lap = np.zeros(n)
+        mismatch = np.zeros((N_KEYPOINTS, 3))
+    dense = interpolate_uniform(time_s, rel, src_t)
+    dense = dense + ((src_t - seg0) / max(seg_len, dt))[:, None, None] * mismatch[None]
+
+    # events of every lap, on the output time base
+    ev_rows: list[tuple[float, str, str]] = []
+    for t_ev, side, kind in events[["time_s", "side", "kind"]].itertuples(index=False):
+        if loop:
+            if not seg0 - 1e-9 <= t_ev < seg1 - 1e-9:
+                continue
+            for k in range(int(lap.max()) + 2):
+                t_out = t_ev - seg0 + k * seg_len
+                if 0.0 <= t_out <= duration:
+                    ev_rows.append((float(t_out), str(side), str(kind)))
+        elif seg0 <= t_ev <= seg1:
+            ev_rows.append((float(t_ev - seg0), str(side), str(kind)))
+    out_events = events_table(ev_rows)
+
+    # the subject: height from the recorded leg, mass and width from the scenario
+    thigh = np.linalg.norm(dense[:, K["l_knee"]] - dense[:, K["l_hip"]], axis=1)
+    shank = np.linalg.norm(dense[:, K["l_heel"]] - dense[:, K["l_knee"]], axis=1)
+    height = float(np.clip((np.median(thigh) + np.median(shank)) / 0.51, 1.0, 2.3))
+    mass = scenario.mass_kg
+    if mass is None:
+        rng = np.random.default_rng([scenario.seed, _RNG_STREAM_MASS])
+        mass = float(rng.uniform(*BMI_RANGE)) * height**2
+    body = anthropometry(height, float(np.clip(mass, 20.0, 250.0)), scenario.body_width)
+    dense = _synthesize_upper_body(dense, body)
+
+    speed_w = float(np.hypot(vel[0], vel[1]))
+    pose = np.stack([speed_w * out_t, np.zeros(n), np.zeros(n)], axis=-1)
+    twist = np.stack([np.full(n, speed_w), np.zeros(n), np.zeros(n)], axis=-1)
+
+    def sample(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return interpolate_uniform(out_t, dense, t), interpolate_uniform(out_t, pose, t)
+
+    cycles = cycles_table(out_events, time_s=out_t, keypoints_walker_m=dense, sample=sample)
+    logger.info(
+        "%s: %.2f m/s, %s loop of %.2f s, events %s, height %.2f m",
+        path.name,
+        speed_w,
+        "a" if loop else "no",
+        seg_len,
+        source_events,
+        height,
+    )
+    return Motion(
+        rate_hz=(n - 1) / duration,
+        time_s=out_t,
+        keypoints_walker_m=dense,
+        events=out_events,
+        cycles=cycles,
+        walker_pose_world=pose,
+        walker_twist=twist,
+        anthropometry=body,
+        source=str(path),
+        source_time_s=src_t,
+    )
