@@ -436,8 +436,8 @@ def run_batch(
     out : Path
         The batch output folder (layout in the module notes).
     config : AnalyzeConfig, optional
-        Analysis configuration; ``AnalyzeConfig()`` when not given. Its thread budget is
-        replaced by ``cores // jobs`` per session (at least 1).
+        Analysis configuration; ``AnalyzeConfig()`` when not given. Unless it sets
+        ``threads``, each session gets ``cores // jobs`` onnxruntime threads (at least 1).
     jobs : int
         Sessions analysed at a time by local worker processes.
     scheduler : str, optional
@@ -481,6 +481,8 @@ def run_batch(
         else:
             threads = max(1, available_cores() // jobs)
             executor = f"local, {jobs} job{'s' if jobs > 1 else ''}"
+        if getattr(config, "threads", None):  # an explicit budget wins over the automatic one
+            threads = int(config.threads)
         try:
             task_config = with_threads(config, threads)
             fingerprint, model_sha = _fingerprints(task_config, task_fn)
@@ -599,21 +601,26 @@ def _execute(
     by_key = {p.outcome.key: p for p in planned if p.outcome.key is not None}
     if not tasks:
         return
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+    import sys
 
+    from gaitlab.progress import Progress
+
+    # With one local job the worker draws analyze's bar over frame sets, and the parent names
+    # each session as it starts; with several, the parent draws one bar over sessions.
+    frame_bars = progress and client is None and jobs == 1
     bar = Progress(
-        "[progress.description]{task.description}",
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=Console(stderr=True),
-        disable=not progress,
+        len(tasks), label="sessions", unit="sessions", enabled=progress and not frame_bars
     )
+    started = 0
 
     def on_start(task: SessionTask, attempt: int) -> None:
+        nonlocal started
         item = by_key[task.key]
         item.outcome.attempts = attempt
+        if frame_bars:
+            started += attempt == 1
+            again = f" (attempt {attempt})" if attempt > 1 else ""
+            sys.stderr.write(f"session {started}/{len(tasks)}: {item.spec.name}{again}\n")
 
     def on_result(res: TaskResult) -> None:
         item = by_key[res.key]
@@ -630,11 +637,11 @@ def _execute(
             o.status, o.reason = "failed", res.reason or "failed"
             if res.detail:
                 _write_log(out, res.key, res.detail)
-        bar.advance(bar_task)
-        bar.update(bar_task, description=f"sessions (last: {item.spec.name}, {o.status})")
+        bar.update(1)
 
+    if frame_bars:
+        tasks = [dataclasses.replace(t, progress=True) for t in tasks]
     with bar:
-        bar_task = bar.add_task("sessions", total=len(tasks))
         if client is not None:
             from gaitlab.batch.cluster import run_dask
 

@@ -50,6 +50,8 @@ class SessionTask:
         Passed to ``analyze_session(metadata=…)``; lands in ``run.json["session"]``.
     threads : int
         CPU threads this session may use (onnxruntime, OpenCV, BLAS).
+    progress : bool
+        Let analyze draw its bar over frame sets on stderr (one session at a time only).
     """
 
     key: str
@@ -58,6 +60,7 @@ class SessionTask:
     config: Any
     metadata: dict[str, Any] = field(default_factory=dict)
     threads: int = 1
+    progress: bool = False
 
 
 @dataclass(frozen=True)
@@ -175,7 +178,7 @@ def run_session_task(task: SessionTask, /) -> TaskResult:
             out_dir,
             config=with_threads(task.config, task.threads),
             overwrite=True,
-            progress=False,
+            progress=task.progress,
             metadata=task.metadata,
         )
     except GaitlabError as err:
