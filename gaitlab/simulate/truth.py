@@ -174,6 +174,7 @@ def cycles_table(
     for side in SIDES:
         other = "right" if side == "left" else "left"
         intervals = _stance_intervals(hs[other], to[other])
+        ends = np.array([hi for _, hi in intervals])
         starts = hs[side]
         for k in range(len(starts) - 1):
             a, b = float(starts[k]), float(starts[k + 1])
@@ -182,7 +183,10 @@ def cycles_table(
             if len(toe) != 1 or len(contra) == 0 or contra[-1] <= a:
                 continue
             c = float(toe[0])
-            dsup = sum(max(0.0, min(c, hi, b) - max(a, lo)) for lo, hi in intervals)
+            first = max(int(np.searchsorted(ends, a)) - 1, 0)
+            dsup = sum(
+                max(0.0, min(c, hi, b) - max(a, lo)) for lo, hi in intervals[first : first + 4]
+            )
             found.append((side, a, b, c, float(contra[-1]), dsup))
     if not found:
         return _typed(pd.DataFrame(columns=list(CYCLE_COLUMNS)))
