@@ -340,6 +340,10 @@ def compute_gait(
         heading_change_deg=heading,
         options=validity,
     )
+    incomplete = ~np.isfinite(spatial["step_length_m"]) | ~np.isfinite(spatial["step_width_m"])
+    for j in np.flatnonzero(incomplete & valid).tolist():
+        valid[j] = False
+        reasons[j] = "keypoints missing at an event (no step length)"
     cycles = timing.copy()
     for name, values in {**spatial, **kin_cols}.items():
         cycles[name] = values

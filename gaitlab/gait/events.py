@@ -483,14 +483,17 @@ def detect_events(
         time_s[-1] - events["time_s"] < margin
     )
     if long_gaps is not None and long_gaps.any() and len(events):
-        for k, (t, side, kind) in enumerate(
-            events[["time_s", "side", "kind"]].itertuples(index=False)
-        ):
-            p = skeleton.SIDE_PREFIX[side]
-            cols = [KP["pelvis"], KP[p + ("heel" if kind == "heel_strike" else "toe")]]
-            near = (time_s >= t - margin) & (time_s <= t + margin)
-            if long_gaps[np.ix_(near, cols)].any():
-                events.loc[k, "near_gap"] = True
+        # Any foot or the pelvis: a cycle's step values need both heels at its events.
+        cols = [KP[k] for k in ("pelvis", "l_heel", "r_heel", "l_toe", "r_toe")]
+        gap_any = long_gaps[:, cols].any(axis=1)
+        gap_t = time_s[gap_any]
+        if len(gap_t):
+            t_ev = events["time_s"].to_numpy()
+            j = np.clip(np.searchsorted(gap_t, t_ev), 1, len(gap_t) - 1) if len(gap_t) > 1 else 0
+            nearest = np.minimum(
+                np.abs(gap_t[j] - t_ev), np.abs(gap_t[np.maximum(j - 1, 0)] - t_ev)
+            )
+            events.loc[nearest <= margin, "near_gap"] = True
     return events
 
 

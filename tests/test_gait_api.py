@@ -1,0 +1,211 @@
+"""compute_gait / metrics_from_c3d / GaitResult.write / `gaitlab metrics`: outputs and bad input."""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from gaitlab import skeleton
+from gaitlab.cli import app
+from gaitlab.errors import InputError, MetricsError, MotionFileError, OutputError
+from gaitlab.gait import CYCLE_COLUMNS, compute_gait, metrics_from_c3d
+from gaitlab.io.c3d import write_c3d
+from gaitlab.simulate import Scenario, generate_motion
+
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "c3d"
+KP = skeleton.KEYPOINT_INDEX
+FPS = 30.0
+
+
+@pytest.fixture(scope="module")
+def walk() -> tuple[np.ndarray, np.ndarray, object]:
+    motion = generate_motion(Scenario(seed=5, duration_s=12.0, speed_m_s=0.5))
+    time_s = np.arange(0.0, motion.duration_s, 1.0 / FPS)
+    return time_s, motion.sample(time_s), motion
+
+
+@pytest.fixture(autouse=True)
+def _quiet() -> Iterator[None]:
+    logger = logging.getLogger("gaitlab")
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    yield
+    logger.setLevel(level)
+
+
+def test_outputs_written_and_refused(walk: tuple, tmp_path: Path) -> None:
+    time_s, kp, _ = walk
+    result = compute_gait(skeleton.keypoints_to_table(time_s, kp))
+    assert list(result.cycles.columns) == list(CYCLE_COLUMNS)
+    paths = result.write(tmp_path / "out")
+    assert sorted(p.name for p in paths) == sorted(
+        ["events.csv", "cycles.csv", "curves.csv", "summary.json"]
+    )
+    events = pd.read_csv(tmp_path / "out" / "events.csv")
+    assert list(events.columns[:3]) == list(skeleton.EVENT_COLUMNS)
+    assert set(events.kind) == {"heel_strike", "toe_off"}
+    curves = pd.read_csv(tmp_path / "out" / "curves.csv")
+    assert list(curves.columns) == ["variable", "side", "pct", "mean", "sd", "n_cycles"]
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "ok"
+    assert summary["parameters"]["step_length_m"]["left"]["n"] >= 4
+    with pytest.raises(OutputError, match="exists"):
+        result.write(tmp_path / "out")
+    result.write(tmp_path / "out", overwrite=True)
+    # No temporary leftovers beside the outputs.
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(
+        ["events.csv", "cycles.csv", "curves.csv", "summary.json"]
+    )
+    long = result.cycle_curves_table()
+    assert set(long.columns) == {"variable", "side", "cycle", "pct", "value"}
+    assert len(long) == len(result.cycles) * 8 * 101
+
+
+def test_lab_frame_overground_from_the_walker_pose(walk: tuple) -> None:
+    # The same walk in the world frame (the walker's odometry frame): the pelvis travels, the
+    # progression is found, strides come from the heel displacement.
+    time_s, kp, motion = walk
+    pose = motion.sample_walker_pose(time_s)
+    c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
+    world = kp.copy()
+    world[..., 0] = pose[:, 0:1] + c * kp[..., 0] - s * kp[..., 1]
+    world[..., 1] = pose[:, 1:2] + s * kp[..., 0] + c * kp[..., 1]
+    result = compute_gait(skeleton.keypoints_to_table(time_s, world))
+    assert result.summary["frame"]["pelvis_travels"] is True
+    assert "lab frame" in result.summary["stride_length_method"]
+    truth = motion.cycles
+    ours = result.cycles[result.cycles.valid]
+    m = ours.merge(truth, on="side", suffixes=("", "_t"))
+    m = m[(m.start_s - m.start_s_t).abs() < 0.2]
+    assert len(m) >= len(truth) - 2
+    assert (m.stride_length_m - m.stride_length_m_t).abs().max() < 0.01
+    assert (m.step_length_m - m.step_length_m_t).abs().max() < 0.01
+
+
+def test_fewer_than_two_cycles_gives_partial(walk: tuple) -> None:
+    time_s, kp, _ = walk
+    short = time_s < 2.4
+    table = skeleton.keypoints_to_table(time_s[short], kp[short])
+    with pytest.raises(MetricsError, match="at least 2 are needed") as info:
+        compute_gait(table)
+    partial = info.value.partial  # type: ignore[attr-defined]
+    assert partial.summary["status"] == "insufficient cycles"
+    assert partial.summary["warnings"][-1].startswith("trajectories:")
+    assert len(partial.events) >= 2
+
+
+def test_long_gaps_invalidate_their_cycles(walk: tuple) -> None:
+    time_s, kp, _ = walk
+    kp = kp.copy()
+    gap = (time_s > 5.0) & (time_s < 6.5)
+    kp[gap, KP["l_heel"]] = np.nan
+    kp[gap, KP["l_toe"]] = np.nan
+    short = (time_s > 8.0) & (time_s < 8.1)  # 3 frames: interpolated
+    kp[short, KP["r_knee"]] = np.nan
+    result = compute_gait(skeleton.keypoints_to_table(time_s, kp))
+    c = result.cycles
+    spans_gap = (c.start_s < 6.5) & (c.end_s > 5.0)
+    assert spans_gap.any()
+    assert not c[spans_gap].valid.any()
+    assert c[spans_gap].invalid_reason.str.contains("missing data|near a gap|no left").all()
+    assert c[~spans_gap].valid.sum() >= 4
+    assert any("gaps longer than" in w for w in result.warnings)
+
+
+def test_standing_still(walk: tuple) -> None:
+    time_s, kp, _ = walk
+    still = np.repeat(kp[:1], len(time_s), axis=0)
+    with pytest.raises(MetricsError, match="standing still"):
+        compute_gait(skeleton.keypoints_to_table(time_s, still))
+
+
+def test_bad_tables() -> None:
+    with pytest.raises(InputError, match="lacks trajectory columns"):
+        compute_gait(pd.DataFrame({"time_s": [0.0, 1.0]}))
+    t = np.arange(30) / 30.0
+    kp = np.zeros((30, 17, 3))
+    table = skeleton.keypoints_to_table(t, kp)
+    table.loc[5, "time_s"] = 0.0
+    with pytest.raises(InputError, match="increase"):
+        compute_gait(table)
+    with pytest.raises(MetricsError, match="frames"):
+        compute_gait(skeleton.keypoints_to_table(t[:5], kp[:5]))
+
+
+def test_c3d_in_metres_and_millimetres_agree(walk: tuple, tmp_path: Path) -> None:
+    time_s, kp, _ = walk
+    events = skeleton.events_table([(1.0, "left", "heel_strike")])
+    write_c3d(tmp_path / "m.c3d", time_s, kp, events, units="m")
+    write_c3d(tmp_path / "mm.c3d", time_s, kp, events, units="mm")
+    # Our own export carries gaitlab's keypoint names: map them back one to one.
+    mapping = {k: [[k]] for k in skeleton.KEYPOINTS}
+    a, _ = metrics_from_c3d(tmp_path / "m.c3d", mapping=mapping)
+    b, _ = metrics_from_c3d(tmp_path / "mm.c3d", mapping=mapping)
+    pd.testing.assert_frame_equal(a.cycles, b.cycles, atol=1e-5)
+    direct = compute_gait(skeleton.keypoints_to_table(time_s, kp))
+    np.testing.assert_allclose(
+        a.cycles.step_length_m.to_numpy(), direct.cycles.step_length_m.to_numpy(), atol=1e-5
+    )
+
+
+def test_c3d_without_markers(tmp_path: Path, walk: tuple) -> None:
+    time_s, kp, _ = walk
+    write_c3d(tmp_path / "k.c3d", time_s, kp, None)
+    with pytest.raises(MotionFileError, match=r"missing pelvis .*found markers: l_elbow"):
+        metrics_from_c3d(tmp_path / "k.c3d")
+
+
+def test_cli_on_truth_folder_and_c3d(walk: tuple, tmp_path: Path) -> None:
+    time_s, kp, _ = walk
+    truth = tmp_path / "s.truth"
+    truth.mkdir()
+    skeleton.keypoints_to_table(time_s, kp).to_csv(truth / "trajectories_walker.csv", index=False)
+    runner = CliRunner()
+    res = runner.invoke(app, ["metrics", str(truth), "--out", str(tmp_path / "m")])
+    assert res.exit_code == 0, res.output
+    assert "valid cycles" in res.output
+    assert (tmp_path / "m" / "summary.json").is_file()
+    if DATA.is_dir():
+        out = tmp_path / "c3d"
+        res = runner.invoke(
+            app,
+            [
+                "metrics",
+                str(DATA / "gaitalytics_test_small.c3d"),
+                "--out",
+                str(out),
+                "--export-c3d",
+                str(tmp_path / "back.c3d"),
+            ],
+        )
+        assert res.exit_code == 0, res.output
+        events = pd.read_csv(out / "events.csv")
+        assert events.time_s.min() > 2.4  # the file's own time base (starts at 2.48 s)
+        from gaitlab.io.c3d import read_c3d
+
+        back = read_c3d(tmp_path / "back.c3d")
+        assert len(back.events) == len(events)
+
+
+def test_cli_errors(tmp_path: Path, walk: tuple) -> None:
+    from gaitlab.cli import main
+
+    bad = tmp_path / "walk.c3d"
+    bad.write_text("not a c3d\n")
+    assert main(["metrics", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert not (tmp_path / "o").exists()
+    assert main(["metrics", str(tmp_path / "absent.csv")]) == 2
+    time_s, kp, _ = walk
+    short = time_s < 2.4
+    csv = tmp_path / "short.csv"
+    skeleton.keypoints_to_table(time_s[short], kp[short]).to_csv(csv, index=False)
+    assert main(["metrics", str(csv), "--out", str(tmp_path / "p")]) == 2
+    summary = json.loads((tmp_path / "p" / "summary.json").read_text())
+    assert summary["status"] == "insufficient cycles"
