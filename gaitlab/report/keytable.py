@@ -122,6 +122,7 @@ class KeyValue:
     display: str
     sd_display: str
     outside: bool
+    direction: str = ""  # "above" or "below" the normal range when outside
 
 
 @dataclass(frozen=True)
@@ -141,6 +142,12 @@ class KeyRow:
         """Whether any of the row's values is outside the normal range."""
         return any(v.outside for v in self.values)
 
+    @property
+    def flag(self) -> str:
+        """``'above'``, ``'below'``, both joined, or ``''``."""
+        found = dict.fromkeys(v.direction for v in self.values if v.outside)
+        return " / ".join(found)
+
 
 def key_rows(valid: pd.DataFrame, norms: Norms | None) -> list[KeyRow]:
     """Build the key table from the valid cycles and the norms' parameter ranges."""
@@ -152,6 +159,9 @@ def key_rows(valid: pd.DataFrame, norms: Norms | None) -> list[KeyRow]:
         for side in sides:
             s = stat(valid, p.column, None if side == "both" else side)
             outside = bool(norm is not None and s.available and not norm.contains(s.mean))
+            direction = ""
+            if outside and norm is not None:
+                direction = "above" if s.mean > norm.high else "below"
             values.append(
                 KeyValue(
                     side=side,
@@ -159,6 +169,7 @@ def key_rows(valid: pd.DataFrame, norms: Norms | None) -> list[KeyRow]:
                     display=fmt(s.mean * p.scale, p.decimals),
                     sd_display=fmt(s.sd * p.scale, p.decimals),
                     outside=outside,
+                    direction=direction,
                 )
             )
         if norm is not None:

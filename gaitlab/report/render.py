@@ -428,6 +428,16 @@ def build_context(
         }
 
     rows = key_rows(valid, norms) if has_valid else []
+    sources: dict[str, list[str]] = {}
+    for r in rows:
+        if r.norm is not None:
+            sources.setdefault(r.range_source, []).append(r.param.label)
+    if len(sources) == 1:
+        range_sources = f"Range source: {next(iter(sources))}."
+    else:
+        range_sources = " ".join(
+            f"{', '.join(labels)}: {src}." for src, labels in sources.items()
+        )
     key_params_without_range = [r.param.label for r in rows if r.norm is None]
 
     # Curves.
@@ -537,6 +547,7 @@ def build_context(
         "has_valid": has_valid,
         "key_rows": rows,
         "key_params_without_range": key_params_without_range,
+        "range_sources": range_sources,
         "speed_source": scrub(str(speed_source)) if speed_source else "",
         "norms": norms_info,
         "norms_note": norms_note,
@@ -582,15 +593,16 @@ def _no_fetch(url: str, *args: Any, **kwargs: Any) -> dict[str, Any]:
 
 def render_pdf(html: str, /) -> bytes:
     """Print the report's HTML to PDF with WeasyPrint (A4, the template's print CSS)."""
+    # WeasyPrint logs its progress at INFO, from import on; the report's own log is enough.
+    logging.getLogger("weasyprint").setLevel(logging.ERROR)
+    logging.getLogger("weasyprint.progress").setLevel(logging.ERROR)
+    logging.getLogger("fontTools").setLevel(logging.ERROR)
     try:
         import weasyprint
     except (ImportError, OSError) as err:  # OSError: Pango/HarfBuzz libraries missing
         raise ReportError(
             f"cannot make the PDF: WeasyPrint is not usable here ({err}); it needs Pango ≥ 1.44"
         ) from err
-    logging.getLogger("weasyprint").setLevel(logging.ERROR)
-    logging.getLogger("weasyprint.progress").setLevel(logging.ERROR)
-    logging.getLogger("fontTools").setLevel(logging.ERROR)
     doc = weasyprint.HTML(string=html, base_url=None, url_fetcher=_no_fetch)
     return bytes(doc.write_pdf())
 
