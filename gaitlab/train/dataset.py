@@ -451,16 +451,106 @@ def build_session_cache(
 ) -> Path:
     """Cache one source: a simulated bag (with its truth) or a Smart Walker Database trial.
 
-    A folder holding ``gait_depth_registered`` is read as a Smart Walker Database trial
+    A Smart Walker Database trial folder (:func:`gaitlab.io.swdb.is_swdb_trial`) is read as such
     (:func:`cache_swdb_trial`); anything else as a simulated bag
     (:func:`cache_simulated_session`).
     """
     src = Path(source)
     if not src.exists():
         raise DatasetError(f"dataset source {src} does not exist")
-    if src.is_dir() and (src / "gait_depth_registered").is_dir():
-        raise DatasetError(
-            f"{src} looks like a Smart Walker Database trial; reading those needs "
-            "gaitlab.io.swdb, which this version does not have yet"
-        )
+    from gaitlab.io.swdb import is_swdb_trial
+
+    if is_swdb_trial(src):
+        return cache_swdb_trial(src, out, rate_hz=rate_hz, overwrite=overwrite)
     return cache_simulated_session(src, out, rate_hz=rate_hz, overwrite=overwrite)
+
+
+def cache_swdb_trial(
+    trial: Path | str,
+    out: Path | str,
+    /,
+    *,
+    rate_hz: float = TRAIN_RATE_HZ,
+    overwrite: bool = False,
+) -> Path:
+    """Build the session cache of a Smart Walker Database trial (depth only, Xsens skeleton).
+
+    The trial is read by :class:`gaitlab.io.swdb.SwdbTrial` (strict about the layout). The
+    image channel is zero (the database publishes depth only). A keypoint's 2D target is its
+    projection in the camera whose image it falls in (both: the camera of its body part, as
+    :func:`choose_target_camera`); the 3D target is the aligned skeleton in the posture frame.
+
+    Raises
+    ------
+    DatasetError
+        The folder is not a trial, lacks the aligned skeleton, or its files disagree.
+    """
+    from gaitlab.io.swdb import open_swdb_trial
+    from gaitlab.pose.preprocess import preprocess_frame_set
+    from gaitlab.skeleton import GAIT_CAMERA, POSTURE_CAMERA
+
+    trial_path, out = Path(trial), Path(out)
+    check_output_path(out, overwrite=overwrite, what="session cache")
+    t = open_swdb_trial(trial_path)
+    kp3d = t.skeleton_3d()
+    uv_p, uv_g = t.skeleton_2d(POSTURE_CAMERA), t.skeleton_2d(GAIT_CAMERA)
+    if kp3d is None or uv_p is None or uv_g is None:
+        raise DatasetError(
+            f"Smart Walker Database trial {trial_path} has no aligned skeleton (expected "
+            "aligned_skeleton_3d.csv, aligned_skeleton_2d_posture.csv and "
+            "aligned_skeleton_2d_gait.csv in its processed_data folder)"
+        )
+    time_s = (t.time_ns - t.time_ns[0]) / 1e9
+    keep = subsample_indices(time_s, rate_hz=rate_hz)
+    xs, dps, dgs = [], [], []
+    wanted = set(keep.tolist())
+    for fs in t.frame_sets():
+        if fs.index not in wanted:
+            continue
+        assert fs.posture_depth is not None and fs.gait_depth is not None
+        if fs.posture_depth.shape != (480, 640) or fs.gait_depth.shape != (480, 640):
+            raise DatasetError(
+                f"{trial_path}: depth images are {fs.posture_depth.shape}, expected (480, 640)"
+            )
+        xs.append(
+            preprocess_frame_set(None, fs.posture_depth, None, fs.gait_depth).astype(np.float16)
+        )
+        dps.append(np.array(fs.posture_depth, dtype=np.uint16))
+        dgs.append(np.array(fs.gait_depth, dtype=np.uint16))
+
+    def inside(uv: np.ndarray, cam: str) -> np.ndarray:
+        k = t.rig.camera(cam).intrinsics
+        p = t.rig.camera(cam).from_walker(t.rig.posture.to_walker(kp3d[keep]))
+        return (
+            np.isfinite(uv).all(-1)
+            & (uv[..., 0] >= 0)
+            & (uv[..., 0] <= k.width - 1)
+            & (uv[..., 1] >= 0)
+            & (uv[..., 1] <= k.height - 1)
+            & (p[..., 2] > 0)
+        )
+
+    up, ug = uv_p[keep], uv_g[keep]
+    uv, cam, visible = choose_target_camera(
+        up, inside(up, POSTURE_CAMERA), ug, inside(ug, GAIT_CAMERA)
+    )
+    info = {
+        "kind": "smart_walker_database",
+        "source": str(trial_path),
+        "subject": t.participant or trial_path.name,
+        "trial": t.name,
+        "rig": t.rig.to_dict(),
+        "rate_hz": rate_hz,
+    }
+    arrays = {
+        "inputs.npy": np.stack(xs),
+        "depth_posture_mm.npy": np.stack(dps),
+        "depth_gait_mm.npy": np.stack(dgs),
+        "keypoints_2d_px.npy": uv.astype(np.float32),
+        "camera_index.npy": cam,
+        "visible.npy": visible,
+        "keypoints_posture_m.npy": kp3d[keep].astype(np.float32),
+        "time_s.npy": time_s[keep],
+    }
+    log.info("cached %d frame sets of %s into %s", len(keep), trial_path, out)
+    return write_session_cache(out, arrays=arrays, info=info, overwrite=overwrite)
