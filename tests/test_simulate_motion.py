@@ -517,3 +517,13 @@ def test_example_runs():
 
 def test_errors_are_gaitlab_errors():
     assert issubclass(InputError, GaitlabError)
+
+
+def test_motion_pickles_for_worker_processes():
+    import pickle
+
+    m = generate_motion(Scenario(seed=4, duration_s=4.0))
+    back = pickle.loads(pickle.dumps(m))
+    t = np.array([0.0, 1.2345, 4.0])
+    assert np.array_equal(back.sample(t), m.sample(t))
+    pd.testing.assert_frame_equal(back.cycles, m.cycles)
