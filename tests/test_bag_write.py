@@ -142,3 +142,43 @@ def test_bad_input(tmp_path: Path) -> None:
                 yaw_rate_rad_s=0,
             )
     assert (tmp_path / "b.bag").is_file()
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "mcap"])
+def test_encode_threads_write_the_same_bag(tmp_path: Path, fmt: str) -> None:
+    rig = small_rig()
+    rng = np.random.default_rng(1)
+    imgs = [
+        (
+            rng.integers(0, 256, (48, 64, 3), dtype=np.uint8),
+            rng.integers(0, 9000, (48, 64), dtype=np.uint16),
+        )
+        for _ in range(6)
+    ]
+    contents = []
+    for threads in (1, 3):
+        path = tmp_path / (f"t{threads}.bag" if fmt == "ros1" else f"t{threads}")
+        with SessionBagWriter(
+            path, fmt=fmt, rig=rig, compressed=True, odometry=True, encode_threads=threads
+        ) as bag:
+            for i, (color, depth) in enumerate(imgs):
+                buf = color.copy()
+                bag.write_image("posture_camera", "color", STAMP0 + i * PERIOD, buf)
+                buf[:] = 0  # the writer must have taken its own copy
+                bag.write_image("posture_camera", "depth", STAMP0 + i * PERIOD, depth)
+                bag.write_image("gait_camera", "depth", STAMP0 + i * PERIOD, depth)
+                bag.write_odometry(
+                    STAMP0 + i * PERIOD,
+                    x_m=i,
+                    y_m=0,
+                    heading_rad=0,
+                    v_forward_m_s=0.5,
+                    v_lateral_m_s=0,
+                    yaw_rate_rad_s=0,
+                )
+        with AnyReader([path]) as reader:
+            contents.append([(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()])
+    assert contents[0] == contents[1]
+    assert len(contents[0]) == 6 * 7 + 1  # 3 images + 3 infos + odom per frame, tf_static
+    with pytest.raises(InputError, match="encode_threads"):
+        SessionBagWriter(tmp_path / "x.bag", rig=rig, encode_threads=0)

@@ -13,6 +13,9 @@ from __future__ import annotations
 
 import contextlib
 import logging
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
@@ -85,6 +88,9 @@ class SessionBagWriter:
         ROS1 chunk compression.
     overwrite : bool
         Replace an existing output (only once the new bag is complete).
+    encode_threads : int
+        Threads that encode compressed images (OpenCV releases the GIL, so 2 threads use both
+        cores); messages are still written in call order. Ignored for raw bags.
 
     Examples
     --------
@@ -104,6 +110,7 @@ class SessionBagWriter:
         topics: TopicNames | None = None,
         compression: str | None = None,
         overwrite: bool = False,
+        encode_threads: int = 1,
     ) -> None:
         if fmt not in BAG_FORMATS:
             raise InputError(f"bag format must be one of {', '.join(BAG_FORMATS)}, got {fmt!r}")
@@ -117,6 +124,8 @@ class SessionBagWriter:
                     f"ROS1 compression must be one of {', '.join(_ROS1_COMPRESSION)}, "
                     f"got {compression!r}"
                 )
+        if not isinstance(encode_threads, int) or encode_threads < 1:
+            raise InputError(f"encode_threads must be a positive integer, got {encode_threads!r}")
         if not isinstance(rig, Rig):
             raise InputError(f"rig must be a gaitlab.calibration.Rig, got {type(rig).__name__}")
         self.path = Path(path)
@@ -160,6 +169,13 @@ class SessionBagWriter:
         self._seq: dict[str, int] = {}
         self._tf_pending = True
         self._writer_path = self.path
+        self._pool = (
+            ThreadPoolExecutor(encode_threads, thread_name_prefix="gaitlab-encode")
+            if compressed and encode_threads > 1
+            else None
+        )
+        self._queue: deque[Callable[[], list[tuple[str, int, Any]]]] = deque()
+        self._queue_max = 2 * encode_threads
         self._closed = False
 
     # --- lifecycle ---------------------------------------------------------------------------
@@ -220,6 +236,9 @@ class SessionBagWriter:
         if self._writer is None:
             raise OutputError(f"bag writer for {self.path} was never opened")
         try:
+            self._flush_queue()
+            if self._pool is not None:
+                self._pool.shutdown()
             if self._tf_pending:
                 self._write_tf_static(1)
             self._writer.close()
@@ -256,6 +275,9 @@ class SessionBagWriter:
         if self._closed:
             return
         self._closed = True
+        self._queue.clear()
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
         if self._writer is not None:
             with contextlib.suppress(Exception):
                 self._writer.close()
@@ -298,8 +320,18 @@ class SessionBagWriter:
             self._write_tf_static(stamp_ns)
         data = self._serialize(msg, msg.__msgtype__)
         self._writer.write(self._conns[topic], stamp_ns, data)
-        self._seq[topic] += 1
         self.counts[topic] += 1
+
+    def _enqueue(self, job: Callable[[], list[tuple[str, int, Any]]]) -> None:
+        self._queue.append(job)
+        while len(self._queue) > self._queue_max:
+            for topic, when, msg in self._queue.popleft()():
+                self._write(topic, when, msg)
+
+    def _flush_queue(self) -> None:
+        while self._queue:
+            for topic, when, msg in self._queue.popleft()():
+                self._write(topic, when, msg)
 
     # --- messages ------------------------------------------------------------------------------
 
@@ -309,7 +341,9 @@ class SessionBagWriter:
         stamp = t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
         if self._ros2:
             return t["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
-        return t["std_msgs/msg/Header"](seq=self._seq[topic], stamp=stamp, frame_id=frame_id)
+        seq = self._seq[topic]
+        self._seq[topic] = seq + 1  # numbered in call order, also when written later
+        return t["std_msgs/msg/Header"](seq=seq, stamp=stamp, frame_id=frame_id)
 
     def _camera_info(self, topic: str, stamp_ns: int, camera: str, k: Intrinsics) -> Any:
         t = self._types
@@ -408,12 +442,25 @@ class SessionBagWriter:
         frame = optical_frame_id(camera)
         t = self._types
         header = self._header(topic, stamp_ns, frame)
+        when = stamp_ns if record_ns is None else int(record_ns)
+        info = self._camera_info(info_topic, stamp_ns, camera, k)
         if self.compressed:
+            encode: Callable[[np.ndarray], np.ndarray]
             if stream == "color":
-                data, fmt = images.encode_jpeg(img), images.COLOR_JPEG_FORMAT
+                encode, fmt = images.encode_jpeg, images.COLOR_JPEG_FORMAT
             else:
-                data, fmt = images.encode_compressed_depth(img), images.DEPTH_PNG_FORMAT
-            msg = t[_COMPRESSED](header=header, format=fmt, data=data)
+                encode, fmt = images.encode_compressed_depth, images.DEPTH_PNG_FORMAT
+            if self._pool is not None:
+                # The caller may reuse its buffer: the worker gets a copy.
+                future = self._pool.submit(encode, img.copy())
+
+                def finish() -> list[tuple[str, int, Any]]:
+                    msg = t[_COMPRESSED](header=header, format=fmt, data=future.result())
+                    return [(topic, when, msg), (info_topic, when, info)]
+
+                self._enqueue(finish)
+                return
+            msg = t[_COMPRESSED](header=header, format=fmt, data=encode(img))
         else:
             h, w = img.shape[:2]
             if stream == "color":
@@ -429,9 +476,8 @@ class SessionBagWriter:
                 step=step,
                 data=img.reshape(-1).view(np.uint8),
             )
-        when = stamp_ns if record_ns is None else int(record_ns)
         self._write(topic, when, msg)
-        self._write(info_topic, when, self._camera_info(info_topic, stamp_ns, camera, k))
+        self._write(info_topic, when, info)
 
     def write_odometry(
         self,
@@ -480,4 +526,7 @@ class SessionBagWriter:
             pose=t["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
             twist=t["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=np.zeros(36)),
         )
-        self._write(topic, int(stamp_ns), msg)
+        if self._queue:  # keep call order behind images still being encoded
+            self._enqueue(lambda: [(topic, int(stamp_ns), msg)])
+        else:
+            self._write(topic, int(stamp_ns), msg)
