@@ -127,7 +127,7 @@ def sample_depth(
     values = np.where(win > 0, win.astype(np.float64), np.nan)
     values[~inside] = np.nan
     with np.errstate(all="ignore"):
-        valid = np.isfinite(values).any(axis=-1)
+        valid: np.ndarray = np.asarray(np.isfinite(values).any(axis=-1))
         med = np.full(cam.shape, np.nan)
         if valid.any():
             med[valid] = np.nanmedian(values[valid], axis=-1)
@@ -201,7 +201,7 @@ def lifter_features(
     if uv.ndim != 3 or uv.shape[1:] != (N_KEYPOINTS, 2):
         raise InputError(f"uv_camera_px must have shape (N, {N_KEYPOINTS}, 2), got {uv.shape}")
     n = uv.shape[0]
-    no_uv = ~np.isfinite(uv).all(axis=-1)
+    no_uv: np.ndarray = np.asarray(~np.isfinite(uv).all(axis=-1))
     z = np.where(no_uv, np.nan, z)
     missing = ~np.isfinite(z)
     uvn = np.where(no_uv[..., None], 0.0, normalize_2d(np.nan_to_num(uv), cam))

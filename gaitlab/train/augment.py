@@ -76,7 +76,9 @@ def augment_sample(
     if rng.random() < cfg.affine_p:
         scale = rng.uniform(*cfg.scale_range)
         angle = rng.uniform(-cfg.rotation_deg, cfg.rotation_deg)
-        m = cv2.getRotationMatrix2D(((w - 1) / 2, (h - 1) / 2), angle, scale)
+        m = np.asarray(
+            cv2.getRotationMatrix2D(((w - 1) / 2, (h - 1) / 2), angle, scale), dtype=np.float64
+        )
         m[:, 2] += rng.uniform(-cfg.shift_px, cfg.shift_px, size=2)
         x[0] = cv2.warpAffine(
             x[0], m, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0

@@ -363,8 +363,8 @@ def cache_simulated_session(
     )
     table2d = truth.keypoints_2d
     uv_vis = {}
-    for cam in ("posture_camera", "gait_camera"):
-        cols = pixel_columns(cam)
+    for cam_name in ("posture_camera", "gait_camera"):
+        cols = pixel_columns(cam_name)
         missing = [c for c in cols if c not in table2d]
         if missing:
             raise DatasetError(
@@ -372,7 +372,7 @@ def cache_simulated_session(
                 "(expected time_s and {camera}_{keypoint}_u/_v/_visible for both cameras)"
             )
         a = table2d[cols].to_numpy(dtype=np.float64).reshape(len(table2d), N_KEYPOINTS, 3)
-        uv_vis[cam] = (a[..., :2], a[..., 2] > 0.5)
+        uv_vis[cam_name] = (a[..., :2], a[..., 2] > 0.5)
     t2d = table2d["time_s"].to_numpy(dtype=np.float64)
     if len(t2d) != len(t_truth) or not np.allclose(t2d, t_truth, atol=1e-6):
         raise DatasetError(

@@ -101,7 +101,7 @@ def _write_onnx(
         torch.onnx.export(
             module,
             (example,),
-            buf,
+            buf,  # type: ignore[arg-type]  # a binary file object is accepted at run time
             input_names=[input_name],
             output_names=list(outputs),
             dynamic_axes=dynamic,

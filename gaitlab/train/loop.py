@@ -131,7 +131,7 @@ def _progress(run_dir: Path, stage: str, record: dict[str, Any]) -> None:
 def _batch_indices(n: int, batch: int, step: int, seed: int) -> np.ndarray:
     """Samples of a step: consecutive slices of a per-epoch permutation seeded by (seed, epoch)."""
     start = step * batch
-    out = []
+    out: list[int] = []
     while len(out) < batch:
         epoch, offset = divmod(start + len(out), n)
         perm = np.random.default_rng([seed, epoch]).permutation(n)
@@ -175,7 +175,7 @@ def make_2d_batch(
 
 def build_pose2d(config: Pose2DConfig, device: torch.device) -> Pose2D:
     """A 2D-Stage on ``device`` (channels-last memory layout: faster on CPU)."""
-    return Pose2D(config).to(device=device, memory_format=torch.channels_last)
+    return Pose2D(config).to(device).to(memory_format=torch.channels_last)  # type: ignore[call-overload]
 
 
 def train_pose2d(

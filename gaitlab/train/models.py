@@ -202,6 +202,7 @@ class DecoderBranch(nn.Module):
             c = channels
         self.head = nn.Conv2d(channels, n_out, 1)
         nn.init.normal_(self.head.weight, std=0.01)
+        assert self.head.bias is not None
         nn.init.constant_(self.head.bias, -math.log((1 - FOCAL_PRIOR) / FOCAL_PRIOR))
 
     def forward(self, x: torch.Tensor, skips: list[torch.Tensor]) -> torch.Tensor:
@@ -264,6 +265,7 @@ class Pose2D(nn.Module):
         head = self.refine[-1]
         assert isinstance(head, nn.Conv2d)
         nn.init.normal_(head.weight, std=0.01)
+        assert head.bias is not None
         nn.init.constant_(head.bias, -math.log((1 - FOCAL_PRIOR) / FOCAL_PRIOR))
 
     def forward(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
