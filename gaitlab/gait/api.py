@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import warnings as pywarnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,7 @@ from gaitlab.errors import InputError, MetricsError
 from gaitlab.gait.cycles import CYCLE_COLUMNS, ValidityOptions, cycle_timing, flag_validity
 from gaitlab.gait.events import EventOptions, detect_events, zeni_signals
 from gaitlab.gait.frames import LocalFrame, find_local_frame
-from gaitlab.gait.kinematics import ANGLE_VARIABLES, N_PCT, joint_angles, normalise_cycle
+from gaitlab.gait.kinematics import ANGLE_VARIABLES, N_PCT, joint_angles, resample_cycles
 from gaitlab.gait.signals import fill_gaps, gap_mask
 from gaitlab.gait.spatiotemporal import Odometry, spatial_parameters
 from gaitlab.gait.summary import mean_curves, parameter_stats, symmetry
@@ -31,6 +32,7 @@ KP = skeleton.KEYPOINT_INDEX
 CORE = ("pelvis", "l_hip", "r_hip", "l_knee", "r_knee", "l_heel", "r_heel", "l_toe", "r_toe")
 _CORE_IDX = [KP[k] for k in CORE]
 _STILL_M = 0.05
+_FINE = 401  # samples per cycle for ROM and peaks (≈ 8 per frame at 30 fps)
 
 OUTPUT_FILES = ("events.csv", "cycles.csv", "curves.csv", "summary.json")
 
@@ -151,13 +153,21 @@ def read_trajectories(path: Path | str, /) -> pd.DataFrame:
     return table
 
 
-def _angle_summaries(curve: np.ndarray) -> tuple[float, float, float]:
-    """ROM, maximum and its timing (% of cycle) of a normalised curve (NaN when incomplete)."""
-    if np.isnan(curve).mean() > 0.1:
-        return np.nan, np.nan, np.nan
-    c = curve[np.isfinite(curve)]
-    k = int(np.nanargmax(curve))
-    return float(np.max(c) - np.min(c)), float(curve[k]), float(k)
+def _angle_summaries(curves: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """ROM, maximum and its sample index of resampled cycles, shape (n_cycles, n_samples).
+
+    NaN for a cycle with more than 10 % of its samples missing.
+    """
+    n = len(curves)
+    if n == 0 or curves.shape[1] == 0:
+        return np.empty(0), np.empty(0), np.empty(0)
+    enough = np.isnan(curves).mean(axis=1) <= 0.1
+    filled = np.where(np.isnan(curves), -np.inf, curves)
+    k = np.argmax(filled, axis=1)
+    peak = filled[np.arange(n), k]
+    low = np.min(np.where(np.isnan(curves), np.inf, curves), axis=1)
+    rom = np.where(enough, peak - low, np.nan)
+    return rom, np.where(enough, peak, np.nan), np.where(enough, k.astype(np.float64), np.nan)
 
 
 def compute_gait(
@@ -273,11 +283,6 @@ def compute_gait(
         v: {s: np.full((int(np.sum(sides == s)), N_PCT), np.nan) for s in skeleton.SIDES}
         for v in ANGLE_VARIABLES
     }
-    side_row = np.zeros(n_cyc, dtype=np.intp)
-    counters = dict.fromkeys(skeleton.SIDES, 0)
-    for k in range(n_cyc):
-        side_row[k] = counters[sides[k]]
-        counters[sides[k]] += 1
     kin_cols = {
         c: np.full(n_cyc, np.nan)
         for c in (
@@ -293,23 +298,21 @@ def compute_gait(
             "elbow_flexion_rom_deg",
         )
     }
-    missing_fraction = np.zeros(n_cyc)
-    mean_conf = np.full(n_cyc, np.nan)
-    heading = np.zeros(n_cyc)
-    core_missing_raw = missing_raw[:, _CORE_IDX].any(axis=1)
-    for k in range(n_cyc):
-        a, b, side = timing["start_s"].iloc[k], timing["end_s"].iloc[k], sides[k]
+    starts = timing["start_s"].to_numpy(np.float64)
+    ends = timing["end_s"].to_numpy(np.float64)
+    for side in skeleton.SIDES:
+        sel = sides == side
+        if not sel.any():
+            continue
+        a, b = starts[sel], ends[sel]
         for variable in ANGLE_VARIABLES:
-            cycle_curves[variable][side][side_row[k]] = normalise_cycle(
-                time_s, angles[variable][side], a, b
-            )
+            cycle_curves[variable][side] = resample_cycles(time_s, angles[variable][side], a, b)
         # ROM and peak from a finer resampling than the 101-point curve (a sharp peak).
-        knee = normalise_cycle(time_s, angles["knee_flexion_deg"][side], a, b, n_samples=1001)
-        rom, peak, when = _angle_summaries(knee)
-        when /= 10.0
-        kin_cols["knee_rom_deg"][k] = rom
-        kin_cols["knee_flexion_max_deg"][k] = peak
-        kin_cols["knee_flexion_max_timing_pct"][k] = when
+        fine_knee = resample_cycles(time_s, angles["knee_flexion_deg"][side], a, b, n_samples=_FINE)
+        rom, peak, when = _angle_summaries(fine_knee)
+        kin_cols["knee_rom_deg"][sel] = rom
+        kin_cols["knee_flexion_max_deg"][sel] = peak
+        kin_cols["knee_flexion_max_timing_pct"][sel] = 100.0 * when / (_FINE - 1)
         for variable, col in (
             ("hip_flexion_deg", "hip_rom_deg"),
             ("ankle_dorsiflexion_deg", "ankle_rom_deg"),
@@ -317,20 +320,36 @@ def compute_gait(
             ("shoulder_flexion_deg", "shoulder_flexion_rom_deg"),
             ("elbow_flexion_deg", "elbow_flexion_rom_deg"),
         ):
-            fine = normalise_cycle(time_s, angles[variable][side], a, b, n_samples=1001)
-            kin_cols[col][k] = _angle_summaries(fine)[0]
+            fine = resample_cycles(time_s, angles[variable][side], a, b, n_samples=_FINE)
+            kin_cols[col][sel] = _angle_summaries(fine)[0]
         for variable in ("trunk_inclination_sagittal_deg", "trunk_inclination_frontal_deg"):
-            curve = cycle_curves[variable][side][side_row[k]]
-            if np.isnan(curve).mean() <= 0.1:
-                kin_cols[variable][k] = float(np.nanmean(curve[:-1]))
-        in_cycle = (time_s >= a) & (time_s <= b)
-        if in_cycle.any():
-            missing_fraction[k] = float(core_missing_raw[in_cycle].mean())
-            mean_conf[k] = float(np.nanmean(conf[np.ix_(in_cycle, _CORE_IDX)]))
-            i0, i1 = np.flatnonzero(in_cycle)[[0, -1]]
-            heading[k] = frame.heading_change_deg(int(i0), int(i1))
-            if odom is not None and not frame.travelling and odom.covers(a, b):
-                yaw = odom.yaw_change_deg(a, b)
+            curves_v = cycle_curves[variable][side][:, :-1]
+            enough = np.isnan(curves_v).mean(axis=1) <= 0.1
+            with pywarnings.catch_warnings():
+                pywarnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows
+                kin_cols[variable][sel] = np.where(enough, np.nanmean(curves_v, axis=1), np.nan)
+    # Per-cycle data quality from cumulative sums over the frames inside each cycle.
+    i0 = np.searchsorted(time_s, starts, side="left")
+    i1 = np.searchsorted(time_s, ends, side="right")
+    count = np.maximum(i1 - i0, 1)
+    core_missing_raw = missing_raw[:, _CORE_IDX].any(axis=1)
+    cum_missing = np.concatenate([[0.0], np.cumsum(core_missing_raw)])
+    missing_fraction = (cum_missing[i1] - cum_missing[i0]) / count
+    core_conf = conf[:, _CORE_IDX]
+    conf_ok = np.isfinite(core_conf)
+    cum_conf = np.concatenate([[0.0], np.cumsum(np.where(conf_ok, core_conf, 0.0).sum(axis=1))])
+    cum_n = np.concatenate([[0.0], np.cumsum(conf_ok.sum(axis=1))])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_conf = (cum_conf[i1] - cum_conf[i0]) / (cum_n[i1] - cum_n[i0])
+    last = np.clip(i1 - 1, 0, n - 1)
+    first = np.clip(i0, 0, n - 1)
+    fa, fb = frame.forward[first], frame.forward[last]
+    cross = np.einsum("ij,j->i", np.cross(fa, fb), frame.vertical)
+    heading = np.abs(np.degrees(np.arctan2(cross, np.einsum("ij,ij->i", fa, fb))))
+    if odom is not None and not frame.travelling:
+        for k in range(n_cyc):
+            if odom.covers(starts[k], ends[k]):
+                yaw = odom.yaw_change_deg(starts[k], ends[k])
                 if math.isfinite(yaw):
                     heading[k] = max(heading[k], yaw)
     valid, reasons = flag_validity(

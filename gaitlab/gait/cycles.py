@@ -238,9 +238,11 @@ def flag_validity(
     median = float(np.median(stride)) if n else np.nan
     tol = options.stride_time_tolerance
     reasons: list[str] = []
+    problems = cycles["timing_problem"].to_numpy(str) if n else np.array([], dtype=str)
+    near_gap = cycles["near_gap"].to_numpy(bool) if n else np.array([], dtype=bool)
     for k in range(n):
         why = []
-        problem = cycles["timing_problem"].iloc[k]
+        problem = problems[k]
         if problem:
             why.append(problem)
         if stride[k] > (1 + tol) * median:
@@ -249,7 +251,7 @@ def flag_validity(
             why.append(f"too short ({stride[k]:.2f} s vs median {median:.2f} s)")
         if missing_fraction[k] > options.max_missing_fraction:
             why.append(f"missing data ({100 * missing_fraction[k]:.0f} % of frames)")
-        if cycles["near_gap"].iloc[k]:
+        if near_gap[k]:
             why.append("event near a gap or the recording's edge")
         if mean_conf[k] < options.min_mean_conf:
             why.append(f"low confidence ({mean_conf[k]:.2f})")

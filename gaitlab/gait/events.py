@@ -455,10 +455,8 @@ def detect_events(
         if options.hs_refine != "none":
             heel_point = keypoints_m[:, KP[skeleton.SIDE_PREFIX[side] + "heel"]]
             landing[side] = _refine_heel_minimum(hpos, heel_point, frame, rate_hz, options)
-        for x in tpos:
-            rows.append(
-                (float(np.interp(x, np.arange(n), time_s)) - options.to_bias_s, side, "toe_off")
-            )
+        to_times = np.interp(tpos, np.arange(n), time_s) - options.to_bias_s
+        rows.extend((float(t), side, "toe_off") for t in to_times)
     if options.hs_refine == "heel_landing":
         hs_final = {s: np.where(np.isfinite(landing[s]), landing[s], hs_final[s]) for s in landing}
     elif options.hs_refine == "median_offset":
@@ -473,9 +471,8 @@ def detect_events(
                 hs_final[s] = np.minimum(hs_final[s] + shift, n - 1)
     frames = np.arange(n)
     for side in skeleton.SIDES:
-        for x in hs_final[side]:
-            t = float(np.interp(x, frames, time_s)) - options.hs_bias_s
-            rows.append((t, side, "heel_strike"))
+        hs_times = np.interp(hs_final[side], frames, time_s) - options.hs_bias_s
+        rows.extend((float(t), side, "heel_strike") for t in hs_times)
     events = skeleton.events_table(rows)
     # Events at the edges of the recording are as uncertain as events beside a gap.
     margin = options.gap_margin_s

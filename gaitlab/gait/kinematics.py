@@ -49,7 +49,7 @@ from scipy.interpolate import CubicSpline
 from gaitlab import skeleton
 from gaitlab.gait.frames import LocalFrame
 
-__all__ = ["ANGLE_VARIABLES", "N_PCT", "joint_angles", "normalise_cycle"]
+__all__ = ["ANGLE_VARIABLES", "N_PCT", "joint_angles", "normalise_cycle", "resample_cycles"]
 
 ANGLE_VARIABLES: Final[tuple[str, ...]] = (
     "hip_flexion_deg",
@@ -130,6 +130,57 @@ def joint_angles(kp: np.ndarray, frame: LocalFrame, /) -> dict[str, dict[str, np
     return out
 
 
+def resample_cycles(
+    time_s: np.ndarray,
+    values: np.ndarray,
+    start_s: np.ndarray,
+    end_s: np.ndarray,
+    /,
+    *,
+    n_samples: int = N_PCT,
+) -> np.ndarray:
+    """Resample many cycles of a signal at ``n_samples`` instants from 0 to 100 % each.
+
+    One cubic spline per NaN-free stretch of the signal (at 30 fps linear interpolation clips
+    the sharp swing peak of the knee by several degrees, a cubic does not), evaluated at every
+    cycle's instants at once; instants outside a NaN-free stretch are NaN. Stretches of two or
+    three frames are interpolated linearly.
+
+    Parameters
+    ----------
+    time_s : ndarray, shape (n_frames,)
+    values : ndarray, shape (n_frames,)
+    start_s, end_s : ndarray, shape (n_cycles,)
+
+    Returns
+    -------
+    ndarray, shape (n_cycles, n_samples)
+    """
+    start_s = np.atleast_1d(np.asarray(start_s, dtype=np.float64))
+    end_s = np.atleast_1d(np.asarray(end_s, dtype=np.float64))
+    frac = np.linspace(0.0, 1.0, n_samples)
+    query = start_s[:, None] + (end_s - start_s)[:, None] * frac[None, :]
+    out = np.full(query.shape, np.nan)
+    ok = np.isfinite(values)
+    if ok.sum() < 2 or len(start_s) == 0:
+        return out
+    edges = np.diff(np.concatenate([[0], ok.astype(np.int8), [0]]))
+    flat_q = query.ravel()
+    flat_out = out.ravel()
+    for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
+        if b - a < 2:
+            continue
+        t, v = time_s[a:b], values[a:b]
+        inside = (flat_q >= t[0] - 1e-9) & (flat_q <= t[-1] + 1e-9)
+        if not inside.any():
+            continue
+        if b - a >= 4:
+            flat_out[inside] = CubicSpline(t, v, bc_type="not-a-knot")(flat_q[inside])
+        else:
+            flat_out[inside] = np.interp(flat_q[inside], t, v)
+    return flat_out.reshape(query.shape)
+
+
 def normalise_cycle(
     time_s: np.ndarray,
     values: np.ndarray,
@@ -139,31 +190,14 @@ def normalise_cycle(
     *,
     n_samples: int = N_PCT,
 ) -> np.ndarray:
-    """Resample one cycle of a signal at ``n_samples`` instants from 0 to 100 % of its duration.
-
-    A cubic spline through the frames (two beyond each end for support): at 30 fps linear
-    interpolation clips the sharp swing peak of the knee by several degrees, a cubic does not.
-    Where the cycle's frames hold a NaN, linear interpolation is used instead and a
-    percentage next to a NaN frame is NaN.
+    """Resample one cycle at ``n_samples`` instants from 0 to 100 % (see :func:`resample_cycles`).
 
     Returns
     -------
     ndarray, shape (n_samples,)
     """
-    pct_t = start_s + (end_s - start_s) * np.linspace(0.0, 1.0, n_samples)
-    i0 = max(0, int(np.searchsorted(time_s, start_s)) - 2)
-    i1 = min(len(time_s), int(np.searchsorted(time_s, end_s)) + 2)
-    t, v = time_s[i0:i1], values[i0:i1]
-    if len(t) < 2:
-        return np.full(n_samples, np.nan)
-    bad = np.isnan(v)
-    if not bad.any() and len(t) >= 4:
-        return CubicSpline(t, v, bc_type="not-a-knot", extrapolate=True)(pct_t)
-    good = ~bad
-    if good.sum() < 2:
-        return np.full(n_samples, np.nan)
-    out = np.interp(pct_t, t[good], v[good])
-    # A NaN sample poisons the interval on both of its sides.
-    j = np.clip(np.searchsorted(t, pct_t), 1, len(t) - 1)
-    out[bad[j] | bad[j - 1]] = np.nan
-    return out
+    i0 = max(0, int(np.searchsorted(time_s, start_s)) - 3)
+    i1 = min(len(time_s), int(np.searchsorted(time_s, end_s)) + 3)
+    return resample_cycles(
+        time_s[i0:i1], values[i0:i1], np.array([start_s]), np.array([end_s]), n_samples=n_samples
+    )[0]
