@@ -110,3 +110,20 @@ def test_inspect_swdb_trial(tmp_path: Path) -> None:
     assert [s.count for s in info.streams] == [4, 4]
     assert info.duration_s == pytest.approx(3 * PERIOD / 1e9)
     assert "4 rows of synchronized_data_idx.csv" in info.to_text()
+
+
+def test_example_runs() -> None:
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run(
+        [sys.executable, str(root / "examples" / "inspect_bag.py")],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=root,
+        timeout=120,
+    )
+    assert "frame sets: 59, dropped images: 2" in out.stdout
+    assert "would use:" in out.stdout
