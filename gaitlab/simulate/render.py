@@ -164,6 +164,12 @@ class CameraRenderer:
         self._x = ((np.arange(w) - k.cx) / k.fx).astype(np.float32)
         self._y = ((np.arange(h) - k.cy) / k.fy).astype(np.float32)
         self._dd = (self._x[None, :] ** 2 + self._y[:, None] ** 2 + 1).astype(np.float32)
+        # Inward unit normals of the frustum's side planes through the optical centre, at the
+        # outer edges of the border pixels.
+        sx0, sx1 = (-0.5 - k.cx) / k.fx, (w - 0.5 - k.cx) / k.fx
+        sy0, sy1 = (-0.5 - k.cy) / k.fy, (h - 0.5 - k.cy) / k.fy
+        planes = [(1.0, 0.0, -sx0), (-1.0, 0.0, sx1), (0.0, 1.0, -sy0), (0.0, -1.0, sy1)]
+        self._frustum = [np.asarray(p) / np.linalg.norm(p) for p in planes]
         light = np.asarray(scene.lighting.direction_walker, dtype=np.float64)
         self._light_cam = (self.camera_from_walker[:3, :3] @ light).astype(np.float32)
         self._tint = np.asarray(scene.lighting.tint_rgb, dtype=np.float32)
@@ -238,22 +244,25 @@ class CameraRenderer:
         color = np.zeros((h, w, 3), dtype=np.float32)
         ceiling = label == CEILING_LABEL
         color[ceiling] = np.float32(0.92) * shade[ceiling][:, None]
-        self._paint(parts, cap_idx, cap_shade, color)
+        self._paint(parts, cap_idx, cap_shade, color, tint=np.ones(3, dtype=np.float32))
         self.static_depth = depth
         self.static_label = label
         self._static_color = color
         floor = label == FLOOR_LABEL
         walls = label == WALL_LABEL
-        self._floor_shade = np.where(floor, shade, 0).astype(np.float32)[..., None]
-        self._wall_shade = np.where(walls, shade, 0).astype(np.float32)[..., None]
-        # Texture coordinates (in texels) of floor and wall pixels, for cv2.remap with wrap.
-        fh = sc.floor_texture.shape[0]
-        self._floor_map_x = np.where(floor, hit_w[..., 0] / sc.floor_texel_m, 0).astype(
+        # Floor and walls share one texture atlas (floor on top, the wall tiled twice below it,
+        # both 1024 texels wide), so one cv2.remap with wrap-around textures them per frame:
+        # u = u0 + rate · travelled distance, v fixed.
+        ftex, wtex = sc.floor_texture, sc.wall_texture
+        fh, fw = ftex.shape[:2]
+        wh, ww = wtex.shape[:2]
+        reps = fw // ww
+        if reps * ww != fw:
+            raise InputError(f"wall texture width {ww} must divide floor texture width {fw}")
+        self._atlas = (np.vstack([ftex, np.tile(wtex, (1, reps, 1))]) * self._tint).astype(
             np.float32
         )
-        self._floor_map_y = np.where(floor, hit_w[..., 1] / sc.floor_texel_m + fh / 2, 0).astype(
-            np.float32
-        )
+        self._texture_shade = np.where(floor | walls, shade, 0).astype(np.float32)[..., None]
         if sc.path == "straight":
             along = hit_w[..., 0]
             scroll = np.ones((h, w), dtype=np.float32)
@@ -264,9 +273,16 @@ class CameraRenderer:
             rho = np.hypot(rel_x, rel_y)
             along = rho * np.arctan2(rel_x, -sign * rel_y)
             scroll = rho / np.float32(sc.turn_radius_m)
-        self._wall_map_x = np.where(walls, along / sc.wall_texel_m, 0).astype(np.float32)
-        self._wall_scroll = np.where(walls, scroll / sc.wall_texel_m, 0).astype(np.float32)
-        self._wall_map_y = np.where(walls, hit_w[..., 2] / sc.wall_texel_m, 0).astype(np.float32)
+        self._map_u = np.select(
+            [floor, walls], [hit_w[..., 0] / sc.floor_texel_m, along / sc.wall_texel_m], 0
+        ).astype(np.float32)
+        self._rate_u = np.select(
+            [floor, walls], [np.float32(1 / sc.floor_texel_m), scroll / sc.wall_texel_m], 0
+        ).astype(np.float32)
+        floor_v = np.mod(np.floor(hit_w[..., 1] / sc.floor_texel_m + fh / 2), fh)
+        wall_v = fh + np.clip(np.floor(hit_w[..., 2] / sc.wall_texel_m), 0, wh - 1)
+        self._map_v = np.select([floor, walls], [floor_v, wall_v], 0).astype(np.float32)
+        self._static_color = (color * self._tint).astype(np.float32)
 
     def _shade_planes(self, normal_walker: np.ndarray) -> np.ndarray:
         lw = np.asarray(self.scene.lighting.direction_walker, dtype=np.float32)
@@ -277,19 +293,32 @@ class CameraRenderer:
     # --- capsules ------------------------------------------------------------------------------
 
     def _bbox(self, a: np.ndarray, b: np.ndarray, r: float) -> tuple[int, int, int, int] | None:
-        """Pixel bounding box (u0, u1, v0, v1) of a capsule's projection, or None if unseen."""
+        """Pixel bounding box (u0, u1, v0, v1) of a capsule's projection, or None if unseen.
+
+        A capsule is the convex hull of its end spheres, so its projection's extreme slopes
+        ``x/z`` and ``y/z`` are those of the spheres: for a sphere at distance ``d`` from the
+        optical centre in the xz-plane (or yz-plane), the tangent planes through the y-axis (or
+        x-axis) have slopes ``tan(atan2(c_x, c_z) ± asin(r / d))`` — exact, not a box estimate.
+        """
         k = self.intrinsics
+        # Outside the view frustum when both end spheres lie beyond one of its side planes
+        # (the capsule, their convex hull, lies beyond it too).
+        for normal in self._frustum:
+            if float(a @ normal) < -r and float(b @ normal) < -r:
+                return None
         lo_x, hi_x, lo_y, hi_y = np.inf, -np.inf, np.inf, -np.inf
         for c in (a, b):
-            zn, zf = c[2] - r, c[2] + r
-            if zf <= _NEAR_M:
+            cz = float(c[2])
+            if cz + r <= _NEAR_M:
                 continue
-            if zn <= _NEAR_M:
+            if cz - r <= _NEAR_M:
                 return 0, k.width, 0, k.height
-            for lo_hi, comp in ((0, c[0]), (1, c[1])):
-                lo = (comp - r) / (zf if comp - r >= 0 else zn)
-                hi = (comp + r) / (zn if comp + r >= 0 else zf)
-                if lo_hi == 0:
+            for axis in (0, 1):
+                comp = float(c[axis])
+                theta = np.arctan2(comp, cz)
+                alpha = np.arcsin(min(r / np.hypot(comp, cz), 1.0))
+                lo, hi = np.tan(theta - alpha), np.tan(theta + alpha)
+                if axis == 0:
                     lo_x, hi_x = min(lo_x, lo), max(hi_x, hi)
                 else:
                     lo_y, hi_y = min(lo_y, lo), max(hi_y, hi)
@@ -349,9 +378,10 @@ class CameraRenderer:
             np.copyto(shade[v0:v1, u0:u1], val, where=nearer)
 
     @staticmethod
-    def _paint(caps: Capsules, cap_idx: np.ndarray, shade: np.ndarray, color: np.ndarray) -> None:
-        """Colour = albedo × shade on the pixels the capsules won."""
-        lut = np.vstack([np.zeros((1, 3)), caps.albedo]).astype(np.float32)
+    def _paint(caps: Capsules, cap_idx: np.ndarray, shade: np.ndarray, color: np.ndarray, *,
+               tint: np.ndarray) -> None:
+        """Colour = albedo × light tint × shade on the pixels the capsules won."""
+        lut = (np.vstack([np.zeros((1, 3)), caps.albedo]) * tint).astype(np.float32)
         rgb = np.take(lut, cap_idx.astype(np.intp) + 1, axis=0)
         rgb *= shade[..., None]
         np.copyto(color, rgb, where=(cap_idx >= 0)[..., None])
@@ -385,18 +415,13 @@ class CameraRenderer:
         label[body] = (BODY_LABEL_BASE + caps.label[cap_idx[body]]).astype(np.uint8)
         if not color:
             return RenderBuffers(depth_m=depth, label=label, color=None)
-        sc = self.scene
-        fw = sc.floor_texture.shape[1]
-        ww = sc.wall_texture.shape[1]
-        f_off = np.float32((travel_m / sc.floor_texel_m) % fw)
-        floor = cv2.remap(sc.floor_texture, self._floor_map_x + f_off, self._floor_map_y,
-                          cv2.INTER_NEAREST, borderMode=cv2.BORDER_WRAP)
-        w_off = np.float32(travel_m % (ww * sc.wall_texel_m))
-        wall = cv2.remap(sc.wall_texture, self._wall_map_x + self._wall_scroll * w_off,
-                         self._wall_map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_WRAP)
-        img = self._static_color + floor * self._floor_shade + wall * self._wall_shade
-        self._paint(caps, cap_idx, shade, img)
-        img *= self._tint
+        map_u = self._map_u + self._rate_u * np.float32(travel_m)
+        texture = cv2.remap(self._atlas, map_u, self._map_v, cv2.INTER_NEAREST,
+                            borderMode=cv2.BORDER_WRAP)
+        texture *= self._texture_shade
+        texture += self._static_color
+        self._paint(caps, cap_idx, shade, texture, tint=self._tint)
+        img = texture
         return RenderBuffers(depth_m=depth, label=label, color=img)
 
 

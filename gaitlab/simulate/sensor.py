@@ -136,45 +136,41 @@ def depth_image(
     z = np.asarray(depth_m, dtype=np.float32)
     h, w = z.shape
     scale = w / 640.0
-    valid = np.isfinite(z) & (z > 0)
     fb = np.float32(fx_px * model.baseline_m)
-    disparity = np.where(valid, fb / np.where(valid, z, 1), 0).astype(np.float32)
+    with np.errstate(divide="ignore"):
+        disparity = fb / z  # 0 where nothing was hit (z = inf)
     noisy = disparity + np.float32(model.disparity_noise_px * scale) * rng.standard_normal(
         (h, w), dtype=np.float32
     )
     step = np.float32(model.subpixel * scale)
-    quantised = np.round(noisy / step) * step
-    with np.errstate(divide="ignore"):
-        z_out = np.where(quantised > 0, fb / quantised, 0)
-    ok = valid & (z >= model.min_range_m) & (z <= model.max_range_m)
+    quantised = np.round(noisy * (1 / step)) * step
+    ok = (z >= model.min_range_m) & (z <= model.max_range_m) & (quantised > 0)
     if model.shadows:
         ok &= ~_shadow_mask(disparity)
-    # Edge dropout: depth steps between 4-neighbours.
-    zf = np.where(valid, z, np.float32(1e3))
-    edge = np.zeros((h, w), dtype=bool)
-    jump_x = np.abs(np.diff(zf, axis=1)) > model.edge_jump_m
-    jump_y = np.abs(np.diff(zf, axis=0)) > model.edge_jump_m
-    edge[:, 1:] |= jump_x
-    edge[:, :-1] |= jump_x
-    edge[1:] |= jump_y
-    edge[:-1] |= jump_y
+    # Edge dropout: a depth step to a neighbour (3×3 max minus min) beyond edge_jump_m.
+    zf = np.minimum(z, np.float32(1e3))
+    kernel = np.ones((3, 3), np.uint8)
+    edge = (cv2.dilate(zf, kernel) - cv2.erode(zf, kernel)) > model.edge_jump_m
     ey, ex = np.nonzero(edge)
     drop = rng.random(ey.size) < model.edge_dropout
     ok[ey[drop], ex[drop]] = False
     # Holes and dead pixels.
-    holes = np.zeros((h, w), dtype=np.uint8)
-    for _ in range(int(rng.poisson(model.patches_per_frame))):
-        centre = (int(rng.integers(0, w)), int(rng.integers(0, h)))
-        axes = tuple(
-            max(1, int(rng.exponential(model.patch_radius_px * scale))) for _ in range(2)
-        )
-        cv2.ellipse(holes, centre, axes, float(rng.uniform(0, 180)), 0, 360, 1, -1)
-    ok &= holes == 0
+    n_holes = int(rng.poisson(model.patches_per_frame))
+    if n_holes:
+        holes = np.zeros((h, w), dtype=np.uint8)
+        for _ in range(n_holes):
+            centre = (int(rng.integers(0, w)), int(rng.integers(0, h)))
+            axes = tuple(
+                max(1, int(rng.exponential(model.patch_radius_px * scale))) for _ in range(2)
+            )
+            cv2.ellipse(holes, centre, axes, float(rng.uniform(0, 180)), 0, 360, 1, -1)
+        ok &= holes == 0
     n_dead = int(rng.binomial(h * w, model.dead_pixel_rate))
-    dead = rng.integers(0, h * w, n_dead)
-    ok.reshape(-1)[dead] = False
-    mm = np.where(ok, np.round(z_out * 1000.0), 0)
-    return np.clip(mm, 0, 65535).astype(np.uint16)
+    ok.reshape(-1)[rng.integers(0, h * w, n_dead)] = False
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mm = np.round(np.float32(fb * 1000.0) / quantised)
+    # Range-limited depth fits uint16 (≤ 10 m = 10 000 mm).
+    return np.where(ok, mm, 0).astype(np.uint16)
 
 
 def color_image(
