@@ -332,6 +332,19 @@ def test_profile_overrides_topics(tmp_path: Path) -> None:
         (fs,) = list(iter_frame_sets(reader))
         # The profile swapped them: the posture stream now carries the "gait" images.
         np.testing.assert_array_equal(fs.posture_depth, f["gait_depth"])
+    as_json = tmp_path / "profile.json"
+    as_json.write_text(
+        json.dumps(
+            {
+                "gait_camera": {"depth": "/one/depth/image_raw", "color": "/one/color/image_raw"},
+                "posture_camera": {"depth": "/two/depth/image_raw"},
+            }
+        )
+    )
+    with SessionReader(path, profile=as_json) as reader:
+        assert reader.topics.gait.depth == "/one/depth/image_raw"
+        assert reader.topics.posture.depth == "/two/depth/image_raw"
+        assert reader.topics.posture.color == "/two/color/image_raw"  # discovered
     # Without a profile the two namespaces are told apart by their mounting heights.
     with SessionReader(path) as reader:
         assert reader.topics.posture.depth == "/one/depth/image_raw"
@@ -364,3 +377,22 @@ def test_calibration_file_overrides_bag(tmp_path: Path) -> None:
         assert reader.calibration_source == str(cal)
         assert_rig_equal(reader.rig, other)
         assert reader.frame_ids["gait_camera"] == "gait_camera_optical_frame"
+
+
+def test_ros2_bag_without_embedded_definitions(tmp_path: Path) -> None:
+    """Older rosbag2 recordings carry no message definitions: the Humble type store is used."""
+    import sqlite3
+
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    path = tmp_path / "old"
+    write_session(path, fmt="sqlite3", n=3)
+    with sqlite3.connect(path / "old.db3") as db:
+        db.execute("DELETE FROM message_definitions")
+    with pytest.raises(AnyReaderError, match="no type definitions"), AnyReader([path]):
+        pass
+    with SessionReader(path) as reader:
+        got = list(iter_frame_sets(reader))
+        assert_rig_equal(reader.rig, small_rig())
+    assert len(got) == 3
+    np.testing.assert_array_equal(got[1].gait_depth, frames(1)["gait_depth"])

@@ -342,9 +342,18 @@ class SessionReader:
         for t in image_topics + info_topics:
             by_ns.setdefault(_namespace(t), []).append(t)
         image_ns = [ns for ns in by_ns if any(t in image_topics for t in by_ns[ns])]
-        assigned: dict[str, str] = {}
+        # Namespaces of topics given by the user belong to that camera; the camera's other
+        # streams are then looked for there, never in the other camera's namespace.
+        assigned: dict[str, str] = {
+            _namespace(topic): cam
+            for cam, fields in override.items()
+            for topic in fields.values()
+            if topic
+        }
         unknown: list[str] = []
         for ns in image_ns:
+            if ns in assigned:
+                continue
             which = _camera_of_name(ns)
             if which is None or which in assigned.values():
                 unknown.append(ns)
@@ -453,6 +462,9 @@ class SessionReader:
         info_topics: list[str],
     ) -> None:
         free = [c for c in CAMERAS if c not in assigned.values()]
+        if not free:
+            log.info("%s: image topics under %s are not used", self.name, ", ".join(unknown))
+            return
         if len(unknown) == 1 and len(free) == 2 and not assigned:
             raise BagError(
                 f"cannot tell which camera the topics under {unknown[0]} in {self.name} belong "
