@@ -249,7 +249,7 @@ def test_knee_and_hip_patterns_are_normal_shapes():
     for h, h2 in itertools.pairwise(hs):
         pct = np.linspace(0.0, 1.0, 101)
         k = np.interp(h + pct * (h2 - h), m.time_s, kn)
-        assert 3.0 < k[0] < 8.0  # ≈ 5° at heel strike
+        assert 3.0 < k[0] < 10.0  # ≈ 5–8° at heel strike
         assert 10.0 < k[5:20].max() < 30.0  # loading-response flexion
         assert 40.0 < k[65:85].max() < 70.0  # swing peak, early swing
         assert int(np.argmax(k)) in range(66, 85)

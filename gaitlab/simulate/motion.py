@@ -25,8 +25,9 @@ How the motion is built
 3. **Pelvis.** It stays ``walker_distance_m`` (drifting slowly) behind the posture camera,
    sways towards the stance leg once per stride, bobs twice per stride (highest in mid single
    support), rotates (the swing side forward) and tilts (the swing side lower). Its height is
-   the bob template, lowered wherever a stance leg could not otherwise reach its planted heel
-   with the knee flexed at least 5° (an erosion + Gaussian smoothing keeps it smooth).
+   a shape-preserving curve through knots — low at each heel strike, high in mid single
+   support — each kept just below the height at which a stance leg would straighten past 5° of
+   knee flexion; that bound is then enforced everywhere (erosion + Gaussian keep it smooth).
 4. **Legs.** The leg chain is hip→knee→heel (the skeleton has no ankle: the heel keypoint is
    the distal joint of the shank, see :mod:`gaitlab.simulate.anthropometry`). In stance the
    knee follows from inverse kinematics onto the planted heel; in swing the hip→heel vector is
@@ -34,10 +35,14 @@ How the motion is built
    lateral offset, matching the stance velocities at both ends) while the knee flexion follows a
    normal swing shape — a smooth blend of its end values plus a bump that peaks at 30 % of swing
    at ``45° + 20°·(speed − 0.3)``, lower at slow speed, as reported for slow walking (Lelas et al.
-   2003, Gait Posture 17:106). The foot is lifted where needed to keep the toe and heel clear of
-   the floor (minimum clearance 2 cm·H/1.75 at mid swing). Sagittal hip, knee and foot angles
-   hence follow the normal shapes: knee ≈ 5° at heel strike, a loading-response flexion, ≈ 40°
-   at toe off, peak in early swing; thigh from ≈ +20° to −15°.
+   2003, Gait Posture 17:106). Where that path would not clear the floor (2 cm·H/1.75 at
+   mid swing for toe and heel), each swing is lifted by the smallest multiple of a smooth
+   profile (zero at toe off and, with zero velocity, at heel strike) that clears it; the lift
+   adds swing knee flexion, so the measured peak is ≈ 55° / 59° / 64° at 0.3 / 0.5 / 0.7 m/s.
+   Sagittal hip, knee and foot angles hence follow the normal shapes: knee ≈ 6° at heel strike
+   from 0.5 m/s up (≈ 14° at 0.3 m/s, where short steps leave the knee flexed), a
+   loading-response flexion of ≈ 20°, ≈ 35–40° at toe off, peak in early swing; thigh angle
+   from ≈ +22° to −3° (ROM 22–30° from 0.3 to 0.7 m/s).
 5. **Trunk and arms.** The pelvis→neck line leans forward by 10–16° (drawn per subject; walker
    users lean on the handles) plus ``forward_lean``, and sideways by ``lateral_lean``, with
    ±1° oscillations; the shoulders counter-rotate a little. The wrists stay on the handles
@@ -71,7 +76,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import CubicSpline, PchipInterpolator
 from scipy.ndimage import gaussian_filter1d, minimum_filter1d
 
 from gaitlab.errors import InputError
@@ -352,6 +357,15 @@ def _two_link(
     return mid, end
 
 
+def _lift_profile(s: np.ndarray) -> np.ndarray:
+    """Shape of the foot's clearance and lift over swing: 0 at both ends, flat at heel strike.
+
+    ``sin(πs)·(1 − s)``, scaled to a peak of 1 (at s ≈ 0.35): rises from toe off at a finite
+    rate and lands at heel strike with zero vertical lift velocity.
+    """
+    return np.sin(np.pi * s) * (1.0 - s) / 0.57923
+
+
 def _leg_reach(theta_rad: np.ndarray | float, l1: float, l2: float) -> np.ndarray:
     """Hip→heel distance at a knee flexion angle."""
     return np.sqrt(l1 * l1 + l2 * l2 + 2 * l1 * l2 * np.cos(theta_rad))
@@ -522,6 +536,7 @@ class _ParametricGait:
 
         # knots of the periodic pelvis and trunk patterns
         mid_ss = 0.5 * (to[:-1] + hs[2 : n + 1])  # mid single support of side j+1
+        self._mid_single_support = mid_ss
         mid_ds = 0.5 * (hs[1:n] + to[:-1])  # mid double support after heel strike j+1
         ss_sign = np.where(self.hs_side[1:] == "left", 1.0, -1.0)
         kt = np.concatenate([mid_ss, mid_ds])
@@ -622,16 +637,60 @@ class _ParametricGait:
     # -- pelvis height ---------------------------------------------------------------------
 
     def _pelvis_height_grid(self, rate_hz: float) -> None:
-        """Pelvis height on a grid over the whole schedule (see the module notes, 3)."""
+        """Pelvis height on a grid over the whole schedule (see the module notes, 3).
+
+        A shape-preserving (PCHIP) curve through knots: low at each heel strike, high in mid
+        single support, and at each heel off, every knot 0.3 mm below the height at which a stance
+        leg would straighten past 5° of knee flexion. The exact bound is then enforced on the
+        grid (smoothly: erosion, then a Gaussian), where the curve between knots exceeds it.
+        """
         b = self.body
         t0, t1 = self.t_valid
         t0 = max(t0, float(self.hs_t[2]))
-        n = math.ceil((t1 - t0) * rate_hz) + 1
-        t = np.linspace(t0, t1, n)
-        pf = self.pelvis_frame(t)
         l1, l2 = b.thigh_m, b.shank_m
         top = b.heel_height_m + float(_leg_reach(math.radians(self.crouch_deg), l1, l2))
-        z = top - self.bob_m * (1.0 - pf["vert"])
+        low = top - 2.0 * self.bob_m
+        # knots: heel strikes (low), heel offs and mid single supports (high)
+        hs = self.hs_t
+        stance_dur = self.to_t - hs
+        heel_off = hs + self.u_heel_off * stance_dur
+        mid_ss = self._mid_single_support
+        times = np.concatenate([hs, heel_off, mid_ss])
+        base = np.concatenate(
+            [
+                np.full(len(hs), low),
+                np.full(len(heel_off), top - 0.7 * self.bob_m),
+                np.full(len(mid_ss), top),
+            ]
+        )
+        keep = (times > t0 + 1e-6) & (times < t1 - 1e-6)
+        times, base = times[keep], base[keep]
+        order = np.argsort(times)
+        times, base = times[order], base[order]
+        base = np.minimum(base, self._bound_all(times) - 0.0003)
+        uniq = np.concatenate([[True], np.diff(times) > 1e-4])
+        times, base = times[uniq], base[uniq]
+        n = math.ceil((t1 - t0) * rate_hz) + 1
+        t = np.linspace(t0, t1, n)
+        z = PchipInterpolator(times, base, extrapolate=True)(t)
+        z = np.minimum(z, self._bound_all(t))
+        for side in SIDES:
+            # the bound is lowest at the heel strike itself, between two grid points
+            strikes = self.side_index[side]
+            strikes = strikes[(self.hs_t[strikes] >= t0) & (self.hs_t[strikes] <= t1)]
+            at_strike = self._height_bound(strikes, self.hs_t[strikes], side)
+            i = np.clip(np.searchsorted(t, self.hs_t[strikes]), 1, n - 1)
+            z[i] = np.minimum(z[i], at_strike)
+            z[i - 1] = np.minimum(z[i - 1], at_strike)
+        half = max(1, round(0.05 * rate_hz))
+        z = minimum_filter1d(z, 2 * half + 1, mode="nearest")
+        z = gaussian_filter1d(z, half / 3.5, mode="nearest", truncate=3.5)
+        self._z_grid_t = t
+        self._z_grid = z
+
+    def _bound_all(self, t: np.ndarray) -> np.ndarray:
+        """Lowest :meth:`_height_bound` of the legs in stance at each time (inf if none)."""
+        out = np.full(len(t), np.inf)
         for side in SIDES:
             j = self.cycle_of(side, t)
             stance = t < self.to_t[j]
@@ -641,20 +700,10 @@ class _ParametricGait:
                     self._height_bound(js[i : i + _CHUNK], ts[i : i + _CHUNK], side)
                     for i in range(0, len(ts), _CHUNK)
                 ]
+                or [np.empty(0)]
             )
-            z[stance] = np.minimum(z[stance], bound)
-            # the bound is lowest at the heel strike itself, between two grid points
-            strikes = self.side_index[side]
-            strikes = strikes[(self.hs_t[strikes] >= t0) & (self.hs_t[strikes] <= t1)]
-            at_strike = self._height_bound(strikes, self.hs_t[strikes], side)
-            i = np.clip(np.searchsorted(t, self.hs_t[strikes]), 1, n - 1)
-            z[i] = np.minimum(z[i], at_strike)
-            z[i - 1] = np.minimum(z[i - 1], at_strike)
-        half = max(1, round(0.07 * rate_hz))
-        z = minimum_filter1d(z, 2 * half + 1, mode="nearest")
-        z = gaussian_filter1d(z, half / 3.5, mode="nearest", truncate=3.5)
-        self._z_grid_t = t
-        self._z_grid = z
+            out[stance] = np.minimum(out[stance], bound)
+        return out
 
     def _height_bound(self, j: np.ndarray, t: np.ndarray, side: str) -> np.ndarray:
         """Highest pelvis at which the stance leg of heel strike ``j`` keeps its knee flexed."""
@@ -708,9 +757,31 @@ class _ParametricGait:
         # position of cycle j in the swing tables
         self._swing_row = np.full(n, -1)
         self._swing_row[valid] = np.arange(len(valid))
+        # per swing, the smallest smooth lift (× the lift profile) that clears the floor
+        self._swing_lift = np.zeros(len(valid))
+        grid = np.linspace(0.0, 1.0, 42)[1:-1]
+        lo, hi = self._z_grid_t[0], self._z_grid_t[-1]
+        for side in SIDES:
+            rows = np.flatnonzero(self.hs_side[valid] == side)
+            j = np.repeat(valid[rows], len(grid))
+            ss = np.tile(grid, len(rows))
+            t0 = self.to_t[j]
+            tt = np.clip(t0 + ss * (self.hs_t[self.next_hs[j]] - t0), lo, hi)
+            _, hips = self.hips(tt, self.pelvis_frame(tt))
+            heel, toe, _ = self.swing_foot(j, tt, hips[side], side, lifted=False)
+            ratio = (self._deficit(heel, toe, ss).max(axis=0) / _lift_profile(ss)).reshape(
+                len(rows), len(grid)
+            )
+            self._swing_lift[rows] = 1.02 * np.maximum(ratio.max(axis=1), 0.0)
+
+    def _deficit(self, heel: np.ndarray, toe: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """How far toe and heel are below their clearance, shape (2, m), m (negative: clear)."""
+        b = self.body
+        clear = self.clearance_m * _lift_profile(s)
+        return np.stack([b.toe_height_m + clear - toe[:, 2], b.heel_height_m + clear - heel[:, 2]])
 
     def swing_foot(
-        self, j: np.ndarray, t: np.ndarray, hip: np.ndarray, side: str
+        self, j: np.ndarray, t: np.ndarray, hip: np.ndarray, side: str, *, lifted: bool = True
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Swinging foot after toe off ``j``: heel, toe (walker frame) and yaw at times ``t``."""
         b = self.body
@@ -755,14 +826,16 @@ class _ParametricGait:
             np.cos(p0 + pitch)[:, None] * fw
             + np.array([0.0, 0.0, 1.0]) * np.sin(p0 + pitch)[:, None]
         )
-        clear = self.clearance_m * np.sin(np.pi * s)
-        lift = np.maximum.reduce(
-            [
-                np.zeros_like(s),
-                b.toe_height_m + clear - toe[:, 2],
-                b.heel_height_m + clear - heel[:, 2],
-            ]
-        )
+        if lifted:
+            profile = _lift_profile(s)
+            lift = self._swing_lift[row] * profile
+            # the smooth lift covers the deficit on the grid it was sized on; a hard clamp
+            # catches what falls between that grid's points (sub-millimetre)
+            heel[:, 2] += lift
+            toe[:, 2] += lift
+            lift = np.maximum(0.0, self._deficit(heel, toe, s).max(axis=0))
+        else:
+            lift = np.zeros_like(s)
         heel[:, 2] += lift
         toe[:, 2] += lift
         return heel, toe, yaw
