@@ -6,6 +6,7 @@ import logging
 from pathlib import Path
 from typing import Annotated, Any
 
+import numpy as np
 import typer
 
 from gaitlab.cli._app import app
@@ -105,12 +106,14 @@ def _summary(truth: Any, elapsed_s: float | None = None) -> list[str]:
         f"gait events    {len(events)} ({int((events['kind'] == 'heel_strike').sum())} heel "
         f"strikes), {len(cycles)} true cycles",
     ]
-    cad = [c for c in cycles.columns if c.startswith("cadence")]
-    stride = [c for c in cycles.columns if c.startswith("stride_time")]
-    if cad and len(cycles):
-        lines.append(f"true cadence   {cycles[cad[0]].mean():.1f} steps/min")
-    elif stride and len(cycles):
-        lines.append(f"true cadence   {120.0 / cycles[stride[0]].mean():.1f} steps/min")
+    if len(cycles) and "cadence_steps_per_min" in cycles:
+        lines.append(f"true cadence   {cycles['cadence_steps_per_min'].mean():.1f} steps/min")
+    else:
+        hs = np.sort(events.loc[events["kind"] == "heel_strike", "time_s"].to_numpy())
+        if len(hs) >= 2:
+            lines.append(f"true cadence   {60.0 * (len(hs) - 1) / (hs[-1] - hs[0]):.1f} steps/min")
+        else:
+            lines.append("true cadence   n/a (fewer than two heel strikes)")
     if elapsed_s is not None:
         lines.append(f"time           {elapsed_s:.1f} s")
     return lines

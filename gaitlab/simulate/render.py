@@ -416,8 +416,8 @@ class CameraRenderer:
         if not color:
             return RenderBuffers(depth_m=depth, label=label, color=None)
         map_u = self._map_u + self._rate_u * np.float32(travel_m)
-        texture = cv2.remap(self._atlas, map_u, self._map_v, cv2.INTER_NEAREST,
-                            borderMode=cv2.BORDER_WRAP)
+        texture: np.ndarray = cv2.remap(self._atlas, map_u, self._map_v, cv2.INTER_NEAREST,
+                                        borderMode=cv2.BORDER_WRAP).astype(np.float32, copy=False)
         texture *= self._texture_shade
         texture += self._static_color
         self._paint(caps, cap_idx, shade, texture, tint=self._tint)
