@@ -211,7 +211,9 @@ class RawBag:
         )
         self.write(topic, msg, stamp)
 
-    def tf(self, stamp: int, edges: list[tuple[str, str, np.ndarray]]) -> None:
+    def tf(
+        self, stamp: int, edges: list[tuple[str, str, np.ndarray]], topic: str = "/tf_static"
+    ) -> None:
         t = self.t
         transforms = []
         for parent, child, m in edges:
@@ -226,14 +228,14 @@ class RawBag:
                     ),
                 )
             )
-        self.write("/tf_static", t["tf2_msgs/msg/TFMessage"](transforms=transforms), stamp)
+        self.write(topic, t["tf2_msgs/msg/TFMessage"](transforms=transforms), stamp)
 
     def close(self) -> None:
         self.writer.close()
 
 
 def test_foreign_layout_by_height_and_chain(tmp_path: Path) -> None:
-    """Ambiguous names (/cam_a, /cam_b), bgr8/mono8 colour, 32FC1 depth, a base_link chain."""
+    """Ambiguous names (/cam_a, /cam_b), bgr8/mono8 colour, 32FC1 depth, base_link chains."""
     rig = small_rig()
     path = tmp_path / "foreign.bag"
     bag = RawBag(path)
@@ -241,14 +243,10 @@ def test_foreign_layout_by_height_and_chain(tmp_path: Path) -> None:
     mount = np.eye(4)
     mount[:3, 3] = (0.1, 0.0, 0.5)
     mount_to_a = np.linalg.inv(mount) @ rig.posture.walker_from_camera
-    bag.tf(
-        STAMP0,
-        [
-            ("base_link", "mount_a", mount),
-            ("mount_a", "cam_a_optical", mount_to_a),
-            ("base_link", "cam_b_optical", rig.gait.walker_from_camera),
-        ],
-    )
+    bag.tf(STAMP0, [("base_link", "mount_a", mount), ("mount_a", "cam_a_optical", mount_to_a)])
+    # The gait camera's mount only on /tf (as some drivers do), with a later, wrong value.
+    bag.tf(STAMP0, [("base_link", "cam_b_optical", rig.gait.walker_from_camera)], topic="/tf")
+    bag.tf(STAMP0 + 10 * PERIOD, [("base_link", "cam_b_optical", np.eye(4))], topic="/tf")
     for i in range(5):
         f = frames(i)
         s = STAMP0 + i * PERIOD
@@ -396,3 +394,56 @@ def test_ros2_bag_without_embedded_definitions(tmp_path: Path) -> None:
         assert_rig_equal(reader.rig, small_rig())
     assert len(got) == 3
     np.testing.assert_array_equal(got[1].gait_depth, frames(1)["gait_depth"])
+
+
+class _Msg:
+    def __init__(self, **kw: Any) -> None:
+        self.__dict__.update(kw)
+
+
+def test_decode_edge_cases() -> None:
+    from gaitlab.io import images
+
+    rng = np.random.default_rng(7)
+    depth = rng.integers(0, 60000, (6, 5)).astype(np.uint16)
+    # Big-endian 16UC1 with row padding (step > width × 2).
+    padded = np.zeros((6, 12), np.uint8)
+    padded[:, :10] = depth.astype(">u2").view(np.uint8).reshape(6, 10)
+    msg = _Msg(
+        encoding="16UC1", height=6, width=5, step=12, is_bigendian=1, data=padded.reshape(-1)
+    )
+    np.testing.assert_array_equal(images.decode_image_depth(msg), depth)
+    # 32FC1 metres: NaN, inf, negative → 0; values rounded to mm.
+    m = np.array([[1.2344, np.nan], [np.inf, -1.0]], np.float32)
+    msg = _Msg(
+        encoding="32FC1",
+        height=2,
+        width=2,
+        step=8,
+        is_bigendian=0,
+        data=m.view(np.uint8).reshape(-1),
+    )
+    np.testing.assert_array_equal(images.decode_image_depth(msg), [[1234, 0], [0, 0]])
+    # compressedDepth of a 32FC1 image: quantised inverse depth, depth = a / (q − b).
+    a, b = 101.0 * 100.0, -100.0 + 1.0  # image_transport's depth_max 10 m, quantisation 100
+    d = np.array([[0.5, 1.0], [2.0, 0.0]], np.float32)
+    with np.errstate(divide="ignore"):
+        q = np.where(d > 0, np.round(a / d + b), 0).astype(np.uint16)
+    _, png = cv2.imencode(".png", q)
+    header = np.frombuffer(
+        np.array([0], "<i4").tobytes() + np.array([a, b], "<f4").tobytes(), np.uint8
+    )
+    msg = _Msg(format="32FC1; compressedDepth", data=np.concatenate([header, png.reshape(-1)]))
+    got = images.decode_compressed_depth(msg)
+    np.testing.assert_allclose(got, [[500, 1000], [2000, 0]], atol=1)
+    # Truncated data and an undecodable payload name where they came from.
+    msg = _Msg(
+        encoding="rgb8", height=4, width=4, step=12, is_bigendian=0, data=np.zeros(10, np.uint8)
+    )
+    with pytest.raises(BagError, match=r"/x in s\.bag: image data of 10 bytes is too short"):
+        images.decode_image_color(msg, where="/x in s.bag")
+    msg = _Msg(format="jpeg", data=np.arange(50, dtype=np.uint8))
+    with pytest.raises(BagError, match="jpeg payload of 50 bytes cannot be decoded"):
+        images.decode_compressed_color(msg, where="/c in s.bag")
+    with pytest.raises(BagError, match="unknown compressed colour format 'theora'"):
+        images.decode_compressed_color(_Msg(format="theora", data=np.zeros(4, np.uint8)))

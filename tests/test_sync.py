@@ -210,3 +210,28 @@ def test_out_of_order_frames_in_a_bag(tmp_path: Path) -> None:
     assert sum(s.reordered for s in st.values()) > 0
     assert stream.stats.dropped == 1
     assert stream.stats.to_dict()["frame_sets"] == n
+
+
+def test_tolerance_option_on_a_bag(tmp_path: Path) -> None:
+    """Gait stamps 20 ms after posture: nearest is the previous gait frame, 13.3 ms before."""
+    rig = small_rig()
+    path = tmp_path / "offset.bag"
+    with SessionBagWriter(path, rig=rig) as bag:
+        for i in range(6):
+            f = frames(i)
+            for cam, offset in (("posture", 0), ("gait", 20_000_000)):
+                for kind in ("color", "depth"):
+                    stamp = STAMP0 + i * P + offset
+                    bag.write_image(f"{cam}_camera", kind, stamp, f[f"{cam}_{kind}"])
+    with SessionReader(path) as reader:
+        default = iter_frame_sets(reader)
+        got = list(default)
+        assert default.stats.tolerance_ns == P // 2
+        assert [fs.time_ns for fs in got] == [STAMP0 + i * P for i in range(1, 6)]
+        assert got[0].stamps["gait_depth"] == STAMP0 + 20_000_000
+        np.testing.assert_array_equal(got[0].gait_depth, frames(0)["gait_depth"])
+        narrow = iter_frame_sets(reader, tolerance_s=0.010, decode=False)
+        assert list(narrow) == []
+        assert narrow.stats.streams["posture_depth"].unmatched == 6
+        with pytest.raises(InputError, match="sync tolerance must be positive"):
+            iter_frame_sets(reader, tolerance_s=0)

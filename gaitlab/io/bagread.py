@@ -58,6 +58,9 @@ log = logging.getLogger(__name__)
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 INFO_TYPE = "sensor_msgs/msg/CameraInfo"
 TF_TYPE = "tf2_msgs/msg/TFMessage"
+TF_TOPIC = "/tf"
+TF_SCAN_MESSAGES = 300
+"""Messages of ``/tf`` read for camera mounts missing from ``/tf_static``."""
 
 STREAMS: tuple[str, ...] = ("posture_color", "posture_depth", "gait_color", "gait_depth")
 """Stream keys, in FrameSet order: ``{posture|gait}_{color|depth}``."""
@@ -511,31 +514,52 @@ class SessionReader:
         return None if msg is None else str(msg.header.frame_id).lstrip("/")
 
     def _tf_edges(self) -> dict[tuple[str, str], np.ndarray]:
+        """Transforms parent → child from ``/tf_static``, completed from the start of ``/tf``.
+
+        Some drivers publish the camera mounts on ``/tf`` instead: edges missing from the static
+        topic are taken from the first :data:`TF_SCAN_MESSAGES` messages of ``/tf`` (the first
+        value of each, the mount being rigid).
+        """
         if self._tf is not None:
             return self._tf
         edges: dict[tuple[str, str], np.ndarray] = {}
-        tf_conns = [c for c in self.reader.connections if c.topic == self.tf_topic]
-        try:
-            for c, _, raw in self.reader.messages(connections=tf_conns):
-                msg = self.reader.deserialize(raw, c.msgtype)
-                for t in getattr(msg, "transforms", []):
-                    parent = str(t.header.frame_id).lstrip("/")
-                    child = str(t.child_frame_id).lstrip("/")
-                    q, v = t.transform.rotation, t.transform.translation
-                    m = np.eye(4)
-                    quat = np.array([q.x, q.y, q.z, q.w], dtype=np.float64)
-                    if not np.isfinite(quat).all() or np.linalg.norm(quat) < 1e-9:
-                        raise BagError(
-                            f"{self.name}: {self.tf_topic} transform {parent} → {child} has an "
-                            "invalid rotation quaternion"
-                        )
-                    m[:3, :3] = Rotation.from_quat(quat / np.linalg.norm(quat)).as_matrix()
-                    m[:3, 3] = (v.x, v.y, v.z)
-                    edges[(parent, child)] = m
-        except (AnyReaderError, AssertionError, ValueError) as err:
-            raise BagError(f"{self.name}: cannot read {self.tf_topic}: {err}") from err
+        sources: list[tuple[str, int | None]] = [(self.tf_topic, None)]
+        if self.tf_topic != TF_TOPIC:
+            sources.append((TF_TOPIC, TF_SCAN_MESSAGES))
+        for topic, limit in sources:
+            conns = [
+                c for c in self.reader.connections if c.topic == topic and c.msgtype == TF_TYPE
+            ]
+            if not conns:
+                continue
+            try:
+                for n, (c, _, raw) in enumerate(self.reader.messages(connections=conns)):
+                    if limit is not None and n >= limit:
+                        break
+                    msg = self.reader.deserialize(raw, c.msgtype)
+                    for t in getattr(msg, "transforms", []):
+                        parent = str(t.header.frame_id).lstrip("/")
+                        child = str(t.child_frame_id).lstrip("/")
+                        if (parent, child) in edges:
+                            continue
+                        edges[(parent, child)] = self._transform(t, topic, parent, child)
+            except (AnyReaderError, AssertionError, ValueError) as err:
+                raise BagError(f"{self.name}: cannot read {topic}: {err}") from err
         self._tf = edges
         return edges
+
+    def _transform(self, t: Any, topic: str, parent: str, child: str) -> np.ndarray:
+        q, v = t.transform.rotation, t.transform.translation
+        quat = np.array([q.x, q.y, q.z, q.w], dtype=np.float64)
+        if not np.isfinite(quat).all() or np.linalg.norm(quat) < 1e-9:
+            raise BagError(
+                f"{self.name}: {topic} transform {parent} → {child} has an invalid rotation "
+                "quaternion"
+            )
+        m = np.eye(4)
+        m[:3, :3] = Rotation.from_quat(quat / np.linalg.norm(quat)).as_matrix()
+        m[:3, 3] = (v.x, v.y, v.z)
+        return m
 
     def _pick_base(self, tf: dict[tuple[str, str], np.ndarray]) -> str | None:
         frames = {f for edge in tf for f in edge}
