@@ -51,10 +51,17 @@ class Change:
             "current": fmt(self.current.mean * p.scale, p.decimals),
             "difference": fmt(self.difference * p.scale, p.decimals, signed=True),
             "threshold": fmt(self.threshold * p.scale, p.decimals),
-            "effect_size": fmt(self.effect_size, 2, signed=True),
+            "effect_size": _effect_text(self.effect_size),
             "beyond": self.beyond_variability,
             "available": self.earlier.available and self.current.available,
         }
+
+
+def _effect_text(d: float) -> str:
+    # Beyond ±99 SD the number says only "the SD is tiny" (e.g. simulated data).
+    if math.isfinite(d) and abs(d) > 99:
+        return "> +99" if d > 0 else "< −99"
+    return fmt(d, 2, signed=True)
 
 
 def change(earlier: Session, current: Session, param: KeyParameter, side: str) -> Change:

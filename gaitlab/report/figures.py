@@ -259,11 +259,13 @@ def trunk_figure(
             ok = order[valid[order]]
             # Markers only for short sessions: thousands of SVG markers make the PDF slow.
             style = "o-" if ok.size <= MAX_MARKERS else "-"
-            ax.plot(mid.to_numpy()[ok], y[ok], style, ms=2.2, lw=0.6, color=colour,
-                    label=f"{label}, cycle mean")
+            if ok.size:
+                ax.plot(mid.to_numpy()[ok], y[ok], style, ms=2.2, lw=0.6, color=colour,
+                        label=f"{label}, cycle mean")
             if (~valid).any() and (~valid).sum() <= MAX_MARKERS:
                 ax.plot(mid[~valid], y[~valid], "o", ms=2.2, mfc="none", color=colour, mew=0.6,
-                        label="hollow: invalid cycle" if k == 0 else None)
+                        label=f"{label}, invalid cycle (hollow)" if k == 0 or not ok.size
+                        else None)
         ax.set_xlabel("time in session (s)")
         ax.set_ylabel("inclination (°)")
         ax.axhline(0.0, color="#444444", lw=0.4)

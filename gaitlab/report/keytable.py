@@ -109,6 +109,8 @@ def fmt(value: float | None, decimals: int, *, signed: bool = False) -> str:
     """Format a number with fixed decimals and a true minus sign; "n/a" when missing."""
     if value is None or not math.isfinite(value):
         return "n/a"
+    if round(value, decimals) == 0:
+        value = 0.0  # no "−0.0"
     text = f"{value:+.{decimals}f}" if signed else f"{value:.{decimals}f}"
     return text.replace("-", "−")
 

@@ -448,7 +448,7 @@ def convert_schwartz(doc: Any, /, *, speed_class: str, where: str = "Schwartz200
             "differ from gaitlab's keypoint angles (hip relative to the pelvis segment, ankle from "
             "a foot model), so expect offsets. An example of the format, not a reference for "
             "walker-assisted adult gait; build one from your own healthy sessions with "
-            "`gaitlab norms build`.",
+            "\"gaitlab norms build\".",
             "No spatio-temporal parameter ranges in this source.",
         ),
         curves=curves,
@@ -611,7 +611,7 @@ def build_norms(
         n_subjects=len(patients) or None,
         n_sessions=used,
         notes=(
-            "Built with `gaitlab norms build` from this lab's own healthy sessions: band = mean "
+            "Built with \"gaitlab norms build\" from this lab's own healthy sessions: band = mean "
             "± 1 SD between sessions, parameter range = mean ± 2 SD.",
         ),
         curves=curves,

@@ -95,6 +95,8 @@ SUMMARY_PARAMETERS: tuple[tuple[str, str, str, float, int], ...] = (
     ("elbow_flexion_rom_deg", "Elbow flexion ROM", "°", 1.0, 1),
 )
 """Rows of the per-side spatio-temporal detail table."""
+SIGNED_PARAMETERS = frozenset({"trunk_inclination_sagittal_deg", "trunk_inclination_frontal_deg"})
+"""Parameters that may be negative or near zero: no coefficient of variation for them."""
 
 
 @dataclass(frozen=True)
@@ -241,11 +243,17 @@ def _side_summary(session: Session) -> list[dict[str, Any]]:
         cells = []
         for side in ("left", "right"):
             s = stat(valid, column, side)
-            cv = 100 * s.sd / abs(s.mean) if s.available and s.mean != 0 and s.n > 1 else math.nan
+            # CV only for quantities on a ratio scale: an angle that crosses zero has none.
+            ratio_scale = column not in SIGNED_PARAMETERS
+            cv = (
+                100 * s.sd / abs(s.mean)
+                if ratio_scale and s.available and s.mean != 0 and s.n > 1
+                else math.nan
+            )
             cells.append({
                 "mean": fmt(s.mean * scale, dec),
                 "sd": fmt(s.sd * scale, dec),
-                "cv": fmt(cv, 1),
+                "cv": fmt(cv, 1) if ratio_scale else "—",
                 "n": s.n,
             })
         rows.append({"label": label, "unit": unit, "cells": cells})
@@ -255,9 +263,10 @@ def _side_summary(session: Session) -> list[dict[str, Any]]:
 def _detail_rows(session: Session, scrub: Any) -> tuple[list[dict[str, Any]], list[str]]:
     """Per-cycle rows as fixed-width text lines (and the two header lines).
 
-    The columns are aligned in monospace text, one table cell per row plus one for the
-    validity, rather than a cell per number: WeasyPrint lays out each table cell at a cost of
-    about half a millisecond, and a 10-minute session has ~1000 cycles × 15 numbers.
+    The columns are aligned in monospace text, in blocks of rows, rather than a table cell per
+    number: WeasyPrint lays out each table cell at a cost of about half a millisecond, and a
+    10-minute session has ~700–1000 cycles × 15 numbers (measured: 18 s with cells, 6 s with
+    a cell per row, 4.5 s as text blocks, CPU time, whole report).
     """
     cycles = session.cycles.sort_values(["start_s", "side"], kind="stable")
     cols = [c for c in DETAIL_COLUMNS if c[0] in cycles]
@@ -404,8 +413,8 @@ def build_context(
     if norms is None:
         norms_note = (
             "No normative reference was selected, so the curves have no band and the key table no "
-            "normal ranges. Pass a norms file (`--norms`): ideally one built from your lab's own "
-            "healthy walker sessions with `gaitlab norms build`."
+            "normal ranges. Pass a norms file (--norms), ideally one built from your lab's own "
+            "healthy walker sessions with \"gaitlab norms build\"."
             if not norms_requested
             else f"Norms {norms_requested} not used."
         )
