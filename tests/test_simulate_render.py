@@ -233,7 +233,7 @@ def test_depth_range_limits_shadows_and_holes():
     model = DepthSensorModel(patches_per_frame=0, dead_pixel_rate=0.0)
     z = np.full((120, 160), 2.5, dtype=np.float32)
     z[40:80, 60:100] = 0.8  # a box in front of a wall
-    z[:, :5] = 0.3  # too near
+    z[:, :5] = 0.25  # too near
     z[:, -5:] = 12.0  # too far
     z[0, 80] = np.inf  # nothing there
     mm = depth_image(z, fx_px=130.0, rng=np.random.default_rng(1), model=model)

@@ -253,3 +253,17 @@ def test_full_resolution_session_with_two_workers(tmp_path):
     assert set(timings) == {"motion", "render", "sensor", "write", "total"}
     vis = truth.keypoints_2d[[c for c in truth.keypoints_2d if c.endswith("_visible")]]
     assert vis.to_numpy().mean() > 0.1
+
+
+def test_example_runs(tmp_path):
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parents[1] / "examples" / "simulate_session.py"
+    out = subprocess.run(
+        [sys.executable, str(script), str(tmp_path), "--duration", "1", "--image-size", "96x72"],
+        capture_output=True, text=True, timeout=120, check=False,
+    )
+    assert out.returncode == 0, out.stderr
+    assert "frame sets" in out.stdout and "gait_camera" in out.stdout
+    assert (tmp_path / "session.bag").is_file() and (tmp_path / "session.truth").is_dir()

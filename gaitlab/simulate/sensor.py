@@ -47,7 +47,10 @@ class DepthSensorModel:
     disparity_noise_px : float
         Standard deviation of the disparity noise before quantisation, px.
     min_range_m, max_range_m : float
-        Working range; outside it the sensor reads 0.
+        Working range; outside it the sensor reads 0. The Astra's datasheet gives 0.6–8 m; the
+        walker's users stand so close to the posture camera (trunk 0.2–0.7 m away) that 0.6 m
+        would blank the whole trunk, so the near limit here is 0.3 m (0 for the nearest,
+        shortest subjects' chests, as dead pixels the models must cope with).
     edge_jump_m : float
         A depth step larger than this between neighbours is an edge.
     edge_dropout : float
@@ -65,7 +68,7 @@ class DepthSensorModel:
     baseline_m: float = 0.075
     subpixel: float = 1.0 / 8.0
     disparity_noise_px: float = 0.04
-    min_range_m: float = 0.4
+    min_range_m: float = 0.3
     max_range_m: float = 10.0
     edge_jump_m: float = 0.05
     edge_dropout: float = 0.5
