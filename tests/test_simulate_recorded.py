@@ -353,3 +353,29 @@ def test_c3d_clipped_when_long_enough():
         file_t = t + m.source_time_s[0]
         same = lab[(lab.side == side) & (lab.kind == kind)].time_s.to_numpy()
         assert np.min(np.abs(same - file_t)) < 1e-6
+
+
+@pytest.mark.skipif(not C3D_FILES, reason="../shared/data/c3d not available")
+def test_c3d_mapping_is_overridable():
+    path = C3D_DIR / "kineticstoolkit_walk.c3d"
+    sc = Scenario(seed=2, duration_s=4.0, motion_file=str(path))
+    base = recorded_motion(sc)
+    ankle = recorded_motion(sc, c3d_mapping={"l_heel": [["LANK"]], "r_heel": [["RANK"]]})
+    z_heel = base.keypoints_walker_m[:, K["l_heel"], 2].min()
+    z_ankle = ankle.keypoints_walker_m[:, K["l_heel"], 2].min()
+    assert z_ankle > z_heel + 0.02  # the lateral malleolus sits higher than the heel marker
+    # the labelled events do not depend on the mapping
+    assert np.allclose(base.events.time_s, ankle.events.time_s)
+    with pytest.raises(InputError, match="not a gaitlab keypoint"):
+        recorded_motion(sc, c3d_mapping={"ankle": [["LANK"]]})
+
+
+def test_bvh_mapping_through_recorded_motion(walking):
+    _, _, _, path = walking
+    sc = Scenario(seed=1, duration_s=3.0, motion_file=str(path))
+    swapped = recorded_motion(sc, bvh_mapping={"l_toe": "LeftFoot", "l_heel": "LeftToeBase"})
+    normal = recorded_motion(sc)
+    assert swapped.source == normal.source
+    lt = swapped.keypoints_walker_m[:, K["l_toe"]] - swapped.keypoints_walker_m[:, K["l_heel"]]
+    assert np.mean(lt[:, 0]) < 0  # toe now behind the heel: the mapping was used
+    assert generate_motion(Scenario(seed=1, duration_s=3.0)).source_time_s is None

@@ -17,6 +17,7 @@ from gaitlab.simulate.motion import (
     model_stance_fraction,
     model_step_length_m,
 )
+from gaitlab.simulate.recorded import recorded_motion
 from gaitlab.simulate.scenario import IMPAIRMENTS, PATHS, Scenario
 from gaitlab.simulate.session import (
     CAMERA_KEYPOINTS,
@@ -55,6 +56,7 @@ __all__ = [
     "plan_session",
     "read_cycles_csv",
     "read_events_csv",
+    "recorded_motion",
     "render_frame",
     "simulate_session",
     "truth_path",
