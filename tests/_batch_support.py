@@ -199,6 +199,10 @@ def local_dask_cluster(tmp: Path, *, n_workers: int = 2) -> Iterator[str]:
                 env=env, stdout=subprocess.DEVNULL,
                 stderr=(logs / f"worker{i}.log").open("w"),
             ))
+        from distributed import Client
+
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(n_workers, timeout=120)
         yield address
     finally:
         for proc in reversed(procs):

@@ -121,7 +121,7 @@ def render_index_html(
         missing = [
             {"name": o.name, "missing": " and no ".join(o.missing_metadata)}
             for o in result.outcomes
-            if o.missing_metadata and o.status != "failed"
+            if o.missing_metadata and o.key is not None
         ]
         counts = result.to_dict()["counts"]
         batch = {

@@ -149,7 +149,7 @@ class BatchResult:
         for o in failed:
             lines.append(f"failed {o.name}: {o.reason}")
         for o in self.outcomes:
-            if o.missing_metadata and o.status != "failed":
+            if o.missing_metadata and o.key is not None:
                 lines.append(
                     f"missing metadata {o.name}: no {' and no '.join(o.missing_metadata)} "
                     f"(analysed, but not in any patient history)"
