@@ -111,6 +111,9 @@ def test_html_is_self_contained(report: tuple[str, Path]) -> None:
     assert "@import" not in html
     assert not re.search(r"url\(\s*['\"]?(?!#)", html)
     assert not re.search(r"(src|href)\s*=\s*['\"]?\s*(https?:)?//", html, re.IGNORECASE)
+    # the only URLs left are the SVG and XLink namespace names, which are never fetched
+    urls = set(re.findall(r"https?://[^\s\"'<>)]+", html))
+    assert urls <= {"http://www.w3.org/2000/svg", "http://www.w3.org/1999/xlink"}, urls
 
 
 def test_pdf_page_count_sane(report: tuple[str, Path]) -> None:

@@ -92,6 +92,8 @@ def _svg(fig: Figure) -> str:
     start = text.find("<svg")
     text = text[start:]
     text = re.sub(r'<svg([^>]*?) width="[^"]*" height="[^"]*"', r"<svg\1", text, count=1)
+    # matplotlib's RDF metadata block only names namespaces by URL; the report needs none
+    text = re.sub(r"<metadata>.*?</metadata>\s*", "", text, count=1, flags=re.DOTALL)
     return text
 
 
