@@ -20,6 +20,7 @@ import pandas as pd
 import pytest
 
 from gaitlab import skeleton
+from gaitlab.errors import MetricsError
 from gaitlab.gait import compute_gait
 from gaitlab.simulate import Scenario, generate_motion
 
@@ -125,3 +126,27 @@ def test_summary_on_truth_session() -> None:
     assert with_odo.summary["speed"]["mean_m_s"] == pytest.approx(
         motion.cycles.speed_m_s.mean(), abs=0.02
     )
+
+
+def test_turning_found_in_the_walker_frame() -> None:
+    # The walker frame turns with the walker; the planted foot shows the turn instead.
+    from gaitlab.gait.frames import find_local_frame, stance_foot_turn_deg
+
+    motion = generate_motion(Scenario(seed=1, duration_s=12.0, path="right", turn_radius_m=1.5))
+    time_s = np.arange(0.0, motion.duration_s, 1.0 / FPS)
+    kp = motion.sample(time_s)
+    with pytest.raises(MetricsError, match="0 valid gait cycles") as info:
+        compute_gait(skeleton.keypoints_to_table(time_s, kp))
+    cycles = info.value.partial.cycles  # type: ignore[attr-defined]
+    assert len(cycles) >= 8
+    assert cycles.invalid_reason.str.contains("turning").all()
+    frame = find_local_frame(time_s, kp)
+    left = cycles[cycles.side == "left"]
+    turn = stance_foot_turn_deg(
+        time_s, kp, frame, "left", left.start_s.to_numpy(), left.end_s.to_numpy()
+    )
+    yaw = np.degrees(
+        np.interp(left.end_s, motion.time_s, motion.walker_pose_world[:, 2])
+        - np.interp(left.start_s, motion.time_s, motion.walker_pose_world[:, 2])
+    )
+    np.testing.assert_allclose(turn, np.abs(yaw), atol=1.0)

@@ -17,7 +17,7 @@ from gaitlab import skeleton
 from gaitlab.errors import InputError, MetricsError
 from gaitlab.gait.cycles import CYCLE_COLUMNS, ValidityOptions, cycle_timing, flag_validity
 from gaitlab.gait.events import EventOptions, detect_events, zeni_signals
-from gaitlab.gait.frames import LocalFrame, find_local_frame
+from gaitlab.gait.frames import LocalFrame, find_local_frame, stance_foot_turn_deg
 from gaitlab.gait.kinematics import ANGLE_VARIABLES, N_PCT, joint_angles, resample_cycles
 from gaitlab.gait.signals import fill_gaps, gap_mask
 from gaitlab.gait.spatiotemporal import Odometry, spatial_parameters
@@ -346,6 +346,13 @@ def compute_gait(
     fa, fb = frame.forward[first], frame.forward[last]
     cross = np.einsum("ij,j->i", np.cross(fa, fb), frame.vertical)
     heading = np.abs(np.degrees(np.arctan2(cross, np.einsum("ij,ij->i", fa, fb))))
+    if not frame.travelling and n_cyc:
+        # The walker frame turns with the walker: a corner shows in the planted foot instead.
+        for side in skeleton.SIDES:
+            sel = sides == side
+            if sel.any():
+                turn = stance_foot_turn_deg(time_s, kp, frame, side, starts[sel], ends[sel])
+                heading[sel] = np.fmax(heading[sel], turn)
     if odom is not None and not frame.travelling:
         for k in range(n_cyc):
             if odom.covers(starts[k], ends[k]):

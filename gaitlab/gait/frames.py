@@ -25,7 +25,7 @@ from scipy.ndimage import uniform_filter1d
 from gaitlab import skeleton
 from gaitlab.errors import MetricsError
 
-__all__ = ["LocalFrame", "axis_name", "find_local_frame"]
+__all__ = ["LocalFrame", "axis_name", "find_local_frame", "stance_foot_turn_deg"]
 
 _SNAP_DEG = 20.0
 _TRAVEL_SPEED_M_S = 0.15
@@ -197,3 +197,49 @@ def find_local_frame(
         travelling=bool(travelling),
         pelvis_speed_m_s=pelvis_speed,
     )
+
+
+def stance_foot_turn_deg(
+    time_s: np.ndarray,
+    keypoints_m: np.ndarray,
+    frame: LocalFrame,
+    side: str,
+    start_s: np.ndarray,
+    end_s: np.ndarray,
+    /,
+) -> np.ndarray:
+    """Turn of the body over each cycle, estimated from the stance foot, degrees (unsigned).
+
+    In a frame that turns with the subject (the walker frame) a corner does not show in the
+    heading; but a planted foot stays fixed in the world, so in that frame it rotates by the
+    frame's own turn. The heel→toe direction of the cycle's foot is compared between 12 % and
+    38 % of the cycle (foot flat: after the heel rocker, before heel off) and the rotation is
+    scaled to the whole cycle.
+
+    Parameters
+    ----------
+    side : str
+        The cycles' side (its foot is in stance at the start of the cycle).
+    start_s, end_s : ndarray, shape (n_cycles,)
+
+    Returns
+    -------
+    ndarray, shape (n_cycles,)
+        NaN where the foot is missing at either instant.
+    """
+    p = skeleton.SIDE_PREFIX[side]
+    foot = keypoints_m[:, KP[p + "toe"]] - keypoints_m[:, KP[p + "heel"]]
+    a_frac, b_frac = 0.12, 0.38
+    ta = start_s + a_frac * (end_s - start_s)
+    tb = start_s + b_frac * (end_s - start_s)
+
+    def at(t: np.ndarray) -> np.ndarray:
+        return np.stack([np.interp(t, time_s, foot[:, k]) for k in range(3)], axis=1)
+
+    fa, fb = at(ta), at(tb)
+    fa = fa - np.outer(fa @ frame.vertical, frame.vertical)
+    fb = fb - np.outer(fb @ frame.vertical, frame.vertical)
+    cross = np.cross(fa, fb) @ frame.vertical
+    dot = np.einsum("ij,ij->i", fa, fb)
+    turn = np.abs(np.degrees(np.arctan2(cross, dot)))
+    return turn / (b_frac - a_frac)
