@@ -209,3 +209,17 @@ def test_cli_errors(tmp_path: Path, walk: tuple) -> None:
     assert main(["metrics", str(csv), "--out", str(tmp_path / "p")]) == 2
     summary = json.loads((tmp_path / "p" / "summary.json").read_text())
     assert summary["status"] == "insufficient cycles"
+
+
+def test_y_up_lab_frame(walk: tuple) -> None:
+    # A lab whose vertical is +y, the walk along −z: the walker frame rotated by
+    # (x, y, z) → (−y, z, −x), a proper rotation; every cycle value comes back the same.
+    time_s, kp, _ = walk
+    rot = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
+    assert np.linalg.det(rot) == pytest.approx(1.0)
+    rotated = kp @ rot.T
+    a = compute_gait(skeleton.keypoints_to_table(time_s, kp))
+    b = compute_gait(skeleton.keypoints_to_table(time_s, rotated))
+    assert b.summary["frame"]["vertical"] == "+y"
+    assert b.summary["frame"]["progression"] == "-z"
+    pd.testing.assert_frame_equal(a.cycles, b.cycles, atol=1e-6)
