@@ -327,3 +327,48 @@ def test_report_numbers_have_units(report: tuple[str, Path]) -> None:
     html = report[0]
     for axis_label in ("gait cycle (%)", "angle (°)", "time in session (s)", "inclination (°)"):
         assert axis_label in html
+
+
+def test_empty_cycles_table_and_no_events(tmp_path: Path) -> None:
+    folder = write_session(tmp_path / "s", n_cycles=3)
+    pd.read_csv(folder / "cycles.csv").iloc[0:0].to_csv(folder / "cycles.csv", index=False)
+    (folder / "events.csv").unlink()
+    result = write_report(folder, formats=("html",))
+    html = result.html_path.read_text(encoding="utf-8")  # type: ignore[union-attr]
+    assert "No gait cycle was found in this session." in html
+    assert "No valid gait cycle" in html and 'id="poor-data"' in html
+
+
+def test_one_side_only_and_missing_columns(tmp_path: Path) -> None:
+    folder = write_session(tmp_path / "s", n_cycles=5)
+    cycles = pd.read_csv(folder / "cycles.csv")
+    cycles[cycles["side"] == "left"].drop(columns=["speed_m_s", "step_width_m"]).to_csv(
+        folder / "cycles.csv", index=False)
+    ctx = build_context(load_session(folder))
+    assert any("Only 0 valid right cycle(s)" in p for p in ctx["poor"])
+    rows = {r.param.column: r for r in ctx["key_rows"]}
+    assert rows["speed_m_s"].values[0].display == "n/a"
+    assert rows["step_length_m"].values[1].display == "n/a"  # right
+    assert rows["step_length_m"].symmetry_display == "n/a"
+    render_html(ctx)
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (lambda f: (f / "run.json").write_text("{oops"), r"run\.json: not valid JSON"),
+        (lambda f: pd.read_csv(f / "cycles.csv").assign(valid="maybe").to_csv(
+            f / "cycles.csv", index=False), "column 'valid' must be true/false"),
+        (lambda f: pd.read_csv(f / "cycles.csv").drop(columns=["start_s"]).to_csv(
+            f / "cycles.csv", index=False), "lacks the columns start_s"),
+        (lambda f: pd.read_csv(f / "cycles.csv").assign(side="middle").to_csv(
+            f / "cycles.csv", index=False), "side must be left or right"),
+    ],
+    ids=["run-json", "valid", "columns", "side"],
+)
+def test_malformed_session_tables(tmp_path: Path, edit, match: str) -> None:  # type: ignore[no-untyped-def]
+    folder = write_session(tmp_path / "s", n_cycles=3)
+    edit(folder)
+    with pytest.raises(ReportError, match=match):
+        write_report(folder)
+    assert not (folder / "report.html").exists()
