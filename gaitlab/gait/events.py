@@ -20,17 +20,32 @@ the stance foot:
     of the foot's peak swing speed (Ghoussayni's fixed 50 mm/s assumes a normal walking
     speed).
 
-Refinements, each measured on the real C3D files (see the project note): sub-frame peak
-interpolation (a parabola through the three samples around a Zeni extremum, a linear crossing
-for the velocity thresholds), and ``zeni+velocity``: the Zeni events with each heel strike /
-toe off moved to the velocity detector's event found within ±``refine_window_s`` of it (the
-velocity crossing is sharper; Zeni is robust at finding the right stride).
+Refinements, each measured on the real C3D files and the simulator's truth
+(``examples/metrics_c3d_validation.py``, ``tests/test_gait_truth.py``):
+
+* sub-frame timing: a parabola through the three samples around each Zeni extremum (a linear
+  crossing for the velocity thresholds);
+* heel-strike bias correction (``EventOptions.hs_refine``, default ``"median_offset"``): the
+  Zeni heel maximum precedes contact (37–62 ms on the real files, 37 ms on the simulator);
+  a second method finds each heel's landing (its descent slowed to 40 % of its fastest) and
+  every heel strike of a side is shifted by that side's median landing − Zeni offset. Median
+  heel-strike errors on the three real files drop from 37–62 ms to 7–14 ms, and stride times
+  keep Zeni's low jitter (cadence within 0.5 %);
+* ``zeni+velocity``: the Zeni events moved to the velocity detector's crossing found within
+  ±``refine_window_s`` (measured: no better than the default on the real files);
+* extrema on the first or last sample of a recording count when the signal leaves them and
+  they are as extreme as the interior ones (a labelled event two frames into a trial).
+
+Toe off stays Zeni's toe minimum: on the real files it lies 7–30 ms before the force-plate
+label, on the simulator 20–45 ms after the toe keypoint leaves the floor (the real toe marker
+sits on the forefoot and rises before the toe tip lets go; the simulator's toe keypoint is
+the last contact), so no single correction serves both.
 
 Clean-up: extrema closer than the minimum step time are merged (the stronger kept), heel
 strikes must alternate left/right (a same-side pair closer than 0.6 × the median same-side
 interval loses its weaker member), one toe off per foot between two of its heel strikes.
-Events within ``gap_margin_s`` of a long gap in the keypoints they come from are flagged
-(``near_gap``).
+Events within ``gap_margin_s`` of a long gap of the pelvis or a foot, or of the recording's
+edges, are flagged (``near_gap``).
 """
 
 from __future__ import annotations
