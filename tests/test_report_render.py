@@ -372,3 +372,52 @@ def test_malformed_session_tables(tmp_path: Path, edit, match: str) -> None:  # 
     with pytest.raises(ReportError, match=match):
         write_report(folder)
     assert not (folder / "report.html").exists()
+
+
+def test_walker_from_run_input(tmp_path: Path) -> None:
+    folder = write_session(tmp_path / "s", n_cycles=3)
+    run = json.loads((folder / "run.json").read_text())
+    run["input"] = {"cameras": ["posture_camera", "gait_camera"], "missing_cameras": [],
+                    "calibration_source": "bag (CameraInfo, /tf_static)"}
+    (folder / "run.json").write_text(json.dumps(run))
+    ctx = build_context(load_session(folder))
+    assert ctx["header"]["walker"] == (
+        "cameras posture_camera, gait_camera; calibration from bag (CameraInfo, /tf_static)")
+
+
+def _lab(linear_rgb: list[float]) -> tuple[float, float, float]:
+    m = [[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]]
+    xyz = [sum(m[i][j] * linear_rgb[j] for j in range(3)) for i in range(3)]
+    white = (0.9505, 1.0, 1.089)
+
+    def f(t: float) -> float:
+        return t ** (1 / 3) if t > 0.008856 else 7.787 * t + 16 / 116
+
+    fx, fy, fz = (f(max(c, 0.0) / w) for c, w in zip(xyz, white, strict=True))
+    return 116 * fy - 16, 500 * (fx - fy), 200 * (fy - fz)
+
+
+def _linear(hex_colour: str) -> list[float]:
+    rgb = [int(hex_colour[i:i + 2], 16) / 255 for i in (1, 3, 5)]
+    return [c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4 for c in rgb]
+
+
+# Dichromat simulation in linear RGB (Viénot, Brettel & Mollon 1999)
+_DICHROMATS = {
+    "normal": [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
+    "protanopia": [[0.11238, 0.88762, 0], [0.11238, 0.88762, 0], [0.00401, -0.00401, 1]],
+    "deuteranopia": [[0.29275, 0.70725, 0], [0.29275, 0.70725, 0], [-0.02234, 0.02234, 1]],
+}
+
+
+@pytest.mark.parametrize("vision", list(_DICHROMATS))
+def test_side_colours_distinct_for_colour_blind_readers(vision: str) -> None:
+    from gaitlab.report.figures import SIDE_COLOURS
+
+    m = _DICHROMATS[vision]
+    labs = []
+    for side in ("left", "right"):
+        lin = _linear(SIDE_COLOURS[side])
+        labs.append(_lab([sum(m[i][j] * lin[j] for j in range(3)) for i in range(3)]))
+    delta_e = sum((a - b) ** 2 for a, b in zip(*labs, strict=True)) ** 0.5
+    assert delta_e > 40, (vision, labs)  # CIE76; ~2.3 is a just-noticeable difference

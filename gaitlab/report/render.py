@@ -144,6 +144,21 @@ def _models(run: dict[str, Any]) -> list[dict[str, str]]:
     return out
 
 
+def _walker(run: dict[str, Any]) -> str:
+    """The walker as run.json describes it: its own entry, else the cameras and calibration."""
+    if run.get("walker"):
+        return str(run["walker"])
+    inp = run.get("input")
+    if not isinstance(inp, dict) or not inp.get("cameras"):
+        return "not recorded"
+    text = "cameras " + ", ".join(str(c) for c in inp["cameras"])
+    if inp.get("missing_cameras"):
+        text += " (missing: " + ", ".join(str(c) for c in inp["missing_cameras"]) + ")"
+    if inp.get("calibration_source"):
+        text += f"; calibration from {inp['calibration_source']}"
+    return text
+
+
 def _warnings(session: Session) -> list[str]:
     seen: dict[str, None] = {}
     for src in (session.run.get("warnings"), session.summary.get("warnings")):
@@ -396,7 +411,7 @@ def build_context(
         "duration": _duration(session.duration_s),
         "protocol_speed": f"{fmt(speed, 2)} m/s" if speed is not None else "not available",
         "protocol_path": scrub(str(protocol.get("path") or "not available")),
-        "walker": scrub(str(session.run.get("walker") or "not recorded")),
+        "walker": scrub(_walker(session.run)),
         "analysis_version": scrub(str(session.run.get("gaitlab_version") or "not available")),
         "report_version": __version__,
         "models": [{k: scrub(v) for k, v in m.items()} for m in _models(session.run)],
