@@ -15,8 +15,6 @@ import hashlib
 import json
 import os
 import socket
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -171,52 +169,12 @@ def wait_for(predicate: Any, *, timeout_s: float, what: str) -> Any:
 
 @contextlib.contextmanager
 def local_dask_cluster(tmp: Path, *, n_workers: int = 2) -> Iterator[str]:
-    """A real Dask cluster on loopback: `dask scheduler` and `dask worker` subprocesses.
+    """gaitlab's local_cluster (real scheduler and worker subprocesses on loopback) whose
+    workers can import this module (PYTHONPATH=tests)."""
+    from gaitlab.batch.cluster import local_cluster
 
-    Yields the scheduler address. The workers can import this module (PYTHONPATH=tests).
-    """
-    dask = Path(sys.executable).with_name("dask")
-    scheduler_file = tmp / "scheduler.json"
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent),
-                                                        os.environ.get("PYTHONPATH", "")])}
-    logs = tmp / "dask-logs"
-    logs.mkdir(exist_ok=True)
-    procs = []
-    try:
-        procs.append(subprocess.Popen(
-            [str(dask), "scheduler", "--host", "127.0.0.1", "--port", "0",
-             "--no-dashboard", "--scheduler-file", str(scheduler_file)],
-            env=env, stdout=subprocess.DEVNULL, stderr=(logs / "scheduler.log").open("w"),
-        ))
-        wait_for(scheduler_file.exists, timeout_s=60, what="the Dask scheduler")
-        address = wait_for(
-            lambda: _read_address(scheduler_file), timeout_s=10, what="scheduler address"
-        )
-        for i in range(n_workers):
-            procs.append(subprocess.Popen(
-                [str(dask), "worker", address, "--nthreads", "1", "--no-dashboard",
-                 "--host", "127.0.0.1", "--name", f"w{i}"],
-                env=env, stdout=subprocess.DEVNULL,
-                stderr=(logs / f"worker{i}.log").open("w"),
-            ))
-        from distributed import Client
-
-        with Client(address, timeout=60) as client:
-            client.wait_for_workers(n_workers, timeout=120)
+    path = os.pathsep.join(p for p in (str(Path(__file__).parent),
+                                       os.environ.get("PYTHONPATH", "")) if p)
+    with local_cluster(n_workers=n_workers, env={**os.environ, "PYTHONPATH": path},
+                       log_dir=tmp / "dask-logs") as address:
         yield address
-    finally:
-        for proc in reversed(procs):
-            proc.terminate()
-        for proc in reversed(procs):
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-
-
-def _read_address(path: Path) -> str | None:
-    try:
-        return str(json.loads(path.read_text())["address"])
-    except (OSError, ValueError, KeyError):
-        return None

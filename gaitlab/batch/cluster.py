@@ -14,10 +14,18 @@ divided by the worker threads on that host.
 
 from __future__ import annotations
 
+import contextlib
+import json
 import logging
 import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
 import uuid
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from pathlib import Path
 from typing import Any
 
 from gaitlab.batch.task import TaskResult
@@ -149,3 +157,119 @@ def run_dask(
             on_result(result)
     finally:
         client.cancel(futures)
+
+
+def _dask_command() -> list[str]:
+    exe = Path(sys.executable).with_name("dask")
+    if exe.is_file():
+        return [str(exe)]
+    found = shutil.which("dask")
+    if found is None:
+        raise GaitlabError("the `dask` command is not installed (pip install 'gaitlab[cluster]')")
+    return [found]
+
+
+def _scheduler_address(path: Path) -> str | None:
+    try:
+        return str(json.loads(path.read_text())["address"])
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+@contextlib.contextmanager
+def local_cluster(
+    *,
+    n_workers: int = 2,
+    threads_per_worker: int = 1,
+    env: Mapping[str, str] | None = None,
+    log_dir: Path | None = None,
+    timeout_s: float = 120.0,
+) -> Iterator[str]:
+    """A Dask cluster on this machine's loopback, in separate processes.
+
+    ``dask scheduler`` and ``dask worker`` are started as a cluster's would be, for trying
+    ``--scheduler`` on one machine, the tests and the benchmark.
+
+    Parameters
+    ----------
+    n_workers : int
+        Worker processes (each with a nanny that restarts it when it dies).
+    threads_per_worker : int
+        Task threads per worker.
+    env : mapping, optional
+        Environment of the processes (default: this one's).
+    log_dir : Path, optional
+        Where the processes' logs go (default: a temporary folder, removed afterwards).
+    timeout_s : float
+        How long to wait for the scheduler and all workers, s.
+
+    Yields
+    ------
+    str
+        The scheduler's ``tcp://127.0.0.1:PORT``.
+
+    Raises
+    ------
+    GaitlabError
+        When dask is not installed or the cluster does not come up in time.
+    """
+    distributed = _require_distributed()
+    command = _dask_command()
+    own_logs = log_dir is None
+    logs = Path(tempfile.mkdtemp(prefix="gaitlab-dask-")) if log_dir is None else Path(log_dir)
+    logs.mkdir(parents=True, exist_ok=True)
+    scheduler_file = logs / "scheduler.json"
+    scheduler_file.unlink(missing_ok=True)
+    environment = dict(os.environ if env is None else env)
+    procs: list[subprocess.Popen[bytes]] = []
+    handles = []
+    try:
+        handle = (logs / "scheduler.log").open("wb")
+        handles.append(handle)
+        procs.append(
+            subprocess.Popen(
+                [*command, "scheduler", "--host", "127.0.0.1", "--port", "0",
+                 "--no-dashboard", "--scheduler-file", str(scheduler_file)],
+                env=environment, stdout=subprocess.DEVNULL, stderr=handle,
+            )
+        )
+        deadline = time.monotonic() + timeout_s
+        address = None
+        while address is None:
+            if time.monotonic() > deadline or procs[0].poll() is not None:
+                raise GaitlabError(
+                    f"the local Dask scheduler did not start (log: {logs / 'scheduler.log'})"
+                )
+            time.sleep(0.1)
+            address = _scheduler_address(scheduler_file)
+        for i in range(n_workers):
+            handle = (logs / f"worker{i}.log").open("wb")
+            handles.append(handle)
+            procs.append(
+                subprocess.Popen(
+                    [*command, "worker", address, "--nthreads", str(threads_per_worker),
+                     "--no-dashboard", "--host", "127.0.0.1", "--name", f"worker{i}"],
+                    env=environment, stdout=subprocess.DEVNULL, stderr=handle,
+                )
+            )
+        with distributed.Client(address, timeout=timeout_s) as client:
+            try:
+                client.wait_for_workers(n_workers, timeout=timeout_s)
+            except TimeoutError as err:
+                raise GaitlabError(
+                    f"the local Dask workers did not start in {timeout_s:.0f} s (logs: {logs})"
+                ) from err
+        yield address
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+        for proc in reversed(procs):
+            try:
+                proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        for handle in handles:
+            handle.close()
+        if own_logs:
+            shutil.rmtree(logs, ignore_errors=True)
