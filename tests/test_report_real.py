@@ -79,6 +79,9 @@ def test_stiff_knee_change_is_beyond_variability(sessions: dict[str, Path]) -> N
     assert all(c.difference == 0 and not c.beyond_variability for c in same.values())
     html = render_html(build_context(stiff, earlier=[healthy]))
     assert "2026-11-02" in html and "Change since earlier sessions" in html
+    moved = re.search(r"Moved beyond variability \((\d+)\):</strong>\s*(.*?)</p>", html, re.S)
+    assert moved is not None and int(moved.group(1)) >= 2
+    assert "Knee range of motion (L) −" in moved.group(2)
 
 
 def test_lab_norms_flag_the_stiff_knee(sessions: dict[str, Path], tmp_path: Path) -> None:

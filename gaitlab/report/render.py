@@ -539,6 +539,10 @@ def build_context(
                 {**c.row(), "key": (c.param.column, c.side)} for c in changes
             ],
             "n_beyond": sum(1 for c in changes if c.beyond_variability),
+            "moved": [
+                f"{c.row()['label']} {c.row()['difference']} {c.param.unit}"
+                for c in changes if c.beyond_variability
+            ],
         }
 
     # Figures over the session.
