@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any, Final, Literal
 
 from gaitlab.errors import InputError
+from gaitlab.io.swdb import DEPTH_FOLDERS
 
 log = logging.getLogger(__name__)
 
@@ -46,7 +47,8 @@ METADATA_FIELDS: Final[tuple[str, ...]] = ("patient_id", "session_date", "protoc
 REQUIRED_METADATA: Final[tuple[str, ...]] = ("patient_id", "session_date")
 """Metadata without which a session cannot be placed in a patient's history."""
 
-SWD_CAMERA_FOLDERS: Final[tuple[str, str]] = ("posture_depth_registered", "gait_depth_registered")
+SWD_CAMERA_FOLDERS: Final[tuple[str, ...]] = tuple(DEPTH_FOLDERS.values())
+"""Both depth folders make a raw trial; processed_data twins (CSVs only) are not searched."""
 _SWD_TRIAL = re.compile(r"^(participant\d+)_(.+?)_((?:corner|corridor)\d+)$")
 _SWD_STAMP = re.compile(r"^sync_(\d+)_(\d+)\.stamp$")
 
