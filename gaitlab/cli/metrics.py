@@ -108,5 +108,13 @@ def metrics(
         f"({s['speed']['source']}), progression {s['frame']['progression']}, "
         f"vertical {s['frame']['vertical']} → {out_dir}"
     )
-    for line in result.warnings:
-        typer.echo(f"warning: {line}", err=True)
+    cmp = s.get("labelled_comparison")
+    if cmp:
+        for kind, label in (("heel_strike", "heel strikes"), ("toe_off", "toe offs")):
+            e = cmp[kind]
+            typer.echo(
+                f"vs the file's labels: {label} median {e['median_abs_ms']:.1f} ms, max "
+                f"{e['max_abs_ms']:.1f} ms, missed {e['missed']}, extra {e['extra']}"
+            )
+        typer.echo(f"vs the file's labels: cadence {cmp['cadence_error_pct']:+.2f} %")
+    # result.warnings were logged as they arose (WARNING level, on stderr).

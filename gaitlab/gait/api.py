@@ -472,7 +472,9 @@ def metrics_from_c3d(
     -------
     result : GaitResult
         Events on the C3D's own time base; the summary adds ``labelled_events`` (how many the
-        file carries) and the mapping's warnings.
+        file carries), ``hip_centre_method`` and, when the file has labels,
+        ``labelled_comparison`` (:func:`gaitlab.gait.validation.compare_events` per kind and
+        the cadence against the labelled events'); the mapping's warnings are prepended.
     trial : MocapTrial
         The trial as read (labelled events, Plug-in Gait angles) for comparisons.
     """
@@ -498,4 +500,18 @@ def metrics_from_c3d(
     result.warnings[:0] = info["warnings"] + [f"dropped labelled {d}" for d in trial.dropped_events]
     result.summary["labelled_events"] = len(trial.events)
     result.summary["hip_centre_method"] = info["hip_centre_method"]
+    if len(trial.events):
+        from gaitlab.gait.validation import compare_events, labelled_cadence
+
+        lo = float(trial.events.time_s.min()) - 0.05
+        hi = float(trial.events.time_s.max()) + 0.05
+        inside = result.events[result.events.time_s.between(lo, hi)]
+        lab_cad = labelled_cadence(trial.events)
+        det_cad = labelled_cadence(inside)
+        result.summary["labelled_comparison"] = {
+            **compare_events(result.events, trial.events),
+            "cadence_labelled_steps_per_min": lab_cad,
+            "cadence_detected_steps_per_min": det_cad,
+            "cadence_error_pct": 100.0 * (det_cad - lab_cad) / lab_cad,
+        }
     return result, trial

@@ -525,7 +525,7 @@ def mocap_to_keypoints(
         )
     if missing:
         msg = (
-            f"{trial.path.name}: no markers for keypoints {', '.join(missing)}; "
+            f"{trial.path.name}: no tracked markers for keypoints {', '.join(missing)}; "
             "their columns are NaN"
         )
         logger.warning(msg)
