@@ -242,3 +242,12 @@ def test_write_read_roundtrip(tmp_path: Path) -> None:
     assert list(raw["parameters"]["EVENT"]["CONTEXTS"]["value"]) == ["Left", "Right", "Right"]
     with pytest.raises(Exception, match="exists"):
         write_c3d(out, time_s, kp, events)
+
+
+def test_subject_prefixed_labels(tmp_path: Path) -> None:
+    markers = {f"Bob:{k}": v for k, v in _standing_markers().items()}
+    _write_markers(tmp_path / "prefixed.c3d", markers, units="m")
+    trial = read_c3d(tmp_path / "prefixed.c3d")
+    assert "LASI" in trial.markers and "Bob:LASI" not in trial.markers
+    _, kp, _ = mocap_to_keypoints(trial)
+    assert not np.isnan(kp[:, skeleton.KEYPOINT_INDEX["l_heel"]]).any()

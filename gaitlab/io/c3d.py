@@ -63,7 +63,8 @@ class MocapTrial:
     path : Path
         The file it was read from.
     markers : dict of str to ndarray, shape (n_frames, 3)
-        Every 3D point of the file by label, in metres in the lab frame, NaN where a marker is
+        Every 3D point of the file by label (a ``Subject:`` prefix removed), in metres in the
+        lab frame, NaN where a marker is
         missing (points whose units are not lengths, such as ``LKneeAngles``, are in
         :attr:`angles`).
     angles : dict of str to ndarray, shape (n_frames, 3)
@@ -275,6 +276,9 @@ def read_c3d(path: Path | str, /) -> MocapTrial:
     angles: dict[str, np.ndarray] = {}
     for i in range(points.shape[1]):
         name = labels[i] if i < len(labels) else f"POINT{i + 1}"
+        # Vicon Nexus prefixes labels with the subject ("Bob:LASI"); the mapping wants "LASI".
+        if ":" in name:
+            name = name.split(":", 1)[1]
         xyz = points[:3, i, :].T.copy()
         bad = residuals[0, i, :] < 0
         xyz[bad] = np.nan
