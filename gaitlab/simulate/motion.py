@@ -27,7 +27,7 @@ How the motion is built
    support), rotates (the swing side forward) and tilts (the swing side lower). Its height is
    a shape-preserving curve through knots — low at each heel strike, high in mid single
    support — each kept just below the height at which a stance leg would straighten past 5° of
-   knee flexion; that bound is then enforced everywhere (erosion + Gaussian keep it smooth).
+   knee flexion; that bound is then enforced everywhere by a smooth local lowering.
 4. **Legs.** The leg chain is hip→knee→heel (the skeleton has no ankle: the heel keypoint is
    the distal joint of the shank, see :mod:`gaitlab.simulate.anthropometry`). In stance the
    knee follows from inverse kinematics onto the planted heel; in swing the hip→heel vector is
@@ -53,7 +53,7 @@ Impairments (magnitudes in [0, 1], :data:`gaitlab.simulate.scenario.IMPAIRMENTS`
 -----------------------------------------------------------------------------------
 ``stiff_knee`` scales the swing-peak knee flexion by ``1 − 0.6·m`` and clears the floor instead by
 hiking the swing-side hip (pelvic obliquity reversed by up to 6°·m), circumducting (8 cm·m) and a
-lower clearance, with a weaker push-off (toe-off foot angle ``1 − 0.6·m``); ``forward_lean`` adds
+lower clearance, with a weaker push-off (toe-off foot angle ``1 − 0.3·m``); ``forward_lean`` adds
 ``20°·m`` of sagittal trunk lean (and a little crouch); ``lateral_lean`` adds ``10°·m`` of frontal
 lean towards ``impaired_side``; ``shuffling`` shortens steps by ``1 − 0.5·m`` (so cadence rises to
 keep the walker's speed), lowers the foot clearance, the heel-strike foot angle and the swing
@@ -77,7 +77,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from scipy.interpolate import CubicSpline, PchipInterpolator
-from scipy.ndimage import gaussian_filter1d, minimum_filter1d
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from gaitlab.errors import InputError
 from gaitlab.simulate.anthropometry import Anthropometry
@@ -408,7 +408,7 @@ class _ParametricGait:
         self.pelvis_yaw_rad = math.radians(2.0 + 3.0 * v0)
         self.l_hs_deg = (8.0 + 10.0 * v0) * (1.0 - 0.8 * imp["shuffling"])
         self.l_to_deg = (25.0 + 20.0 * v0) * (1.0 - 0.5 * imp["shuffling"])
-        self.l_to_deg *= 1.0 - 0.6 * imp["stiff_knee"]  # a weaker push-off
+        self.l_to_deg *= 1.0 - 0.3 * imp["stiff_knee"]  # a weaker push-off
         self.clearance_m = 0.02 * scale * (1.0 - 0.7 * max(imp["shuffling"], imp["stiff_knee"]))
         # a stiff knee clears the floor by hiking the swing-side hip and circumducting
         self.hike_rad = math.radians(6.0) * imp["stiff_knee"]
@@ -642,7 +642,7 @@ class _ParametricGait:
         A shape-preserving (PCHIP) curve through knots: low at each heel strike, high in mid
         single support, and at each heel off, every knot 0.3 mm below the height at which a stance
         leg would straighten past 5° of knee flexion. The exact bound is then enforced on the
-        grid (smoothly: erosion, then a Gaussian), where the curve between knots exceeds it.
+        grid (by a smooth local lowering) where the curve between knots exceeds it.
         """
         b = self.body
         t0, t1 = self.t_valid
@@ -665,26 +665,53 @@ class _ParametricGait:
         )
         keep = (times > t0 + 1e-6) & (times < t1 - 1e-6)
         times, base = times[keep], base[keep]
+        base = np.minimum(base, self._bound_all(times) - 0.0003)
+        # loading response: after each heel strike the pelvis rides over the planted leg so that
+        # its knee flexes gradually (+2.5°, +5.5°, +9.5° at 3, 6, 10 % of the cycle)
+        extra_t, extra_z = [], []
+        for side in SIDES:
+            j = self.side_index[side]
+            j = j[(hs[j] > t0 + 1e-6) & (self.next_hs[j] < len(hs))]
+            j = j[hs[self.next_hs[j]] < t1 - 1e-6]
+            z_hs = np.minimum(low, self._bound_all(hs[j]) - 0.0003)
+            knee_hs = np.maximum(self._knee_at_height(j, hs[j], side, z_hs), _MIN_KNEE_DEG)
+            stride = hs[self.next_hs[j]] - hs[j]
+            for frac, more in ((0.03, 2.5), (0.06, 5.5), (0.10, 9.5)):
+                tt = hs[j] + frac * stride
+                zz = self._height_bound(j, tt, side, knee_deg=knee_hs + more)
+                extra_t.append(tt)
+                extra_z.append(np.minimum(np.minimum(zz, top), self._bound_all(tt) - 0.0003))
+        times = np.concatenate([times, *extra_t])
+        base = np.concatenate([base, *extra_z])
         order = np.argsort(times)
         times, base = times[order], base[order]
-        base = np.minimum(base, self._bound_all(times) - 0.0003)
         uniq = np.concatenate([[True], np.diff(times) > 1e-4])
         times, base = times[uniq], base[uniq]
         n = math.ceil((t1 - t0) * rate_hz) + 1
         t = np.linspace(t0, t1, n)
         z = PchipInterpolator(times, base, extrapolate=True)(t)
-        z = np.minimum(z, self._bound_all(t))
+        # where the curve between knots rises above the bound, lower it by a smooth bump that
+        # covers the excess (a Gaussian of the excess's running maximum: ≥ the excess at every
+        # grid point), leaving the curve untouched elsewhere
+        excess = np.maximum(z - self._bound_all(t), 0.0)
         for side in SIDES:
             # the bound is lowest at the heel strike itself, between two grid points
             strikes = self.side_index[side]
             strikes = strikes[(self.hs_t[strikes] >= t0) & (self.hs_t[strikes] <= t1)]
             at_strike = self._height_bound(strikes, self.hs_t[strikes], side)
             i = np.clip(np.searchsorted(t, self.hs_t[strikes]), 1, n - 1)
-            z[i] = np.minimum(z[i], at_strike)
-            z[i - 1] = np.minimum(z[i - 1], at_strike)
-        half = max(1, round(0.05 * rate_hz))
-        z = minimum_filter1d(z, 2 * half + 1, mode="nearest")
-        z = gaussian_filter1d(z, half / 3.5, mode="nearest", truncate=3.5)
+            for k in (i - 1, i):
+                excess[k] = np.maximum(excess[k], z[k] - at_strike)
+            # and, for the trailing leg, just before its toe off
+            offs = self.side_index[side]
+            offs = offs[(self.to_t[offs] >= t0) & (self.to_t[offs] <= t1)]
+            at_off = self._height_bound(offs, self.to_t[offs], side)
+            i = np.clip(np.searchsorted(t, self.to_t[offs]), 1, n - 1)
+            for k in (i - 1, i):
+                excess[k] = np.maximum(excess[k], z[k] - at_off)
+        half = max(1, round(0.03 * rate_hz))
+        excess = maximum_filter1d(excess, 2 * half + 1, mode="nearest")
+        z = z - gaussian_filter1d(excess, half / 3.5, mode="nearest", truncate=3.5)
         self._z_grid_t = t
         self._z_grid = z
 
@@ -705,10 +732,29 @@ class _ParametricGait:
             out[stance] = np.minimum(out[stance], bound)
         return out
 
-    def _height_bound(self, j: np.ndarray, t: np.ndarray, side: str) -> np.ndarray:
+    def _knee_at_height(
+        self, j: np.ndarray, t: np.ndarray, side: str, z_pelvis: np.ndarray
+    ) -> np.ndarray:
+        """Knee flexion (deg) of the stance leg of heel strike ``j`` with the pelvis at a height."""
+        b = self.body
+        pf = self.pelvis_frame(t)
+        heel, _, _, _ = self.stance_foot(j, t, self.walker_pose(t))
+        off = self.hip_offsets(pf, side)
+        hip = np.stack([pf["x"], pf["y"], z_pelvis], axis=-1) + off
+        r = np.linalg.norm(heel - hip, axis=-1)
+        return np.degrees(_knee_angle(r, b.thigh_m, b.shank_m))
+
+    def _height_bound(
+        self,
+        j: np.ndarray,
+        t: np.ndarray,
+        side: str,
+        *,
+        knee_deg: float | np.ndarray = _MIN_KNEE_DEG,
+    ) -> np.ndarray:
         """Highest pelvis at which the stance leg of heel strike ``j`` keeps its knee flexed."""
         b = self.body
-        reach = float(_leg_reach(math.radians(_MIN_KNEE_DEG), b.thigh_m, b.shank_m))
+        reach = _leg_reach(np.radians(knee_deg), b.thigh_m, b.shank_m)
         pf = self.pelvis_frame(t)
         heel, _, _, _ = self.stance_foot(j, t, self.walker_pose(t))
         off = self.hip_offsets(pf, side)
