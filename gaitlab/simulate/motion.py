@@ -38,11 +38,12 @@ How the motion is built
    2003, Gait Posture 17:106). Where that path would not clear the floor (2 cm·H/1.75 at
    mid swing for toe and heel), each swing is lifted by the smallest multiple of a smooth
    profile (zero at toe off and, with zero velocity, at heel strike) that clears it; the lift
-   adds swing knee flexion, so the measured peak is ≈ 55° / 59° / 64° at 0.3 / 0.5 / 0.7 m/s.
-   Sagittal hip, knee and foot angles hence follow the normal shapes: knee ≈ 6° at heel strike
-   from 0.5 m/s up (≈ 14° at 0.3 m/s, where short steps leave the knee flexed), a
-   loading-response flexion of ≈ 20°, ≈ 35–40° at toe off, peak in early swing; thigh angle
-   from ≈ +22° to −3° (ROM 22–30° from 0.3 to 0.7 m/s).
+   adds swing knee flexion. After heel strike the pelvis rides over the planted leg so that
+   its knee flexes gradually (loading response). Measured on the generated motion (4 seeds,
+   1.72 m) at 0.3 / 0.5 / 0.7 m/s: knee 14 / 6.6 / 6.0° at heel strike (short slow steps leave
+   the knee flexed), loading-response peak 24 / 18 / 17°, 52 / 48 / 46° at toe off (higher than
+   the ≈ 40° of normal gait), swing peak 55 / 57 / 60°; thigh angle from +21 / +21 / +23° to
+   −3 / −6 / −8°; pelvis vertical excursion 1.9 / 2.1 / 3.3 cm peak to peak.
 5. **Trunk and arms.** The pelvis→neck line leans forward by 10–16° (drawn per subject; walker
    users lean on the handles) plus ``forward_lean``, and sideways by ``lateral_lean``, with
    ±1° oscillations; the shoulders counter-rotate a little. The wrists stay on the handles
