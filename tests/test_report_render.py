@@ -132,7 +132,8 @@ def test_band_names_its_population(report: tuple[str, Path]) -> None:
 def test_units_on_every_key_row(report: tuple[str, Path]) -> None:
     html, _ = report
     for p in KEY_PARAMETERS:
-        assert f"{htmllib.escape(p.label)} ({htmllib.escape(p.unit)})" in html
+        assert (f'{htmllib.escape(p.label)} <span class="unit">({htmllib.escape(p.unit)})'
+                '</span>') in html
 
 
 HOSTILE = "<script>alert('x')</script> O'Brien \"Zoë\" Łukasz Ζωή Юлия & co"
