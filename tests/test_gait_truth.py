@@ -151,3 +151,19 @@ def test_turning_found_in_the_walker_frame() -> None:
         - np.interp(left.start_s, motion.time_s, motion.walker_pose_world[:, 2])
     )
     np.testing.assert_allclose(turn, np.abs(yaw), atol=1.0)
+
+
+def test_odometry_gives_world_strides_on_a_corner() -> None:
+    motion = generate_motion(Scenario(seed=1, duration_s=20.0, path="left"))
+    time_s = np.arange(0.0, motion.duration_s, 1.0 / FPS)
+    table = skeleton.keypoints_to_table(time_s, motion.sample(time_s))
+    twist = np.stack([np.interp(time_s, motion.time_s, motion.walker_twist[:, k]) for k in (0, 2)])
+    odo = pd.DataFrame({"time_s": time_s, "linear_x_m_s": twist[0], "angular_z_rad_s": twist[1]})
+    result = compute_gait(table, odometry=odo)
+    assert result.summary["speed"]["source"] == "odometry"
+    ours = result.cycles[result.cycles.valid]
+    m = ours.merge(motion.cycles, on="side", suffixes=("", "_true"))
+    m = m[(m.start_s - m.start_s_true).abs() < 0.2]
+    assert len(m) >= len(motion.cycles) - 2
+    # The chord in the world, from the walker's integrated pose: within 1 cm on the curve.
+    assert (m.stride_length_m - m.stride_length_m_true).abs().max() < 0.01
