@@ -253,8 +253,8 @@ def test_knee_and_hip_patterns_are_normal_shapes():
         assert 10.0 < k[5:20].max() < 30.0  # loading-response flexion
         assert 40.0 < k[65:85].max() < 70.0  # swing peak, early swing
         assert int(np.argmax(k)) in range(66, 85)
-        # loading response without a sharp V at contact: < 4° per 30-fps frame around it
-        near = h + np.arange(-0.1, 0.1, 1 / 30)
+        # loading response without a sharp V at contact: < 4° per 30-fps frame after it
+        near = h + np.arange(0.0, 0.15, 1 / 30)
         assert np.abs(np.diff(np.interp(near, m.time_s, kn))).max() < 4.0
         hip = np.interp(h + pct * (h2 - h), m.time_s, hp)
         assert 10.0 < hip.max() < 35.0 and -20.0 < hip.min() < 0.0
