@@ -1,0 +1,189 @@
+"""Scale of ``gaitlab batch``: sessions/hour with 1 and 2 jobs, Dask overhead, memory, rerun.
+
+Usage::
+
+    .venv/bin/python benchmarks/bench_batch.py [--sessions 20] [--duration-s 60]
+        [--cache DIR] [--models DIR] [--jobs 1 2] [--no-dask] [--json FILE]
+
+It simulates ``--sessions`` compressed ROS1 sessions of ``--duration-s`` seconds (once, into
+the cache folder; 4 patients, weekly dates, sidecars), then measures on the same input:
+
+* a batch with each ``--jobs`` value into a fresh output folder: wall time, sessions/hour,
+  frame sets/s, the peak RSS of each worker process (one process per session);
+* a rerun of the last one, which must skip every session: its wall time;
+* the same batch on a local Dask cluster (``dask scheduler`` + 2 ``dask worker`` processes of
+  one thread on loopback): wall time, overhead over the local run with the same number of
+  parallel sessions, and whether the session folders' tables are byte-identical.
+
+Without ``--models`` the shipped models are used; ``--tiny-models`` exports untrained tiny
+models instead (needs the train extra): the pipeline then runs in full but the gait metrics
+fail on their keypoints, so the sessions end "no gait metrics" (the timings still cover
+reading, pose, filtering and writing). The machine is shared: quote medians of quiet runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+TABLES = ("trajectories.csv", "trajectories_raw.csv", "keypoints_2d.csv")
+
+
+def simulate_inputs(cache: Path, *, sessions: int, duration_s: float) -> Path:
+    """The benchmark's input folder (simulated once; reused while its parameters match)."""
+    from gaitlab.simulate.scenario import Scenario
+    from gaitlab.simulate.session import simulate_session
+
+    folder = cache / f"batch-{sessions}x{duration_s:g}s"
+    for i in range(sessions):
+        patient = f"BENCH-{i % 4:02d}"
+        bag = folder / patient / f"week{i // 4 + 1:02d}.bag"
+        if bag.exists():
+            continue
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        simulate_session(
+            bag,
+            Scenario(duration_s=duration_s, seed=1000 + i, speed_m_s=0.5),
+            compressed=True,
+            progress=True,
+        )
+        (bag.parent / f"{bag.name}.json").write_text(
+            json.dumps(
+                {
+                    "patient_id": patient,
+                    "session_date": f"2026-{1 + (i // 4) // 4:02d}-{1 + 7 * ((i // 4) % 4):02d}",
+                    "protocol": "straight_0.5",
+                }
+            )
+        )
+    return folder
+
+
+def tiny_models(cache: Path) -> Path:
+    """Untrained tiny models with the full ONNX contract (as the test suite's)."""
+    folder = cache / "tiny-models"
+    if (folder / "lift3d.onnx").is_file():
+        return folder
+    import torch
+
+    from gaitlab.train.export import export_lifter, export_pose2d
+    from gaitlab.train.models import Lifter3D, Lifter3DConfig, Pose2D, Pose2DConfig
+
+    torch.manual_seed(0)
+    folder.mkdir(parents=True, exist_ok=True)
+    p2d = Pose2D(Pose2DConfig(width=0.25, depth=0.34, aspp_channels=16, decoder_channels=8,
+                              refine_channels=8)).eval()
+    export_pose2d(p2d, folder / "pose2d.onnx", training_data="untrained benchmark model")
+    export_lifter(Lifter3D(Lifter3DConfig(hidden=32, blocks=1)).eval(), folder / "lift3d.onnx",
+                  training_data="untrained benchmark model")
+    return folder
+
+
+def _frame_sets(out: Path) -> int:
+    total = 0
+    for run in out.rglob("run.json"):
+        total += int(json.loads(run.read_text())["frame_sets"]["analysed"])
+    return total
+
+
+def measure(source: Path, out: Path, config: Any, **kwargs: Any) -> dict[str, Any]:
+    """One batch: wall time, counts, throughput and worker memory."""
+    from gaitlab.batch.run import run_batch
+
+    start = time.perf_counter()
+    result = run_batch(source, out, config=config, progress=False, **kwargs)
+    wall_s = time.perf_counter() - start
+    analysed = [o for o in result.outcomes if o.attempts > 0]
+    rss = [o.peak_rss_mb for o in analysed if o.peak_rss_mb > 0]
+    counts = result.to_dict()["counts"]
+    return {
+        "executor": result.executor,
+        "wall_s": round(wall_s, 2),
+        "counts": counts,
+        "sessions_per_hour": round(3600 * len(analysed) / wall_s, 1) if analysed else None,
+        "frame_sets_per_s": round(_frame_sets(out) / wall_s, 2) if analysed else None,
+        "worker_peak_rss_mb": {
+            "median": round(statistics.median(rss), 1) if rss else None,
+            "max": round(max(rss), 1) if rss else None,
+        },
+        "reasons": sorted({o.reason for o in result.outcomes}),
+    }
+
+
+def identical(a: Path, b: Path) -> bool:
+    """Whether two batch outputs hold byte-identical session tables."""
+    runs_a = sorted(p.relative_to(a) for p in a.rglob("run.json"))
+    runs_b = sorted(p.relative_to(b) for p in b.rglob("run.json"))
+    if runs_a != runs_b:
+        return False
+    for run in runs_a:
+        for name in TABLES:
+            if (a / run.parent / name).read_bytes() != (b / run.parent / name).read_bytes():
+                return False
+    return True
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--sessions", type=int, default=20)
+    parser.add_argument("--duration-s", type=float, default=60.0)
+    parser.add_argument("--cache", type=Path, default=Path("data-cache/bench-batch"))
+    parser.add_argument("--models", type=Path, default=None)
+    parser.add_argument("--tiny-models", action="store_true")
+    parser.add_argument("--jobs", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--no-dask", action="store_true")
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args(argv)
+
+    import shutil
+
+    from gaitlab.analyze import AnalyzeConfig
+
+    cache = args.cache.resolve()
+    source = simulate_inputs(cache, sessions=args.sessions, duration_s=args.duration_s)
+    models = tiny_models(cache) if args.tiny_models else args.models
+    config = AnalyzeConfig(model_dir=str(models) if models else None,
+                           conf_threshold=0.0 if args.tiny_models else 0.05)
+    results: dict[str, Any] = {
+        "sessions": args.sessions,
+        "duration_s": args.duration_s,
+        "models": "tiny untrained" if args.tiny_models else str(models or "shipped"),
+    }
+    last_out = None
+    for jobs in args.jobs:
+        out = cache / f"out-jobs{jobs}"
+        shutil.rmtree(out, ignore_errors=True)
+        results[f"jobs{jobs}"] = measure(source, out, config, jobs=jobs)
+        print(f"--jobs {jobs}: {results[f'jobs{jobs}']}", file=sys.stderr)
+        last_out, last_jobs = out, jobs
+    assert last_out is not None
+    results["rerun"] = measure(source, last_out, config, jobs=last_jobs)
+    print(f"rerun: {results['rerun']}", file=sys.stderr)
+    if not args.no_dask:
+        from gaitlab.batch.cluster import local_cluster
+
+        out = cache / "out-dask"
+        shutil.rmtree(out, ignore_errors=True)
+        with local_cluster(n_workers=2, threads_per_worker=1) as address:
+            results["dask"] = measure(source, out, config, scheduler=address)
+        local = results.get("jobs2")
+        if local:
+            results["dask"]["overhead_vs_local_jobs2_s"] = round(
+                results["dask"]["wall_s"] - local["wall_s"], 2
+            )
+            results["dask"]["identical_to_local"] = identical(cache / "out-jobs2", out)
+        print(f"dask: {results['dask']}", file=sys.stderr)
+    text = json.dumps(results, indent=2)
+    print(text)
+    if args.json:
+        args.json.write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
