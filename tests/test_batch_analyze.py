@@ -193,3 +193,34 @@ def test_cli_batch_exit_codes_and_summary(
     assert main(["batch", str(src), "--out", str(out), "--model-dir",
                  str(tmp_path / "no-models"), "--quiet"]) == 2
     assert "model file" in capsys.readouterr().err
+
+
+def test_full_disk_mid_session_is_a_one_line_failure(
+    short_session: Path, tiny_models: Path, tmp_path: Path
+) -> None:
+    import os
+    import subprocess
+
+    from gaitlab.batch.task import SessionTask, run_session_task
+
+    if os.geteuid() != 0:
+        pytest.skip("needs root to mount a small tmpfs")
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=96k", "tmpfs", str(disk)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here")
+    try:
+        (disk / "P").mkdir()
+        (disk / "P" / "old").mkdir()
+        (disk / "P" / "old" / "run.json").write_text("{}")
+        task = SessionTask(key="P/old", input_path=str(short_session),
+                           out_dir=str(disk / "P" / "old"), config=_config(tiny_models))
+        result = run_session_task(task)
+        assert not result.ok
+        assert result.reason is not None and "No space left on device" in result.reason
+        assert result.reason.startswith("cannot read or write") and "\n" not in result.reason
+        assert sorted(p.name for p in (disk / "P").iterdir()) == ["old"]  # nothing half-written
+        assert (disk / "P" / "old" / "run.json").read_text() == "{}"  # the old result stands
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], check=False)

@@ -186,6 +186,17 @@ def run_session_task(task: SessionTask, /) -> TaskResult:
         return TaskResult(
             task.key, False, reason, None, time.perf_counter() - start, peak_rss_mb(), worker
         )
+    except OSError as err:  # a full or read-only disk, a vanished input: not a bug
+        where = f" {err.filename}" if err.filename else ""
+        return TaskResult(
+            task.key,
+            False,
+            f"cannot read or write{where}: {err.strerror or err}",
+            None,
+            time.perf_counter() - start,
+            peak_rss_mb(),
+            worker,
+        )
     except Exception as err:  # one session's bug must not stop the batch; logged in full
         first = str(err).splitlines()[0] if str(err) else ""
         return TaskResult(
