@@ -65,7 +65,11 @@ cycle) and step (−20 %·m), lengthens the other's, reduces the impaired knee's
 
 Not modelled: arm swing (hands on the handles), a turning step strategy (cornering is the same
 gait on a curved path, the feet yawed with the walker), gait initiation and stopping, ankle
-keypoints, trunk flexion–extension with breathing, stumbling.
+keypoints, trunk flexion–extension with breathing, stumbling, head motion. Known deviations from
+normal adult curves: the foot–shank angle (heel→toe against knee→heel) spans ≈ −7…+16° and is
+≈ +6° (dorsiflexed) at toe off instead of the ≈ −15° push-off of normal gait, because the
+push-off foot angle stays shallow at these slow speeds; knee flexion at toe off is ≈ 48° (normal
+≈ 40°).
 """
 
 from __future__ import annotations
