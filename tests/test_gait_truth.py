@@ -2,14 +2,9 @@
 
 Tolerances are the issue's: cadence ±1 %, step length and width ±1 cm, stance ±2 pp,
 heel-strike timing within one frame, knee ROM ±2°, trunk inclination ±1°, on every cycle — with
-two stated exceptions, which are what the engine achieves, not what the issue asks:
-
-* knee ROM: ≥ 80 % of the cycles within ±2°, every cycle within ±4.5°. The true knee minimum
-  is often a sharp V (right at the heel strike, ≈ 3° per frame of loading flexion, or a
-  0.1 s dip to full extension in stance) that 30 fps samples miss: a heel strike found
-  10–20 ms late starts the cycle past it, a dip between two frames is cut off; up to ≈ 4°.
-* stance with strong hemiparetic asymmetry: ±3 pp (the impaired foot's toe off is found
-  ≈ 45 ms late by Zeni's method; elsewhere ≈ 20–35 ms late, within ±2 pp).
+one stated exception, which is what the engine achieves, not what the issue asks: stance with
+strong hemiparetic asymmetry is tested at ±3 pp (the impaired foot's toe off is found ≈ 45 ms
+late by Zeni's method; elsewhere ≈ 15–40 ms late, within ±2 pp).
 """
 
 from __future__ import annotations
@@ -48,7 +43,6 @@ TOLERANCE = {
     "trunk_inclination_frontal_deg": 1.0,
 }
 WIDER = {("asymmetry", "stance_pct"): 3.0}
-KNEE_ALL_DEG = 4.5
 
 
 def _run(kwargs: dict, seed: int) -> pd.DataFrame:
@@ -91,9 +85,7 @@ def test_cycles_match_truth(name: str, seed: int) -> None:
         "trunk_inclination_frontal_deg",
     ):
         assert err(col).max() <= tol(col), col
-    knee = err("knee_rom_deg")
-    assert np.mean(knee <= TOLERANCE["knee_rom_deg"]) >= 0.8
-    assert knee.max() <= KNEE_ALL_DEG
+    assert err("knee_rom_deg").max() <= tol("knee_rom_deg")
     # Speed and stride agree too (stride: sum of steps in the walker frame; 3 cm on a curve).
     assert err("stride_length_m").max() <= (0.03 if name == "cornering" else 0.015)
     assert err("double_support_pct").max() <= 4.0
