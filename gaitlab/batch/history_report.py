@@ -128,26 +128,32 @@ def _trend_svg(
     colours = {**SIDE_COLOURS, "both": "#222222"}
     rc = {"svg.fonttype": "none", "svg.hashsalt": "gaitlab", "font.size": 8.0}
     with plt.rc_context(rc):  # type: ignore[arg-type]
-        fig, ax = plt.subplots(figsize=(7.0, 2.4), layout="constrained")
+        fig, ax = plt.subplots(figsize=(7.0, 2.1), layout="constrained")
+        # Left and right are drawn a little apart (a few hours) so that equal values stay visible.
+        dodge = {"left": -0.12, "right": 0.12, "both": 0.0}
+        dates: set[dt.date] = set()
         for side, points in series.items():
             if not points:
                 continue
-            x = np.array([p.date for p in points], dtype="datetime64[D]")
-            y = [p.mean * scale for p in points]
-            err = [0.0 if math.isnan(p.ci95) else p.ci95 * scale for p in points]
+            dates.update(p.date for p in points)
+            x = np.array([p.date for p in points], dtype="datetime64[D]").astype("datetime64[h]")
+            x = x + np.timedelta64(round(24 * dodge[side]), "h")
+            y = np.array([p.mean * scale for p in points])
+            err = np.array([0.0 if math.isnan(p.ci95) else p.ci95 * scale for p in points])
             ax.errorbar(
                 x, y, yerr=err, marker="o", ms=4, capsize=3, lw=1.2, color=colours[side],
                 label={"both": "both sides"}.get(side, side),
             )
-            beyond = [p for p in points if p.beyond]
-            if beyond:
+            beyond = np.array([p.beyond for p in points])
+            if beyond.any():
                 ax.plot(
-                    np.array([p.date for p in beyond], dtype="datetime64[D]"),
-                    [p.mean * scale for p in beyond],
-                    ls="none",
-                    marker="o", ms=9, mfc="none", mec="#8a1c00", mew=1.5,
+                    x[beyond], y[beyond], ls="none", marker="o", ms=9, mfc="none",
+                    mec="#8a1c00", mew=1.5,
                 )
-        ax.set_title(label)
+        ticks = sorted(dates)
+        if len(ticks) <= 12:
+            ax.set_xticks(np.array(ticks, dtype="datetime64[D]"))
+            ax.set_xticklabels([d.isoformat() for d in ticks])
         ax.set_ylabel(unit)
         ax.grid(alpha=0.3)
         if len(series) > 1:
