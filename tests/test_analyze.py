@@ -87,6 +87,18 @@ def test_filters_are_selectable_and_recorded(short_session, tiny_models, tmp_pat
             assert run["jitter_m_s2"]["filtered"] < run["jitter_m_s2"]["raw"]
 
 
+def test_overlay_strip_is_written(short_session, tiny_models, tmp_path):
+    import cv2
+
+    out = tmp_path / "o"
+    analyze_session(
+        short_session, out, config=_config(tiny_models, overlay_frames=3), progress=False
+    )
+    strip = cv2.imread(str(out / "overlay.png"))
+    assert strip is not None and strip.shape[1] == 3 * 320  # three frame sets side by side
+    assert strip.shape[0] == 480  # posture above gait, each 640×480 scaled to 320 wide
+
+
 def test_default_output_dir_is_beside_the_session(tmp_path):
     assert default_output_dir(tmp_path / "a.bag") == tmp_path / "a.gaitlab"
     assert default_output_dir(tmp_path / "ros2session") == tmp_path / "ros2session.gaitlab"

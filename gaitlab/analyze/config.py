@@ -18,7 +18,7 @@ EVENT_METHODS: tuple[str, ...] = ("zeni", "velocity", "zeni+velocity")
 REPORT_FORMATS: tuple[str, ...] = ("html", "pdf")
 
 # Options that change how fast a result comes, never what it is: left out of the fingerprint.
-_SPEED_ONLY = frozenset({"threads", "decode_threads", "batch_size"})
+_SPEED_ONLY = frozenset({"threads", "decode_threads", "batch_size", "overlay_frames"})
 
 
 @dataclass(frozen=True)
@@ -67,6 +67,8 @@ class AnalyzeConfig:
         Image decoding threads (default 1; 2 on compressed bags with ≥ 4 cores).
     batch_size : int
         Frame sets per model call.
+    overlay_frames : int
+        Frame sets drawn with their detected skeleton into ``overlay.png`` (0: none).
     """
 
     model_dir: str | None = None
@@ -90,6 +92,7 @@ class AnalyzeConfig:
     threads: int | None = None
     decode_threads: int | None = None
     batch_size: int = 16
+    overlay_frames: int = 0
 
     def __post_init__(self) -> None:
         if self.filter not in FILTERS:
@@ -121,6 +124,10 @@ class AnalyzeConfig:
                 raise InputError(f"{name} must be an integer ≥ 1, got {value!r}")
         if not (isinstance(self.batch_size, int) and 1 <= self.batch_size <= 1024):
             raise InputError(f"batch_size must be between 1 and 1024, got {self.batch_size!r}")
+        if not (isinstance(self.overlay_frames, int) and 0 <= self.overlay_frames <= 50):
+            raise InputError(
+                f"overlay_frames must be between 0 and 50, got {self.overlay_frames!r}"
+            )
         if self.sync_tolerance_s is not None and not 0 < self.sync_tolerance_s <= 1.0:
             raise InputError(
                 f"sync_tolerance_s must be in (0, 1] s, got {self.sync_tolerance_s!r}"

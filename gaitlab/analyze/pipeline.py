@@ -34,6 +34,7 @@ import pandas as pd
 from gaitlab import __version__, skeleton
 from gaitlab.analyze.accuracy import jitter_m_s2
 from gaitlab.analyze.config import AnalyzeConfig
+from gaitlab.analyze.overlay import FrameKeeper, write_strip
 from gaitlab.calibration import Rig
 from gaitlab.errors import BagError, GaitlabError, InputError, MetricsError, OutputError
 from gaitlab.io.atomic import atomic_path
@@ -47,6 +48,7 @@ TRAJECTORIES_FILE = "trajectories.csv"
 RAW_TRAJECTORIES_FILE = "trajectories_raw.csv"
 KEYPOINTS_2D_FILE = "keypoints_2d.csv"
 RUN_FILE = "run.json"
+OVERLAY_FILE = "overlay.png"
 
 
 # --- inputs ---------------------------------------------------------------------------------
@@ -444,12 +446,15 @@ def analyze_session(
     timings: dict[str, float] = {"open": time.perf_counter() - t0}
     try:
         stream = source.frame_sets(decode_threads=decode_threads)
+        keeper = FrameKeeper(
+            stream, count=config.overlay_frames, expected=source.expected_frame_sets
+        )
         with Progress(
             source.expected_frame_sets, label=f"analyzing {session.name}", unit="frame sets",
             enabled=progress,
         ) as bar:
             track = estimate_track(
-                stream, estimator, source.rig, batch_size=config.batch_size, progress=bar
+                keeper, estimator, source.rig, batch_size=config.batch_size, progress=bar
             )
         sync_stats = source.sync_stats(stream)
         odometry = source.odometry()
@@ -566,6 +571,10 @@ def analyze_session(
         )
         if gait is not None:
             gait.write(tmp, overwrite=True)
+        if keeper.kept:
+            write_strip(
+                tmp / OVERLAY_FILE, keeper.kept, track, conf_threshold=config.conf_threshold
+            )
         timings["write_tables"] = time.perf_counter() - t0
         # run.json first without the report timings, so the report can read it
         run["timings_s"] = {k: round(v, 4) for k, v in timings.items()}

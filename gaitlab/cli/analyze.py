@@ -46,6 +46,7 @@ def analyze(
     threads: Annotated[int | None, typer.Option(help="ONNX Runtime threads (default: cores − 1).")] = None,
     decode_threads: Annotated[int | None, typer.Option(help="Image decoding threads (default 1).")] = None,
     batch_size: Annotated[int, typer.Option(help="Frame sets per model call.")] = 16,
+    overlay: Annotated[int, typer.Option(help="Draw the detected skeleton on N frame sets into overlay.png (0: none).")] = 0,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Analyse a recorded walker session: 3D trajectories, gait metrics and the report."""
@@ -68,6 +69,7 @@ def analyze(
         threads=threads,
         decode_threads=decode_threads,
         batch_size=batch_size,
+        overlay_frames=overlay,
     )
     metadata = {"patient_id": patient_id, "session_date": session_date}
     result = analyze_session(

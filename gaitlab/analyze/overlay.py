@@ -1,0 +1,140 @@
+"""A frame strip for visual checks: the detected skeleton drawn on both cameras' images.
+
+``analyze --overlay N`` keeps N evenly spaced frame sets while it streams the session (their
+images only: memory stays bounded) and writes ``overlay.png``: for each kept frame set, the
+posture camera's image above the gait camera's (as the model sees them), with the 2D keypoints
+and the skeleton's connections drawn where the 2D-Stage found them, left side in orange and
+right side in blue (the report's colours), dimmed below the confidence threshold.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from gaitlab import skeleton
+from gaitlab.errors import OutputError
+
+__all__ = ["FrameKeeper", "draw_frame_set", "write_strip"]
+
+# Okabe–Ito, as the report: left orange, right blue, midline grey (BGR for OpenCV)
+_COLOURS = {"left": (0, 159, 230), "right": (178, 114, 0), None: (160, 160, 160)}
+
+
+class FrameKeeper:
+    """Pass frame sets through, keeping copies of every ``step``-th one (at most ``count``)."""
+
+    def __init__(self, frame_sets: Iterator[Any], /, *, count: int, expected: int | None) -> None:
+        self._it = frame_sets
+        self.count = count
+        self.step = max(1, (expected or count * 30) // max(1, count))
+        self.kept: list[tuple[int, Any]] = []
+        self._i = 0
+
+    def __iter__(self) -> FrameKeeper:
+        return self
+
+    def __next__(self) -> Any:
+        fs = next(self._it)
+        if self.count and self._i % self.step == self.step // 2 and len(self.kept) < self.count:
+            self.kept.append((self._i, _copy(fs)))
+        self._i += 1
+        return fs
+
+
+def _copy(fs: Any) -> dict[str, np.ndarray | None]:
+    return {
+        s: None if getattr(fs, s) is None else np.array(getattr(fs, s))
+        for s in ("posture_color", "posture_depth", "gait_color", "gait_depth")
+    }
+
+
+def _as_bgr(color: np.ndarray | None, depth: np.ndarray | None) -> np.ndarray:
+    if color is not None:
+        img = color if color.ndim == 3 else cv2.cvtColor(color, cv2.COLOR_GRAY2RGB)
+        return cv2.cvtColor(img, cv2.COLOR_RGB2BGR)
+    if depth is not None:  # depth-only data: a grey rendering of 0.3–4 m
+        d = np.clip((depth.astype(np.float32) - 300.0) / 3700.0, 0, 1)
+        g = (255 * (1 - d) * (depth > 0)).astype(np.uint8)
+        return cv2.cvtColor(g, cv2.COLOR_GRAY2BGR)
+    return np.zeros((480, 640, 3), np.uint8)
+
+
+def draw_frame_set(
+    images: dict[str, np.ndarray | None],
+    uv_px: np.ndarray,
+    camera_index: np.ndarray,
+    conf: np.ndarray,
+    /,
+    *,
+    conf_threshold: float,
+) -> np.ndarray:
+    """Draw one frame set's keypoints on its two images, stacked posture above gait (BGR)."""
+    panels = [
+        _as_bgr(images["posture_color"], images["posture_depth"]),
+        _as_bgr(images["gait_color"], images["gait_depth"]),
+    ]
+    for a, b in skeleton.CONNECTION_INDICES:
+        if camera_index[a] != camera_index[b]:
+            continue  # a limb crossing the two views has no line in either image
+        pa, pb = uv_px[a], uv_px[b]
+        if not (np.isfinite(pa).all() and np.isfinite(pb).all()):
+            continue
+        good = min(conf[a], conf[b]) >= conf_threshold
+        colour = _COLOURS[skeleton.keypoint_side(skeleton.KEYPOINTS[b])]
+        cv2.line(
+            panels[int(camera_index[a])],
+            (round(pa[0]), round(pa[1])),
+            (round(pb[0]), round(pb[1])),
+            colour if good else (90, 90, 90),
+            2,
+            cv2.LINE_AA,
+        )
+    for k, name in enumerate(skeleton.KEYPOINTS):
+        p = uv_px[k]
+        if not np.isfinite(p).all():
+            continue
+        good = conf[k] >= conf_threshold
+        colour = _COLOURS[skeleton.keypoint_side(name)] if good else (90, 90, 90)
+        cv2.circle(panels[int(camera_index[k])], (round(p[0]), round(p[1])), 5, colour, -1)
+    w = max(p.shape[1] for p in panels)
+    panels = [cv2.copyMakeBorder(p, 0, 0, 0, w - p.shape[1], cv2.BORDER_CONSTANT) for p in panels]
+    return np.vstack(panels)
+
+
+def write_strip(
+    path: Path,
+    kept: list[tuple[int, dict[str, np.ndarray | None]]],
+    track: Any,
+    /,
+    *,
+    conf_threshold: float,
+    width_px: int = 320,
+) -> Path | None:
+    """Write the kept frame sets side by side as one PNG (each panel ``width_px`` wide)."""
+    tiles = []
+    for i, images in kept:
+        if i >= len(track.time_ns):
+            continue
+        tile = draw_frame_set(
+            images, track.uv_px[i], track.camera_index[i], track.conf[i],
+            conf_threshold=conf_threshold,
+        )
+        scale = width_px / tile.shape[1]
+        size = (width_px, round(tile.shape[0] * scale))
+        tile = cv2.resize(tile, size, interpolation=cv2.INTER_AREA)
+        cv2.putText(
+            tile, f"t = {(track.time_ns[i] - track.time_ns[0]) * 1e-9:.2f} s", (6, 18),
+            cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA,
+        )
+        tiles.append(tile)
+    if not tiles:
+        return None
+    strip = np.hstack(tiles)
+    if not cv2.imwrite(str(path), strip):
+        raise OutputError(f"cannot write the frame strip {path}")
+    return path
