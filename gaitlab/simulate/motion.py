@@ -86,7 +86,7 @@ from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from gaitlab.errors import InputError
 from gaitlab.simulate.anthropometry import Anthropometry
-from gaitlab.simulate.scenario import Scenario
+from gaitlab.simulate.scenario import IMPAIRMENTS, Scenario
 from gaitlab.skeleton import KEYPOINT_INDEX, N_KEYPOINTS, SIDES, events_table
 
 RATE_HZ: float = 300.0
@@ -393,9 +393,7 @@ class _ParametricGait:
         rng = np.random.default_rng([scenario.seed, _RNG_STREAM_GAIT])
         self.height = h = body.height_m
         scale = h / 1.75
-        imp = {name: sc.impairment(name) for name in ("stiff_knee", "forward_lean")}
-        imp.update({n: sc.impairment(n) for n in ("lateral_lean", "shuffling")})
-        imp.update({n: sc.impairment(n) for n in ("asymmetry", "wide_base")})
+        imp = {name: sc.impairment(name) for name in IMPAIRMENTS}
         self.imp = imp
         self.impaired = sc.impaired_side
         self.speed_noise = _SlowNoise(rng)
