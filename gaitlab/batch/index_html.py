@@ -23,15 +23,16 @@ from gaitlab.io.atomic import write_text_atomic
 if TYPE_CHECKING:
     from gaitlab.batch.run import BatchResult
 
-INDEX_MEASURES: tuple[str, ...] = (
-    "speed_m_s",
-    "cadence_steps_per_min",
-    "step_length_m",
-    "stance_pct",
-    "knee_rom_deg",
-    "trunk_inclination_sagittal_deg",
-)
-"""The key figures of the index (issue 7's history measures), in the report's units."""
+INDEX_MEASURES: dict[str, str] = {
+    "speed_m_s": "Speed",
+    "cadence_steps_per_min": "Cadence",
+    "step_length_m": "Step length",
+    "stance_pct": "Stance",
+    "knee_rom_deg": "Knee ROM",
+    "trunk_inclination_sagittal_deg": "Trunk incl. (+ fwd)",
+}
+"""The key figures of the index (issue 7's history measures) with short column labels; the
+values are in the report's display units."""
 
 
 def template_env() -> jinja2.Environment:
@@ -95,7 +96,9 @@ def render_index_html(
 
     params = key_parameters()
     columns = [
-        {"label": params[m].label, "unit": params[m].unit} for m in INDEX_MEASURES if m in params
+        {"label": label, "unit": params[m].unit}
+        for m, label in INDEX_MEASURES.items()
+        if m in params
     ]
     measures = [m for m in INDEX_MEASURES if m in params]
     sessions = [
@@ -121,7 +124,7 @@ def render_index_html(
         missing = [
             {"name": o.name, "missing": " and no ".join(o.missing_metadata)}
             for o in result.outcomes
-            if o.missing_metadata and o.key is not None
+            if o.missing_metadata and o.analysed
         ]
         counts = result.to_dict()["counts"]
         batch = {

@@ -91,6 +91,9 @@ class SessionOutcome:
         Peak memory of the process that analysed it, MiB.
     worker : str
         ``host:pid`` of that process.
+    analysed : bool
+        Whether its session folder exists after the batch (done, skipped, or analysed without
+        gait metrics).
     """
 
     name: str
@@ -104,6 +107,7 @@ class SessionOutcome:
     elapsed_s: float = 0.0
     peak_rss_mb: float = 0.0
     worker: str = ""
+    analysed: bool = False
 
 
 @dataclass
@@ -149,7 +153,7 @@ class BatchResult:
         for o in failed:
             lines.append(f"failed {o.name}: {o.reason}")
         for o in self.outcomes:
-            if o.missing_metadata and o.key is not None:
+            if o.missing_metadata and o.analysed:
                 lines.append(
                     f"missing metadata {o.name}: no {' and no '.join(o.missing_metadata)} "
                     f"(analysed, but not in any patient history)"
@@ -500,6 +504,8 @@ def run_batch(
                     tasks, planned, index, out, task_fn, client=client, jobs=jobs,
                     progress=progress,
                 )
+            for p in planned:
+                p.outcome.analysed = p.folder is not None and (p.folder / "run.json").is_file()
             result.outcomes = [p.outcome for p in planned]
         finally:
             if client is not None:
