@@ -262,12 +262,13 @@ def _outcome(spec: SessionSpec, status: Status, reason: str) -> SessionOutcome:
 
 
 def _checksums(
-    planned: Sequence[_Planned], *, index: HistoryIndex | None, jobs: int
+    planned: Sequence[_Planned], *, index: HistoryIndex | None, jobs: int, rehash: bool
 ) -> None:
     """Fill in the input checksums, ``jobs`` inputs at a time (hashlib releases the GIL).
 
     With ``index``, a checksum is reused while the input's stat is unchanged (see
-    :mod:`gaitlab.batch.resume`); the cache is read and written by this thread only.
+    :mod:`gaitlab.batch.resume`) unless ``rehash``; new checksums are cached either way. The
+    cache is read and written by this thread only.
     """
     todo: list[tuple[_Planned, str | None]] = []
     for item in planned:
@@ -280,7 +281,7 @@ def _checksums(
             except GaitlabError as err:
                 item.outcome.status, item.outcome.reason = "failed", str(err)
                 continue
-            item.sha256 = index.get_checksum(item.spec.path, stat)
+            item.sha256 = None if rehash else index.get_checksum(item.spec.path, stat)
             if item.sha256 is not None:
                 continue
         todo.append((item, stat))
@@ -309,6 +310,7 @@ def plan_sessions(
     index: HistoryIndex | None,
     jobs: int = 1,
     strict_metadata: bool = False,
+    rehash: bool = False,
 ) -> list[_Planned]:
     """Check, checksum, de-duplicate and place every session (no analysis yet).
 
@@ -345,7 +347,7 @@ def plan_sessions(
             by_path[real] = item
             continue
         _mark_duplicate(item, first, what="the same session as")
-    _checksums(planned, index=index, jobs=jobs)
+    _checksums(planned, index=index, jobs=jobs, rehash=rehash)
     by_sum: dict[str, _Planned] = {}
     for item in planned:
         if item.outcome.status != "done" or item.sha256 is None:
@@ -495,9 +497,10 @@ def run_batch(
                 planned = plan_sessions(
                     specs,
                     out,
-                    index=None if rehash else index,
+                    index=index,
                     jobs=jobs,
                     strict_metadata=strict_metadata,
+                    rehash=rehash,
                 )
                 tasks = _resume(planned, index, out, fingerprint, model_sha, task_config, threads)
                 _execute(
