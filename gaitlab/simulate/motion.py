@@ -336,7 +336,7 @@ def _hermite(
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.sqrt(np.einsum("...i,...i->...", v, v))[..., None]
 
 
 def _two_link(
@@ -349,14 +349,14 @@ def _two_link(
     on the pole's side.
     """
     d = end - root
-    r = np.linalg.norm(d, axis=-1)
+    r = np.sqrt(np.einsum("ij,ij->i", d, d))
     r_max = (l1 + l2) * (1.0 - 1e-9)
     r_min = abs(l1 - l2) * (1.0 + 1e-9) + 1e-9
     rc = np.clip(r, r_min, r_max)
     u = d / np.maximum(r, 1e-12)[:, None]
     end = root + u * rc[:, None]
     cos_b = np.clip((l1 * l1 + rc * rc - l2 * l2) / (2 * l1 * rc), -1.0, 1.0)
-    w = pole - np.sum(pole * u, axis=-1, keepdims=True) * u
+    w = pole - np.einsum("ij,ij->i", pole, u)[:, None] * u
     w = _unit(w)
     mid = root + l1 * (cos_b[:, None] * u + np.sqrt(1.0 - cos_b * cos_b)[:, None] * w)
     return mid, end

@@ -91,9 +91,9 @@ def knee_flexion_deg(keypoints_m: np.ndarray, side: str, /) -> np.ndarray:
     kp = np.asarray(keypoints_m, dtype=np.float64)
     thigh = kp[:, _kp(pre + "knee")] - kp[:, _kp(pre + "hip")]
     shank = kp[:, _kp(pre + "heel")] - kp[:, _kp(pre + "knee")]
-    cos = np.sum(thigh * shank, axis=-1) / (
-        np.linalg.norm(thigh, axis=-1) * np.linalg.norm(shank, axis=-1)
-    )
+    dot = np.einsum("ij,ij->i", thigh, shank)
+    norms = np.sqrt(np.einsum("ij,ij->i", thigh, thigh) * np.einsum("ij,ij->i", shank, shank))
+    cos = dot / norms
     return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
