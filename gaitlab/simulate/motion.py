@@ -12,7 +12,7 @@ How the motion is built
    Gait Posture 7:225; the "walk ratio" of Dean 1965): ``WR = 0.0064 m/(steps/min) × H/1.75 m``,
    so ``speed = WR·C²/60`` and ``C = sqrt(60·speed/WR)`` steps/min (at 0.3 / 0.5 / 0.7 m/s and
    1.75 m: 53 / 68 / 81 steps/min, steps of 0.34 / 0.44 / 0.52 m). Murakami & Otaka 2017 (J Phys
-   Ther Sci 29:859) found the ratio constant down to ≈ 1 m/s and rising (longer, slower steps)
+   Ther Sci, PMC5430280) found the ratio constant down to ≈ 1 m/s and rising (longer, slower steps)
    below it; the generator keeps it constant, so at 0.3 m/s its cadence is if anything on the
    high side for unassisted walking. Stance is
    ``0.685 − 0.05·speed`` of the cycle (≈ 66 % at 0.5 m/s; stance lengthens as walking slows,
