@@ -12,6 +12,8 @@ Keypoint conventions of the simulated body (the 17 keypoints of :mod:`gaitlab.sk
 -----------------------------------------------------------------------------------------
 - ``pelvis`` is the midpoint of the two hip joint centres; ``{l,r}_hip`` are the hip joint
   centres, ``pelvis_width_m`` apart (0.105 H, a typical inter-hip-joint-centre distance).
+- ``{l,r}_shoulder`` are the shoulder joint centres, ``shoulder_width_m`` (0.205 H) apart:
+  the biacromial breadth (0.259 H, ``torso_width_m``) less the acromion-to-joint offsets.
 - ``neck`` is at shoulder (C7 / sternal notch) level, ``trunk_m`` (0.818 H − 0.530 H) from the
   pelvis; ``mid_spine`` halfway between them on the pelvis→neck line.
 - The skeleton has no ankle: the ``heel`` keypoint is the distal joint of the shank. It lies
