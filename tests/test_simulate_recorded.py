@@ -379,3 +379,18 @@ def test_bvh_mapping_through_recorded_motion(walking):
     lt = swapped.keypoints_walker_m[:, K["l_toe"]] - swapped.keypoints_walker_m[:, K["l_heel"]]
     assert np.mean(lt[:, 0]) < 0  # toe now behind the heel: the mapping was used
     assert generate_motion(Scenario(seed=1, duration_s=3.0)).source_time_s is None
+
+
+def test_bvh_tabs_crlf_and_two_end_sites(tmp_path):
+    text = (
+        "HIERARCHY\r\nROOT Hips\r\n{\r\n\tOFFSET 0 0 0\r\n"
+        "\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\r\n"
+        "\tEnd Site\r\n\t{\r\n\t\tOFFSET 0 1 0\r\n\t}\r\n"
+        "\tEnd Site\r\n\t{\r\n\t\tOFFSET 0 2 0\r\n\t}\r\n}\r\n"
+        "MOTION\r\nFrames:\t1\r\nFrame Time:\t0.0333333\r\n1 2 3 90 0 0\r\n"
+    )
+    (tmp_path / "t.bvh").write_bytes(text.encode())
+    bvh = read_bvh(tmp_path / "t.bvh")
+    assert bvh.names == ["Hips", "Hips_end", "Hips_end2"]
+    # Zrotation 90°: the End Sites' +y offsets turn to −x
+    assert np.allclose(bvh.positions()[0], [[1, 2, 3], [0, 2, 3], [-1, 2, 3]], atol=1e-12)

@@ -31,7 +31,7 @@ Forward kinematics: a joint's local transform is a translation by ``OFFSET`` plu
 channels, followed by its rotation channels applied in the order listed (``Zrotation Xrotation
 Yrotation`` is ``R = Rz·Rx·Ry``, intrinsic), in degrees. Its global transform is its parent's
 composed with it; its position is the origin of that transform. An End Site is a point at its
-OFFSET in its parent's frame and is named ``<parent>_end``.
+OFFSET in its parent's frame and is named ``<parent>_end`` (``<parent>_end2`` … for more).
 """
 
 from __future__ import annotations
@@ -249,7 +249,10 @@ def read_bvh(path: Path | str, /) -> BvhMotion:
                 end = np.array([number(f"the End Site OFFSET of {name!r}") for _ in range(3)])
                 if take() != "}":
                     raise fail(f"expected '}}' after the End Site of {name!r}")
-                joints.append(BvhJoint(f"{name}_end", index, end, (), end_site=True))
+                label = f"{name}_end"
+                if any(j.name == label for j in joints):  # a second End Site of this joint
+                    label = f"{name}_end{sum(j.name.startswith(label) for j in joints) + 1}"
+                joints.append(BvhJoint(label, index, end, (), end_site=True))
             elif word == "}":
                 break
             else:
