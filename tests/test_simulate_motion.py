@@ -146,8 +146,16 @@ def test_without_variability_every_stride_has_the_model_time():
 
 def test_stride_variability_has_the_requested_cv():
     sc = Scenario(seed=8, duration_s=240.0, speed_drift=0.0, stride_variability=0.05)
-    st = generate_motion(sc).cycles.stride_time_s
+    cycles = generate_motion(sc).cycles
+    st = cycles.stride_time_s
     assert st.std() / st.mean() == pytest.approx(0.05, rel=0.25)
+    # step lengths vary too (time × speed and the placement of each foot)
+    sl = cycles.step_length_m
+    assert 0.03 < sl.std() / sl.mean() < 0.2
+    calm = generate_motion(
+        Scenario(seed=8, duration_s=60.0, speed_drift=0.0, stride_variability=0.0)
+    )
+    assert calm.cycles.step_length_m.std() < 0.3 * sl.std()
 
 
 # --- kinematics ----------------------------------------------------------------------------
