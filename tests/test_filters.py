@@ -209,3 +209,14 @@ def test_one_euro_streaming_equals_batch() -> None:
     np.testing.assert_array_equal(streamed, one_euro(x, time_s=t, beta=0.5))
     f.reset()
     np.testing.assert_array_equal(f.update(5.0, x[0]), x[0])
+
+
+def test_lowpass_does_not_filter_across_a_break_in_time() -> None:
+    """Two recordings 1 s apart at different levels: each is filtered on its own."""
+    t = np.concatenate([np.arange(0, 3, 1 / FS), 4 + np.arange(0, 3, 1 / FS)])
+    x = np.where(t < 3.5, 0.0, 1.0)
+    y = lowpass(x, time_s=t, cutoff_hz=6.0)
+    np.testing.assert_allclose(y, x, atol=1e-9)  # no ringing from the other level
+    # The same samples taken as one uniform recording ring at the step.
+    z = lowpass(x, time_s=np.arange(t.size) / FS, cutoff_hz=6.0)
+    assert np.max(np.abs(z - x)) > 0.05
