@@ -93,9 +93,11 @@ def end_to_end(duration_s: float, workers: int, compressed: bool) -> dict[str, f
                                  timings=timings)
         n = truth.meta["frame_slots"]
         size_mb = (Path(tmp) / "b.bag").stat().st_size / 1e6
+    cpu_per_set = (timings["render"] + timings["sensor"] + timings["write"]) / n
     return {"frame_sets": n, "seconds": timings["total"],
             "frame_sets_per_s": n / timings["total"], "bag_mb": size_mb,
-            "parent_write_ms": 1e3 * timings["write"] / n}
+            "cpu_ms_per_set": 1e3 * cpu_per_set,
+            "projected_frame_sets_per_s": workers / cpu_per_set}
 
 
 def coverage() -> dict[str, float]:
@@ -126,7 +128,8 @@ def main() -> None:
     stages = per_stage(args.duration, args.frames)
     raw = end_to_end(args.duration, args.workers, compressed=False)
     comp = end_to_end(args.duration, args.workers, compressed=True)
-    print(f"machine: {os.cpu_count()} CPUs, load average {load:.1f} at the start\n")
+    print(f"machine: {os.cpu_count()} CPUs, load average {load:.1f} at the start, "
+          f"{os.getloadavg()[0]:.1f} at the end\n")
     print("| stage (one process, per frame set of 2 cameras) | ms |\n|---|---|")
     print(f"| motion + planning of the {args.duration:g} s session (once) | "
           f"{1e3 * stages['motion_s']:.0f} |")
@@ -137,11 +140,13 @@ def main() -> None:
                        ("write_raw_ms", "write raw (serialise + disk)"),
                        ("write_compressed_ms", "write compressed, excluding encoding")):
         print(f"| {label} | {stages[key]:.1f} |")
-    print(f"\n| end to end, {args.workers} workers | frame sets | s | frame sets/s | bag MB |")
-    print("|---|---|---|---|---|")
+    print(f"\n| end to end, {args.workers} workers | frame sets | s | frame sets/s | bag MB "
+          "| CPU ms per set (workers + writer) | frame sets/s on idle cores (projected) |")
+    print("|---|---|---|---|---|---|---|")
     for name, r in (("raw", raw), ("compressed", comp)):
         print(f"| {name} | {r['frame_sets']} | {r['seconds']:.1f} | "
-              f"{r['frame_sets_per_s']:.1f} | {r['bag_mb']:.0f} |")
+              f"{r['frame_sets_per_s']:.1f} | {r['bag_mb']:.0f} | {r['cpu_ms_per_set']:.0f} | "
+              f"{r['projected_frame_sets_per_s']:.1f} |")
     cov = {} if args.no_coverage else coverage()
     if cov:
         print("\n| keypoint | visible in its camera (fraction of frames) |\n|---|---|")

@@ -25,6 +25,8 @@ not overlap on the body, so each keypoint is visible in at most one camera
 
 from __future__ import annotations
 
+import collections
+import itertools
 import json
 import logging
 import multiprocessing
@@ -317,7 +319,7 @@ class FrameImages:
         Projections at the bag's resolution.
     visible : dict of str to ndarray of bool, shape (17,)
     seconds : dict of str to float
-        Time spent per stage (``render``, ``sensor``).
+        CPU time spent per stage (``render``, ``sensor``), s.
     """
 
     index: int
@@ -342,7 +344,7 @@ class FrameRenderer:
         uv, vis = {}, {}
         spent = {"render": 0.0, "sensor": 0.0}
         for ci, cam in enumerate(CAMERAS):
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             kp = plan.keypoints_walker_m[cam][index]
             caps = body_capsules(kp, plan.shape, plan.appearance)
             renderer = self.renderers[cam]
@@ -351,7 +353,7 @@ class FrameRenderer:
                 caps, travel_m=float(plan.travel_m[cam][index]), color=want_color
             )
             uv[cam], vis[cam] = keypoint_visibility(kp, caps, buffers, renderer)
-            t1 = time.perf_counter()
+            t1 = time.process_time()
             rng = np.random.default_rng([plan.scenario.seed, _STREAM_FRAME + ci, index])
             depth[cam] = (
                 depth_image(
@@ -366,7 +368,7 @@ class FrameRenderer:
                 else None
             )
             spent["render"] += t1 - t0
-            spent["sensor"] += time.perf_counter() - t1
+            spent["sensor"] += time.process_time() - t1
         return FrameImages(
             index=index, color=color, depth=depth, uv_px=uv, visible=vis, seconds=spent
         )
@@ -401,10 +403,23 @@ def _frames(plan: SessionPlan, workers: int, chunk: int) -> Iterator[FrameImages
             for i in c:
                 yield renderer(i)
         return
+    # Fork: workers start at once and share the parent's imports. (Never call
+    # cv2.setNumThreads in a forked worker: with the parent's OpenCV pool running it deadlocks.)
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+    # A bounded window of chunks in flight (in order): the workers run ahead of the bag
+    # writer by a few chunks only, so memory stays flat however long the session.
+    window = 2 * workers + 1
     with ctx.Pool(workers, initializer=_init_worker, initargs=(plan,)) as pool:
-        for result in pool.imap(_render_chunk, chunks):
+        pending: collections.deque[Any] = collections.deque()
+        todo = iter(chunks)
+        for c in itertools.islice(todo, window):
+            pending.append(pool.apply_async(_render_chunk, (c,)))
+        while pending:
+            result = pending.popleft().get()
+            nxt = next(todo, None)
+            if nxt is not None:
+                pending.append(pool.apply_async(_render_chunk, (nxt,)))
             yield from result
 
 
@@ -541,6 +556,13 @@ def _write_truth(
     (folder / "scenario.json").write_text(
         json.dumps(meta, indent=2, default=_json_default), encoding="utf-8"
     )
+    # Temporary files and folders are private (0600/0700); the finished truth is as readable
+    # as any file the user writes.
+    mask = os.umask(0)
+    os.umask(mask)
+    for path in folder.iterdir():
+        path.chmod(0o666 & ~mask)
+    folder.chmod(0o777 & ~mask)
 
 
 def _json_default(obj: Any) -> Any:
@@ -619,8 +641,9 @@ def simulate_session(
     chunk_frames : int
         Frames per task handed to a worker.
     timings : dict, optional
-        Filled with the seconds spent per stage: ``motion``, ``render``, ``sensor`` (summed over
-        workers), ``write`` (encoding + bag, this process) and ``total``.
+        Filled with the time spent per stage, s: ``motion`` (wall clock), ``render`` and
+        ``sensor`` (CPU time summed over the workers), ``write`` (CPU time of encoding and bag
+        writing in this process) and ``total`` (wall clock).
 
     Returns
     -------
@@ -671,7 +694,7 @@ def simulate_session(
                 overwrite=overwrite,
             ) as bag:
                 for frame in _frames(plan, n_workers, max(1, int(chunk_frames))):
-                    t0 = time.perf_counter()
+                    t0 = time.process_time()
                     i = frame.index
                     for cam in CAMERAS:
                         uv[cam][i], vis[cam][i] = frame.uv_px[cam], frame.visible[cam]
@@ -689,7 +712,7 @@ def simulate_session(
                             timing.capture_s[POSTURE_CAMERA][i],
                             int(timing.stamp_ns[POSTURE_CAMERA][i]),
                         )
-                    spent["write"] += time.perf_counter() - t0
+                    spent["write"] += time.process_time() - t0
                     spent["render"] += frame.seconds["render"]
                     spent["sensor"] += frame.seconds["sensor"]
                     bar.update(1)
@@ -717,11 +740,21 @@ def simulate_session(
                 shutil.rmtree(out, ignore_errors=True)
             else:
                 out.unlink(missing_ok=True)
+    _readable(out)
     spent["total"] = time.perf_counter() - t_start
     if timings is not None:
         timings.update(spent)
     log.info("simulated %d frame sets into %s in %.1f s", n, out, spent["total"])
     return load_truth(out)
+
+
+def _readable(path: Path) -> None:
+    """Give a finished output the user's usual permissions (temporary names are private)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    paths = [path, *path.rglob("*")] if path.is_dir() else [path]
+    for p in paths:
+        p.chmod((0o777 if p.is_dir() else 0o666) & ~mask)
 
 
 def _write_odometry(bag: Any, motion: Any, t_s: float, stamp_ns: int) -> None:
