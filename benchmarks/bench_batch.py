@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -35,22 +36,24 @@ TABLES = ("trajectories.csv", "trajectories_raw.csv", "keypoints_2d.csv")
 
 
 def simulate_inputs(cache: Path, *, sessions: int, duration_s: float) -> Path:
-    """The benchmark's input folder (simulated once; reused while its parameters match)."""
-    from gaitlab.simulate.scenario import Scenario
-    from gaitlab.simulate.session import simulate_session
+    """The benchmark's input folder (simulated once; reused while its parameters match).
 
+    Each session is simulated by its own ``gaitlab simulate`` process, so that the renderer's
+    worker pool starts from a clean process every time.
+    """
     folder = cache / f"batch-{sessions}x{duration_s:g}s"
+    gaitlab = Path(sys.executable).with_name("gaitlab")
     for i in range(sessions):
         patient = f"BENCH-{i % 4:02d}"
         bag = folder / patient / f"week{i // 4 + 1:02d}.bag"
         if bag.exists():
             continue
         bag.parent.mkdir(parents=True, exist_ok=True)
-        simulate_session(
-            bag,
-            Scenario(duration_s=duration_s, seed=1000 + i, speed_m_s=0.5),
-            compressed=True,
-            progress=True,
+        print(f"simulating {bag} ({duration_s:g} s)", file=sys.stderr)
+        subprocess.run(
+            [str(gaitlab), "simulate", str(bag), "--duration", str(duration_s),
+             "--seed", str(1000 + i), "--speed", "0.5", "--compressed"],
+            check=True,
         )
         (bag.parent / f"{bag.name}.json").write_text(
             json.dumps(

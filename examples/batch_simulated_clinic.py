@@ -59,6 +59,9 @@ def simulate_clinic(folder: Path, *, patients: int, visits: int, seconds: float)
                 scenario,
                 compressed=True,
                 progress=False,
+                # In-process rendering: a second simulate_session with a worker pool in the
+                # same process was seen to hang here (reported to the simulator's owner).
+                workers=1,
             )
             (bag.parent / f"{bag.name}.json").write_text(
                 json.dumps(
