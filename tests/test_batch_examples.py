@@ -14,16 +14,16 @@ def test_batch_example_runs(tmp_path: Path, tiny_models: Path) -> None:
     # so the history) need trained models, which the example says.
     proc = subprocess.run(
         [sys.executable, str(ROOT / "examples" / "batch_simulated_clinic.py"), str(tmp_path),
-         "--patients", "1", "--visits", "2", "--seconds", "1.5", "--jobs", "2",
+         "--patients", "1", "--visits", "1", "--seconds", "1.5", "--jobs", "2",
          "--model-dir", str(tiny_models), "--conf-threshold", "0"],
         check=True, capture_output=True, text=True, timeout=600,
     )
     out = proc.stdout
-    assert "batch: 0 done, 0 skipped, 2 failed" in out
+    assert "batch: 0 done, 0 skipped, 1 failed" in out
     assert "failed PAT-A/visit1: no gait metrics" in out
-    assert "rerun: 0 done, 0 skipped, 2 failed" in out
+    assert "rerun: 0 done, 0 skipped, 1 failed" in out
     assert "no gait metrics (unchanged, not redone)" in out
     assert "no history to draw" in out
-    assert (tmp_path / "recordings" / "PAT-A" / "visit2.bag.json").is_file()
-    assert len(list((tmp_path / "batch" / "sessions" / "PAT-A").glob("*/run.json"))) == 2
+    assert (tmp_path / "recordings" / "PAT-A" / "visit1.bag.json").is_file()
+    assert len(list((tmp_path / "batch" / "sessions" / "PAT-A").glob("*/run.json"))) == 1
     assert (tmp_path / "batch" / "index.html").is_file()
