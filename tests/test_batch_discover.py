@@ -195,3 +195,21 @@ def test_safe_name_keeps_safe_names_and_separates_distinct_ones() -> None:
     assert safe_name("a/b") != safe_name("a_b")
     assert safe_name("../x") != safe_name("x")
     assert safe_name("../x").startswith("x-")
+
+
+@pytest.mark.parametrize(
+    ("text", "record"),
+    [
+        ("straight_0.5", {"name": "straight_0.5", "path": "straight", "speed_m_s": 0.5}),
+        ("left 0.3 m/s", {"name": "left 0.3 m/s", "path": "left", "speed_m_s": 0.3}),
+        ("right_0.7/corner2", {"name": "right_0.7/corner2", "path": "right", "speed_m_s": 0.7}),
+        ("6MWT", {"name": "6MWT"}),
+        ("straightforward", {"name": "straightforward"}),
+    ],
+)
+def test_protocol_record_for_the_report(text: str, record: dict[str, object]) -> None:
+    from gaitlab.batch.discover import protocol_record, protocol_text
+
+    assert protocol_record(text) == record
+    assert protocol_text(protocol_record(text)) == text
+    assert protocol_record(None) is None
