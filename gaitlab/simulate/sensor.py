@@ -17,8 +17,8 @@ Depth (uint16 millimetres, 0 = no reading) is made from the renderer's exact dep
    interference) and scattered dead pixels;
 5. **range limits**: nothing nearer than ``min_range_m`` or beyond ``max_range_m``.
 
-Colour is the renderer's shaded image with exposure, a slight blur (optics), Gaussian noise
-and 8-bit quantisation.
+Colour is the renderer's shaded image with exposure, a slight blur (optics), read noise and
+8-bit quantisation.
 
 Every random choice comes from the generator passed in, seeded per frame by the caller, so a
 session is the same bytes whatever the number of worker processes.
@@ -142,9 +142,10 @@ def depth_image(
     fb = np.float32(fx_px * model.baseline_m)
     with np.errstate(divide="ignore"):
         disparity = fb / z  # 0 where nothing was hit (z = inf)
-    noisy = disparity + np.float32(model.disparity_noise_px * scale) * rng.standard_normal(
-        (h, w), dtype=np.float32
-    )
+    # Uniform noise of the same standard deviation: it only dithers the quantisation, and
+    # draws five times faster than Gaussian noise.
+    sigma = np.float32(model.disparity_noise_px * scale * np.sqrt(12.0))
+    noisy = disparity + sigma * (rng.random((h, w), dtype=np.float32) - np.float32(0.5))
     step = np.float32(model.subpixel * scale)
     quantised = np.round(noisy * (1 / step)) * step
     ok = (z >= model.min_range_m) & (z <= model.max_range_m) & (quantised > 0)
@@ -203,10 +204,16 @@ def color_image(
     if sigma > 0.2:
         img = cv2.GaussianBlur(img, (0, 0), sigma)
     if model.noise_dn > 0:
-        # Noise at a quarter of the pixels' count, enlarged: cheaper than per-pixel draws and
-        # close to the sensor's slightly correlated (demosaicked) noise.
-        small = rng.standard_normal((h // 2 + 1, w // 2 + 1, 3), dtype=np.float32)
+        # Noise drawn at a quarter of the pixels' count and enlarged (close to a sensor's
+        # slightly correlated, demosaicked noise); triangular — the difference of two uniform
+        # draws, std noise_dn — which is near Gaussian and far cheaper to draw.
+        shape = (h // 2 + 1, w // 2 + 1, 3)
+        small = rng.random(shape, dtype=np.float32) - rng.random(shape, dtype=np.float32)
+        small *= np.float32(model.noise_dn * np.sqrt(6.0))
+        small += np.float32(0.5)  # rounding offset of the conversion below
         noise = cv2.resize(small, (w // 2 * 2 + 2, h // 2 * 2 + 2),
                            interpolation=cv2.INTER_NEAREST)[:h, :w]
-        img += np.float32(model.noise_dn) * noise
-    return np.clip(img + 0.5, 0, 255).astype(np.uint8)
+        img += noise
+    else:
+        img += np.float32(0.5)
+    return np.clip(img, 0, 255).astype(np.uint8)
