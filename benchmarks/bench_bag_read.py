@@ -60,7 +60,7 @@ def write_bag(
     return frames / (time.perf_counter() - t0)
 
 
-def read_rate(path: Path, *, threads: int) -> tuple[float, float, int]:
+def read_rate(path: Path, *, threads: int, gray: bool = False) -> tuple[float, float, int]:
     """Wall-clock frame sets/s and CPU ms per frame set (all threads) of read + sync + decode.
 
     The bag is opened (type-store set-up, a one-off ≈ 0.3 s) before the clock starts.
@@ -68,7 +68,7 @@ def read_rate(path: Path, *, threads: int) -> tuple[float, float, int]:
     with SessionReader(path) as reader:
         t0, c0 = time.perf_counter(), time.process_time()
         n = 0
-        for fs in iter_frame_sets(reader, threads=threads):
+        for fs in iter_frame_sets(reader, threads=threads, gray=gray):
             assert fs.gait_depth is not None
             n += 1
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -89,6 +89,7 @@ def main() -> None:
     )
     parser.add_argument("--keep", type=Path, help="write the bags here instead of a temp dir")
     parser.add_argument("--repeat", type=int, default=3, help="read passes (median reported)")
+    parser.add_argument("--gray", action="store_true", help="decode colour to grayscale")
     parser.add_argument(
         "--encode-threads", type=int, default=2, help="writer's encode threads (compressed)"
     )
@@ -113,7 +114,9 @@ def main() -> None:
                 )
                 cells = []
                 for threads in (1, 2):
-                    runs = [read_rate(path, threads=threads) for _ in range(args.repeat)]
+                    runs = [
+                        read_rate(path, threads=threads, gray=args.gray) for _ in range(args.repeat)
+                    ]
                     assert all(n == args.frames for _, _, n in runs)
                     rate = float(np.median([r for r, _, _ in runs]))
                     cpu = float(np.median([c for _, c, _ in runs]))

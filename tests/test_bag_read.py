@@ -447,3 +447,17 @@ def test_decode_edge_cases() -> None:
         images.decode_compressed_color(msg, where="/c in s.bag")
     with pytest.raises(BagError, match="unknown compressed colour format 'theora'"):
         images.decode_compressed_color(_Msg(format="theora", data=np.zeros(4, np.uint8)))
+
+
+@pytest.mark.parametrize("compressed", [False, True], ids=["raw", "compressed"])
+def test_gray_decoding(tmp_path: Path, compressed: bool) -> None:
+    path = tmp_path / "g.bag"
+    write_session(path, compressed=compressed, n=2)
+    with SessionReader(path) as reader:
+        got = list(iter_frame_sets(reader, gray=True))
+    want = cv2.cvtColor(frames(1)["gait_color"], cv2.COLOR_RGB2GRAY)
+    gray = got[1].gait_color
+    assert gray is not None and gray.shape == (H, W) and gray.dtype == np.uint8
+    err = np.abs(gray.astype(int) - want)
+    assert err.max() == 0 if not compressed else err.mean() < 3.0
+    np.testing.assert_array_equal(got[1].gait_depth, frames(1)["gait_depth"])

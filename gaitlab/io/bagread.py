@@ -717,12 +717,15 @@ class SessionReader:
                 f"{self.name} is truncated or damaged: reading failed after its start ({err})"
             ) from err
 
-    def decode(self, stream: str, msg: Any, /) -> np.ndarray:
-        """Decode a message of a stream: colour → uint8 RGB (or gray), depth → uint16 mm."""
+    def decode(self, stream: str, msg: Any, /, *, gray: bool = False) -> np.ndarray:
+        """Decode a message of a stream: colour → uint8 RGB, depth → uint16 mm.
+
+        Colour is gray (H, W) with ``gray`` and for mono8 cameras.
+        """
         where = f"{self.stream_topic(stream)} in {self.name}"
         if stream.endswith("_depth"):
             return images.decode_depth(msg, where=where)
-        return images.decode_color(msg, where=where)
+        return images.decode_color(msg, where=where, gray=gray)
 
     def describe(self) -> dict[str, Any]:
         """A JSON-ready summary of what is used (topics, cameras, calibration source)."""

@@ -66,7 +66,8 @@ class FrameSet:
     time_ns : int
         The reference stamp (posture depth; gait depth when only the gait camera is read), ns.
     posture_color, gait_color : ndarray of uint8, shape (H, W, 3) RGB or (H, W) gray, or None
-        ``None`` where the stream is not read (depth only, one camera).
+        Gray for mono8 cameras or when asked for (``gray=True``); ``None`` where the stream is
+        not read (depth only, one camera).
     posture_depth, gait_depth : ndarray of uint16, shape (H, W), mm, or None
         0 = no reading. ``None`` where the camera is missing.
     stamps : dict of str to int
@@ -375,8 +376,10 @@ class FrameSetStream(Iterator[FrameSet]):
         threads: int,
         resize_color: bool,
         max_pending: int,
+        gray: bool = False,
     ) -> None:
         self.reader = reader
+        self.gray = gray
         streams = list(reader.streams)
         reference = next((s for s in ("posture_depth", "gait_depth") if s in streams), None)
         if reference is None:
@@ -448,7 +451,7 @@ class FrameSetStream(Iterator[FrameSet]):
         imgs: dict[str, np.ndarray | None] = dict.fromkeys(STREAMS)
         if self.decode:
             for stream, (_, msg) in items.items():
-                imgs[stream] = self.reader.decode(stream, msg)
+                imgs[stream] = self.reader.decode(stream, msg, gray=self.gray)
             for cam in ("posture", "gait"):
                 self._check_sizes(cam, imgs)
         return FrameSet(
@@ -502,6 +505,7 @@ def iter_frame_sets(
     threads: int = 1,
     resize_color: bool = False,
     max_pending: int = 32,
+    gray: bool = False,
 ) -> FrameSetStream:
     """Synchronised frame sets of an open session, streamed with bounded memory.
 
@@ -525,6 +529,9 @@ def iter_frame_sets(
         (area interpolation) instead of raising :class:`BagError`.
     max_pending : int
         Most images per stream waiting for a partner.
+    gray : bool
+        Decode colour straight to grayscale (H, W) — what the pose models take; saves about
+        0.7 ms per compressed 640×480 image.
 
     Returns
     -------
@@ -541,4 +548,5 @@ def iter_frame_sets(
         threads=threads,
         resize_color=resize_color,
         max_pending=max_pending,
+        gray=gray,
     )
