@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -36,26 +37,33 @@ TABLES = ("trajectories.csv", "trajectories_raw.csv", "keypoints_2d.csv")
 
 
 def simulate_inputs(cache: Path, *, sessions: int, duration_s: float) -> Path:
-    """The benchmark's input folder (simulated once; reused while its parameters match).
+    """The benchmark's input folder of ``sessions`` bags with sidecars.
 
-    Each session is simulated by its own ``gaitlab simulate`` process, so that the renderer's
-    worker pool starts from a clean process every time.
+    Bags are simulated once into ``cache/sims-<duration>s`` (each by its own ``gaitlab
+    simulate`` process, so that the renderer's worker pool starts from a clean process) and
+    hard-linked into ``cache/batch-<sessions>x<duration>s``, so runs of different sizes share
+    them.
     """
+    pool = cache / f"sims-{duration_s:g}s"
     folder = cache / f"batch-{sessions}x{duration_s:g}s"
     gaitlab = Path(sys.executable).with_name("gaitlab")
     for i in range(sessions):
         patient = f"BENCH-{i % 4:02d}"
-        bag = folder / patient / f"week{i // 4 + 1:02d}.bag"
-        if bag.exists():
-            continue
-        bag.parent.mkdir(parents=True, exist_ok=True)
-        print(f"simulating {bag} ({duration_s:g} s)", file=sys.stderr)
-        subprocess.run(
-            [str(gaitlab), "simulate", str(bag), "--duration", str(duration_s),
-             "--seed", str(1000 + i), "--speed", "0.5", "--compressed"],
-            check=True,
-        )
-        (bag.parent / f"{bag.name}.json").write_text(
+        rel = Path(patient) / f"week{i // 4 + 1:02d}.bag"
+        bag = pool / rel
+        if not bag.exists():
+            bag.parent.mkdir(parents=True, exist_ok=True)
+            print(f"simulating {bag} ({duration_s:g} s)", file=sys.stderr)
+            subprocess.run(
+                [str(gaitlab), "simulate", str(bag), "--duration", str(duration_s),
+                 "--seed", str(1000 + i), "--speed", "0.5", "--compressed"],
+                check=True,
+            )
+        target = folder / rel
+        if not target.exists():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.link(bag, target)
+        (target.parent / f"{target.name}.json").write_text(
             json.dumps(
                 {
                     "patient_id": patient,
@@ -153,6 +161,8 @@ def main(argv: list[str] | None = None) -> int:
     config = AnalyzeConfig(model_dir=str(models) if models else None,
                            conf_threshold=0.0 if args.tiny_models else 0.05)
     results: dict[str, Any] = {
+        "load_average_at_start": os.getloadavg(),
+        "cores": len(os.sched_getaffinity(0)),
         "sessions": args.sessions,
         "duration_s": args.duration_s,
         "models": "tiny untrained" if args.tiny_models else str(models or "shipped"),
@@ -181,6 +191,7 @@ def main(argv: list[str] | None = None) -> int:
             )
             results["dask"]["identical_to_local"] = identical(cache / "out-jobs2", out)
         print(f"dask: {results['dask']}", file=sys.stderr)
+    results["load_average_at_end"] = os.getloadavg()
     text = json.dumps(results, indent=2)
     print(text)
     if args.json:
