@@ -118,7 +118,6 @@ def test_batch_with_real_analyze_local_then_resume(
     assert status["p2/b_corrupt"][0] == "failed"
 
 
-
 def test_worker_killed_mid_analysis_is_redone(
     short_session: Path, ros2_session: Path, tiny_models: Path, tmp_path: Path
 ) -> None:
@@ -133,10 +132,15 @@ def test_worker_killed_mid_analysis_is_redone(
         def workers() -> list[psutil.Process]:
             servers = [c for c in me.children() if "forkserver" in " ".join(c.cmdline())]
             return [w for s in servers for w in s.children()]
-        victim = wait_for(workers, timeout_s=60, what="a worker process")[0]
-        threading.Event().wait(0.8)  # well inside its analysis (≈ 2 s)
-        victim.send_signal(signal.SIGKILL)
-        killed.append(victim.pid)
+        for _ in range(5):  # a worker that ends before the signal is let go; take the next
+            victim = wait_for(workers, timeout_s=60, what="a worker process")[0]
+            threading.Event().wait(0.3)  # inside its analysis (≈ 2 s here)
+            try:
+                victim.send_signal(signal.SIGKILL)
+            except psutil.NoSuchProcess:
+                continue
+            killed.append(victim.pid)
+            return
 
     killer = threading.Thread(target=kill_first_worker, daemon=True)
     killer.start()
