@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-from test_bag_read import PERIOD, STAMP0, RawBag, frames, small_rig, write_session
+from test_bag_read import PERIOD, STAMP0, H, RawBag, W, frames, small_rig, write_session
 
 from gaitlab.errors import BagError, CalibrationError
 from gaitlab.io.bagread import SessionReader
@@ -121,7 +122,7 @@ def test_no_camera_info_and_no_calibration(tmp_path: Path) -> None:
         err
     )
     cal = tmp_path / "rig.json"
-    cal.write_text(__import__("json").dumps(small_rig().to_dict()))
+    cal.write_text(json.dumps(small_rig().to_dict()))
     with SessionReader(p, single_camera=True, calibration=cal) as reader:
         assert reader.rig.gait.intrinsics == small_rig().gait.intrinsics
 
@@ -228,3 +229,72 @@ def test_bad_calibration_files(tmp_path: Path) -> None:
         load_calibration(bad)
     with pytest.raises(CalibrationError, match="does not exist"):
         load_calibration(tmp_path / "none.json")
+
+
+def test_unstamped_messages_use_record_time(tmp_path: Path) -> None:
+    """Drivers that leave header stamps at 0: the bag's record times are used instead."""
+    rig = small_rig()
+    p = tmp_path / "nostamp.bag"
+    bag = RawBag(p)
+    bag.tf(
+        STAMP0,
+        [
+            ("walker", c.name + "_optical_frame", c.walker_from_camera)
+            for c in (rig.posture, rig.gait)
+        ],
+    )
+    for i in range(4):
+        f, s = frames(i), STAMP0 + i * PERIOD
+        for cam in ("posture", "gait"):
+            fr = f"{cam}_camera_optical_frame"
+            for kind, enc in (("color", "rgb8"), ("depth", "16UC1")):
+                data = np.ascontiguousarray(f[f"{cam}_{kind}"])
+                msg = bag.t["sensor_msgs/msg/Image"](
+                    header=bag.header(0, fr),
+                    height=H,
+                    width=W,
+                    encoding=enc,
+                    is_bigendian=0,
+                    step=data.nbytes // H,
+                    data=data.reshape(-1).view(np.uint8),
+                )
+                bag.write(f"/{cam}_camera/{kind}/image_raw", msg, s)
+            bag.info(f"/{cam}_camera/color/camera_info", s, fr, rig.camera(f"{cam}_camera"))
+    bag.close()
+    with SessionReader(p) as reader:
+        stream = iter_frame_sets(reader)
+        got = list(stream)
+        assert stream.stats.tolerance_ns == PERIOD // 2
+        assert reader.unstamped["gait_depth"] == 4
+        assert any("without header stamps" in w for w in reader.warnings)
+    assert [fs.time_ns for fs in got] == [STAMP0 + i * PERIOD for i in range(4)]
+    np.testing.assert_array_equal(got[3].gait_depth, frames(3)["gait_depth"])
+
+
+def test_intrinsics_follow_the_image_size(tmp_path: Path) -> None:
+    full = small_rig(640, 480)
+    p = tmp_path / "sizes.bag"
+    bag = RawBag(p)
+    bag.tf(
+        STAMP0,
+        [
+            ("walker", c.name + "_optical_frame", c.walker_from_camera)
+            for c in (full.posture, full.gait)
+        ],
+    )
+    f = frames(0)  # 64×48 images, camera_info for 640×480
+    for cam in ("posture", "gait"):
+        fr = f"{cam}_camera_optical_frame"
+        bag.image(f"/{cam}_camera/color/image_raw", STAMP0, fr, "rgb8", f[f"{cam}_color"])
+        bag.image(f"/{cam}_camera/depth/image_raw", STAMP0, fr, "16UC1", f[f"{cam}_depth"])
+        bag.info(f"/{cam}_camera/color/camera_info", STAMP0, fr, full.camera(f"{cam}_camera"))
+    bag.close()
+    with SessionReader(p) as reader:
+        assert reader.rig.gait.intrinsics == full.gait.intrinsics.scaled(64, 48)
+        assert "scaled to its 64×48 images" in reader.warnings[0]
+    bad = small_rig(640, 400)
+    cal = tmp_path / "rig.json"
+    cal.write_text(json.dumps(bad.to_dict()))
+    with pytest.raises(CalibrationError) as err:
+        SessionReader(p, calibration=cal).open()
+    assert "are 64×48, but its calibration" in one_line(err) and "640×400" in one_line(err)

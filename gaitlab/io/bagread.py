@@ -196,6 +196,9 @@ class SessionReader:
         Where the calibration came from (``bag`` or the file name).
     found : list of TopicSummary
         Every topic of the bag.
+    warnings : list of str
+        What was worked around (intrinsics scaled to the image size, messages without header
+        stamps synchronised by record time), for ``run.json``.
     """
 
     def __init__(
@@ -238,6 +241,8 @@ class SessionReader:
         self._stream_of_conn: dict[int, str] = {}
         self._tf: dict[tuple[str, str], np.ndarray] | None = None
         self._kinds: dict[str, str] = {}
+        self.warnings: list[str] = []
+        self.unstamped: dict[str, int] = {}
 
     # --- lifecycle ---------------------------------------------------------------------------
 
@@ -268,6 +273,7 @@ class SessionReader:
             self.found = [TopicSummary(c.topic, c.msgtype, c.msgcount) for c in reader.connections]
             self._discover()
             self._calibrate()
+            self._check_image_sizes()
         except BaseException:
             self.close()
             raise
@@ -633,6 +639,43 @@ class SessionReader:
         )
         self.calibration_source = "bag"
 
+    def _check_image_sizes(self) -> None:
+        """Match the intrinsics to the depth images' size (the frame the keypoints are read in).
+
+        Intrinsics for another size of the same aspect ratio are scaled, with a warning; another
+        aspect ratio is a :class:`CalibrationError`.
+        """
+        cams = {POSTURE_CAMERA: self.rig.posture, GAIT_CAMERA: self.rig.gait}
+        for cam in self.cameras:
+            stream = stream_name(cam, "depth")
+            topic = self.stream_topic(stream)
+            msg = self._first(topic)
+            if msg is None:
+                continue
+            if hasattr(msg, "width"):
+                w, h = int(msg.width), int(msg.height)
+            else:
+                h, w = self.decode(stream, msg).shape[:2]
+            k = cams[cam].intrinsics
+            if (w, h) == (k.width, k.height):
+                continue
+            source = "camera_info" if self.calibration_source == "bag" else self.calibration_source
+            if w * k.height != h * k.width:
+                raise CalibrationError(
+                    f"depth images of the {cam} on {topic} in {self.name} are {w}×{h}, but its "
+                    f"calibration ({source}) is for {k.width}×{k.height}, another aspect ratio"
+                )
+            text = (
+                f"intrinsics of the {cam} ({source}, {k.width}×{k.height}) scaled to its "
+                f"{w}×{h} images"
+            )
+            log.warning("%s: %s", self.name, text)
+            self.warnings.append(text)
+            cams[cam] = CameraCalibration(
+                name=cam, intrinsics=k.scaled(w, h), walker_from_camera=cams[cam].walker_from_camera
+            )
+        self.rig = Rig(posture=cams[POSTURE_CAMERA], gait=cams[GAIT_CAMERA])
+
     def tf_static_text(self) -> str:
         """The ``/tf_static`` topic name, for messages."""
         return self.tf_topic
@@ -666,9 +709,11 @@ class SessionReader:
         conn = self._conns[self.stream_topic(stream)]
         stamps: list[int] = []
         try:
-            for c, _, raw in self.reader.messages(connections=[conn]):
-                st = self.reader.deserialize(raw, c.msgtype).header.stamp  # type: ignore[attr-defined]
-                stamps.append(int(st.sec) * 1_000_000_000 + int(st.nanosec))
+            for c, record_ns, raw in self.reader.messages(connections=[conn]):
+                msg = self.reader.deserialize(raw, c.msgtype)
+                st = msg.header.stamp  # type: ignore[attr-defined]
+                stamp = int(st.sec) * 1_000_000_000 + int(st.nanosec)
+                stamps.append(stamp if stamp > 0 else int(record_ns))
                 if len(stamps) >= sample:
                     break
         except (AnyReaderError, AssertionError, ValueError, KeyError, IndexError) as err:
@@ -702,20 +747,35 @@ class SessionReader:
         conns = [c for c in self.reader.connections if self._stream_of_conn.get(c.id) in wanted]
         deserialize = self.reader.deserialize
         try:
-            for conn, _, raw in self.reader.messages(connections=conns):
+            for conn, record_ns, raw in self.reader.messages(connections=conns):
                 msg: Any = deserialize(raw, conn.msgtype)
-                st = msg.header.stamp
-                yield (
-                    self._stream_of_conn[conn.id],
-                    int(st.sec) * 1_000_000_000 + int(st.nanosec),
-                    msg,
-                )
+                stream = self._stream_of_conn[conn.id]
+                yield stream, self._stamp(stream, msg, record_ns), msg
         except GaitlabError:
             raise
         except (AnyReaderError, AssertionError, ValueError, KeyError, IndexError, OSError) as err:
             raise BagError(
                 f"{self.name} is truncated or damaged: reading failed after its start ({err})"
             ) from err
+
+    def _stamp(self, stream: str, msg: Any, record_ns: int) -> int:
+        """Header stamp, ns; the bag's record time for drivers that leave the stamp at 0."""
+        st = msg.header.stamp
+        stamp = int(st.sec) * 1_000_000_000 + int(st.nanosec)
+        if stamp > 0:
+            return stamp
+        if stream not in self.unstamped:
+            log.warning(
+                "%s: %s has messages without header stamps; their record times are used",
+                self.name,
+                self.stream_topic(stream),
+            )
+            self.warnings.append(
+                f"{self.stream_topic(stream)} has messages without header stamps: "
+                "synchronised by record time"
+            )
+        self.unstamped[stream] = self.unstamped.get(stream, 0) + 1
+        return int(record_ns)
 
     def decode(self, stream: str, msg: Any, /, *, gray: bool = False) -> np.ndarray:
         """Decode a message of a stream: colour → uint8 RGB, depth → uint16 mm.
@@ -738,6 +798,7 @@ class SessionReader:
             "base_frame": self.base_frame,
             "frame_ids": dict(self.frame_ids),
             "rig": self.rig.to_dict(),
+            "warnings": list(self.warnings),
         }
 
 
