@@ -235,3 +235,23 @@ def test_tolerance_option_on_a_bag(tmp_path: Path) -> None:
         assert narrow.stats.streams["posture_depth"].unmatched == 6
         with pytest.raises(InputError, match="sync tolerance must be positive"):
             iter_frame_sets(reader, tolerance_s=0)
+
+
+def test_clock_jump_in_a_bag(tmp_path: Path) -> None:
+    """The cameras' clock is set back by an hour mid-session; record times run on."""
+    rig = small_rig()
+    path = tmp_path / "jump.bag"
+    stamps = [STAMP0 + i * P for i in range(5)] + [STAMP0 - 3600 * 10**9 + i * P for i in range(5)]
+    with SessionBagWriter(path, rig=rig) as bag:
+        for i, stamp in enumerate(stamps):
+            f = frames(i)
+            for cam in ("posture", "gait"):
+                for kind in ("color", "depth"):
+                    key = f"{cam}_{kind}"
+                    bag.write_image(f"{cam}_camera", kind, stamp, f[key], record_ns=STAMP0 + i * P)
+    with SessionReader(path) as reader:
+        stream = iter_frame_sets(reader)
+        got = list(stream)
+    assert [fs.time_ns for fs in got] == stamps
+    assert stream.stats.clock_jumps == 1 and stream.stats.dropped == 0
+    np.testing.assert_array_equal(got[7].gait_color, frames(7)["gait_color"])
