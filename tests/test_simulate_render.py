@@ -162,9 +162,14 @@ def test_every_keypoint_lies_inside_the_body():
 
 
 @pytest.mark.parametrize(
-    "height_m, distance_m, seed", [(1.45, 0.4, 1), (1.72, 0.55, 2), (2.0, 0.7, 3)]
+    "height_m, distance_m, seed, own_camera_only",
+    # The range (0.4–0.7 m) and the scenario's extremes, where the posture camera may
+    # see a knee (never while the gait camera sees it too).
+    [(1.45, 0.4, 1, True), (1.72, 0.55, 2, True), (2.0, 0.7, 3, True), (1.45, 1.0, 4, False),
+     (2.0, 0.3, 5, False)],
 )
-def test_visible_keypoints_land_on_the_body_in_one_camera_only(height_m, distance_m, seed):
+def test_visible_keypoints_land_on_the_body_in_one_camera_only(height_m, distance_m, seed,
+                                                               own_camera_only):
     scenario = Scenario(duration_s=1.5, seed=seed, height_m=height_m,
                         walker_distance_m=distance_m)
     plan, _ = plan_session(scenario, render_size=(320, 240))
@@ -184,7 +189,8 @@ def test_visible_keypoints_land_on_the_body_in_one_camera_only(height_m, distanc
                 iu, iv = (int(np.floor(c + 0.5)) for c in uv[j])
                 assert buf.label[iv, iu] >= BODY_LABEL_BASE, (cam, KEYPOINTS[j])
                 assert abs(buf.depth_m[iv, iu] - kp_cam[j, 2]) <= thick[j]
-                assert KEYPOINTS[j] in CAMERA_KEYPOINTS[cam], (cam, KEYPOINTS[j])
+                if own_camera_only:
+                    assert KEYPOINTS[j] in CAMERA_KEYPOINTS[cam], (cam, KEYPOINTS[j])
             visible_in += vis
         assert visible_in.max() <= 1
         seen += visible_in

@@ -9,6 +9,10 @@ frame in both cases.
 
 The walker's own frame parts that the cameras can see are capsules: the two handles (where the
 subject's hands rest), the uprights below them and the base tubes along the floor.
+
+Simplifications: when cornering, the floor texture slides along x by the distance travelled
+rather than turning with the walker; the light is fixed to the walker frame (it does not move
+as the walker turns); the corridor has no end wall (beyond the sensor's 10 m range it reads 0).
 """
 
 from __future__ import annotations

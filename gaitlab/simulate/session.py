@@ -716,6 +716,15 @@ def simulate_session(
                     spent["render"] += frame.seconds["render"]
                     spent["sensor"] += frame.seconds["sensor"]
                     bar.update(1)
+                both = vis[POSTURE_CAMERA] & vis[GAIT_CAMERA]
+                if both.any():
+                    names = [KEYPOINTS[j] for j in np.flatnonzero(both.any(axis=0))]
+                    log.warning(
+                        "%s seen by both cameras in %d of %d frames: the default mounting keeps "
+                        "the views apart for subjects 0.4–0.7 m from the posture camera "
+                        "(walker_distance_m=%g)", ", ".join(names), int(both.any(axis=1).sum()),
+                        n, scenario.walker_distance_m,
+                    )
                 meta = _meta(
                     plan,
                     out,
@@ -725,6 +734,7 @@ def simulate_session(
                     counts=dict(bag.counts),
                     topics=topics.to_dict(),
                     version=__version__,
+                    both_cameras=int(both.any(axis=1).sum()),
                 )
                 _write_truth(tmp_truth, plan, motion, uv, vis, meta)
             # The bag is in place; the truth folder is renamed when this block ends.
@@ -780,6 +790,7 @@ def _meta(
     out: Path,
     *,
     fmt: str,
+    both_cameras: int,
     compressed: bool,
     odometry: bool,
     counts: dict[str, int],
@@ -811,6 +822,7 @@ def _meta(
             for cam in CAMERAS
         },
         "camera_keypoints": {cam: list(names) for cam, names in CAMERA_KEYPOINTS.items()},
+        "frames_with_a_keypoint_in_both_cameras": int(both_cameras),
         "body": {
             "appearance": plan.appearance.__dict__,
             "shape": {
