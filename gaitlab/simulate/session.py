@@ -26,6 +26,7 @@ not overlap on the body, so each keypoint is visible in at most one camera
 from __future__ import annotations
 
 import collections
+import contextlib
 import itertools
 import json
 import logging
@@ -34,7 +35,7 @@ import os
 import shutil
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Generator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -394,7 +395,9 @@ def _render_chunk(indices: list[int]) -> list[FrameImages]:
     return [_WORKER(i) for i in indices]
 
 
-def _frames(plan: SessionPlan, workers: int, chunk: int) -> Iterator[FrameImages]:
+def _frames(
+    plan: SessionPlan, workers: int, chunk: int
+) -> Generator[FrameImages, None, None]:
     n = plan.timing.n_frames
     chunks = [list(range(i, min(i + chunk, n))) for i in range(0, n, chunk)]
     if workers <= 1:
@@ -693,29 +696,33 @@ def simulate_session(
                 odometry=odometry,
                 overwrite=overwrite,
             ) as bag:
-                for frame in _frames(plan, n_workers, max(1, int(chunk_frames))):
-                    t0 = time.process_time()
-                    i = frame.index
-                    for cam in CAMERAS:
-                        uv[cam][i], vis[cam][i] = frame.uv_px[cam], frame.visible[cam]
-                        stamp = int(timing.stamp_ns[cam][i])
-                        image = frame.color[cam]
-                        if image is not None:
-                            bag.write_image(cam, "color", stamp, image)
-                        depth = frame.depth[cam]
-                        if depth is not None:
-                            bag.write_image(cam, "depth", stamp, depth)
-                    if odometry:
-                        _write_odometry(
-                            bag,
-                            motion,
-                            timing.capture_s[POSTURE_CAMERA][i],
-                            int(timing.stamp_ns[POSTURE_CAMERA][i]),
-                        )
-                    spent["write"] += time.process_time() - t0
-                    spent["render"] += frame.seconds["render"]
-                    spent["sensor"] += frame.seconds["sensor"]
-                    bar.update(1)
+                frames = _frames(plan, n_workers, max(1, int(chunk_frames)))
+                # closing(): on an error the worker pool is stopped at once, not when the
+                # generator happens to be collected.
+                with contextlib.closing(frames):
+                    for frame in frames:
+                        t0 = time.process_time()
+                        i = frame.index
+                        for cam in CAMERAS:
+                            uv[cam][i], vis[cam][i] = frame.uv_px[cam], frame.visible[cam]
+                            stamp = int(timing.stamp_ns[cam][i])
+                            image = frame.color[cam]
+                            if image is not None:
+                                bag.write_image(cam, "color", stamp, image)
+                            depth = frame.depth[cam]
+                            if depth is not None:
+                                bag.write_image(cam, "depth", stamp, depth)
+                        if odometry:
+                            _write_odometry(
+                                bag,
+                                motion,
+                                timing.capture_s[POSTURE_CAMERA][i],
+                                int(timing.stamp_ns[POSTURE_CAMERA][i]),
+                            )
+                        spent["write"] += time.process_time() - t0
+                        spent["render"] += frame.seconds["render"]
+                        spent["sensor"] += frame.seconds["sensor"]
+                        bar.update(1)
                 both = vis[POSTURE_CAMERA] & vis[GAIT_CAMERA]
                 if both.any():
                     names = [KEYPOINTS[j] for j in np.flatnonzero(both.any(axis=0))]
