@@ -333,9 +333,12 @@ class CameraRenderer:
         return u0, u1, v0, v1
 
     def _cast_capsules(
-        self, caps: Capsules, depth: np.ndarray, cap_idx: np.ndarray, shade: np.ndarray
+        self, caps: Capsules, depth: np.ndarray, cap_idx: np.ndarray, shade: np.ndarray | None
     ) -> None:
         """Z-test every capsule inside its bounding box; record its index and Lambert shade.
+
+        ``shade`` None: depth and indices only. The shade is computed only inside the rows and
+        columns where the capsule won pixels.
 
         The shade of a capsule's pixels comes from the hit point's normal, written out per
         region with broadcasting (no per-pixel gathers): with ``P = t·d`` and ``s`` the hit's
@@ -358,6 +361,14 @@ class CameraRenderer:
                 continue
             np.copyto(region, t, where=nearer)
             np.copyto(cap_idx[v0:v1, u0:u1], np.int16(i), where=nearer)
+            if shade is None:
+                continue
+            rows = np.flatnonzero(nearer.any(axis=1))
+            cols = np.flatnonzero(nearer.any(axis=0))
+            r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+            nearer, t = nearer[r0:r1, c0:c1], t[r0:r1, c0:c1]
+            x, y = x[c0:c1], y[r0:r1]
+            v0, v1, u0, u1 = v0 + r0, v0 + r1, u0 + c0, u0 + c1
             ts = np.where(nearer, t, f32(0))
             ab = b - a
             ab2 = max(float(ab @ ab), 1e-10)
@@ -408,12 +419,12 @@ class CameraRenderer:
         caps = body_walker.transformed(self.camera_from_walker)
         depth = self.static_depth.copy()
         cap_idx = np.full(depth.shape, -1, dtype=np.int16)
-        shade = np.zeros(depth.shape, dtype=np.float32)
+        shade = np.zeros(depth.shape, dtype=np.float32) if color else None
         self._cast_capsules(caps, depth, cap_idx, shade)
-        label = self.static_label.copy()
-        body = cap_idx >= 0
-        label[body] = (BODY_LABEL_BASE + caps.label[cap_idx[body]]).astype(np.uint8)
-        if not color:
+        part = np.concatenate([[0], BODY_LABEL_BASE + caps.label]).astype(np.uint8)
+        label = np.where(cap_idx >= 0, np.take(part, cap_idx.astype(np.intp) + 1),
+                         self.static_label)
+        if shade is None:
             return RenderBuffers(depth_m=depth, label=label, color=None)
         map_u = self._map_u + self._rate_u * np.float32(travel_m)
         texture: np.ndarray = cv2.remap(self._atlas, map_u, self._map_v, cv2.INTER_NEAREST,
