@@ -6,8 +6,8 @@ built around the 17 keypoints of :mod:`gaitlab.skeleton` in the walker frame:
 - limbs: one capsule per arm and leg connection (upper arm, forearm, thigh, shank), the radius
   from the subject's anthropometry; a foot capsule from heel to toe; a sphere for each hand;
 - torso: two parallel capsules per trunk segment (pelvis→mid_spine, mid_spine→neck), set apart
-  across the body so the trunk is wider than deep (``torso_width_m`` × ``torso_depth_m``), a
-  capsule across the hips and one across the shoulders;
+  across the body so the trunk is wider than deep (``torso_width_m`` × ``torso_depth_m``), one
+  along the spine between them, a capsule across the hips and one across the shoulders;
 - neck and head: a short capsule and a sphere above the neck, along the trunk's axis.
 
 Every capsule carries a part label (for the renderer's label buffer), an albedo (clothing or
@@ -248,6 +248,9 @@ class Capsules:
         Texture stripe period along the axis, m (0 = none).
     contrast : ndarray, shape (m,)
         Stripe amplitude.
+    stripe_offset_m : ndarray, shape (m,), optional
+        Added to the distance along the axis before the stripes are drawn, so the stripes of
+        neighbouring, parallel capsules (the trunk's) line up; zeros when not given.
     """
 
     a_m: np.ndarray
@@ -257,6 +260,11 @@ class Capsules:
     albedo: np.ndarray
     stripe_m: np.ndarray
     contrast: np.ndarray
+    stripe_offset_m: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.stripe_offset_m is None:
+            object.__setattr__(self, "stripe_offset_m", np.zeros(len(self.radius_m)))
 
     def __len__(self) -> int:
         return int(self.radius_m.shape[0])
@@ -272,6 +280,7 @@ class Capsules:
             albedo=self.albedo,
             stripe_m=self.stripe_m,
             contrast=self.contrast,
+            stripe_offset_m=self.stripe_offset_m,
         )
 
     @staticmethod
@@ -280,7 +289,8 @@ class Capsules:
         return Capsules(
             *(
                 np.concatenate([getattr(p, f) for p in parts])
-                for f in ("a_m", "b_m", "radius_m", "label", "albedo", "stripe_m", "contrast")
+                for f in ("a_m", "b_m", "radius_m", "label", "albedo", "stripe_m", "contrast",
+                          "stripe_offset_m")
             )
         )
 
@@ -334,6 +344,9 @@ def body_capsules(
         for sign in (-1.0, 1.0):
             add(p[lo] + sign * half * lateral, top + sign * half * lateral, r_trunk, "torso",
                 app.shirt_rgb, app.shirt_stripe_m)
+    # A third capsule along the spine fills the groove between the two columns.
+    add(p["pelvis"], p["neck"] - up * (0.6 * r_trunk), r_trunk, "torso", app.shirt_rgb,
+        app.shirt_stripe_m)
     # Hips and shoulders: the hip-joint centres sit inside the pelvis capsule.
     hip_axis = _unit(p["l_hip"] - p["r_hip"], np.array([0.0, 1.0, 0.0]))
     r_pelvis = 0.45 * shape.torso_depth_m
@@ -374,6 +387,13 @@ def body_capsules(
 
     n = len(rows)
     contrast = np.where(np.array([r[5] for r in rows]) > 0, app.texture_contrast, 0.0)
+    # Stripes measured from the pelvis along each capsule's axis, so that the trunk's parallel
+    # capsules show continuous stripes.
+    offsets = []
+    for a, b, *_ in rows:
+        axis = b - a
+        length = float(np.linalg.norm(axis))
+        offsets.append(float((a - p["pelvis"]) @ axis) / length if length > 1e-6 else 0.0)
     return Capsules(
         a_m=np.array([r[0] for r in rows]).reshape(n, 3),
         b_m=np.array([r[1] for r in rows]).reshape(n, 3),
@@ -382,6 +402,7 @@ def body_capsules(
         albedo=np.array([r[4] for r in rows], dtype=np.float64).reshape(n, 3),
         stripe_m=np.array([r[5] for r in rows]),
         contrast=contrast,
+        stripe_offset_m=np.array(offsets),
     )
 
 

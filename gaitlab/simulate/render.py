@@ -384,7 +384,9 @@ class CameraRenderer:
             ) * np.maximum(-n_z, 0)
             period = float(caps.stripe_m[i])
             if period > 0:
-                phase = along * f32(2 * np.pi * np.sqrt(ab2) / period)
+                assert caps.stripe_offset_m is not None
+                k = 2 * np.pi / period
+                phase = along * f32(k * np.sqrt(ab2)) + f32(k * caps.stripe_offset_m[i])
                 val *= 1 + f32(caps.contrast[i]) * np.sign(np.sin(phase))
             np.copyto(shade[v0:v1, u0:u1], val, where=nearer)
 
