@@ -211,7 +211,8 @@ def train_pose2d(
     torch.manual_seed(sc.seed)
     model = build_pose2d(config.pose2d, device)
     opt = torch.optim.Adam(model.parameters(), lr=sc.lr, weight_decay=sc.weight_decay)
-    step, elapsed = 0, 0.0
+    step, elapsed, cpu_base = 0, 0.0, 0.0
+    cpu_start = time.process_time()
     state = _load(ckpt_path)
     if state is not None:
         if state["pose2d_config"] != config.pose2d.to_dict():
@@ -222,6 +223,7 @@ def train_pose2d(
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         step, elapsed = int(state["step"]), float(state["elapsed_s"])
+        cpu_base = float(state.get("cpu_s", 0.0))
         log.info("resuming the 2D-Stage from %s at step %d of %d", ckpt_path, step, sc.steps)
 
     def save() -> None:
@@ -232,6 +234,7 @@ def train_pose2d(
                 "optimizer": opt.state_dict(),
                 "step": step,
                 "elapsed_s": elapsed,
+                "cpu_s": cpu_base + time.process_time() - cpu_start,
                 "pose2d_config": config.pose2d.to_dict(),
                 "run_config": config.to_dict(),
                 "samples_seen": step * sc.batch_size,
@@ -533,6 +536,7 @@ def run_training(
         "steps_2d": int(state["step"]),
         "samples_2d": int(state["samples_seen"]),
         "elapsed_2d_s": float(state["elapsed_s"]),
+        "cpu_2d_s": float(state.get("cpu_s", float("nan"))),
         "finished": int(state["step"]) >= config.stage2d.steps,
     }
     if not result["finished"]:
