@@ -298,3 +298,35 @@ def test_intrinsics_follow_the_image_size(tmp_path: Path) -> None:
     with pytest.raises(CalibrationError) as err:
         SessionReader(p, calibration=cal).open()
     assert "are 64×48, but its calibration" in one_line(err) and "640×400" in one_line(err)
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "sqlite3", "mcap"])
+def test_damaged_bytes_never_escape_as_other_errors(tmp_path: Path, fmt: str) -> None:
+    """Overwrite 8 bytes at random places: each bag reads, or fails with a BagError."""
+    import shutil
+
+    src = tmp_path / ("src.bag" if fmt == "ros1" else "src")
+    write_session(src, fmt=fmt, compressed=True, n=3)
+    store = src if fmt == "ros1" else next(f for f in src.iterdir() if f.suffix != ".yaml")
+    data = store.read_bytes()
+    rng = np.random.default_rng(5)
+    outcomes = {"read": 0, "error": 0}
+    for k in range(12):
+        dst = tmp_path / (f"d{k}.bag" if fmt == "ros1" else f"d{k}")
+        if fmt == "ros1":
+            target = dst
+        else:
+            shutil.copytree(src, dst)
+            target = dst / store.name
+        damaged = bytearray(data)
+        at = int(rng.integers(64, len(data) - 8))
+        damaged[at : at + 8] = rng.integers(0, 256, 8, dtype=np.uint8).tobytes()
+        target.write_bytes(bytes(damaged))
+        try:
+            with SessionReader(dst) as reader:
+                list(iter_frame_sets(reader))
+            outcomes["read"] += 1
+        except (BagError, CalibrationError) as err:
+            one_line(pytest.ExceptionInfo.from_exception(err))
+            outcomes["error"] += 1
+    assert sum(outcomes.values()) == 12

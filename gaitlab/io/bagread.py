@@ -25,6 +25,8 @@ from __future__ import annotations
 import json
 import logging
 import re
+import sqlite3
+import struct
 import tomllib
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -34,6 +36,9 @@ from typing import Any
 
 import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.rosbag1 import ReaderError as ReaderError1
+from rosbags.rosbag2 import ReaderError as ReaderError2
+from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
 from scipy.spatial.transform import Rotation
 
@@ -67,6 +72,29 @@ STREAMS: tuple[str, ...] = ("posture_color", "posture_depth", "gait_color", "gai
 
 BASE_FRAMES: tuple[str, ...] = ("walker", "base_link", "base_footprint")
 """Frames tried, in order, as the walker frame of ``/tf_static`` when none is given."""
+
+try:  # rosbags reads sqlite3 bags with apsw when it is installed
+    from apsw import Error as _ApswError
+except ImportError:  # pragma: no cover
+    _ApswError = sqlite3.Error  # type: ignore[assignment,misc]
+
+READ_ERRORS: tuple[type[BaseException], ...] = (
+    _ApswError,
+    AnyReaderError,
+    ReaderError1,
+    ReaderError2,
+    SerdeError,
+    AssertionError,
+    EOFError,
+    IndexError,
+    KeyError,
+    OSError,
+    OverflowError,
+    ValueError,
+    sqlite3.Error,
+    struct.error,
+)
+"""What rosbags and its storage back-ends raise on damaged files (turned into BagError)."""
 
 _POSTURE_WORDS = ("posture", "upper", "top")
 _GAIT_WORDS = ("gait", "lower", "bottom")
@@ -265,7 +293,7 @@ class SessionReader:
         try:
             reader = AnyReader([self.path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
             reader.open()
-        except (AnyReaderError, OSError, ValueError, KeyError, AssertionError) as err:
+        except READ_ERRORS as err:
             raise BagError(self._open_error(err)) from err
         self._reader = reader
         self.bag_opened = True
@@ -511,7 +539,7 @@ class SessionReader:
         try:
             for c, _, raw in self.reader.messages(connections=[conn]):
                 return self.reader.deserialize(raw, c.msgtype)
-        except (AnyReaderError, AssertionError, ValueError, KeyError, IndexError) as err:
+        except READ_ERRORS as err:
             raise BagError(f"{self.name}: cannot read {topic}: {err}") from err
         return None
 
@@ -549,7 +577,7 @@ class SessionReader:
                         if (parent, child) in edges:
                             continue
                         edges[(parent, child)] = self._transform(t, topic, parent, child)
-            except (AnyReaderError, AssertionError, ValueError) as err:
+            except READ_ERRORS as err:
                 raise BagError(f"{self.name}: cannot read {topic}: {err}") from err
         self._tf = edges
         return edges
@@ -716,7 +744,7 @@ class SessionReader:
                 stamps.append(stamp if stamp > 0 else int(record_ns))
                 if len(stamps) >= sample:
                     break
-        except (AnyReaderError, AssertionError, ValueError, KeyError, IndexError) as err:
+        except READ_ERRORS as err:
             raise BagError(f"{self.name}: cannot read {conn.topic}: {err}") from err
         steps = np.diff(np.unique(stamps))
         if steps.size >= 2:
@@ -753,7 +781,7 @@ class SessionReader:
                 yield stream, self._stamp(stream, msg, record_ns), msg
         except GaitlabError:
             raise
-        except (AnyReaderError, AssertionError, ValueError, KeyError, IndexError, OSError) as err:
+        except READ_ERRORS as err:
             raise BagError(
                 f"{self.name} is truncated or damaged: reading failed after its start ({err})"
             ) from err

@@ -270,7 +270,7 @@ def inspect_session(
         Only when the file cannot be opened as a bag at all (not a bag, truncated). Missing
         topics or calibration are listed in ``problems``.
     """
-    from gaitlab.io.bagread import IMAGE_TYPES, SessionReader
+    from gaitlab.io.bagread import IMAGE_TYPES, READ_ERRORS, SessionReader
     from gaitlab.io.swdb import is_swdb_trial
 
     p = Path(path)
@@ -340,7 +340,7 @@ def inspect_session(
                 )
             }
             streams.sort(key=lambda s: (order.get(s.stream, 9), s.topic))
-    except (AssertionError, ValueError, KeyError, struct.error) as err:
+    except READ_ERRORS as err:
         raise BagError(f"{p} is truncated or damaged: {err}") from err
     finally:
         raw.close()
