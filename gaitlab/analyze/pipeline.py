@@ -673,7 +673,7 @@ class _BagSource:
         )
         self.reader.open()
         self.rig = self.reader.rig
-        self.warnings: list[str] = []
+        self.warnings: list[str] = list(self.reader.warnings)
         if self.reader.missing:
             self.warnings.append(
                 f"camera(s) {', '.join(self.reader.missing)} missing from the bag: only the "
@@ -685,8 +685,12 @@ class _BagSource:
     def frame_sets(self, *, decode_threads: int) -> Any:
         from gaitlab.io.sync import iter_frame_sets
 
+        # the models take grayscale: JPEG colour decodes straight to gray (≈ 10 % less CPU)
         return iter_frame_sets(
-            self.reader, tolerance_s=self.config.sync_tolerance_s, threads=decode_threads
+            self.reader,
+            tolerance_s=self.config.sync_tolerance_s,
+            threads=decode_threads,
+            gray=True,
         )
 
     def sync_stats(self, stream: Any) -> dict[str, Any]:
