@@ -267,3 +267,17 @@ def test_example_runs(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "frame sets" in out.stdout and "gait_camera" in out.stdout
     assert (tmp_path / "session.bag").is_file() and (tmp_path / "session.truth").is_dir()
+
+
+def test_a_motion_with_missing_keypoints_is_refused_by_name(tmp_path):
+    scenario = Scenario(duration_s=1.0, seed=1)
+    motion = motion_mod.generate_motion(scenario)
+    holes = motion.keypoints_walker_m.copy()
+    holes[100:120, 7] = np.nan  # l_elbow lost for a while
+    broken = motion_mod.Motion(
+        rate_hz=motion.rate_hz, time_s=motion.time_s, keypoints_walker_m=holes,
+        events=motion.events, cycles=motion.cycles, walker_pose_world=motion.walker_pose_world,
+        walker_twist=motion.walker_twist, anthropometry=motion.anthropometry,
+    )
+    with pytest.raises(InputError, match="no position for l_elbow"):
+        plan_session(scenario, motion=broken, render_size=SIZE)

@@ -274,6 +274,16 @@ def plan_session(
     kp = {
         cam: np.asarray(motion.sample(timing.capture_s[cam]), dtype=np.float64) for cam in CAMERAS
     }
+    for cam in CAMERAS:
+        bad = ~np.isfinite(kp[cam]).all(axis=2)
+        if bad.any():
+            frame, joint = np.argwhere(bad)[0]
+            source = scenario.motion_file or "the motion"
+            raise InputError(
+                f"{source} has no position for {KEYPOINTS[joint]} at "
+                f"t={timing.capture_s[cam][frame]:.3f} s ({int(bad.any(axis=1).sum())} frames "
+                "affected); the body needs all 17 keypoints in every frame"
+            )
     travel = {cam: _travel(motion, timing.capture_s[cam]) for cam in CAMERAS}
     dense = np.asarray(motion.keypoints_walker_m)
     wrists = {
