@@ -113,7 +113,8 @@ TRUTH_FILES = (
 )
 
 # Independent random streams of one session, all derived from the scenario's seed.
-_STREAM_APPEARANCE, _STREAM_SCENE, _STREAM_TIMING, _STREAM_FRAME = 201, 202, 203, 300
+_STREAM_APPEARANCE, _STREAM_SCENE, _STREAM_TIMING, _STREAM_SENSOR = 201, 202, 203, 204
+_STREAM_FRAME = 300
 
 
 # --- timing --------------------------------------------------------------------------------
@@ -301,6 +302,9 @@ def plan_session(
     )
     appearance = draw_appearance(np.random.default_rng([scenario.seed, _STREAM_APPEARANCE]))
     shape = BodyShape.from_anthropometry(motion.anthropometry)
+    depth_model, color_model = draw_sensor_models(
+        np.random.default_rng([scenario.seed, _STREAM_SENSOR])
+    )
     plan = SessionPlan(
         scenario=scenario,
         rig=rig,
@@ -310,8 +314,29 @@ def plan_session(
         shape=shape,
         appearance=appearance,
         scene=scene,
+        depth_model=depth_model,
+        color_model=color_model,
     )
     return plan, motion
+
+
+def draw_sensor_models(rng: np.random.Generator, /) -> tuple[DepthSensorModel, ColorSensorModel]:
+    """Draw one session's sensor defects.
+
+    How many holes and dead pixels, the exposure, noise and blur vary a little from session to
+    session (units, sensors and rooms differ); the structured-light geometry does not.
+    """
+    depth = DepthSensorModel(
+        edge_dropout=float(rng.uniform(0.3, 0.7)),
+        patches_per_frame=float(rng.uniform(0.5, 4.0)),
+        dead_pixel_rate=float(rng.uniform(0.001, 0.006)),
+    )
+    color = ColorSensorModel(
+        exposure=float(rng.uniform(0.8, 1.15)),
+        noise_dn=float(rng.uniform(1.5, 4.0)),
+        blur_sigma_px=float(rng.uniform(0.4, 0.9)),
+    )
+    return depth, color
 
 
 # --- rendering one frame ---------------------------------------------------------------------
