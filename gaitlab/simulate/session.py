@@ -276,7 +276,7 @@ def plan_session(
         cam: np.asarray(motion.sample(timing.capture_s[cam]), dtype=np.float64) for cam in CAMERAS
     }
     for cam in CAMERAS:
-        bad = ~np.isfinite(kp[cam]).all(axis=2)
+        bad: np.ndarray = ~np.isfinite(kp[cam]).all(axis=2)
         if bad.any():
             frame, joint = np.argwhere(bad)[0]
             source = scenario.motion_file or "the motion"
