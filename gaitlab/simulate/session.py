@@ -276,13 +276,13 @@ def plan_session(
         cam: np.asarray(motion.sample(timing.capture_s[cam]), dtype=np.float64) for cam in CAMERAS
     }
     for cam in CAMERAS:
-        bad: np.ndarray = ~np.isfinite(kp[cam]).all(axis=2)
-        if bad.any():
+        bad = np.logical_not(np.isfinite(kp[cam]).all(axis=2))
+        if np.any(bad):
             frame, joint = np.argwhere(bad)[0]
             source = scenario.motion_file or "the motion"
             raise InputError(
                 f"{source} has no position for {KEYPOINTS[joint]} at "
-                f"t={timing.capture_s[cam][frame]:.3f} s ({int(bad.any(axis=1).sum())} frames "
+                f"t={timing.capture_s[cam][frame]:.3f} s ({int(np.any(bad, axis=1).sum())} frames "
                 "affected); the body needs all 17 keypoints in every frame"
             )
     travel = {cam: _travel(motion, timing.capture_s[cam]) for cam in CAMERAS}
