@@ -222,3 +222,15 @@ def test_missing_predictions_count_as_wrong_in_pck():
 
 def test_n_keypoints_matches_skeleton():
     assert len(kpm.LIFTER_FEATURES) * N_KEYPOINTS == 119
+
+
+def test_runtime_does_not_import_torch():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, gaitlab.pose, gaitlab.pose.onnx, gaitlab.pose.metrics, "
+        "gaitlab.train.evaluate; print('torch' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
