@@ -113,14 +113,3 @@ def test_recorded_motion_drives_the_body(tmp_path):
     truth = load_truth(out)
     assert truth.scenario.motion_file == str(c3d)
     assert len(truth.trajectories_walker) > 20
-
-
-def test_demo_simulates_and_summarises(tmp_path):
-    result = CliRunner().invoke(app, ["demo", "--out", str(tmp_path / "demo"), "--duration",
-                                      "1", "--quiet"])
-    assert result.exit_code == 0, result.output
-    assert "true cadence" in result.output and "gait events" in result.output
-    truth = load_truth(tmp_path / "demo" / "session.bag")
-    assert truth.meta["compressed"] and truth.meta["image_size"] == [640, 480]
-    code = main(["demo", "--out", str(tmp_path / "demo"), "--duration", "1", "--quiet"])
-    assert code == 2  # exists without --overwrite

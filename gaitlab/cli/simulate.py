@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -217,29 +216,3 @@ def simulate(
     if not quiet:
         for line in _summary(truth, time.perf_counter() - t0):
             typer.echo(line)
-
-
-@app.command()
-def demo(
-    out: Annotated[Path, typer.Option(help="Folder for the demo session.")] = Path("gaitlab-demo"),
-    duration: Annotated[float, typer.Option(help="Length of the demo session, s.")] = 30.0,
-    seed: Annotated[int, typer.Option(help="Seed of the simulated session.")] = 0,
-    overwrite: Annotated[bool, typer.Option(help="Replace an existing demo session.")] = False,
-    quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
-) -> None:
-    """Run the demo: simulate a session into OUT/session.bag (+ truth) and summarise it."""
-    import time
-
-    from gaitlab.io.atomic import check_output_path
-    from gaitlab.simulate.scenario import Scenario
-    from gaitlab.simulate.session import simulate_session
-
-    logging.getLogger("gaitlab").setLevel(logging.WARNING)
-    check_output_path(out / "session.bag", overwrite=overwrite, what="demo bag")
-    scenario = _scenario({"duration_s": duration, "seed": seed}, None)
-    assert isinstance(scenario, Scenario)
-    t0 = time.perf_counter()
-    truth = simulate_session(out / "session.bag", scenario, compressed=True, overwrite=overwrite,
-                             progress=not quiet)
-    for line in _summary(truth, time.perf_counter() - t0):
-        typer.echo(line)

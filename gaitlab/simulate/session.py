@@ -33,7 +33,6 @@ import logging
 import multiprocessing
 import os
 import shutil
-import sys
 import time
 from collections.abc import Generator
 from dataclasses import dataclass, field
@@ -46,6 +45,7 @@ import pandas as pd
 from gaitlab.calibration import CameraCalibration, Rig, default_rig
 from gaitlab.errors import InputError
 from gaitlab.io.atomic import atomic_path, check_output_path
+from gaitlab.progress import Progress
 from gaitlab.simulate.body import Appearance, BodyShape, body_capsules, draw_appearance
 from gaitlab.simulate.render import CameraRenderer, keypoint_visibility
 from gaitlab.simulate.scenario import Scenario
@@ -614,29 +614,6 @@ def _json_default(obj: Any) -> Any:
 # --- the whole session -----------------------------------------------------------------------
 
 
-class _Progress:
-    """A progress bar on stderr (click's, which typer already depends on), or nothing."""
-
-    def __init__(self, total: int, enabled: bool) -> None:
-        self._bar: Any = None
-        if enabled:
-            import click
-
-            self._bar = click.progressbar(
-                length=total, label="simulating", file=sys.stderr, show_eta=True, show_pos=True
-            )
-            self._bar.__enter__()
-
-    def update(self, n: int) -> None:
-        if self._bar is not None:
-            self._bar.update(n)
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.__exit__(None, None, None)
-            self._bar = None
-
-
 def simulate_session(
     out_path: Path | str,
     scenario: Scenario,
@@ -719,7 +696,7 @@ def simulate_session(
     n = timing.n_frames
     uv = {cam: np.full((n, len(KEYPOINTS), 2), np.nan) for cam in CAMERAS}
     vis = {cam: np.zeros((n, len(KEYPOINTS)), dtype=bool) for cam in CAMERAS}
-    bar = _Progress(n, progress)
+    bar = Progress(n, label="simulating", unit="frame sets", enabled=progress)
     topics = TopicNames.default(compressed=compressed)
     try:
         with atomic_path(truth_dir, directory=True) as tmp_truth:
