@@ -30,6 +30,7 @@ import statistics
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -111,6 +112,7 @@ def measure(source: Path, out: Path, config: Any, **kwargs: Any) -> dict[str, An
     wall_s = time.perf_counter() - start
     analysed = [o for o in result.outcomes if o.attempts > 0]
     rss = [o.peak_rss_mb for o in analysed if o.peak_rss_mb > 0]
+    cores = [o.cpu_s / o.elapsed_s for o in analysed if o.elapsed_s > 0 and o.cpu_s > 0]
     counts = result.to_dict()["counts"]
     return {
         "executor": result.executor,
@@ -122,8 +124,49 @@ def measure(source: Path, out: Path, config: Any, **kwargs: Any) -> dict[str, An
             "median": round(statistics.median(rss), 1) if rss else None,
             "max": round(max(rss), 1) if rss else None,
         },
+        "cores_busy_per_session": round(statistics.median(cores), 2) if cores else None,
+        "session_elapsed_s_median": (
+            round(statistics.median(o.elapsed_s for o in analysed), 2) if analysed else None
+        ),
         "reasons": sorted({o.reason for o in result.outcomes}),
     }
+
+
+@dataclass(frozen=True)
+class _NoopTask:
+    key: str
+
+
+def noop_task(task: _NoopTask) -> Any:
+    """A session task that does nothing: what is left of its time is the executor's."""
+    from gaitlab.batch.task import TaskResult
+
+    return TaskResult(task.key, True)
+
+
+def executor_overhead(*, n_tasks: int = 20) -> dict[str, float]:
+    """Per-task cost of each executor with :func:`noop_task`, ms (2 in parallel)."""
+    from gaitlab.batch.cluster import connect, local_cluster, run_dask
+    from gaitlab.batch.pool import run_local
+
+    tasks = [_NoopTask(f"t{i}") for i in range(n_tasks)]
+    done: list[Any] = []
+    run_local(noop_task, tasks[:2], jobs=2, on_result=done.append)  # start the forkserver
+    start = time.perf_counter()
+    run_local(noop_task, tasks, jobs=2, on_result=done.append)
+    local_ms = 1000 * (time.perf_counter() - start) / n_tasks
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent)}
+    with local_cluster(n_workers=2, env=env) as address:
+        client = connect(address)
+        try:
+            run_dask(noop_task, tasks[:2], client=client, on_result=done.append)
+            start = time.perf_counter()
+            run_dask(noop_task, tasks, client=client, on_result=done.append)
+            dask_ms = 1000 * (time.perf_counter() - start) / n_tasks
+        finally:
+            client.close()
+    assert all(r.ok for r in done)
+    return {"local_ms_per_task": round(local_ms, 1), "dask_ms_per_task": round(dask_ms, 1)}
 
 
 def identical(a: Path, b: Path) -> bool:
@@ -149,12 +192,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--no-dask", action="store_true")
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--overhead-only", action="store_true",
+                        help="Only the executors' per-task overhead (no simulation, no models).")
     args = parser.parse_args(argv)
 
     import shutil
 
     from gaitlab.analyze import AnalyzeConfig
 
+    if args.overhead_only:
+        print(json.dumps(executor_overhead(), indent=2))
+        return 0
     cache = args.cache.resolve()
     source = simulate_inputs(cache, sessions=args.sessions, duration_s=args.duration_s)
     models = tiny_models(cache) if args.tiny_models else args.models
@@ -180,6 +228,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_dask:
         from gaitlab.batch.cluster import local_cluster
 
+        results["executor_overhead"] = executor_overhead()
         out = cache / "out-dask"
         shutil.rmtree(out, ignore_errors=True)
         with local_cluster(n_workers=2, threads_per_worker=1) as address:

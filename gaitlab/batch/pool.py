@@ -27,8 +27,18 @@ from gaitlab.batch.task import TaskResult
 
 log = logging.getLogger(__name__)
 
-PRELOAD_MODULES: tuple[str, ...] = ("gaitlab.batch.task", "gaitlab.analyze")
-"""Imported once by the forkserver, so that forked workers start warm."""
+PRELOAD_MODULES: tuple[str, ...] = (
+    "gaitlab.batch.task",
+    "gaitlab.analyze",
+    "gaitlab.pose.onnx",
+    "gaitlab.io.bagread",
+    "gaitlab.io.sync",
+    "gaitlab.gait",
+    "gaitlab.report",
+    "weasyprint",
+)
+"""Imported once by the forkserver, so that forked workers start warm: analyze imports these
+lazily, which cost each fresh process about 2 s here (bag reader, metrics, report, PDF)."""
 
 
 class Keyed(Protocol):
@@ -66,7 +76,7 @@ def _context() -> multiprocessing.context.BaseContext:
         for name in PRELOAD_MODULES:
             try:
                 __import__(name)
-            except ImportError:
+            except (ImportError, OSError):  # OSError: WeasyPrint without its native libraries
                 continue
             preload.append(name)
         ctx.set_forkserver_preload(preload)

@@ -91,6 +91,8 @@ class SessionOutcome:
         Peak memory of the process that analysed it, MiB.
     worker : str
         ``host:pid`` of that process.
+    cpu_s : float
+        CPU time of its analysis (all threads), s.
     analysed : bool
         Whether its session folder exists after the batch (done, skipped, or analysed without
         gait metrics).
@@ -107,6 +109,7 @@ class SessionOutcome:
     elapsed_s: float = 0.0
     peak_rss_mb: float = 0.0
     worker: str = ""
+    cpu_s: float = 0.0
     analysed: bool = False
 
 
@@ -636,6 +639,7 @@ def _execute(
         o = item.outcome
         o.attempts = max(o.attempts, 1)
         o.elapsed_s, o.peak_rss_mb, o.worker = res.elapsed_s, res.peak_rss_mb, res.worker
+        o.cpu_s = res.cpu_s
         error = _metrics_error(item.folder) if res.ok and item.folder is not None else None
         if res.ok and error is not None:
             o.status, o.reason = "failed", f"no gait metrics: {error}"

@@ -83,6 +83,8 @@ class TaskResult:
         Peak resident memory of the worker process so far, MiB.
     worker : str
         ``host:pid`` of the process that ran it.
+    cpu_s : float
+        CPU time (user + system, all threads) of the attempt, s.
     """
 
     key: str
@@ -92,6 +94,7 @@ class TaskResult:
     elapsed_s: float = 0.0
     peak_rss_mb: float = 0.0
     worker: str = ""
+    cpu_s: float = 0.0
 
 
 def with_threads(config: Any, threads: int, /) -> Any:
@@ -153,6 +156,11 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def _cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
 def run_session_task(task: SessionTask, /) -> TaskResult:
     """Analyse one session; never raises for a session's own failure.
 
@@ -166,7 +174,7 @@ def run_session_task(task: SessionTask, /) -> TaskResult:
         ``ok`` with the folder written, or the one-line reason (a ``GaitlabError``'s message,
         or ``internal error: Type: message`` with the traceback in ``detail``).
     """
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), _cpu_s()
     worker = f"{socket.gethostname()}:{os.getpid()}"
     set_thread_budget(task.threads)
     out_dir = Path(task.out_dir)
@@ -184,7 +192,8 @@ def run_session_task(task: SessionTask, /) -> TaskResult:
     except GaitlabError as err:
         reason = str(err).splitlines()[0] if str(err) else type(err).__name__
         return TaskResult(
-            task.key, False, reason, None, time.perf_counter() - start, peak_rss_mb(), worker
+            task.key, False, reason, None, time.perf_counter() - start, peak_rss_mb(), worker,
+            _cpu_s() - cpu_start,
         )
     except OSError as err:  # a full or read-only disk, a vanished input: not a bug
         where = f" {err.filename}" if err.filename else ""
@@ -196,6 +205,7 @@ def run_session_task(task: SessionTask, /) -> TaskResult:
             time.perf_counter() - start,
             peak_rss_mb(),
             worker,
+            _cpu_s() - cpu_start,
         )
     except Exception as err:  # one session's bug must not stop the batch; logged in full
         first = str(err).splitlines()[0] if str(err) else ""
@@ -207,7 +217,9 @@ def run_session_task(task: SessionTask, /) -> TaskResult:
             time.perf_counter() - start,
             peak_rss_mb(),
             worker,
+            _cpu_s() - cpu_start,
         )
     return TaskResult(
-        task.key, True, None, None, time.perf_counter() - start, peak_rss_mb(), worker
+        task.key, True, None, None, time.perf_counter() - start, peak_rss_mb(), worker,
+        _cpu_s() - cpu_start,
     )
