@@ -184,3 +184,23 @@ def test_cli_errors_are_one_line(tmp_path, capsys, cache):
     err = capsys.readouterr().err.strip()
     assert code == 2 and "nope.bag does not exist" in err
     assert CliRunner  # typer's runner is used by the CLI tests elsewhere
+
+
+def test_estimator_batching_threshold_and_input_checks(tiny_models):
+    rng = np.random.default_rng(3)
+    x = rng.random((5, 2, 224, 128)).astype(np.float32)
+    depth = np.full((5, 480, 640), 1200, np.uint16)
+    rig = default_rig()
+    a = PoseEstimator(tiny_models, batch_size=2).estimate(x, (depth, depth), rig)
+    b = PoseEstimator(tiny_models, batch_size=16).estimate(x, (depth, depth), rig)
+    np.testing.assert_allclose(a.keypoints_2d_px, b.keypoints_2d_px, atol=1e-4)
+    np.testing.assert_allclose(a.keypoints_posture_m, b.keypoints_posture_m, atol=1e-5)
+    np.testing.assert_allclose(a.depth_m[np.isfinite(a.depth_m)], 1.2)
+    none = PoseEstimator(tiny_models, conf_threshold=1.0).estimate(x, (depth, depth), rig)
+    assert np.isnan(none.keypoints_posture_m).all()  # nothing is confident: all gaps
+    from gaitlab.errors import InputError
+
+    with pytest.raises(InputError, match=r"\(N, 2, 224, 128\)"):
+        PoseEstimator(tiny_models).estimate(x[:, :1], (depth, depth), rig)
+    with pytest.raises(InputError, match="depth frames must have shape"):
+        PoseEstimator(tiny_models).estimate(x, (depth[:2], depth), rig)
