@@ -92,6 +92,12 @@ def align_to_truth(
     return est[ok].reset_index(drop=True), truth.iloc[nearest[ok]].reset_index(drop=True)
 
 
+def _mean_mm(errors_m: np.ndarray) -> float:
+    """Mean of the finite errors in mm; NaN when there is none (a keypoint never estimated)."""
+    finite = errors_m[np.isfinite(errors_m)]
+    return float(finite.mean() * 1e3) if finite.size else float("nan")
+
+
 def track_errors(estimate: pd.DataFrame, truth: pd.DataFrame, /) -> dict[str, Any]:
     """Errors of paired trajectory tables (see :func:`align_to_truth`).
 
@@ -104,9 +110,12 @@ def track_errors(estimate: pd.DataFrame, truth: pd.DataFrame, /) -> dict[str, An
     """
     t, est, _ = skeleton.table_to_keypoints(estimate, source="estimate")
     _, gt, _ = skeleton.table_to_keypoints(truth, source="truth")
+    # a keypoint the estimate lacks is inf in these errors: count it as missing, not as error
     rel = keypoint_errors_3d(est, gt, align="root")
     absolute = keypoint_errors_3d(est, gt, align="none")
     finite = np.isfinite(rel)
+    rel = np.where(finite, rel, np.nan)
+    absolute = np.where(np.isfinite(absolute), absolute, np.nan)
     rel_nonroot = rel[:, 1:]
     return {
         "n_frames": len(t),
@@ -114,8 +123,7 @@ def track_errors(estimate: pd.DataFrame, truth: pd.DataFrame, /) -> dict[str, An
         "a_mpjpe_mm": float(np.nanmean(absolute) * 1e3),
         "pck75_pct": float(100.0 * np.mean(rel_nonroot[np.isfinite(rel_nonroot)] < 0.075)),
         "per_keypoint_mm": {
-            name: float(np.nanmean(absolute[:, i]) * 1e3)
-            for i, name in enumerate(skeleton.KEYPOINTS)
+            name: _mean_mm(absolute[:, i]) for i, name in enumerate(skeleton.KEYPOINTS)
         },
         "found_pct": float(100.0 * finite.mean()),
         "jitter_m_s2": jitter_m_s2(t, est),

@@ -17,6 +17,21 @@ EVENT_METHODS: tuple[str, ...] = ("zeni", "velocity", "zeni+velocity")
 
 REPORT_FORMATS: tuple[str, ...] = ("html", "pdf")
 
+DEFAULT_CONF_THRESHOLD = 0.01
+"""Confidence below which a keypoint is a gap when the model recommends none.
+
+The 2D-Stage's confidence is the peak of a keypoint's heatmap; a self-occluded keypoint (a heel
+behind its shin) still gets a useful 3D estimate from the lifter at peaks of 0.05–0.2, so only
+keypoints the model essentially did not find (the wrists on the handles, out of both views) are
+dropped."""
+
+DEFAULT_MIN_CYCLE_CONF = 0.1
+"""Mean core-keypoint confidence below which a cycle is invalid, when the model recommends none.
+
+The confidence is a heatmap peak, not a calibrated probability: on frames where the shipped
+models are right (MPJPE ≈ 2 cm) the core keypoints' mean peak is 0.2–0.4, so the metrics
+engine's default (0.5, meant for calibrated confidences) would reject every cycle."""
+
 # Options that change how fast a result comes, never what it is: left out of the fingerprint.
 _SPEED_ONLY = frozenset({"threads", "decode_threads", "batch_size", "overlay_frames"})
 
@@ -44,8 +59,14 @@ class AnalyzeConfig:
         Database).
     sync_tolerance_s : float or None
         Largest stamp difference inside a frame set; half a frame period when ``None``.
-    conf_threshold : float
-        Keypoints whose 2D confidence is below this become NaN.
+    conf_threshold : float or None
+        Keypoints whose 2D confidence is below this become NaN. ``None`` takes the value the
+        model recommends in its contract (metadata ``conf_threshold``), else
+        :data:`DEFAULT_CONF_THRESHOLD`.
+    min_cycle_conf : float or None
+        Lowest mean confidence of the core keypoints over a gait cycle for it to be valid;
+        ``None`` takes the model's recommendation (metadata ``min_cycle_conf``), else
+        :data:`DEFAULT_MIN_CYCLE_CONF`.
     filter : str
         ``lowpass`` (zero-phase Butterworth; default, see README for the measured errors),
         ``one_euro`` (causal, the paper's) or ``none``.
@@ -78,7 +99,8 @@ class AnalyzeConfig:
     single_camera: bool = False
     depth_only: bool = False
     sync_tolerance_s: float | None = None
-    conf_threshold: float = 0.05
+    conf_threshold: float | None = None
+    min_cycle_conf: float | None = None
     filter: str = "lowpass"
     cutoff_hz: float = 6.0
     filter_order: int = 4
@@ -101,7 +123,9 @@ class AnalyzeConfig:
             raise InputError(
                 f"event method must be one of {', '.join(EVENT_METHODS)}, got {self.event_method!r}"
             )
-        if not 0.0 <= self.conf_threshold <= 1.0:
+        if self.min_cycle_conf is not None and not 0.0 <= self.min_cycle_conf <= 1.0:
+            raise InputError(f"min_cycle_conf must be in [0, 1], got {self.min_cycle_conf!r}")
+        if self.conf_threshold is not None and not 0.0 <= self.conf_threshold <= 1.0:
             raise InputError(f"conf_threshold must be in [0, 1], got {self.conf_threshold!r}")
         if not 0.5 <= self.cutoff_hz <= 14.0:
             raise InputError(f"cutoff_hz must be between 0.5 and 14 Hz, got {self.cutoff_hz!r}")

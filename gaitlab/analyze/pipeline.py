@@ -33,10 +33,17 @@ import pandas as pd
 
 from gaitlab import __version__, skeleton
 from gaitlab.analyze.accuracy import jitter_m_s2
-from gaitlab.analyze.config import AnalyzeConfig
+from gaitlab.analyze.config import DEFAULT_CONF_THRESHOLD, DEFAULT_MIN_CYCLE_CONF, AnalyzeConfig
 from gaitlab.analyze.overlay import FrameKeeper, write_strip
 from gaitlab.calibration import Rig
-from gaitlab.errors import BagError, GaitlabError, InputError, MetricsError, OutputError
+from gaitlab.errors import (
+    BagError,
+    GaitlabError,
+    InputError,
+    MetricsError,
+    ModelError,
+    OutputError,
+)
 from gaitlab.io.atomic import atomic_path
 from gaitlab.progress import Progress
 
@@ -364,6 +371,29 @@ class AnalyzeResult:
         return int(self.run["frame_sets"]["analysed"])
 
 
+def resolve_threshold(config: AnalyzeConfig, estimator: Any, name: str, /) -> float:
+    """A confidence threshold in use: the user's, else the model's recommendation, else ours.
+
+    ``name`` is ``conf_threshold`` or ``min_cycle_conf`` (an :class:`AnalyzeConfig` field and a
+    key of the 2D model's contract metadata).
+    """
+    chosen = getattr(config, name)
+    if chosen is not None:
+        return float(chosen)
+    recommended = estimator.contract.pose2d.extra.get(name)
+    if recommended is None:
+        return DEFAULT_CONF_THRESHOLD if name == "conf_threshold" else DEFAULT_MIN_CYCLE_CONF
+    try:
+        value = float(recommended)
+    except ValueError as err:
+        raise ModelError(
+            f"model contract has a {name} that is not a number: {recommended!r}"
+        ) from err
+    if not 0.0 <= value <= 1.0:
+        raise ModelError(f"model contract's {name} {value} is outside [0, 1]")
+    return value
+
+
 def _default_threads(config: AnalyzeConfig) -> tuple[int, int]:
     cores = os.cpu_count() or 1
     decode = config.decode_threads or 1
@@ -432,12 +462,10 @@ def analyze_session(
     from gaitlab.pose.onnx import PoseEstimator
 
     model_dir = _model_dir(config)
-    estimator = PoseEstimator(
-        model_dir,
-        threads=infer_threads,
-        conf_threshold=config.conf_threshold,
-        batch_size=config.batch_size,
-    )
+    estimator = PoseEstimator(model_dir, threads=infer_threads, batch_size=config.batch_size)
+    conf_threshold = resolve_threshold(config, estimator, "conf_threshold")
+    min_cycle_conf = resolve_threshold(config, estimator, "min_cycle_conf")
+    estimator.conf_threshold = conf_threshold
     hashes = model_hashes(config)
     input_sha = _sha256_of(session)
 
@@ -471,7 +499,7 @@ def analyze_session(
     if not found.any():
         raise BagError(
             f"{session.name}: nobody was detected in any of its {n} frame sets "
-            f"(confidence below {config.conf_threshold})"
+            f"(confidence below {conf_threshold})"
         )
     empty_frames = int((~found.any(axis=1)).sum())
     if empty_frames:
@@ -500,6 +528,7 @@ def analyze_session(
         )
 
     from gaitlab.gait import compute_gait
+    from gaitlab.gait.cycles import ValidityOptions
 
     t0 = time.perf_counter()
     gait = None
@@ -509,6 +538,7 @@ def analyze_session(
             table,
             odometry=odo_table,
             event_method=config.event_method,
+            validity=ValidityOptions(min_mean_conf=min_cycle_conf),
             max_gap_s=max(config.max_gap_s, 0.25),
             source=session.name,
         )
@@ -545,6 +575,8 @@ def analyze_session(
         "threads": {"inference": infer_threads, "decode": decode_threads},
         "filter": _filter_record(config),
         "event_method": config.event_method,
+        "conf_threshold": conf_threshold,
+        "min_cycle_conf": min_cycle_conf,
         "frame_sets": {
             "analysed": n,
             "with_nobody": empty_frames,
@@ -573,7 +605,7 @@ def analyze_session(
             gait.write(tmp, overwrite=True)
         if keeper.kept:
             write_strip(
-                tmp / OVERLAY_FILE, keeper.kept, track, conf_threshold=config.conf_threshold
+                tmp / OVERLAY_FILE, keeper.kept, track, conf_threshold=conf_threshold
             )
         timings["write_tables"] = time.perf_counter() - t0
         # run.json first without the report timings, so the report can read it

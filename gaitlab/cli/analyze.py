@@ -36,7 +36,7 @@ def analyze(
     depth_only: Annotated[bool, typer.Option(help="Ignore the colour streams.")] = False,
     filter_name: Annotated[str, typer.Option("--filter", help="Temporal filter: lowpass (zero-phase Butterworth), one_euro or none.")] = "lowpass",
     cutoff_hz: Annotated[float, typer.Option(help="Butterworth cut-off, Hz.")] = 6.0,
-    conf_threshold: Annotated[float, typer.Option(help="Keypoints below this 2D confidence become gaps.")] = 0.05,
+    conf_threshold: Annotated[float | None, typer.Option(help="Keypoints below this 2D confidence become gaps (default: the model's recommendation, else 0.01).")] = None,
     event_method: Annotated[str, typer.Option(help="Gait event method: zeni, velocity or zeni+velocity.")] = "zeni",
     norms: Annotated[str | None, typer.Option(help="Normative reference for the report (file or shipped name).")] = None,
     report: Annotated[bool, typer.Option(help="Write report.html and report.pdf.")] = True,

@@ -56,8 +56,12 @@ def batch(
         str, typer.Option("--filter", help="Temporal filter: lowpass, one_euro or none.")
     ] = "lowpass",
     conf_threshold: Annotated[
-        float, typer.Option(help="Keypoints below this 2D confidence become gaps.")
-    ] = 0.05,
+        float | None,
+        typer.Option(
+            help="Keypoints below this 2D confidence become gaps "
+            "(default: the model's recommendation, else 0.01)."
+        ),
+    ] = None,
     event_method: Annotated[
         str, typer.Option(help="Gait event method: zeni, velocity or zeni+velocity.")
     ] = "zeni",
