@@ -230,8 +230,11 @@ def _quality(session: Session) -> dict[str, Any]:
     metrics_error = session.run.get("metrics_error")
     if metrics_error:
         poor.append(f"The gait metrics failed: {metrics_error}")
-    if conf is not None and conf < MIN_MEAN_CONF:
-        poor.append(f"Mean keypoint confidence is low ({conf:.2f}, below {MIN_MEAN_CONF:.2f}).")
+    # the confidence scale is the pose model's: analyze records the threshold it used for it
+    min_conf = _num(session.run.get("min_cycle_conf"))
+    min_conf = MIN_MEAN_CONF if min_conf is None else min_conf
+    if conf is not None and conf < min_conf:
+        poor.append(f"Mean keypoint confidence is low ({conf:.2f}, below {min_conf:.2f}).")
     return {
         "analysed": fmt(analysed, 0) if analysed is not None else "not available",
         "dropped": fmt(dropped, 0) if dropped is not None else "not available",
