@@ -123,7 +123,8 @@ def fake_analyze(task: SessionTask) -> TaskResult:
     )
     run = {
         "input_sha256": input_checksum(Path(task.input_path)),
-        "config_fingerprint": cfg.fingerprint(),
+        # "worker_fingerprint" plays a worker whose gaitlab computes another fingerprint.
+        "config_fingerprint": spec.get("worker_fingerprint", cfg.fingerprint()),
         "models": [{"sha256": h} for h in cfg.model_sha256],
         "threads": task.threads,
         "session": dict(task.metadata),

@@ -142,6 +142,21 @@ def test_checksum_cache_and_rehash(tmp_path: Path) -> None:
     assert _status(_run(src, out))["s"] == ("done", "analysed")
 
 
+def test_workers_with_another_gaitlab_are_reported(tmp_path: Path) -> None:
+    src = tmp_path / "in"
+    _session(src, "a", patient="P", date="2026-01-01")
+    _session(src, "b", patient="P", date="2026-01-02", worker_fingerprint="0" * 64)
+    out = tmp_path / "out"
+    first = _run(src, out)
+    assert first.ok
+    (warning,) = first.warnings
+    assert warning.startswith("1 session(s) (b) were analysed with another configuration")
+    assert f"warning: {warning}" in first.summary_lines()
+    second = _run(src, out)
+    assert _status(second) == {"a": ("skipped", "up to date"), "b": ("done", "analysed")}
+    assert json.loads((out / "batch.json").read_text())["warnings"] == [warning]
+
+
 def test_duplicates_rows_pointing_nowhere_and_bad_metadata(tmp_path: Path) -> None:
     data = tmp_path / "data"
     a = write_fake_bag(data / "a.bag", cadence=100.0)

@@ -127,12 +127,15 @@ class BatchResult:
         ``local (N jobs)`` or ``dask tcp://…``.
     elapsed_s : float
         Wall time of the whole batch, s.
+    warnings : list of str
+        Problems of the batch as a whole, e.g. workers whose gaitlab disagrees with this one.
     """
 
     out: Path
     outcomes: list[SessionOutcome] = field(default_factory=list)
     executor: str = ""
     elapsed_s: float = 0.0
+    warnings: list[str] = field(default_factory=list)
 
     def with_status(self, status: Status) -> list[SessionOutcome]:
         """The outcomes of one status."""
@@ -150,6 +153,7 @@ class BatchResult:
             f"{len(done)} done, {len(skipped)} skipped, {len(failed)} failed "
             f"in {self.elapsed_s:.1f} s ({self.executor}); results in {self.out}"
         ]
+        lines.extend(f"warning: {w}" for w in self.warnings)
         for o in skipped:
             if o.reason != "up to date":
                 lines.append(f"skipped {o.name}: {o.reason}")
@@ -169,6 +173,7 @@ class BatchResult:
             "executor": self.executor,
             "elapsed_s": self.elapsed_s,
             "counts": {s: len(self.with_status(s)) for s in ("done", "skipped", "failed")},
+            "warnings": list(self.warnings),
             "sessions": [dataclasses.asdict(o) for o in self.outcomes],
         }
 
@@ -510,6 +515,7 @@ def run_batch(
                     tasks, planned, index, out, task_fn, client=client, jobs=jobs,
                     progress=progress,
                 )
+                result.warnings.extend(_provenance_mismatch(planned, tasks, fingerprint, model_sha))
             for p in planned:
                 p.outcome.analysed = p.folder is not None and (p.folder / "run.json").is_file()
             result.outcomes = [p.outcome for p in planned]
@@ -582,6 +588,39 @@ def _resume(
             )
         )
     return tasks
+
+
+def _provenance_mismatch(
+    planned: Sequence[_Planned],
+    tasks: Sequence[SessionTask],
+    fingerprint: str,
+    model_sha: Sequence[str],
+) -> list[str]:
+    """Sessions whose worker recorded another fingerprint or models than this process expects.
+
+    It happens when the workers run a different gaitlab (a Dask worker with another version,
+    or code changed while the batch ran): resume could then never skip those sessions.
+    """
+    ran = {t.key for t in tasks}
+    odd = []
+    for item in planned:
+        if item.outcome.key not in ran or item.folder is None:
+            continue
+        run = read_run_json(item.folder)
+        if run is None or (item.outcome.status == "failed" and not _metrics_error(item.folder)):
+            continue
+        if run.get("config_fingerprint") != fingerprint or sorted(
+            m.get("sha256", "") for m in run.get("models", []) if isinstance(m, dict)
+        ) != sorted(model_sha):
+            odd.append(item.spec.name)
+    if not odd:
+        return []
+    return [
+        f"{len(odd)} session(s) ({', '.join(odd[:3])}{' …' if len(odd) > 3 else ''}) were "
+        "analysed with another configuration fingerprint or models than this process computes: "
+        "the workers run a different gaitlab (or it changed during the batch); resume will redo "
+        "them until both agree"
+    ]
 
 
 def _metrics_error(folder: Path) -> str | None:
