@@ -1,0 +1,121 @@
+"""Accuracy of ``analyze``'s first half (bag → filtered 3D trajectories) on held-out subjects.
+
+Usage::
+
+    .venv/bin/python benchmarks/eval_analyze_accuracy.py [--sessions 4] [--duration-s 12]
+        [--cache DIR] [--models DIR] [--manifest data-cache/sim-v1/manifest.json]
+
+Simulates held-out sessions at 30 fps (by default the test-split subjects of the shipped
+models' training set: their seeds and body parameters were never seen in training; read from
+the dataset manifest when it is there, else drawn from seeds 9000…), runs the pose stages once
+per session, and applies each temporal filter to the same raw trajectories. Prints, per filter,
+MPJPE (pelvis-aligned) and A-MPJPE in mm, PCK@75 mm, and the jitter (mean frame-to-frame
+acceleration, m/s²) of the estimate and of the truth; plus the gait parameters of the default
+filter's cycles against the true ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from gaitlab import skeleton
+from gaitlab.analyze import AnalyzeConfig, analyze_session
+from gaitlab.analyze.accuracy import align_to_truth, compare_gait, track_errors
+from gaitlab.analyze.pipeline import filter_track
+from gaitlab.simulate.scenario import Scenario
+from gaitlab.simulate.session import simulate_session
+
+FILTERS = {
+    "raw (none)": AnalyzeConfig(filter="none"),
+    "one_euro (fc_min 1.5 Hz, beta 0.15)": AnalyzeConfig(filter="one_euro"),
+    "lowpass (Butterworth 6 Hz, zero-phase)": AnalyzeConfig(filter="lowpass"),
+}
+
+
+def _scenarios(manifest: Path, n: int, duration_s: float) -> list[Scenario]:
+    out: list[Scenario] = []
+    if manifest.is_file():
+        for entry in json.loads(manifest.read_text()):
+            if entry.get("split") == "test":
+                sc = Scenario.from_dict(entry["scenario"])
+                out.append(dataclasses.replace(sc, fps=30.0, duration_s=duration_s))
+    seed = 9000 + len(out)
+    while len(out) < n:
+        out.append(Scenario(seed=seed, duration_s=duration_s))
+        seed += 1
+    return out[:n]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sessions", type=int, default=4)
+    ap.add_argument("--duration-s", type=float, default=12.0)
+    ap.add_argument("--cache", type=Path, default=Path("data-cache/accuracy"))
+    ap.add_argument("--models", type=Path, default=None)
+    ap.add_argument("--manifest", type=Path, default=Path("data-cache/sim-v1/manifest.json"))
+    args = ap.parse_args()
+    args.cache.mkdir(parents=True, exist_ok=True)
+    rows: dict[str, list[dict[str, Any]]] = {k: [] for k in FILTERS}
+    gait_rows = []
+    for sc in _scenarios(args.manifest, args.sessions, args.duration_s):
+        bag = args.cache / f"heldout_{sc.seed}.bag"
+        if not bag.exists():
+            simulate_session(bag, sc, compressed=True, progress=False)
+        out = args.cache / f"heldout_{sc.seed}.gaitlab"
+        cfg = AnalyzeConfig(
+            model_dir=str(args.models) if args.models else None, filter="lowpass",
+            report_formats=(),
+        )
+        result = analyze_session(bag, out, config=cfg, overwrite=True, progress=False)
+        truth_dir = bag.with_suffix(".truth")
+        truth = pd.read_csv(truth_dir / "trajectories_walker.csv")
+        start_ns = json.loads((truth_dir / "scenario.json").read_text())["start_stamp_ns"]
+        shift = (result.run["time_origin_ns"] - start_ns) * 1e-9
+        raw = pd.read_csv(out / "trajectories_raw.csv")
+        t, kp, conf = skeleton.table_to_keypoints(raw)
+        for name, fcfg in FILTERS.items():
+            filtered = filter_track(t, kp, config=fcfg)
+            est, gt = align_to_truth(
+                skeleton.keypoints_to_table(t, filtered, conf=conf), truth, shift_s=shift
+            )
+            rows[name].append(track_errors(est, gt))
+        if (out / "cycles.csv").is_file():
+            cycles = pd.read_csv(out / "cycles.csv")
+            valid = cycles[cycles["valid"].astype(str).str.lower().isin(["true", "1"])]
+            gait_rows.append(
+                compare_gait(valid, pd.read_csv(truth_dir / "cycles.csv"), shift_s=shift)
+            )
+    print(f"held-out sessions: {args.sessions} × {args.duration_s:.0f} s at 30 fps (compressed)")
+    print("| filter | MPJPE (mm) | A-MPJPE (mm) | PCK@75 (%) | jitter (m/s²) | truth jitter |")
+    print("|---|---|---|---|---|---|")
+    for name, rs in rows.items():
+
+        def med(key: str, rs: list[dict[str, Any]] = rs) -> float:
+            return statistics.median(r[key] for r in rs)
+
+        print(
+            f"| {name} | {med('mpjpe_mm'):.1f} | {med('a_mpjpe_mm'):.1f} | "
+            f"{med('pck75_pct'):.1f} | {med('jitter_m_s2'):.2f} | {med('truth_jitter_m_s2'):.2f} |"
+        )
+    print("(medians over sessions)")
+    print("\ngait parameters, default filter (valid cycles matched to the true ones):")
+    for g in gait_rows:
+        parts = [f"{g['matched']}/{g['true']} cycles"]
+        for k, v in g.items():
+            if isinstance(v, dict):
+                parts.append(
+                    f"{k} {v['estimate_mean']:.1f} vs {v['truth_mean']:.1f} {v['unit']} "
+                    f"(|err| {v['mean_abs_error']:.1f})"
+                )
+        print("  " + "; ".join(parts))
+
+
+if __name__ == "__main__":
+    main()
