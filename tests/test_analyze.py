@@ -169,3 +169,26 @@ def test_analyze_reads_a_smart_walker_database_trial(short_session, tiny_models,
     assert run["input"]["kind"] == "smart_walker_database_trial"
     assert any("depth only" in w for w in run["warnings"])
     assert len(pd.read_csv(out / "trajectories.csv")) == 20
+
+
+def test_shipped_models_filtered_trajectories_are_accurate_and_smooth(short_session, tmp_path):
+    """Issue 4's accuracy check on a short held-out session (seed 11 is not a training seed).
+
+    Filtered MPJPE must not be worse than the model card's frame-wise figure (a 25 % margin for
+    a 1.5 s session), and the filter must remove most of the raw output's jitter.
+    """
+    from gaitlab.analyze.accuracy import compare_to_truth
+    from gaitlab.pose.onnx import DEFAULT_MODEL_DIR
+
+    card = json.loads((DEFAULT_MODEL_DIR / "evaluation.json").read_text())
+    card_mpjpe_mm = card["rows"]["default model"]["mpjpe_mm"]
+    out = tmp_path / "shipped"
+    for name in ("lowpass", "one_euro"):
+        analyze_session(
+            short_session, out, config=AnalyzeConfig(filter=name, report_formats=()),
+            progress=False, overwrite=True,
+        )
+        cmp_ = compare_to_truth(out, short_session.with_suffix(".truth"))
+        filt, raw = cmp_["filtered"], cmp_["raw"]
+        assert filt["mpjpe_mm"] <= 1.25 * card_mpjpe_mm, (name, filt["mpjpe_mm"], card_mpjpe_mm)
+        assert filt["jitter_m_s2"] < 0.6 * raw["jitter_m_s2"], (name, filt, raw)
