@@ -228,3 +228,33 @@ def test_full_disk_mid_session_is_a_one_line_failure(
         assert (disk / "P" / "old" / "run.json").read_text() == "{}"  # the old result stands
     finally:
         subprocess.run(["umount", "-l", str(disk)], check=False)
+
+
+def test_smart_walker_trial_in_a_batch(tiny_models: Path, tmp_path: Path) -> None:
+    """A trial written in the database's layout is found once (the raw folder, not its
+    processed twin), named after its participant, and analysed (depth only)."""
+    import numpy as np
+
+    from gaitlab.calibration import default_rig
+    from gaitlab.io.swdb import write_swdb_trial
+
+    n = 40
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(300, 8000, (480, 640)).astype(np.uint16) for _ in range(2 * n)]
+    root = tmp_path / "database"
+    write_swdb_trial(
+        root, participant="participant07", rig=default_rig(),
+        time_ns=1589712345 * 10**9 + np.arange(n) * 33_333_333,
+        posture_depth_mm=frames[:n], gait_depth_mm=frames[n:],
+    )
+    result = run_batch(root, tmp_path / "out", config=_config(tiny_models), progress=False)
+    (outcome,) = result.outcomes
+    assert outcome.key is not None and outcome.key.startswith("participant07/undated_raw_data")
+    assert outcome.missing_metadata == ("session_date",)  # the writer leaves no sync stamp
+    assert outcome.reason.startswith(("analysed", "no gait metrics:")), outcome.reason
+    run = json.loads((tmp_path / "out" / "sessions" / outcome.key / "run.json").read_text())
+    assert run["frame_sets"]["analysed"] == n
+    assert run["session"]["protocol"] == {
+        "name": "straight_0.5/corner1", "path": "straight", "speed_m_s": 0.5
+    }
+    assert run["session"]["patient_id"] == "participant07"
