@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import statistics
 import subprocess
 import sys
@@ -102,16 +101,20 @@ def _stage_costs(bag: Path, models: Path | None, batch: int) -> dict[str, float]
     return out
 
 
-def _end_to_end(bag: Path, models: Path | None, out: Path) -> dict[str, float]:
+def _end_to_end(
+    bag: Path, models: Path | None, out: Path, threads: int | None
+) -> dict[str, float]:
     """Run analyze (no metrics/report timing) in a child process; return fs/s and peak RSS."""
+    # VmHWM, not ru_maxrss: Linux carries ru_maxrss across fork/exec from the parent
     code = f"""
-import json, resource
+import json
 from gaitlab.analyze import AnalyzeConfig, analyze_session
-cfg = AnalyzeConfig(model_dir={str(models) if models else None!r}, report_formats=())
+cfg = AnalyzeConfig(model_dir={str(models) if models else None!r}, report_formats=(),
+                    threads={threads!r})
 r = analyze_session({str(bag)!r}, {str(out)!r}, config=cfg, overwrite=True, progress=False)
 t = r.run["timings_s"]
-print(json.dumps({{"n": r.n_frame_sets, "timings": t,
-    "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}))
+hwm = [l for l in open("/proc/self/status") if l.startswith("VmHWM")][0].split()[1]
+print(json.dumps({{"n": r.n_frame_sets, "timings": t, "rss_mb": int(hwm) / 1024}}))
 """
     t0 = time.perf_counter()
     proc = subprocess.run(
@@ -143,6 +146,7 @@ def main() -> None:
     ap.add_argument("--models", type=Path, default=None)
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--threads", type=int, default=None, help="ONNX Runtime threads in analyze")
     args = ap.parse_args()
     args.cache.mkdir(parents=True, exist_ok=True)
     cores = os.cpu_count() or 1
@@ -155,7 +159,7 @@ def main() -> None:
         costs = _stage_costs(bag, args.models, args.batch)
         total = sum(costs.values())
         runs = [
-            _end_to_end(bag, args.models, args.cache / f"out_{kind}")
+            _end_to_end(bag, args.models, args.cache / f"out_{kind}", args.threads)
             for _ in range(args.repeats)
         ]
         fs = statistics.median(r["fs_per_s"] for r in runs)
@@ -169,7 +173,6 @@ def main() -> None:
             "peak_rss_mb": max(r["peak_rss_mb"] for r in runs),
             "runs": runs,
         }
-    report["bench_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(json.dumps(report, indent=2))
 
 
