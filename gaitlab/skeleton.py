@@ -264,3 +264,40 @@ def events_table(rows: Sequence[tuple[float, str, str]] = ()) -> pd.DataFrame:
     table["side"] = table["side"].astype(str)
     table["kind"] = table["kind"].astype(str)
     return table.sort_values("time_s", kind="stable").reset_index(drop=True)
+
+
+# --- cycles ---------------------------------------------------------------------------------
+
+CYCLE_ID_COLUMNS: Final[tuple[str, ...]] = ("side", "cycle", "start_s", "end_s", "toe_off_s")
+"""Which cycle a row is: side, running number, start/end heel strikes and toe off (s)."""
+
+CYCLE_PARAMETERS: Final[tuple[str, ...]] = (
+    "stride_time_s",
+    "step_time_s",
+    "cadence_steps_per_min",
+    "stance_pct",
+    "swing_pct",
+    "double_support_pct",
+    "single_support_pct",
+    "step_length_m",
+    "stride_length_m",
+    "step_width_m",
+    "speed_m_s",
+    "knee_rom_deg",
+    "knee_flexion_max_deg",
+    "knee_flexion_max_timing_pct",
+    "hip_rom_deg",
+    "ankle_rom_deg",
+    "pelvic_obliquity_rom_deg",
+    "trunk_inclination_sagittal_deg",
+    "trunk_inclination_frontal_deg",
+    "shoulder_flexion_rom_deg",
+    "elbow_flexion_rom_deg",
+)
+"""The measured per-cycle parameters, unit-suffixed (definitions: ``gaitlab.simulate.truth``)."""
+
+CYCLE_QUALITY_COLUMNS: Final[tuple[str, ...]] = ("mean_conf", "valid", "invalid_reason")
+"""Data quality of a measured cycle: mean keypoint confidence, validity flag and reason."""
+
+CYCLE_COLUMNS: Final[tuple[str, ...]] = CYCLE_ID_COLUMNS + CYCLE_PARAMETERS + CYCLE_QUALITY_COLUMNS
+"""Columns of the cycles table that the metrics engine writes (one row per gait cycle)."""

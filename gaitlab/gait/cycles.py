@@ -26,38 +26,8 @@ from gaitlab import skeleton
 
 __all__ = ["CYCLE_COLUMNS", "ValidityOptions", "cycle_timing", "flag_validity"]
 
-CYCLE_COLUMNS: Final[tuple[str, ...]] = (
-    "side",
-    "cycle",
-    "start_s",
-    "end_s",
-    "toe_off_s",
-    "stride_time_s",
-    "step_time_s",
-    "cadence_steps_per_min",
-    "stance_pct",
-    "swing_pct",
-    "double_support_pct",
-    "single_support_pct",
-    "step_length_m",
-    "stride_length_m",
-    "step_width_m",
-    "speed_m_s",
-    "knee_rom_deg",
-    "knee_flexion_max_deg",
-    "knee_flexion_max_timing_pct",
-    "hip_rom_deg",
-    "ankle_rom_deg",
-    "pelvic_obliquity_rom_deg",
-    "trunk_inclination_sagittal_deg",
-    "trunk_inclination_frontal_deg",
-    "shoulder_flexion_rom_deg",
-    "elbow_flexion_rom_deg",
-    "mean_conf",
-    "valid",
-    "invalid_reason",
-)
-"""Columns of the cycles table (the simulator's truth has the same names)."""
+CYCLE_COLUMNS: Final[tuple[str, ...]] = skeleton.CYCLE_COLUMNS
+"""Columns of the cycles table (:mod:`gaitlab.skeleton`; the truth uses the same names)."""
 
 
 @dataclass(frozen=True)

@@ -22,29 +22,7 @@ from gaitlab.gait.kinematics import ANGLE_VARIABLES, N_PCT
 
 __all__ = ["SUMMARY_PARAMETERS", "mean_curves", "parameter_stats", "symmetry"]
 
-SUMMARY_PARAMETERS: Final[tuple[str, ...]] = (
-    "stride_time_s",
-    "step_time_s",
-    "cadence_steps_per_min",
-    "stance_pct",
-    "swing_pct",
-    "double_support_pct",
-    "single_support_pct",
-    "step_length_m",
-    "stride_length_m",
-    "step_width_m",
-    "speed_m_s",
-    "knee_rom_deg",
-    "knee_flexion_max_deg",
-    "knee_flexion_max_timing_pct",
-    "hip_rom_deg",
-    "ankle_rom_deg",
-    "pelvic_obliquity_rom_deg",
-    "trunk_inclination_sagittal_deg",
-    "trunk_inclination_frontal_deg",
-    "shoulder_flexion_rom_deg",
-    "elbow_flexion_rom_deg",
-)
+SUMMARY_PARAMETERS: Final[tuple[str, ...]] = skeleton.CYCLE_PARAMETERS
 """Cycle parameters summarised in ``summary.json``."""
 
 MIDLINE_PARAMETERS: Final[frozenset[str]] = frozenset(

@@ -51,31 +51,31 @@ import pandas as pd
 
 from gaitlab.errors import InputError
 from gaitlab.io.atomic import write_text_atomic
-from gaitlab.skeleton import EVENT_COLUMNS, KEYPOINT_INDEX, SIDES, events_table
-
-CYCLE_COLUMNS: Final[tuple[str, ...]] = (
-    "side",
-    "cycle",
-    "start_s",
-    "end_s",
-    "toe_off_s",
-    "stride_time_s",
-    "step_time_s",
-    "cadence_steps_per_min",
-    "stance_pct",
-    "swing_pct",
-    "double_support_pct",
-    "step_length_m",
-    "stride_length_m",
-    "step_width_m",
-    "speed_m_s",
-    "knee_rom_deg",
-    "knee_flexion_max_deg",
-    "hip_rom_deg",
-    "trunk_inclination_sagittal_deg",
-    "trunk_inclination_frontal_deg",
+from gaitlab.skeleton import (
+    CYCLE_ID_COLUMNS,
+    CYCLE_PARAMETERS,
+    EVENT_COLUMNS,
+    KEYPOINT_INDEX,
+    SIDES,
+    events_table,
 )
-"""Columns of the true cycles table, in order."""
+
+# parameters of gaitlab.skeleton.CYCLE_PARAMETERS that the generator does not build directly
+_NOT_TRUE_VALUES = frozenset(
+    {
+        "single_support_pct",
+        "knee_flexion_max_timing_pct",
+        "ankle_rom_deg",
+        "pelvic_obliquity_rom_deg",
+        "shoulder_flexion_rom_deg",
+        "elbow_flexion_rom_deg",
+    }
+)
+
+CYCLE_COLUMNS: Final[tuple[str, ...]] = tuple(
+    c for c in CYCLE_ID_COLUMNS + CYCLE_PARAMETERS if c not in _NOT_TRUE_VALUES
+)
+"""Columns of the true cycles table, in order: a subset of the measured one's, same names."""
 
 EVENTS_FILE: Final[str] = "events.csv"
 CYCLES_FILE: Final[str] = "cycles.csv"
