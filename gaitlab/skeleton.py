@@ -129,6 +129,17 @@ CAMERAS: Final[tuple[str, str]] = (POSTURE_CAMERA, GAIT_CAMERA)
 FRAMES: Final[tuple[str, ...]] = (WALKER_FRAME, POSTURE_CAMERA, GAIT_CAMERA)
 
 
+GAIT_CAMERA_KEYPOINTS: Final[tuple[str, ...]] = (
+    "r_knee", "r_heel", "r_toe", "l_knee", "l_heel", "l_toe",
+)
+CAMERA_KEYPOINTS: Final[dict[str, tuple[str, ...]]] = {
+    POSTURE_CAMERA: tuple(k for k in KEYPOINTS if k not in GAIT_CAMERA_KEYPOINTS),
+    GAIT_CAMERA: tuple(k for k in KEYPOINTS if k in GAIT_CAMERA_KEYPOINTS),
+}
+"""The keypoints each camera is meant to see: the posture camera the trunk, arms and hips, the
+gait camera the knees and feet (the hip–knee connections cross between the two images)."""
+
+
 def optical_frame_id(camera: str) -> str:
     """Return the ROS ``frame_id`` of a camera's optical frame (depth is registered to colour)."""
     if camera not in CAMERAS:

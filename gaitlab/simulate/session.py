@@ -58,6 +58,7 @@ from gaitlab.simulate.sensor import (
 )
 from gaitlab.simulate.truth import write_truth_tables
 from gaitlab.skeleton import (
+    CAMERA_KEYPOINTS,
     CAMERAS,
     GAIT_CAMERA,
     KEYPOINT_INDEX,
@@ -85,23 +86,6 @@ log = logging.getLogger(__name__)
 START_STAMP_NS = 1_700_000_000 * 1_000_000_000
 """Header stamp of the motion's time 0 (1 700 000 000 s since the epoch)."""
 
-CAMERA_KEYPOINTS: dict[str, tuple[str, ...]] = {
-    POSTURE_CAMERA: (
-        "pelvis",
-        "mid_spine",
-        "neck",
-        "r_shoulder",
-        "r_elbow",
-        "r_wrist",
-        "l_shoulder",
-        "l_elbow",
-        "l_wrist",
-        "r_hip",
-        "l_hip",
-    ),
-    GAIT_CAMERA: ("r_knee", "r_heel", "r_toe", "l_knee", "l_heel", "l_toe"),
-}
-"""The keypoints each camera is meant to see (hips: the posture camera)."""
 
 TRUTH_FILES = (
     "scenario.json",
