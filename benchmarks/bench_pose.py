@@ -81,6 +81,7 @@ def quantize_int8(src: Path, dst: Path, calib: np.ndarray) -> None:
 
     pre = dst.with_suffix(".pre.onnx")
     quant_pre_process(str(src), str(pre))
+    # Only the convolutions: the soft-argmax (softmax and sums) must stay in float.
     quantize_static(
         str(pre),
         str(dst),
@@ -89,6 +90,7 @@ def quantize_int8(src: Path, dst: Path, calib: np.ndarray) -> None:
         per_channel=True,
         activation_type=QuantType.QUInt8,
         weight_type=QuantType.QInt8,
+        op_types_to_quantize=["Conv"],
     )
 
 
