@@ -32,8 +32,9 @@ import torch
 from gaitlab.errors import DatasetError, InputError
 from gaitlab.io.atomic import atomic_path
 from gaitlab.pose.heatmaps import target_heatmaps
-from gaitlab.pose.keypoints import lifter_features, sample_depth
+from gaitlab.pose.keypoints import LIFTER_FEATURES, lifter_features, sample_depth
 from gaitlab.pose.preprocess import MODEL_SIZE, model_to_camera_px
+from gaitlab.skeleton import N_KEYPOINTS
 from gaitlab.train.augment import AugmentConfig, augment_sample
 from gaitlab.train.dataset import PoseDataset
 from gaitlab.train.losses import log_cosh_loss, pose2d_loss
@@ -542,7 +543,13 @@ def run_training(
     if not result["finished"]:
         return result
     pose2d = pose2d.to("cpu").eval()
-    feats, targets = lifter_training_set(pose2d, data, config=config)
+    done3d = _load(run_dir / "lift3d.pt")
+    if done3d is not None and int(done3d["step"]) >= config.stage3d.steps:
+        # finished before: train_lifter only loads it, so skip building its features
+        feats = np.zeros((1, N_KEYPOINTS * len(LIFTER_FEATURES)), np.float32)
+        targets = np.zeros((1, N_KEYPOINTS, 3), np.float32)
+    else:
+        feats, targets = lifter_training_set(pose2d, data, config=config)
     lifter = train_lifter(feats, targets, run_dir, config=config, device=dev).to("cpu").eval()
     out = Path(export_to) if export_to is not None else run_dir / "models"
     out.mkdir(parents=True, exist_ok=True)
