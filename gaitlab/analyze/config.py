@@ -33,7 +33,9 @@ models are right (MPJPE ≈ 2 cm) the core keypoints' mean peak is 0.2–0.4, so
 engine's default (0.5, meant for calibrated confidences) would reject every cycle."""
 
 # Options that change how fast a result comes, never what it is: left out of the fingerprint.
-_SPEED_ONLY = frozenset({"threads", "decode_threads", "batch_size", "overlay_frames"})
+_SPEED_ONLY = frozenset(
+    {"threads", "decode_threads", "batch_size", "pose_workers", "overlay_frames"}
+)
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,9 @@ class AnalyzeConfig:
         Image decoding threads (default 1; 2 on compressed bags with ≥ 4 cores).
     batch_size : int
         Frame sets per model call.
+    pose_workers : int or None
+        Threads running the models on separate batches (default: one per core, each with
+        ``threads`` ONNX Runtime threads, default 1).
     overlay_frames : int
         Frame sets drawn with their detected skeleton into ``overlay.png`` (0: none).
     """
@@ -114,6 +119,7 @@ class AnalyzeConfig:
     threads: int | None = None
     decode_threads: int | None = None
     batch_size: int = 16
+    pose_workers: int | None = None
     overlay_frames: int = 0
 
     def __post_init__(self) -> None:
@@ -142,7 +148,7 @@ class AnalyzeConfig:
             raise InputError(
                 f"report format must be one of {', '.join(REPORT_FORMATS)}, got {bad[0]!r}"
             )
-        for name in ("threads", "decode_threads"):
+        for name in ("threads", "decode_threads", "pose_workers"):
             value = getattr(self, name)
             if value is not None and not (isinstance(value, int) and value >= 1):
                 raise InputError(f"{name} must be an integer ≥ 1, got {value!r}")

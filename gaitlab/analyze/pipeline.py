@@ -161,6 +161,7 @@ def estimate_track(
     /,
     *,
     batch_size: int = 16,
+    pose_workers: int = 1,
     progress: Progress | None = None,
 ) -> PoseTrack:
     """Run the pose stages over a stream of frame sets.
@@ -176,6 +177,9 @@ def estimate_track(
         frame and are mapped to the walker frame with it.
     batch_size : int
         Frame sets per model call.
+    pose_workers : int
+        Threads calling the models, each on its own batch (ONNX Runtime sessions take
+        concurrent runs); the results are put back in stamp order.
     progress : Progress, optional
         Updated once per frame set.
 
@@ -187,10 +191,11 @@ def estimate_track(
 
     size_hw = estimator.contract.input_size_hw
     depth_range_m = estimator.contract.depth_range_m
-    work: queue.Queue[Any] = queue.Queue(maxsize=2)
+    work: queue.Queue[Any] = queue.Queue(maxsize=2 * pose_workers)
     results: list[tuple[np.ndarray, Any]] = []
     failure: list[BaseException] = []
     busy = {"pose": 0.0}
+    lock = threading.Lock()
 
     def infer() -> None:
         while True:
@@ -206,11 +211,16 @@ def estimate_track(
             except BaseException as err:  # re-raised in the caller's thread
                 failure.append(err)
                 continue
-            busy["pose"] += time.perf_counter() - t0
-            results.append((times, est))
+            with lock:
+                busy["pose"] += time.perf_counter() - t0
+                results.append((times, est))
 
-    worker = threading.Thread(target=infer, name="gaitlab-pose", daemon=True)
-    worker.start()
+    workers = [
+        threading.Thread(target=infer, name=f"gaitlab-pose-{i}", daemon=True)
+        for i in range(pose_workers)
+    ]
+    for w in workers:
+        w.start()
     timings = {"read_decode": 0.0, "preprocess": 0.0}
     batch: list[Any] = []
     shapes: dict[str, tuple[int, int]] = {}
@@ -264,8 +274,10 @@ def estimate_track(
             t_read = time.perf_counter()
         flush()
     finally:
-        work.put(None)
-        worker.join()
+        for _ in workers:
+            work.put(None)
+        for w in workers:
+            w.join()
     if failure:
         err = failure[0]
         if isinstance(err, GaitlabError):
@@ -394,11 +406,19 @@ def resolve_threshold(config: AnalyzeConfig, estimator: Any, name: str, /) -> fl
     return value
 
 
-def _default_threads(config: AnalyzeConfig) -> tuple[int, int]:
+def _default_threads(config: AnalyzeConfig) -> tuple[int, int, int]:
+    """(ONNX Runtime threads per run, decode threads, pose workers).
+
+    Measured on 2 cores (benchmarks/bench_analyze.py): one intra-op thread per run and one run
+    per core in flight beats two intra-op threads on one run — the 2D-Stage is too small to
+    split well — while the reader's thread keeps up on raw bags and matches the models' speed
+    on compressed ones.
+    """
     cores = os.cpu_count() or 1
     decode = config.decode_threads or 1
-    infer = config.threads or max(1, cores - decode)
-    return infer, decode
+    infer = config.threads or 1
+    workers = config.pose_workers or max(1, cores // infer)
+    return infer, decode, workers
 
 
 def analyze_session(
@@ -457,7 +477,7 @@ def analyze_session(
 
     t_start = time.perf_counter()
     warnings: list[str] = []
-    infer_threads, decode_threads = _default_threads(config)
+    infer_threads, decode_threads, pose_workers = _default_threads(config)
 
     from gaitlab.pose.onnx import PoseEstimator
 
@@ -482,7 +502,12 @@ def analyze_session(
             enabled=progress,
         ) as bar:
             track = estimate_track(
-                keeper, estimator, source.rig, batch_size=config.batch_size, progress=bar
+                keeper,
+                estimator,
+                source.rig,
+                batch_size=config.batch_size,
+                pose_workers=pose_workers,
+                progress=bar,
             )
         sync_stats = source.sync_stats(stream)
         odometry = source.odometry()
@@ -572,7 +597,11 @@ def analyze_session(
         "models": _models_record(estimator, model_dir, hashes),
         "config": config.to_dict(),
         "config_fingerprint": config.fingerprint(),
-        "threads": {"inference": infer_threads, "decode": decode_threads},
+        "threads": {
+            "inference": infer_threads,
+            "decode": decode_threads,
+            "pose_workers": pose_workers,
+        },
         "filter": _filter_record(config),
         "event_method": config.event_method,
         "conf_threshold": conf_threshold,
