@@ -282,7 +282,7 @@ def events_table(rows: Sequence[tuple[float, str, str]] = ()) -> pd.DataFrame:
 CYCLE_ID_COLUMNS: Final[tuple[str, ...]] = ("side", "cycle", "start_s", "end_s", "toe_off_s")
 """Which cycle a row is: side, running number, start/end heel strikes and toe off (s)."""
 
-CYCLE_PARAMETERS: Final[tuple[str, ...]] = (
+CYCLE_SPATIOTEMPORAL_PARAMETERS: Final[tuple[str, ...]] = (
     "stride_time_s",
     "step_time_s",
     "cadence_steps_per_min",
@@ -294,6 +294,10 @@ CYCLE_PARAMETERS: Final[tuple[str, ...]] = (
     "stride_length_m",
     "step_width_m",
     "speed_m_s",
+)
+"""Per-cycle timing and distance parameters."""
+
+CYCLE_ANGLE_PARAMETERS: Final[tuple[str, ...]] = (
     "knee_rom_deg",
     "knee_flexion_max_deg",
     "knee_flexion_max_timing_pct",
@@ -304,6 +308,11 @@ CYCLE_PARAMETERS: Final[tuple[str, ...]] = (
     "trunk_inclination_frontal_deg",
     "shoulder_flexion_rom_deg",
     "elbow_flexion_rom_deg",
+)
+"""Per-cycle summaries of the joint and trunk angles."""
+
+CYCLE_PARAMETERS: Final[tuple[str, ...]] = (
+    CYCLE_SPATIOTEMPORAL_PARAMETERS + CYCLE_ANGLE_PARAMETERS
 )
 """The measured per-cycle parameters, unit-suffixed (definitions: ``gaitlab.simulate.truth``)."""
 

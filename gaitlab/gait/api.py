@@ -283,21 +283,7 @@ def compute_gait(
         v: {s: np.full((int(np.sum(sides == s)), N_PCT), np.nan) for s in skeleton.SIDES}
         for v in ANGLE_VARIABLES
     }
-    kin_cols = {
-        c: np.full(n_cyc, np.nan)
-        for c in (
-            "knee_rom_deg",
-            "knee_flexion_max_deg",
-            "knee_flexion_max_timing_pct",
-            "hip_rom_deg",
-            "ankle_rom_deg",
-            "pelvic_obliquity_rom_deg",
-            "trunk_inclination_sagittal_deg",
-            "trunk_inclination_frontal_deg",
-            "shoulder_flexion_rom_deg",
-            "elbow_flexion_rom_deg",
-        )
-    }
+    kin_cols = {c: np.full(n_cyc, np.nan) for c in skeleton.CYCLE_ANGLE_PARAMETERS}
     starts = timing["start_s"].to_numpy(np.float64)
     ends = timing["end_s"].to_numpy(np.float64)
     for side in skeleton.SIDES:
