@@ -321,3 +321,16 @@ CYCLE_QUALITY_COLUMNS: Final[tuple[str, ...]] = ("mean_conf", "valid", "invalid_
 
 CYCLE_COLUMNS: Final[tuple[str, ...]] = CYCLE_ID_COLUMNS + CYCLE_PARAMETERS + CYCLE_QUALITY_COLUMNS
 """Columns of the cycles table that the metrics engine writes (one row per gait cycle)."""
+
+
+CURVE_VARIABLES: Final[tuple[str, ...]] = (
+    "hip_flexion_deg",
+    "knee_flexion_deg",
+    "ankle_dorsiflexion_deg",
+    "pelvic_obliquity_deg",
+    "trunk_inclination_sagittal_deg",
+    "trunk_inclination_frontal_deg",
+    "shoulder_flexion_deg",
+    "elbow_flexion_deg",
+)
+"""Variables of the curves table (degrees over 0–100 % of the gait cycle), in report order."""

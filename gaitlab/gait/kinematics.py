@@ -59,16 +59,7 @@ from gaitlab.gait.frames import LocalFrame
 
 __all__ = ["ANGLE_VARIABLES", "N_PCT", "joint_angles", "normalise_cycle", "resample_cycles"]
 
-ANGLE_VARIABLES: Final[tuple[str, ...]] = (
-    "hip_flexion_deg",
-    "knee_flexion_deg",
-    "ankle_dorsiflexion_deg",
-    "pelvic_obliquity_deg",
-    "trunk_inclination_sagittal_deg",
-    "trunk_inclination_frontal_deg",
-    "shoulder_flexion_deg",
-    "elbow_flexion_deg",
-)
+ANGLE_VARIABLES: Final[tuple[str, ...]] = skeleton.CURVE_VARIABLES
 """Variables of the curves table, in report order."""
 
 N_PCT: Final[int] = 101

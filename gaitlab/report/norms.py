@@ -36,21 +36,13 @@ from typing import Any
 
 import numpy as np
 
+from gaitlab import skeleton
 from gaitlab.errors import OutputError, ReportError
 
 FORMAT = "gaitlab-norms"
 FORMAT_VERSION = 1
 
-CURVE_VARIABLES: tuple[str, ...] = (
-    "hip_flexion_deg",
-    "knee_flexion_deg",
-    "ankle_dorsiflexion_deg",
-    "pelvic_obliquity_deg",
-    "trunk_inclination_sagittal_deg",
-    "trunk_inclination_frontal_deg",
-    "shoulder_flexion_deg",
-    "elbow_flexion_deg",
-)
+CURVE_VARIABLES: tuple[str, ...] = skeleton.CURVE_VARIABLES
 """Curve variables of ``curves.csv`` (degrees over 0–100 % of the gait cycle)."""
 
 PARAMETER_UNITS: dict[str, str] = {
