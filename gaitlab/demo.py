@@ -138,6 +138,7 @@ def demo_lines(result: DemoResult, /) -> list[str]:
         path = result.session / name
         if path.is_file():
             lines.append(f"report: {path}")
-    for w in run.get("warnings", []):
-        lines.append(f"warning: {w}")
+    if run.get("warnings"):
+        n = len(run["warnings"])
+        lines.append(f"{n} warning(s) from the run: see {result.session / 'run.json'}")
     return lines

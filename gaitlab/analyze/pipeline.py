@@ -558,6 +558,7 @@ def analyze_session(
     t0 = time.perf_counter()
     gait = None
     metrics_error = None
+    gait_warnings: list[str] = []
     try:
         gait = compute_gait(
             table,
@@ -573,7 +574,8 @@ def analyze_session(
         warnings.append(f"gait metrics: {err}")
     timings["metrics"] = time.perf_counter() - t0
     if gait is not None:
-        warnings.extend(str(w) for w in gait.warnings)
+        gait_warnings = [str(w) for w in gait.warnings]  # the metrics engine logged them
+        warnings.extend(gait_warnings)
 
     meta = dict(metadata or {})
     run: dict[str, Any] = {
@@ -655,7 +657,8 @@ def analyze_session(
         run["throughput_frame_sets_s"] = n / timings["total"] if timings["total"] > 0 else None
         (tmp / RUN_FILE).write_text(json.dumps(_json_ready(run), indent=2) + "\n", "utf-8")
     for w in warnings:
-        log.warning("%s: %s", session.name, w)
+        if w not in gait_warnings:
+            log.warning("%s: %s", session.name, w)
     return AnalyzeResult(out_dir=out, run=run, warnings=warnings)
 
 

@@ -80,5 +80,5 @@ def analyze(
         f"{result.out_dir}: {run['frame_sets']['analysed']} frame sets, "
         f"{run['throughput_frame_sets_s']:.1f} frame sets/s"
     )
-    for w in result.warnings:
-        typer.echo(f"warning: {w}", err=True)
+    if result.warnings:  # each was logged as it arose
+        typer.echo(f"{len(result.warnings)} warning(s), listed in {result.out_dir / 'run.json'}")
