@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -29,17 +28,7 @@ from gaitlab.calibration import default_rig
 from gaitlab.pose.keypoints import lifter_features, sample_depth
 from gaitlab.pose.onnx import DEFAULT_MODEL_DIR, LIFT3D_FILE, POSE2D_FILE, PoseEstimator
 from gaitlab.pose.preprocess import model_to_camera_px, preprocess_frame_set
-
-
-def median_ms(fn, repeats: int) -> float:
-    for _ in range(5):
-        fn()
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return 1000 * float(np.median(ts))
+from gaitlab.timing import median_ms
 
 
 def session(path: Path, threads: int) -> ort.InferenceSession:
@@ -121,22 +110,26 @@ def main() -> None:
     f1 = features()
     res: dict[str, float] = {
         "preprocess_ms": median_ms(
-            lambda: preprocess_frame_set(color, depth, color, depth), args.repeats
+            lambda: preprocess_frame_set(color, depth, color, depth),
+            repeats=args.repeats,
+            warmup=5,
         ),
-        "pose2d_ms": median_ms(lambda: est.infer_2d(x1), args.repeats),
-        "depth_features_ms": median_ms(features, args.repeats),
-        "lift3d_ms": median_ms(lambda: est.lift(f1), args.repeats),
+        "pose2d_ms": median_ms(lambda: est.infer_2d(x1), repeats=args.repeats, warmup=5),
+        "depth_features_ms": median_ms(features, repeats=args.repeats, warmup=5),
+        "lift3d_ms": median_ms(lambda: est.lift(f1), repeats=args.repeats, warmup=5),
     }
     res["both_stages_ms"] = res["pose2d_ms"] + res["depth_features_ms"] + res["lift3d_ms"]
     res["total_ms"] = res["both_stages_ms"] + res["preprocess_ms"]
     xb = np.repeat(x1, 16, axis=0)
     for threads in (1, 2):
         s = session(args.models / POSE2D_FILE, threads)
-        ms = median_ms(lambda s=s: s.run(None, {"input": xb}), max(5, args.repeats // 10))
+        ms = median_ms(
+            lambda s=s: s.run(None, {"input": xb}), repeats=max(5, args.repeats // 10), warmup=5
+        )
         res[f"pose2d_batch16_{threads}thread_samples_per_s"] = 16 / (ms / 1000)
     s3 = session(args.models / LIFT3D_FILE, 1)
     fb = np.repeat(f1, 1024, axis=0)
-    ms = median_ms(lambda: s3.run(None, {"features": fb}), 20)
+    ms = median_ms(lambda: s3.run(None, {"features": fb}), repeats=20, warmup=5)
     res["lift3d_batch1024_samples_per_s"] = 1024 / (ms / 1000)
 
     if args.int8:
@@ -145,7 +138,9 @@ def main() -> None:
             q = Path(tmp) / "pose2d_int8.onnx"
             quantize_int8(args.models / POSE2D_FILE, q, calib)
             sq = session(q, 1)
-            res["pose2d_int8_ms"] = median_ms(lambda: sq.run(None, {"input": x1}), args.repeats)
+            res["pose2d_int8_ms"] = median_ms(
+                lambda: sq.run(None, {"input": x1}), repeats=args.repeats, warmup=5
+            )
             if frames:
                 s1 = session(args.models / POSE2D_FILE, 1)
                 vis = frames["visible"]

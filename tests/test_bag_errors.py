@@ -147,13 +147,7 @@ def test_unknown_encoding(tmp_path: Path) -> None:
     rig = small_rig()
     p = tmp_path / "yuv.bag"
     bag = RawBag(p)
-    bag.tf(
-        STAMP0,
-        [
-            ("walker", c.name + "_optical_frame", c.walker_from_camera)
-            for c in (rig.posture, rig.gait)
-        ],
-    )
+    bag.tf_rig(STAMP0, rig)
     f = frames(0)
     for cam in ("posture", "gait"):
         fr = f"{cam}_camera_optical_frame"
@@ -192,13 +186,7 @@ def test_mismatched_resolutions(tmp_path: Path) -> None:
     rig = small_rig()
     p = tmp_path / "sizes.bag"
     bag = RawBag(p)
-    bag.tf(
-        STAMP0,
-        [
-            ("walker", c.name + "_optical_frame", c.walker_from_camera)
-            for c in (rig.posture, rig.gait)
-        ],
-    )
+    bag.tf_rig(STAMP0, rig)
     for i in range(2):
         f, s = frames(i), STAMP0 + i * PERIOD
         big = frames(i, 2 * 64, 2 * 48)
@@ -236,13 +224,7 @@ def test_unstamped_messages_use_record_time(tmp_path: Path) -> None:
     rig = small_rig()
     p = tmp_path / "nostamp.bag"
     bag = RawBag(p)
-    bag.tf(
-        STAMP0,
-        [
-            ("walker", c.name + "_optical_frame", c.walker_from_camera)
-            for c in (rig.posture, rig.gait)
-        ],
-    )
+    bag.tf_rig(STAMP0, rig)
     for i in range(4):
         f, s = frames(i), STAMP0 + i * PERIOD
         for cam in ("posture", "gait"):

@@ -211,6 +211,16 @@ class RawBag:
         )
         self.write(topic, msg, stamp)
 
+    def tf_rig(self, stamp: int, rig: Rig) -> None:
+        """``/tf_static`` with the walker → optical-frame mount of both cameras of ``rig``."""
+        self.tf(
+            stamp,
+            [
+                ("walker", c.name + "_optical_frame", c.walker_from_camera)
+                for c in (rig.posture, rig.gait)
+            ],
+        )
+
     def tf(
         self, stamp: int, edges: list[tuple[str, str, np.ndarray]], topic: str = "/tf_static"
     ) -> None:
@@ -279,13 +289,7 @@ def test_compressed_png_colour_and_headerless_depth_png(tmp_path: Path) -> None:
     rig = small_rig()
     path = tmp_path / "png.bag"
     bag = RawBag(path)
-    bag.tf(
-        STAMP0,
-        [
-            ("walker", c.name + "_optical_frame", c.walker_from_camera)
-            for c in (rig.posture, rig.gait)
-        ],
-    )
+    bag.tf_rig(STAMP0, rig)
     f = frames(0)
     for cam in ("posture", "gait"):
         frame = f"{cam}_camera_optical_frame"

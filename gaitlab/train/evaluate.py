@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import json
 import logging
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,6 +34,7 @@ from gaitlab.pose.onnx import PoseEstimator
 from gaitlab.pose.preprocess import CAMERA_SIZE, model_to_camera_px, preprocess_frame_set
 from gaitlab.pose.projection import projection_raw
 from gaitlab.skeleton import KEYPOINTS
+from gaitlab.timing import median_ms
 
 log = logging.getLogger(__name__)
 
@@ -201,14 +201,7 @@ def _latency(
     pd, gd = depth[0][0], depth[1][0]
 
     def med(fn: Any) -> float:
-        for _ in range(3):
-            fn()
-        ts = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            fn()
-            ts.append(time.perf_counter() - t0)
-        return 1000 * float(np.median(ts))
+        return median_ms(fn, repeats=repeats)
 
     x1 = inputs[:1]
     uv_model, _ = est.infer_2d(x1)
