@@ -1,6 +1,6 @@
 """Run gaitlab's metrics on the real C3D trials and compare with their labels and angles.
 
-For each file in ../shared/data/c3d: the detected heel strikes / toe offs against the lab's
+For each file in tests/data/c3d (or a folder given): detected heel strikes / toe offs against the lab's
 labelled ones (median and maximum absolute error, bias, missed and extra events inside the
 labelled span), the cadence against the labelled events' cadence, and gaitlab's angles against
 the file's Plug-in Gait angles (RMSE, offset, ROM difference per cycle).
@@ -17,7 +17,7 @@ from pathlib import Path
 from gaitlab.gait import EventOptions, metrics_from_c3d
 from gaitlab.gait.validation import compare_angles, compare_events, labelled_cadence
 
-DEFAULT = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "c3d"
+DEFAULT = Path(__file__).resolve().parents[1] / "tests" / "data" / "c3d"
 
 
 def validate(folder: Path, *, options: EventOptions | None = None) -> list[dict]:

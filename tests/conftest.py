@@ -9,16 +9,13 @@ from pathlib import Path
 
 import pytest
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+TEST_DATA = Path(__file__).resolve().parent / "data"
 
 
 @pytest.fixture(scope="session")
-def shared_data() -> Path:
-    """The team's shared real data (C3D trials, norms), beside the project's root."""
-    path = SHARED / "data"
-    if not path.is_dir():
-        pytest.fail(f"shared data folder {path} is missing (it lies beside the checkout)")
-    return path
+def test_data() -> Path:
+    """The real files the suite reads (C3D trials, norms, a real walker frame): tests/data."""
+    return TEST_DATA
 
 
 @pytest.fixture(scope="session")

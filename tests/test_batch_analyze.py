@@ -209,9 +209,18 @@ def test_full_disk_mid_session_is_a_one_line_failure(
 
     if os.geteuid() != 0:
         pytest.skip("needs root to mount a small tmpfs")
+    # The disk is sized from what the session writes: half of it, so the disk fills mid-session.
+    measured = tmp_path / "measured"
+    done = run_session_task(SessionTask(key="P/new", input_path=str(short_session),
+                                        out_dir=str(measured), config=_config(tiny_models)))
+    assert done.ok, done.reason
+    written_b = sum(p.stat().st_size for p in measured.rglob("*") if p.is_file())
+    page_b = 4096
+    disk_b = max(2 * page_b, written_b // 2 // page_b * page_b)
+    assert disk_b < written_b
     disk = tmp_path / "disk"
     disk.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=96k", "tmpfs", str(disk)],
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={disk_b}", "tmpfs", str(disk)],
                       capture_output=True).returncode != 0:
         pytest.skip("cannot mount a tmpfs here")
     try:

@@ -1,4 +1,4 @@
-"""C3D input/output: the real files in ../shared/data/c3d and constructed ones."""
+"""C3D input/output: the real files in tests/data/c3d and constructed ones."""
 
 from __future__ import annotations
 
@@ -19,13 +19,12 @@ from gaitlab.io.c3d import (
     write_c3d,
 )
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "c3d"
+DATA = Path(__file__).resolve().parent / "data" / "c3d"
 FILES = {
     "kineticstoolkit_walk.c3d": (100.0, 153, 8),
     "gaitalytics_test_small.c3d": (100.0, 249, 13),
     "btkdata_FunctionalWalk.c3d": (120.0, 480, 11),
 }
-needs_data = pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data/c3d not present")
 
 PIG = ("LASI", "RASI", "LPSI", "RPSI", "LKNE", "RKNE", "LHEE", "RHEE", "LTOE", "RTOE")
 
@@ -74,7 +73,6 @@ def _standing_markers(n: int = 50) -> dict[str, np.ndarray]:
     return {k: np.asarray(v)[None, :] + np.hstack([x, 0 * x, 0 * x]) for k, v in base.items()}
 
 
-@needs_data
 @pytest.mark.parametrize("name", sorted(FILES))
 def test_real_files_read(name: str) -> None:
     rate, first, n_events = FILES[name]
@@ -99,7 +97,6 @@ def test_real_files_read(name: str) -> None:
     assert info["hip_centre_method"].startswith("Harrington")
 
 
-@needs_data
 def test_btkdata_events_all_in_span_and_alternate() -> None:
     trial = read_c3d(DATA / "btkdata_FunctionalWalk.c3d")
     hs = trial.events[trial.events.kind == "heel_strike"]
@@ -108,7 +105,6 @@ def test_btkdata_events_all_in_span_and_alternate() -> None:
     assert hs.time_s.iloc[0] == pytest.approx(4.525, abs=1e-4)
 
 
-@needs_data
 def test_hip_centres_close_to_the_labs() -> None:
     # The gaitalytics file carries Plug-in Gait's femur origins (LFEP = hip joint centre).
     trial = read_c3d(DATA / "gaitalytics_test_small.c3d")

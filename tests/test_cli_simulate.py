@@ -99,8 +99,8 @@ def test_existing_output_unwritable_path_and_bad_motion_files(tmp_path, capsys):
                                                           "x.truth"]
 
 
-def test_recorded_motion_drives_the_body(tmp_path, shared_data):
-    c3d = shared_data / "c3d" / "btkdata_FunctionalWalk.c3d"
+def test_recorded_motion_drives_the_body(tmp_path, test_data):
+    c3d = test_data / "c3d" / "btkdata_FunctionalWalk.c3d"
     out = tmp_path / "rec.bag"
     assert main(["simulate", str(out), *SMALL, "--quiet", "--workers", "1",
                  "--motion", str(c3d)]) == 0

@@ -19,7 +19,7 @@ from gaitlab.gait import CYCLE_COLUMNS, compute_gait, metrics_from_c3d
 from gaitlab.io.c3d import write_c3d
 from gaitlab.simulate import Scenario, generate_motion
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "c3d"
+DATA = Path(__file__).resolve().parent / "data" / "c3d"
 KP = skeleton.KEYPOINT_INDEX
 FPS = 30.0
 
@@ -172,26 +172,25 @@ def test_cli_on_truth_folder_and_c3d(walk: tuple, tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     assert "valid cycles" in res.output
     assert (tmp_path / "m" / "summary.json").is_file()
-    if DATA.is_dir():
-        out = tmp_path / "c3d"
-        res = runner.invoke(
-            app,
-            [
-                "metrics",
-                str(DATA / "gaitalytics_test_small.c3d"),
-                "--out",
-                str(out),
-                "--export-c3d",
-                str(tmp_path / "back.c3d"),
-            ],
-        )
-        assert res.exit_code == 0, res.output
-        events = pd.read_csv(out / "events.csv")
-        assert events.time_s.min() > 2.4  # the file's own time base (starts at 2.48 s)
-        from gaitlab.io.c3d import read_c3d
+    out = tmp_path / "c3d"
+    res = runner.invoke(
+        app,
+        [
+            "metrics",
+            str(DATA / "gaitalytics_test_small.c3d"),
+            "--out",
+            str(out),
+            "--export-c3d",
+            str(tmp_path / "back.c3d"),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    events = pd.read_csv(out / "events.csv")
+    assert events.time_s.min() > 2.4  # the file's own time base (starts at 2.48 s)
+    from gaitlab.io.c3d import read_c3d
 
-        back = read_c3d(tmp_path / "back.c3d")
-        assert len(back.events) == len(events)
+    back = read_c3d(tmp_path / "back.c3d")
+    assert len(back.events) == len(events)
 
 
 def test_cli_errors(tmp_path: Path, walk: tuple) -> None:

@@ -16,8 +16,8 @@ from gaitlab.gait.events import detect_events
 from gaitlab.gait.frames import find_local_frame
 from gaitlab.gait.validation import compare_events, labelled_cadence
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "c3d"
-REAL = sorted(p.name for p in DATA.glob("*.c3d")) if DATA.is_dir() else []
+DATA = Path(__file__).resolve().parent / "data" / "c3d"
+REAL = sorted(p.name for p in DATA.glob("*.c3d"))
 KP = skeleton.KEYPOINT_INDEX
 
 
@@ -30,7 +30,6 @@ def real_results() -> dict:
         logging.disable(logging.NOTSET)
 
 
-@pytest.mark.skipif(len(REAL) < 3, reason="../shared/data/c3d not present")
 @pytest.mark.parametrize("name", REAL)
 def test_real_c3d_events_meet_targets(name: str, real_results: dict) -> None:
     result, trial = real_results[name]
@@ -50,7 +49,6 @@ def test_real_c3d_events_meet_targets(name: str, real_results: dict) -> None:
     assert result.events.time_s.min() >= trial.time_s[0] - 1e-9
 
 
-@pytest.mark.skipif(len(REAL) < 3, reason="../shared/data/c3d not present")
 def test_plain_zeni_is_worse_than_refined(real_results: dict) -> None:
     # The bias correction is what brings HS under 20 ms: plain Zeni lands 30–60 ms early.
     name = "btkdata_FunctionalWalk.c3d"
@@ -136,7 +134,6 @@ def test_spurious_extremum_removed_and_gap_flagged() -> None:
     )
 
 
-@pytest.mark.skipif(len(REAL) < 3, reason="../shared/data/c3d not present")
 @pytest.mark.parametrize("method", ["velocity", "zeni+velocity"])
 def test_velocity_methods_on_real_files(method: str) -> None:
     # The optional foot-velocity detector (after Ghoussayni 2004) finds every labelled event;

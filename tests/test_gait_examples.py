@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "c3d"
+DATA = Path(__file__).resolve().parent / "data" / "c3d"
 
 
 def _load(name: str):
@@ -31,7 +31,6 @@ def test_simulated_walk_example(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert errors["step_length_m"] < 0.01
 
 
-@pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data/c3d not present")
 def test_c3d_validation_example(capsys: pytest.CaptureFixture[str]) -> None:
     module = _load("metrics_c3d_validation")
     assert module.main(["x", str(DATA)]) == 0

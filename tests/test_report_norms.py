@@ -20,7 +20,7 @@ from gaitlab.report.norms import (
     norms_from_dict,
 )
 
-SCHWARTZ = Path(__file__).resolve().parents[2] / "shared" / "data" / "norms" / "Schwartz2008.json"
+SCHWARTZ = Path(__file__).resolve().parent / "data" / "norms" / "Schwartz2008.json"
 
 
 def _schwartz_doc() -> dict:
@@ -53,7 +53,6 @@ def test_schwartz_conversion_rejects_other_files() -> None:
         convert_schwartz(_schwartz_doc(), speed_class="Brisk")
 
 
-@pytest.mark.skipif(not SCHWARTZ.is_file(), reason="shared Schwartz2008.json not present")
 def test_shipped_norms_are_the_conversion_of_the_source(tmp_path: Path) -> None:
     written = convert_schwartz_file(SCHWARTZ, tmp_path)
     assert len(written) == len(SHIPPED_NORMS) == 5

@@ -15,8 +15,8 @@ from gaitlab.simulate.recorded import bvh_keypoints, detect_events, recorded_mot
 from gaitlab.skeleton import KEYPOINT_INDEX, SIDES
 
 ROOT = Path(__file__).resolve().parents[1]
-C3D_DIR = ROOT.parent / "shared" / "data" / "c3d"
-C3D_FILES = sorted(C3D_DIR.glob("*.c3d")) if C3D_DIR.is_dir() else []
+C3D_DIR = ROOT / "tests" / "data" / "c3d"
+C3D_FILES = sorted(C3D_DIR.glob("*.c3d"))
 K = KEYPOINT_INDEX
 
 
@@ -305,7 +305,6 @@ def test_bad_recorded_motion_input(tmp_path, walking):
 # --- the real C3D files --------------------------------------------------------------------
 
 
-@pytest.mark.skipif(not C3D_FILES, reason="../shared/data/c3d not available")
 @pytest.mark.parametrize("path", C3D_FILES, ids=lambda p: p.stem)
 def test_c3d_drives_the_subject_with_its_own_events(path):
     from gaitlab.io.c3d import read_c3d
@@ -340,7 +339,6 @@ def test_c3d_drives_the_subject_with_its_own_events(path):
     assert m.walker_twist[0, 0] == pytest.approx(c.speed_m_s.mean(), rel=0.08)
 
 
-@pytest.mark.skipif(not C3D_FILES, reason="../shared/data/c3d not available")
 def test_c3d_clipped_when_long_enough():
     path = C3D_DIR / "gaitalytics_test_small.c3d"
     m = generate_motion(Scenario(seed=2, duration_s=2.0, motion_file=str(path)))
@@ -355,7 +353,6 @@ def test_c3d_clipped_when_long_enough():
         assert np.min(np.abs(same - file_t)) < 1e-6
 
 
-@pytest.mark.skipif(not C3D_FILES, reason="../shared/data/c3d not available")
 def test_c3d_mapping_is_overridable():
     path = C3D_DIR / "kineticstoolkit_walk.c3d"
     sc = Scenario(seed=2, duration_s=4.0, motion_file=str(path))

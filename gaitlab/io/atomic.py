@@ -2,6 +2,8 @@
 
 An interrupted run (a crash, a kill, a full disk) therefore never leaves a half-written file
 or folder where a good one stood: either the old result is intact or the new one is complete.
+A finished output gets the permissions the user's umask gives any new file (the temporary
+names are private while they are written).
 """
 
 from __future__ import annotations
@@ -37,6 +39,31 @@ def check_output_path(path: Path, /, *, overwrite: bool, what: str = "output") -
             ) from err
     if not os.access(parent, os.W_OK | os.X_OK):
         raise OutputError(f"cannot write {what} {path}: folder {parent} is not writable")
+
+
+def current_umask() -> int:
+    """The process's file-mode creation mask, read without changing it where the OS allows.
+
+    Linux reports it in ``/proc/self/status``; elsewhere it is read by setting and restoring it
+    (which, for an instant, affects files created by other threads).
+    """
+    with contextlib.suppress(OSError, ValueError):
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    mask = os.umask(0o077)
+    os.umask(mask)
+    return mask
+
+
+def _publish_mode(tmp: Path) -> None:
+    """Give a finished temporary file or folder the mode the umask allows.
+
+    ``mkstemp`` and ``mkdtemp`` create 0600 / 0700; anything created inside a temporary folder
+    by ordinary means already has the umask's mode and is left as it is.
+    """
+    mode = (0o777 if tmp.is_dir() else 0o666) & ~current_umask()
+    tmp.chmod(mode)
 
 
 def _temporary_sibling(path: Path, *, directory: bool) -> Path:
@@ -83,11 +110,14 @@ def atomic_path(path: Path | str, /, *, directory: bool = False) -> Iterator[Pat
     Notes
     -----
     On any exception the temporary file or folder is removed and ``path`` is left as it was.
+    On success the file or folder gets the mode the umask allows (0644 / 0755 under the usual
+    umask 022), not the private mode of its temporary name.
     """
     path = Path(path)
     tmp = _temporary_sibling(path, directory=directory)
     try:
         yield tmp
+        _publish_mode(tmp)
         _replace(tmp, path)
     except BaseException:
         if tmp.is_dir():

@@ -458,17 +458,9 @@ def write_norms(norms: Norms, path: Path | str, /, *, overwrite: bool = False) -
     try:
         with atomic_path(path) as tmp:
             tmp.write_text(text, encoding="utf-8")
-            readable_by_all(tmp)
     except OSError as err:
         raise OutputError(f"cannot write norms file {path}: {err.strerror or err}") from err
     return path
-
-
-def readable_by_all(path: Path, /) -> None:
-    """Give a temporary file the permissions the umask allows (``mkstemp`` makes them 0600)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)
 
 
 def convert_schwartz_file(

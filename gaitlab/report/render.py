@@ -21,6 +21,7 @@ from typing import Any
 import jinja2
 import numpy as np
 
+from gaitlab import skeleton
 from gaitlab.errors import OutputError, ReportError
 from gaitlab.io.atomic import atomic_path, check_output_path
 from gaitlab.report import anonymize as anon
@@ -32,7 +33,6 @@ from gaitlab.report.norms import (
     PARAMETER_UNITS,
     Norms,
     load_norms,
-    readable_by_all,
 )
 from gaitlab.report.session import Session, load_session
 
@@ -342,6 +342,7 @@ def _load_templates(templates_dir: Path | str | None) -> jinja2.Environment:
         trim_blocks=True,
         lstrip_blocks=True,
     )
+    env.globals["side_colours"] = skeleton.SIDE_COLOURS  # report.css reads them
     return env
 
 
@@ -599,7 +600,7 @@ def build_context(
             "event_method": scrub(str(session.run.get("event_method") or "not available")),
             "filter": scrub(filter_text),
         },
-        "colours": figures.SIDE_COLOURS,
+        "colours": skeleton.SIDE_COLOURS,
     }
 
 
@@ -726,11 +727,9 @@ def write_report(
         if "html" in targets:
             with atomic_path(targets["html"]) as tmp:
                 tmp.write_text(html, encoding="utf-8")
-                readable_by_all(tmp)
         if pdf is not None:
             with atomic_path(targets["pdf"]) as tmp:
                 tmp.write_bytes(pdf)
-                readable_by_all(tmp)
     except OSError as err:
         raise OutputError(f"cannot write the report into {out}: {err.strerror or err}") from err
     return ReportResult(
@@ -753,7 +752,6 @@ def _trunk_signal(folder: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray] | N
     if not path.is_file():
         return None
     try:
-        from gaitlab import skeleton
         from gaitlab.errors import GaitlabError
         from gaitlab.gait.frames import find_local_frame
         from gaitlab.gait.kinematics import joint_angles

@@ -578,13 +578,6 @@ def _write_truth(
     (folder / "scenario.json").write_text(
         json.dumps(meta, indent=2, default=_json_default), encoding="utf-8"
     )
-    # Temporary files and folders are private (0600/0700); the finished truth is as readable
-    # as any file the user writes.
-    mask = os.umask(0)
-    os.umask(mask)
-    for path in folder.iterdir():
-        path.chmod(0o666 & ~mask)
-    folder.chmod(0o777 & ~mask)
 
 
 def _json_default(obj: Any) -> Any:
@@ -753,21 +746,11 @@ def simulate_session(
                 shutil.rmtree(out, ignore_errors=True)
             else:
                 out.unlink(missing_ok=True)
-    _readable(out)
     spent["total"] = time.perf_counter() - t_start
     if timings is not None:
         timings.update(spent)
     log.info("simulated %d frame sets into %s in %.1f s", n, out, spent["total"])
     return load_truth(out)
-
-
-def _readable(path: Path) -> None:
-    """Give a finished output the user's usual permissions (temporary names are private)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    paths = [path, *path.rglob("*")] if path.is_dir() else [path]
-    for p in paths:
-        p.chmod((0o777 if p.is_dir() else 0o666) & ~mask)
 
 
 def _write_odometry(bag: Any, motion: Any, t_s: float, stamp_ns: int) -> None:
