@@ -1,7 +1,7 @@
 """Run gaitlab's metrics on the real C3D trials and compare with their labels and angles.
 
-For each file in tests/data/c3d (or a folder given): detected heel strikes / toe offs against the lab's
-labelled ones (median and maximum absolute error, bias, missed and extra events inside the
+For each file in tests/data/c3d (or a folder given): detected heel strikes / toe offs against
+the lab's labelled ones (median and maximum absolute error, bias, missed and extra events inside the
 labelled span), the cadence against the labelled events' cadence, and gaitlab's angles against
 the file's Plug-in Gait angles (RMSE, offset, ROM difference per cycle).
 
