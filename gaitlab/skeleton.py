@@ -117,6 +117,14 @@ def side_keypoint(side: str, part: str) -> str:
     return name
 
 
+SIDE_COLOURS: Final[dict[str, str]] = {"left": "#0072B2", "right": "#D55E00"}
+"""The colour of each side wherever gaitlab draws one (report figures and stylesheet, the
+overlay strip, the history): Okabe–Ito blue for left, vermillion for right, distinct under the
+common colour-vision deficiencies and in greyscale (different lightness)."""
+MIDLINE_COLOUR: Final[str] = "#A0A0A0"
+"""The colour of midline keypoints (pelvis, mid-spine, neck) and their connections."""
+
+
 # --- frames -------------------------------------------------------------------------------
 
 WALKER_FRAME: Final[str] = "walker"

@@ -312,7 +312,7 @@ def test_cli_report(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_left_right_colours_consistent(report: tuple[str, Path]) -> None:
-    from gaitlab.report.figures import SIDE_COLOURS
+    from gaitlab.skeleton import SIDE_COLOURS
 
     html = report[0]
     assert SIDE_COLOURS == {"left": "#0072B2", "right": "#D55E00"}  # Okabe–Ito
@@ -413,7 +413,7 @@ _DICHROMATS = {
 
 @pytest.mark.parametrize("vision", list(_DICHROMATS))
 def test_side_colours_distinct_for_colour_blind_readers(vision: str) -> None:
-    from gaitlab.report.figures import SIDE_COLOURS
+    from gaitlab.skeleton import SIDE_COLOURS
 
     m = _DICHROMATS[vision]
     labs = []

@@ -3,8 +3,9 @@
 ``analyze --overlay N`` keeps N evenly spaced frame sets while it streams the session (their
 images only: memory stays bounded) and writes ``overlay.png``: for each kept frame set, the
 posture camera's image above the gait camera's (as the model sees them), with the 2D keypoints
-and the skeleton's connections drawn where the 2D-Stage found them, left side in orange and
-right side in blue (the report's colours), dimmed below the confidence threshold.
+and the skeleton's connections drawn where the 2D-Stage found them in the report's side colours
+(:data:`gaitlab.skeleton.SIDE_COLOURS`: left blue, right vermillion, midline grey), dark grey
+below the confidence threshold, and a legend saying so along the bottom of the strip.
 """
 
 from __future__ import annotations
@@ -19,10 +20,25 @@ import numpy as np
 from gaitlab import skeleton
 from gaitlab.errors import OutputError
 
-__all__ = ["FrameKeeper", "draw_frame_set", "write_strip"]
+__all__ = ["FrameKeeper", "bgr", "draw_frame_set", "draw_legend", "write_strip"]
 
-# Okabe–Ito, as the report: left orange, right blue, midline grey (BGR for OpenCV)
-_COLOURS = {"left": (0, 159, 230), "right": (178, 114, 0), None: (160, 160, 160)}
+
+def bgr(hex_colour: str, /) -> tuple[int, int, int]:
+    """An ``#RRGGBB`` colour as the (blue, green, red) triple OpenCV draws with."""
+    r, g, b = (int(hex_colour[i : i + 2], 16) for i in (1, 3, 5))
+    return b, g, r
+
+
+_COLOURS: dict[str | None, tuple[int, int, int]] = {
+    **{side: bgr(colour) for side, colour in skeleton.SIDE_COLOURS.items()},
+    None: bgr(skeleton.MIDLINE_COLOUR),
+}
+LOW_CONF_BGR: tuple[int, int, int] = (90, 90, 90)
+"""Keypoints and connections below the confidence threshold (dark grey)."""
+LEGEND_ROW_PX = 22
+"""Height of one row of the strip's legend."""
+_LEGEND_MARGIN_PX = 8
+_LEGEND_SCALE = 0.45
 
 
 class FrameKeeper:
@@ -90,7 +106,7 @@ def draw_frame_set(
             panels[int(camera_index[a])],
             (round(pa[0]), round(pa[1])),
             (round(pb[0]), round(pb[1])),
-            colour if good else (90, 90, 90),
+            colour if good else LOW_CONF_BGR,
             2,
             cv2.LINE_AA,
         )
@@ -99,7 +115,7 @@ def draw_frame_set(
         if not np.isfinite(p).all():
             continue
         good = conf[k] >= conf_threshold
-        colour = _COLOURS[skeleton.keypoint_side(name)] if good else (90, 90, 90)
+        colour = _COLOURS[skeleton.keypoint_side(name)] if good else LOW_CONF_BGR
         cv2.circle(panels[int(camera_index[k])], (round(p[0]), round(p[1])), 5, colour, -1)
     w = max(p.shape[1] for p in panels)
     panels = [cv2.copyMakeBorder(p, 0, 0, 0, w - p.shape[1], cv2.BORDER_CONSTANT) for p in panels]
@@ -135,6 +151,41 @@ def write_strip(
     if not tiles:
         return None
     strip = np.hstack(tiles)
+    strip = np.vstack([strip, draw_legend(strip.shape[1], conf_threshold=conf_threshold)])
     if not cv2.imwrite(str(path), strip):
         raise OutputError(f"cannot write the frame strip {path}")
     return path
+
+
+def draw_legend(width_px: int, /, *, conf_threshold: float) -> np.ndarray:
+    """The strip's legend: a dot of each colour followed by what it means, left to right.
+
+    Entries that do not fit in ``width_px`` go on to a new row.
+
+    Returns
+    -------
+    ndarray, shape (LEGEND_ROW_PX * n_rows, width_px, 3)
+        BGR, uint8, on a dark background.
+    """
+    entries = [
+        (_COLOURS["left"], "left"),
+        (_COLOURS["right"], "right"),
+        (_COLOURS[None], "midline"),
+        (LOW_CONF_BGR, f"conf < {conf_threshold:g}"),
+    ]
+    placed: list[tuple[int, int, tuple[int, int, int], str]] = []  # row, x, colour, label
+    row, x = 0, _LEGEND_MARGIN_PX
+    for colour, label in entries:
+        (text_w, _), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, _LEGEND_SCALE, 1)
+        entry_w = 14 + text_w
+        if x > _LEGEND_MARGIN_PX and x + entry_w > width_px:
+            row, x = row + 1, _LEGEND_MARGIN_PX
+        placed.append((row, x, colour, label))
+        x += entry_w + 14
+    band = np.full((LEGEND_ROW_PX * (row + 1), width_px, 3), 30, np.uint8)
+    for r, x, colour, label in placed:
+        mid = r * LEGEND_ROW_PX + LEGEND_ROW_PX // 2
+        cv2.circle(band, (x + 5, mid), 5, colour, -1)
+        cv2.putText(band, label, (x + 14, mid + 5), cv2.FONT_HERSHEY_SIMPLEX, _LEGEND_SCALE,
+                    (255, 255, 255), 1, cv2.LINE_AA)
+    return band

@@ -123,7 +123,7 @@ def _trend_svg(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from gaitlab.report.figures import SIDE_COLOURS
+    from gaitlab.skeleton import SIDE_COLOURS
 
     colours = {**SIDE_COLOURS, "both": "#222222"}
     rc = {"svg.fonttype": "none", "svg.hashsalt": "gaitlab", "font.size": 8.0}

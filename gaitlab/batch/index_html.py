@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import jinja2
 
+from gaitlab import skeleton
 from gaitlab.batch.history import SESSIONS_FOLDER, SessionRecord
 from gaitlab.errors import ReportError
 from gaitlab.io.atomic import write_text_atomic
@@ -37,7 +38,7 @@ values are in the report's display units."""
 
 def template_env() -> jinja2.Environment:
     """The batch templates, with the report's templates (``report.css``) behind them."""
-    return jinja2.Environment(
+    env = jinja2.Environment(
         loader=jinja2.ChoiceLoader(
             [
                 jinja2.PackageLoader("gaitlab.batch", "templates"),
@@ -49,6 +50,8 @@ def template_env() -> jinja2.Environment:
         trim_blocks=True,
         lstrip_blocks=True,
     )
+    env.globals["side_colours"] = skeleton.SIDE_COLOURS  # report.css reads them
+    return env
 
 
 def render_template(name: str, /, **context: Any) -> str:

@@ -3,7 +3,7 @@
 SVG keeps the figures vector in both outputs: the browser draws it in the HTML and WeasyPrint
 draws the same markup into the PDF. Text stays text (``svg.fonttype = 'none'``), so the PDF is
 searchable and small. Colours are Okabe & Ito's colour-blind-safe palette, left and right the
-same everywhere (:data:`SIDE_COLOURS`).
+same everywhere (:data:`gaitlab.skeleton.SIDE_COLOURS`, which the overlay strip also uses).
 """
 
 from __future__ import annotations
@@ -27,10 +27,8 @@ from matplotlib.patches import PathPatch
 from matplotlib.path import Path as MplPath
 
 from gaitlab.report.norms import CurveNorm
+from gaitlab.skeleton import SIDE_COLOURS
 
-SIDE_COLOURS: dict[str, str] = {"left": "#0072B2", "right": "#D55E00"}
-"""Okabe–Ito blue for left, vermillion for right: distinct under the common colour-vision
-deficiencies and in greyscale (different lightness)."""
 NORM_COLOUR = "#9a9a9a"
 OVERLAY_DASHES = [(0, (4, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2))]
 """Line styles of earlier sessions' curves, oldest first."""
