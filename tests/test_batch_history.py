@@ -146,6 +146,32 @@ def test_export_csv_one_row_per_session(out: Path, tmp_path: Path) -> None:
     assert float(rows[1]["cadence_steps_per_min_both_sd"]) == pytest.approx(sd, rel=1e-12)
 
 
+def test_export_input_path_is_the_analysed_bag(tmp_path: Path) -> None:
+    from gaitlab.batch.export import write_sessions_csv
+
+    out = tmp_path / "out"
+    bag = "/clinic/P7/2026-02-01 walk.bag"
+    write_session_folder(
+        out / "sessions" / "P7" / "2026-02-01_walk",
+        cycles=cycles_table(),
+        run={  # as analyze writes it: the path under "session", what was read under "input"
+            "input_sha256": "0" * 64,
+            "session": {"path": bag, "name": "2026-02-01 walk.bag", "patient_id": "P7",
+                        "session_date": "2026-02-01"},
+            "input": {"topics": {"posture": {"color": "/posture_camera/color/image_raw"}},
+                      "cameras": ["posture_camera", "gait_camera"]},
+        },
+    )
+    assert rebuild_index(out) == (1, [])
+    with HistoryIndex(out) as index:
+        (record,) = index.sessions()
+    assert record.input_path == bag
+    write_sessions_csv(tmp_path / "s.csv", [record])
+    with (tmp_path / "s.csv").open(newline="") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["input_path"] == bag
+
+
 def test_index_html_lists_sessions_with_key_figures(out: Path) -> None:
     with HistoryIndex(out) as index:
         records = index.sessions()

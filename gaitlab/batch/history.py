@@ -148,6 +148,19 @@ def _text(value: Any) -> str | None:
     return None if value is None or value == "" else str(value)
 
 
+def _input_path(run: dict[str, Any], /) -> str | None:
+    """The analysed bag's path as ``run.json`` records it (``session.path``).
+
+    ``run.json["input"]`` is not a path but what was read from the bag (topics, cameras,
+    calibration), so it is never taken for one.
+    """
+    info = run.get("session")
+    candidates = [run.get("input_path")]
+    if isinstance(info, dict):
+        candidates = [info.get("input_path"), info.get("path"), *candidates]
+    return next((c for c in candidates if isinstance(c, str) and c), None)
+
+
 def record_from_folder(out: Path, session_dir: Path, /) -> SessionRecord:
     """Read a session folder into a :class:`SessionRecord`.
 
@@ -174,7 +187,7 @@ def record_from_folder(out: Path, session_dir: Path, /) -> SessionRecord:
         session_date=_text(info.get("session_date")),
         protocol=protocol_text(info.get("protocol")),
         notes=_text(info.get("notes")),
-        input_path=_text(info.get("input_path") or run.get("input_path") or run.get("input")),
+        input_path=_input_path(run),
         input_sha256=_text(run.get("input_sha256")),
         config_fingerprint=_text(run.get("config_fingerprint")),
         run=run,
