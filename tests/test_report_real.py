@@ -67,13 +67,13 @@ def test_report_on_real_output(sessions: dict[str, Path]) -> None:
 def test_stiff_knee_change_is_beyond_variability(sessions: dict[str, Path]) -> None:
     healthy, stiff = load_session(sessions["healthy"]), load_session(sessions["stiff"])
     changes = {(c.param.column, c.side): c for c in change_table(healthy, stiff)}
-    for side in ("left", "right"):
-        knee = changes[("knee_rom_deg", side)]
-        assert knee.difference < -10 and knee.beyond_variability
-        assert knee.effect_size < -3
-        a, b = knee.earlier, knee.current
-        assert knee.threshold == pytest.approx(
-            1.96 * math.sqrt(a.sd**2 / a.n + b.sd**2 / b.n), rel=1e-12)
+    knee = changes[("knee_rom_deg", "right")]  # the stiff knee is the impaired (right) side's
+    assert knee.difference < -10 and knee.beyond_variability
+    assert knee.effect_size < -3
+    a, b = knee.earlier, knee.current
+    assert knee.threshold == pytest.approx(
+        1.96 * math.sqrt(a.sd**2 / a.n + b.sd**2 / b.n), rel=1e-12)
+    assert abs(changes[("knee_rom_deg", "left")].difference) < 3
     same = {(c.param.column, c.side): c
             for c in change_table(healthy, load_session(sessions["healthy"]))}
     assert all(c.difference == 0 and not c.beyond_variability for c in same.values())
@@ -81,7 +81,7 @@ def test_stiff_knee_change_is_beyond_variability(sessions: dict[str, Path]) -> N
     assert "2026-11-02" in html and "Change since earlier sessions" in html
     moved = re.search(r"Moved beyond variability \((\d+)\):</strong>\s*(.*?)</p>", html, re.S)
     assert moved is not None and int(moved.group(1)) >= 2
-    assert "Knee range of motion (L) −" in moved.group(2)
+    assert "Knee range of motion (R) −" in moved.group(2)
 
 
 def test_lab_norms_flag_the_stiff_knee(sessions: dict[str, Path], tmp_path: Path) -> None:

@@ -451,8 +451,9 @@ def _cycles(**impairments) -> pd.DataFrame:
 def test_impairments_move_what_they_should():
     base = _cycles()
     stiff = _cycles(stiff_knee=1.0)
-    assert stiff.knee_rom_deg.mean() < base.knee_rom_deg.mean() - 12.0
-    assert stiff.knee_flexion_max_deg.mean() < base.knee_flexion_max_deg.mean() - 12.0
+    right = stiff.side == "right"
+    assert stiff.knee_rom_deg[right].mean() < base.knee_rom_deg.mean() - 12.0
+    assert stiff.knee_flexion_max_deg[right].mean() < base.knee_flexion_max_deg.mean() - 12.0
 
     lean = _cycles(forward_lean=1.0)
     assert (
@@ -479,6 +480,34 @@ def test_impairments_move_what_they_should():
     assert by_side.loc["right", "knee_rom_deg"] < by_side.loc["left", "knee_rom_deg"] - 5.0
     sym = base.groupby("side").mean(numeric_only=True)
     assert abs(sym.loc["right", "stance_pct"] - sym.loc["left", "stance_pct"]) < 0.5
+
+
+def test_stiff_knee_stiffens_the_impaired_knee_only():
+    # The impaired knee's swing peak is scaled by 1 − 0.6·0.7 = 0.58: at 0.5 m/s the peak the
+    # generator aims for drops from 49° to 28°, about 20° less knee ROM; the left knee keeps
+    # its normal pattern. The right hip hikes while its leg swings (obliquity 3° − 4.2°: the
+    # swing-side hip ≈ 4 mm above the stance one instead of ≈ 10 mm below); the left does not.
+    def walk(**impairments):
+        sc = Scenario(seed=31, duration_s=20.0, impairments=impairments, impaired_side="right")
+        return generate_motion(sc)
+
+    def swing_hip_drop_m(motion, side: str) -> float:
+        """Mean height of the stance-side hip above the swing-side hip in mid swing, m."""
+        toe_offs, strikes = _events(motion, side, "toe_off"), _events(motion, side, "heel_strike")
+        mid = np.array([0.5 * (t + strikes[strikes > t][0]) for t in toe_offs[:-1]])
+        kp = motion.sample(mid)
+        swing, stance = ("l_hip", "r_hip") if side == "left" else ("r_hip", "l_hip")
+        return float(np.mean(kp[:, K[stance], 2] - kp[:, K[swing], 2]))
+
+    normal, stiff = walk(), walk(stiff_knee=0.7)
+    rom = {m: m.cycles.groupby("side").knee_rom_deg.mean() for m in (normal, stiff)}
+    assert rom[stiff]["right"] == pytest.approx(rom[normal]["right"] - 20.0, abs=4.0)
+    assert rom[stiff]["left"] == pytest.approx(rom[normal]["left"], abs=2.0)
+    assert swing_hip_drop_m(normal, "right") > 0.005
+    assert swing_hip_drop_m(stiff, "right") < -0.002
+    assert swing_hip_drop_m(stiff, "left") == pytest.approx(
+        swing_hip_drop_m(normal, "left"), abs=0.001
+    )
 
 
 # --- files and speed -----------------------------------------------------------------------

@@ -59,9 +59,11 @@ How the motion is built
 
 Impairments (magnitudes in [0, 1], :data:`gaitlab.simulate.scenario.IMPAIRMENTS`)
 -----------------------------------------------------------------------------------
-``stiff_knee`` scales the swing-peak knee flexion by ``1 − 0.6·m`` and clears the floor instead by
-hiking the swing-side hip (pelvic obliquity reversed by up to 6°·m), circumducting (8 cm·m) and a
-lower clearance, with a weaker push-off (toe-off foot angle ``1 − 0.3·m``); ``forward_lean`` adds
+``stiff_knee``, ``lateral_lean`` and ``asymmetry`` are one-sided (``impaired_side``); the others
+are both sides'. ``stiff_knee`` scales the impaired knee's swing-peak flexion by ``1 − 0.6·m``;
+that foot clears the floor instead by hiking its hip while it swings (pelvic obliquity reversed by
+up to 6°·m), circumducting (8 cm·m) and a lower clearance, with a weaker push-off (toe-off foot
+angle ``1 − 0.3·m``); the other leg keeps its normal kinematics. ``forward_lean`` adds
 ``20°·m`` of sagittal trunk lean (and a little crouch); ``lateral_lean`` adds ``10°·m`` of frontal
 lean towards ``impaired_side``; ``shuffling`` shortens steps by ``1 − 0.5·m`` (so cadence rises to
 keep the walker's speed), lowers the foot clearance, the heel-strike foot angle and the swing
@@ -417,16 +419,25 @@ class _ParametricGait:
         self.obliquity_rad = math.radians(2.0 + 2.0 * v0)
         self.pelvis_yaw_rad = math.radians(2.0 + 3.0 * v0)
         self.l_hs_deg = (8.0 + 10.0 * v0) * (1.0 - 0.8 * imp["shuffling"])
-        self.l_to_deg = (25.0 + 20.0 * v0) * (1.0 - 0.5 * imp["shuffling"])
-        self.l_to_deg *= 1.0 - 0.3 * imp["stiff_knee"]  # a weaker push-off
-        self.clearance_m = 0.02 * scale * (1.0 - 0.7 * max(imp["shuffling"], imp["stiff_knee"]))
-        # a stiff knee clears the floor by hiking the swing-side hip and circumducting
+        # the stiff knee and the hemiparetic asymmetry are the impaired side's; shuffling is
+        # both sides'
+        stiff = {side: imp["stiff_knee"] if side == self.impaired else 0.0 for side in SIDES}
+        to_deg = (25.0 + 20.0 * v0) * (1.0 - 0.5 * imp["shuffling"])
+        # a stiff knee pushes off more weakly
+        self.l_to_deg: dict[str, float] = {
+            side: to_deg * (1.0 - 0.3 * stiff[side]) for side in SIDES
+        }
+        self.clearance_m: dict[str, float] = {
+            side: 0.02 * scale * (1.0 - 0.7 * max(imp["shuffling"], stiff[side])) for side in SIDES
+        }
+        # a stiff knee clears the floor by hiking its hip while it swings and circumducting
         self.hike_rad = math.radians(6.0) * imp["stiff_knee"]
-        peak = 45.0 + 20.0 * (v0 - 0.3)
-        peak *= (1.0 - 0.6 * imp["stiff_knee"]) * (1.0 - 0.4 * imp["shuffling"])
-        self.knee_peak_deg: dict[str, float] = {side: peak for side in SIDES}
-        self.knee_peak_deg[self.impaired] = peak * (1.0 - 0.3 * imp["asymmetry"])
-        self.circumduction_m: dict[str, float] = {side: 0.08 * imp["stiff_knee"] for side in SIDES}
+        peak = (45.0 + 20.0 * (v0 - 0.3)) * (1.0 - 0.4 * imp["shuffling"])
+        self.knee_peak_deg: dict[str, float] = {
+            side: peak * (1.0 - 0.6 * stiff[side]) for side in SIDES
+        }
+        self.knee_peak_deg[self.impaired] *= 1.0 - 0.3 * imp["asymmetry"]
+        self.circumduction_m: dict[str, float] = {side: 0.08 * stiff[side] for side in SIDES}
         self.circumduction_m[self.impaired] += 0.06 * imp["asymmetry"]
         s0 = model_stance_fraction(v0)
         self.stance: dict[str, float] = {side: s0 + 0.04 * imp["asymmetry"] for side in SIDES}
@@ -540,7 +551,7 @@ class _ParametricGait:
         )
         self.print_yaw = pose[:, 2] + sign * self.toe_out_rad
         self.pitch_hs = np.radians(self.l_hs_deg) * np.ones(n)
-        self.pitch_to = np.radians(self.l_to_deg) * np.ones(n)
+        self.pitch_to = np.radians([self.l_to_deg[side] for side in self.hs_side])
         self.u_flat = 0.10 / (stance + 1e-12)
         self.u_heel_off = np.minimum(0.40 / stance, 0.9)
 
@@ -554,9 +565,14 @@ class _ParametricGait:
         kt = kt[order]
         lateral = np.concatenate([ss_sign, np.zeros_like(mid_ds)])[order]
         vertical = np.concatenate([np.ones_like(mid_ss), -np.ones_like(mid_ds)])[order]
+        impaired_swing = np.concatenate(
+            [(self.hs_side[1:] != imp_side).astype(np.float64), np.zeros_like(mid_ds)]
+        )[order]
         keep = np.concatenate([[True], np.diff(kt) > 1e-6])
         self._lateral = CubicSpline(kt[keep], lateral[keep])
         self._vertical = CubicSpline(kt[keep], vertical[keep])
+        # 1 in the impaired leg's mid swing, 0 in the other's and in double support
+        self._impaired_swing = CubicSpline(kt[keep], impaired_swing[keep])
         yaw_sign = np.where(self.hs_side == "right", 1.0, -1.0)
         self._yaw = CubicSpline(self.hs_t, yaw_sign)
         self.t_valid = (float(kt[0]), float(self.hs_t[-1]))
@@ -572,7 +588,7 @@ class _ParametricGait:
         lat = self._lateral(t)
         vert = self._vertical(t)
         yaw = self.pelvis_yaw_rad * self._yaw(t)
-        obliquity = (self.obliquity_rad - self.hike_rad) * lat
+        obliquity = (self.obliquity_rad - self.hike_rad * self._impaired_swing(t)) * lat
         x = -self.distance(t)
         y = self.sway_m * lat
         lean_sign = _SIDE_SIGN[self.impaired]
@@ -825,15 +841,17 @@ class _ParametricGait:
             tt = np.clip(t0 + ss * (self.hs_t[self.next_hs[j]] - t0), lo, hi)
             _, hips = self.hips(tt, self.pelvis_frame(tt))
             heel, toe, _ = self.swing_foot(j, tt, hips[side], side, lifted=False)
-            ratio = (self._deficit(heel, toe, ss).max(axis=0) / _lift_profile(ss)).reshape(
-                len(rows), len(grid)
-            )
+            deficit = self._deficit(heel, toe, ss, side).max(axis=0)
+            ratio = (deficit / _lift_profile(ss)).reshape(len(rows), len(grid))
             self._swing_lift[rows] = 1.02 * np.maximum(ratio.max(axis=1), 0.0)
 
-    def _deficit(self, heel: np.ndarray, toe: np.ndarray, s: np.ndarray) -> np.ndarray:
-        """How far toe and heel are below their clearance, shape (2, m), m (negative: clear)."""
+    def _deficit(self, heel: np.ndarray, toe: np.ndarray, s: np.ndarray, side: str) -> np.ndarray:
+        """How far toe and heel of a swinging foot are below their clearance, shape (2, m), m.
+
+        Negative where the foot clears the floor.
+        """
         b = self.body
-        clear = self.clearance_m * _lift_profile(s)
+        clear = self.clearance_m[side] * _lift_profile(s)
         return np.stack([b.toe_height_m + clear - toe[:, 2], b.heel_height_m + clear - heel[:, 2]])
 
     def swing_foot(
@@ -889,7 +907,7 @@ class _ParametricGait:
             # catches what falls between that grid's points (sub-millimetre)
             heel[:, 2] += lift
             toe[:, 2] += lift
-            lift = np.maximum(0.0, self._deficit(heel, toe, s).max(axis=0))
+            lift = np.maximum(0.0, self._deficit(heel, toe, s, side).max(axis=0))
         else:
             lift = np.zeros_like(s)
         heel[:, 2] += lift

@@ -19,7 +19,10 @@ PATHS: tuple[str, ...] = ("straight", "left", "right")
 """Walked paths of the Smart Walker protocol: straight, cornering left, cornering right."""
 
 IMPAIRMENTS: dict[str, str] = {
-    "stiff_knee": "reduced knee flexion in swing (1 = about 60 % less peak swing flexion)",
+    "stiff_knee": (
+        "reduced knee flexion in swing of the impaired side (1 = about 60 % less peak swing "
+        "flexion)"
+    ),
     "forward_lean": "extra forward trunk lean (1 = 20° more)",
     "lateral_lean": "lateral trunk lean towards the impaired side (1 = 10°)",
     "shuffling": "short, shuffling steps with low foot clearance (1 = about half the step length)",
@@ -63,7 +66,7 @@ class Scenario:
     impairments : dict of str to float
         Magnitudes in [0, 1] of the impairments in :data:`IMPAIRMENTS`.
     impaired_side : str
-        Side of the one-sided impairments (asymmetry, lateral lean).
+        Side of the one-sided impairments (stiff knee, asymmetry, lateral lean).
     walker_distance_m : float
         Mean horizontal distance from the posture camera to the subject's pelvis, m.
     distance_drift_m : float
