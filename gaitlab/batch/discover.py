@@ -96,7 +96,9 @@ class SessionMetadata:
         ``protocol`` becomes the record the report reads (:func:`protocol_record`).
         """
         out: dict[str, Any] = {name: getattr(self, name) for name in METADATA_FIELDS}
-        out["protocol"] = protocol_record(self.protocol)
+        speed = self.extra.get("walker_speed_m_s")  # a manifest column (checked there) or key
+        ok = isinstance(speed, int | float) and not isinstance(speed, bool)
+        out["protocol"] = protocol_record(self.protocol, speed_m_s=speed if ok else None)
         out["extra"] = dict(self.extra)
         out["metadata_sources"] = dict(self.sources)
         return out
@@ -133,19 +135,24 @@ class SessionSpec:
 _PROTOCOL = re.compile(r"^(straight|left|right)[_ ]([0-9]*\.?[0-9]+)\s*(?:m/s)?(?:[/_ ,;].*)?$")
 
 
-def protocol_record(text: str | None, /) -> dict[str, Any] | None:
+def protocol_record(
+    text: str | None, /, *, speed_m_s: float | None = None
+) -> dict[str, Any] | None:
     """The protocol as the session report reads it.
 
     ``{"name": text}``, plus ``path`` and ``speed_m_s`` when the text follows the Smart Walker
-    protocol's naming (``straight_0.5``, ``left 0.3 m/s``, ``right_0.7/corner2``).
+    protocol's naming (``straight_0.5``, ``left 0.3 m/s``, ``right_0.7/corner2``); a walker
+    speed given on its own (``speed_m_s``, the manifest's ``walker_speed_m_s``) wins.
     """
-    if text is None:
+    if text is None and speed_m_s is None:
         return None
-    record: dict[str, Any] = {"name": text}
-    match = _PROTOCOL.match(text.strip())
+    record: dict[str, Any] = {} if text is None else {"name": text}
+    match = _PROTOCOL.match(text.strip()) if text is not None else None
     if match:
         record["path"] = match.group(1)
         record["speed_m_s"] = float(match.group(2))
+    if speed_m_s is not None:
+        record["speed_m_s"] = float(speed_m_s)
     return record
 
 

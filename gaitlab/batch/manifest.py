@@ -9,6 +9,9 @@ The manifest is a UTF-8 CSV with a header row. Columns:
 ``session_date``  ISO date ``YYYY-MM-DD``
 ``protocol``    protocol or condition
 ``notes``       free text
+``walker_speed_m_s``  the walker's set speed in m/s (``0.5`` or ``0.5 m/s``); the report's
+                protocol line shows it, and it wins over a speed named in ``protocol``
+                (``straight_0.5``)
 ==============  ==========================================================================
 
 Other columns are kept as extra metadata. A row's values must agree with the session's
@@ -20,7 +23,10 @@ not a CSV with a ``session`` column is an error for the whole batch.
 from __future__ import annotations
 
 import csv
+import dataclasses
+import math
 import os
+import re
 from pathlib import Path
 
 from gaitlab.batch.discover import (
@@ -32,6 +38,10 @@ from gaitlab.batch.discover import (
 from gaitlab.errors import InputError
 
 PATH_COLUMNS: tuple[str, ...] = ("session", "path")
+WALKER_SPEED_COLUMN = "walker_speed_m_s"
+MAX_WALKER_SPEED_M_S = 3.0
+"""Fastest plausible walker speed: a larger number is a slip (km/h, cm/s), not a speed."""
+_SPEED = re.compile(r"^([0-9]*\.?[0-9]+)\s*(?:m/s)?$")
 
 
 def read_manifest(manifest: Path, /) -> list[SessionSpec]:
@@ -111,6 +121,10 @@ def read_manifest(manifest: Path, /) -> list[SessionSpec]:
         name = _name_for(Path(os.path.abspath(path)), manifest.parent)
         try:
             listed = metadata_from_mapping(values, source=origin)
+            speed = walker_speed(values.get(WALKER_SPEED_COLUMN), where=origin)
+            if speed is not None:
+                extra = {**listed.extra, WALKER_SPEED_COLUMN: speed}
+                listed = dataclasses.replace(listed, extra=extra)
         except InputError as err:
             specs.append(
                 SessionSpec(
@@ -120,6 +134,26 @@ def read_manifest(manifest: Path, /) -> list[SessionSpec]:
             continue
         specs.append(describe_session(path, name=name, origin=origin, listed=listed))
     return specs
+
+
+def walker_speed(text: str | None, /, *, where: str) -> float | None:
+    """The walker speed of a manifest cell, m/s (None when empty).
+
+    Raises
+    ------
+    InputError
+        When the cell is not a speed in m/s above 0 and at most :data:`MAX_WALKER_SPEED_M_S`.
+    """
+    if text is None or not text.strip():
+        return None
+    match = _SPEED.match(text.strip())
+    speed = float(match.group(1)) if match else math.nan
+    if not 0.0 < speed <= MAX_WALKER_SPEED_M_S:
+        raise InputError(
+            f"{where}: {WALKER_SPEED_COLUMN} must be the walker's speed in m/s "
+            f"(above 0, at most {MAX_WALKER_SPEED_M_S:g}), got {text.strip()!r}"
+        )
+    return speed
 
 
 def _name_for(path: Path, base: Path) -> str:
