@@ -1,8 +1,9 @@
 """Command-line interface: thin commands over the library, one module per command group.
 
-Each command parses its options, calls one library function, and lets :func:`main` turn a
-:class:`~gaitlab.errors.GaitlabError` into a one-line ``error: …`` on stderr and exit code 2.
-Heavy imports happen inside the commands so ``gaitlab --help`` stays fast.
+Each command parses its options and calls one library function; the application
+(:mod:`gaitlab.cli._app`) turns a usage error or a :class:`~gaitlab.errors.GaitlabError` into a
+one-line ``error: …`` on stderr and exit code 2, however it is run. Heavy imports happen inside
+the commands so ``gaitlab --help`` stays fast.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s")
     try:
         app(args=argv, prog_name="gaitlab")
-    except GaitlabError as err:
+    except GaitlabError as err:  # raised outside a command (the app reports those itself)
         print(f"error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -7,9 +7,9 @@ from typing import Annotated
 
 import typer
 
-from gaitlab.cli._app import app
+from gaitlab.cli._app import app, command_group
 
-norms_app = typer.Typer(
+norms_app = command_group(
     name="norms",
     help="Normative reference data for the report's bands and ranges.",
     no_args_is_help=True,

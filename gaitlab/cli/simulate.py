@@ -167,7 +167,8 @@ def simulate(
     image_size: Annotated[str | None, typer.Option(
         help="Render smaller images, WIDTHxHEIGHT (quick looks, tests); default 640x480.")
     ] = None,
-    no_odometry: Annotated[bool, typer.Option(help="Leave out /odom.")] = False,
+    odometry: Annotated[bool, typer.Option(
+        "--odometry/--no-odometry", help="Write the walker's odometry on /odom.")] = True,
     workers: Annotated[int | None, typer.Option(help="Rendering processes (default: CPUs).")
                        ] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing output.")] = False,
@@ -207,7 +208,7 @@ def simulate(
         fmt=storage if ros2 else "ros1",
         compressed=compressed,
         overwrite=overwrite,
-        odometry=not no_odometry,
+        odometry=odometry,
         workers=workers,
         progress=not quiet,
         rig=rig,

@@ -11,10 +11,10 @@ from typing import Annotated
 
 import typer
 
-from gaitlab.cli._app import app
+from gaitlab.cli._app import app, command_group
 from gaitlab.errors import DatasetError, GaitlabError, InputError
 
-dataset_app = typer.Typer(
+dataset_app = command_group(
     help="Build training and test datasets (session caches).", no_args_is_help=True
 )
 app.add_typer(dataset_app, name="dataset")
