@@ -1,0 +1,100 @@
+"""The clinical numbers end to end: a simulated session through analyze with the shipped models.
+
+What a physician reads (cadence, stance, step width, step length, knee range of motion) is
+compared with the simulator's truth over the valid cycles that match a true cycle. The
+tolerances are clinical: cadence ±1 %, stance ±2 percentage points, step width and length
+±1.5 cm, knee ROM ±3°. Two figures miss theirs with the current models; their test is marked
+``xfail(strict=True)`` so that it fails the day the models are fixed and the mark must go.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from gaitlab.analyze import AnalyzeConfig, analyze_session
+from gaitlab.analyze.accuracy import compare_to_truth
+from gaitlab.simulate.scenario import Scenario
+from gaitlab.simulate.session import simulate_session
+
+pytestmark = pytest.mark.slow
+
+SECONDS = 12.0
+VISIT_1 = Scenario(duration_s=SECONDS, speed_m_s=0.5, height_m=1.72, path="straight", seed=0)
+VISIT_2 = Scenario(duration_s=8.0, speed_m_s=0.5, height_m=1.72, path="straight", seed=0,
+                   impairments={"stiff_knee": 0.5}, impaired_side="right")
+
+
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two visits of one simulated patient, 12 s and 8 s (the second with a stiffer right knee)."""
+    folder = tmp_path_factory.mktemp("e2e")
+    for name, scenario in (("visit1.bag", VISIT_1), ("visit2.bag", VISIT_2)):
+        simulate_session(folder / name, scenario, compressed=True, progress=False)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def gait(recordings: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """The first visit analysed with the shipped models, compared with its truth."""
+    out = tmp_path_factory.mktemp("e2e-out") / "visit1.gaitlab"
+    analyze_session(recordings / "visit1.bag", out, config=AnalyzeConfig(report_formats=()),
+                    progress=False)
+    comparison = compare_to_truth(out, recordings / "visit1.truth")
+    assert comparison["gait"]["matched"] >= 8, comparison["gait"]
+    return comparison["gait"]
+
+
+def _pair(gait: dict[str, Any], name: str) -> tuple[float, float]:
+    return gait[name]["estimate_mean"], gait[name]["truth_mean"]
+
+
+def test_cadence_stance_and_step_width_at_clinical_tolerance(gait: dict[str, Any]) -> None:
+    cadence, true_cadence = _pair(gait, "cadence_steps_per_min")
+    assert cadence == pytest.approx(true_cadence, rel=0.01)
+    stance, true_stance = _pair(gait, "stance_pct")
+    assert stance == pytest.approx(true_stance, abs=2.0)
+    width_cm, true_width_cm = _pair(gait, "step_width_m")
+    assert width_cm == pytest.approx(true_width_cm, abs=1.5)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "shipped models: knee ROM 36.0° vs a true 52.7° (−16.7°) on this session, measured "
+    "2026-12-18; the 3D-Stage shrinks swing flexion toward the mean pose"))
+def test_knee_range_of_motion_at_clinical_tolerance(gait: dict[str, Any]) -> None:
+    rom, true_rom = _pair(gait, "knee_rom_deg")
+    assert rom == pytest.approx(true_rom, abs=3.0)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "shipped models: step length 40.5 vs a true 44.1 cm (−3.6 cm) on this session, measured "
+    "2026-12-18; heel excursions shrink toward the mean pose"))
+def test_step_length_at_clinical_tolerance(gait: dict[str, Any]) -> None:
+    length_cm, true_length_cm = _pair(gait, "step_length_m")
+    assert length_cm == pytest.approx(true_length_cm, abs=1.5)
+
+
+def test_batch_of_two_visits_is_done_with_a_history(recordings: Path, tmp_path: Path) -> None:
+    from gaitlab.batch import run_batch
+    from gaitlab.batch.history_report import write_history_report
+
+    manifest = tmp_path / "sessions.csv"
+    with manifest.open("w", newline="", encoding="utf-8") as f:
+        rows = csv.writer(f)
+        rows.writerow(["session", "patient_id", "session_date", "protocol"])
+        rows.writerow([recordings / "visit1.bag", "P-017", "2026-11-02", "straight 0.5 m/s"])
+        rows.writerow([recordings / "visit2.bag", "P-017", "2026-12-01", "straight 0.5 m/s"])
+    out = tmp_path / "batch"
+    result = run_batch(manifest, out, config=AnalyzeConfig(), jobs=1, progress=False)
+    assert [o.status for o in result.outcomes] == ["done", "done"], [
+        o.reason for o in result.outcomes]
+    for outcome in result.outcomes:
+        summary = json.loads((out / "sessions" / str(outcome.key) / "summary.json").read_text())
+        assert summary, outcome.key
+    page = write_history_report(out, "P-017", tmp_path / "P-017.html")
+    html = page.read_text(encoding="utf-8")
+    assert "P-017" in html and "2026-11-02" in html and "2026-12-01" in html
