@@ -226,8 +226,82 @@ def compute_gait(
         No walking in the data (standing still, too short, keypoints missing), or fewer than
         ``min_cycles`` valid cycles; ``err.partial`` is then a :class:`GaitResult` with what could
         be computed (its summary says why) or ``None``.
+
+    Notes
+    -----
+    The steps: read and check the table; interpolate short gaps; find the vertical and the
+    progression (:func:`gaitlab.gait.frames.find_local_frame`); check that the subject walks;
+    detect the events; cut them into cycles; spatial parameters (steps, strides, speed); joint
+    angles and their per-cycle curves and parameters; flag each cycle's validity; average the
+    valid cycles' curves; summarise; require ``min_cycles`` valid cycles.
     """
     options = event_options or EventOptions(method=event_method)
+    warnings: list[str] = []
+    time_s, kp_raw, conf, rate_hz = _read_table(table, source=source)
+    kp, long_gaps = _fill_short_gaps(
+        kp_raw, rate_hz=rate_hz, max_gap_s=max_gap_s, warnings=warnings
+    )
+    frame = find_local_frame(time_s, kp, source=source)
+    _require_walking(kp, frame, source=source)
+    events = detect_events(time_s, kp, frame, options=options, long_gaps=long_gaps)
+    timing = cycle_timing(
+        events, max_stride_time_s=(validity or ValidityOptions()).max_stride_time_s
+    )
+    odom = _odometry(odometry, frame, warnings=warnings)
+    spatial, speed_source, stride_method = spatial_parameters(
+        timing, time_s, kp, frame, odometry=odom
+    )
+    angles = joint_angles(kp, frame)
+    cycle_curves, kin_cols = _cycle_kinematics(time_s, angles, timing)
+    mean_conf, valid, reasons = _validate_cycles(
+        timing, time_s, kp_raw, conf, kp, frame, spatial, odometry=odom, validity=validity
+    )
+    cycles = _cycles_table(
+        timing, {**spatial, **kin_cols, "mean_conf": mean_conf}, valid=valid, reasons=reasons
+    )
+    sides = _cycle_sides(timing)
+    curves = mean_curves(cycle_curves, {s: valid[sides == s] for s in skeleton.SIDES})
+    summary = _summary(
+        time_s,
+        rate_hz=rate_hz,
+        frame=frame,
+        options=options,
+        events=events,
+        cycles=cycles,
+        speed_source=speed_source,
+        stride_method=stride_method,
+        warnings=warnings,
+        source=source,
+    )
+    result = GaitResult(
+        events=events,
+        cycles=cycles,
+        curves=curves,
+        cycle_curves=cycle_curves,
+        summary=summary,
+        warnings=warnings,
+        frame=frame,
+        time_s=time_s,
+        angles=angles,
+    )
+    _require_cycles(result, min_cycles=min_cycles, source=source)
+    for w in warnings:
+        logger.warning("%s", w)
+    return result
+
+
+def _read_table(
+    table: pd.DataFrame, /, *, source: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Frame times, keypoints (n, 17, 3), confidences (n, 17) and the frame rate (Hz).
+
+    Raises
+    ------
+    MetricsError
+        Fewer than 10 frames.
+    InputError
+        Times that do not increase strictly.
+    """
     time_s, kp_raw, conf = skeleton.table_to_keypoints(table, source=source)
     n = len(time_s)
     if n < 10:
@@ -235,11 +309,18 @@ def compute_gait(
     dt = np.diff(time_s)
     if not np.all(np.isfinite(time_s)) or np.any(dt <= 0):
         raise InputError(f"{source}: time_s must increase strictly from row to row")
-    rate_hz = 1.0 / float(np.median(dt))
-    warnings: list[str] = []
+    return time_s, kp_raw, conf, 1.0 / float(np.median(dt))
 
+
+def _fill_short_gaps(
+    kp_raw: np.ndarray, /, *, rate_hz: float, max_gap_s: float, warnings: list[str]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Interpolate gaps up to ``max_gap_s``; the longer ones stay NaN.
+
+    Returns the filled keypoints (n, 17, 3) and the mask of frames in long gaps (n, 17); adds a
+    warning when long gaps hit the pelvis or legs.
+    """
     max_gap = max(1, round(max_gap_s * rate_hz))
-    missing_raw = np.isnan(kp_raw).any(axis=2)  # (n, 17)
     long_gaps = np.stack(
         [gap_mask(kp_raw[:, j], max_gap_frames=max_gap) for j in range(skeleton.N_KEYPOINTS)],
         axis=1,
@@ -252,7 +333,11 @@ def compute_gait(
             f"{100 * frac:.0f} % of frames lie in gaps longer than {max_gap_s:g} s of the "
             "pelvis, hips, knees, heels or toes; cycles there are not measured"
         )
-    frame = find_local_frame(time_s, kp, source=source)
+    return kp, long_gaps
+
+
+def _require_walking(kp: np.ndarray, frame: LocalFrame, /, *, source: str) -> None:
+    """Raise :class:`MetricsError` unless a heel moves at least 5 cm fore-aft of the pelvis."""
     signals = zeni_signals(kp, frame)
     excursion = []
     for side in skeleton.SIDES:
@@ -266,19 +351,39 @@ def compute_gait(
             f"fore-aft relative to the pelvis (a subject standing still?); at least "
             f"{100 * _STILL_M:.0f} cm is needed"
         )
-    events = detect_events(time_s, kp, frame, options=options, long_gaps=long_gaps)
-    timing = cycle_timing(
-        events, max_stride_time_s=(validity or ValidityOptions()).max_stride_time_s
-    )
-    odom = Odometry(odometry) if odometry is not None else None
-    if odom is not None and frame.travelling:
+
+
+def _odometry(
+    odometry: pd.DataFrame | None, frame: LocalFrame, /, *, warnings: list[str]
+) -> Odometry | None:
+    """The walker's odometry, unless absent or the input frame travels (lab data: warned)."""
+    if odometry is None:
+        return None
+    if frame.travelling:
         warnings.append("odometry ignored: the pelvis travels in the input frame (lab data)")
-    spatial, speed_source, stride_method = spatial_parameters(
-        timing, time_s, kp, frame, odometry=odom
-    )
-    angles = joint_angles(kp, frame)
+    return Odometry(odometry)
+
+
+def _cycle_sides(timing: pd.DataFrame, /) -> np.ndarray:
+    """Side of each cycle, shape (n_cycles,)."""
+    return timing["side"].to_numpy(str) if len(timing) else np.array([], dtype=str)
+
+
+def _cycle_kinematics(
+    time_s: np.ndarray, angles: dict[str, dict[str, np.ndarray]], timing: pd.DataFrame, /
+) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, np.ndarray]]:
+    """Each cycle's angle curves and its angle parameters.
+
+    Returns
+    -------
+    cycle_curves : dict
+        ``variable → side → ndarray (n_cycles_of_side, 101)``, deg.
+    kin_cols : dict
+        :data:`gaitlab.skeleton.CYCLE_ANGLE_PARAMETERS` → ndarray (n_cycles,): ROMs and the knee
+        peak from a 401-sample resampling, trunk inclinations as cycle means.
+    """
     n_cyc = len(timing)
-    sides = timing["side"].to_numpy(str) if n_cyc else np.array([], dtype=str)
+    sides = _cycle_sides(timing)
     cycle_curves: dict[str, dict[str, np.ndarray]] = {
         v: {s: np.full((int(np.sum(sides == s)), N_PCT), np.nan) for s in skeleton.SIDES}
         for v in ANGLE_VARIABLES
@@ -314,11 +419,27 @@ def compute_gait(
             with pywarnings.catch_warnings():
                 pywarnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows
                 kin_cols[variable][sel] = np.where(enough, np.nanmean(curves_v, axis=1), np.nan)
-    # Per-cycle data quality from cumulative sums over the frames inside each cycle.
-    i0 = np.searchsorted(time_s, starts, side="left")
-    i1 = np.searchsorted(time_s, ends, side="right")
+    return cycle_curves, kin_cols
+
+
+def _cycle_frames(time_s: np.ndarray, timing: pd.DataFrame, /) -> tuple[np.ndarray, np.ndarray]:
+    """First frame index and one past the last frame index inside each cycle."""
+    i0 = np.searchsorted(time_s, timing["start_s"].to_numpy(np.float64), side="left")
+    i1 = np.searchsorted(time_s, timing["end_s"].to_numpy(np.float64), side="right")
+    return i0, i1
+
+
+def _cycle_data_quality(
+    time_s: np.ndarray, kp_raw: np.ndarray, conf: np.ndarray, timing: pd.DataFrame, /
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per cycle, the fraction of frames missing a core keypoint and its mean confidence.
+
+    Both from cumulative sums over the frames inside each cycle, shape (n_cycles,); the
+    confidence is NaN for a cycle without any.
+    """
+    i0, i1 = _cycle_frames(time_s, timing)
     count = np.maximum(i1 - i0, 1)
-    core_missing_raw = missing_raw[:, _CORE_IDX].any(axis=1)
+    core_missing_raw = np.isnan(kp_raw).any(axis=2)[:, _CORE_IDX].any(axis=1)
     cum_missing = np.concatenate([[0.0], np.cumsum(core_missing_raw)])
     missing_fraction = (cum_missing[i1] - cum_missing[i0]) / count
     core_conf = conf[:, _CORE_IDX]
@@ -327,6 +448,29 @@ def compute_gait(
     cum_n = np.concatenate([[0.0], np.cumsum(conf_ok.sum(axis=1))])
     with np.errstate(invalid="ignore", divide="ignore"):
         mean_conf = (cum_conf[i1] - cum_conf[i0]) / (cum_n[i1] - cum_n[i0])
+    return missing_fraction, mean_conf
+
+
+def _cycle_heading_change_deg(
+    time_s: np.ndarray,
+    kp: np.ndarray,
+    frame: LocalFrame,
+    timing: pd.DataFrame,
+    /,
+    *,
+    odometry: Odometry | None,
+) -> np.ndarray:
+    """How far the walking direction turns within each cycle, deg, shape (n_cycles,).
+
+    The largest of the progression direction's turn, the planted foot's turn (the walker frame
+    turns with the walker) and the odometry's yaw change over the cycle.
+    """
+    n = len(time_s)
+    n_cyc = len(timing)
+    sides = _cycle_sides(timing)
+    starts = timing["start_s"].to_numpy(np.float64)
+    ends = timing["end_s"].to_numpy(np.float64)
+    i0, i1 = _cycle_frames(time_s, timing)
     last = np.clip(i1 - 1, 0, n - 1)
     first = np.clip(i0, 0, n - 1)
     fa, fb = frame.forward[first], frame.forward[last]
@@ -339,12 +483,35 @@ def compute_gait(
             if sel.any():
                 turn = stance_foot_turn_deg(time_s, kp, frame, side, starts[sel], ends[sel])
                 heading[sel] = np.fmax(heading[sel], turn)
-    if odom is not None and not frame.travelling:
+    if odometry is not None and not frame.travelling:
         for k in range(n_cyc):
-            if odom.covers(starts[k], ends[k]):
-                yaw = odom.yaw_change_deg(starts[k], ends[k])
+            if odometry.covers(starts[k], ends[k]):
+                yaw = odometry.yaw_change_deg(starts[k], ends[k])
                 if math.isfinite(yaw):
                     heading[k] = max(heading[k], yaw)
+    return heading
+
+
+def _validate_cycles(
+    timing: pd.DataFrame,
+    time_s: np.ndarray,
+    kp_raw: np.ndarray,
+    conf: np.ndarray,
+    kp: np.ndarray,
+    frame: LocalFrame,
+    spatial: dict[str, np.ndarray],
+    /,
+    *,
+    odometry: Odometry | None,
+    validity: ValidityOptions | None,
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Each cycle's mean confidence, validity flag and reason (:func:`flag_validity`).
+
+    A cycle is also invalid when it lacks a step length or width (keypoints missing at an
+    event).
+    """
+    missing_fraction, mean_conf = _cycle_data_quality(time_s, kp_raw, conf, timing)
+    heading = _cycle_heading_change_deg(time_s, kp, frame, timing, odometry=odometry)
     valid, reasons = flag_validity(
         timing,
         missing_fraction=missing_fraction,
@@ -356,22 +523,51 @@ def compute_gait(
     for j in np.flatnonzero(incomplete & valid).tolist():
         valid[j] = False
         reasons[j] = "keypoints missing at an event (no step length)"
+    return mean_conf, valid, reasons
+
+
+def _cycles_table(
+    timing: pd.DataFrame,
+    columns: dict[str, np.ndarray],
+    /,
+    *,
+    valid: np.ndarray,
+    reasons: list[str],
+) -> pd.DataFrame:
+    """The cycles table: timing, the computed columns and the validity, in :data:`CYCLE_COLUMNS`."""
     cycles = timing.copy()
-    for name, values in {**spatial, **kin_cols}.items():
+    for name, values in columns.items():
         cycles[name] = values
-    cycles["mean_conf"] = mean_conf
     cycles["valid"] = valid
     cycles["invalid_reason"] = reasons
-    cycles = cycles[list(CYCLE_COLUMNS)]
-    valid_by_side: dict[str, np.ndarray] = {s: valid[sides == s] for s in skeleton.SIDES}
-    curves = mean_curves(cycle_curves, valid_by_side)
+    return cycles[list(CYCLE_COLUMNS)]
+
+
+def _summary(
+    time_s: np.ndarray,
+    /,
+    *,
+    rate_hz: float,
+    frame: LocalFrame,
+    options: EventOptions,
+    events: pd.DataFrame,
+    cycles: pd.DataFrame,
+    speed_source: str,
+    stride_method: str,
+    warnings: list[str],
+    source: str,
+) -> dict[str, Any]:
+    """The JSON-ready summary (see :func:`compute_gait`), without its ``status``.
+
+    Adds to ``warnings`` (the summary's own list) how many cycles are invalid and why.
+    """
+    sides = _cycle_sides(cycles)
+    valid = cycles["valid"].to_numpy(bool)
     stats = parameter_stats(cycles)
     speed_stats = stats["speed_m_s"]["both"]
-    toe_off = {s: stats["stance_pct"][s]["mean"] for s in skeleton.SIDES}
-    n_valid = int(valid.sum())
     summary: dict[str, Any] = {
         "source": source,
-        "n_frames": int(n),
+        "n_frames": len(time_s),
         "duration_s": float(time_s[-1] - time_s[0]),
         "rate_hz": rate_hz,
         "frame": frame.describe(),
@@ -396,41 +592,38 @@ def compute_gait(
             "source": speed_source,
         },
         "stride_length_method": stride_method,
-        "toe_off_pct": toe_off,
+        "toe_off_pct": {s: stats["stance_pct"][s]["mean"] for s in skeleton.SIDES},
         "warnings": warnings,
     }
-    invalid_count = n_cyc - n_valid
-    if invalid_count:
-        reasons_seen = sorted({r for r, ok in zip(reasons, valid, strict=True) if not ok})
+    invalid = ~valid
+    if invalid.any():
+        reasons_seen = sorted(set(cycles["invalid_reason"].to_numpy(object)[invalid].tolist()))
         warnings.append(
-            f"{invalid_count} of {n_cyc} cycles invalid: " + " | ".join(reasons_seen[:5])
+            f"{int(invalid.sum())} of {len(cycles)} cycles invalid: " + " | ".join(reasons_seen[:5])
         )
-    result = GaitResult(
-        events=events,
-        cycles=cycles,
-        curves=curves,
-        cycle_curves=cycle_curves,
-        summary=summary,
-        warnings=warnings,
-        frame=frame,
-        time_s=time_s,
-        angles=angles,
-    )
+    return summary
+
+
+def _require_cycles(result: GaitResult, /, *, min_cycles: int, source: str) -> None:
+    """Set the summary's ``status``; raise :class:`MetricsError` below ``min_cycles`` valid cycles.
+
+    The error carries ``result`` as ``err.partial``, its status ``"insufficient cycles"``.
+    """
+    n_valid = int(result.cycles["valid"].sum())
+    n_cyc = len(result.cycles)
     if n_valid < min_cycles:
+        n_hs = int((result.events.kind == "heel_strike").sum())
         msg = (
             f"{source}: {n_valid} valid gait cycle{'s' if n_valid != 1 else ''} "
-            f"({n_cyc} found from {int((events.kind == 'heel_strike').sum())} heel strikes); "
+            f"({n_cyc} found from {n_hs} heel strikes); "
             f"at least {min_cycles} are needed for a summary"
         )
-        warnings.append(msg)
-        summary["status"] = "insufficient cycles"
+        result.warnings.append(msg)
+        result.summary["status"] = "insufficient cycles"
         err = MetricsError(msg)
         err.partial = result  # type: ignore[attr-defined]
         raise err
-    summary["status"] = "ok"
-    for w in warnings:
-        logger.warning("%s", w)
-    return result
+    result.summary["status"] = "ok"
 
 
 def metrics_from_c3d(
