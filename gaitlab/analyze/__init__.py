@@ -1,6 +1,6 @@
 """``analyze``: from a recorded walker session to the session folder (trajectories → report)."""
 
-from gaitlab.analyze.config import FILTERS, AnalyzeConfig
+from gaitlab.analyze.config import FILTERS, AnalyzeConfig, config_from_options
 from gaitlab.analyze.pipeline import (
     AnalyzeResult,
     PoseTrack,
@@ -17,6 +17,7 @@ __all__ = [
     "AnalyzeResult",
     "PoseTrack",
     "analyze_session",
+    "config_from_options",
     "default_output_dir",
     "estimate_track",
     "filter_track",

@@ -1,11 +1,19 @@
-"""Options of ``gaitlab analyze``, validated in one place and fingerprinted for batch resume."""
+"""Options of ``gaitlab analyze``, validated in one place and fingerprinted for batch resume.
+
+:class:`AnalyzeConfig` holds every option; :func:`config_from_options` builds it from the
+options as ``gaitlab analyze`` and ``gaitlab batch`` take them (one function for both commands
+and for Python callers that start from the same words: ``STREAM=TOPIC`` overrides, report on or
+off, PDF or not).
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from gaitlab.errors import InputError
@@ -181,3 +189,106 @@ class AnalyzeConfig:
         relevant = {k: v for k, v in self.to_dict().items() if k not in _SPEED_ONLY}
         text = json.dumps(relevant, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
+
+
+# AnalyzeConfig's message prefix → the option of config_from_options (and of the CLI) that sets it
+_OPTION_OF_MESSAGE: tuple[tuple[str, str], ...] = (
+    ("filter must", "--filter"),
+    ("event method must", "--event-method"),
+    ("conf_threshold must", "--conf-threshold"),
+    ("cutoff_hz must", "--cutoff-hz"),
+    ("threads must", "--threads"),
+    ("decode_threads must", "--decode-threads"),
+    ("batch_size must", "--batch-size"),
+    ("overlay_frames must", "--overlay"),
+    ("unknown topic override", "--topic"),
+)
+
+
+def parse_topic_overrides(specs: Sequence[str], /) -> dict[str, str]:
+    """Topic overrides ``STREAM=TOPIC`` (e.g. ``gait_depth=/lower/depth/image_raw``) as a dict."""
+    out: dict[str, str] = {}
+    for spec in specs:
+        key, sep, topic = spec.partition("=")
+        if not sep or not key.strip() or not topic.strip():
+            raise InputError(
+                "--topic must be STREAM=TOPIC (e.g. gait_depth=/lower/depth/image_raw), "
+                f"got {spec!r}"
+            )
+        out[key.strip()] = topic.strip()
+    return out
+
+
+def config_from_options(
+    *,
+    model_dir: str | Path | None = None,
+    calibration: Sequence[str | Path] = (),
+    profile: str | Path | None = None,
+    topic: Sequence[str] = (),
+    single_camera: bool = AnalyzeConfig.single_camera,
+    depth_only: bool = AnalyzeConfig.depth_only,
+    filter: str = AnalyzeConfig.filter,  # the option's name (shadows the builtin here only)
+    cutoff_hz: float = AnalyzeConfig.cutoff_hz,
+    conf_threshold: float | None = None,
+    event_method: str = AnalyzeConfig.event_method,
+    norms: str | None = None,
+    report: bool = True,
+    pdf: bool = True,
+    threads: int | None = None,
+    decode_threads: int | None = None,
+    batch_size: int = AnalyzeConfig.batch_size,
+    overlay: int = AnalyzeConfig.overlay_frames,
+) -> AnalyzeConfig:
+    """The :class:`AnalyzeConfig` of the options ``gaitlab analyze`` and ``gaitlab batch`` share.
+
+    Parameters
+    ----------
+    model_dir, calibration, profile : path-like
+        As :class:`AnalyzeConfig` (paths may be :class:`~pathlib.Path`).
+    topic : sequence of str
+        Topic overrides, each ``STREAM=TOPIC`` with STREAM one of ``posture_color``,
+        ``posture_depth``, ``gait_color``, ``gait_depth``, ``odom``.
+    single_camera, depth_only, filter, cutoff_hz, conf_threshold, event_method, norms : optional
+        As :class:`AnalyzeConfig`.
+    report, pdf : bool
+        Write the report (``report.html``), and ``report.pdf`` with it.
+    threads, decode_threads, batch_size : optional
+        As :class:`AnalyzeConfig`.
+    overlay : int
+        Frame sets drawn into ``overlay.png`` (``AnalyzeConfig.overlay_frames``).
+
+    Returns
+    -------
+    AnalyzeConfig
+
+    Raises
+    ------
+    InputError
+        A bad value, the message starting with the option that gave it (``--filter: …``).
+    """
+    formats: tuple[str, ...] = REPORT_FORMATS if pdf else ("html",)
+    try:
+        return AnalyzeConfig(
+            model_dir=str(model_dir) if model_dir is not None else None,
+            calibration=tuple(str(p) for p in calibration),
+            profile=str(profile) if profile is not None else None,
+            topics=parse_topic_overrides(topic),
+            single_camera=single_camera,
+            depth_only=depth_only,
+            filter=filter,
+            cutoff_hz=cutoff_hz,
+            conf_threshold=conf_threshold,
+            event_method=event_method,
+            norms=norms,
+            report_formats=formats if report else (),
+            threads=threads,
+            decode_threads=decode_threads,
+            batch_size=batch_size,
+            overlay_frames=overlay,
+        )
+    except InputError as err:
+        message = str(err)
+        option = next((o for prefix, o in _OPTION_OF_MESSAGE if message.startswith(prefix)), None)
+        if option is None:
+            raise
+        raise InputError(f"{option}: {message}") from err

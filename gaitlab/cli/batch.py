@@ -1,16 +1,20 @@
 """``gaitlab batch`` and ``gaitlab history``: many sessions, and one patient over time."""
 
-from __future__ import annotations
-
+# No postponed annotations: analysis_options reads this command's typer parameters at import.
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from gaitlab.cli._analysis import analysis_options
 from gaitlab.cli._app import app
+
+if TYPE_CHECKING:
+    from gaitlab.analyze import AnalyzeConfig
 
 
 @app.command()
+@analysis_options
 def batch(
     source: Annotated[
         Path,
@@ -22,6 +26,7 @@ def batch(
         ),
     ],
     out: Annotated[Path, typer.Option("--out", "-o", help="Batch output folder.")],
+    *,
     jobs: Annotated[
         int, typer.Option("--jobs", "-j", min=1, help="Sessions analysed at a time (processes).")
     ] = 1,
@@ -42,38 +47,7 @@ def batch(
             "--rehash", help="Hash every input instead of trusting the cached checksums."
         ),
     ] = False,
-    model_dir: Annotated[
-        Path | None,
-        typer.Option(help="Folder with pose2d.onnx and lift3d.onnx (default: the shipped models)."),
-    ] = None,
-    calibration: Annotated[
-        list[Path] | None,
-        typer.Option(help="Calibration file overriding the bags' (repeatable)."),
-    ] = None,
-    profile: Annotated[Path | None, typer.Option(help="Topic profile file (TOML or JSON).")] = None,
-    depth_only: Annotated[bool, typer.Option(help="Ignore the colour streams.")] = False,
-    filter_name: Annotated[
-        str, typer.Option("--filter", help="Temporal filter: lowpass, one_euro or none.")
-    ] = "lowpass",
-    conf_threshold: Annotated[
-        float | None,
-        typer.Option(
-            help="Keypoints below this 2D confidence become gaps "
-            "(default: the model's recommendation, else 0.01)."
-        ),
-    ] = None,
-    event_method: Annotated[
-        str, typer.Option(help="Gait event method: zeni, velocity or zeni+velocity.")
-    ] = "zeni",
-    norms: Annotated[
-        str | None, typer.Option(help="Normative reference for the reports (file or name).")
-    ] = None,
-    report: Annotated[bool, typer.Option(help="Write report.html and report.pdf.")] = True,
-    pdf: Annotated[bool, typer.Option(help="Write report.pdf as well as report.html.")] = True,
-    threads: Annotated[
-        int | None,
-        typer.Option(help="ONNX Runtime threads per session (default: cores / jobs)."),
-    ] = None,
+    config: "AnalyzeConfig",
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Analyse every session of INPUT into OUT, in parallel and resumably.
@@ -83,22 +57,8 @@ def batch(
     and the patient-history database. Exit code 0 when no session failed, 1 when some did, 2
     for a problem of the whole batch.
     """
-    from gaitlab.analyze import AnalyzeConfig
     from gaitlab.batch.run import run_batch
 
-    formats: tuple[str, ...] = ("html", "pdf") if pdf else ("html",)
-    config = AnalyzeConfig(
-        model_dir=str(model_dir) if model_dir else None,
-        calibration=tuple(str(p) for p in calibration or ()),
-        profile=str(profile) if profile else None,
-        depth_only=depth_only,
-        filter=filter_name,
-        conf_threshold=conf_threshold,
-        event_method=event_method,
-        norms=norms,
-        report_formats=formats if report else (),
-        threads=threads,
-    )
     result = run_batch(
         source,
         out,

@@ -1,0 +1,107 @@
+"""The analysis options of ``gaitlab analyze`` and ``gaitlab batch``, declared once.
+
+:func:`analysis_options` gives a command every option of
+:func:`gaitlab.analyze.config.config_from_options` and hands the command the resulting
+``AnalyzeConfig`` as its ``config`` parameter, so both commands take the same options with the
+same names, defaults and help, and build their configuration the same way.
+"""
+
+import functools
+import inspect
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import typer
+
+__all__ = ["ANALYSIS_OPTIONS", "analysis_options"]
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+_CONFIG = "config"
+
+
+def _option(
+    name: str, annotation: Any, default: Any, *decls: str, help: str, **more: Any
+) -> inspect.Parameter:
+    return inspect.Parameter(
+        name,
+        inspect.Parameter.KEYWORD_ONLY,
+        default=default,
+        annotation=Annotated[annotation, typer.Option(*decls, help=help, **more)],
+    )
+
+
+# One entry per keyword of config_from_options, in the order --help lists them; the defaults are
+# config_from_options' own (tests/test_cli_options.py checks that they agree).
+ANALYSIS_OPTIONS: tuple[inspect.Parameter, ...] = (
+    _option("model_dir", Path | None, None,
+            help="Folder with pose2d.onnx and lift3d.onnx (default: the shipped models)."),
+    _option("calibration", list[Path] | None, None, metavar="<file>",
+            help="Calibration file overriding the bag's camera_info and /tf_static "
+            "(repeatable: a Smart Walker Database intrinsic + extrinsic pair)."),
+    _option("profile", Path | None, None, help="Topic profile file (TOML or JSON)."),
+    _option("topic", list[str] | None, None, metavar="<stream=topic>",
+            help="Topic override STREAM=TOPIC (repeatable); STREAM in posture_color, "
+            "posture_depth, gait_color, gait_depth, odom."),
+    _option("single_camera", bool, False, "--single-camera",
+            help="Accept a bag with one camera only: the half of the body that camera sees is "
+            "analysed, the other half is left out."),
+    _option("depth_only", bool, False, "--depth-only", help="Ignore the colour streams."),
+    _option("filter", str, "lowpass", "--filter",
+            help="Temporal filter: lowpass (zero-phase Butterworth), one_euro or none."),
+    _option("cutoff_hz", float, 6.0, help="Butterworth cut-off, Hz."),
+    _option("conf_threshold", float | None, None,
+            help="Keypoints below this 2D confidence become gaps (default: the model's "
+            "recommendation, else 0.01)."),
+    _option("event_method", str, "zeni",
+            help="Gait event method: zeni, velocity or zeni+velocity."),
+    _option("norms", str | None, None,
+            help="Normative reference for the report (file or shipped name)."),
+    _option("report", bool, True, help="Write report.html (and report.pdf)."),
+    _option("pdf", bool, True, help="Write report.pdf as well as report.html."),
+    _option("threads", int | None, None,
+            help="ONNX Runtime threads per model run (default: analyze 1, with one run per "
+            "core in flight; batch: cores / jobs per session)."),
+    _option("decode_threads", int | None, None, help="Image decoding threads (default 1)."),
+    _option("batch_size", int, 16, help="Frame sets per model call."),
+    _option("overlay", int, 0,
+            help="Draw the detected skeleton on N frame sets into overlay.png (0: none)."),
+)
+"""The typer parameters of the shared options (keyword names of ``config_from_options``)."""
+
+
+def analysis_options(command: _F) -> _F:
+    """Give ``command`` the analysis options in place of its ``config`` parameter.
+
+    ``command`` declares ``config`` (an ``AnalyzeConfig``) among its own typer parameters; the
+    returned command takes :data:`ANALYSIS_OPTIONS` there instead and calls ``command`` with
+    ``config=config_from_options(...)`` of them.
+    """
+    own = inspect.signature(command).parameters
+    if _CONFIG not in own:
+        raise TypeError(f"{command.__name__} has no {_CONFIG!r} parameter for the analysis options")
+    names = [p.name for p in ANALYSIS_OPTIONS]
+    clash = sorted(set(names) & set(own))
+    if clash:
+        raise TypeError(f"{command.__name__} declares analysis options itself: {', '.join(clash)}")
+    params: list[inspect.Parameter] = []
+    for p in own.values():
+        if p.name == _CONFIG:
+            params.extend(ANALYSIS_OPTIONS)
+        else:
+            params.append(p.replace(kind=inspect.Parameter.KEYWORD_ONLY))
+
+    @functools.wraps(command)
+    def with_config(**kwargs: Any) -> Any:
+        from gaitlab.analyze.config import config_from_options
+
+        options = {name: kwargs.pop(name) for name in names}
+        for name in ("calibration", "topic"):  # typer gives None for a repeatable option not given
+            options[name] = options[name] or ()
+        return command(**kwargs, config=config_from_options(**options))
+
+    signature = inspect.Signature(params, return_annotation=inspect.Signature.empty)
+    with_config.__signature__ = signature  # type: ignore[attr-defined]
+    with_config.__annotations__ = {p.name: p.annotation for p in params}
+    return with_config  # type: ignore[return-value]
