@@ -43,6 +43,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -322,6 +323,83 @@ def recorded_motion(
             f"path {scenario.path!r} is not available with a recorded motion ({path.name}): "
             "recorded walks are replayed on a straight path"
         )
+    time_s, kp, labelled = _read_motion_file(
+        path,
+        c3d_mapping=c3d_mapping,
+        bvh_mapping=bvh_mapping,
+        bvh_scale_m=bvh_scale_m,
+        bvh_up_axis=bvh_up_axis,
+    )
+    kp = _face_progression(kp, time_s, source=str(path))
+    events, source_events = _recording_events(labelled, time_s, kp, source=str(path))
+    segment = _choose_segment(events, time_s, duration_s=scenario.duration_s, source=str(path))
+    rel, speed_m_s = _walker_relative(
+        kp, time_s, segment, walker_distance_m=scenario.walker_distance_m
+    )
+    out_t, src_t, dense = _resample(
+        rel, time_s, segment, duration_s=scenario.duration_s, rate_hz=rate_hz
+    )
+    out_events = _segment_events(events, segment, duration_s=scenario.duration_s)
+    body = _subject(dense, scenario)
+    dense = _synthesize_upper_body(dense, body)
+    n = len(out_t)
+    pose = np.stack([speed_m_s * out_t, np.zeros(n), np.zeros(n)], axis=-1)
+    twist = np.stack([np.full(n, speed_m_s), np.zeros(n), np.zeros(n)], axis=-1)
+
+    def sample(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return interpolate_uniform(out_t, dense, t), interpolate_uniform(out_t, pose, t)
+
+    cycles = cycles_table(out_events, time_s=out_t, keypoints_walker_m=dense, sample=sample)
+    logger.info(
+        "%s: %.2f m/s, %s loop of %.2f s, events %s, height %.2f m",
+        path.name,
+        speed_m_s,
+        "a" if segment.loop else "no",
+        segment.length_s,
+        source_events,
+        body.height_m,
+    )
+    return Motion(
+        rate_hz=(n - 1) / scenario.duration_s,
+        time_s=out_t,
+        keypoints_walker_m=dense,
+        events=out_events,
+        cycles=cycles,
+        walker_pose_world=pose,
+        walker_twist=twist,
+        anthropometry=body,
+        source=str(path),
+        source_time_s=src_t,
+    )
+
+
+@dataclass(frozen=True)
+class _Segment:
+    """The part of the recording that is replayed: looped over whole cycles, or clipped."""
+
+    start_s: float
+    end_s: float
+    loop: bool
+
+    @property
+    def length_s(self) -> float:
+        return self.end_s - self.start_s
+
+
+def _read_motion_file(
+    path: Path,
+    /,
+    *,
+    c3d_mapping: Mapping[str, Sequence[Sequence[str]]] | None,
+    bvh_mapping: Mapping[str, str | Sequence[str]] | None,
+    bvh_scale_m: float | None,
+    bvh_up_axis: str,
+) -> tuple[np.ndarray, np.ndarray, pd.DataFrame | None]:
+    """Read and map a C3D or BVH file (module notes, 1).
+
+    Returns the frame times (n,), the gap-filled keypoints (n, 17, 3) in the lab frame (m) and
+    the file's labelled events (C3D) or ``None`` (BVH).
+    """
     suffix = path.suffix.lower()
     events: pd.DataFrame | None = None
     if suffix == ".c3d":
@@ -338,71 +416,105 @@ def recorded_motion(
         raise InputError(f"motion file {path} must be a .c3d or .bvh file")
     if len(time_s) < 10:
         raise MotionFileError(f"{path}: {len(time_s)} frames are too few for a gait cycle")
-    kp = _fill_gaps(np.asarray(kp, dtype=np.float64), time_s, str(path))
-    dt = float(np.median(np.diff(time_s)))
+    return time_s, _fill_gaps(np.asarray(kp, dtype=np.float64), time_s, str(path)), events
 
-    # heading of the walk from the whole recording, then progression along +x
+
+def _face_progression(kp: np.ndarray, time_s: np.ndarray, /, *, source: str) -> np.ndarray:
+    """Keypoints rotated about the vertical so that the walk heads along +x.
+
+    The heading is that of the least-squares line through the whole recording's pelvis.
+    """
     _, velocity = _progression(kp[:, K["pelvis"], :2], time_s)
     speed = float(np.linalg.norm(velocity))
     if speed < 0.1:
         raise MotionFileError(
-            f"{path}: the pelvis progresses at {speed:.2f} m/s; an overground walk is needed "
+            f"{source}: the pelvis progresses at {speed:.2f} m/s; an overground walk is needed "
             "(≥ 0.1 m/s), not a treadmill or standing trial"
         )
-    heading = math.atan2(velocity[1], velocity[0])
+    return kp @ _yaw_rotation(math.atan2(velocity[1], velocity[0])).T
+
+
+def _yaw_rotation(heading: float) -> np.ndarray:
+    """The 3×3 rotation that takes the horizontal direction ``heading`` (rad) onto +x."""
     c, s = math.cos(heading), math.sin(heading)
-    rot = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-    kp = kp @ rot.T
-    if not _has_events(events):
-        events = detect_events(time_s, kp)
-        source_events = "detected (Zeni 2008)"
+    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _recording_events(
+    labelled: pd.DataFrame | None, time_s: np.ndarray, kp: np.ndarray, /, *, source: str
+) -> tuple[pd.DataFrame, str]:
+    """The file's labelled events when complete, else detected; and which (module notes, 2)."""
+    if _has_events(labelled):
+        assert labelled is not None
+        events, how = labelled, "labelled in the file"
     else:
-        source_events = "labelled in the file"
-    assert events is not None
+        events, how = detect_events(time_s, kp), "detected (Zeni 2008)"
     if not _has_events(events):
-        raise MotionFileError(f"{path}: no gait cycle found (heel strikes on both sides needed)")
+        raise MotionFileError(f"{source}: no gait cycle found (heel strikes on both sides needed)")
+    return events, how
 
-    duration = scenario.duration_s
-    span = float(time_s[-1] - time_s[0])
-    loop = duration > span
-    if not loop:
-        seg0, seg1 = float(time_s[0]), float(time_s[0]) + duration
+
+def _choose_segment(
+    events: pd.DataFrame, time_s: np.ndarray, /, *, duration_s: float, source: str
+) -> _Segment:
+    """The part of the recording to replay (module notes, 4).
+
+    The scenario's duration from the start; when the recording is shorter, the first to the
+    last heel strike of the side with the most cycles, looped.
+    """
+    if duration_s <= float(time_s[-1] - time_s[0]):
+        return _Segment(float(time_s[0]), float(time_s[0]) + duration_s, loop=False)
+    best = None
+    for side in SIDES:
+        hs = np.sort(events.loc[(events.side == side) & (events.kind == "heel_strike")].time_s)
+        hs = hs[(hs >= time_s[0]) & (hs <= time_s[-1])]
+        if len(hs) >= 2 and (best is None or (len(hs), hs[-1] - hs[0]) > best[0]):
+            best = ((len(hs), hs[-1] - hs[0]), float(hs[0]), float(hs[-1]))
+    if best is None:
+        raise MotionFileError(f"{source}: no complete gait cycle to loop over")
+    return _Segment(best[1], best[2], loop=True)
+
+
+def _pelvis_line(
+    kp: np.ndarray, time_s: np.ndarray, segment: _Segment, /
+) -> tuple[np.ndarray, np.ndarray]:
+    """Horizontal progression of the pelvis: position at time 0 and velocity, each (3,), m.
+
+    Through the pelvis at the loop's ends, so a loop closes; the least-squares line over the
+    whole recording when it is clipped.
+    """
+    if segment.loop:
+        at = np.array([segment.start_s, segment.end_s])
+        ends = interpolate_uniform(time_s, kp, at)[:, K["pelvis"]]
+        v = (ends[1] - ends[0]) / segment.length_s
+        o = ends[0] - v * segment.start_s
     else:
-        best = None
-        for side in SIDES:
-            hs = np.sort(events.loc[(events.side == side) & (events.kind == "heel_strike")].time_s)
-            hs = hs[(hs >= time_s[0]) & (hs <= time_s[-1])]
-            if len(hs) >= 2 and (best is None or (len(hs), hs[-1] - hs[0]) > best[0]):
-                best = ((len(hs), hs[-1] - hs[0]), float(hs[0]), float(hs[-1]))
-        if best is None:
-            raise MotionFileError(f"{path}: no complete gait cycle to loop over")
-        seg0, seg1 = best[1], best[2]
+        o2, v2 = _progression(kp[:, K["pelvis"], :2], time_s)
+        o, v = np.array([o2[0], o2[1], 0.0]), np.array([v2[0], v2[1], 0.0])
+    o[2] = v[2] = 0.0
+    return o, v
 
-    def fit(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Progression of the pelvis: position at time 0 and velocity (3,)."""
-        if loop:
-            ends = interpolate_uniform(time_s, points, np.array([seg0, seg1]))[:, K["pelvis"]]
-            v = (ends[1] - ends[0]) / (seg1 - seg0)
-            o = ends[0] - v * seg0
-        else:
-            o2, v2 = _progression(points[:, K["pelvis"], :2], time_s)
-            o, v = np.array([o2[0], o2[1], 0.0]), np.array([v2[0], v2[1], 0.0])
-        o[2] = v[2] = 0.0
-        return o, v
 
+def _walker_relative(
+    kp: np.ndarray, time_s: np.ndarray, segment: _Segment, /, *, walker_distance_m: float
+) -> tuple[np.ndarray, float]:
+    """Keypoints relative to the walker and the walker's speed (module notes, 3).
+
+    Returns the keypoints (n, 17, 3), m, on the recording's time base, and the speed, m/s. The
+    fitted progression is subtracted; the pelvis is on average ``walker_distance_m`` behind
+    the posture camera on the centre line over the segment; heights are raised only if a foot
+    point lies below the floor.
+    """
     # align the fitted progression exactly with +x, so planted feet stay planted in the world
-    base, vel = fit(kp)
-    residual = math.atan2(vel[1], vel[0])
-    c, s = math.cos(residual), math.sin(residual)
-    kp = kp @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]).T
-    base, vel = fit(kp)
+    _, vel = _pelvis_line(kp, time_s, segment)
+    kp = kp @ _yaw_rotation(math.atan2(vel[1], vel[0])).T
+    base, vel = _pelvis_line(kp, time_s, segment)
     vel[1] = 0.0
-    # walker-relative keypoints on the recording's own time base
     rel = kp - (base[None, None, :] + time_s[:, None, None] * vel[None, None, :])
-    in_seg = (time_s >= seg0 - 1e-9) & (time_s <= seg1 + 1e-9)
+    in_seg = (time_s >= segment.start_s - 1e-9) & (time_s <= segment.end_s + 1e-9)
     shift = np.array(
         [
-            -scenario.walker_distance_m - float(np.mean(rel[in_seg, K["pelvis"], 0])),
+            -walker_distance_m - float(np.mean(rel[in_seg, K["pelvis"], 0])),
             -float(np.mean(rel[in_seg, K["pelvis"], 1])),
             0.0,
         ]
@@ -411,39 +523,65 @@ def recorded_motion(
     feet = rel[:, [K["l_heel"], K["r_heel"], K["l_toe"], K["r_toe"]], 2]
     if np.nanmin(feet) < 0.0:
         rel[..., 2] -= float(np.nanmin(feet))
+    return rel, float(np.hypot(vel[0], vel[1]))
 
-    # dense output: file time of each output sample
-    n = math.ceil(duration * rate_hz - 1e-9) + 1
-    out_t = np.linspace(0.0, duration, n)
-    seg_len = seg1 - seg0
-    if loop:
+
+def _resample(
+    rel: np.ndarray,
+    time_s: np.ndarray,
+    segment: _Segment,
+    /,
+    *,
+    duration_s: float,
+    rate_hz: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The dense output: its times (m,), the recording time of each (m,), the keypoints there.
+
+    Keypoints shape (m, 17, 3); a loop's end-to-start mismatch is spread linearly over the loop
+    (module notes, 4).
+    """
+    n = math.ceil(duration_s * rate_hz - 1e-9) + 1
+    out_t = np.linspace(0.0, duration_s, n)
+    seg0, seg_len = segment.start_s, segment.length_s
+    if segment.loop:
         src_t = seg0 + np.mod(out_t, seg_len)
-        lap = np.floor(out_t / seg_len)
         at0 = interpolate_uniform(time_s, rel, np.array([seg0]))[0]
-        at1 = interpolate_uniform(time_s, rel, np.array([seg1]))[0]
+        at1 = interpolate_uniform(time_s, rel, np.array([segment.end_s]))[0]
         mismatch = at0 - at1
     else:
         src_t = seg0 + out_t
-        lap = np.zeros(n)
         mismatch = np.zeros((N_KEYPOINTS, 3))
+    dt = float(np.median(np.diff(time_s)))
     dense = interpolate_uniform(time_s, rel, src_t)
     dense = dense + ((src_t - seg0) / max(seg_len, dt))[:, None, None] * mismatch[None]
+    return out_t, src_t, dense
 
-    # events of every lap, on the output time base
-    ev_rows: list[tuple[float, str, str]] = []
+
+def _segment_events(
+    events: pd.DataFrame, segment: _Segment, /, *, duration_s: float
+) -> pd.DataFrame:
+    """The segment's events on the output time base, repeated for every lap of a loop."""
+    seg0, seg1, seg_len = segment.start_s, segment.end_s, segment.length_s
+    laps = int(np.floor(duration_s / seg_len)) + 2 if segment.loop else 0
+    rows: list[tuple[float, str, str]] = []
     for t_ev, side, kind in events[["time_s", "side", "kind"]].itertuples(index=False):
-        if loop:
+        if segment.loop:
             if not seg0 - 1e-9 <= t_ev < seg1 - 1e-9:
                 continue
-            for k in range(int(lap.max()) + 2):
+            for k in range(laps):
                 t_out = t_ev - seg0 + k * seg_len
-                if 0.0 <= t_out <= duration:
-                    ev_rows.append((float(t_out), str(side), str(kind)))
+                if 0.0 <= t_out <= duration_s:
+                    rows.append((float(t_out), str(side), str(kind)))
         elif seg0 <= t_ev <= seg1:
-            ev_rows.append((float(t_ev - seg0), str(side), str(kind)))
-    out_events = events_table(ev_rows)
+            rows.append((float(t_ev - seg0), str(side), str(kind)))
+    return events_table(rows)
 
-    # the subject: height from the recorded leg, mass and width from the scenario
+
+def _subject(dense: np.ndarray, scenario: Scenario, /) -> Anthropometry:
+    """The subject's dimensions: height from the recorded left leg, the rest from the scenario.
+
+    The mass is drawn from the seed when the scenario gives none.
+    """
     thigh = np.linalg.norm(dense[:, K["l_knee"]] - dense[:, K["l_hip"]], axis=1)
     shank = np.linalg.norm(dense[:, K["l_heel"]] - dense[:, K["l_knee"]], axis=1)
     height = float(np.clip((np.median(thigh) + np.median(shank)) / 0.51, 1.0, 2.3))
@@ -451,35 +589,4 @@ def recorded_motion(
     if mass is None:
         rng = np.random.default_rng([scenario.seed, _RNG_STREAM_MASS])
         mass = float(rng.uniform(*BMI_RANGE)) * height**2
-    body = anthropometry(height, float(np.clip(mass, 20.0, 250.0)), scenario.body_width)
-    dense = _synthesize_upper_body(dense, body)
-
-    speed_w = float(np.hypot(vel[0], vel[1]))
-    pose = np.stack([speed_w * out_t, np.zeros(n), np.zeros(n)], axis=-1)
-    twist = np.stack([np.full(n, speed_w), np.zeros(n), np.zeros(n)], axis=-1)
-
-    def sample(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return interpolate_uniform(out_t, dense, t), interpolate_uniform(out_t, pose, t)
-
-    cycles = cycles_table(out_events, time_s=out_t, keypoints_walker_m=dense, sample=sample)
-    logger.info(
-        "%s: %.2f m/s, %s loop of %.2f s, events %s, height %.2f m",
-        path.name,
-        speed_w,
-        "a" if loop else "no",
-        seg_len,
-        source_events,
-        height,
-    )
-    return Motion(
-        rate_hz=(n - 1) / duration,
-        time_s=out_t,
-        keypoints_walker_m=dense,
-        events=out_events,
-        cycles=cycles,
-        walker_pose_world=pose,
-        walker_twist=twist,
-        anthropometry=body,
-        source=str(path),
-        source_time_s=src_t,
-    )
+    return anthropometry(height, float(np.clip(mass, 20.0, 250.0)), scenario.body_width)
