@@ -219,6 +219,13 @@ def _decimate(t: np.ndarray, y: np.ndarray, max_points: int) -> tuple[np.ndarray
     return tb, yb
 
 
+TRUNK_PLANES: tuple[tuple[str, str, str], ...] = (
+    ("trunk_inclination_sagittal_deg", "sagittal (+ forward)", "#009E73"),
+    ("trunk_inclination_frontal_deg", "frontal", "#CC79A7"),
+)
+"""(cycles.csv column, legend label, Okabe–Ito colour) of the trunk plot's two planes."""
+
+
 def trunk_figure(
     *,
     cycles: pd.DataFrame,
@@ -238,40 +245,75 @@ def trunk_figure(
     str or None
         SVG markup, or None when there is nothing to draw.
     """
-    cols = [("trunk_inclination_sagittal_deg", "sagittal (+ forward)", "#009E73"),
-            ("trunk_inclination_frontal_deg", "frontal", "#CC79A7")]
-    have = [c for c in cols if c[0] in cycles and cycles[c[0]].notna().any()]
+    with plt.rc_context(_RC):  # type: ignore[arg-type]
+        fig = trunk_plot(cycles=cycles, signal=signal)
+        return None if fig is None else _svg(fig)
+
+
+def trunk_plot(
+    *,
+    cycles: pd.DataFrame,
+    signal: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> Figure | None:
+    """The matplotlib figure of :func:`trunk_figure` (call it inside the report's rc context).
+
+    The legend names colours (one per plane) and marks (per frame, cycle mean, invalid cycle)
+    separately rather than every combination, and takes as many rows as it needs to stay
+    inside the figure.
+    """
+    from matplotlib.lines import Line2D
+
+    have = [c for c in TRUNK_PLANES if c[0] in cycles and cycles[c[0]].notna().any()]
     if not have and signal is None:
         return None
-    with plt.rc_context(_RC):  # type: ignore[arg-type]
-        fig, ax = plt.subplots(figsize=(7.2, 2.1), layout="constrained")
-        if signal is not None:
-            t, sag, fro = signal
-            for y, (_, label, colour) in zip((sag, fro), cols, strict=True):
-                tb, yb = _decimate(t, y, 1500)
-                ax.plot(tb, yb, color=colour, lw=0.7, alpha=0.55, label=f"{label}, per frame")
-        mid = 0.5 * (cycles["start_s"] + cycles["end_s"]) if not cycles.empty else None
-        for k, (col, label, colour) in enumerate(have):
-            assert mid is not None
-            valid = cycles["valid"].to_numpy(bool)
-            y = cycles[col].to_numpy(dtype=np.float64)
-            order = np.argsort(mid.to_numpy())
-            ok = order[valid[order]]
-            # Markers only for short sessions: thousands of SVG markers make the PDF slow.
-            style = "o-" if ok.size <= MAX_MARKERS else "-"
-            if ok.size:
-                ax.plot(mid.to_numpy()[ok], y[ok], style, ms=2.2, lw=0.6, color=colour,
-                        label=f"{label}, cycle mean")
-            if (~valid).any() and (~valid).sum() <= MAX_MARKERS:
-                ax.plot(mid[~valid], y[~valid], "o", ms=2.2, mfc="none", color=colour, mew=0.6,
-                        label=f"{label}, invalid cycle (hollow)" if k == 0 or not ok.size
-                        else None)
-        ax.set_xlabel("time in session (s)")
-        ax.set_ylabel("inclination (°)")
-        ax.axhline(0.0, color="#444444", lw=0.4)
-        ax.grid(True, color="#e6e6e6", lw=0.5)
-        fig.legend(loc="outside upper center", frameon=False, ncols=4)
-        return _svg(fig)
+    fig, ax = plt.subplots(figsize=(7.2, 2.1), layout="constrained")
+    planes = list(TRUNK_PLANES) if signal is not None else have
+    handles = [Line2D([], [], color=colour, lw=1.4, label=label) for _, label, colour in planes]
+    if signal is not None:
+        t, sag, fro = signal
+        for y, (_, _, colour) in zip((sag, fro), TRUNK_PLANES, strict=True):
+            tb, yb = _decimate(t, y, 1500)
+            ax.plot(tb, yb, color=colour, lw=0.7, alpha=0.55)
+        handles.append(Line2D([], [], color="#555555", lw=0.7, alpha=0.55, label="per frame"))
+    mid = (0.5 * (cycles["start_s"] + cycles["end_s"])).to_numpy() if not cycles.empty else None
+    valid = cycles["valid"].to_numpy(bool)
+    any_mean = any_invalid = False
+    for col, _, colour in have:
+        assert mid is not None
+        y = cycles[col].to_numpy(dtype=np.float64)
+        order = np.argsort(mid)
+        ok = order[valid[order]]
+        # Markers only for short sessions: thousands of SVG markers make the PDF slow.
+        style = "o-" if ok.size <= MAX_MARKERS else "-"
+        if ok.size:
+            ax.plot(mid[ok], y[ok], style, ms=2.2, lw=0.6, color=colour)
+            any_mean = True
+        if (~valid).any() and (~valid).sum() <= MAX_MARKERS:
+            ax.plot(mid[~valid], y[~valid], "o", ms=2.2, mfc="none", color=colour, mew=0.6)
+            any_invalid = True
+    if any_mean:
+        handles.append(Line2D([], [], color="#555555", marker="o", ms=2.2, lw=0.6,
+                              label="cycle mean"))
+    if any_invalid:
+        handles.append(Line2D([], [], color="#555555", marker="o", ms=2.2, mfc="none",
+                              mew=0.6, ls="none", label="invalid cycle"))
+    ax.set_xlabel("time in session (s)")
+    ax.set_ylabel("inclination (°)")
+    ax.axhline(0.0, color="#444444", lw=0.4)
+    ax.grid(True, color="#e6e6e6", lw=0.5)
+    _fitted_legend(fig, handles)
+    return fig
+
+
+def _fitted_legend(fig: Figure, handles: Sequence[Any]) -> None:
+    """A legend above the axes in as few rows as keep it inside the figure's width."""
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    for ncols in range(len(handles), 0, -1):
+        legend = fig.legend(handles=handles, loc="outside upper center", frameon=False,
+                            ncols=ncols)
+        if legend.get_window_extent(renderer).width <= fig.bbox.width * 0.98 or ncols == 1:
+            return
+        legend.remove()
 
 
 def _ticks(x: np.ndarray, y0: float, y1: float) -> tuple[np.ndarray, np.ndarray]:
