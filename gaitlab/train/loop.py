@@ -5,6 +5,9 @@ cosine schedule, gradient values clipped to ±0.2, weight decay 1e-5, batch 16 (
 The budget is a number of optimiser steps (sample-steps = steps × batch), not epochs: on these
 CPUs a full run takes many hours.
 
+One loop (:func:`_train_stage`) trains both stages; each brings its model, its batches and
+its loss (:class:`_Stage`).
+
 - **Resumable**: the latest checkpoint (``<run>/pose2d.pt``, ``<run>/lift3d.pt``) is rewritten
   atomically every few minutes and at the end; running again with the same run folder continues
   from it, and a finished stage is skipped.
@@ -22,9 +25,10 @@ import json
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import torch
@@ -41,6 +45,8 @@ from gaitlab.train.losses import log_cosh_loss, pose2d_loss
 from gaitlab.train.models import Lifter3D, Lifter3DConfig, Pose2D, Pose2DConfig
 
 log = logging.getLogger(__name__)
+
+ModelT = TypeVar("ModelT", bound=torch.nn.Module)
 
 
 @dataclass(frozen=True)
@@ -140,6 +146,162 @@ def _batch_indices(n: int, batch: int, step: int, seed: int) -> np.ndarray:
     return np.asarray(out, dtype=np.intp)
 
 
+@dataclass(frozen=True)
+class _Stage:
+    """What one stage brings to the shared training loop (:func:`_train_stage`).
+
+    Attributes
+    ----------
+    name : str
+        For messages: ``2D-Stage``, ``3D-Stage``.
+    key : str
+        ``pose2d`` / ``lift3d``: the checkpoint ``<run>/<key>.pt``, the ``stage`` of its
+        ``progress.jsonl`` lines and the checkpoint's ``<key>_config``.
+    config : StageConfig
+        Steps, batch size, learning-rate schedule, clipping, seed, checkpoint interval.
+    model_config : dict
+        The network's parameters, stored in the checkpoint and checked on resume.
+    n_samples : int
+        Training samples the batches are drawn from.
+    make_batch : callable
+        ``(indices (batch,), step) → batch``: the samples of a step, on the device.
+    batch_loss : callable
+        ``(model, batch) → (loss, parts)``: the scalar loss to minimise and a dict of floats
+        logged with it (running means in the log line, the step's values in the progress file).
+    describe : callable
+        ``(loss, running means of parts) → str``: the stage's part of a log line.
+    log_every : int
+        Steps between progress lines.
+    checkpoint_extra : dict
+        More entries of the checkpoint (run parameters, training data).
+    """
+
+    name: str
+    key: str
+    config: StageConfig
+    model_config: dict[str, Any]
+    n_samples: int
+    make_batch: Callable[[np.ndarray, int], Any]
+    batch_loss: Callable[[torch.nn.Module, Any], tuple[torch.Tensor, dict[str, float]]]
+    describe: Callable[[float, dict[str, float]], str]
+    log_every: int
+    checkpoint_extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _train_stage(
+    stage: _Stage,
+    build: Callable[[], ModelT],
+    run_dir: Path,
+    /,
+    *,
+    max_seconds: float | None = None,
+    stop_at_step: int | None = None,
+) -> ModelT:
+    """Train (or resume, or load a finished) stage; returns its model in eval mode.
+
+    The model is built by ``build`` after seeding torch with the stage's seed; the checkpoint
+    ``<run>/<key>.pt`` (model, optimiser, step, wall and CPU time) is resumed from when it
+    exists, rewritten every ``checkpoint_every_s`` and at the end. Each step takes its samples
+    from :func:`_batch_indices`, seeds torch by ``(seed, step)`` (dropout), sets the cosine
+    learning rate, clips the gradient values and takes an Adam step.
+    """
+    sc = stage.config
+    ckpt_path = run_dir / f"{stage.key}.pt"
+    config_key = f"{stage.key}_config"
+    torch.manual_seed(sc.seed)
+    model = build()
+    opt = torch.optim.Adam(model.parameters(), lr=sc.lr, weight_decay=sc.weight_decay)
+    step, elapsed, cpu_base = 0, 0.0, 0.0
+    cpu_start = time.process_time()
+    state = _load(ckpt_path)
+    if state is not None:
+        if config_key in state and state[config_key] != stage.model_config:
+            raise InputError(
+                f"checkpoint {ckpt_path} was trained with model {state[config_key]}, "
+                f"not {stage.model_config} (use another run folder)"
+            )
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        step, elapsed = int(state["step"]), float(state["elapsed_s"])
+        cpu_base = float(state.get("cpu_s", 0.0))
+        log.info("resuming the %s from %s at step %d of %d", stage.name, ckpt_path, step, sc.steps)
+
+    def save() -> None:
+        _save(
+            ckpt_path,
+            {
+                "model": model.state_dict(),
+                "optimizer": opt.state_dict(),
+                "step": step,
+                "elapsed_s": elapsed,
+                "cpu_s": cpu_base + time.process_time() - cpu_start,
+                config_key: stage.model_config,
+                "samples_seen": step * sc.batch_size,
+                **stage.checkpoint_extra,
+            },
+        )
+
+    model.train()
+    t_start, t_ckpt = time.monotonic(), time.monotonic()
+    base_elapsed, base_step = elapsed, step
+    running: dict[str, list[float]] = {}
+    while step < sc.steps:
+        batch = stage.make_batch(
+            _batch_indices(stage.n_samples, sc.batch_size, step, sc.seed), step
+        )
+        torch.manual_seed(sc.seed * 1_000_003 + step)
+        for g in opt.param_groups:
+            g["lr"] = sc.lr_at(step)
+        loss, parts = stage.batch_loss(model, batch)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_value_(model.parameters(), sc.clip_value)
+        opt.step()
+        step += 1
+        for name, value in parts.items():
+            running.setdefault(name, []).append(value)
+        now = time.monotonic()
+        elapsed = base_elapsed + (now - t_start)
+        if step % stage.log_every == 0 or step == sc.steps:
+            rate = (step - base_step) * sc.batch_size / max(now - t_start, 1e-9)
+            eta = (sc.steps - step) * sc.batch_size / max(rate, 1e-9)
+            means = {name: float(np.mean(values)) for name, values in running.items()}
+            running.clear()
+            loss_value = float(loss.detach())
+            log.info(
+                "%s step %d/%d %s, %.1f samples/s, ETA %s",
+                stage.name,
+                step,
+                sc.steps,
+                stage.describe(loss_value, means),
+                rate,
+                _hms(eta),
+            )
+            _progress(
+                run_dir,
+                stage.key,
+                {
+                    "step": step,
+                    "loss": loss_value,
+                    "lr": sc.lr_at(step),
+                    "samples_per_s": rate,
+                    "eta_s": eta,
+                    "elapsed_s": elapsed,
+                    **parts,
+                },
+            )
+        if now - t_ckpt >= sc.checkpoint_every_s:
+            save()
+            t_ckpt = now
+        if stop_at_step is not None and step >= stop_at_step:
+            break
+        if max_seconds is not None and now - t_start >= max_seconds:
+            log.info("%s: time budget reached at step %d; checkpoint saved", stage.name, step)
+            break
+    save()
+    return model.eval()
+
+
 def make_2d_batch(
     data: PoseDataset,
     indices: np.ndarray,
@@ -208,106 +370,38 @@ def train_pose2d(
     run_dir.mkdir(parents=True, exist_ok=True)
     device = device or pick_device()
     sc = config.stage2d
-    ckpt_path = run_dir / "pose2d.pt"
-    torch.manual_seed(sc.seed)
-    model = build_pose2d(config.pose2d, device)
-    opt = torch.optim.Adam(model.parameters(), lr=sc.lr, weight_decay=sc.weight_decay)
-    step, elapsed, cpu_base = 0, 0.0, 0.0
-    cpu_start = time.process_time()
-    state = _load(ckpt_path)
-    if state is not None:
-        if state["pose2d_config"] != config.pose2d.to_dict():
-            raise InputError(
-                f"checkpoint {ckpt_path} was trained with model {state['pose2d_config']}, "
-                f"not {config.pose2d.to_dict()} (use another run folder)"
-            )
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["optimizer"])
-        step, elapsed = int(state["step"]), float(state["elapsed_s"])
-        cpu_base = float(state.get("cpu_s", 0.0))
-        log.info("resuming the 2D-Stage from %s at step %d of %d", ckpt_path, step, sc.steps)
 
-    def save() -> None:
-        _save(
-            ckpt_path,
-            {
-                "model": model.state_dict(),
-                "optimizer": opt.state_dict(),
-                "step": step,
-                "elapsed_s": elapsed,
-                "cpu_s": cpu_base + time.process_time() - cpu_start,
-                "pose2d_config": config.pose2d.to_dict(),
-                "run_config": config.to_dict(),
-                "samples_seen": step * sc.batch_size,
-                "training_data": data.describe(),
-            },
+    def make_batch(indices: np.ndarray, step: int) -> dict[str, torch.Tensor]:
+        batch = make_2d_batch(data, indices, step=step, seed=sc.seed, augment=config.augment)
+        return {name: value.to(device) for name, value in batch.items()}
+
+    def batch_loss(
+        model: torch.nn.Module, batch: dict[str, torch.Tensor]
+    ) -> tuple[torch.Tensor, dict[str, float]]:
+        out = model(batch["x"].contiguous(memory_format=torch.channels_last))
+        return pose2d_loss(
+            out, batch["uv"], batch["visible"], batch["keypoint_maps"], batch["connection_maps"]
         )
 
-    model.train()
-    t_start, t_ckpt = time.monotonic(), time.monotonic()
-    base_elapsed, base_step = elapsed, step
-    running: list[float] = []
-    while step < sc.steps:
-        idx = _batch_indices(len(data), sc.batch_size, step, sc.seed)
-        batch = make_2d_batch(data, idx, step=step, seed=sc.seed, augment=config.augment)
-        torch.manual_seed(sc.seed * 1_000_003 + step)
-        for g in opt.param_groups:
-            g["lr"] = sc.lr_at(step)
-        x = batch["x"].to(device).contiguous(memory_format=torch.channels_last)
-        out = model(x)
-        loss, parts = pose2d_loss(
-            out,
-            batch["uv"].to(device),
-            batch["visible"].to(device),
-            batch["keypoint_maps"].to(device),
-            batch["connection_maps"].to(device),
-        )
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_value_(model.parameters(), sc.clip_value)
-        opt.step()
-        step += 1
-        running.append(parts["l1_px"])
-        now = time.monotonic()
-        elapsed = base_elapsed + (now - t_start)
-        if step % sc.log_every == 0 or step == sc.steps:
-            rate = (step - base_step) * sc.batch_size / max(now - t_start, 1e-9)
-            eta = (sc.steps - step) * sc.batch_size / max(rate, 1e-9)
-            l1 = float(np.mean(running))
-            running.clear()
-            log.info(
-                "2D-Stage step %d/%d loss %.3f L1 %.2f px, %.1f samples/s, ETA %s",
-                step,
-                sc.steps,
-                float(loss.detach()),
-                l1,
-                rate,
-                _hms(eta),
-            )
-            _progress(
-                run_dir,
-                "pose2d",
-                {
-                    "step": step,
-                    "loss": float(loss.detach()),
-                    "l1_px": l1,
-                    "lr": sc.lr_at(step),
-                    "samples_per_s": rate,
-                    "eta_s": eta,
-                    "elapsed_s": elapsed,
-                    **parts,
-                },
-            )
-        if now - t_ckpt >= sc.checkpoint_every_s:
-            save()
-            t_ckpt = now
-        if stop_at_step is not None and step >= stop_at_step:
-            break
-        if max_seconds is not None and now - t_start >= max_seconds:
-            log.info("2D-Stage: time budget reached at step %d; checkpoint saved", step)
-            break
-    save()
-    return model.eval()
+    stage = _Stage(
+        name="2D-Stage",
+        key="pose2d",
+        config=sc,
+        model_config=config.pose2d.to_dict(),
+        n_samples=len(data),
+        make_batch=make_batch,
+        batch_loss=batch_loss,
+        describe=lambda loss, means: f"loss {loss:.3f} L1 {means['l1_px']:.2f} px",
+        log_every=sc.log_every,
+        checkpoint_extra={"run_config": config.to_dict(), "training_data": data.describe()},
+    )
+    return _train_stage(
+        stage,
+        lambda: build_pose2d(config.pose2d, device),
+        run_dir,
+        max_seconds=max_seconds,
+        stop_at_step=stop_at_step,
+    )
 
 
 def load_pose2d(checkpoint: Path | str, /, *, device: torch.device | None = None) -> Pose2D:
@@ -394,77 +488,35 @@ def train_lifter(
     run_dir.mkdir(parents=True, exist_ok=True)
     device = device or pick_device()
     sc = config.stage3d
-    ckpt_path = run_dir / "lift3d.pt"
-    torch.manual_seed(sc.seed)
-    model = Lifter3D(config.lift3d).to(device)
     f = torch.from_numpy(np.asarray(features, dtype=np.float32))
     y = torch.from_numpy(np.asarray(targets_m, dtype=np.float32))
-    model.set_output_mean(torch.nanmean(y, dim=0).to(device))
-    opt = torch.optim.Adam(model.parameters(), lr=sc.lr, weight_decay=sc.weight_decay)
-    step, elapsed = 0, 0.0
-    state = _load(ckpt_path)
-    if state is not None:
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["optimizer"])
-        step, elapsed = int(state["step"]), float(state["elapsed_s"])
 
-    def save() -> None:
-        _save(
-            ckpt_path,
-            {
-                "model": model.state_dict(),
-                "optimizer": opt.state_dict(),
-                "step": step,
-                "elapsed_s": elapsed,
-                "lift3d_config": config.lift3d.to_dict(),
-                "samples_seen": step * sc.batch_size,
-            },
-        )
+    def build() -> Lifter3D:
+        model = Lifter3D(config.lift3d).to(device)
+        model.set_output_mean(torch.nanmean(y, dim=0).to(device))
+        return model
 
-    model.train()
-    t0, t_ckpt = time.monotonic(), time.monotonic()
-    base_elapsed, base_step = elapsed, step
-    while step < sc.steps:
-        idx = _batch_indices(len(f), sc.batch_size, step, sc.seed)
-        torch.manual_seed(sc.seed * 1_000_003 + step)
-        for g in opt.param_groups:
-            g["lr"] = sc.lr_at(step)
-        pred = model(f[idx].to(device))
-        loss = log_cosh_loss(pred, y[idx].to(device))
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_value_(model.parameters(), sc.clip_value)
-        opt.step()
-        step += 1
-        now = time.monotonic()
-        elapsed = base_elapsed + now - t0
-        if step % (sc.log_every * 20) == 0 or step == sc.steps:
-            rate = (step - base_step) * sc.batch_size / max(now - t0, 1e-9)
-            eta = (sc.steps - step) * sc.batch_size / max(rate, 1e-9)
-            log.info(
-                "3D-Stage step %d/%d log-cosh %.4f, %.0f samples/s, ETA %s",
-                step,
-                sc.steps,
-                float(loss.detach()),
-                rate,
-                _hms(eta),
-            )
-            _progress(
-                run_dir,
-                "lift3d",
-                {
-                    "step": step,
-                    "loss": float(loss.detach()),
-                    "samples_per_s": rate,
-                    "eta_s": eta,
-                    "elapsed_s": elapsed,
-                },
-            )
-        if now - t_ckpt >= sc.checkpoint_every_s:
-            save()
-            t_ckpt = now
-    save()
-    return model.eval()
+    def make_batch(indices: np.ndarray, step: int) -> tuple[torch.Tensor, torch.Tensor]:
+        return f[indices].to(device), y[indices].to(device)
+
+    def batch_loss(
+        model: torch.nn.Module, batch: tuple[torch.Tensor, torch.Tensor]
+    ) -> tuple[torch.Tensor, dict[str, float]]:
+        features_batch, targets_batch = batch
+        return log_cosh_loss(model(features_batch), targets_batch), {}
+
+    stage = _Stage(
+        name="3D-Stage",
+        key="lift3d",
+        config=sc,
+        model_config=config.lift3d.to_dict(),
+        n_samples=len(f),
+        make_batch=make_batch,
+        batch_loss=batch_loss,
+        describe=lambda loss, means: f"log-cosh {loss:.4f}",
+        log_every=sc.log_every * 20,
+    )
+    return _train_stage(stage, build, run_dir)
 
 
 def load_lifter(checkpoint: Path | str, /) -> Lifter3D:
