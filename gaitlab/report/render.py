@@ -13,13 +13,14 @@ import logging
 import math
 import os
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import jinja2
 import numpy as np
+import pandas as pd
 
 from gaitlab import skeleton
 from gaitlab.errors import OutputError, ReportError
@@ -278,7 +279,7 @@ def _side_summary(session: Session) -> list[dict[str, Any]]:
     return rows
 
 
-def _detail_rows(session: Session, scrub: Any) -> tuple[list[dict[str, Any]], list[str]]:
+def _detail_rows(session: Session, scrub: Scrub) -> tuple[list[dict[str, Any]], list[str]]:
     """Per-cycle rows as fixed-width text lines (and the two header lines).
 
     The columns are aligned in monospace text, in blocks of rows, rather than a table cell per
@@ -348,6 +349,9 @@ def _load_templates(templates_dir: Path | str | None) -> jinja2.Environment:
 
 # --- context ------------------------------------------------------------------------------
 
+Scrub = Callable[[str], str]
+"""Removes identifying text from a display string (the identity when not anonymizing)."""
+
 
 def build_context(
     session: Session,
@@ -361,6 +365,12 @@ def build_context(
     trunk_signal: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> dict[str, Any]:
     """Everything the template shows, as display strings and SVG markup.
+
+    The steps, each a function of this module: :func:`_anonymizer` (pseudonym and scrubber),
+    :func:`_header`, :func:`_quality_display`, :func:`_norms_display`, :func:`_key_findings`,
+    :func:`_earlier_labels`, :func:`_curve_items` and :func:`_curve_legend`,
+    :func:`_comparison`, then the figures over the session, the detail tables and
+    :func:`_method`.
 
     Parameters
     ----------
@@ -379,34 +389,97 @@ def build_context(
     trunk_signal : (time_s, sagittal_deg, frontal_deg), optional
         Continuous trunk inclination for the over-time plot.
     """
+    earlier = order_earlier(earlier)
+    pseudonym, scrub = _anonymizer(
+        session, earlier, anonymize=anonymize, pseudonym_key=pseudonym_key
+    )
+    header = _header(session, pseudonym=pseudonym, anonymize=anonymize, scrub=scrub)
+    quality = _quality_display(session, scrub)
+    has_valid = not session.valid_cycles.empty
+    norms_note, norms_info = _norms_display(norms, norms_requested, anonymize=anonymize)
+    overlays = _earlier_labels(session, earlier, anonymize=anonymize)
+    toe_off = _toe_off(session)
+    curve_items, missing_band = _curve_items(session, norms, overlays, toe_off=toe_off)
+    detail_rows, detail_cols = _detail_rows(session, scrub)
+    title_id = pseudonym if anonymize else (session.patient_id or "")
+    return {
+        "title": "Gait analysis report" + (f" — {title_id}" if title_id else ""),
+        # an anonymized report carries no date at all: a same-day report would give it away
+        "generated": None if anonymize else _dt.datetime.now(_dt.UTC).strftime(
+            "%Y-%m-%d %H:%M UTC"
+        ),
+        "anonymized": anonymize,
+        "header": header,
+        "quality": quality,
+        "poor": quality["poor"],
+        "has_valid": has_valid,
+        **_key_findings(session.valid_cycles, norms),
+        "speed_source": _speed_source(session, scrub),
+        "norms": norms_info,
+        "norms_note": norms_note,
+        "missing_band": missing_band,
+        "curves": curve_items,
+        "curve_legend": _curve_legend(norms, overlays) if has_valid else None,
+        "toe_off": {s: fmt(v, 1) for s, v in toe_off.items()},
+        "comparison": _comparison(session, overlays),
+        "side_summary": _side_summary(session) if has_valid else [],
+        "detail_head": detail_cols,
+        "detail_legend": ", ".join(
+            f"{c[1]} = {lbl}" for c, lbl in zip(DETAIL_COLUMNS, DETAIL_LABELS, strict=True)
+        ),
+        "detail_rows": detail_rows,
+        "trunk_svg": figures.trunk_figure(cycles=session.cycles, signal=trunk_signal),
+        "timeline_svg": figures.timeline_figure(
+            events=session.events, cycles=session.cycles, duration_s=session.duration_s
+        ),
+        "method": _method(session, scrub),
+        "colours": skeleton.SIDE_COLOURS,
+    }
+
+
+def _anonymizer(
+    session: Session,
+    earlier: Sequence[Session],
+    /,
+    *,
+    anonymize: bool,
+    pseudonym_key: str | None,
+) -> tuple[str | None, Scrub]:
+    """The pseudonym (None when not anonymizing) and the scrubber of identifying text.
+
+    The identifying strings are every session's patient id, paths, names, folders and dates.
+    """
+    if not anonymize:
+        return None, lambda text: text
+    info = session.session_info
+    secrets = anon.identifying_strings(
+        patient_ids=[session.patient_id, *(e.patient_id for e in earlier)],
+        paths=[
+            info.get("path"),
+            info.get("name"),
+            *(e.session_info.get("name") for e in earlier),
+            str(session.folder.resolve()),
+            *(e.session_info.get("path") for e in earlier),
+            *(str(e.folder.resolve()) for e in earlier),
+        ],
+        dates=[session.session_date, *(e.session_date for e in earlier)],
+    )
+    return anon.pseudonym(session.patient_id, key=pseudonym_key), (
+        lambda text: anon.scrub_text(text, secrets)
+    )
+
+
+def _header(
+    session: Session, /, *, pseudonym: str | None, anonymize: bool, scrub: Scrub
+) -> dict[str, Any]:
+    """Section 1: who, when, the protocol, the walker and the software that made the numbers."""
     from gaitlab import __version__
 
     info = session.session_info
-    earlier = order_earlier(earlier)
-    secrets: list[str] = []
-    pseudonym = None
-    if anonymize:
-        secrets = anon.identifying_strings(
-            patient_ids=[session.patient_id, *(e.patient_id for e in earlier)],
-            paths=[
-                info.get("path"),
-                info.get("name"),
-                *(e.session_info.get("name") for e in earlier),
-                str(session.folder.resolve()),
-                *(e.session_info.get("path") for e in earlier),
-                *(str(e.folder.resolve()) for e in earlier),
-            ],
-            dates=[session.session_date, *(e.session_date for e in earlier)],
-        )
-        pseudonym = anon.pseudonym(session.patient_id, key=pseudonym_key)
-
-    def scrub(text: str) -> str:
-        return anon.scrub_text(text, secrets) if anonymize else text
-
     protocol_doc = info.get("protocol")
     protocol: dict[str, Any] = protocol_doc if isinstance(protocol_doc, dict) else {}
     speed = _num(protocol.get("speed_m_s"))
-    header = {
+    return {
         "patient_label": "Pseudonym" if anonymize else "Patient",
         "patient": pseudonym if anonymize else (session.patient_id or "not available"),
         "session_date": (
@@ -421,41 +494,50 @@ def build_context(
         "models": [{k: scrub(v) for k, v in m.items()} for m in _models(session.run)],
         "recording": None if anonymize else (str(info.get("path")) if info.get("path") else None),
     }
+
+
+def _quality_display(session: Session, scrub: Scrub, /) -> dict[str, Any]:
+    """Section 3 (:func:`_quality`) with its free texts scrubbed."""
     quality = _quality(session)
     quality["warnings"] = [scrub(w) for w in quality["warnings"]]
     quality["poor"] = [scrub(p) for p in quality["poor"]]
     quality["reasons"] = [(scrub(r), n) for r, n in quality["reasons"]]
-    valid = session.valid_cycles
-    has_valid = not valid.empty
+    return quality
 
-    # Norms: name the population, or say why there is no band.
+
+def _norms_display(
+    norms: Norms | None, requested: str | None, /, *, anonymize: bool
+) -> tuple[str, dict[str, Any] | None]:
+    """The note shown without norms (or ``""``), and what the report says about the norms."""
     if norms is None:
-        norms_note = (
+        note = (
             "No normative reference was selected, so the curves have no band and the key table no "
             "normal ranges. Pass a norms file (--norms), ideally one built from your lab's own "
             "healthy walker sessions with \"gaitlab norms build\"."
-            if not norms_requested
-            else f"Norms {norms_requested} not used."
+            if not requested
+            else f"Norms {requested} not used."
         )
-        norms_info = None
-    else:
-        norms_note = ""
-        norms_info = {
-            "population": norms.population,
-            "source": norms.source,
-            "licence": norms.licence,
-            "attribution": norms.attribution,
-            "method": norms.method,
-            "n": (
-                f"{norms.n_sessions} sessions" + (
-                    f", {norms.n_subjects} subjects" if norms.n_subjects else ""
-                ) if norms.n_sessions else ""
-            ),
-            "notes": list(norms.notes),
-            "file": "" if anonymize else Path(norms.path).name,
-        }
+        return note, None
+    n_text = ""
+    if norms.n_sessions:
+        n_text = f"{norms.n_sessions} sessions" + (
+            f", {norms.n_subjects} subjects" if norms.n_subjects else ""
+        )
+    return "", {
+        "population": norms.population,
+        "source": norms.source,
+        "licence": norms.licence,
+        "attribution": norms.attribution,
+        "method": norms.method,
+        "n": n_text,
+        "notes": list(norms.notes),
+        "file": "" if anonymize else Path(norms.path).name,
+    }
 
-    rows = key_rows(valid, norms) if has_valid else []
+
+def _key_findings(valid: pd.DataFrame, norms: Norms | None, /) -> dict[str, Any]:
+    """Section 2: the key table's rows and where their normal ranges come from."""
+    rows = key_rows(valid, norms) if not valid.empty else []
     sources: dict[str, list[str]] = {}
     for r in rows:
         if r.norm is not None:
@@ -466,9 +548,17 @@ def build_context(
         range_sources = " ".join(
             f"{', '.join(labels)}: {src}." for src, labels in sources.items()
         )
-    key_params_without_range = [r.param.label for r in rows if r.norm is None]
+    return {
+        "key_rows": rows,
+        "key_params_without_range": [r.param.label for r in rows if r.norm is None],
+        "range_sources": range_sources,
+    }
 
-    # Curves.
+
+def _earlier_labels(
+    session: Session, earlier: Sequence[Session], /, *, anonymize: bool
+) -> list[tuple[str, Session]]:
+    """Each earlier session with its label: its date, or its interval in days when anonymized."""
     overlays = []
     for i, e in enumerate(earlier):
         days = interval_days(e, session)
@@ -478,18 +568,39 @@ def build_context(
             else f"earlier {i + 1}"
         )
         overlays.append((label, e))
-    toe_off = _toe_off(session)
-    curve_items = []
+    return overlays
+
+
+def _curve_items(
+    session: Session,
+    norms: Norms | None,
+    overlays: Sequence[tuple[str, Session]],
+    /,
+    *,
+    toe_off: dict[str, float],
+) -> tuple[list[dict[str, Any]], list[str]]:
+    """Section 4: one figure (or a "not available" note) per curve variable.
+
+    Returns
+    -------
+    items : list of dict
+        ``variable``, ``title``, ``svg`` (None when not available) and ``note``.
+    missing_band : list of str
+        Titles of the variables the norms have no band for.
+    """
+    has_valid = not session.valid_cycles.empty
+    items = []
     missing_band = []
     for variable in CURVE_VARIABLES:
+        title = figures.CURVE_TITLES.get(variable, variable)
         sides = figures.curves_from_table(session.curves, variable) if has_valid else {}
         band = norms.curves.get(variable) if norms is not None else None
         if norms is not None and band is None:
-            missing_band.append(figures.CURVE_TITLES.get(variable, variable))
+            missing_band.append(title)
         if not sides:
-            curve_items.append({
+            items.append({
                 "variable": variable,
-                "title": figures.CURVE_TITLES.get(variable, variable),
+                "title": title,
                 "svg": None,
                 "note": "not available: no valid cycle with this angle"
                 if session.curves is not None or not has_valid
@@ -502,9 +613,9 @@ def build_context(
             if not e.valid_cycles.empty
         ]
         svg = figures.curve_figure(variable, sides, norm=band, toe_off_pct=toe_off, overlays=ov)
-        curve_items.append({
+        items.append({
             "variable": variable,
-            "title": figures.CURVE_TITLES.get(variable, variable),
+            "title": title,
             "svg": svg,
             "note": (
                 "" if norms is None
@@ -512,95 +623,69 @@ def build_context(
                 else "no band: the norms file has no data for this variable"
             ),
         })
+    return items, missing_band
 
-    curve_legend = figures.curve_legend(
+
+def _curve_legend(norms: Norms | None, overlays: Sequence[tuple[str, Session]], /) -> str:
+    """The legend drawn once above the curve figures (SVG)."""
+    return figures.curve_legend(
         norm_label=("norm mean ± 1 SD" if norms is not None else None),
         overlay_labels=[f"earlier: {label}" for label, e in overlays if not e.valid_cycles.empty],
-    ) if has_valid else None
-
-    # Compare.
-    comparison = None
-    if earlier:
-        latest = earlier[-1]
-        changes = change_table(latest, session)
-        cols = []
-        for (label, e) in overlays:
-            cols.append({
-                "label": label,
-                "values": {
-                    (c.param.column, c.side): fmt(
-                        stat(e.valid_cycles, c.param.column, None if c.side == "both" else c.side)
-                        .mean * c.param.scale, c.param.decimals,
-                    )
-                    for c in changes
-                },
-                "n_valid": len(e.valid_cycles),
-            })
-        comparison = {
-            "against": overlays[-1][0],
-            "sessions": cols,
-            "rows": [
-                {**c.row(), "key": (c.param.column, c.side)} for c in changes
-            ],
-            "n_beyond": sum(1 for c in changes if c.beyond_variability),
-            "moved": [
-                f"{c.row()['label']} {c.row()['difference']} {c.param.unit}"
-                for c in changes if c.beyond_variability
-            ],
-        }
-
-    # Figures over the session.
-    trunk_svg = figures.trunk_figure(cycles=session.cycles, signal=trunk_signal)
-    timeline_svg = figures.timeline_figure(
-        events=session.events, cycles=session.cycles, duration_s=session.duration_s
     )
-    detail_rows, detail_cols = _detail_rows(session, scrub)
 
+
+def _comparison(
+    session: Session, overlays: Sequence[tuple[str, Session]], /
+) -> dict[str, Any] | None:
+    """The change since the latest earlier session, with every earlier session's values."""
+    if not overlays:
+        return None
+    latest = overlays[-1][1]
+    changes = change_table(latest, session)
+    cols = []
+    for label, e in overlays:
+        cols.append({
+            "label": label,
+            "values": {
+                (c.param.column, c.side): fmt(
+                    stat(e.valid_cycles, c.param.column, None if c.side == "both" else c.side)
+                    .mean * c.param.scale, c.param.decimals,
+                )
+                for c in changes
+            },
+            "n_valid": len(e.valid_cycles),
+        })
+    return {
+        "against": overlays[-1][0],
+        "sessions": cols,
+        "rows": [{**c.row(), "key": (c.param.column, c.side)} for c in changes],
+        "n_beyond": sum(1 for c in changes if c.beyond_variability),
+        "moved": [
+            f"{c.row()['label']} {c.row()['difference']} {c.param.unit}"
+            for c in changes if c.beyond_variability
+        ],
+    }
+
+
+def _speed_source(session: Session, scrub: Scrub, /) -> str:
+    """Where the walking speed came from (``summary.json``), or ``""``."""
+    speed_doc = session.summary.get("speed")
+    source = session.summary.get("speed_source") or (
+        speed_doc.get("source") if isinstance(speed_doc, dict) else None
+    )
+    return scrub(str(source)) if source else ""
+
+
+def _method(session: Session, scrub: Scrub, /) -> dict[str, str]:
+    """Section 6's recorded choices: the event method and the filter with its parameters."""
     filt = session.run.get("filter")
     filter_text = (
         ", ".join(f"{k} = {v}" for k, v in filt.items()) if isinstance(filt, dict) and filt
         else str(filt) if filt else "not available"
     )
-    speed_doc = session.summary.get("speed")
-    speed_source = session.summary.get("speed_source") or (
-        speed_doc.get("source") if isinstance(speed_doc, dict) else None
-    )
-    title_id = pseudonym if anonymize else (session.patient_id or "")
     return {
-        "title": "Gait analysis report" + (f" — {title_id}" if title_id else ""),
-        # an anonymized report carries no date at all: a same-day report would give it away
-        "generated": None if anonymize else _dt.datetime.now(_dt.UTC).strftime(
-            "%Y-%m-%d %H:%M UTC"
-        ),
-        "anonymized": anonymize,
-        "header": header,
-        "quality": quality,
-        "poor": quality["poor"],
-        "has_valid": has_valid,
-        "key_rows": rows,
-        "key_params_without_range": key_params_without_range,
-        "range_sources": range_sources,
-        "speed_source": scrub(str(speed_source)) if speed_source else "",
-        "norms": norms_info,
-        "norms_note": norms_note,
-        "missing_band": missing_band,
-        "curves": curve_items,
-        "curve_legend": curve_legend,
-        "toe_off": {s: fmt(v, 1) for s, v in toe_off.items()},
-        "comparison": comparison,
-        "side_summary": _side_summary(session) if has_valid else [],
-        "detail_head": detail_cols,
-        "detail_legend": ", ".join(
-            f"{c[1]} = {lbl}" for c, lbl in zip(DETAIL_COLUMNS, DETAIL_LABELS, strict=True)
-        ),
-        "detail_rows": detail_rows,
-        "trunk_svg": trunk_svg,
-        "timeline_svg": timeline_svg,
-        "method": {
-            "event_method": scrub(str(session.run.get("event_method") or "not available")),
-            "filter": scrub(filter_text),
-        },
-        "colours": skeleton.SIDE_COLOURS,
+        "event_method": scrub(str(session.run.get("event_method") or "not available")),
+        "filter": scrub(filter_text),
     }
 
 
@@ -757,8 +842,6 @@ def _trunk_signal(folder: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray] | N
         from gaitlab.gait.kinematics import joint_angles
     except ImportError:  # the metrics engine is not installed: per-cycle values only
         return None
-    import pandas as pd
-
     try:
         table = pd.read_csv(path)
         time_s, kp, _ = skeleton.table_to_keypoints(table, source=str(path))
