@@ -10,6 +10,7 @@ import pytest
 from test_bag_read import PERIOD, STAMP0, H, RawBag, W, frames, small_rig, write_session
 
 from gaitlab.errors import BagError, CalibrationError
+from gaitlab.io import images
 from gaitlab.io.bagread import SessionReader
 from gaitlab.io.calibration_files import load_calibration
 from gaitlab.io.sync import iter_frame_sets
@@ -312,3 +313,49 @@ def test_damaged_bytes_never_escape_as_other_errors(tmp_path: Path, fmt: str) ->
             one_line(pytest.ExceptionInfo.from_exception(err))
             outcomes["error"] += 1
     assert sum(outcomes.values()) == 12
+
+
+def _stamp_bug(self: SessionReader, stream: str, msg: object, record_ns: int) -> int:
+    raise KeyError("sec")  # a bug in gaitlab's own code, of a type a damaged bag also raises
+
+
+def _transform_bug(self: SessionReader, *args: object) -> np.ndarray:
+    raise ValueError("quaternion order")
+
+
+def _decode_bug(msg: object, /, *, where: str = "") -> np.ndarray:
+    raise IndexError("row out of range")
+
+
+@pytest.mark.parametrize(
+    "target, name, bug, error",
+    [
+        (SessionReader, "_stamp", _stamp_bug, KeyError),
+        (SessionReader, "_transform", _transform_bug, ValueError),
+        (images, "decode_depth", _decode_bug, IndexError),
+    ],
+    ids=["stamp", "tf_static", "decode_depth"],
+)
+def test_a_bug_in_gaitlab_is_not_reported_as_a_damaged_bag(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, target: object, name: str, bug: object,
+    error: type[Exception],
+) -> None:
+    p = tmp_path / "s.bag"
+    write_session(p, n=4)
+    monkeypatch.setattr(target, name, bug)
+    with pytest.raises(error) as err:
+        with SessionReader(p) as reader:
+            list(iter_frame_sets(reader))
+    assert not isinstance(err.value, BagError)
+
+
+def test_damage_found_while_streaming_is_a_one_line_bag_error(tmp_path: Path) -> None:
+    p = tmp_path / "s.bag"
+    write_session(p, n=80, compression="bz2")
+    data = p.read_bytes()
+    at = int(len(data) * 0.85)  # in the last chunk: the bag opens, reading it fails later
+    p.write_bytes(data[:at] + bytes(64) + data[at + 64 :])
+    with SessionReader(p) as reader:
+        with pytest.raises(BagError) as err:
+            list(iter_frame_sets(reader))
+    assert "s.bag is truncated or damaged: reading failed after its start" in one_line(err)

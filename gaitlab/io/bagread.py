@@ -28,7 +28,7 @@ import re
 import sqlite3
 import struct
 import tomllib
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -43,7 +43,7 @@ from rosbags.typesys import Stores, get_typestore
 from scipy.spatial.transform import Rotation
 
 from gaitlab.calibration import CameraCalibration, Intrinsics, Rig, default_rig
-from gaitlab.errors import BagError, CalibrationError, GaitlabError
+from gaitlab.errors import BagError, CalibrationError
 from gaitlab.io import images
 from gaitlab.io.calibration_files import load_calibration
 from gaitlab.io.topics import TF_STATIC_TOPIC, CameraTopics, TopicNames
@@ -94,7 +94,14 @@ READ_ERRORS: tuple[type[BaseException], ...] = (
     sqlite3.Error,
     struct.error,
 )
-"""What rosbags and its storage back-ends raise on damaged files (turned into BagError)."""
+"""What rosbags and its storage back-ends raise on damaged files (turned into BagError).
+
+Measured on truncated and overwritten ROS1 (raw, bz2, lz4), mcap and sqlite3 bags: besides
+rosbags' own errors, the chunk decompressors raise OSError, the readers AssertionError,
+OverflowError, struct.error or UnicodeDecodeError (a ValueError). Because these are also what a
+bug raises, they are caught only around the calls into rosbags (:meth:`SessionReader._read` and
+the opening of the bag), never around gaitlab's own code: a bug in gaitlab surfaces as itself,
+not as a damaged bag."""
 
 _POSTURE_WORDS = ("posture", "upper", "top")
 _GAIT_WORDS = ("gait", "lower", "bottom")
@@ -534,13 +541,40 @@ class SessionReader:
 
     # --- calibration ---------------------------------------------------------------------------
 
-    def _first(self, topic: str) -> Any | None:
-        conn = self._conns[topic]
+    def _read(
+        self, connections: Sequence[Any], /, *, failure: Callable[[BaseException], str]
+    ) -> Iterator[tuple[Any, int, Any]]:
+        """The deserialised messages of ``connections``, in bag order, read by rosbags.
+
+        Yields ``(connection, record_ns, message)``. Only rosbags and its storage back-ends run
+        inside the ``try``: what they raise on a damaged file (:data:`READ_ERRORS`) becomes a
+        :class:`BagError` with the message ``failure(error)``; whatever the caller does with a
+        message is outside it.
+        """
+        reader = self.reader
         try:
-            for c, _, raw in self.reader.messages(connections=[conn]):
-                return self.reader.deserialize(raw, c.msgtype)
+            records = reader.messages(connections=list(connections))
         except READ_ERRORS as err:
-            raise BagError(f"{self.name}: cannot read {topic}: {err}") from err
+            raise BagError(failure(err)) from err
+        try:
+            while True:
+                try:
+                    conn, record_ns, raw = next(records)
+                    msg = reader.deserialize(raw, conn.msgtype)
+                except StopIteration:
+                    return
+                except READ_ERRORS as err:
+                    raise BagError(failure(err)) from err
+                yield conn, record_ns, msg
+        finally:
+            records.close()
+
+    def _cannot_read(self, topic: str) -> Callable[[BaseException], str]:
+        return lambda err: f"{self.name}: cannot read {topic}: {err}"
+
+    def _first(self, topic: str) -> Any | None:
+        for _, _, msg in self._read([self._conns[topic]], failure=self._cannot_read(topic)):
+            return msg
         return None
 
     def _first_frame_id(self, topic: str) -> str | None:
@@ -566,19 +600,15 @@ class SessionReader:
             ]
             if not conns:
                 continue
-            try:
-                for n, (c, _, raw) in enumerate(self.reader.messages(connections=conns)):
-                    if limit is not None and n >= limit:
-                        break
-                    msg = self.reader.deserialize(raw, c.msgtype)
-                    for t in getattr(msg, "transforms", []):
-                        parent = str(t.header.frame_id).lstrip("/")
-                        child = str(t.child_frame_id).lstrip("/")
-                        if (parent, child) in edges:
-                            continue
-                        edges[(parent, child)] = self._transform(t, topic, parent, child)
-            except READ_ERRORS as err:
-                raise BagError(f"{self.name}: cannot read {topic}: {err}") from err
+            for n, (_, _, msg) in enumerate(self._read(conns, failure=self._cannot_read(topic))):
+                if limit is not None and n >= limit:
+                    break
+                for t in getattr(msg, "transforms", []):
+                    parent = str(t.header.frame_id).lstrip("/")
+                    child = str(t.child_frame_id).lstrip("/")
+                    if (parent, child) in edges:
+                        continue
+                    edges[(parent, child)] = self._transform(t, topic, parent, child)
         self._tf = edges
         return edges
 
@@ -736,16 +766,12 @@ class SessionReader:
         stream = stream or self.streams[0]
         conn = self._conns[self.stream_topic(stream)]
         stamps: list[int] = []
-        try:
-            for c, record_ns, raw in self.reader.messages(connections=[conn]):
-                msg = self.reader.deserialize(raw, c.msgtype)
-                st = msg.header.stamp  # type: ignore[attr-defined]
-                stamp = int(st.sec) * 1_000_000_000 + int(st.nanosec)
-                stamps.append(stamp if stamp > 0 else int(record_ns))
-                if len(stamps) >= sample:
-                    break
-        except READ_ERRORS as err:
-            raise BagError(f"{self.name}: cannot read {conn.topic}: {err}") from err
+        for _, record_ns, msg in self._read([conn], failure=self._cannot_read(conn.topic)):
+            st = msg.header.stamp
+            stamp = int(st.sec) * 1_000_000_000 + int(st.nanosec)
+            stamps.append(stamp if stamp > 0 else int(record_ns))
+            if len(stamps) >= sample:
+                break
         steps = np.diff(np.unique(stamps))
         if steps.size >= 2:
             return int(np.median(steps))
@@ -773,18 +799,15 @@ class SessionReader:
         """
         wanted = set(streams or self.streams)
         conns = [c for c in self.reader.connections if self._stream_of_conn.get(c.id) in wanted]
-        deserialize = self.reader.deserialize
-        try:
-            for conn, record_ns, raw in self.reader.messages(connections=conns):
-                msg: Any = deserialize(raw, conn.msgtype)
-                stream = self._stream_of_conn[conn.id]
-                yield stream, self._stamp(stream, msg, record_ns), msg
-        except GaitlabError:
-            raise
-        except READ_ERRORS as err:
-            raise BagError(
+        messages = self._read(
+            conns,
+            failure=lambda err: (
                 f"{self.name} is truncated or damaged: reading failed after its start ({err})"
-            ) from err
+            ),
+        )
+        for conn, record_ns, msg in messages:
+            stream = self._stream_of_conn[conn.id]
+            yield stream, self._stamp(stream, msg, record_ns), msg
 
     def _stamp(self, stream: str, msg: Any, record_ns: int) -> int:
         """Header stamp, ns; the bag's record time for drivers that leave the stamp at 0."""
