@@ -4,21 +4,46 @@
 straight corridor, seed 0) as a compressed ROS1 bag with its ground truth, analyses it with the
 shipped models (trajectories → events → cycles → metrics → report), and prints how close the
 result came to the truth. Everything it writes stays in DIR.
+
+Running it again in the same DIR replaces what it wrote there before, and reuses the simulated
+session when the scenario is unchanged: the demo notes its own outputs in ``DIR/.gaitlab-demo.json``
+and only ever replaces those. A ``session.bag`` (or ``.truth``, ``.gaitlab``) it did not write
+is refused unless ``overwrite`` says otherwise.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gaitlab import __version__
 from gaitlab.analyze import AnalyzeConfig, analyze_session
 from gaitlab.analyze.accuracy import compare_to_truth
-from gaitlab.io.atomic import check_output_path
+from gaitlab.errors import GaitlabError
+from gaitlab.io.atomic import check_output_path, write_text_atomic
 from gaitlab.simulate.scenario import Scenario
 
-__all__ = ["DEMO_SCENARIO", "DemoResult", "demo_lines", "run_demo"]
+__all__ = [
+    "DEMO_RECORD",
+    "DEMO_SCENARIO",
+    "DemoResult",
+    "demo_lines",
+    "own_outputs",
+    "parameter_label",
+    "run_demo",
+]
+
+log = logging.getLogger(__name__)
+
+DEMO_RECORD = ".gaitlab-demo.json"
+"""The demo's note, in its output folder, of the outputs it wrote there."""
+
+BAG, TRUTH, SESSION = "session.bag", "session.truth", "session.gaitlab"
 
 DEMO_SCENARIO = Scenario(duration_s=20.0, speed_m_s=0.5, height_m=1.72, path="straight", seed=0)
 """The embedded demo session: what ``gaitlab demo`` simulates (change duration with --duration)."""
@@ -35,6 +60,49 @@ class DemoResult:
     run: dict[str, Any]
     simulate_s: float
     analyze_s: float
+    reused_bag: bool = False
+
+
+def own_outputs(out: Path | str, /) -> set[str]:
+    """Names of the outputs an earlier demo wrote in ``out`` (from its :data:`DEMO_RECORD`).
+
+    A name counts only while it is a real file or folder directly in ``out`` (not a link the
+    user put there in its place); an unreadable or foreign record counts as none.
+    """
+    folder = Path(out)
+    try:
+        record = json.loads((folder / DEMO_RECORD).read_text("utf-8"))
+    except (OSError, ValueError):
+        return set()
+    if not isinstance(record, dict) or record.get("format") != "gaitlab-demo":
+        return set()
+    names = record.get("outputs", [])
+    return {
+        n for n in names
+        if n in (BAG, TRUTH, SESSION) and (folder / n).exists() and not (folder / n).is_symlink()
+    }
+
+
+def _note_outputs(out: Path, names: set[str]) -> None:
+    record = {"format": "gaitlab-demo", "gaitlab_version": __version__, "outputs": sorted(names)}
+    write_text_atomic(out / DEMO_RECORD, json.dumps(record, indent=2) + "\n")
+
+
+def _reusable_bag(bag: Path, scenario: Scenario) -> bool:
+    """Whether ``bag`` is the demo session of ``scenario``, simulated by this gaitlab version."""
+    from gaitlab.simulate.session import load_truth
+
+    try:
+        truth = load_truth(bag)
+    except GaitlabError:
+        return False
+    meta = truth.meta
+    return (
+        bag.is_file()
+        and truth.scenario == scenario
+        and bool(meta.get("compressed"))
+        and meta.get("gaitlab_version") == __version__
+    )
 
 
 def run_demo(
@@ -52,26 +120,33 @@ def run_demo(
     Parameters
     ----------
     out : Path
-        Folder for everything the demo writes: ``session.bag``, ``session.truth/`` and the
-        session folder ``session.gaitlab/`` (report.html, report.pdf, tables, run.json).
+        Folder for everything the demo writes: ``session.bag``, ``session.truth/``, the
+        session folder ``session.gaitlab/`` (report.html, report.pdf, tables, run.json) and
+        :data:`DEMO_RECORD`. What an earlier demo wrote there is replaced; the simulated
+        session is reused when its scenario and gaitlab version are the same.
     duration_s, seed : optional
         Override the demo scenario's length and seed.
     overwrite : bool
-        Replace an earlier demo in ``out``.
+        Also replace ``session.*`` outputs in ``out`` that the demo did not write, and simulate
+        afresh.
     progress : bool
         Progress bars on stderr.
     config : AnalyzeConfig, optional
         Analysis options (default: the shipped models, the default filter).
-    """
-    import dataclasses
 
+    Raises
+    ------
+    OutputError
+        An output in ``out`` that the demo did not write, without ``overwrite``.
+    """
     from gaitlab.simulate.session import simulate_session
 
     out = Path(out)
-    bag = out / "session.bag"
-    session = out / "session.gaitlab"
-    check_output_path(bag, overwrite=overwrite, what="demo bag")
-    check_output_path(session, overwrite=overwrite, what="demo session folder")
+    bag, truth_dir, session = out / BAG, out / TRUTH, out / SESSION
+    own = own_outputs(out)
+    for path, what in ((bag, "demo bag"), (truth_dir, "demo truth folder"),
+                       (session, "demo session folder")):
+        check_output_path(path, overwrite=overwrite or path.name in own, what=what)
     changes: dict[str, Any] = {}
     if duration_s is not None:
         changes["duration_s"] = duration_s
@@ -79,14 +154,23 @@ def run_demo(
         changes["seed"] = seed
     scenario = dataclasses.replace(DEMO_SCENARIO, **changes)
     t0 = time.perf_counter()
-    truth = simulate_session(bag, scenario, compressed=True, overwrite=overwrite, progress=progress)
+    reused = not overwrite and {BAG, TRUTH} <= own and _reusable_bag(bag, scenario)
+    if reused:
+        log.info("%s: the simulated demo session of this scenario is reused", bag)
+    else:
+        replace = overwrite or {BAG, TRUTH} & own
+        simulate_session(
+            bag, scenario, compressed=True, overwrite=bool(replace), progress=progress
+        )
+        own |= {BAG, TRUTH}
+        _note_outputs(out, own)
     simulate_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     result = analyze_session(
         bag,
         session,
         config=config or AnalyzeConfig(),
-        overwrite=overwrite,
+        overwrite=overwrite or SESSION in own,
         progress=progress,
         metadata={
             "patient_id": "DEMO-0001",
@@ -95,8 +179,8 @@ def run_demo(
             "notes": "simulated demo session",
         },
     )
+    _note_outputs(out, own | {SESSION})
     analyze_s = time.perf_counter() - t0
-    truth_dir = truth.truth_dir
     comparison = compare_to_truth(session, truth_dir)
     return DemoResult(
         bag=bag,
@@ -106,14 +190,34 @@ def run_demo(
         run=result.run,
         simulate_s=simulate_s,
         analyze_s=analyze_s,
+        reused_bag=reused,
     )
+
+
+# unit suffixes of the cycles table's column names (gaitlab.skeleton); the demo prints each
+# parameter in the display unit compare_gait gives, so the SI suffix is dropped from its label
+_UNIT_SUFFIXES = ("_steps_per_min", "_m", "_s", "_pct", "_deg")
+
+
+def parameter_label(name: str, /) -> str:
+    """A cycles-table column as a words-only label: ``step_length_m`` → ``step length``."""
+    for suffix in _UNIT_SUFFIXES:
+        if name.endswith(suffix):
+            name = name[: -len(suffix)]
+            break
+    return " ".join("ROM" if w == "rom" else w for w in name.split("_"))
 
 
 def demo_lines(result: DemoResult, /) -> list[str]:
     """A short human-readable account of a demo run."""
     run, cmp_ = result.run, result.comparison
+    simulated = (
+        f"reused the simulated session {result.bag}"
+        if result.reused_bag
+        else f"simulated {result.bag} in {result.simulate_s:.0f} s"
+    )
     lines = [
-        f"simulated {result.bag} in {result.simulate_s:.0f} s (truth in {result.truth})",
+        f"{simulated} (truth in {result.truth})",
         f"analysed {run['frame_sets']['analysed']} frame sets in {result.analyze_s:.0f} s "
         f"→ {result.session}",
     ]
@@ -130,9 +234,12 @@ def demo_lines(result: DemoResult, /) -> list[str]:
         lines.append(f"  cycles: {gait['matched']} matched of {gait['true']} true")
         for name, v in gait.items():
             if isinstance(v, dict):
+                unit = v["unit"]
+                sep = "" if unit in ("%", "°") else " "
                 lines.append(
-                    f"    {name}: {v['estimate_mean']:.1f} vs true {v['truth_mean']:.1f} "
-                    f"{v['unit']} (mean abs error {v['mean_abs_error']:.1f})"
+                    f"    {parameter_label(name)}: {v['estimate_mean']:.1f}{sep}{unit} vs true "
+                    f"{v['truth_mean']:.1f}{sep}{unit} (mean abs error "
+                    f"{v['mean_abs_error']:.1f}{sep}{unit})"
                 )
     for name in ("report.html", "report.pdf"):
         path = result.session / name

@@ -17,16 +17,19 @@ def demo(
     seed: Annotated[int | None, typer.Option(help="Seed of the simulated session (default 0).")] = None,
     model_dir: Annotated[Path | None, typer.Option(help="Pose models to use (default: the shipped ones).")] = None,
     conf_threshold: Annotated[float | None, typer.Option(help="Keypoints below this 2D confidence become gaps (default: the model's recommendation, else 0.01).")] = None,
-    overwrite: Annotated[bool, typer.Option(help="Replace an earlier demo in OUT.")] = False,
+    overwrite: Annotated[bool, typer.Option(help="Also replace session.* files in OUT that the demo did not write, and simulate afresh (a rerun replaces the demo's own outputs anyway).")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars.")] = False,
 ) -> None:
-    """Simulate the demo session, analyse it (trajectories → metrics → report), compare with truth."""
-    from gaitlab.analyze import AnalyzeConfig
+    """Simulate the demo session, analyse it (trajectories → metrics → report), compare with truth.
+
+    A rerun in the same OUT replaces the demo's earlier outputs there (reusing the simulated
+    session when the scenario is unchanged); files it did not write are never replaced without
+    --overwrite.
+    """
+    from gaitlab.analyze import config_from_options
     from gaitlab.demo import demo_lines, run_demo
 
-    config = AnalyzeConfig(
-        model_dir=str(model_dir) if model_dir else None, conf_threshold=conf_threshold
-    )
+    config = config_from_options(model_dir=model_dir, conf_threshold=conf_threshold)
     result = run_demo(
         out, duration_s=duration, seed=seed, overwrite=overwrite, progress=not quiet,
         config=config,
