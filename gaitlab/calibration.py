@@ -145,7 +145,15 @@ def apply_transform(matrix: np.ndarray, points: np.ndarray, /) -> np.ndarray:
     return p @ matrix[:3, :3].T + matrix[:3, 3]
 
 
-def camera_mount(*, x_m: float, y_m: float, z_m: float, pitch_deg: float) -> np.ndarray:
+def camera_mount(
+    *,
+    x_m: float,
+    y_m: float,
+    z_m: float,
+    pitch_deg: float,
+    roll_deg: float = 0.0,
+    yaw_deg: float = 0.0,
+) -> np.ndarray:
     """Build ``walker_from_camera`` for a camera on the walker front that faces the user.
 
     Parameters
@@ -155,10 +163,20 @@ def camera_mount(*, x_m: float, y_m: float, z_m: float, pitch_deg: float) -> np.
     pitch_deg : float
         Tilt of the optical axis: positive looks up (towards the torso), negative looks down
         (towards the feet), 0 is horizontal towards walker −x.
+    roll_deg : float
+        Rotation about the optical axis; positive turns the image's +u axis towards the
+        image's +v (down), i.e. the picture turns counter-clockwise as seen on screen.
+    yaw_deg : float
+        Rotation about the walker's vertical (+z, right-handed), applied last.
 
     Returns
     -------
     ndarray, shape (4, 4)
+
+    Notes
+    -----
+    The rotation is ``Rz(yaw) · R(pitch) · Rz_optical(roll)``: the camera is rolled about its
+    own optical axis, tilted, then turned about the vertical.
     """
     pitch = math.radians(pitch_deg)
     # Optical axes expressed in the walker frame for a level camera facing walker −x:
@@ -166,8 +184,13 @@ def camera_mount(*, x_m: float, y_m: float, z_m: float, pitch_deg: float) -> np.
     forward = np.array([-math.cos(pitch), 0.0, math.sin(pitch)])
     down = np.array([-math.sin(pitch), 0.0, -math.cos(pitch)])
     right = np.cross(down, forward)
+    tilted = np.stack([right, down, forward], axis=1)
+    cr, sr = math.cos(math.radians(roll_deg)), math.sin(math.radians(roll_deg))
+    roll = np.array([[cr, -sr, 0.0], [sr, cr, 0.0], [0.0, 0.0, 1.0]])
+    cy, sy = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+    yaw = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
     t = np.eye(4)
-    t[:3, 0], t[:3, 1], t[:3, 2] = right, down, forward
+    t[:3, :3] = yaw @ tilted @ roll
     t[:3, 3] = (x_m, y_m, z_m)
     return t
 
@@ -279,37 +302,52 @@ class Rig:
         return cls(posture=cams[0], gait=cams[1])
 
 
+ASBGO_MOUNTING: dict[str, dict[str, float]] = {
+    GAIT_CAMERA: {"x_m": 0.0, "y_m": 0.0, "z_m": 0.90, "pitch_deg": -40.5, "roll_deg": 0.0,
+                  "yaw_deg": 0.0},
+    POSTURE_CAMERA: {"x_m": 0.0, "y_m": 0.0, "z_m": 1.00, "pitch_deg": 8.0, "roll_deg": 0.0,
+                     "yaw_deg": 0.0},
+}
+"""The walker's camera mountings (walker frame: origin on the floor below the posture camera).
+
+Gait camera: height 0.90 m and pitch −40.5° are measured on real ASBGo gait-camera depth
+(a RANSAC floor plane over three frames gives 0.902–0.906 m and 40.4–40.5°, roll ≈ 1°, within
+the per-session variation; the table in docs/contracts.md). Posture camera: no real posture
+frame was at hand, so its mounting is derived from what the paper says it sees — the upper
+body only, with the wrists on the handles — for the simulator's users (1.45–2.00 m tall, pelvis
+0.9–1.15 m behind it, as the real gait frames place the knees ≈ 1.15 m behind the gait
+camera): 1.00 m up, looking 8° up, both handles and the trunk from pelvis to neck in view.
+"""
+
+
 def default_rig(
     *,
-    posture_height_m: float = 1.35,
-    posture_pitch_deg: float = -20.0,
-    gait_height_m: float = 0.90,
-    gait_pitch_deg: float = -55.0,
-    gait_x_m: float = 0.02,
+    posture_height_m: float = ASBGO_MOUNTING[POSTURE_CAMERA]["z_m"],
+    posture_pitch_deg: float = ASBGO_MOUNTING[POSTURE_CAMERA]["pitch_deg"],
+    gait_height_m: float = ASBGO_MOUNTING[GAIT_CAMERA]["z_m"],
+    gait_pitch_deg: float = ASBGO_MOUNTING[GAIT_CAMERA]["pitch_deg"],
+    gait_x_m: float = ASBGO_MOUNTING[GAIT_CAMERA]["x_m"],
 ) -> Rig:
-    """The walker's rig with default Astra intrinsics and a front mounting like the ASBGo's.
+    """The walker's rig with the Astra's intrinsics and the mountings of :data:`ASBGO_MOUNTING`.
 
-    The posture camera (origin of the walker frame's x and y) looks down at the trunk, hips and
-    arms from above the handles; the gait camera, lower on the frame, looks steeply down at the
-    legs and feet. The defaults were chosen with the simulator's subjects (1.45–2.00 m tall,
-    0.4–0.7 m behind the posture camera): no keypoint of one camera's set (hips and above for the
-    posture camera, knees and below for the gait camera) ever projects into the other camera's
-    image, and the gait camera sees about 92 % of the leg keypoints in image; the posture
-    camera, this close, sees only part of the trunk (see benchmarks/bench_simulate.py).
+    The posture camera (origin of the walker frame's x and y) looks slightly up at the trunk,
+    arms and the hands on the handles; the gait camera, lower on the frame, looks down at the
+    shins and feet, its image's top edge at the knees. The keyword arguments override one
+    mounting figure each.
     """
+    posture = dict(ASBGO_MOUNTING[POSTURE_CAMERA], z_m=posture_height_m,
+                   pitch_deg=posture_pitch_deg)
+    gait = dict(ASBGO_MOUNTING[GAIT_CAMERA], z_m=gait_height_m, pitch_deg=gait_pitch_deg,
+                x_m=gait_x_m)
     return Rig(
         posture=CameraCalibration(
             name=POSTURE_CAMERA,
             intrinsics=DEFAULT_INTRINSICS[POSTURE_CAMERA],
-            walker_from_camera=camera_mount(
-                x_m=0.0, y_m=0.0, z_m=posture_height_m, pitch_deg=posture_pitch_deg
-            ),
+            walker_from_camera=camera_mount(**posture),
         ),
         gait=CameraCalibration(
             name=GAIT_CAMERA,
             intrinsics=DEFAULT_INTRINSICS[GAIT_CAMERA],
-            walker_from_camera=camera_mount(
-                x_m=gait_x_m, y_m=0.0, z_m=gait_height_m, pitch_deg=gait_pitch_deg
-            ),
+            walker_from_camera=camera_mount(**gait),
         ),
     )

@@ -234,12 +234,13 @@ def test_walking_bvh_reads_back_the_keypoints(walking):
 
 def test_walking_bvh_drives_the_subject(walking):
     truth, _, _, path = walking
-    m = generate_motion(Scenario(seed=1, duration_s=20.0, motion_file=str(path)))
+    m = generate_motion(Scenario(seed=1, duration_s=20.0, motion_file=str(path),
+                                 walker_distance_m=1.05))
     assert m.source == str(path)
     assert m.time_s[-1] == pytest.approx(20.0)
     kp = m.keypoints_walker_m
     # progression removed: the pelvis stays ≈ walker_distance behind on the centre line
-    assert kp[:, K["pelvis"], 0].mean() == pytest.approx(-0.55, abs=0.01)
+    assert kp[:, K["pelvis"], 0].mean() == pytest.approx(-1.05, abs=0.01)
     assert abs(kp[:, K["pelvis"], 1].mean()) < 0.01
     # the walker moves at the recorded speed; the recorded gait comes back
     assert m.walker_twist[0, 0] == pytest.approx(0.5, rel=0.02)
@@ -311,7 +312,8 @@ def test_c3d_drives_the_subject_with_its_own_events(path):
 
     trial = read_c3d(path)
     labelled = trial.events
-    m = generate_motion(Scenario(seed=2, duration_s=10.0, motion_file=str(path)))
+    m = generate_motion(Scenario(seed=2, duration_s=10.0, motion_file=str(path),
+                                 walker_distance_m=1.05))
     frame = 1.0 / trial.rate_hz
     # every truth heel strike maps back onto a labelled heel strike of the same side
     wrap = np.flatnonzero(np.diff(m.source_time_s) < 0)
@@ -326,7 +328,7 @@ def test_c3d_drives_the_subject_with_its_own_events(path):
     # behind the walker, feet on or above the floor, all 17 keypoints present
     kp = m.keypoints_walker_m
     assert np.all(np.isfinite(kp))
-    assert kp[:, K["pelvis"], 0].mean() == pytest.approx(-0.55, abs=0.01)
+    assert kp[:, K["pelvis"], 0].mean() == pytest.approx(-1.05, abs=0.01)
     assert kp[:, [K["l_heel"], K["r_heel"], K["l_toe"], K["r_toe"]], 2].min() >= 0.0
     # a recorded overground walk of healthy adults: plausible truth values
     c = m.cycles

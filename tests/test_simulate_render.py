@@ -161,17 +161,26 @@ def test_every_keypoint_lies_inside_the_body():
         assert np.all((thick > 0.03) & (thick < 0.3))
 
 
+def _reach(height_m: float) -> tuple[float, float]:
+    from gaitlab.simulate.anthropometry import Anthropometry
+    from gaitlab.simulate.rig import walker_distance_range_m
+
+    body = Anthropometry.from_scenario(Scenario(height_m=height_m, walker_distance_m=None))
+    return walker_distance_range_m(height_m=body.height_m, shoulder_height_m=body.shoulder_height_m,
+                                   trunk_m=body.trunk_m, arm_m=body.arm_m)
+
+
 @pytest.mark.parametrize(
-    "height_m, distance_m, seed, own_camera_only",
-    # The range (0.4–0.7 m) and the scenario's extremes, where the posture camera may
-    # see a knee (never while the gait camera sees it too).
-    [(1.45, 0.4, 1, True), (1.72, 0.55, 2, True), (2.0, 0.7, 3, True), (1.45, 1.0, 4, False),
-     (2.0, 0.3, 5, False)],
+    "height_m, end, seed",
+    # The shortest and tallest subjects at both ends of the distances where the hands reach the
+    # handles, on the nominal rig.
+    [(1.45, 0, 1), (1.45, 1, 2), (1.72, 0, 3), (2.0, 0, 4), (2.0, 1, 5)],
 )
-def test_visible_keypoints_land_on_the_body_in_one_camera_only(height_m, distance_m, seed,
-                                                               own_camera_only):
+def test_visible_keypoints_land_on_the_body_in_one_camera_only(height_m, end, seed):
+    own_camera_only = True
+    distance_m = round(_reach(height_m)[end], 3)
     scenario = Scenario(duration_s=1.5, seed=seed, height_m=height_m,
-                        walker_distance_m=distance_m)
+                        walker_distance_m=distance_m, rig_variation=0.0)
     plan, _ = plan_session(scenario, render_size=(320, 240))
     renderers = {cam: CameraRenderer(plan.rig.camera(cam), plan.scene) for cam in CAMERAS}
     seen = np.zeros(len(KEYPOINTS), dtype=int)
@@ -194,11 +203,16 @@ def test_visible_keypoints_land_on_the_body_in_one_camera_only(height_m, distanc
             visible_in += vis
         assert visible_in.max() <= 1
         seen += visible_in
-    # Each camera sees several of its own keypoints (the posture camera, this close to the
-    # subject, never all of them: its 50° vertical field of view spans less than the trunk).
+    # Each camera sees several of its own keypoints.
     for cam in CAMERAS:
         own = [KEYPOINT_INDEX[n] for n in CAMERA_KEYPOINTS[cam]]
         assert (seen[own] > 0).sum() >= 3, (cam, seen)
+    # The hands rest on the handles, inside the posture camera's image.
+    k = plan.rig.posture.intrinsics
+    for name in ("l_wrist", "r_wrist"):
+        wrist = plan.keypoints_walker_m["posture_camera"][:, KEYPOINT_INDEX[name]]
+        u, v = plan.rig.posture.project_walker(wrist).T
+        assert np.all((u > 0) & (u < k.width) & (v > 0) & (v < k.height)), name
 
 
 def test_a_keypoint_hidden_behind_a_solid_is_not_visible():
@@ -220,7 +234,8 @@ def test_a_keypoint_hidden_behind_a_solid_is_not_visible():
 
 def test_depth_quantisation_grows_with_the_square_of_distance():
     model = DepthSensorModel(disparity_noise_px=0.0, edge_dropout=0.0, patches_per_frame=0,
-                             dead_pixel_rate=0.0, shadows=False)
+                             dead_pixel_rate=0.0, shadows=False, border_px=(0, 0, 0, 0),
+                             min_range_m=0.3)
     fx = 519.429
     steps = {}
     for z0 in (1.0, 3.0):
@@ -236,7 +251,7 @@ def test_depth_quantisation_grows_with_the_square_of_distance():
 
 
 def test_depth_range_limits_shadows_and_holes():
-    model = DepthSensorModel(patches_per_frame=0, dead_pixel_rate=0.0)
+    model = DepthSensorModel(patches_per_frame=0, dead_pixel_rate=0.0, border_px=(0, 0, 0, 0))
     z = np.full((120, 160), 2.5, dtype=np.float32)
     z[40:80, 60:100] = 0.8  # a box in front of a wall
     z[:, :5] = 0.25  # too near
@@ -258,7 +273,7 @@ def test_depth_range_limits_shadows_and_holes():
     assert np.abs(inside[inside > 0].astype(int) - 800).max() < 10
     wall = np.full((240, 320), 2.0, dtype=np.float32)
     holes = depth_image(wall, fx_px=260.0, rng=np.random.default_rng(2),
-                        model=DepthSensorModel(patches_per_frame=4))
+                        model=DepthSensorModel(patches_per_frame=4, border_px=(0, 0, 0, 0)))
     assert 0.002 < (holes == 0).mean() < 0.2
 
 
@@ -298,3 +313,21 @@ def test_full_resolution_frame_is_rendered_and_deterministic():
     assert a.visible["gait_camera"].sum() >= 3
     with pytest.raises(InputError, match="frame index"):
         render_frame(plan, plan.timing.n_frames)
+
+
+def test_registration_borders_and_surfaces_that_return_nothing():
+    wall = np.full((480, 640), 1.5, dtype=np.float32)
+    model = DepthSensorModel(patches_per_frame=0, dead_pixel_rate=0.0, edge_dropout=0.0,
+                             border_px=(20, 55, 16, 30))
+    p = np.zeros_like(wall)
+    p[200:280, 300:400] = 1.0  # a surface that returns no pattern at all
+    p[300:380, 300:400] = 0.5
+    mm = depth_image(wall, fx_px=519.4, rng=np.random.default_rng(3), model=model, dropout_p=p)
+    zero = mm == 0
+    assert zero[:, :20].all() and zero[:, -55:].all() and zero[:16].all() and zero[-30:].all()
+    assert not zero[16:-30, 20:-55][:150].any()  # nothing lost above the dark patches
+    assert zero[200:280, 300:400].all()
+    assert 0.2 < zero[300:380, 300:400].mean() < 0.8
+    near = depth_image(np.full((48, 64), 0.5, dtype=np.float32), fx_px=52.0,
+                       rng=np.random.default_rng(4), model=model)
+    assert (near == 0).all()  # nearer than the Astra's 0.6 m

@@ -85,8 +85,13 @@ _TROUSERS = np.array(
     ]
 )
 _SHOES = np.array(
-    [[0.08, 0.08, 0.08], [0.90, 0.90, 0.90], [0.35, 0.22, 0.12], [0.20, 0.25, 0.45]]
+    [[0.08, 0.08, 0.08], [0.90, 0.90, 0.90], [0.35, 0.22, 0.12], [0.20, 0.25, 0.45],
+     [0.30, 0.30, 0.33], [0.55, 0.15, 0.20], [0.70, 0.62, 0.50]]
 )
+_SOLES = np.array([[0.92, 0.92, 0.90], [0.10, 0.10, 0.10], [0.55, 0.42, 0.30]])
+_SOCKS = np.array([[0.90, 0.90, 0.90], [0.10, 0.10, 0.12], [0.35, 0.35, 0.40]])
+_TROUSER_EASE_M = {"fitted": 0.006, "jeans": 0.014, "tracksuit": 0.026, "wide": 0.040}
+"""How much wider than the limb trousers hang (radius added to thigh and shank), per cut, m."""
 _HAIR = np.array([[0.08, 0.06, 0.05], [0.30, 0.20, 0.10], [0.60, 0.45, 0.25], [0.70, 0.70, 0.70]])
 
 
@@ -102,6 +107,10 @@ class Appearance:
         Period of the fabric's stripes along the limb axes, m (0 = plain fabric).
     texture_contrast : float
         Relative amplitude of the stripes.
+    trousers_cut : str
+        ``fitted``, ``jeans``, ``tracksuit`` or ``wide``: how loosely the trousers hang.
+    sole_rgb, sock_rgb : tuple of float
+        Albedo of the shoes' soles and of the socks between hem and shoe.
     """
 
     skin_rgb: tuple[float, float, float]
@@ -112,6 +121,14 @@ class Appearance:
     shirt_stripe_m: float
     trousers_stripe_m: float
     texture_contrast: float
+    trousers_cut: str = "jeans"
+    sole_rgb: tuple[float, float, float] = (0.92, 0.92, 0.90)
+    sock_rgb: tuple[float, float, float] = (0.9, 0.9, 0.9)
+
+    @property
+    def trousers_ease_m(self) -> float:
+        """Radius the trousers add to thigh and shank, m."""
+        return _TROUSER_EASE_M[self.trousers_cut]
 
 
 def _pick(rng: np.random.Generator, palette: np.ndarray, jitter: float) -> tuple[float, ...]:
@@ -135,7 +152,14 @@ def draw_appearance(rng: np.random.Generator, /) -> Appearance:
         shirt_stripe_m=float(rng.choice([0.0, 0.015, 0.03, 0.06])),
         trousers_stripe_m=float(rng.choice([0.0, 0.0, 0.008, 0.02])),
         texture_contrast=float(rng.uniform(0.04, 0.15)),
+        trousers_cut=str(rng.choice(list(_TROUSER_EASE_M))),
+        sole_rgb=_rgb(_pick(rng, _SOLES, 0.05)),
+        sock_rgb=_rgb(_pick(rng, _SOCKS, 0.1)),
     )
+
+
+def _rgb(colour: tuple[float, ...]) -> tuple[float, float, float]:
+    return (colour[0], colour[1], colour[2])
 
 
 @dataclass(frozen=True)
@@ -375,15 +399,11 @@ def body_capsules(
         add(wr + hand_dir * 0.6 * r_hand, wr + hand_dir * 1.3 * r_hand, r_hand, "hand",
             app.skin_rgb, 0.0)
         hip, knee, heel, toe = (p[side + n] for n in ("hip", "knee", "heel", "toe"))
-        add(hip, knee, shape.limb_radius_m[(side + "hip", side + "knee")], "thigh",
+        ease = app.trousers_ease_m
+        add(hip, knee, shape.limb_radius_m[(side + "hip", side + "knee")] + ease, "thigh",
             app.trousers_rgb, app.trousers_stripe_m)
-        add(knee, heel, shape.limb_radius_m[(side + "knee", side + "heel")], "shank",
-            app.trousers_rgb, app.trousers_stripe_m)
-        # A shoe is fuller than the heel→toe line's own radius: at least 3.2 cm, reaching a
-        # little beyond both keypoints.
-        foot_dir = _unit(toe - heel, np.array([1.0, 0.0, 0.0]))
-        r_foot = max(shape.limb_radius_m[(side + "heel", side + "toe")], 0.032)
-        add(heel - 0.01 * foot_dir, toe + 0.02 * foot_dir, r_foot, "foot", app.shoes_rgb, 0.0)
+        _add_shank_and_shoe(add, knee, heel, toe, up, shape.limb_radius_m[(side + "knee",
+                            side + "heel")], ease, app)
 
     n = len(rows)
     contrast = np.where(np.array([r[5] for r in rows]) > 0, app.texture_contrast, 0.0)
@@ -404,6 +424,36 @@ def body_capsules(
         contrast=contrast,
         stripe_offset_m=np.array(offsets),
     )
+
+
+def _add_shank_and_shoe(
+    add: Any, knee: np.ndarray, heel: np.ndarray, toe: np.ndarray, up: np.ndarray,
+    r_shank: float, ease: float, app: Appearance,
+) -> None:
+    """The trouser leg down to its hem, the sock, and a shoe shaped as a shoe.
+
+    ``heel`` is the ankle joint's keypoint (the shank's distal end, see
+    :mod:`gaitlab.simulate.anthropometry`); the shoe is built around it: a heel counter that
+    reaches behind and below it (so that from the walker's front the heel point is hidden
+    behind its own shoe, as on the real frames), a sole along the floor, an instep rising to
+    the ankle and a toe box ending a little beyond the toe keypoint.
+    """
+    foot_dir = _unit(toe - heel, np.array([-1.0, 0.0, 0.0]))
+    leg_dir = _unit(knee - heel, up)
+    hem = heel + leg_dir * 0.09
+    add(knee, hem, r_shank + ease, "shank", app.trousers_rgb, app.trousers_stripe_m)
+    add(hem, heel + leg_dir * 0.03, 0.75 * r_shank, "shank", app.sock_rgb, 0.0)
+    length = float(np.linalg.norm(toe - heel))
+    down = -up
+    sole_a = heel - 0.05 * foot_dir + 0.05 * down
+    sole_b = toe + 0.03 * foot_dir + 0.03 * down
+    add(sole_a, sole_b, 0.018, "foot", app.sole_rgb, 0.0)
+    add(heel - 0.035 * foot_dir + 0.02 * down, heel + 0.02 * foot_dir + 0.01 * down, 0.042,
+        "foot", app.shoes_rgb, 0.0)
+    add(heel + 0.01 * foot_dir, heel + 0.55 * length * foot_dir + 0.01 * down, 0.040, "foot",
+        app.shoes_rgb, 0.0)
+    add(heel + 0.5 * length * foot_dir + 0.005 * down, toe + 0.015 * foot_dir + 0.012 * down,
+        0.030, "foot", app.shoes_rgb, 0.0)
 
 
 def keypoint_thickness_m(

@@ -95,6 +95,7 @@ from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from gaitlab.errors import InputError
 from gaitlab.simulate.anthropometry import Anthropometry
+from gaitlab.simulate.rig import handles_walker_m
 from gaitlab.simulate.scenario import IMPAIRMENTS, Scenario
 from gaitlab.skeleton import KEYPOINT_INDEX, N_KEYPOINTS, SIDES, events_table
 
@@ -103,11 +104,6 @@ RATE_HZ: float = 300.0
 
 WALK_RATIO_M_PER_STEPS_MIN: float = 0.0064
 """Walk ratio (step length / cadence) of a 1.75 m adult, m/(steps/min) (Sekiya & Nagasaki 1998)."""
-
-HANDLE_X_M: float = -0.20
-"""Walker-frame x of the handle grips (behind the posture camera), m."""
-HANDLE_HALF_SPACING_M: float = 0.22
-"""Lateral distance of each handle grip from the walker's centre line, m."""
 
 _SIDE_SIGN = {"left": 1.0, "right": -1.0}  # +y is left in the walker frame
 _RNG_STREAM_GAIT = 202
@@ -169,13 +165,10 @@ def model_stance_fraction(speed_m_s: float) -> float:
 def handle_positions_walker_m(height_m: float) -> np.ndarray:
     """Walker-frame positions of the left and right handle grips, shape (2, 3), m.
 
-    The handles are :data:`HANDLE_HALF_SPACING_M` either side of the centre line,
-    :data:`HANDLE_X_M` behind the posture camera, at ``0.95 m × height/1.75 m`` (set to the user).
+    The walker's handles (:func:`gaitlab.simulate.rig.handles_walker_m`), set to the user's
+    height.
     """
-    z = 0.95 * height_m / 1.75
-    return np.array(
-        [[HANDLE_X_M, HANDLE_HALF_SPACING_M, z], [HANDLE_X_M, -HANDLE_HALF_SPACING_M, z]]
-    )
+    return handles_walker_m(height_m)
 
 
 # --- the motion ---------------------------------------------------------------------------
@@ -450,7 +443,7 @@ class _ParametricGait:
         return self.sc.speed_m_s * (1.0 + self.sc.speed_drift * self.speed_noise(t))
 
     def distance(self, t: np.ndarray) -> np.ndarray:
-        return self.sc.walker_distance_m + self.sc.distance_drift_m * self.dist_noise(t)
+        return self.sc.distance_m + self.sc.distance_drift_m * self.dist_noise(t)
 
     def walker_pose(self, t: np.ndarray) -> np.ndarray:
         """World pose (x, y, heading) of the walker frame's origin, shape (m, 3).
@@ -462,7 +455,7 @@ class _ParametricGait:
         """
         t = np.asarray(t, dtype=np.float64)
         s = self.sc.speed_m_s * (t + self.sc.speed_drift * self.speed_noise.integral(t))
-        d0 = self.sc.walker_distance_m
+        d0 = self.sc.distance_m
         if self.sc.path == "straight":
             return np.stack([s, np.zeros_like(s), np.zeros_like(s)], axis=-1)
         radius = self.sc.turn_radius_m
@@ -485,7 +478,7 @@ class _ParametricGait:
             yaw_rate = np.zeros_like(v)
         else:
             yaw_rate = (1.0 if self.sc.path == "left" else -1.0) * v / self.sc.turn_radius_m
-        return np.stack([v, self.sc.walker_distance_m * yaw_rate, yaw_rate], axis=-1)
+        return np.stack([v, self.sc.distance_m * yaw_rate, yaw_rate], axis=-1)
 
     # -- schedule of heel strikes, toe offs and footprints ---------------------------------
 

@@ -334,7 +334,7 @@ def recorded_motion(
     events, source_events = _recording_events(labelled, time_s, kp, source=str(path))
     segment = _choose_segment(events, time_s, duration_s=scenario.duration_s, source=str(path))
     rel, speed_m_s = _walker_relative(
-        kp, time_s, segment, walker_distance_m=scenario.walker_distance_m
+        kp, time_s, segment, walker_distance_m=scenario.distance_m
     )
     out_t, src_t, dense = _resample(
         rel, time_s, segment, duration_s=scenario.duration_s, rate_hz=rate_hz

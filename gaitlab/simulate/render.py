@@ -55,11 +55,17 @@ class RenderBuffers:
         What each pixel shows (see the module docstring).
     color : ndarray of float32, shape (H, W, 3) or None
         Shaded linear RGB in [0, 1] (before sensor noise); None for a depth-only render.
+    dropout_p : ndarray of float32, shape (H, W) or None
+        Chance that the depth sensor gets no reading from the surface seen there, whatever
+        its distance: dark materials (little infrared comes back), glossy floors at grazing
+        angles and sunlit floor (the projected pattern is drowned). Applied by
+        :func:`gaitlab.simulate.sensor.depth_image`.
     """
 
     depth_m: np.ndarray
     label: np.ndarray
     color: np.ndarray | None
+    dropout_p: np.ndarray | None = None
 
 
 def _capsule_hits(
@@ -250,6 +256,14 @@ class CameraRenderer:
         self._static_color = color
         floor = label == FLOOR_LABEL
         walls = label == WALL_LABEL
+        behind_m = np.where(floor, -hit_w[..., 0], 0.0)
+        sunlit = self._sunlit(behind_m) * floor
+        shade = shade * (1.0 + 3.0 * sunlit)
+        dropout = self._static_dropout(behind_m, depth, floor, sunlit)
+        walker_dark = np.concatenate([[0.0], _dark_dropout(parts.albedo)]).astype(np.float32)
+        self.static_dropout = np.where(
+            cap_idx >= 0, np.take(walker_dark, cap_idx.astype(np.intp) + 1), dropout
+        ).astype(np.float32)
         # Floor and walls share one texture atlas (floor on top, the wall tiled twice below it,
         # both 1024 texels wide), so one cv2.remap with wrap-around textures them per frame:
         # u = u0 + rate · travelled distance, v fixed.
@@ -283,6 +297,21 @@ class CameraRenderer:
         wall_v = fh + np.clip(np.floor(hit_w[..., 2] / sc.wall_texel_m), 0, wh - 1)
         self._map_v = np.select([floor, walls], [floor_v, wall_v], 0).astype(np.float32)
         self._static_color = (color * self._tint).astype(np.float32)
+
+    def _sunlit(self, behind_m: np.ndarray) -> np.ndarray:
+        """Sunlight on the floor in [0, 1]: rises over 0.4 m from ``sun_start_m`` behind."""
+        lt = self.scene.lighting
+        ramp = np.clip((behind_m - lt.sun_start_m) / 0.4, 0.0, 1.0)
+        return (np.float32(lt.sun) * ramp).astype(np.float32)
+
+    def _static_dropout(
+        self, behind_m: np.ndarray, depth: np.ndarray, floor: np.ndarray, sunlit: np.ndarray
+    ) -> np.ndarray:
+        """Chance of no depth reading on the static scene (glossy floor, sun, dark frame)."""
+        grazing = np.clip((np.where(np.isfinite(depth), depth, 0.0) - 1.8) / 1.5, 0.0, 1.0)
+        glossy = np.float32(0.8 * self.scene.floor_gloss) * grazing
+        p = np.where(floor, np.maximum(glossy, 0.95 * sunlit), 0.0)
+        return p.astype(np.float32)
 
     def _shade_planes(self, normal_walker: np.ndarray) -> np.ndarray:
         lw = np.asarray(self.scene.lighting.direction_walker, dtype=np.float32)
@@ -424,10 +453,13 @@ class CameraRenderer:
         shade = np.zeros(depth.shape, dtype=np.float32) if color else None
         self._cast_capsules(caps, depth, cap_idx, shade)
         part = np.concatenate([[0], BODY_LABEL_BASE + caps.label]).astype(np.uint8)
-        label = np.where(cap_idx >= 0, np.take(part, cap_idx.astype(np.intp) + 1),
-                         self.static_label)
+        body = cap_idx >= 0
+        label = np.where(body, np.take(part, cap_idx.astype(np.intp) + 1), self.static_label)
+        dark = np.concatenate([[0.0], _dark_dropout(caps.albedo)]).astype(np.float32)
+        dropout = np.where(body, np.take(dark, cap_idx.astype(np.intp) + 1),
+                           self.static_dropout)
         if shade is None:
-            return RenderBuffers(depth_m=depth, label=label, color=None)
+            return RenderBuffers(depth_m=depth, label=label, color=None, dropout_p=dropout)
         map_u = self._map_u + self._rate_u * np.float32(travel_m)
         texture: np.ndarray = cv2.remap(self._atlas, map_u, self._map_v, cv2.INTER_NEAREST,
                                         borderMode=cv2.BORDER_WRAP).astype(np.float32, copy=False)
@@ -435,7 +467,17 @@ class CameraRenderer:
         texture += self._static_color
         self._paint(caps, cap_idx, shade, texture, tint=self._tint)
         img = texture
-        return RenderBuffers(depth_m=depth, label=label, color=img)
+        return RenderBuffers(depth_m=depth, label=label, color=img, dropout_p=dropout)
+
+
+def _dark_dropout(albedo_rgb: np.ndarray, /) -> np.ndarray:
+    """Chance of no depth reading on a material of this albedo, shape (n,).
+
+    Dark fabrics and leather send little of the projector's infrared back: below a luminance
+    of 0.2 the chance rises linearly to 0.6 for black.
+    """
+    luminance = np.asarray(albedo_rgb, dtype=np.float64) @ np.array([0.299, 0.587, 0.114])
+    return np.clip((0.2 - luminance) / 0.2, 0.0, 1.0) * 0.6
 
 
 def keypoint_visibility(

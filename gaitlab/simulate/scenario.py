@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from gaitlab.errors import InputError
 
 PATHS: tuple[str, ...] = ("straight", "left", "right")
@@ -34,6 +36,7 @@ IMPAIRMENTS: dict[str, str] = {
 """Impairments a physiotherapist would recognise, each with a magnitude in [0, 1]."""
 
 SIDES = ("left", "right")
+_RNG_STREAM_DISTANCE = 404
 
 
 def _check_range(name: str, value: float, low: float, high: float, unit: str = "") -> None:
@@ -67,8 +70,11 @@ class Scenario:
         Magnitudes in [0, 1] of the impairments in :data:`IMPAIRMENTS`.
     impaired_side : str
         Side of the one-sided impairments (stiff knee, asymmetry, lateral lean).
-    walker_distance_m : float
-        Mean horizontal distance from the posture camera to the subject's pelvis, m.
+    walker_distance_m : float or None
+        Mean horizontal distance from the posture camera to the subject's pelvis, m; ``None``
+        draws it from the seed within the range where the subject's hands reach the handles
+        (:func:`gaitlab.simulate.rig.walker_distance_range_m`); the drawn value is what the
+        scenario then holds.
     distance_drift_m : float
         Amplitude of the slow drift of that distance, m.
     speed_drift : float
@@ -85,6 +91,9 @@ class Scenario:
         Fraction of images dropped at random (per camera and stream).
     motion_file : str or None
         A recorded motion (C3D or BVH) to drive the body instead of the parametric generator.
+    rig_variation : float
+        Scale in [0, 1] of the per-session variation of the camera mounting around the ASBGo
+        walker's (:data:`gaitlab.simulate.rig.RIG_VARIATION`); 0 keeps the nominal mounting.
     """
 
     seed: int = 0
@@ -97,7 +106,7 @@ class Scenario:
     turn_radius_m: float = 3.0
     impairments: dict[str, float] = field(default_factory=dict)
     impaired_side: str = "right"
-    walker_distance_m: float = 0.55
+    walker_distance_m: float | None = None
     distance_drift_m: float = 0.04
     speed_drift: float = 0.05
     stride_variability: float = 0.02
@@ -106,6 +115,7 @@ class Scenario:
     camera_offset_ms: float = 0.0
     drop_rate: float = 0.0
     motion_file: str | None = None
+    rig_variation: float = 1.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.seed, int) or self.seed < 0:
@@ -129,7 +139,8 @@ class Scenario:
             raise InputError(
                 f"impaired_side must be one of {', '.join(SIDES)}, got {self.impaired_side!r}"
             )
-        _check_range("walker_distance_m", self.walker_distance_m, 0.3, 1.0, " m")
+        _check_range("rig_variation", self.rig_variation, 0.0, 1.0)
+        self._resolve_walker_distance()
         _check_range("distance_drift_m", self.distance_drift_m, 0.0, 0.2, " m")
         _check_range("speed_drift", self.speed_drift, 0.0, 0.3)
         _check_range("stride_variability", self.stride_variability, 0.0, 0.15)
@@ -139,6 +150,32 @@ class Scenario:
         _check_range("drop_rate", self.drop_rate, 0.0, 0.5)
         if self.motion_file is not None and not Path(self.motion_file).is_file():
             raise InputError(f"motion file {self.motion_file} does not exist")
+
+    def _resolve_walker_distance(self) -> None:
+        """Draw the walker distance if left open; refuse one where the hands miss the handles."""
+        from gaitlab.simulate.anthropometry import Anthropometry
+        from gaitlab.simulate.rig import walker_distance_range_m
+
+        body = Anthropometry.from_scenario(self)
+        near, far = walker_distance_range_m(
+            height_m=body.height_m, shoulder_height_m=body.shoulder_height_m,
+            trunk_m=body.trunk_m, arm_m=body.arm_m,
+        )
+        if self.walker_distance_m is None:
+            rng = np.random.default_rng([self.seed, _RNG_STREAM_DISTANCE])
+            object.__setattr__(self, "walker_distance_m", round(float(rng.uniform(near, far)), 3))
+            return
+        # Recorded motions bring their own arms: only the range's outer limits apply.
+        low, high = (0.3, 1.6) if self.motion_file is not None else (round(near - 0.05, 2),
+                                                                    round(far + 0.03, 2))
+        _check_range("walker_distance_m", self.walker_distance_m, low, high,
+                     f" m (where a {self.height_m:g} m subject's hands reach the handles)")
+
+    @property
+    def distance_m(self) -> float:
+        """The walker distance, m (drawn when it was left open, so never ``None``)."""
+        assert self.walker_distance_m is not None  # resolved in __post_init__
+        return float(self.walker_distance_m)
 
     def impairment(self, name: str) -> float:
         """Magnitude of an impairment (0 when absent)."""

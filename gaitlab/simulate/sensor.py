@@ -13,9 +13,14 @@ Depth (uint16 millimetres, 0 = no reading) is made from the renderer's exact dep
    ``δ(u + k) − k > δ(u)`` for some ``k > 0`` (in pixels);
 3. **edge dropout**: pixels on depth discontinuities drop out with some probability
    (mixed returns at silhouettes);
-4. **random dead patches and pixels**: a few elliptical holes (specular or dark surfaces,
-   interference) and scattered dead pixels;
-5. **range limits**: nothing nearer than ``min_range_m`` or beyond ``max_range_m``.
+4. **random dead patches and pixels**: a few elliptical holes (interference) and scattered
+   dead pixels;
+5. **surfaces that return no pattern**: blotchy holes where the renderer says the surface is
+   dark, glossy at a grazing angle or sunlit (``RenderBuffers.dropout_p``);
+6. **range limits**: nothing nearer than ``min_range_m`` (the walker's own frame beside the
+   gait camera, the hands for the posture camera) or beyond ``max_range_m``;
+7. **registration borders**: the depth image is registered to the colour camera, which leaves
+   bands without data along the image's borders (widths in ``border_px``).
 
 Colour is the renderer's shaded image with exposure, a slight blur (optics), read noise and
 8-bit quantisation.
@@ -47,10 +52,7 @@ class DepthSensorModel:
     disparity_noise_px : float
         Standard deviation of the disparity noise before quantisation, px.
     min_range_m, max_range_m : float
-        Working range; outside it the sensor reads 0. The Astra's datasheet gives 0.6–8 m; the
-        walker's users stand so close to the posture camera (trunk 0.2–0.7 m away) that 0.6 m
-        would blank the whole trunk, so the near limit here is 0.3 m (0 for the nearest,
-        shortest subjects' chests, as dead pixels the models must cope with).
+        Working range; outside it the sensor reads 0. The Astra's datasheet gives 0.6–8 m.
     edge_jump_m : float
         A depth step larger than this between neighbours is an edge.
     edge_dropout : float
@@ -63,12 +65,16 @@ class DepthSensorModel:
         Fraction of scattered dead pixels.
     shadows : bool
         Model the projector's shadows.
+    border_px : tuple of int
+        Widths of the bands without data that registration to colour leaves along the left,
+        right, top and bottom borders, px at 640×480 (the real ASBGo gait frames: ≈ 20, 55,
+        16, 30).
     """
 
     baseline_m: float = 0.075
     subpixel: float = 1.0 / 8.0
     disparity_noise_px: float = 0.04
-    min_range_m: float = 0.3
+    min_range_m: float = 0.6
     max_range_m: float = 10.0
     edge_jump_m: float = 0.05
     edge_dropout: float = 0.5
@@ -76,6 +82,7 @@ class DepthSensorModel:
     patch_radius_px: float = 9.0
     dead_pixel_rate: float = 0.003
     shadows: bool = True
+    border_px: tuple[int, int, int, int] = (20, 55, 16, 30)
 
 
 @dataclass(frozen=True)
@@ -111,6 +118,32 @@ def _shadow_mask(disparity: np.ndarray) -> np.ndarray:
     return blocker > disparity + 0.5
 
 
+def _blotches(dropout_p: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Pixels lost to ``dropout_p``, in blotches a few pixels across rather than salt noise.
+
+    Uniform noise on a grid 6 px apart, enlarged bilinearly, is compared with the chance; the
+    enlarged noise is not uniform any more, so the lost fraction follows ``dropout_p`` only
+    roughly (it is exact at 0 and 1).
+    """
+    h, w = dropout_p.shape
+    coarse = rng.random((h // 6 + 2, w // 6 + 2), dtype=np.float32)
+    noise = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_LINEAR)
+    return noise < dropout_p
+
+
+def _clear_borders(ok: np.ndarray, border_px: tuple[int, int, int, int]) -> None:
+    """Blank the registration bands (widths at 640×480, scaled to the image)."""
+    h, w = ok.shape
+    left, right, top, bottom = (
+        round(b * scale) for b, scale in zip(border_px, (w / 640, w / 640, h / 480, h / 480),
+                                                   strict=True)
+    )
+    ok[:, :left] = False
+    ok[:, w - right:] = False
+    ok[:top] = False
+    ok[h - bottom:] = False
+
+
 def depth_image(
     depth_m: np.ndarray,
     /,
@@ -118,6 +151,7 @@ def depth_image(
     fx_px: float,
     rng: np.random.Generator,
     model: DepthSensorModel = DepthSensorModel(),
+    dropout_p: np.ndarray | None = None,
 ) -> np.ndarray:
     """Turn exact depth into what the sensor reports.
 
@@ -130,6 +164,8 @@ def depth_image(
     rng : Generator
         Per-frame generator.
     model : DepthSensorModel
+    dropout_p : ndarray of float32, shape (H, W), optional
+        Chance per pixel that the surface returns no pattern (from the renderer).
 
     Returns
     -------
@@ -171,6 +207,9 @@ def depth_image(
         ok &= holes == 0
     n_dead = int(rng.binomial(h * w, model.dead_pixel_rate))
     ok.reshape(-1)[rng.integers(0, h * w, n_dead)] = False
+    if dropout_p is not None:
+        ok &= ~_blotches(dropout_p, rng)
+    _clear_borders(ok, model.border_px)
     with np.errstate(divide="ignore", invalid="ignore"):
         mm = np.round(np.float32(fb * 1000.0) / quantised)
     # Range-limited depth fits uint16 (≤ 10 m = 10 000 mm).

@@ -42,12 +42,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from gaitlab.calibration import CameraCalibration, Rig, default_rig
+from gaitlab.calibration import CameraCalibration, Rig
 from gaitlab.errors import InputError
 from gaitlab.io.atomic import atomic_path, check_output_path
 from gaitlab.progress import Progress
 from gaitlab.simulate.body import Appearance, BodyShape, body_capsules, draw_appearance
 from gaitlab.simulate.render import CameraRenderer, keypoint_visibility
+from gaitlab.simulate.rig import check_rig, draw_rig
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.scene import Scene, WalkerFrame, draw_scene
 from gaitlab.simulate.sensor import (
@@ -98,6 +99,7 @@ TRUTH_FILES = (
 
 # Independent random streams of one session, all derived from the scenario's seed.
 _STREAM_APPEARANCE, _STREAM_SCENE, _STREAM_TIMING, _STREAM_SENSOR = 201, 202, 203, 204
+_STREAM_RIG = 205
 _STREAM_FRAME = 300
 
 
@@ -186,6 +188,9 @@ class SessionPlan:
     appearance : Appearance
     scene : Scene
     depth_model, color_model : sensor models
+    mounting : dict
+        How the rig was made: ``drawn`` (per camera the mounting figures and their offsets
+        from the ASBGo mounting, :func:`gaitlab.simulate.rig.draw_rig`) or ``given``.
     """
 
     scenario: Scenario
@@ -198,6 +203,7 @@ class SessionPlan:
     scene: Scene
     depth_model: DepthSensorModel = field(default_factory=DepthSensorModel)
     color_model: ColorSensorModel = field(default_factory=ColorSensorModel)
+    mounting: dict[str, Any] = field(default_factory=dict)
 
 
 def _scaled_rig(rig: Rig, size: tuple[int, int] | None) -> Rig:
@@ -237,7 +243,8 @@ def plan_session(
     ----------
     scenario : Scenario
     rig : Rig, optional
-        Camera calibration; :func:`gaitlab.calibration.default_rig` when not given.
+        Camera calibration; when not given, drawn from the seed around the ASBGo mounting
+        (:func:`gaitlab.simulate.rig.draw_rig`, spread ``scenario.rig_variation``).
     render_size : (int, int), optional
         Render (and write) images of this (width, height) instead of the rig's 640×480; the
         intrinsics in the bag and truth are scaled to match. For fast tests.
@@ -253,7 +260,14 @@ def plan_session(
         from gaitlab.simulate.motion import generate_motion
 
         motion = generate_motion(scenario)
-    rig = _scaled_rig(rig if rig is not None else default_rig(), render_size)
+    if rig is None:
+        rig, drawn = draw_rig(np.random.default_rng([scenario.seed, _STREAM_RIG]),
+                              spread=scenario.rig_variation)
+        mounting: dict[str, Any] = {"source": "drawn", "cameras": drawn}
+    else:
+        check_rig(rig)
+        mounting = {"source": "given"}
+    rig = _scaled_rig(rig, render_size)
     t = np.asarray(motion.time_s, dtype=np.float64)
     timing = frame_timing(scenario, span_s=(float(t[0]), float(t[-1])))
     kp = {
@@ -300,6 +314,7 @@ def plan_session(
         scene=scene,
         depth_model=depth_model,
         color_model=color_model,
+        mounting=mounting,
     )
     return plan, motion
 
@@ -307,13 +322,20 @@ def plan_session(
 def draw_sensor_models(rng: np.random.Generator, /) -> tuple[DepthSensorModel, ColorSensorModel]:
     """Draw one session's sensor defects.
 
-    How many holes and dead pixels, the exposure, noise and blur vary a little from session to
-    session (units, sensors and rooms differ); the structured-light geometry does not.
+    How many holes and dead pixels, the near limit, the registration borders (±30 % around
+    the widths measured on real frames), the exposure, noise and blur vary a little from
+    session to session (units, sensors and rooms differ); the structured-light geometry does
+    not.
     """
+    measured = DepthSensorModel().border_px
     depth = DepthSensorModel(
         edge_dropout=float(rng.uniform(0.3, 0.7)),
         patches_per_frame=float(rng.uniform(0.5, 4.0)),
         dead_pixel_rate=float(rng.uniform(0.001, 0.006)),
+        min_range_m=float(rng.uniform(0.55, 0.65)),
+        border_px=tuple(  # type: ignore[arg-type]
+            round(b * rng.uniform(0.7, 1.3)) for b in measured
+        ),
     )
     color = ColorSensorModel(
         exposure=float(rng.uniform(0.8, 1.15)),
@@ -377,7 +399,8 @@ class FrameRenderer:
             rng = np.random.default_rng([plan.scenario.seed, _STREAM_FRAME + ci, index])
             depth[cam] = (
                 depth_image(
-                    buffers.depth_m, fx_px=renderer.intrinsics.fx, rng=rng, model=plan.depth_model
+                    buffers.depth_m, fx_px=renderer.intrinsics.fx, rng=rng,
+                    model=plan.depth_model, dropout_p=buffers.dropout_p,
                 )
                 if plan.timing.keep_depth[cam][index]
                 else None
@@ -797,6 +820,7 @@ def _meta(
         "start_stamp_ns": START_STAMP_NS,
         "image_size": [k.width, k.height],
         "rig": plan.rig.to_dict(),
+        "rig_mounting": plan.mounting,
         "topics": topics,
         "frame_slots": timing.n_frames,
         "frame_counts": counts,
@@ -824,6 +848,8 @@ def _meta(
             "wall_right_m": sc.wall_right_m,
             "ceiling_m": sc.ceiling_m,
             "lighting": sc.lighting.__dict__,
+            "floor_kind": sc.floor_kind,
+            "floor_gloss": sc.floor_gloss,
             "handles_m": [sc.walker.handle_left_m, sc.walker.handle_right_m],
         },
         "sensor": {"depth": plan.depth_model.__dict__, "color": plan.color_model.__dict__},
