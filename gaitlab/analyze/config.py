@@ -37,8 +37,9 @@ DEFAULT_MIN_CYCLE_CONF = 0.1
 """Mean core-keypoint confidence below which a cycle is invalid, when the model recommends none.
 
 The confidence is a heatmap peak, not a calibrated probability: on frames where the shipped
-models are right (MPJPE ≈ 2 cm) the core keypoints' mean peak is 0.2–0.4, so the metrics
-engine's default (0.5, meant for calibrated confidences) would reject every cycle."""
+models are right the core keypoints' mean peak stays well below 0.5 (measured:
+docs/measurements.md), so the metrics engine's default (0.5, meant for calibrated confidences)
+would reject every cycle."""
 
 # Options that change how fast a result comes, never what it is: left out of the fingerprint.
 _SPEED_ONLY = frozenset(

@@ -749,7 +749,7 @@ class _BagSource:
     def frame_sets(self, *, decode_threads: int) -> Any:
         from gaitlab.io.sync import iter_frame_sets
 
-        # the models take grayscale: JPEG colour decodes straight to gray (≈ 10 % less CPU)
+        # the models take grayscale: JPEG colour decodes straight to gray (less CPU)
         return iter_frame_sets(
             self.reader,
             tolerance_s=self.config.sync_tolerance_s,

@@ -38,7 +38,8 @@ PRELOAD_MODULES: tuple[str, ...] = (
     "weasyprint",
 )
 """Imported once by the forkserver, so that forked workers start warm: analyze imports these
-lazily, which cost each fresh process about 2 s here (bag reader, metrics, report, PDF)."""
+lazily, which costs each fresh process seconds (bag reader, metrics, report, PDF; measured:
+docs/measurements.md)."""
 
 
 class Keyed(Protocol):

@@ -20,26 +20,26 @@ the stance foot:
     of the foot's peak swing speed (Ghoussayni's fixed 50 mm/s assumes a normal walking
     speed).
 
-Refinements, each measured on the real C3D files and the simulator's truth
-(``examples/metrics_c3d_validation.py``, ``tests/test_gait_truth.py``):
+Refinements, each checked on the real C3D files and the simulator's truth
+(``examples/metrics_c3d_validation.py``, ``tests/test_gait_truth.py``; measured accuracy:
+docs/metrics-validation.md):
 
 * sub-frame timing: a parabola through the three samples around each Zeni extremum (a linear
   crossing for the velocity thresholds);
 * heel-strike bias correction (``EventOptions.hs_refine``, default ``"median_offset"``): the
-  Zeni heel maximum precedes contact (37–62 ms on the real files, 37 ms on the simulator);
-  a second method finds each heel's landing (its descent slowed to 40 % of its fastest) and
-  every heel strike of a side is shifted by that side's median landing − Zeni offset. Median
-  heel-strike errors on the three real files drop from 37–62 ms to 7–14 ms, and stride times
-  keep Zeni's low jitter (cadence within 0.5 %);
+  Zeni heel maximum precedes contact (the heel is still descending); a second method finds
+  each heel's landing (its descent slowed to ``hs_refine_fraction`` of its fastest) and every
+  heel strike of a side is shifted by that side's median landing − Zeni offset, which removes
+  most of the bias and keeps Zeni's low stride-to-stride jitter;
 * ``zeni+velocity``: the Zeni events moved to the velocity detector's crossing found within
-  ±``refine_window_s`` (measured: no better than the default on the real files);
+  ±``refine_window_s`` (no better than the default on the real files);
 * extrema on the first or last sample of a recording count when the signal leaves them and
   they are as extreme as the interior ones (a labelled event two frames into a trial).
 
-Toe off stays Zeni's toe minimum: on the real files it lies 7–30 ms before the force-plate
-label, on the simulator 20–45 ms after the toe keypoint leaves the floor (the real toe marker
-sits on the forefoot and rises before the toe tip lets go; the simulator's toe keypoint is
-the last contact), so no single correction serves both.
+Toe off stays Zeni's toe minimum: on the real files it comes before the force-plate label, on
+the simulator after the toe keypoint leaves the floor (the real toe marker sits on the forefoot
+and rises before the toe tip lets go; the simulator's toe keypoint is the last contact), so no
+single correction serves both.
 
 Clean-up: extrema closer than the minimum step time are merged (the stronger kept), heel
 strikes must alternate left/right (a same-side pair closer than 0.6 × the median same-side
@@ -94,8 +94,8 @@ class EventOptions:
         Constant corrections subtracted from detected heel-strike / toe-off times (0 unless
         the caller has a calibration for its own data).
     hs_refine : str
-        The Zeni heel maximum comes before contact (the heel is still descending): 37–62 ms
-        early on the real C3D files, 37 ms early on the simulator's truth. A second method
+        The Zeni heel maximum comes before contact (the heel is still descending; by how
+        much: docs/metrics-validation.md). A second method
         finds each heel's *landing*: the instant the heel's descent has slowed to
         ``hs_refine_fraction`` of its fastest descent within ``hs_refine_window_s`` after the
         detected heel strike (the heel height levels off), sub-frame by linear interpolation
@@ -103,7 +103,7 @@ class EventOptions:
         ``"median_offset"`` (default) shifts every heel strike by the median landing −
         detector offset of its side over the session — a bias correction measured on the
         session itself, which keeps the detector's low stride-to-stride jitter (at 30 fps the
-        per-event landing scatters by ±10 ms, enough to break a 1 % cadence); ``"none"``
+        per-event landing scatters enough to break a 1 % cadence); ``"none"``
         keeps the detector's times.
     hs_refine_window_s : float
         Search window of the heel-strike refinement.
@@ -113,9 +113,8 @@ class EventOptions:
     hs_refine_fraction : float
         Fraction of the fastest descent at which the heel counts as landed. 0.4 was chosen
         from a sweep of 0.2–0.6 on the three real C3D files and five simulated walks at 30 fps
-        (``examples/metrics_c3d_validation.py`` prints the real files' figures): real-file
-        median errors 14 / 14 / 9 ms at 0.4 (≤ 15 ms for 0.2–0.4, up to 22 ms at 0.6);
-        simulated walks +4…+9 ms mean at 0.4 (+17 ms at 0.2, −5 ms at 0.6).
+        (the sweep's figures: docs/metrics-validation.md; ``examples/metrics_c3d_validation.py``
+        prints the real files' figures).
     """
 
     method: str = "zeni"

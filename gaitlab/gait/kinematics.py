@@ -38,13 +38,11 @@ forward–up plane.
 ``elbow_flexion_deg``
     Angle between upper arm and forearm (elbow → wrist) in 3D; 0° = straight, flexion +.
 
-Against Plug-in Gait on the three real C3D files of ``../shared/data/c3d`` (gaitlab's angles from
-the markers mapped by :func:`gaitlab.io.c3d.mocap_to_keypoints`, per valid cycle, mean over
-cycles; ``examples/metrics_c3d_validation.py``): knee flexion reads +7…+11° higher (the heel
-stand-in; RMSE after removing that offset 0.7–2.5°, ROM −6…+2°), hip flexion −2…−9° lower
-(thigh against the vertical, not the tilted pelvis; ROM within ±2° but −4…−6° on one file),
-ankle +5…+8° (ROM −1…−10°: the heel→toe line is not the foot's Plug-in Gait axis), pelvic
-obliquity within 0.7° RMSE.
+Against Plug-in Gait on real C3D files (gaitlab's angles from the markers mapped by
+:func:`gaitlab.io.c3d.mocap_to_keypoints`; ``examples/metrics_c3d_validation.py``) knee flexion
+reads higher (the heel stand-in), hip flexion lower (thigh against the vertical, not the tilted
+pelvis) and the ankle offset (the heel→toe line is not the foot's Plug-in Gait axis); the
+offsets, RMSE and ROM differences: docs/metrics-validation.md.
 """
 
 from __future__ import annotations

@@ -12,10 +12,10 @@ as the foot's reference point), for a cycle of side *i* ending with the heel str
   positions at the two heel strikes). In a frame that travels with the subject (the walker
   frame, a treadmill) the heel's two positions are carried into the world by the walker's
   pose, integrated from its odometry (forward speed, yaw rate) when it is given — the
-  straight-line distance, on a curve too (simulated 3 m-radius corner: within 0.6 cm);
-  without odometry the stride is the sum of the cycle's two step lengths (the contralateral
-  step ending inside the cycle and the ipsilateral one ending it), exact for steady straight
-  walking (on that corner: up to 2.5 cm longer than the chord);
+  straight-line distance, on a curve too; without odometry the stride is the sum of the
+  cycle's two step lengths (the contralateral step ending inside the cycle and the ipsilateral
+  one ending it), exact for steady straight walking, longer than the chord on a curve
+  (measured on a simulated corner: docs/metrics-validation.md);
 * ``speed_m_s``: the walker's mean forward speed over the cycle (odometry) when given, else
   stride length / stride time.
 """

@@ -5,8 +5,8 @@ for a grayscale (``mono8``) camera. Depth images are ``uint16`` arrays of shape 
 millimetres, 0 meaning "no reading".
 
 Decoding avoids copies where it can: raw ``rgb8``, ``mono8`` and little-endian ``16UC1`` images
-come back as read-only views into the message buffer (about 1,100 frame sets/s on the raw
-bag of the measured notes). Compressed payloads are decoded with OpenCV.
+come back as read-only views into the message buffer (decoding speed: docs/measurements.md).
+Compressed payloads are decoded with OpenCV.
 
 The ``compressedDepth`` transport (ROS image_transport_plugins) stores a 12-byte configuration
 header — an ``int32`` format enum and two ``float32`` depth-quantisation parameters — followed by
@@ -26,9 +26,10 @@ import numpy as np
 from gaitlab.errors import BagError, InputError
 
 JPEG_QUALITY = 80
-"""JPEG quality of compressed colour (23 kB per 640×480 image, 0.8 ms to encode)."""
+"""JPEG quality of compressed colour (size and encoding time: docs/measurements.md)."""
 PNG_LEVEL = 1
-"""zlib level of compressedDepth PNGs: level 9 costs 15× the time for 5 % less size."""
+"""zlib level of compressedDepth PNGs: the fastest; higher levels cost many times the time for
+a few per cent less size (docs/measurements.md)."""
 
 COLOR_JPEG_FORMAT = "rgb8; jpeg compressed bgr8"
 DEPTH_PNG_FORMAT = "16UC1; compressedDepth png"
@@ -84,9 +85,8 @@ def encode_png16(depth_mm: np.ndarray, /, *, level: int = PNG_LEVEL) -> np.ndarr
     """Encode a uint16 depth image as a 16-bit grayscale PNG (lossless).
 
     Rows are stored unfiltered: on sensor-like depth (noise growing with distance, holes) that is
-    both smaller and faster than libpng's adaptive filters — measured on 640×480 frames here,
-    262 kB / 6.9 ms to encode / 3.3 ms to decode, against 310 kB / 12.0 ms / 4.3 ms — and on
-    smooth depth it is the smallest too. Any PNG decoder reads it.
+    both smaller and faster than libpng's adaptive filters (measured: docs/measurements.md),
+    and on smooth depth it is the smallest too. Any PNG decoder reads it.
     """
     params = [cv2.IMWRITE_PNG_COMPRESSION, level]
     if hasattr(cv2, "IMWRITE_PNG_FILTER"):  # OpenCV ≥ 4.10
@@ -210,8 +210,8 @@ def _imdecode(
 def decode_compressed_color(msg: Any, /, *, where: str = "image", gray: bool = False) -> np.ndarray:
     """Decode a ``sensor_msgs/CompressedImage`` colour message (JPEG or PNG).
 
-    With ``gray`` the decoder returns luma only (for JPEG it skips the chroma entirely: 1.1
-    instead of 1.5 ms for 640×480, and no colour conversion afterwards).
+    With ``gray`` the decoder returns luma only (for JPEG it skips the chroma entirely, and no
+    colour conversion follows; timing: docs/measurements.md).
 
     Returns
     -------

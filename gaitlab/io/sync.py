@@ -530,8 +530,8 @@ def iter_frame_sets(
     max_pending : int
         Most images per stream waiting for a partner.
     gray : bool
-        Decode colour straight to grayscale (H, W) — what the pose models take; saves about
-        0.7 ms per compressed 640×480 image.
+        Decode colour straight to grayscale (H, W) — what the pose models take; faster on
+        compressed images (docs/measurements.md).
 
     Returns
     -------

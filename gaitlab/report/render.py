@@ -283,9 +283,8 @@ def _detail_rows(session: Session, scrub: Scrub) -> tuple[list[dict[str, Any]], 
     """Per-cycle rows as fixed-width text lines (and the two header lines).
 
     The columns are aligned in monospace text, in blocks of rows, rather than a table cell per
-    number: WeasyPrint lays out each table cell at a cost of about half a millisecond, and a
-    10-minute session has ~700–1000 cycles × 15 numbers (measured: 18 s with cells, 6 s with
-    a cell per row, 4.5 s as text blocks, CPU time, whole report).
+    number: WeasyPrint's layout time grows with the number of table cells, and a long session
+    has hundreds of cycles × 15 numbers (measured: docs/measurements.md).
     """
     cycles = session.cycles.sort_values(["start_s", "side"], kind="stable")
     cols = [c for c in DETAIL_COLUMNS if c[0] in cycles]

@@ -46,11 +46,8 @@ How the motion is built
    mid swing for toe and heel), each swing is lifted by the smallest multiple of a smooth
    profile (zero at toe off and, with zero velocity, at heel strike) that clears it; the lift
    adds swing knee flexion. After heel strike the pelvis rides over the planted leg so that
-   its knee flexes gradually (loading response). Measured on the generated motion (4 seeds,
-   1.72 m) at 0.3 / 0.5 / 0.7 m/s: knee 14 / 6.6 / 6.0° at heel strike (short slow steps leave
-   the knee flexed), loading-response peak 24 / 18 / 17°, 52 / 48 / 46° at toe off (higher than
-   the ≈ 40° of normal gait), swing peak 55 / 57 / 60°; thigh angle from +21 / +21 / +23° to
-   −3 / −6 / −8°; pelvis vertical excursion 1.9 / 2.1 / 3.3 cm peak to peak.
+   its knee flexes gradually (loading response). The resulting joint angles, measured at the
+   protocol's speeds: docs/measurements.md.
 5. **Trunk and arms.** The pelvis→neck line leans forward by 10–16° (drawn per subject; walker
    users lean on the handles) plus ``forward_lean``, and sideways by ``lateral_lean``, with
    ±1° oscillations; the shoulders counter-rotate a little. The wrists stay on the handles
@@ -75,10 +72,10 @@ cycle) and step (−20 %·m), lengthens the other's, reduces the impaired knee's
 Not modelled: arm swing (hands on the handles), a turning step strategy (cornering is the same
 gait on a curved path, the feet yawed with the walker), gait initiation and stopping, ankle
 keypoints, trunk flexion–extension with breathing, stumbling, head motion. Known deviations from
-normal adult curves: the foot–shank angle (heel→toe against knee→heel) spans ≈ −7…+16° and is
-≈ +6° (dorsiflexed) at toe off instead of the ≈ −15° push-off of normal gait, because the
-push-off foot angle stays shallow at these slow speeds; knee flexion at toe off is ≈ 48° (normal
-≈ 40°).
+normal adult curves: the foot–shank angle (heel→toe against knee→heel) is still dorsiflexed at
+toe off instead of the ≈ −15° push-off of normal gait, because the push-off foot angle stays
+shallow at these slow speeds; knee flexion at toe off is higher than the ≈ 40° of normal gait
+(the figures: docs/measurements.md).
 """
 
 from __future__ import annotations
@@ -967,7 +964,7 @@ class _ParametricGait:
         }
 
     def evaluate_chunked(self, t: np.ndarray) -> dict[str, Any]:
-        """:meth:`evaluate` in blocks that stay in the CPU caches (3× faster on long motions)."""
+        """:meth:`evaluate` in blocks that stay in the CPU caches (faster on long motions)."""
         t = np.asarray(t, dtype=np.float64)
         if len(t) <= _CHUNK:
             return self.evaluate(t)

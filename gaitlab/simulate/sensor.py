@@ -179,7 +179,7 @@ def depth_image(
     with np.errstate(divide="ignore"):
         disparity = fb / z  # 0 where nothing was hit (z = inf)
     # Uniform noise of the same standard deviation: it only dithers the quantisation, and
-    # draws five times faster than Gaussian noise.
+    # draws much faster than Gaussian noise (docs/measurements.md).
     sigma = np.float32(model.disparity_noise_px * scale * np.sqrt(12.0))
     noisy = disparity + sigma * (rng.random((h, w), dtype=np.float32) - np.float32(0.5))
     step = np.float32(model.subpixel * scale)

@@ -62,8 +62,8 @@ class Pose2DConfig:
         Up-sample the refined heatmaps bilinearly to the input size before the soft-argmax, as
         the paper does. Off by default: the soft-argmax is then taken on the half-resolution
         map and its coordinates scaled to input pixels (``u = 2 u_half + 0.5``). The expectation
-        is sub-pixel either way; the up-sampling and the 4× larger softmax cost about a third
-        of the 2D-Stage's CPU latency (benchmarks/bench_pose.py).
+        is sub-pixel either way; the up-sampling and the 4× larger softmax add markedly to the
+        2D-Stage's CPU latency (benchmarks/bench_pose.py; measured: docs/measurements.md).
     """
 
     width: float = 1.0
