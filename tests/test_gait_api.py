@@ -148,7 +148,13 @@ def test_c3d_in_metres_and_millimetres_agree(walk: tuple, tmp_path: Path) -> Non
     mapping = {k: [[k]] for k in skeleton.KEYPOINTS}
     a, _ = metrics_from_c3d(tmp_path / "m.c3d", mapping=mapping)
     b, _ = metrics_from_c3d(tmp_path / "mm.c3d", mapping=mapping)
-    pd.testing.assert_frame_equal(a.cycles, b.cycles, atol=1e-5)
+    # C3D stores float32: metres and millimetres round apart by ~1e-7 m, which is up to ~1e-4°
+    # on the short arm segments.
+    angles = [c for c in a.cycles.columns if c.endswith("_deg")]
+    pd.testing.assert_frame_equal(
+        a.cycles.drop(columns=angles), b.cycles.drop(columns=angles), atol=1e-5
+    )
+    pd.testing.assert_frame_equal(a.cycles[angles], b.cycles[angles], atol=1e-4)
     direct = compute_gait(skeleton.keypoints_to_table(time_s, kp))
     np.testing.assert_allclose(
         a.cycles.step_length_m.to_numpy(), direct.cycles.step_length_m.to_numpy(), atol=1e-5

@@ -149,8 +149,17 @@ def test_odometry_gives_world_strides_on_a_corner() -> None:
     motion = generate_motion(Scenario(seed=1, duration_s=20.0, path="left"))
     time_s = np.arange(0.0, motion.duration_s, 1.0 / FPS)
     table = skeleton.keypoints_to_table(time_s, motion.sample(time_s))
-    twist = np.stack([np.interp(time_s, motion.time_s, motion.walker_twist[:, k]) for k in (0, 2)])
-    odo = pd.DataFrame({"time_s": time_s, "linear_x_m_s": twist[0], "angular_z_rad_s": twist[1]})
+    twist = [np.interp(time_s, motion.time_s, motion.walker_twist[:, k]) for k in range(3)]
+    # The walker frame's origin (under the posture camera) turns about a centre beside the
+    # subject, so it also moves sideways on the curve.
+    odo = pd.DataFrame(
+        {
+            "time_s": time_s,
+            "linear_x_m_s": twist[0],
+            "linear_y_m_s": twist[1],
+            "angular_z_rad_s": twist[2],
+        }
+    )
     result = compute_gait(table, odometry=odo)
     assert result.summary["speed"]["source"] == "odometry"
     ours = result.cycles[result.cycles.valid]

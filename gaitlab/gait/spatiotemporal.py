@@ -34,19 +34,23 @@ __all__ = ["Odometry", "spatial_parameters"]
 KP = skeleton.KEYPOINT_INDEX
 
 _ODOM_VX = ("linear_x_m_s", "vx_m_s", "twist_linear_x", "linear_x", "vx")
+_ODOM_VY = ("linear_y_m_s", "vy_m_s", "twist_linear_y", "linear_y", "vy")
 _ODOM_WZ = ("angular_z_rad_s", "wz_rad_s", "twist_angular_z", "angular_z", "wz")
 
 
 class Odometry:
-    """The walker's odometry: forward speed (and yaw rate) in the walker frame over time.
+    """The walker's odometry: forward speed (lateral speed, yaw rate) in the walker frame.
 
     Parameters
     ----------
     table : DataFrame
         ``time_s`` on the trajectories' time base and the forward speed, m/s, in one of the
         columns ``linear_x_m_s`` (preferred), ``vx_m_s``, ``twist_linear_x``, ``linear_x``,
-        ``vx``; optionally the yaw rate, rad/s, in ``angular_z_rad_s`` (or ``wz_rad_s``,
-        ``twist_angular_z``, ``angular_z``, ``wz``).
+        ``vx``; optionally the lateral speed (to the walker's left +), m/s, in
+        ``linear_y_m_s`` (or ``vy_m_s``, ``twist_linear_y``, ``linear_y``, ``vy``: a walker
+        frame whose origin is not on the axle of its turns moves sideways when it turns) and
+        the yaw rate, rad/s, in ``angular_z_rad_s`` (or ``wz_rad_s``, ``twist_angular_z``,
+        ``angular_z``, ``wz``).
     """
 
     def __init__(self, table: pd.DataFrame, /) -> None:
@@ -75,9 +79,11 @@ class Odometry:
             else None
         )
 
+        vy = next((c for c in _ODOM_VY if c in table), None)
+        lateral = table[vy].to_numpy(np.float64)[order] if vy else np.zeros_like(self.vx_m_s)
         yaw = self._yaw if self._yaw is not None else np.zeros_like(self.time_s)
-        vx_w = self.vx_m_s * np.cos(yaw)
-        vy_w = self.vx_m_s * np.sin(yaw)
+        vx_w = self.vx_m_s * np.cos(yaw) - lateral * np.sin(yaw)
+        vy_w = self.vx_m_s * np.sin(yaw) + lateral * np.cos(yaw)
         self._xy = np.stack(
             [
                 np.concatenate([[0.0], np.cumsum(0.5 * dt * (vx_w[1:] + vx_w[:-1]))]),
@@ -90,8 +96,8 @@ class Odometry:
     def to_world(self, t: np.ndarray, forward_m: np.ndarray, left_m: np.ndarray) -> np.ndarray:
         """Walker-frame horizontal positions at times ``t`` in the odometry's world, (n, 2) m.
 
-        The walker's pose is integrated from its forward speed and yaw rate (trapezoids), from
-        the pose (0, 0, 0) at the first odometry sample.
+        The walker's pose is integrated from its forward and lateral speed and yaw rate
+        (trapezoids), from the pose (0, 0, 0) at the first odometry sample.
         """
         x = np.interp(t, self.time_s, self._xy[:, 0])
         y = np.interp(t, self.time_s, self._xy[:, 1])
