@@ -124,6 +124,14 @@ common colour-vision deficiencies and in greyscale (different lightness)."""
 MIDLINE_COLOUR: Final[str] = "#A0A0A0"
 """The colour of midline keypoints (pelvis, mid-spine, neck) and their connections."""
 
+KEYPOINT_GROUPS: Final[dict[str, tuple[str, ...]]] = {
+    "trunk": ("pelvis", "mid_spine", "neck"),
+    **{f"{part}s": (f"l_{part}", f"r_{part}")
+       for part in ("shoulder", "elbow", "wrist", "hip", "knee", "heel", "toe")},
+}
+"""The keypoints by body part, for data quality (``run.json``'s ``mean_conf_by_group``): the
+midline, then each left/right pair (trunk, shoulders, elbows, wrists, hips, knees, heels, toes)."""
+
 
 # --- frames -------------------------------------------------------------------------------
 

@@ -164,7 +164,8 @@ def test_no_valid_cycle_says_so(tmp_path: Path) -> None:
     html = result.html_path.read_text(encoding="utf-8")  # type: ignore[union-attr]
     assert 'id="poor-data"' in html
     assert "No valid gait cycle" in html
-    assert html.count('class="fig missing"') == 8  # no empty charts
+    assert 'data-variable=' not in html  # no empty charts or boxes: one line says why
+    assert "there are no curves to show" in html
     assert 'class="key"' not in html
     _, text = pdf_text(result.pdf_path)  # type: ignore[arg-type]
     assert "No valid gait cycle" in text
@@ -351,7 +352,10 @@ def test_one_side_only_and_missing_columns(tmp_path: Path) -> None:
     assert rows["speed_m_s"].values[0].display == "n/a"
     assert rows["step_length_m"].values[1].display == "n/a"  # right
     assert rows["step_length_m"].symmetry_display == "n/a"
-    render_html(ctx)
+    html = render_html(ctx)
+    assert "n/a ± n/a" not in html
+    speed = re.search(r'<tr data-param="speed_m_s">.*?</tr>', html, re.DOTALL)
+    assert speed is not None and ">not available<br>" in speed.group(0)
 
 
 @pytest.mark.parametrize(

@@ -578,6 +578,8 @@ def analyze_session(
         gait_warnings = [str(w) for w in gait.warnings]  # the metrics engine logged them
         warnings.extend(gait_warnings)
 
+    from gaitlab.report.quality import keypoint_group_quality
+
     meta = dict(metadata or {})
     run: dict[str, Any] = {
         "gaitlab_version": __version__,
@@ -615,6 +617,7 @@ def analyze_session(
             **sync_stats,
         },
         "mean_conf": float(np.mean(track.conf)),
+        **keypoint_group_quality(track.conf, found),
         "keypoints_found_fraction": float(found.mean()),
         "jitter_m_s2": {
             "raw": jitter_m_s2(time_s, track.keypoints_walker_m),

@@ -35,6 +35,12 @@ from gaitlab.report.norms import (
     Norms,
     load_norms,
 )
+from gaitlab.report.quality import (
+    caveat_text,
+    group_quality,
+    low_confidence_groups,
+    missing_reason,
+)
 from gaitlab.report.session import Session, load_session
 
 log = logging.getLogger(__name__)
@@ -231,9 +237,7 @@ def _quality(session: Session) -> dict[str, Any]:
     metrics_error = session.run.get("metrics_error")
     if metrics_error:
         poor.append(f"The gait metrics failed: {metrics_error}")
-    # the confidence scale is the pose model's: analyze records the threshold it used for it
-    min_conf = _num(session.run.get("min_cycle_conf"))
-    min_conf = MIN_MEAN_CONF if min_conf is None else min_conf
+    min_conf = _conf_threshold(session)
     if conf is not None and conf < min_conf:
         poor.append(f"Mean keypoint confidence is low ({conf:.2f}, below {min_conf:.2f}).")
     return {
@@ -244,6 +248,20 @@ def _quality(session: Session) -> dict[str, Any]:
         "unmatched": fmt(unmatched, 0) if unmatched is not None else "not available",
         "mean_conf": fmt(conf, 2) if conf is not None else "not available",
         "mean_conf_source": conf_source if conf is not None else "",
+        "conf_threshold": fmt(min_conf, 2),
+        "groups": [
+            {
+                "label": g.group,
+                "keypoints": ", ".join(skeleton.KEYPOINT_GROUPS[g.group]),
+                "mean_conf": fmt(g.mean_conf, 2) if g.mean_conf is not None else "not available",
+                "found": (
+                    f"{fmt(100 * g.found_fraction, 0)} %" if g.found_fraction is not None
+                    else "not available"
+                ),
+                "low": g.low,
+            }
+            for g in group_quality(session.run, threshold=min_conf).values()
+        ],
         "per_side": per_side,
         "n_valid": n_valid,
         "n_total": n_total,
@@ -253,15 +271,36 @@ def _quality(session: Session) -> dict[str, Any]:
     }
 
 
-def _side_summary(session: Session) -> list[dict[str, Any]]:
+def _conf_threshold(session: Session, /) -> float:
+    """The confidence a cycle had to reach (``run.json``'s ``min_cycle_conf``).
+
+    The confidence scale is the pose model's: analyze records the threshold it used for it;
+    :data:`MIN_MEAN_CONF` for a session that does not say.
+    """
+    recorded = _num(session.run.get("min_cycle_conf"))
+    return MIN_MEAN_CONF if recorded is None else recorded
+
+
+def _side_summary(session: Session) -> tuple[list[dict[str, Any]], list[str]]:
+    """Section 5's per-side table, and one line per parameter left out for having no value.
+
+    A side without a value shows "n/a" (never "n/a ± n/a"); a parameter without a value on
+    either side is left out of the table, and the line says why (the keypoints it needs were
+    not found, when ``run.json`` says so).
+    """
     valid = session.valid_cycles
-    rows = []
+    groups = group_quality(session.run, threshold=_conf_threshold(session))
+    rows, not_reported = [], []
     for column, label, unit, scale, dec in SUMMARY_PARAMETERS:
         if column not in session.cycles:
             continue
+        stats = [stat(valid, column, side) for side in ("left", "right")]
+        if not any(s.available for s in stats):
+            why = missing_reason(column, groups) or "no valid cycle with a value"
+            not_reported.append(f"{label} not reported: {why}.")
+            continue
         cells = []
-        for side in ("left", "right"):
-            s = stat(valid, column, side)
+        for s in stats:
             # CV only for quantities on a ratio scale: an angle that crosses zero has none.
             ratio_scale = column not in SIGNED_PARAMETERS
             cv = (
@@ -272,11 +311,15 @@ def _side_summary(session: Session) -> list[dict[str, Any]]:
             cells.append({
                 "mean": fmt(s.mean * scale, dec),
                 "sd": fmt(s.sd * scale, dec),
+                "mean_sd": (
+                    f"{fmt(s.mean * scale, dec)} ± {fmt(s.sd * scale, dec)}" if s.available
+                    else "n/a"
+                ),
                 "cv": fmt(cv, 1) if ratio_scale else "—",
                 "n": s.n,
             })
         rows.append({"label": label, "unit": unit, "cells": cells})
-    return rows
+    return rows, not_reported
 
 
 def _detail_rows(session: Session, scrub: Scrub) -> tuple[list[dict[str, Any]], list[str]]:
@@ -398,7 +441,10 @@ def build_context(
     norms_note, norms_info = _norms_display(norms, norms_requested, anonymize=anonymize)
     overlays = _earlier_labels(session, earlier, anonymize=anonymize)
     toe_off = _toe_off(session)
-    curve_items, missing_band = _curve_items(session, norms, overlays, toe_off=toe_off)
+    curve_items, curves_not_reported, missing_band = _curve_items(
+        session, norms, overlays, toe_off=toe_off
+    )
+    side_rows, side_not_reported = _side_summary(session) if has_valid else ([], [])
     detail_rows, detail_cols = _detail_rows(session, scrub)
     title_id = pseudonym if anonymize else (session.patient_id or "")
     return {
@@ -412,16 +458,18 @@ def build_context(
         "quality": quality,
         "poor": quality["poor"],
         "has_valid": has_valid,
-        **_key_findings(session.valid_cycles, norms),
+        **_key_findings(session, norms),
         "speed_source": _speed_source(session, scrub),
         "norms": norms_info,
         "norms_note": norms_note,
         "missing_band": missing_band,
         "curves": curve_items,
+        "curves_not_reported": curves_not_reported,
         "curve_legend": _curve_legend(norms, overlays) if has_valid else None,
         "toe_off": {s: fmt(v, 1) for s, v in toe_off.items()},
         "comparison": _comparison(session, overlays),
-        "side_summary": _side_summary(session) if has_valid else [],
+        "side_summary": side_rows,
+        "side_summary_not_reported": side_not_reported,
         "detail_head": detail_cols,
         "detail_legend": ", ".join(
             f"{c[1]} = {lbl}" for c, lbl in zip(DETAIL_COLUMNS, DETAIL_LABELS, strict=True)
@@ -534,9 +582,23 @@ def _norms_display(
     }
 
 
-def _key_findings(valid: pd.DataFrame, norms: Norms | None, /) -> dict[str, Any]:
-    """Section 2: the key table's rows and where their normal ranges come from."""
+def _key_findings(session: Session, norms: Norms | None, /) -> dict[str, Any]:
+    """Section 2: the key table's rows and where their normal ranges come from.
+
+    ``low_conf`` holds a caveat for each row whose measure rests on keypoints of low mean
+    confidence (:mod:`gaitlab.report.quality`).
+    """
+    valid = session.valid_cycles
     rows = key_rows(valid, norms) if not valid.empty else []
+    threshold = _conf_threshold(session)
+    groups = group_quality(session.run, threshold=threshold)
+    low_conf: dict[str, str] = {}
+    for r in rows:
+        low = low_confidence_groups(
+            r.param.column, groups, speed_source=_recorded_speed_source(session)
+        )
+        if low:
+            low_conf[r.param.column] = caveat_text(r.param.label, low, threshold=threshold)
     sources: dict[str, list[str]] = {}
     for r in rows:
         if r.norm is not None:
@@ -551,6 +613,7 @@ def _key_findings(valid: pd.DataFrame, norms: Norms | None, /) -> dict[str, Any]
         "key_rows": rows,
         "key_params_without_range": [r.param.label for r in rows if r.norm is None],
         "range_sources": range_sources,
+        "low_conf": low_conf,
     }
 
 
@@ -577,19 +640,26 @@ def _curve_items(
     /,
     *,
     toe_off: dict[str, float],
-) -> tuple[list[dict[str, Any]], list[str]]:
-    """Section 4: one figure (or a "not available" note) per curve variable.
+) -> tuple[list[dict[str, Any]], list[str], list[str]]:
+    """Section 4: one figure per curve variable that has data, one line per one that has not.
 
     Returns
     -------
     items : list of dict
-        ``variable``, ``title``, ``svg`` (None when not available) and ``note``.
+        ``variable``, ``title``, ``svg`` and ``note``, for the variables with data.
+    not_reported : list of str
+        One line per variable left out, with why (``"Elbow flexion not reported: wrists found
+        in 0 % of frame sets."``); empty when there is no valid cycle (the section says so).
     missing_band : list of str
         Titles of the variables the norms have no band for.
     """
     has_valid = not session.valid_cycles.empty
-    items = []
+    groups = group_quality(session.run, threshold=_conf_threshold(session))
+    items: list[dict[str, Any]] = []
+    not_reported: list[str] = []
     missing_band = []
+    if has_valid and session.curves is None:
+        not_reported.append("Curves not available: the session has no curves.csv.")
     for variable in CURVE_VARIABLES:
         title = figures.CURVE_TITLES.get(variable, variable)
         sides = figures.curves_from_table(session.curves, variable) if has_valid else {}
@@ -597,14 +667,9 @@ def _curve_items(
         if norms is not None and band is None:
             missing_band.append(title)
         if not sides:
-            items.append({
-                "variable": variable,
-                "title": title,
-                "svg": None,
-                "note": "not available: no valid cycle with this angle"
-                if session.curves is not None or not has_valid
-                else "not available: the session has no curves.csv",
-            })
+            if has_valid and session.curves is not None:
+                why = missing_reason(variable, groups) or "no valid cycle with this angle"
+                not_reported.append(f"{title} not reported: {why}.")
             continue
         ov = [
             figures.Overlay(label, figures.curves_from_table(e.curves, variable))
@@ -622,7 +687,7 @@ def _curve_items(
                 else "no band: the norms file has no data for this variable"
             ),
         })
-    return items, missing_band
+    return items, not_reported, missing_band
 
 
 def _curve_legend(norms: Norms | None, overlays: Sequence[tuple[str, Session]], /) -> str:
@@ -666,13 +731,18 @@ def _comparison(
     }
 
 
-def _speed_source(session: Session, scrub: Scrub, /) -> str:
-    """Where the walking speed came from (``summary.json``), or ``""``."""
+def _recorded_speed_source(session: Session, /) -> str:
+    """Where the walking speed came from (``summary.json``: odometry or stride), or ``""``."""
     speed_doc = session.summary.get("speed")
     source = session.summary.get("speed_source") or (
         speed_doc.get("source") if isinstance(speed_doc, dict) else None
     )
-    return scrub(str(source)) if source else ""
+    return str(source) if source else ""
+
+
+def _speed_source(session: Session, scrub: Scrub, /) -> str:
+    """:func:`_recorded_speed_source` as shown."""
+    return scrub(_recorded_speed_source(session))
 
 
 def _method(session: Session, scrub: Scrub, /) -> dict[str, str]:
