@@ -74,7 +74,7 @@ SCENARIOS = {
     "far_lean": Scenario(
         seed=6,
         duration_s=20.0,
-        walker_distance_m=1.0,
+        walker_distance_m=1.3,  # the far end of the handles' reach for 1.72 m, drifting beyond
         distance_drift_m=0.2,
         impairments={"forward_lean": 1.0, "lateral_lean": 1.0},
     ),
@@ -232,7 +232,7 @@ def test_events_are_where_heel_and_toe_touch_and_leave(motion):
 def test_body_is_behind_the_walker_with_hands_on_the_handles(motion):
     kp = motion.keypoints_walker_m
     sc_distance = -kp[:, K["pelvis"], 0]
-    assert np.all(sc_distance > 0.25) and np.all(sc_distance < 1.25)
+    assert np.all(sc_distance > 0.25) and np.all(sc_distance < 1.6)
     handles = handle_positions_walker_m(motion.anthropometry.height_m)
     arm = motion.anthropometry.arm_m
     shoulder = kp[:, [K["l_shoulder"], K["r_shoulder"]]]
