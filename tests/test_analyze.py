@@ -94,9 +94,13 @@ def test_overlay_strip_is_written(short_session, tiny_models, tmp_path):
     analyze_session(
         short_session, out, config=_config(tiny_models, overlay_frames=3), progress=False
     )
+    from gaitlab.analyze.overlay import draw_legend
+
     strip = cv2.imread(str(out / "overlay.png"))
     assert strip is not None and strip.shape[1] == 3 * 320  # three frame sets side by side
-    assert strip.shape[0] == 480  # posture above gait, each 640×480 scaled to 320 wide
+    legend_px = draw_legend(3 * 320, conf_threshold=0.0).shape[0]
+    # posture above gait, each 640×480 scaled to 320 wide, then the legend along the bottom
+    assert strip.shape[0] == 480 + legend_px
 
 
 def test_default_output_dir_is_beside_the_session(tmp_path):

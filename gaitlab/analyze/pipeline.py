@@ -459,9 +459,48 @@ def analyze_session(
     GaitlabError
         With a one-line message: an unreadable input, a missing calibration or model, an
         existing output without ``overwrite``, or a session in which nobody was seen.
+
+    Notes
+    -----
+    The steps, each a function below: check the input and the output folder
+    (:func:`_check_paths`); load the models and resolve the thresholds (:func:`_load_models`);
+    stream the session through the pose stages (:func:`_read_session`); check that somebody was
+    seen and filter the trajectories (:func:`_trajectories`); the gait metrics
+    (:func:`_gait_metrics`); the run record (:func:`_run_record`); write the session folder with
+    its report (:func:`_write_session_folder`).
     """
     config = config or AnalyzeConfig()
     session = Path(session)
+    out = _check_paths(session, out_dir, overwrite=overwrite)
+    t_start = time.perf_counter()
+    models = _load_models(config)
+    input_sha = _sha256_of(session)
+    reading = _read_session(session, config, models, progress=progress)
+    warnings = list(reading.warnings)  # run.json's list: every later step appends to it
+    timings = reading.timings
+    traj = _trajectories(
+        session.name, reading.track, config=config, models=models, warnings=warnings,
+        timings=timings,
+    )
+    metrics = _gait_metrics(
+        session.name, traj, reading.odometry, config=config, models=models,
+        warnings=warnings, timings=timings,
+    )
+    run = _run_record(
+        session, config, models, reading, traj, metrics, input_sha=input_sha,
+        metadata=metadata, warnings=warnings,
+    )
+    _write_session_folder(
+        out, run, config, models, reading, traj, metrics, timings=timings, t_start=t_start
+    )
+    for w in warnings:
+        if w not in metrics.warnings:  # the metrics engine logged its own
+            log.warning("%s: %s", session.name, w)
+    return AnalyzeResult(out_dir=out, run=run, warnings=warnings)
+
+
+def _check_paths(session: Path, out_dir: Path | str | None, /, *, overwrite: bool) -> Path:
+    """The session folder to write; the input must exist and the output be writable."""
     if not session.exists():
         raise InputError(f"session {session} does not exist")
     out = Path(out_dir) if out_dir is not None else default_output_dir(session)
@@ -474,26 +513,67 @@ def analyze_session(
         raise OutputError(f"cannot create folder {parent}: {err.strerror}") from err
     if not os.access(parent, os.W_OK | os.X_OK):
         raise OutputError(f"cannot write output folder {out}: {parent} is not writable")
+    return out
 
-    t_start = time.perf_counter()
-    warnings: list[str] = []
-    infer_threads, decode_threads, pose_workers = _default_threads(config)
 
+@dataclass
+class _Models:
+    """The pose models of a run, their files' hashes, the thresholds and threads in use."""
+
+    estimator: Any
+    folder: Path
+    sha256: list[str]
+    conf_threshold: float
+    min_cycle_conf: float
+    inference_threads: int
+    decode_threads: int
+    pose_workers: int
+
+
+def _load_models(config: AnalyzeConfig, /) -> _Models:
+    """Open both models; the thresholds are the user's, else the models' recommendation."""
     from gaitlab.pose.onnx import PoseEstimator
 
-    model_dir = _model_dir(config)
-    estimator = PoseEstimator(model_dir, threads=infer_threads, batch_size=config.batch_size)
+    infer_threads, decode_threads, pose_workers = _default_threads(config)
+    folder = _model_dir(config)
+    estimator = PoseEstimator(folder, threads=infer_threads, batch_size=config.batch_size)
     conf_threshold = resolve_threshold(config, estimator, "conf_threshold")
     min_cycle_conf = resolve_threshold(config, estimator, "min_cycle_conf")
     estimator.conf_threshold = conf_threshold
-    hashes = model_hashes(config)
-    input_sha = _sha256_of(session)
+    return _Models(
+        estimator=estimator,
+        folder=folder,
+        sha256=model_hashes(config),
+        conf_threshold=conf_threshold,
+        min_cycle_conf=min_cycle_conf,
+        inference_threads=infer_threads,
+        decode_threads=decode_threads,
+        pose_workers=pose_workers,
+    )
 
+
+@dataclass
+class _Reading:
+    """What streaming a session through the pose stages gave."""
+
+    track: PoseTrack
+    kept: list[tuple[int, Any]]  # frame sets kept for overlay.png
+    sync_stats: dict[str, Any]
+    odometry: pd.DataFrame | None
+    describe: dict[str, Any]
+    warnings: list[str]
+    timings: dict[str, float]
+
+
+def _read_session(
+    session: Path, config: AnalyzeConfig, models: _Models, /, *, progress: bool
+) -> _Reading:
+    """Open the session, run the pose stages over its frame sets, and close it."""
     t0 = time.perf_counter()
     source = _open_source(session, config)
     timings: dict[str, float] = {"open": time.perf_counter() - t0}
     try:
-        stream = source.frame_sets(decode_threads=decode_threads)
+        stream = source.frame_sets(decode_threads=models.decode_threads)
         keeper = FrameKeeper(
             stream, count=config.overlay_frames, expected=source.expected_frame_sets
         )
@@ -503,28 +583,59 @@ def analyze_session(
         ) as bar:
             track = estimate_track(
                 keeper,
-                estimator,
+                models.estimator,
                 source.rig,
                 batch_size=config.batch_size,
-                pose_workers=pose_workers,
+                pose_workers=models.pose_workers,
                 progress=bar,
             )
-        sync_stats = source.sync_stats(stream)
-        odometry = source.odometry()
-        describe = source.describe()
-        warnings.extend(source.warnings)
+        reading = _Reading(
+            track=track,
+            kept=keeper.kept,
+            sync_stats=source.sync_stats(stream),
+            odometry=source.odometry(),
+            describe=source.describe(),
+            warnings=list(source.warnings),
+            timings=timings,
+        )
     finally:
         source.close()
     timings.update(track.timings_s)
+    return reading
 
+
+@dataclass
+class _Trajectories:
+    """The session's trajectories, raw and filtered, on the time base of its first frame set."""
+
+    origin_ns: int
+    time_s: np.ndarray
+    found: np.ndarray  # (n, 17) bool: a 3D estimate above the confidence threshold
+    empty_frames: int
+    filtered: np.ndarray
+    raw_table: pd.DataFrame
+    table: pd.DataFrame
+
+
+def _trajectories(
+    name: str,
+    track: PoseTrack,
+    /,
+    *,
+    config: AnalyzeConfig,
+    models: _Models,
+    warnings: list[str],
+    timings: dict[str, float],
+) -> _Trajectories:
+    """Check that somebody was seen, then filter the trajectories (NaN gaps kept)."""
     n = len(track.time_ns)
     if n == 0:
-        raise BagError(f"{session.name}: no synchronised frame set could be formed")
+        raise BagError(f"{name}: no synchronised frame set could be formed")
     found = np.isfinite(track.keypoints_walker_m).all(axis=2)
     if not found.any():
         raise BagError(
-            f"{session.name}: nobody was detected in any of its {n} frame sets "
-            f"(confidence below {conf_threshold})"
+            f"{name}: nobody was detected in any of its {n} frame sets "
+            f"(confidence below {models.conf_threshold})"
         )
     empty_frames = int((~found.any(axis=1)).sum())
     if empty_frames:
@@ -534,54 +645,96 @@ def analyze_session(
         )
     origin_ns = int(track.time_ns[0])
     time_s = (track.time_ns - origin_ns) * 1e-9
-
     t0 = time.perf_counter()
     filtered = filter_track(time_s, track.keypoints_walker_m, config=config)
     timings["filter"] = time.perf_counter() - t0
-    raw_table = skeleton.keypoints_to_table(time_s, track.keypoints_walker_m, conf=track.conf)
     conf_f = np.where(np.isfinite(filtered).all(axis=2), track.conf, 0.0)
-    table = skeleton.keypoints_to_table(time_s, filtered, conf=conf_f)
+    return _Trajectories(
+        origin_ns=origin_ns,
+        time_s=time_s,
+        found=found,
+        empty_frames=empty_frames,
+        filtered=filtered,
+        raw_table=skeleton.keypoints_to_table(time_s, track.keypoints_walker_m, conf=track.conf),
+        table=skeleton.keypoints_to_table(time_s, filtered, conf=conf_f),
+    )
+
+
+@dataclass
+class _Metrics:
+    """The gait metrics (or what could be computed), the error that stopped them, their warnings."""
+
+    gait: Any  # GaitResult or None
+    error: str | None
+    warnings: list[str]
+
+
+def _gait_metrics(
+    name: str,
+    traj: _Trajectories,
+    odometry: pd.DataFrame | None,
+    /,
+    *,
+    config: AnalyzeConfig,
+    models: _Models,
+    warnings: list[str],
+    timings: dict[str, float],
+) -> _Metrics:
+    """Events, cycles and metrics of the filtered trajectories (with the walker's odometry)."""
+    from gaitlab.gait import compute_gait
+    from gaitlab.gait.cycles import ValidityOptions
 
     odo_table = None
     if odometry is not None:
         odo_table = pd.DataFrame(
             {
-                "time_s": (odometry["stamp_ns"].to_numpy() - origin_ns) * 1e-9,
+                "time_s": (odometry["stamp_ns"].to_numpy() - traj.origin_ns) * 1e-9,
                 "linear_x_m_s": odometry["linear_x_m_s"].to_numpy(),
-                "linear_y_m_s": odometry["linear_y_m_s"].to_numpy(),
                 "angular_z_rad_s": odometry["angular_z_rad_s"].to_numpy(),
             }
         )
-
-    from gaitlab.gait import compute_gait
-    from gaitlab.gait.cycles import ValidityOptions
-
     t0 = time.perf_counter()
     gait = None
-    metrics_error = None
-    gait_warnings: list[str] = []
+    error = None
     try:
         gait = compute_gait(
-            table,
+            traj.table,
             odometry=odo_table,
             event_method=config.event_method,
-            validity=ValidityOptions(min_mean_conf=min_cycle_conf),
+            validity=ValidityOptions(min_mean_conf=models.min_cycle_conf),
             max_gap_s=max(config.max_gap_s, 0.25),
-            source=session.name,
+            source=name,
         )
     except MetricsError as err:
-        metrics_error = str(err)
+        error = str(err)
         gait = getattr(err, "partial", None)
         warnings.append(f"gait metrics: {err}")
     timings["metrics"] = time.perf_counter() - t0
+    gait_warnings: list[str] = []
     if gait is not None:
         gait_warnings = [str(w) for w in gait.warnings]  # the metrics engine logged them
         warnings.extend(gait_warnings)
+    return _Metrics(gait=gait, error=error, warnings=gait_warnings)
 
-    from gaitlab.report.quality import keypoint_group_quality
 
+def _run_record(
+    session: Path,
+    config: AnalyzeConfig,
+    models: _Models,
+    reading: _Reading,
+    traj: _Trajectories,
+    metrics: _Metrics,
+    /,
+    *,
+    input_sha: str,
+    metadata: dict[str, Any] | None,
+    warnings: list[str],
+) -> dict[str, Any]:
+    """``run.json`` (docs/contracts.md) without its timings, which come as it is written."""
+    track, time_s = reading.track, traj.time_s
+    n = len(time_s)
     meta = dict(metadata or {})
-    run: dict[str, Any] = {
+    return {
         "gaitlab_version": __version__,
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "command": "analyze",
@@ -595,55 +748,74 @@ def analyze_session(
             "duration_s": float(time_s[-1]) if n > 1 else 0.0,
         },
         "input_sha256": input_sha,
-        "input": describe,
-        "time_origin_ns": origin_ns,
+        "input": reading.describe,
+        "time_origin_ns": traj.origin_ns,
         "frames": {"trajectories": skeleton.WALKER_FRAME, "model_output": "posture_camera"},
         "units": {"position": "m", "time": "s"},
-        "models": _models_record(estimator, model_dir, hashes),
+        "models": _models_record(models.estimator, models.folder, models.sha256),
         "config": config.to_dict(),
         "config_fingerprint": config.fingerprint(),
         "threads": {
-            "inference": infer_threads,
-            "decode": decode_threads,
-            "pose_workers": pose_workers,
+            "inference": models.inference_threads,
+            "decode": models.decode_threads,
+            "pose_workers": models.pose_workers,
         },
         "filter": _filter_record(config),
         "event_method": config.event_method,
-        "conf_threshold": conf_threshold,
-        "min_cycle_conf": min_cycle_conf,
+        "conf_threshold": models.conf_threshold,
+        "min_cycle_conf": models.min_cycle_conf,
         "frame_sets": {
             "analysed": n,
-            "with_nobody": empty_frames,
-            **sync_stats,
+            "with_nobody": traj.empty_frames,
+            **reading.sync_stats,
         },
         "mean_conf": float(np.mean(track.conf)),
-        **keypoint_group_quality(track.conf, found),
-        "keypoints_found_fraction": float(found.mean()),
+        "keypoints_found_fraction": float(traj.found.mean()),
         "jitter_m_s2": {
             "raw": jitter_m_s2(time_s, track.keypoints_walker_m),
-            "filtered": jitter_m_s2(time_s, filtered),
+            "filtered": jitter_m_s2(time_s, traj.filtered),
         },
-        "odometry": odometry is not None,
-        "metrics_error": metrics_error,
+        "odometry": reading.odometry is not None,
+        "metrics_error": metrics.error,
         "versions": _versions(),
         "warnings": warnings,
     }
 
+
+def _write_session_folder(
+    out: Path,
+    run: dict[str, Any],
+    config: AnalyzeConfig,
+    models: _Models,
+    reading: _Reading,
+    traj: _Trajectories,
+    metrics: _Metrics,
+    /,
+    *,
+    timings: dict[str, float],
+    t_start: float,
+) -> None:
+    """Write the tables, overlay, run.json and report into a temporary folder, then rename it.
+
+    ``run.json`` is written twice: first without the report's timing (the report reads it),
+    then complete.
+    """
+    gait = metrics.gait
     with atomic_path(out, directory=True) as tmp:
         t0 = time.perf_counter()
-        table.to_csv(tmp / TRAJECTORIES_FILE, index=False, float_format="%.6f")
-        raw_table.to_csv(tmp / RAW_TRAJECTORIES_FILE, index=False, float_format="%.6f")
-        _keypoints_2d_table(time_s, track).to_csv(
+        traj.table.to_csv(tmp / TRAJECTORIES_FILE, index=False, float_format="%.6f")
+        traj.raw_table.to_csv(tmp / RAW_TRAJECTORIES_FILE, index=False, float_format="%.6f")
+        _keypoints_2d_table(traj.time_s, reading.track).to_csv(
             tmp / KEYPOINTS_2D_FILE, index=False, float_format="%.3f"
         )
         if gait is not None:
             gait.write(tmp, overwrite=True)
-        if keeper.kept:
+        if reading.kept:
             write_strip(
-                tmp / OVERLAY_FILE, keeper.kept, track, conf_threshold=conf_threshold
+                tmp / OVERLAY_FILE, reading.kept, reading.track,
+                conf_threshold=models.conf_threshold,
             )
         timings["write_tables"] = time.perf_counter() - t0
-        # run.json first without the report timings, so the report can read it
         run["timings_s"] = {k: round(v, 4) for k, v in timings.items()}
         (tmp / RUN_FILE).write_text(json.dumps(_json_ready(run), indent=2) + "\n", "utf-8")
         if config.report_formats and gait is not None:
@@ -655,15 +827,12 @@ def analyze_session(
             )
             timings["report"] = time.perf_counter() - t0
         elif config.report_formats:
-            warnings.append("no report: the gait metrics could not be computed")
+            run["warnings"].append("no report: the gait metrics could not be computed")
         timings["total"] = time.perf_counter() - t_start
         run["timings_s"] = {k: round(v, 4) for k, v in timings.items()}
+        n = run["frame_sets"]["analysed"]
         run["throughput_frame_sets_s"] = n / timings["total"] if timings["total"] > 0 else None
         (tmp / RUN_FILE).write_text(json.dumps(_json_ready(run), indent=2) + "\n", "utf-8")
-    for w in warnings:
-        if w not in gait_warnings:
-            log.warning("%s: %s", session.name, w)
-    return AnalyzeResult(out_dir=out, run=run, warnings=warnings)
 
 
 def _json_ready(value: Any) -> Any:
