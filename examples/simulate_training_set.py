@@ -1,7 +1,8 @@
 """Simulate walker sessions and cache them as a pose-model dataset (train and held-out test).
 
-Each session is one simulated subject (its seed draws body shape, clothing and scene); the test
-split uses seeds and body parameters never seen in training. Sessions are simulated directly at
+Each session is one simulated subject (its seed draws body shape, clothing, scene, the rig's
+mounting around the real ASBGo walker's and the walker distance); the test split uses seeds and
+body parameters never seen in training. Sessions are simulated directly at
 10 frames per second, which is what the paper's 10 Hz sub-sampling of 30 fps recordings keeps,
 at a third of the rendering cost. Bags are deleted once cached unless ``--keep-bags``.
 
@@ -57,7 +58,8 @@ def draw_scenario(
         turn_radius_m=float(np.round(rng.uniform(2.0, 5.0), 2)),
         impairments=impairments,
         impaired_side=str(rng.choice(["left", "right"])),
-        walker_distance_m=float(np.round(rng.uniform(0.42, 0.68), 3)),
+        # walker distance and camera mounting: drawn from the seed (where the hands reach the
+        # handles; the ASBGo rig ± RIG_VARIATION), recorded in each session's scenario.json
         fps=10.0,
     )
 

@@ -46,8 +46,8 @@ RIG_VARIATION: dict[str, float] = {
 """Half-widths of the per-session mounting variation (uniform), per camera: height ±5 cm, pitch
 ±8°, roll ±2°, yaw ±3°, lateral ±2 cm."""
 
-HANDLE_X_M: float = -0.75
-"""Walker-frame x of the handle grips, m: 0.75 m behind the cameras, which puts a user whose
+HANDLE_X_M: float = -0.88
+"""Walker-frame x of the handle grips, m: 0.88 m behind the cameras, which puts a user whose
 hands rest on them with the knees ≈ 1.15 m behind the gait camera, as on the real frames."""
 HANDLE_HALF_SPACING_M: float = 0.22
 """Lateral distance of each handle grip from the walker's centre line, m."""

@@ -307,8 +307,8 @@ def walker_frame_capsules(frame: WalkerFrame, albedo: tuple[float, float, float]
     Each side: a handle grip along x through the handle centre; an upright from the base tube
     up and back to the grip's front end; the base tube along the floor from the front of the
     walker back to the rear wheel, beside the user's feet; the wheel (a short fat capsule
-    across); a brake lever rising from the base in front of the wheel. A cross bar joins the
-    base tubes at the front, under the cameras.
+    across); the motor and battery housing on the base; a brake lever rising from the base in
+    front of the wheel. A cross bar joins the base tubes at the front, under the cameras.
     """
     r = frame.tube_radius_m
     base_z = 0.11
@@ -321,15 +321,18 @@ def walker_frame_capsules(frame: WalkerFrame, albedo: tuple[float, float, float]
         base_y = side * frame.base_half_width_m
         # The upright rises from the base tube, leaning back and outwards, to a bar that
         # carries the grip.
-        foot = np.array([-0.30, base_y, base_z])
-        top = np.array([hx + 0.05, side * (abs(hy) + 0.16), hz - 0.06])
+        foot = np.array([-0.22, side * 0.24, base_z])
+        top = np.array([hx + 0.25, side * (abs(hy) + 0.22), hz - 0.06])
         rows.append((foot, top, frame.upright_radius_m))
-        rows.append((top, grip_front, 0.8 * frame.upright_radius_m))
+        rows.append((top, grip_front, 0.6 * frame.upright_radius_m))
         rear = frame.base_rear_x_m
         rows.append((np.array([0.08, base_y, base_z]), np.array([rear, base_y, base_z]), r))
         rows.append((np.array([rear, base_y - side * 0.03, frame.wheel_radius_m]),
                      np.array([rear, base_y + side * 0.02, frame.wheel_radius_m]),
                      frame.wheel_radius_m))
+        # The motor and battery housing on the base, in the gait view's lower corners.
+        rows.append((np.array([-0.30, side * 0.34, 0.24]), np.array([-0.52, side * 0.34, 0.24]),
+                     0.09))
         lever = np.array([rear + 0.18, base_y - side * 0.02, base_z])
         rows.append((lever, lever + np.array([0.02, 0.0, 0.16]), 0.012))
     rows.append((np.array([0.08, frame.base_half_width_m, base_z]),
