@@ -690,6 +690,7 @@ def _gait_metrics(
             {
                 "time_s": (odometry["stamp_ns"].to_numpy() - traj.origin_ns) * 1e-9,
                 "linear_x_m_s": odometry["linear_x_m_s"].to_numpy(),
+                "linear_y_m_s": odometry["linear_y_m_s"].to_numpy(),
                 "angular_z_rad_s": odometry["angular_z_rad_s"].to_numpy(),
             }
         )
