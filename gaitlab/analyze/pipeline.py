@@ -732,6 +732,8 @@ def _run_record(
     warnings: list[str],
 ) -> dict[str, Any]:
     """``run.json`` (docs/contracts.md) without its timings, which come as it is written."""
+    from gaitlab.report.quality import keypoint_group_quality
+
     track, time_s = reading.track, traj.time_s
     n = len(time_s)
     meta = dict(metadata or {})
@@ -771,6 +773,7 @@ def _run_record(
             **reading.sync_stats,
         },
         "mean_conf": float(np.mean(track.conf)),
+        **keypoint_group_quality(track.conf, traj.found),
         "keypoints_found_fraction": float(traj.found.mean()),
         "jitter_m_s2": {
             "raw": jitter_m_s2(time_s, track.keypoints_walker_m),
