@@ -41,7 +41,7 @@ forward–up plane.
 Against Plug-in Gait on real C3D files (gaitlab's angles from the markers mapped by
 :func:`gaitlab.io.c3d.mocap_to_keypoints`; ``examples/metrics_c3d_validation.py``) knee flexion
 reads higher (the heel stand-in), hip flexion lower (thigh against the vertical, not the tilted
-pelvis) and the ankle offset (the heel→toe line is not the foot's Plug-in Gait axis); the
+pelvis) and the ankle is offset (the heel→toe line is not the foot's Plug-in Gait axis); the
 offsets, RMSE and ROM differences: docs/metrics-validation.md.
 """
 
