@@ -200,3 +200,90 @@ def test_unreadable_session_folder_is_reported_by_rebuild(out: Path) -> None:
     n, problems = rebuild_index(out)
     assert n == 5 and len(problems) == 1
     assert "broken" in problems[0] and "cycles.csv" in problems[0]
+
+
+def _patient(out: Path, patient: str, visits: list[tuple[str, dict, dict]]) -> None:
+    """Write a patient's dated sessions: (date, cycles_table options, protocol)."""
+    for date, table, protocol in visits:
+        write_session_folder(
+            out / "sessions" / patient / f"{date}_walk",
+            cycles=cycles_table(**table),
+            run={"session": {"patient_id": patient, "session_date": date, "protocol": protocol}},
+        )
+    assert rebuild_index(out)[1] == []
+
+
+def test_judge_change_known_answers() -> None:
+    from gaitlab.report.compare import MIN_CYCLES_TO_JUDGE, judge_change
+
+    assert MIN_CYCLES_TO_JUDGE == 5
+    mdc = 1.96 * math.sqrt(1 / 5 + 1 / 5)  # 1.2396
+    assert judge_change(1.2, 1.0, 5, 1.0, 5).verdict == "within"
+    assert judge_change(-1.3, 1.0, 5, 1.0, 5).verdict == "beyond"
+    assert judge_change(1.3, 1.0, 5, 1.0, 5).mdc95 == pytest.approx(mdc)
+    # fewer cycles than the minimum on either side: not judged, however large the change
+    assert judge_change(100.0, 1.0, 4, 1.0, 50).verdict == "too few cycles"
+    assert not judge_change(100.0, 1.0, 2, 1.0, 2).beyond
+    # a zero or undefined SEM never declares a change significant
+    for sd in (0.0, math.nan):
+        judged = judge_change(1.0, sd, 10, sd, 10)
+        assert judged.verdict == "no variability" and not judged.beyond
+    assert judge_change(math.nan, 1.0, 10, 1.0, 10).verdict == "not available"
+
+
+def test_history_needs_enough_cycles_to_judge(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    protocol = {"name": "straight_0.5", "path": "straight", "speed_m_s": 0.5}
+    _patient(out, "P5", [
+        # two cycles per side: huge changes, but nothing to judge them by
+        ("2026-02-02", {"n": 2, "cadence": 100.0, "step_length": 0.30}, protocol),
+        ("2026-02-09", {"n": 2, "cadence": 130.0, "step_length": 0.45}, protocol),
+    ])
+    with HistoryIndex(out) as index:
+        records = index.sessions("P5")
+    (_, second) = trend(records, "cadence_steps_per_min", "both")
+    assert second.change == pytest.approx(30.0) and second.n == 4
+    assert second.verdict == "too few cycles" and not second.beyond
+    assert second.mdc95 is not None and math.isnan(second.mdc95)
+    html = write_history_report(out, "P5", tmp_path / "p5.html").read_text()
+    assert "beyond variability</span>" not in html
+    assert "not enough cycles to judge (n = 4 and 4; at least 5 each)" in html  # both sides
+    assert "not enough cycles to judge (n = 2 and 2; at least 5 each)" in html  # one side
+
+
+def test_history_zero_variability_never_flags(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    protocol = {"speed_m_s": 0.5}
+    _patient(out, "P6", [  # identical strides within each session: SD 0, MDC95 0
+        ("2026-03-02", {"cadence": 100.0, "spread": 0.0}, protocol),
+        ("2026-03-09", {"cadence": 101.0, "spread": 0.0}, protocol),
+    ])
+    with HistoryIndex(out) as index:
+        records = index.sessions("P6")
+    (_, second) = trend(records, "cadence_steps_per_min", "both")
+    assert second.change == pytest.approx(1.0) and second.sd == 0.0
+    assert second.verdict == "no variability" and not second.beyond
+    html = write_history_report(out, "P6", tmp_path / "p6.html").read_text()
+    assert "beyond variability</span>" not in html
+    assert "cannot judge: no stride-to-stride variation measured" in html
+
+
+def test_history_caveat_for_different_walker_speeds(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    _patient(out, "P7", [
+        ("2026-04-06", {"cadence": 100.0}, {"name": "straight_0.3", "speed_m_s": 0.3}),
+        ("2026-04-13", {"cadence": 110.0}, {"name": "straight_0.5", "speed_m_s": 0.5}),
+        ("2026-04-20", {"cadence": 110.5}, {"name": "straight 0.52", "speed_m_s": 0.52}),
+    ])
+    with HistoryIndex(out) as index:
+        records = index.sessions("P7")
+    points = trend(records, "cadence_steps_per_min", "both")
+    assert [p.speed_caveat for p in points] == [
+        None, "walker speed 0.30 → 0.50 m/s", None,  # 0.02 m/s is within the tolerance
+    ]
+    assert points[1].beyond  # still judged, with the caveat beside it
+    html = write_history_report(out, "P7", tmp_path / "p7.html").read_text()
+    assert "caution: walker speed 0.30 → 0.50 m/s" in html
+    assert "walker speed 0.50 → 0.52" not in html
+    assert "caution: walker speed 0.30 → 0.52 m/s" in html  # first → last
+    assert ">0.30 m/s<" in html  # the sessions table shows each walker speed

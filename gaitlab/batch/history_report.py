@@ -9,13 +9,21 @@ change from the previous session.
 A change is *beyond variability* when it exceeds the minimal detectable change built from the
 two sessions' stride-to-stride variability,
 
-    MDC95 = 1.96 · √(SD₁²/n₁ + SD₂²/n₂),
+    MDC95 = 1.96 · √(SEM₁² + SEM₂²) = 1.96 · √(SD₁²/n₁ + SD₂²/n₂)
+
+(1.96 · √2 · SEM when both sessions have the same SEM),
 
 the half-width of the 95 % confidence interval of the difference of two session means
-(Welch), the same criterion as the session report's comparison (:mod:`gaitlab.report.compare`).
-It only removes stride-to-stride noise: day-to-day variability (fatigue, footwear, the walker's
-set-up) is not in it, so it is a lower bound on the change that matters; test–retest MDCs from
-the literature (e.g. gait speed ≈ 0.1 m/s, Perera et al. 2006) are a stricter yardstick.
+(Welch), the same criterion as the session report's comparison
+(:func:`gaitlab.report.compare.judge_change`). A change is only judged when both sessions have
+at least :data:`~gaitlab.report.compare.MIN_CYCLES_TO_JUDGE` valid cycles (otherwise "not enough
+cycles to judge"), and never declared beyond variability when the MDC is zero or undefined.
+Sessions at walker speeds more than
+:data:`~gaitlab.report.compare.WALKER_SPEED_TOLERANCE_M_S` apart are compared with a caveat.
+The MDC only removes stride-to-stride noise: day-to-day variability (fatigue, footwear, the
+walker's set-up) is not in it, so it is a lower bound on the change that matters; test–retest
+MDCs from the literature (e.g. gait speed ≈ 0.1 m/s, Perera et al. 2006) are a stricter
+yardstick.
 """
 
 from __future__ import annotations
@@ -36,13 +44,27 @@ from gaitlab.batch.history import SESSIONS_FOLDER, HistoryIndex, SessionRecord, 
 from gaitlab.batch.index_html import render_template
 from gaitlab.errors import InputError, OutputError, ReportError
 from gaitlab.io.atomic import atomic_path
+from gaitlab.report.compare import (
+    MIN_CYCLES_TO_JUDGE,
+    VERDICTS,
+    WALKER_SPEED_TOLERANCE_M_S,
+    Z_95,
+    judge_change,
+    mdc95,
+    walker_speed_caveat,
+    walker_speed_m_s,
+)
 
-Z_95 = 1.96
+__all__ = ["TrendPoint", "history_context", "mdc95", "trend", "write_history_report"]
 
 
 @dataclass(frozen=True)
 class TrendPoint:
-    """One session's value of one measure (SI units), with its change from the previous one."""
+    """One session's value of one measure (SI units), with its change from the previous one.
+
+    ``verdict`` (a key of :data:`gaitlab.report.compare.VERDICTS`) and ``mdc95`` (NaN when not
+    judged) judge ``change``; ``speed_caveat`` names the walker speeds when they differ.
+    """
 
     session_key: str
     date: dt.date
@@ -51,6 +73,10 @@ class TrendPoint:
     n: int
     change: float | None = None
     mdc95: float | None = None
+    verdict: str | None = None
+    prev_n: int | None = None
+    walker_speed_m_s: float | None = None
+    speed_caveat: str | None = None
 
     @property
     def ci95(self) -> float:
@@ -64,33 +90,8 @@ class TrendPoint:
 
     @property
     def beyond(self) -> bool:
-        """Whether the change from the previous session exceeds its MDC95."""
-        return (
-            self.change is not None
-            and self.mdc95 is not None
-            and math.isfinite(self.mdc95)
-            and abs(self.change) > self.mdc95
-        )
-
-
-def mdc95(sd_a: float, n_a: int, sd_b: float, n_b: int) -> float:
-    """Minimal detectable change of a difference of two session means (see module notes).
-
-    Parameters
-    ----------
-    sd_a, sd_b : float
-        Stride-to-stride SDs of the two sessions.
-    n_a, n_b : int
-        Their numbers of valid cycles.
-
-    Returns
-    -------
-    float
-        1.96 · √(SD₁²/n₁ + SD₂²/n₂); NaN when either session has fewer than 2 cycles.
-    """
-    if n_a < 2 or n_b < 2:
-        return math.nan
-    return Z_95 * math.sqrt(sd_a**2 / n_a + sd_b**2 / n_b)
+        """Whether the change from the previous session was judged beyond its MDC95."""
+        return self.verdict == "beyond"
 
 
 def trend(records: Sequence[SessionRecord], measure: str, side: str, /) -> list[TrendPoint]:
@@ -106,13 +107,32 @@ def trend(records: Sequence[SessionRecord], measure: str, side: str, /) -> list[
         if value is None or value.n == 0 or not math.isfinite(value.mean):
             continue
         day = dt.date.fromisoformat(str(r.session_date)[:10])
-        change = mdc = None
-        if points:
-            prev = points[-1]
-            change = value.mean - prev.mean
-            mdc = mdc95(prev.sd, prev.n, value.sd, value.n)
-        points.append(TrendPoint(r.session_key, day, value.mean, value.sd, value.n, change, mdc))
+        speed = walker_speed_m_s(r.run)
+        if not points:
+            points.append(TrendPoint(r.session_key, day, value.mean, value.sd, value.n,
+                                     walker_speed_m_s=speed))
+            continue
+        prev = points[-1]
+        change = value.mean - prev.mean
+        judged = judge_change(change, prev.sd, prev.n, value.sd, value.n)
+        points.append(
+            TrendPoint(
+                r.session_key, day, value.mean, value.sd, value.n, change, judged.mdc95,
+                verdict=judged.verdict, prev_n=prev.n, walker_speed_m_s=speed,
+                speed_caveat=walker_speed_caveat(prev.walker_speed_m_s, speed),
+            )
+        )
     return points
+
+
+def _verdict_text(verdict: str | None, n_a: int | None, n_b: int) -> str:
+    """The judgement as the table shows it (the cycle counts when there are too few)."""
+    if verdict is None:
+        return ""
+    if verdict == "too few cycles":
+        return (f"{VERDICTS[verdict]} (n = {n_a} and {n_b}; "
+                f"at least {MIN_CYCLES_TO_JUDGE} each)")
+    return VERDICTS[verdict]
 
 
 def _trend_svg(
@@ -215,8 +235,13 @@ def history_context(
                             None if q.change is None else q.change * p.scale, p.decimals,
                             signed=True,
                         ),
-                        "mdc": _fmt(None if q.mdc95 is None else q.mdc95 * p.scale, p.decimals),
+                        "mdc": (
+                            _fmt(q.mdc95 * p.scale, p.decimals)
+                            if q.mdc95 is not None and math.isfinite(q.mdc95) else "—"
+                        ),
                         "beyond": q.beyond,
+                        "verdict": _verdict_text(q.verdict, q.prev_n, q.n),
+                        "speed_caveat": q.speed_caveat or "",
                     }
                 )
         rows.sort(key=lambda r: (r["date"], r["side"]))
@@ -224,15 +249,19 @@ def history_context(
         for side, points in series.items():
             if len(points) >= 2:
                 a, b = points[0], points[-1]
-                m = mdc95(a.sd, a.n, b.sd, b.n)
+                judged = judge_change(b.mean - a.mean, a.sd, a.n, b.sd, b.n)
                 overall.append(
                     {
                         "side": side,
                         "first": a.date.isoformat(),
                         "last": b.date.isoformat(),
                         "change": _fmt((b.mean - a.mean) * p.scale, p.decimals, signed=True),
-                        "mdc": _fmt(m * p.scale, p.decimals),
-                        "beyond": math.isfinite(m) and abs(b.mean - a.mean) > m,
+                        "mdc": _fmt(judged.mdc95 * p.scale, p.decimals),
+                        "beyond": judged.beyond,
+                        "verdict": _verdict_text(judged.verdict, a.n, b.n),
+                        "speed_caveat": walker_speed_caveat(
+                            a.walker_speed_m_s, b.walker_speed_m_s
+                        ) or "",
                     }
                 )
         measures.append(
@@ -250,9 +279,11 @@ def history_context(
         if link_base is not None and out is not None:
             target = Path(out) / SESSIONS_FOLDER / r.session_key / "report.html"
             href = urllib.parse.quote(os.path.relpath(target, link_base))
+        speed = walker_speed_m_s(r.run)
         sessions.append(
             {
                 "date": r.session_date or "not given",
+                "walker_speed": "" if speed is None else f"{_fmt(speed, 2)} m/s",
                 "protocol": r.protocol or "",
                 "notes": r.notes or "",
                 "key": r.session_key,
@@ -268,6 +299,8 @@ def history_context(
         "n_undated": sum(1 for r in records if not r.session_date),
         "sessions": sessions,
         "measures": measures,
+        "min_cycles": MIN_CYCLES_TO_JUDGE,
+        "speed_tolerance": f"{WALKER_SPEED_TOLERANCE_M_S:.2f}",
     }
 
 

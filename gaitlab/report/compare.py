@@ -1,10 +1,21 @@
 """Comparison with earlier sessions: the change table and the curve overlays.
 
-A change is judged against the stride-to-stride variability of the measure in both sessions:
-the difference of the two session means is "beyond variability" when it exceeds
-1.96 · √(SD₁²/n₁ + SD₂²/n₂), the half-width of the 95 % confidence interval of a difference of
-means (Welch). It says the change is unlikely to be noise of this patient's strides; whether it
-matters clinically is the physician's call (compare with the measure's MCID where one exists).
+A change is judged against the stride-to-stride variability of the measure in both sessions
+(:func:`judge_change`, also the patient history's criterion): the difference of the two
+session means is "beyond variability" when it exceeds the minimal detectable change
+
+    MDC95 = 1.96 · √(SEM₁² + SEM₂²),   SEM = SD / √n of each session mean,
+
+the half-width of the 95 % confidence interval of a difference of means (Welch); with equal
+SEMs it is the textbook 1.96 · √2 · SEM. It says the change is unlikely to be noise of this
+patient's strides; whether it matters clinically is the physician's call (compare with the
+measure's MCID where one exists).
+
+A change is only judged when both sessions have :data:`MIN_CYCLES_TO_JUDGE` valid cycles, and
+never when the MDC is zero or undefined (no stride-to-stride variation measured): a threshold
+of zero would call every difference significant. Sessions walked at different walker speeds
+(more than :data:`WALKER_SPEED_TOLERANCE_M_S` apart) are compared with a caveat: cadence, step
+length, stance and double support all change with speed.
 """
 
 from __future__ import annotations
@@ -13,11 +24,100 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import date
+from typing import Any
 
 from gaitlab.report.keytable import KEY_PARAMETERS, KeyParameter, Stat, fmt, stat
 from gaitlab.report.session import Session
 
 Z_95 = 1.96
+MIN_CYCLES_TO_JUDGE = 5
+"""Fewest valid cycles (of the side compared) each session needs for its change to be judged.
+
+The MDC rests on each session's SD, and an SD from n cycles is itself uncertain by about
+1/√(2(n − 1)) of its value: ±71 % from 2 cycles, ±35 % from 5, ±24 % from 10. Below 5 the MDC
+is little more than a guess (two cycles once gave step width an MDC95 of 0.2 cm); 5 is also
+about what a short walker session of 10–15 s yields per side."""
+WALKER_SPEED_TOLERANCE_M_S = 0.05
+"""Walker set speeds further apart than this make a change "at different walker speeds"."""
+
+VERDICTS: dict[str, str] = {
+    "beyond": "beyond variability",
+    "within": "within variability",
+    "too few cycles": "not enough cycles to judge",
+    "no variability": "cannot judge: no stride-to-stride variation measured",
+    "not available": "not available",
+}
+"""What :func:`judge_change` can say, as the reports show it."""
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """Whether a change between two session means exceeds its MDC95 (SI units)."""
+
+    mdc95: float  # NaN when not judged
+    verdict: str  # a key of VERDICTS
+
+    @property
+    def beyond(self) -> bool:
+        """Whether the change is beyond the stride-to-stride variability."""
+        return self.verdict == "beyond"
+
+
+def mdc95(sd_a: float, n_a: int, sd_b: float, n_b: int) -> float:
+    """1.96 · √(SD₁²/n₁ + SD₂²/n₂); NaN when either session has fewer than 2 cycles."""
+    if n_a < 2 or n_b < 2:
+        return math.nan
+    return Z_95 * math.sqrt(sd_a**2 / n_a + sd_b**2 / n_b)
+
+
+def judge_change(
+    difference: float, sd_a: float, n_a: int, sd_b: float, n_b: int, /
+) -> Judgement:
+    """Judge a change of a session mean against the two sessions' variability.
+
+    Parameters
+    ----------
+    difference : float
+        Later mean − earlier mean.
+    sd_a, sd_b : float
+        Stride-to-stride SDs of the two sessions (ddof 1).
+    n_a, n_b : int
+        Their numbers of valid cycles with a value.
+
+    Returns
+    -------
+    Judgement
+        ``not available`` without a finite difference, ``too few cycles`` when either session
+        has fewer than :data:`MIN_CYCLES_TO_JUDGE`, ``no variability`` when the MDC95 is zero
+        or undefined, else ``beyond`` or ``within``.
+    """
+    if not math.isfinite(difference):
+        return Judgement(math.nan, "not available")
+    if min(n_a, n_b) < MIN_CYCLES_TO_JUDGE:
+        return Judgement(math.nan, "too few cycles")
+    threshold = mdc95(sd_a, n_a, sd_b, n_b)
+    if not (math.isfinite(threshold) and threshold > 0):
+        return Judgement(math.nan, "no variability")
+    return Judgement(threshold, "beyond" if abs(difference) > threshold else "within")
+
+
+def walker_speed_caveat(earlier_m_s: float | None, current_m_s: float | None, /) -> str | None:
+    """``"walker speed 0.30 → 0.50 m/s"`` when both are known and differ beyond the tolerance."""
+    if earlier_m_s is None or current_m_s is None:
+        return None
+    if abs(current_m_s - earlier_m_s) <= WALKER_SPEED_TOLERANCE_M_S + 1e-9:
+        return None
+    return f"walker speed {fmt(earlier_m_s, 2)} → {fmt(current_m_s, 2)} m/s"
+
+
+def walker_speed_m_s(run: dict[str, Any], /) -> float | None:
+    """The walker's set speed from ``run.json`` (``session.protocol.speed_m_s``), if recorded."""
+    info = run.get("session")
+    protocol = info.get("protocol") if isinstance(info, dict) else None
+    speed = protocol.get("speed_m_s") if isinstance(protocol, dict) else None
+    if isinstance(speed, bool) or not isinstance(speed, int | float) or not math.isfinite(speed):
+        return None
+    return float(speed)
 
 
 @dataclass(frozen=True)
@@ -29,8 +129,13 @@ class Change:
     earlier: Stat
     current: Stat
     difference: float
-    threshold: float
-    beyond_variability: bool
+    threshold: float  # MDC95, NaN when not judged
+    verdict: str  # a key of VERDICTS
+
+    @property
+    def beyond_variability(self) -> bool:
+        """Whether the change exceeds the MDC95 (see :func:`judge_change`)."""
+        return self.verdict == "beyond"
 
     @property
     def effect_size(self) -> float:
@@ -53,6 +158,7 @@ class Change:
             "threshold": fmt(self.threshold * p.scale, p.decimals),
             "effect_size": _effect_text(self.effect_size),
             "beyond": self.beyond_variability,
+            "verdict": VERDICTS[self.verdict],
             "available": self.earlier.available and self.current.available,
         }
 
@@ -70,12 +176,8 @@ def change(earlier: Session, current: Session, param: KeyParameter, side: str) -
     a = stat(earlier.valid_cycles, param.column, key)
     b = stat(current.valid_cycles, param.column, key)
     diff = b.mean - a.mean
-    if a.available and b.available:
-        threshold = Z_95 * math.sqrt(a.sd**2 / a.n + b.sd**2 / b.n)
-        beyond = abs(diff) > threshold
-    else:
-        threshold, beyond = math.nan, False
-    return Change(param, side, a, b, diff, threshold, bool(beyond))
+    judged = judge_change(diff, a.sd, a.n, b.sd, b.n)
+    return Change(param, side, a, b, diff, judged.mdc95, judged.verdict)
 
 
 def change_table(earlier: Session, current: Session) -> list[Change]:

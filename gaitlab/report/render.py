@@ -27,7 +27,14 @@ from gaitlab.errors import OutputError, ReportError
 from gaitlab.io.atomic import atomic_path, check_output_path
 from gaitlab.report import anonymize as anon
 from gaitlab.report import figures
-from gaitlab.report.compare import change_table, interval_days, order_earlier
+from gaitlab.report.compare import (
+    MIN_CYCLES_TO_JUDGE,
+    change_table,
+    interval_days,
+    order_earlier,
+    walker_speed_caveat,
+    walker_speed_m_s,
+)
 from gaitlab.report.keytable import KEY_PARAMETERS, fmt, key_rows, stat
 from gaitlab.report.norms import (
     CURVE_VARIABLES,
@@ -721,6 +728,10 @@ def _comparison(
         })
     return {
         "against": overlays[-1][0],
+        "min_cycles": MIN_CYCLES_TO_JUDGE,
+        "speed_caveat": walker_speed_caveat(
+            walker_speed_m_s(latest.run), walker_speed_m_s(session.run)
+        ),
         "sessions": cols,
         "rows": [{**c.row(), "key": (c.param.column, c.side)} for c in changes],
         "n_beyond": sum(1 for c in changes if c.beyond_variability),
