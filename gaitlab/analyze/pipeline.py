@@ -23,7 +23,7 @@ import platform
 import queue
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -47,7 +47,14 @@ from gaitlab.errors import (
 from gaitlab.io.atomic import atomic_path
 from gaitlab.progress import Progress
 
-__all__ = ["AnalyzeResult", "PoseTrack", "analyze_session", "default_output_dir", "model_hashes"]
+__all__ = [
+    "AnalyzeResult",
+    "PoseTrack",
+    "analyze_session",
+    "default_output_dir",
+    "leave_out_missing_cameras",
+    "model_hashes",
+]
 
 log = logging.getLogger(__name__)
 
@@ -139,7 +146,8 @@ class PoseTrack:
     uv_px : ndarray, shape (n, 17, 2)
         2D keypoints in the 640×480 pixels of the camera each was found in.
     camera_index : ndarray of int8, shape (n, 17)
-        0 posture camera, 1 gait camera.
+        0 posture camera, 1 gait camera; -1 for a keypoint left out because its camera is
+        missing from the session (:func:`leave_out_missing_cameras`).
     """
 
     time_ns: np.ndarray
@@ -187,8 +195,10 @@ def estimate_track(
     -------
     PoseTrack
     """
-    from gaitlab.pose.preprocess import preprocess_frame_set
+    from gaitlab.pose.preprocess import CAMERA_SIZE, preprocess_frame_set
 
+    # a camera missing from the session (single-camera bags) is an image with no depth reading
+    no_depth = _blank_depth(CAMERA_SIZE)
     size_hw = estimator.contract.input_size_hw
     depth_range_m = estimator.contract.depth_range_m
     work: queue.Queue[Any] = queue.Queue(maxsize=2 * pose_workers)
@@ -257,9 +267,9 @@ def estimate_track(
                 shapes["gait"] = fs.gait_depth.shape
             x = preprocess_frame_set(
                 fs.posture_color,
-                fs.posture_depth,
+                fs.posture_depth if fs.posture_depth is not None else no_depth,
                 fs.gait_color,
-                fs.gait_depth,
+                fs.gait_depth if fs.gait_depth is not None else no_depth,
                 size=size_hw,
                 depth_range_m=depth_range_m,
             )
@@ -308,6 +318,53 @@ def estimate_track(
             setattr(track, name, getattr(track, name)[order])
     timings["to_walker"] = time.perf_counter() - t0
     return track
+
+
+def leave_out_missing_cameras(track: PoseTrack, cameras: Sequence[str], /) -> list[str]:
+    """Drop, in place, what a camera missing from the session would have seen.
+
+    With one camera only, the model still sees a (blank) image for the other: every keypoint
+    that camera is meant to see (:data:`gaitlab.skeleton.CAMERA_KEYPOINTS`), and any keypoint
+    the model placed in its image, becomes NaN in 3D and 2D with confidence 0 and camera -1.
+
+    Parameters
+    ----------
+    track : PoseTrack
+        Modified in place.
+    cameras : sequence of str
+        The cameras the session has (``skeleton.CAMERAS`` for both).
+
+    Returns
+    -------
+    list of str
+        The keypoints left out for all frame sets, in skeleton order (empty with both cameras).
+    """
+    missing = [c for c in skeleton.CAMERAS if c not in cameras]
+    if not missing:
+        return []
+    meant = {k for c in missing for k in skeleton.CAMERA_KEYPOINTS[c]}
+    left_out = [k for k in skeleton.KEYPOINTS if k in meant]
+    drop = np.zeros(track.conf.shape, dtype=bool)
+    drop[:, [skeleton.KEYPOINT_INDEX[k] for k in left_out]] = True
+    for c in missing:
+        drop |= track.camera_index == skeleton.CAMERAS.index(c)
+    track.keypoints_walker_m = np.where(drop[..., None], np.nan, track.keypoints_walker_m)
+    track.uv_px = np.where(drop[..., None], np.nan, track.uv_px)
+    track.conf = np.where(drop, 0.0, track.conf)
+    track.camera_index = np.where(drop, -1, track.camera_index).astype(np.int8)
+    return left_out
+
+
+def _single_camera_note(cameras: Sequence[str], left_out: Sequence[str], /) -> str | None:
+    """The one-line warning (shown in the report) saying what a single-camera run leaves out."""
+    missing = [c for c in skeleton.CAMERAS if c not in cameras]
+    if not missing:
+        return None
+    return (
+        f"single camera: only the {', '.join(cameras)} was recorded ({', '.join(missing)} "
+        f"missing); the keypoints it would see are left out ({', '.join(left_out)}), and so "
+        "is every metric that needs them"
+    )
 
 
 # --- filtering ------------------------------------------------------------------------------
@@ -557,6 +614,8 @@ class _Reading:
     """What streaming a session through the pose stages gave."""
 
     track: PoseTrack
+    cameras: tuple[str, ...]  # the cameras the session has
+    keypoints_left_out: list[str]  # those a missing camera would have seen
     kept: list[tuple[int, Any]]  # frame sets kept for overlay.png
     sync_stats: dict[str, Any]
     odometry: pd.DataFrame | None
@@ -589,13 +648,18 @@ def _read_session(
                 pose_workers=models.pose_workers,
                 progress=bar,
             )
+        cameras = tuple(source.cameras)
+        left_out = leave_out_missing_cameras(track, cameras)
+        note = _single_camera_note(cameras, left_out)
         reading = _Reading(
             track=track,
+            cameras=cameras,
+            keypoints_left_out=left_out,
             kept=keeper.kept,
             sync_stats=source.sync_stats(stream),
             odometry=source.odometry(),
             describe=source.describe(),
-            warnings=list(source.warnings),
+            warnings=[*source.warnings, *([note] if note else [])],
             timings=timings,
         )
     finally:
@@ -752,6 +816,8 @@ def _run_record(
         },
         "input_sha256": input_sha,
         "input": reading.describe,
+        "cameras_used": list(reading.cameras),
+        "keypoints_left_out": list(reading.keypoints_left_out),
         "time_origin_ns": traj.origin_ns,
         "frames": {"trajectories": skeleton.WALKER_FRAME, "model_output": "posture_camera"},
         "units": {"position": "m", "time": "s"},
@@ -914,12 +980,8 @@ class _BagSource:
         )
         self.reader.open()
         self.rig = self.reader.rig
+        self.cameras: tuple[str, ...] = tuple(self.reader.cameras)
         self.warnings: list[str] = list(self.reader.warnings)
-        if self.reader.missing:
-            self.warnings.append(
-                f"camera(s) {', '.join(self.reader.missing)} missing from the bag: only the "
-                "other half of the body is analysed"
-            )
         ref = "posture_depth" if "posture_depth" in self.reader.streams else "gait_depth"
         self.expected_frame_sets: int | None = self.reader.stream_count(ref)
 

@@ -9,6 +9,7 @@ import pandas as pd
 
 from gaitlab.analyze.config import AnalyzeConfig
 from gaitlab.io.swdb import SwdbTrial
+from gaitlab.skeleton import CAMERAS
 
 
 class SwdbSource:
@@ -22,6 +23,7 @@ class SwdbSource:
     def __init__(self, path: Path, config: AnalyzeConfig) -> None:
         self.trial = SwdbTrial(path, calibration=list(config.calibration) or None)
         self.rig = self.trial.rig
+        self.cameras: tuple[str, ...] = CAMERAS
         self.expected_frame_sets: int | None = len(self.trial)
         self.warnings: list[str] = [
             "Smart Walker Database trial: depth only (no colour), no odometry"
