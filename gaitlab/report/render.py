@@ -183,19 +183,14 @@ def _warnings(session: Session) -> list[str]:
 
 
 def _quality(session: Session) -> dict[str, Any]:
+    """Section 3 (data quality) as display values.
+
+    Frame counts, confidence overall and by body part, valid cycles and why the others were
+    rejected, the analysis' warnings, and the poor-data findings for the banner at the top.
+    """
     cycles = session.cycles
-    run = session.run
-    sets_doc = run.get("frame_sets")
-    sets: dict[str, Any] = sets_doc if isinstance(sets_doc, dict) else {}
-    analysed = _num(sets.get("analysed"))
-    nobody = _num(sets.get("with_nobody"))
-    # `gaitlab analyze` counts dropped images (4 streams per frame set); the contract's
-    # "dropped" counts frame sets. Accept either and say which.
-    dropped_images = _num(sets.get("dropped_images"))
-    dropped = dropped_images if dropped_images is not None else _num(sets.get("dropped"))
-    dropped_what = "images" if dropped_images is not None else "frame sets"
-    unmatched = _num(sets.get("unmatched_images", sets.get("unmatched")))
-    conf = _num(run.get("mean_conf"))
+    counts = _frame_counts(session.run)
+    conf = _num(session.run.get("mean_conf"))
     conf_source = "run.json"
     if conf is None and "mean_conf" in cycles and cycles["mean_conf"].notna().any():
         conf = float(cycles["mean_conf"].mean())
@@ -204,6 +199,50 @@ def _quality(session: Session) -> dict[str, Any]:
     for side in ("left", "right"):
         rows = cycles[cycles["side"] == side]
         per_side[side] = {"valid": int(rows["valid"].sum()), "total": len(rows)}
+    min_conf = _conf_threshold(session)
+    return {
+        "analysed": _count_text(counts["analysed"]),
+        "dropped": _count_text(counts["dropped"]),
+        "dropped_what": counts["dropped_what"],
+        "nobody": fmt(counts["nobody"], 0) if counts["nobody"] is not None else None,
+        "unmatched": _count_text(counts["unmatched"]),
+        "mean_conf": fmt(conf, 2) if conf is not None else "not available",
+        "mean_conf_source": conf_source if conf is not None else "",
+        "conf_threshold": fmt(min_conf, 2),
+        "groups": _group_rows(session, threshold=min_conf),
+        "per_side": per_side,
+        "n_valid": int(cycles["valid"].sum()),
+        "n_total": len(cycles),
+        "reasons": _rejection_reasons(cycles),
+        "warnings": _warnings(session),
+        "poor": _poor_data(session, counts, per_side, conf=conf, min_conf=min_conf),
+    }
+
+
+def _count_text(value: float | None, /) -> str:
+    return fmt(value, 0) if value is not None else "not available"
+
+
+def _frame_counts(run: dict[str, Any], /) -> dict[str, Any]:
+    """Frame sets analysed, with nobody, dropped and unmatched, from ``run.json`` (None: absent).
+
+    ``gaitlab analyze`` counts dropped images (4 streams per frame set); the contract's
+    ``dropped`` counts frame sets. Either is accepted, and ``dropped_what`` says which.
+    """
+    sets_doc = run.get("frame_sets")
+    sets: dict[str, Any] = sets_doc if isinstance(sets_doc, dict) else {}
+    dropped_images = _num(sets.get("dropped_images"))
+    return {
+        "analysed": _num(sets.get("analysed")),
+        "nobody": _num(sets.get("with_nobody")),
+        "dropped": dropped_images if dropped_images is not None else _num(sets.get("dropped")),
+        "dropped_what": "images" if dropped_images is not None else "frame sets",
+        "unmatched": _num(sets.get("unmatched_images", sets.get("unmatched"))),
+    }
+
+
+def _rejection_reasons(cycles: pd.DataFrame, /) -> list[tuple[str, int]]:
+    """Why cycles were rejected, with how many each reason hit, most frequent first."""
     reasons: Counter[str] = Counter()
     if "invalid_reason" in cycles:
         for reason in cycles.loc[~cycles["valid"], "invalid_reason"]:
@@ -212,6 +251,20 @@ def _quality(session: Session) -> dict[str, Any]:
                 reasons[part or "no reason given"] += 1
     else:
         reasons.update({"no reason given": int((~cycles["valid"]).sum())})
+    return sorted(reasons.items(), key=lambda kv: (-kv[1], kv[0]))
+
+
+def _poor_data(
+    session: Session,
+    counts: dict[str, Any],
+    per_side: dict[str, dict[str, int]],
+    /,
+    *,
+    conf: float | None,
+    min_conf: float,
+) -> list[str]:
+    """The findings that make this report "built on poor data" (the banner at its top)."""
+    cycles = session.cycles
     n_valid = int(cycles["valid"].sum())
     n_total = len(cycles)
     poor: list[str] = []
@@ -231,12 +284,13 @@ def _quality(session: Session) -> dict[str, Any]:
             poor.append(
                 f"Only {n_valid} of {n_total} cycles ({100 * n_valid / n_total:.0f} %) are valid."
             )
+    analysed, dropped, nobody = counts["analysed"], counts["dropped"], counts["nobody"]
     if analysed is not None and dropped is not None and analysed + dropped > 0:
-        per_set = 4 if dropped_what == "images" else 1
+        per_set = 4 if counts["dropped_what"] == "images" else 1
         frac = dropped / (per_set * analysed + dropped)
         if frac > MAX_DROPPED_FRACTION:
             poor.append(
-                f"{100 * frac:.0f} % of the {dropped_what} were dropped (more than "
+                f"{100 * frac:.0f} % of the {counts['dropped_what']} were dropped (more than "
                 f"{100 * MAX_DROPPED_FRACTION:.0f} %)."
             )
     if analysed and nobody is not None and nobody / analysed > MAX_DROPPED_FRACTION:
@@ -244,38 +298,26 @@ def _quality(session: Session) -> dict[str, Any]:
     metrics_error = session.run.get("metrics_error")
     if metrics_error:
         poor.append(f"The gait metrics failed: {metrics_error}")
-    min_conf = _conf_threshold(session)
     if conf is not None and conf < min_conf:
         poor.append(f"Mean keypoint confidence is low ({conf:.2f}, below {min_conf:.2f}).")
-    return {
-        "analysed": fmt(analysed, 0) if analysed is not None else "not available",
-        "dropped": fmt(dropped, 0) if dropped is not None else "not available",
-        "dropped_what": dropped_what,
-        "nobody": fmt(nobody, 0) if nobody is not None else None,
-        "unmatched": fmt(unmatched, 0) if unmatched is not None else "not available",
-        "mean_conf": fmt(conf, 2) if conf is not None else "not available",
-        "mean_conf_source": conf_source if conf is not None else "",
-        "conf_threshold": fmt(min_conf, 2),
-        "groups": [
-            {
-                "label": g.group,
-                "keypoints": ", ".join(skeleton.KEYPOINT_GROUPS[g.group]),
-                "mean_conf": fmt(g.mean_conf, 2) if g.mean_conf is not None else "not available",
-                "found": (
-                    f"{fmt(100 * g.found_fraction, 0)} %" if g.found_fraction is not None
-                    else "not available"
-                ),
-                "low": g.low,
-            }
-            for g in group_quality(session.run, threshold=min_conf).values()
-        ],
-        "per_side": per_side,
-        "n_valid": n_valid,
-        "n_total": n_total,
-        "reasons": sorted(reasons.items(), key=lambda kv: (-kv[1], kv[0])),
-        "warnings": _warnings(session),
-        "poor": poor,
-    }
+    return poor
+
+
+def _group_rows(session: Session, /, *, threshold: float) -> list[dict[str, Any]]:
+    """The data-quality table by body part (:mod:`gaitlab.report.quality`); [] when unrecorded."""
+    return [
+        {
+            "label": g.group,
+            "keypoints": ", ".join(skeleton.KEYPOINT_GROUPS[g.group]),
+            "mean_conf": fmt(g.mean_conf, 2) if g.mean_conf is not None else "not available",
+            "found": (
+                f"{fmt(100 * g.found_fraction, 0)} %" if g.found_fraction is not None
+                else "not available"
+            ),
+            "low": g.low,
+        }
+        for g in group_quality(session.run, threshold=threshold).values()
+    ]
 
 
 def _conf_threshold(session: Session, /) -> float:
