@@ -65,6 +65,9 @@ def train(
     ] = None,
     tiny: Annotated[bool, typer.Option(help="A tiny network, for trying the tools out.")] = False,
     threads: Annotated[int | None, typer.Option(help="CPU threads for torch.")] = None,
+    init: Annotated[
+        str, typer.Option(help="Backbone start: imagenet (EfficientNet-lite0) or random.")
+    ] = "imagenet",
 ) -> None:
     """Train the 2D-Stage, then the 3D-Stage on its frozen outputs, then export both to ONNX."""
     try:
@@ -90,6 +93,7 @@ def train(
         lift3d=l3d,
         stage2d=StageConfig(steps=steps_2d, batch_size=batch_size, seed=seed),
         stage3d=StageConfig(steps=steps_3d, batch_size=32, seed=seed, checkpoint_every_s=60),
+        backbone_init="random" if tiny else init,
     )
     logging.getLogger("gaitlab").setLevel(logging.INFO)
     result = run_training(

@@ -23,10 +23,12 @@ file                          shape, dtype             content
 ``session.json``              —                        source, kind, subject, rig, scenario
 ============================  =======================  ==========================================
 
-The 2D target of a keypoint is its projection in the camera that sees it; a keypoint seen by
-both cameras (near the seam) takes the camera its body part belongs to (torso, arms and hips:
-posture, as the simulator sets its cameras up; knees and feet: gait); one seen by neither is
-masked out of the 2D loss.
+The 2D target of a keypoint is its projection in the camera its body part belongs to (torso,
+arms and hips: posture; knees and feet: gait), hidden or not, wherever it falls inside that
+image (as the paper's ground truth, the Xsens skeleton projected into the images); only a
+keypoint outside its camera's image is masked out of the 2D loss. ``visible.npy`` says whether
+the camera actually sees it (caches made before 2026-12-18 masked hidden keypoints: their
+``keypoints_2d_px.npy`` is NaN where ``visible`` is false).
 """
 
 from __future__ import annotations
@@ -77,29 +79,45 @@ def choose_target_camera(
     uv_gait_px: np.ndarray,
     visible_gait: np.ndarray,
     /,
+    *,
+    image_size: tuple[int, int] = (640, 480),
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pick each keypoint's 2D target camera.
+    """Pick each keypoint's 2D target: its projection in the camera its body part belongs to.
 
     Parameters
     ----------
     uv_posture_px, uv_gait_px : ndarray, shape (N, 17, 2)
-        Projections in each camera (640×480 px).
+        Projections in each camera (640×480 px), hidden or not.
     visible_posture, visible_gait : ndarray of bool, shape (N, 17)
+        Whether the camera actually sees the keypoint (not hidden behind a body part).
+    image_size : (int, int)
+        (width, height) of both cameras' images.
 
     Returns
     -------
     uv_px : ndarray, shape (N, 17, 2)
-        The projection in the chosen camera; NaN where neither sees the keypoint.
+        The projection in the keypoint's camera (:data:`PREFERRED_CAMERA`: torso, arms and hips
+        the posture camera, knees and feet the gait camera) wherever it falls inside that
+        image, hidden or not — as the paper's ground truth, the Xsens skeleton projected into
+        the image, is; NaN outside the image.
     camera_index : ndarray of int8, shape (N, 17)
     visible : ndarray of bool, shape (N, 17)
+        Whether that camera sees it (a flag for evaluation; training supervises every finite
+        target).
     """
     vp = np.asarray(visible_posture, dtype=bool)
     vg = np.asarray(visible_gait, dtype=bool)
-    prefer_gait = np.broadcast_to(PREFERRED_CAMERA == 1, vp.shape)
-    cam = np.where(vp & vg, prefer_gait, vg).astype(np.int8)
-    uv = np.where((cam == 1)[..., None], uv_gait_px, uv_posture_px).astype(np.float64)
-    visible = vp | vg
-    uv[~visible] = np.nan
+    cam = np.broadcast_to(PREFERRED_CAMERA, vp.shape).astype(np.int8)
+    on_gait = (cam == 1)[..., None]
+    uv = np.where(on_gait, uv_gait_px, uv_posture_px).astype(np.float64)
+    w, h = image_size
+    inside = (
+        np.isfinite(uv).all(axis=-1)
+        & (uv[..., 0] >= 0) & (uv[..., 0] <= w - 1)
+        & (uv[..., 1] >= 0) & (uv[..., 1] <= h - 1)
+    )
+    uv[~inside] = np.nan
+    visible = np.where(cam == 1, vg, vp) & inside
     return uv, cam, visible
 
 
@@ -266,9 +284,13 @@ class PoseDataset:
             [np.full(s.n_frames, i, dtype=np.intp) for i, s in enumerate(self.sessions)]
         )
         self.index_in_session = np.concatenate([np.arange(s.n_frames) for s in self.sessions])
+        # Every keypoint with a target is supervised, hidden or not; ``visible`` (what the
+        # camera sees) is kept for evaluation.
+        supervised = np.isfinite(self.uv_camera_px).all(axis=-1)
         uv = camera_to_model_px(np.nan_to_num(self.uv_camera_px), self.camera_index)
-        uv[~self.visible] = np.nan
+        uv[~supervised] = np.nan
         self.uv_model_px = uv
+        self.supervised = supervised
 
     def __len__(self) -> int:
         return int(self.inputs.shape[0])

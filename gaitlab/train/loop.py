@@ -91,6 +91,10 @@ class StageConfig:
         return self.lr_min + 0.5 * (self.lr - self.lr_min) * (1.0 + math.cos(math.pi * frac))
 
 
+BACKBONE_INITS = ("random", "imagenet")
+"""How the 2D-Stage's backbone starts: random initialisation or the ImageNet weights."""
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """Everything a training run needs besides the data."""
@@ -103,6 +107,15 @@ class RunConfig:
     )
     augment: AugmentConfig = field(default_factory=AugmentConfig)
     lifter_augmented_copies: int = 1
+    backbone_init: str = "random"
+    """``random`` or ``imagenet`` (:func:`gaitlab.train.pretrained.load_imagenet_backbone`)."""
+
+    def __post_init__(self) -> None:
+        if self.backbone_init not in BACKBONE_INITS:
+            raise DatasetError(
+                f"backbone init must be one of {', '.join(BACKBONE_INITS)}, "
+                f"got {self.backbone_init!r}"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready parameters."""
@@ -315,7 +328,7 @@ def make_2d_batch(
     for j, i in enumerate(indices):
         x = np.asarray(data.inputs[i], dtype=np.float32)
         uv = data.uv_model_px[i]
-        vis = data.visible[i].copy()
+        vis = data.supervised[i].copy()  # every keypoint with a target, hidden or not
         if augment is not None:
             rng = np.random.default_rng([seed, step, j])
             x, uv, vis = augment_sample(x, np.nan_to_num(uv), vis, rng, config=augment)
@@ -336,9 +349,18 @@ def make_2d_batch(
     }
 
 
-def build_pose2d(config: Pose2DConfig, device: torch.device) -> Pose2D:
-    """A 2D-Stage on ``device`` (channels-last memory layout: faster on CPU)."""
-    return Pose2D(config).to(device).to(memory_format=torch.channels_last)  # type: ignore[call-overload]
+def build_pose2d(config: Pose2DConfig, device: torch.device, *, init: str = "random") -> Pose2D:
+    """A 2D-Stage on ``device`` (channels-last memory layout: faster on CPU).
+
+    ``init="imagenet"`` starts the backbone from the ImageNet EfficientNet-lite0
+    (:mod:`gaitlab.train.pretrained`); the heads start from random either way.
+    """
+    model = Pose2D(config)
+    if init == "imagenet":
+        from gaitlab.train.pretrained import load_imagenet_backbone
+
+        load_imagenet_backbone(model.backbone)
+    return model.to(device).to(memory_format=torch.channels_last)  # type: ignore[call-overload]
 
 
 def train_pose2d(
@@ -397,7 +419,7 @@ def train_pose2d(
     )
     return _train_stage(
         stage,
-        lambda: build_pose2d(config.pose2d, device),
+        lambda: build_pose2d(config.pose2d, device, init=config.backbone_init),
         run_dir,
         max_seconds=max_seconds,
         stop_at_step=stop_at_step,
