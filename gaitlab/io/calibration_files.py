@@ -13,10 +13,11 @@ Two formats are read:
 
 The database gives no mounting of the cameras on the walker, only the gait camera relative to the
 posture camera. The posture camera is therefore placed at a documented default mounting,
-:data:`SWDB_POSTURE_MOUNT` (1.35 m above the floor on the walker frame's origin, pitched 20° down:
-the simulator's default mounting when this was written, so models trained on simulated sessions
-see the same geometry), and the gait camera follows from the file's transform. Heights and
-distances in the walker frame thus carry the error of that assumption; posture-camera-frame
+:data:`SWDB_POSTURE_MOUNT` (the posture camera's mounting of
+:data:`gaitlab.calibration.ASBGO_MOUNTING`, 1.00 m above the floor on the walker frame's
+origin, 8° up: the simulator's, so models trained on simulated sessions see the same
+geometry), and the gait camera follows from the file's transform. Heights and distances in the
+walker frame thus carry the error of that assumption; posture-camera-frame
 results (the paper's) do not. Image sizes are not in the files: 640×480, the Astra's, is assumed.
 """
 
@@ -32,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from gaitlab.calibration import (
+    ASBGO_MOUNTING,
     CameraCalibration,
     Intrinsics,
     Rig,
@@ -50,7 +52,7 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-SWDB_POSTURE_MOUNT: dict[str, float] = {"x_m": 0.0, "y_m": 0.0, "z_m": 1.35, "pitch_deg": -20.0}
+SWDB_POSTURE_MOUNT: dict[str, float] = dict(ASBGO_MOUNTING[POSTURE_CAMERA])
 """Assumed mounting of the posture camera for Smart Walker Database calibrations."""
 SWDB_IMAGE_SIZE: tuple[int, int] = (640, 480)
 """(width, height) assumed for Smart Walker Database intrinsics."""
