@@ -68,11 +68,15 @@ def train(
     init: Annotated[
         str, typer.Option(help="Backbone start: imagenet (EfficientNet-lite0) or random.")
     ] = "imagenet",
+    empty_view_p: Annotated[
+        float, typer.Option(help="Chance a sample's posture or gait half is blanked (no targets).")
+    ] = 0.1,
 ) -> None:
     """Train the 2D-Stage, then the 3D-Stage on its frozen outputs, then export both to ONNX."""
     try:
         import torch
 
+        from gaitlab.train.augment import AugmentConfig
         from gaitlab.train.loop import RunConfig, StageConfig, run_training
         from gaitlab.train.models import Lifter3DConfig, Pose2DConfig
     except ImportError as err:
@@ -94,6 +98,7 @@ def train(
         stage2d=StageConfig(steps=steps_2d, batch_size=batch_size, seed=seed),
         stage3d=StageConfig(steps=steps_3d, batch_size=32, seed=seed, checkpoint_every_s=60),
         backbone_init="random" if tiny else init,
+        augment=AugmentConfig(empty_view_p=empty_view_p),
     )
     logging.getLogger("gaitlab").setLevel(logging.INFO)
     result = run_training(

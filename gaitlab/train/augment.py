@@ -9,7 +9,9 @@ Per sample, drawn from a seeded :class:`numpy.random.Generator` so a run is repr
 - pixel dropout on the depth channel (dead pixels);
 - synthetic occluders (Sárándi et al. 2018): random boxes and ellipses painted into the image
   with their depth dropped;
-- removal of the whole image channel, so the model also works on depth-only data.
+- removal of the whole image channel, so the model also works on depth-only data;
+- an empty view: one camera's half of the input blanked (no image, no depth) with its
+  keypoints' targets removed, so that a camera that sees no one yields no confident keypoints.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ class AugmentConfig:
     occluder_p: float = 0.4
     max_occluders: int = 3
     remove_image_p: float = 0.2
+    empty_view_p: float = 0.0
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready parameters."""
@@ -123,4 +126,17 @@ def augment_sample(
             x[1][on] = 0.0
     if rng.random() < cfg.remove_image_p:
         x[0] = 0.0
+    if cfg.empty_view_p > 0 and rng.random() < cfg.empty_view_p:
+        x, vis = _empty_view(x, uv, vis, posture=bool(rng.random() < 0.5))
     return x, uv, vis
+
+
+def _empty_view(
+    x: np.ndarray, uv: np.ndarray, vis: np.ndarray, *, posture: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """Blank the posture (top) or gait (bottom) half; its keypoints lose their targets."""
+    half = x.shape[1] // 2
+    rows = slice(0, half) if posture else slice(half, None)
+    x[:, rows] = 0.0
+    in_half = (uv[:, 1] < half - 0.5) if posture else (uv[:, 1] >= half - 0.5)
+    return x, vis & ~in_half
