@@ -15,7 +15,8 @@ Measures, at full resolution (640×480, both cameras):
   wall-clock frame sets per second.
 
 Also prints how often each camera's keypoints are in view (visible flag) over subjects of
-1.45–2.00 m at 0.4–0.7 m, with the default rig. The issue's target: ≥ 10 frame sets/s end to end
+1.45–2.00 m at the near, middle and far walker distance where their hands reach the handles,
+on the nominal rig. The issue's target: ≥ 10 frame sets/s end to end
 on the 2-core machine. Prints a Markdown table; ``--json`` writes the numbers too.
 """
 
@@ -32,6 +33,8 @@ import numpy as np
 
 from gaitlab.io import images
 from gaitlab.io.bagwrite import SessionBagWriter
+from gaitlab.simulate.anthropometry import Anthropometry
+from gaitlab.simulate.rig import walker_distance_range_m
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.session import (
     CAMERA_KEYPOINTS,
@@ -104,8 +107,13 @@ def coverage() -> dict[str, float]:
     """Fraction of frames in which each camera's own keypoints are flagged visible."""
     out: dict[str, list[float]] = {}
     for height in (1.45, 1.75, 2.0):
-        for distance in (0.4, 0.55, 0.7):
-            sc = Scenario(duration_s=1.2, seed=3, height_m=height, walker_distance_m=distance)
+        body = Anthropometry.from_scenario(Scenario(height_m=height))
+        near, far = walker_distance_range_m(height_m=height,
+                                            shoulder_height_m=body.shoulder_height_m,
+                                            trunk_m=body.trunk_m, arm_m=body.arm_m)
+        for distance in (near, 0.5 * (near + far), far):
+            sc = Scenario(duration_s=1.2, seed=3, height_m=height,
+                          walker_distance_m=round(distance, 3), rig_variation=0.0)
             plan, _ = plan_session(sc, render_size=(320, 240))
             renderer = FrameRenderer(plan)
             for i in range(0, plan.timing.n_frames, 4):
