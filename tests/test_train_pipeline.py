@@ -163,3 +163,26 @@ def test_cli_train_tiny_and_evaluate(sim_cache, tmp_path, capsys):
     )
     out = capsys.readouterr().out
     assert code == 0 and "| default model |" in out and "Projection_Raw" in out
+
+
+def test_confidence_threshold_is_fitted_and_read_from_the_contract(sim_cache, tiny_models,
+                                                                   tmp_path):
+    import shutil
+
+    from gaitlab.analyze.config import AnalyzeConfig
+    from gaitlab.analyze.pipeline import resolve_threshold
+    from gaitlab.train.calibrate import fit_conf_threshold, write_conf_threshold
+
+    models = tmp_path / "models"
+    shutil.copytree(tiny_models, models)
+    fit = fit_conf_threshold(models, [sim_cache], max_frames=12)
+    assert 0.0 <= fit["conf_threshold"] <= 1.0
+    assert fit["conf_threshold"] == max(fit["by_error"], fit["by_empty_view"])
+    assert fit["empty_view_kept_pct"] <= 1.0 + 1e-9  # ≤ 1 % of empty-view keypoints survive
+    assert fit["frames"] == 12
+    write_conf_threshold(models / "pose2d.onnx", fit)
+    est = PoseEstimator(models)
+    assert float(est.contract.pose2d.extra["conf_threshold"]) == fit["conf_threshold"]
+    assert "empty views" in est.contract.pose2d.extra["conf_threshold_fit"]
+    assert resolve_threshold(AnalyzeConfig(), est, "conf_threshold") == fit["conf_threshold"]
+    assert resolve_threshold(AnalyzeConfig(conf_threshold=0.3), est, "conf_threshold") == 0.3

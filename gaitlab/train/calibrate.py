@@ -1,0 +1,129 @@
+"""The confidence threshold a 2D-Stage recommends: fitted on held-out data, kept in its contract.
+
+``analyze`` drops a keypoint whose confidence is below ``conf_threshold`` (the user's, else the
+model contract's, else 0.01). A threshold is only worth having when confidence predicts error,
+and when a camera that sees no one yields no keypoint above it. :func:`fit_conf_threshold`
+measures both on held-out session caches:
+
+- *error*: the 2D error of every keypoint that has a target (hidden ones included), in model
+  pixels (224×128), against its confidence;
+- *empty views*: the confidences the model gives when the posture half, the gait half or both
+  halves of the input are blank (no image, no depth) — nobody in view.
+
+The recommended threshold is the larger of (a) the lowest confidence above which 95 % of the
+keypoints kept are within :data:`ERROR_LIMIT_PX`, and (b) the 99th percentile of the
+confidences in empty views; :func:`write_conf_threshold` stores it (and the figures behind it)
+in ``pose2d.onnx``'s metadata, where ``analyze`` reads it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gaitlab.errors import DatasetError
+
+__all__ = ["ERROR_LIMIT_PX", "fit_conf_threshold", "write_conf_threshold"]
+
+ERROR_LIMIT_PX: float = 6.0
+"""2D error (model pixels at 224×128; ≈ 17 px at 640×480) that 95 % of kept keypoints respect."""
+
+_GRID = np.round(np.linspace(0.0, 0.95, 96), 3)
+
+
+def _threshold_for_error(conf: np.ndarray, err_px: np.ndarray) -> float:
+    """Lowest threshold on the grid whose kept keypoints are 95 % within the error limit."""
+    for t in _GRID:
+        kept = conf >= t
+        if kept.sum() >= 50 and np.percentile(err_px[kept], 95) <= ERROR_LIMIT_PX:
+            return float(t)
+    return float(_GRID[-1])
+
+
+def fit_conf_threshold(
+    models: Path | str, test_roots: list[Path] | list[str], /, *, max_frames: int = 400
+) -> dict[str, Any]:
+    """Fit the threshold on held-out caches; return it with the figures behind it.
+
+    Returns
+    -------
+    dict
+        ``conf_threshold``; ``by_error`` and ``by_empty_view`` (the two candidates);
+        ``kept_pct`` (keypoints with a target kept at the threshold) and ``p95_error_px`` of
+        those; ``empty_view_max_conf`` and ``empty_view_kept_pct``; ``frames``.
+    """
+    from gaitlab.pose.onnx import PoseEstimator
+    from gaitlab.pose.preprocess import camera_to_model_px
+    from gaitlab.train.dataset import (
+        PREFERRED_CAMERA,
+        find_session_caches,
+        load_session_cache,
+    )
+
+    sessions = [load_session_cache(p) for p in find_session_caches(test_roots)]
+    if not sessions:
+        raise DatasetError("no held-out session caches given for the confidence fit")
+    per = max(1, max_frames // len(sessions))
+    xs, uvs = [], []
+    for s in sessions:
+        take = np.unique(np.linspace(0, s.n_frames - 1, min(s.n_frames, per)).round().astype(int))
+        xs.append(np.asarray(s["inputs.npy"][take], dtype=np.float32))
+        uv_cam = np.asarray(s["keypoints_2d_px.npy"][take], dtype=np.float64)
+        uv = camera_to_model_px(np.nan_to_num(uv_cam), np.asarray(s["camera_index.npy"][take]))
+        uv[~np.isfinite(uv_cam).all(axis=-1)] = np.nan
+        uvs.append(uv)
+    x, uv_true = np.concatenate(xs), np.concatenate(uvs)
+    est = PoseEstimator(Path(models), threads=1, conf_threshold=0.0)
+    uv_pred, conf = est.infer_2d(x)
+    has_target = np.isfinite(uv_true).all(axis=-1)
+    err = np.linalg.norm(uv_pred - uv_true, axis=-1)[has_target]
+    by_error = _threshold_for_error(conf[has_target], err)
+    half = x.shape[2] // 2
+    posture_kp = PREFERRED_CAMERA == 0
+    empty = []
+    for rows, blind in ((slice(0, half), posture_kp), (slice(half, None), ~posture_kp),
+                        (slice(None), np.ones_like(posture_kp))):
+        blank = x.copy()
+        blank[:, :, rows] = 0.0
+        _, c = est.infer_2d(blank)
+        empty.append(c[:, blind].ravel())
+    empty_conf = np.concatenate(empty)
+    by_empty = float(np.percentile(empty_conf, 99))
+    threshold = round(max(by_error, by_empty), 3)
+    kept = conf[has_target] >= threshold
+    return {
+        "conf_threshold": threshold,
+        "by_error": by_error,
+        "by_empty_view": round(by_empty, 3),
+        "error_limit_px": ERROR_LIMIT_PX,
+        "kept_pct": float(100.0 * kept.mean()),
+        "p95_error_px": float(np.percentile(err[kept], 95)) if kept.any() else float("nan"),
+        "empty_view_max_conf": float(empty_conf.max()),
+        "empty_view_kept_pct": float(100.0 * np.mean(empty_conf >= threshold)),
+        "frames": len(x),
+    }
+
+
+def write_conf_threshold(pose2d_onnx: Path | str, fit: dict[str, Any], /) -> None:
+    """Store the fitted threshold (and how it was fitted) in the 2D model's contract."""
+    import onnx
+
+    from gaitlab.io.atomic import atomic_path
+
+    path = Path(pose2d_onnx)
+    model = onnx.load(str(path))
+    entries = {p.key: p.value for p in model.metadata_props}
+    entries["conf_threshold"] = str(fit["conf_threshold"])
+    entries["conf_threshold_fit"] = (
+        f"max(lowest confidence keeping 95 % of keypoints within {fit['error_limit_px']:g} px "
+        f"= {fit['by_error']:g}, 99th percentile in empty views = {fit['by_empty_view']:g}) "
+        f"on {fit['frames']} held-out frame sets"
+    )
+    del model.metadata_props[:]
+    for key, value in entries.items():
+        prop = model.metadata_props.add()
+        prop.key, prop.value = key, value
+    with atomic_path(path) as tmp:
+        onnx.save(model, str(tmp))
