@@ -118,3 +118,24 @@ def test_cli_bad_rig_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixtur
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "--gait-height" in err and err.count("\n") == 1
     assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_draws_the_rig_unless_a_mounting_is_given(tmp_path: Path) -> None:
+    common = ["--duration", "1", "--image-size", "80x60", "--workers", "1", "--quiet"]
+    assert main(["simulate", str(tmp_path / "a.bag"), *common, "--seed", "3"]) == 0
+    drawn = json.loads((tmp_path / "a.truth" / "scenario.json").read_text())["rig_mounting"]
+    assert drawn["source"] == "drawn"
+    assert any(abs(v) > 0 for v in drawn["cameras"]["gait_camera"]["offsets"].values())
+    assert main(["simulate", str(tmp_path / "b.bag"), *common, "--rig-variation", "0"]) == 0
+    nominal = json.loads((tmp_path / "b.truth" / "scenario.json").read_text())["rig_mounting"]
+    assert all(v == 0 for v in nominal["cameras"]["gait_camera"]["offsets"].values())
+    assert main(["simulate", str(tmp_path / "c.bag"), *common, "--gait-pitch", "-30"]) == 0
+    given = json.loads((tmp_path / "c.truth" / "scenario.json").read_text())["rig_mounting"]
+    assert given == {"source": "given"}
+
+
+def test_a_forward_lean_moves_the_reachable_distances_back() -> None:
+    upright = Scenario(height_m=1.72, seed=1)
+    leaning = Scenario(height_m=1.72, seed=1, impairments={"forward_lean": 1.0})
+    assert leaning.distance_m > upright.distance_m + 0.1
+    Scenario(height_m=1.72, impairments={"forward_lean": 1.0}, walker_distance_m=1.4)

@@ -50,7 +50,8 @@ def test_cache_of_simulated_session(sim_cache):
     # Every keypoint inside its camera's image has a target, hidden or not; visible ones do.
     target = np.isfinite(uv).all(axis=-1)
     assert target[vis].all() and (target & ~vis).any()
-    inside = (uv[..., 0] >= 0) & (uv[..., 0] <= 639) & (uv[..., 1] >= 0) & (uv[..., 1] <= 479)
+    inside = ((uv[..., 0] >= -0.5) & (uv[..., 0] < 639.5) & (uv[..., 1] >= -0.5)
+              & (uv[..., 1] < 479.5))
     assert np.array_equal(target, inside)
     assert (cam[vis] == 1).any() and (cam[vis] == 0).any()
     gait_parts = [j for j, name in enumerate(KEYPOINTS) if name.endswith(("knee", "heel", "toe"))]
@@ -171,6 +172,7 @@ def test_confidence_threshold_is_fitted_and_read_from_the_contract(sim_cache, ti
 
     from gaitlab.analyze.config import AnalyzeConfig
     from gaitlab.analyze.pipeline import resolve_threshold
+    from gaitlab.errors import DatasetError
     from gaitlab.train.calibrate import fit_conf_threshold, write_conf_threshold
 
     models = tmp_path / "models"
@@ -180,6 +182,10 @@ def test_confidence_threshold_is_fitted_and_read_from_the_contract(sim_cache, ti
     assert fit["conf_threshold"] == max(fit["by_error"], fit["by_empty_view"])
     assert fit["empty_view_kept_pct"] <= 1.0 + 1e-9  # ≤ 1 % of empty-view keypoints survive
     assert fit["frames"] == 12
+    if not fit["error_limit_met"]:  # the untrained tiny model's confidence predicts nothing
+        with pytest.raises(DatasetError, match="no confidence threshold keeps 95 %"):
+            write_conf_threshold(models / "pose2d.onnx", fit)
+        fit = {**fit, "error_limit_met": True}
     write_conf_threshold(models / "pose2d.onnx", fit)
     est = PoseEstimator(models)
     assert float(est.contract.pose2d.extra["conf_threshold"]) == fit["conf_threshold"]

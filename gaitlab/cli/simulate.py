@@ -23,6 +23,7 @@ _OPTION_OF_FIELD = {
     "turn_radius_m": "--turn-radius",
     "impaired_side": "--impaired-side",
     "walker_distance_m": "--walker-distance",
+    "rig_variation": "--rig-variation",
     "distance_drift_m": "--distance-drift",
     "speed_drift": "--speed-drift",
     "stride_variability": "--stride-variability",
@@ -60,7 +61,7 @@ def _rig(posture_height: float | None, posture_pitch: float | None, gait_height:
         ("--posture-height", posture_height, 0.3, 2.5),
         ("--gait-height", gait_height, 0.1, 1.5),
         ("--posture-pitch", posture_pitch, -80.0, 80.0),
-        ("--gait-pitch", gait_pitch, -89.0, 45.0),
+        ("--gait-pitch", gait_pitch, -85.0, 45.0),
     )
     for option, value, low, high in checks:
         if value is not None and not low <= value <= high:
@@ -71,7 +72,9 @@ def _rig(posture_height: float | None, posture_pitch: float | None, gait_height:
         "gait_height_m": gait_height,
         "gait_pitch_deg": gait_pitch,
     }
-    return default_rig(**{k: v for k, v in given.items() if v is not None})
+    chosen = {k: v for k, v in given.items() if v is not None}
+    # No mounting option: each session draws its own rig around the ASBGo mounting.
+    return default_rig(**chosen) if chosen else None
 
 
 def _image_size(spec: str | None) -> tuple[int, int] | None:
@@ -164,6 +167,9 @@ def simulate(
                            ] = None,
     gait_pitch: Annotated[float | None, typer.Option(
         help="Gait camera tilt, deg (negative looks down).")] = None,
+    rig_variation: Annotated[float | None, typer.Option(
+        help="Scale 0-1 of the per-session mounting variation (0: the nominal ASBGo rig); "
+        "ignored when a mounting option is given.")] = None,
     image_size: Annotated[str | None, typer.Option(
         help="Render smaller images, WIDTHxHEIGHT (quick looks, tests); default 640x480.")
     ] = None,
@@ -193,7 +199,7 @@ def simulate(
             "distance_drift_m": distance_drift, "speed_drift": speed_drift,
             "stride_variability": stride_variability, "fps": fps,
             "stamp_jitter_ms": stamp_jitter, "camera_offset_ms": camera_offset,
-            "drop_rate": drop_rate, "seed": seed,
+            "drop_rate": drop_rate, "seed": seed, "rig_variation": rig_variation,
             "motion_file": str(motion) if motion is not None else None,
         },
         impairment,

@@ -66,7 +66,8 @@ def train(
     tiny: Annotated[bool, typer.Option(help="A tiny network, for trying the tools out.")] = False,
     threads: Annotated[int | None, typer.Option(help="CPU threads for torch.")] = None,
     init: Annotated[
-        str, typer.Option(help="Backbone start: imagenet (EfficientNet-lite0) or random.")
+        str, typer.Option(help="Backbone start: imagenet (EfficientNet-lite0) or random "
+                          "(--tiny always starts from random).")
     ] = "imagenet",
     empty_view_p: Annotated[
         float, typer.Option(help="Chance a sample's posture or gait half is blanked (no targets).")
@@ -83,6 +84,10 @@ def train(
         raise GaitlabError(
             f"training needs PyTorch: install the train extra (pip install 'gaitlab[train]'): {err}"
         ) from err
+    if init not in ("imagenet", "random"):
+        raise GaitlabError(f"--init must be imagenet or random, got {init!r}")
+    if not 0.0 <= empty_view_p <= 1.0:
+        raise GaitlabError(f"--empty-view-p must be between 0 and 1, got {empty_view_p}")
     if threads is not None:
         torch.set_num_threads(threads)
     if tiny:

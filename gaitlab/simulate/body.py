@@ -438,7 +438,7 @@ def _add_shank_and_shoe(
     behind its own shoe, as on the real frames), a sole along the floor, an instep rising to
     the ankle and a toe box ending a little beyond the toe keypoint.
     """
-    foot_dir = _unit(toe - heel, np.array([-1.0, 0.0, 0.0]))
+    foot_dir = _unit(toe - heel, np.array([1.0, 0.0, 0.0]))  # toes point along the walk
     leg_dir = _unit(knee - heel, up)
     hem = heel + leg_dir * 0.09
     add(knee, hem, r_shank + ease, "shank", app.trousers_rgb, app.trousers_stripe_m)

@@ -157,7 +157,7 @@ def check_rig(rig: Rig, /) -> None:
             raise InputError(
                 f"{cam.name} pitch must be between -85 and 85 degrees, got {pitch:.1f}"
             )
-        if axis[0] > -0.1:
+        if axis[0] > -0.05:
             raise InputError(
                 f"{cam.name} must face the user (optical axis towards walker -x), got axis "
                 f"({axis[0]:.2f}, {axis[1]:.2f}, {axis[2]:.2f})"

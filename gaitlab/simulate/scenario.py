@@ -157,9 +157,11 @@ class Scenario:
         from gaitlab.simulate.rig import walker_distance_range_m
 
         body = Anthropometry.from_scenario(self)
+        # The motion leans the trunk 10–16° forward, plus 20° per unit of forward_lean.
         near, far = walker_distance_range_m(
             height_m=body.height_m, shoulder_height_m=body.shoulder_height_m,
             trunk_m=body.trunk_m, arm_m=body.arm_m,
+            lean_deg=13.0 + 20.0 * float(self.impairments.get("forward_lean", 0.0)),
         )
         if self.walker_distance_m is None:
             rng = np.random.default_rng([self.seed, _RNG_STREAM_DISTANCE])

@@ -18,7 +18,7 @@ Depth (uint16 millimetres, 0 = no reading) is made from the renderer's exact dep
 5. **surfaces that return no pattern**: blotchy holes where the renderer says the surface is
    dark, glossy at a grazing angle or sunlit (``RenderBuffers.dropout_p``);
 6. **range limits**: nothing nearer than ``min_range_m`` (the walker's own frame beside the
-   gait camera, the hands for the posture camera) or beyond ``max_range_m``;
+   gait camera) or beyond ``max_range_m``;
 7. **registration borders**: the depth image is registered to the colour camera, which leaves
    bands without data along the image's borders (widths in ``border_px``).
 

@@ -43,7 +43,7 @@ import numpy as np
 import pandas as pd
 
 from gaitlab.calibration import CameraCalibration, Rig
-from gaitlab.errors import InputError
+from gaitlab.errors import GaitlabError, InputError
 from gaitlab.io.atomic import atomic_path, check_output_path
 from gaitlab.progress import Progress
 from gaitlab.simulate.body import Appearance, BodyShape, body_capsules, draw_appearance
@@ -555,7 +555,9 @@ def load_truth(bag_path: Path | str, /) -> SessionTruth:
                 "cycles",
             )
         }
-    except (OSError, ValueError, KeyError) as err:
+    except (OSError, ValueError, KeyError, GaitlabError) as err:
+        # A GaitlabError here is a scenario this version refuses (e.g. one simulated before
+        # the walker's geometry changed): name the folder, keep the reason.
         raise InputError(f"cannot read ground truth in {folder}: {err}") from err
     bag = Path(meta.get("bag", p.name))
     return SessionTruth(
@@ -650,7 +652,8 @@ def simulate_session(
     progress : bool
         Show a progress bar on stderr.
     rig : Rig, optional
-        Calibration (default :func:`~gaitlab.calibration.default_rig`).
+        Calibration; when not given, drawn from the seed around the ASBGo mounting
+        (:func:`gaitlab.simulate.rig.draw_rig`, spread ``scenario.rig_variation``).
     render_size : (int, int), optional
         Smaller images for tests; see :func:`plan_session`.
     chunk_frames : int
@@ -739,8 +742,8 @@ def simulate_session(
                 if both.any():
                     names = [KEYPOINTS[j] for j in np.flatnonzero(both.any(axis=0))]
                     log.warning(
-                        "%s seen by both cameras in %d of %d frames: the default mounting keeps "
-                        "the views apart for subjects 0.4–0.7 m from the posture camera "
+                        "%s seen by both cameras in %d of %d frames: the ASBGo mounting keeps "
+                        "the views apart where the hands reach the handles "
                         "(walker_distance_m=%g)", ", ".join(names), int(both.any(axis=1).sum()),
                         n, scenario.walker_distance_m,
                     )

@@ -28,18 +28,22 @@ from gaitlab.errors import DatasetError
 __all__ = ["ERROR_LIMIT_PX", "fit_conf_threshold", "write_conf_threshold"]
 
 ERROR_LIMIT_PX: float = 6.0
-"""2D error (model pixels at 224×128; ≈ 17 px at 640×480) that 95 % of kept keypoints respect."""
+"""2D error that 95 % of kept keypoints respect, model pixels (the 224×128 input: ≈ 30 px
+horizontally and 26 px vertically at 640×480)."""
 
 _GRID = np.round(np.linspace(0.0, 0.95, 96), 3)
 
 
-def _threshold_for_error(conf: np.ndarray, err_px: np.ndarray) -> float:
-    """Lowest threshold on the grid whose kept keypoints are 95 % within the error limit."""
+def _threshold_for_error(conf: np.ndarray, err_px: np.ndarray) -> tuple[float, bool]:
+    """Lowest threshold on the grid whose kept keypoints are 95 % within the error limit.
+
+    Returns the threshold and whether the limit was met (when it is not, the grid's top).
+    """
     for t in _GRID:
         kept = conf >= t
         if kept.sum() >= 50 and np.percentile(err_px[kept], 95) <= ERROR_LIMIT_PX:
-            return float(t)
-    return float(_GRID[-1])
+            return float(t), True
+    return float(_GRID[-1]), False
 
 
 def fit_conf_threshold(
@@ -50,7 +54,8 @@ def fit_conf_threshold(
     Returns
     -------
     dict
-        ``conf_threshold``; ``by_error`` and ``by_empty_view`` (the two candidates);
+        ``conf_threshold``; ``by_error`` and ``by_empty_view`` (the two candidates;
+        ``error_limit_met`` false when no threshold keeps 95 % within the limit);
         ``kept_pct`` (keypoints with a target kept at the threshold) and ``p95_error_px`` of
         those; ``empty_view_max_conf`` and ``empty_view_kept_pct``; ``frames``.
     """
@@ -79,7 +84,7 @@ def fit_conf_threshold(
     uv_pred, conf = est.infer_2d(x)
     has_target = np.isfinite(uv_true).all(axis=-1)
     err = np.linalg.norm(uv_pred - uv_true, axis=-1)[has_target]
-    by_error = _threshold_for_error(conf[has_target], err)
+    by_error, error_limit_met = _threshold_for_error(conf[has_target], err)
     half = x.shape[2] // 2
     posture_kp = PREFERRED_CAMERA == 0
     empty = []
@@ -98,6 +103,7 @@ def fit_conf_threshold(
         "by_error": by_error,
         "by_empty_view": round(by_empty, 3),
         "error_limit_px": ERROR_LIMIT_PX,
+        "error_limit_met": error_limit_met,
         "kept_pct": float(100.0 * kept.mean()),
         "p95_error_px": float(np.percentile(err[kept], 95)) if kept.any() else float("nan"),
         "empty_view_max_conf": float(empty_conf.max()),
@@ -107,8 +113,21 @@ def fit_conf_threshold(
 
 
 def write_conf_threshold(pose2d_onnx: Path | str, fit: dict[str, Any], /) -> None:
-    """Store the fitted threshold (and how it was fitted) in the 2D model's contract."""
+    """Store the fitted threshold (and how it was fitted) in the 2D model's contract.
+
+    Raises
+    ------
+    DatasetError
+        When the fit met no error limit: such a model's confidence predicts nothing, and a
+        threshold written from it would only hide that.
+    """
     import onnx
+
+    if not fit.get("error_limit_met", False):
+        raise DatasetError(
+            f"no confidence threshold keeps 95 % of keypoints within {fit['error_limit_px']:g} "
+            f"model px on the held-out data; not writing one into {pose2d_onnx}"
+        )
 
     from gaitlab.io.atomic import atomic_path
 

@@ -70,7 +70,7 @@ GAIT_PARTS: Final[frozenset[str]] = frozenset(
 PREFERRED_CAMERA: Final[np.ndarray] = np.array(
     [1 if name in GAIT_PARTS else 0 for name in KEYPOINT_INDEX], dtype=np.int8
 )
-"""Camera each keypoint's 2D target comes from when both cameras see it."""
+"""Camera each keypoint's 2D target comes from (its body part's: 0 posture, 1 gait)."""
 
 
 def choose_target_camera(
@@ -111,10 +111,11 @@ def choose_target_camera(
     on_gait = (cam == 1)[..., None]
     uv = np.where(on_gait, uv_gait_px, uv_posture_px).astype(np.float64)
     w, h = image_size
+    # Pixel centres at integers: the image spans [-0.5, w - 0.5) (as the renderer's visibility).
     inside = (
         np.isfinite(uv).all(axis=-1)
-        & (uv[..., 0] >= 0) & (uv[..., 0] <= w - 1)
-        & (uv[..., 1] >= 0) & (uv[..., 1] <= h - 1)
+        & (uv[..., 0] >= -0.5) & (uv[..., 0] < w - 0.5)
+        & (uv[..., 1] >= -0.5) & (uv[..., 1] < h - 0.5)
     )
     uv[~inside] = np.nan
     visible = np.where(cam == 1, vg, vp) & inside

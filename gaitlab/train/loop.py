@@ -468,10 +468,11 @@ def lifter_training_set(
     """Lifter features from the frozen 2D-Stage's outputs, and their 3D targets.
 
     Each sample is taken once clean and ``config.lifter_augmented_copies`` times with the
-    image-level augmentations (no affine: it would break the link between the pixels and the
-    3D truth), so the lifter sees 2D errors like those of unseen subjects.
+    image-level augmentations (no affine, no empty view: they would break the link between the
+    pixels and the 3D truth), so the lifter sees 2D errors like those of unseen subjects.
     """
-    aug = replace(config.augment, affine_p=0.0)
+    # No affine and no empty view: both would break the link between pixels and 3D truth.
+    aug = replace(config.augment, affine_p=0.0, empty_view_p=0.0)
     feats, targets = [], []
     n = len(data)
     for copy in range(1 + config.lifter_augmented_copies):

@@ -17,6 +17,7 @@ Only :mod:`gaitlab.train` uses this module; the runtime never needs PyTorch or t
 
 from __future__ import annotations
 
+import pickle
 from pathlib import Path
 
 import torch
@@ -87,8 +88,8 @@ def load_imagenet_backbone(backbone: Backbone, /, *, path: Path | None = None) -
     """
     source = Path(path) if path is not None else pretrained_path()
     try:
-        checkpoint = torch.load(source, map_location="cpu", weights_only=False)
-    except (OSError, RuntimeError) as err:
+        checkpoint = torch.load(source, map_location="cpu", weights_only=True)
+    except (OSError, RuntimeError, EOFError, ValueError, pickle.UnpicklingError) as err:
         raise DatasetError(f"cannot read the pretrained backbone {source}: {err}") from err
     state = backbone.state_dict()
     mapping = lite0_key_map(backbone)
@@ -100,7 +101,11 @@ def load_imagenet_backbone(backbone: Backbone, /, *, path: Path | None = None) -
                 f"(expected {tuple(state[ours].shape)}, found {found})"
             )
         state[ours] = checkpoint[theirs].clone()
-    stem = checkpoint["_conv_stem.weight"]  # (32, 3, 3, 3), RGB
+    stem = checkpoint.get("_conv_stem.weight")  # (32, 3, 3, 3), RGB
+    if stem is None or tuple(stem.shape) != (32, 3, 3, 3):
+        raise DatasetError(
+            f"pretrained backbone {source}: no RGB stem _conv_stem.weight of shape (32, 3, 3, 3)"
+        )
     channels = state["stem.0.weight"].shape[1]
     state["stem.0.weight"] = (0.5 * stem.sum(dim=1, keepdim=True)).repeat(1, channels, 1, 1)
     backbone.load_state_dict(state)
