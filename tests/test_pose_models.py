@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 
+from gaitlab.calibration import default_rig
 from gaitlab.io.bagread import open_session
 from gaitlab.io.sync import iter_frame_sets
 from gaitlab.pose import metrics
@@ -81,3 +82,16 @@ def test_shipped_models_on_an_unseen_simulated_subject(unseen_session):
     # Upper-body keypoints come from the posture camera, feet from the gait camera.
     assert np.mean(e.camera_index[:, KEYPOINTS.index("neck")] == 0) > 0.8
     assert np.mean(e.camera_index[:, KEYPOINTS.index("l_toe")] == 1) > 0.8
+
+
+def test_shipped_thresholds_keep_seen_keypoints_and_drop_an_empty_view():
+    """The shipped contract's per-keypoint thresholds: a black input yields no 3D keypoint."""
+    est = load_default_models()
+    assert est.keypoint_thresholds is not None
+    black = np.zeros((1, 2, 224, 128), dtype=np.float32)
+    depth = np.zeros((1, 480, 640), dtype=np.uint16)
+    e = est.estimate(black, (depth, depth), default_rig())
+    extra = est.contract.pose2d.extra
+    uninformative = set(extra.get("conf_threshold_uninformative", "").split(","))
+    informative = [j for j, k in enumerate(KEYPOINTS) if k not in uninformative]
+    assert np.isnan(e.keypoints_posture_m[0, informative]).all()

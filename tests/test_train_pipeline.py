@@ -192,6 +192,15 @@ def test_confidence_threshold_is_fitted_and_read_from_the_contract(sim_cache, ti
     assert "empty views" in est.contract.pose2d.extra["conf_threshold_fit"]
     assert resolve_threshold(AnalyzeConfig(), est, "conf_threshold") == fit["conf_threshold"]
     assert resolve_threshold(AnalyzeConfig(conf_threshold=0.3), est, "conf_threshold") == 0.3
+    # Per-keypoint thresholds: in the contract, used unless a threshold is asked for.
+    from gaitlab.skeleton import KEYPOINTS as NAMES
+
+    assert sorted(fit["per_keypoint"]) == sorted(NAMES)
+    assert set(fit["uninformative"]) <= set(NAMES)
+    assert est.keypoint_thresholds is not None and est.keypoint_thresholds.shape == (17,)
+    np.testing.assert_allclose(est.keypoint_thresholds,
+                               [fit["per_keypoint"][k] for k in NAMES], atol=1e-4)
+    assert PoseEstimator(models, conf_threshold=0.3).keypoint_thresholds is None
 
 
 def test_fit_conf_threshold_example_runs(sim_cache, tiny_models, capsys):

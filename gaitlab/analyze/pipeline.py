@@ -597,6 +597,8 @@ def _load_models(config: AnalyzeConfig, /) -> _Models:
     conf_threshold = resolve_threshold(config, estimator, "conf_threshold")
     min_cycle_conf = resolve_threshold(config, estimator, "min_cycle_conf")
     estimator.conf_threshold = conf_threshold
+    if config.conf_threshold is not None:
+        estimator.keypoint_thresholds = None  # the user's one threshold for every keypoint
     return _Models(
         estimator=estimator,
         folder=folder,
@@ -832,6 +834,11 @@ def _run_record(
         "filter": _filter_record(config),
         "event_method": config.event_method,
         "conf_threshold": models.conf_threshold,
+        "conf_threshold_per_keypoint": (
+            None if models.estimator.keypoint_thresholds is None
+            else dict(zip(skeleton.KEYPOINTS, models.estimator.keypoint_thresholds.tolist(),
+                          strict=True))
+        ),
         "min_cycle_conf": models.min_cycle_conf,
         "frame_sets": {
             "analysed": n,

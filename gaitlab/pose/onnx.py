@@ -282,9 +282,12 @@ class PoseEstimator:
         A folder holding ``pose2d.onnx`` and ``lift3d.onnx``, or the two files.
     threads : int
         ONNX Runtime intra-op threads.
-    conf_threshold : float
+    conf_threshold : float or None
         3D keypoints whose 2D confidence is below this are NaN (a lost keypoint is a gap,
-        never a guess).
+        never a guess). ``None``: the thresholds the 2D model's contract recommends — one per
+        keypoint (``conf_threshold_per_keypoint``, fitted on held-out data by
+        :mod:`gaitlab.train.calibrate`) where it has them, else its ``conf_threshold``, else
+        0.05.
     batch_size : int
         Frame sets per ONNX Runtime call in :meth:`estimate`.
     """
@@ -295,7 +298,7 @@ class PoseEstimator:
         /,
         *,
         threads: int = 1,
-        conf_threshold: float = 0.05,
+        conf_threshold: float | None = None,
         batch_size: int = 16,
     ) -> None:
         if isinstance(model_dir_or_paths, tuple):
@@ -307,7 +310,7 @@ class PoseEstimator:
             p2d, p3d = folder / POSE2D_FILE, folder / LIFT3D_FILE
         if threads < 1:
             raise InputError(f"threads must be at least 1, got {threads!r}")
-        if not 0.0 <= conf_threshold <= 1.0:
+        if conf_threshold is not None and not 0.0 <= conf_threshold <= 1.0:
             raise InputError(f"conf_threshold must be in [0, 1], got {conf_threshold!r}")
         self._s2d = _session(p2d, threads=threads)
         self._s3d = _session(p3d, threads=threads)
@@ -320,6 +323,13 @@ class PoseEstimator:
                 f"models {p2d} and {p3d} disagree on depth_range_m "
                 f"({self.contract.pose2d.depth_range_m} vs {self.contract.lift3d.depth_range_m})"
             )
+        recommended = _keypoint_thresholds(self.contract.pose2d.extra, p2d)
+        self.keypoint_thresholds: np.ndarray | None = (
+            recommended if conf_threshold is None else None
+        )
+        """Per-keypoint thresholds in use, shape (17,); None when one threshold applies."""
+        if conf_threshold is None:
+            conf_threshold = float(self.contract.pose2d.extra.get("conf_threshold", 0.05))
         self.conf_threshold = float(conf_threshold)
         self.batch_size = int(batch_size)
         self._in2d = self._s2d.get_inputs()[0].name
@@ -410,7 +420,11 @@ class PoseEstimator:
             uv_cam, cam, depth_m, rig, depth_range_m=self.contract.lift3d.depth_range_m
         )
         xyz = self.lift(feats)
-        xyz[conf < self.conf_threshold] = np.nan
+        thresholds = (
+            self.keypoint_thresholds if self.keypoint_thresholds is not None
+            else self.conf_threshold
+        )
+        xyz[conf < thresholds] = np.nan
         return PoseEstimate(
             keypoints_2d_px=uv_cam,
             camera_index=cam,
@@ -421,7 +435,25 @@ class PoseEstimator:
         )
 
 
-def load_default_models(*, threads: int = 1, conf_threshold: float = 0.05) -> PoseEstimator:
+def _keypoint_thresholds(extra: dict[str, str], path: Path, /) -> np.ndarray | None:
+    """The contract's ``conf_threshold_per_keypoint`` (17 numbers in keypoint order), if any."""
+    text = extra.get("conf_threshold_per_keypoint")
+    if text is None:
+        return None
+    try:
+        values = np.array([float(v) for v in text.split(",")], dtype=np.float64)
+    except ValueError as err:
+        raise ModelError(f"model {path}: conf_threshold_per_keypoint is not numbers") from err
+    if values.shape != (len(KEYPOINTS),) or not np.all((values >= 0) & (values <= 1)):
+        raise ModelError(
+            f"model {path}: conf_threshold_per_keypoint must be {len(KEYPOINTS)} numbers in "
+            f"[0, 1], got {text!r}"
+        )
+    return values
+
+
+def load_default_models(*, threads: int = 1, conf_threshold: float | None = None
+                        ) -> PoseEstimator:
     """The models shipped with gaitlab (``gaitlab/data/models``; see ``models/README.md``)."""
     if not (DEFAULT_MODEL_DIR / POSE2D_FILE).is_file():
         raise ModelError(

@@ -12,8 +12,15 @@ measures both on held-out session caches:
 
 The recommended threshold is the larger of (a) the lowest confidence above which 95 % of the
 keypoints kept are within :data:`ERROR_LIMIT_PX`, and (b) the 99th percentile of the
-confidences in empty views; :func:`write_conf_threshold` stores it (and the figures behind it)
-in ``pose2d.onnx``'s metadata, where ``analyze`` reads it.
+confidences in empty views. Keypoints differ: a knee under trousers scores 0.15 where a
+shoulder scores 1.0, so one threshold that rejects empty views also rejects good knees. Each
+keypoint therefore also gets its own threshold: the 99th percentile of its confidence in empty
+views (its camera's half blank, or the whole input black) when its 5th percentile in real views
+lies above that; otherwise its confidence does not tell an empty view from a real one (it is
+listed as *uninformative*) and its threshold is 90 % of its 1st percentile in real views, so
+that it is kept. :func:`write_conf_threshold` stores both (and how they were fitted) in
+``pose2d.onnx``'s metadata; ``analyze`` applies the per-keypoint thresholds unless the user
+gives one.
 """
 
 from __future__ import annotations
@@ -44,6 +51,23 @@ def _threshold_for_error(conf: np.ndarray, err_px: np.ndarray) -> tuple[float, b
         if kept.sum() >= 50 and np.percentile(err_px[kept], 95) <= ERROR_LIMIT_PX:
             return float(t), True
     return float(_GRID[-1]), False
+
+
+def _keypoint_thresholds(
+    conf: np.ndarray, empty: list[list[np.ndarray]]
+) -> tuple[dict[str, float], list[str]]:
+    """Per-keypoint thresholds (module notes) and the keypoints with uninformative confidence."""
+    from gaitlab.skeleton import KEYPOINTS
+
+    out, uninformative = {}, []
+    for j, name in enumerate(KEYPOINTS):
+        blank = float(np.percentile(np.concatenate(empty[j]), 99))
+        if float(np.percentile(conf[:, j], 5)) > blank:
+            out[name] = round(blank, 4)
+        else:
+            out[name] = round(0.9 * float(np.percentile(conf[:, j], 1)), 4)
+            uninformative.append(name)
+    return out, uninformative
 
 
 def fit_conf_threshold(
@@ -88,13 +112,17 @@ def fit_conf_threshold(
     half = x.shape[2] // 2
     posture_kp = PREFERRED_CAMERA == 0
     empty = []
+    per_kp_empty: list[list[np.ndarray]] = [[] for _ in range(len(posture_kp))]
     for rows, blind in ((slice(0, half), posture_kp), (slice(half, None), ~posture_kp),
                         (slice(None), np.ones_like(posture_kp))):
         blank = x.copy()
         blank[:, :, rows] = 0.0
         _, c = est.infer_2d(blank)
         empty.append(c[:, blind].ravel())
+        for j in np.flatnonzero(blind):
+            per_kp_empty[j].append(c[:, j])
     empty_conf = np.concatenate(empty)
+    per_keypoint, uninformative = _keypoint_thresholds(conf, per_kp_empty)
     by_empty = float(np.percentile(empty_conf, 99))
     threshold = round(max(by_error, by_empty), 3)
     kept = conf[has_target] >= threshold
@@ -108,6 +136,8 @@ def fit_conf_threshold(
         "p95_error_px": float(np.percentile(err[kept], 95)) if kept.any() else float("nan"),
         "empty_view_max_conf": float(empty_conf.max()),
         "empty_view_kept_pct": float(100.0 * np.mean(empty_conf >= threshold)),
+        "per_keypoint": per_keypoint,
+        "uninformative": uninformative,
         "frames": len(x),
     }
 
@@ -135,6 +165,13 @@ def write_conf_threshold(pose2d_onnx: Path | str, fit: dict[str, Any], /) -> Non
     model = onnx.load(str(path))
     entries = {p.key: p.value for p in model.metadata_props}
     entries["conf_threshold"] = str(fit["conf_threshold"])
+    if "per_keypoint" in fit:
+        from gaitlab.skeleton import KEYPOINTS
+
+        entries["conf_threshold_per_keypoint"] = ",".join(
+            f"{fit['per_keypoint'][k]:g}" for k in KEYPOINTS
+        )
+        entries["conf_threshold_uninformative"] = ",".join(fit.get("uninformative", []))
     entries["conf_threshold_fit"] = (
         f"max(lowest confidence keeping 95 % of keypoints within {fit['error_limit_px']:g} px "
         f"= {fit['by_error']:g}, 99th percentile in empty views = {fit['by_empty_view']:g}) "
