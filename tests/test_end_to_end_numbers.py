@@ -6,13 +6,9 @@ tolerances are clinical: cadence ±1 %, stance ±2 percentage points, step width
 ±1.5 cm, knee ROM ±3°.
 
 The sessions are simulated as the real ASBGo walker records them (its measured camera
-mounting, walker parts in view, the Astra's depth defects). The shipped models were trained on
-the simulator's earlier, steeper and closer geometry and do not transfer: on these sessions
-they find no valid gait cycle (measured 2026-12-18). Every figure is therefore marked
-``xfail(strict=True)`` with what was measured, so that each test fails — and its mark must
-go — the day models trained on the realistic simulator are shipped. On the earlier geometry
-the same models gave cadence 68.37 vs 68.38 steps/min, stance 66.8 vs 66.0 %, step width 11.5
-vs 12.0 cm, step length 40.5 vs 44.1 cm and knee ROM 36.0° vs 52.7°.
+mounting, walker parts in view, the Astra's depth defects), and analysed with the shipped
+models. The figures that miss their tolerance are marked ``xfail(strict=True)`` with what was
+measured, so that each test fails — and its mark must go — the day the models get them right.
 """
 
 from __future__ import annotations
@@ -31,10 +27,11 @@ from gaitlab.simulate.session import simulate_session
 
 pytestmark = pytest.mark.slow
 
-SHIPPED_MODELS_FAIL = (
-    "shipped models on the realistic walker: 0 valid gait cycles (11 true) on this session, "
-    "measured 2026-12-18; they were trained on the earlier 55°-pitch geometry"
-)
+MEASURED = "shipped v2 models on this session, measured 2026-12-18"
+STANCE_REASON = f"{MEASURED}: stance 68.5 vs a true 66.0 % (+2.5 pp)"
+KNEE_REASON = (f"{MEASURED}: knee ROM 33.8 vs a true 52.7° (−18.9°; the 3D-Stage pulls "
+               "swing flexion toward the mean pose)")
+STEP_REASON = f"{MEASURED}: step length 37.8 vs a true 44.1 cm (−6.3 cm)"
 
 SECONDS = 12.0
 VISIT_1 = Scenario(duration_s=SECONDS, speed_m_s=0.5, height_m=1.72, path="straight", seed=0)
@@ -67,29 +64,34 @@ def _pair(gait: dict[str, Any], name: str) -> tuple[float, float]:
     return gait[name]["estimate_mean"], gait[name]["truth_mean"]
 
 
-@pytest.mark.xfail(strict=True, reason=SHIPPED_MODELS_FAIL)
-def test_cadence_stance_and_step_width_at_clinical_tolerance(gait: dict[str, Any]) -> None:
+def test_cadence_at_clinical_tolerance(gait: dict[str, Any]) -> None:
     cadence, true_cadence = _pair(gait, "cadence_steps_per_min")
     assert cadence == pytest.approx(true_cadence, rel=0.01)
+
+
+@pytest.mark.xfail(strict=True, reason=STANCE_REASON)
+def test_stance_at_clinical_tolerance(gait: dict[str, Any]) -> None:
     stance, true_stance = _pair(gait, "stance_pct")
     assert stance == pytest.approx(true_stance, abs=2.0)
+
+
+def test_step_width_at_clinical_tolerance(gait: dict[str, Any]) -> None:
     width_cm, true_width_cm = _pair(gait, "step_width_m")
     assert width_cm == pytest.approx(true_width_cm, abs=1.5)
 
 
-@pytest.mark.xfail(strict=True, reason=SHIPPED_MODELS_FAIL)
+@pytest.mark.xfail(strict=True, reason=KNEE_REASON)
 def test_knee_range_of_motion_at_clinical_tolerance(gait: dict[str, Any]) -> None:
     rom, true_rom = _pair(gait, "knee_rom_deg")
     assert rom == pytest.approx(true_rom, abs=3.0)
 
 
-@pytest.mark.xfail(strict=True, reason=SHIPPED_MODELS_FAIL)
+@pytest.mark.xfail(strict=True, reason=STEP_REASON)
 def test_step_length_at_clinical_tolerance(gait: dict[str, Any]) -> None:
     length_cm, true_length_cm = _pair(gait, "step_length_m")
     assert length_cm == pytest.approx(true_length_cm, abs=1.5)
 
 
-@pytest.mark.xfail(strict=True, reason=SHIPPED_MODELS_FAIL)
 def test_batch_of_two_visits_is_done_with_a_history(recordings: Path, tmp_path: Path) -> None:
     from gaitlab.batch import run_batch
     from gaitlab.batch.history_report import write_history_report
