@@ -262,7 +262,10 @@ def test_single_camera_with_the_shipped_models_tracks_the_legs(legs_bag, tmp_pat
     assert main(main_args) == 0
     run = json.loads((out / "run.json").read_text())
     assert run["cameras_used"] == ["gait_camera"]
-    assert "no report: the gait metrics could not be computed" in run["warnings"]
+    # 1.5 s hold two heel strikes: the legs alone find the frame and the events (no "cannot
+    # find the vertical"), but no whole cycle.
+    assert "0 valid gait cycles" in run["metrics_error"]
+    assert "vertical" not in run["metrics_error"]
     traj = pd.read_csv(out / "trajectories.csv")
     for name in skeleton.CAMERA_KEYPOINTS["gait_camera"]:  # knees, heels, toes
         assert traj[f"{name}_z"].notna().mean() >= 0.5, name

@@ -112,3 +112,24 @@ def test_batch_of_two_visits_is_done_with_a_history(recordings: Path, tmp_path: 
     page = write_history_report(out, "P-017", tmp_path / "P-017.html")
     html = page.read_text(encoding="utf-8")
     assert "P-017" in html and "2026-11-02" in html and "2026-12-01" in html
+
+
+def test_the_gait_camera_alone_gives_the_cadence(recordings: Path, tmp_path: Path) -> None:
+    """A recording of the gait camera only, analysed with --single-camera: the legs alone."""
+    from test_analyze import _gait_camera_only
+
+    from gaitlab.analyze.accuracy import compare_to_truth
+
+    legs = tmp_path / "legs.bag"
+    _gait_camera_only(recordings / "visit1.bag", legs)
+    out = tmp_path / "legs.gaitlab"
+    config = AnalyzeConfig(single_camera=True, report_formats=("html",))
+    analyze_session(legs, out, config=config, progress=False)
+    run = json.loads((out / "run.json").read_text())
+    assert run["cameras_used"] == ["gait_camera"] and run.get("metrics_error") is None
+    assert any(w.startswith("legs only:") for w in run["warnings"])
+    assert (out / "report.html").is_file()
+    gait = compare_to_truth(out, recordings / "visit1.truth")["gait"]
+    assert gait["matched"] >= 6
+    cadence, true_cadence = _pair(gait, "cadence_steps_per_min")
+    assert cadence == pytest.approx(true_cadence, rel=0.01)

@@ -228,3 +228,25 @@ def test_y_up_lab_frame(walk: tuple) -> None:
     assert b.summary["frame"]["vertical"] == "+y"
     assert b.summary["frame"]["progression"] == "-z"
     pd.testing.assert_frame_equal(a.cycles, b.cycles, atol=1e-6)
+
+
+def test_legs_alone_give_the_same_gait(walk: tuple) -> None:
+    """The gait camera alone (pelvis, hips and upper body never seen): the knees' averaged
+    midpoint stands in for the pelvis, and cadence, stance and step width stay right."""
+    time_s, kp, _ = walk
+    full = compute_gait(skeleton.keypoints_to_table(time_s, kp), source="full")
+    legs = kp.copy()
+    upper = [KP[k] for k in skeleton.KEYPOINTS if not k.endswith(("knee", "heel", "toe"))]
+    legs[:, upper] = np.nan
+    alone = compute_gait(skeleton.keypoints_to_table(time_s, legs), source="legs")
+    assert any(w.startswith("legs only:") for w in alone.warnings)
+    a, f = alone.cycles[alone.cycles["valid"]], full.cycles[full.cycles["valid"]]
+    assert len(a) >= len(f) - 2
+    for name, tol in (("cadence_steps_per_min", 1.0), ("stance_pct", 2.0),
+                      ("step_width_m", 0.015), ("step_length_m", 0.015)):
+        assert a[name].mean() == pytest.approx(f[name].mean(), abs=tol), name
+    assert alone.cycles["hip_rom_deg"].isna().all()  # no hips, no hip angle
+    with pytest.raises(MetricsError, match="cannot find the vertical"):
+        nothing = legs.copy()
+        nothing[:, [KP["l_knee"], KP["r_knee"]]] = np.nan
+        compute_gait(skeleton.keypoints_to_table(time_s, nothing), source="feet")

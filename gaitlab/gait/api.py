@@ -17,7 +17,7 @@ from gaitlab import skeleton
 from gaitlab.errors import InputError, MetricsError
 from gaitlab.gait.cycles import CYCLE_COLUMNS, ValidityOptions, cycle_timing, flag_validity
 from gaitlab.gait.events import EventOptions, detect_events, zeni_signals
-from gaitlab.gait.frames import LocalFrame, find_local_frame, stance_foot_turn_deg
+from gaitlab.gait.frames import LocalFrame, find_local_frame, smooth_nan, stance_foot_turn_deg
 from gaitlab.gait.kinematics import ANGLE_VARIABLES, N_PCT, joint_angles, resample_cycles
 from gaitlab.gait.signals import fill_gaps, gap_mask
 from gaitlab.gait.spatiotemporal import Odometry, spatial_parameters
@@ -238,8 +238,9 @@ def compute_gait(
     options = event_options or EventOptions(method=event_method)
     warnings: list[str] = []
     time_s, kp_raw, conf, rate_hz = _read_table(table, source=source)
+    kp_raw, core_idx = _stand_in_for_an_unseen_pelvis(time_s, kp_raw, warnings=warnings)
     kp, long_gaps = _fill_short_gaps(
-        kp_raw, rate_hz=rate_hz, max_gap_s=max_gap_s, warnings=warnings
+        kp_raw, rate_hz=rate_hz, max_gap_s=max_gap_s, warnings=warnings, core_idx=core_idx
     )
     frame = find_local_frame(time_s, kp, source=source)
     _require_walking(kp, frame, source=source)
@@ -254,7 +255,8 @@ def compute_gait(
     angles = joint_angles(kp, frame)
     cycle_curves, kin_cols = _cycle_kinematics(time_s, angles, timing)
     mean_conf, valid, reasons = _validate_cycles(
-        timing, time_s, kp_raw, conf, kp, frame, spatial, odometry=odom, validity=validity
+        timing, time_s, kp_raw, conf, kp, frame, spatial, odometry=odom, validity=validity,
+        core_idx=core_idx,
     )
     cycles = _cycles_table(
         timing, {**spatial, **kin_cols, "mean_conf": mean_conf}, valid=valid, reasons=reasons
@@ -312,8 +314,44 @@ def _read_table(
     return time_s, kp_raw, conf, 1.0 / float(np.median(dt))
 
 
+LEGS_ONLY_PELVIS_WINDOW_S: float = 1.5
+"""Moving-average window of the knees' midpoint that stands in for an unseen pelvis, s (longer
+than a stride at the walker's slowest cadences, so the legs' swing averages out)."""
+
+
+def _stand_in_for_an_unseen_pelvis(
+    time_s: np.ndarray, kp_raw: np.ndarray, /, *, warnings: list[str]
+) -> tuple[np.ndarray, list[int]]:
+    """Legs only (the gait camera alone): a pelvis stand-in, and the keypoints cycles need.
+
+    When the pelvis and both hips are never seen but the knees are, the pelvis is replaced by
+    the knees' midpoint averaged over :data:`LEGS_ONLY_PELVIS_WINDOW_S` (in a frame that moves
+    with the subject, such as the walker's, it stays where the body is, as the pelvis does):
+    the vertical, the heading and the events then come from the legs, and the hips leave the
+    keypoints a valid cycle needs. Hip angles and the trunk stay unavailable.
+    """
+    core = list(_CORE_IDX)
+    unseen = [k for k in ("pelvis", "l_hip", "r_hip") if np.isnan(kp_raw[:, KP[k]]).all()]
+    knees = kp_raw[:, [KP["l_knee"], KP["r_knee"]]]
+    if len(unseen) < 3 or np.isnan(knees).all():
+        return kp_raw, core
+    out = kp_raw.copy()
+    dt = float(np.median(np.diff(time_s)))
+    window = max(3, round(LEGS_ONLY_PELVIS_WINDOW_S / dt) | 1)
+    with np.errstate(invalid="ignore"):
+        midpoint = np.nanmean(knees, axis=1)
+    out[:, KP["pelvis"]] = smooth_nan(midpoint, window)
+    warnings.append(
+        "legs only: the pelvis and hips are never seen; the pelvis is stood in by the knees' "
+        f"midpoint averaged over {LEGS_ONLY_PELVIS_WINDOW_S:g} s (events, heading and speed "
+        "from the legs; hip angles and trunk not available)"
+    )
+    return out, [KP[k] for k in CORE if k not in ("l_hip", "r_hip")]
+
+
 def _fill_short_gaps(
-    kp_raw: np.ndarray, /, *, rate_hz: float, max_gap_s: float, warnings: list[str]
+    kp_raw: np.ndarray, /, *, rate_hz: float, max_gap_s: float, warnings: list[str],
+    core_idx: list[int],
 ) -> tuple[np.ndarray, np.ndarray]:
     """Interpolate gaps up to ``max_gap_s``; the longer ones stay NaN.
 
@@ -326,7 +364,7 @@ def _fill_short_gaps(
         axis=1,
     )
     kp = fill_gaps(kp_raw, max_gap_frames=max_gap)
-    core_long = long_gaps[:, _CORE_IDX].any(axis=1)
+    core_long = long_gaps[:, core_idx].any(axis=1)
     if core_long.any():
         frac = core_long.mean()
         warnings.append(
@@ -430,7 +468,8 @@ def _cycle_frames(time_s: np.ndarray, timing: pd.DataFrame, /) -> tuple[np.ndarr
 
 
 def _cycle_data_quality(
-    time_s: np.ndarray, kp_raw: np.ndarray, conf: np.ndarray, timing: pd.DataFrame, /
+    time_s: np.ndarray, kp_raw: np.ndarray, conf: np.ndarray, timing: pd.DataFrame, /,
+    *, core_idx: list[int],
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per cycle, the fraction of frames missing a core keypoint and its mean confidence.
 
@@ -439,10 +478,10 @@ def _cycle_data_quality(
     """
     i0, i1 = _cycle_frames(time_s, timing)
     count = np.maximum(i1 - i0, 1)
-    core_missing_raw = np.isnan(kp_raw).any(axis=2)[:, _CORE_IDX].any(axis=1)
+    core_missing_raw = np.isnan(kp_raw).any(axis=2)[:, core_idx].any(axis=1)
     cum_missing = np.concatenate([[0.0], np.cumsum(core_missing_raw)])
     missing_fraction = (cum_missing[i1] - cum_missing[i0]) / count
-    core_conf = conf[:, _CORE_IDX]
+    core_conf = conf[:, core_idx]
     conf_ok = np.isfinite(core_conf)
     cum_conf = np.concatenate([[0.0], np.cumsum(np.where(conf_ok, core_conf, 0.0).sum(axis=1))])
     cum_n = np.concatenate([[0.0], np.cumsum(conf_ok.sum(axis=1))])
@@ -504,13 +543,16 @@ def _validate_cycles(
     *,
     odometry: Odometry | None,
     validity: ValidityOptions | None,
+    core_idx: list[int],
 ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Each cycle's mean confidence, validity flag and reason (:func:`flag_validity`).
 
     A cycle is also invalid when it lacks a step length or width (keypoints missing at an
     event).
     """
-    missing_fraction, mean_conf = _cycle_data_quality(time_s, kp_raw, conf, timing)
+    missing_fraction, mean_conf = _cycle_data_quality(
+        time_s, kp_raw, conf, timing, core_idx=core_idx
+    )
     heading = _cycle_heading_change_deg(time_s, kp, frame, timing, odometry=odometry)
     valid, reasons = flag_validity(
         timing,

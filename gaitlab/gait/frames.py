@@ -17,6 +17,7 @@ slide backwards at belt speed). None of them is assumed; this module finds
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -100,7 +101,7 @@ class LocalFrame:
         return abs(float(np.degrees(np.arctan2(cross, float(np.dot(a, b))))))
 
 
-def _smooth_nan(x: np.ndarray, size: int) -> np.ndarray:
+def smooth_nan(x: np.ndarray, size: int) -> np.ndarray:
     """Moving average along axis 0 that ignores NaN (NaN where a window has no data)."""
     valid = ~np.isnan(x)
     num = uniform_filter1d(np.where(valid, x, 0.0), size, axis=0, mode="nearest")
@@ -133,8 +134,10 @@ def find_local_frame(
     """
     kp = keypoints_m
     feet = kp[:, [KP["l_heel"], KP["r_heel"], KP["l_toe"], KP["r_toe"]]]
-    up_vectors = kp[:, KP["pelvis"]] - np.nanmean(feet, axis=1)
-    up_mean = np.nanmean(up_vectors, axis=0)
+    with warnings.catch_warnings():  # all-NaN is the error below, not a warning
+        warnings.simplefilter("ignore", RuntimeWarning)
+        up_vectors = kp[:, KP["pelvis"]] - np.nanmean(feet, axis=1)
+        up_mean = np.nanmean(up_vectors, axis=0)
     if not np.all(np.isfinite(up_mean)) or np.linalg.norm(up_mean) < 0.2:
         raise MetricsError(
             f"{source}: cannot find the vertical (pelvis and feet are never seen together "
@@ -164,7 +167,7 @@ def find_local_frame(
     pelvis = kp[:, KP["pelvis"]]
     horiz = pelvis - np.outer(pelvis @ vertical, vertical)
     window = max(3, round(_HEADING_WINDOW_S / dt) | 1)
-    smooth = _smooth_nan(horiz, window)
+    smooth = smooth_nan(horiz, window)
     velocity = np.gradient(smooth, time_s, axis=0) if n > 2 else np.zeros_like(smooth)
     speed = np.linalg.norm(velocity, axis=1)
     pelvis_speed = float(np.nanmedian(speed)) if np.isfinite(speed).any() else 0.0
