@@ -315,7 +315,7 @@ Gait camera: height 0.90 m and pitch −40.5° are measured on real ASBGo gait-c
 the per-session variation; the table in docs/contracts.md). Posture camera: no real posture
 frame was at hand, so its mounting is derived from what the paper says it sees — the upper
 body only, with the wrists on the handles — for the simulator's users (1.45–2.00 m tall, pelvis
-0.9–1.15 m behind it, as the real gait frames place the knees ≈ 1.15 m behind the gait
+1.05–1.35 m behind it, as the real gait frames place the knees ≈ 1.15 m behind the gait
 camera): 1.00 m up, looking 8° up, both handles and the trunk from pelvis to neck in view.
 """
 
