@@ -2,22 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
 
 import cv2
+from examples_loader import load_example
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _example():
-    spec = importlib.util.spec_from_file_location("real_frame_check",
-                                                  ROOT / "examples" / "real_frame_check.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_example("real_frame_check")
 
 
 def test_xsens_pixels_follow_the_documented_convention() -> None:

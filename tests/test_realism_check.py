@@ -7,26 +7,17 @@ measured gap elsewhere (docs/simulator-realism.md).
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import cv2
+from examples_loader import load_example
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _example():
-    spec = importlib.util.spec_from_file_location("realism_check",
-                                                  ROOT / "examples" / "realism_check.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_realism_check_writes_the_picture_and_the_table(tmp_path: Path) -> None:
-    module = _example()
+    module = load_example("realism_check")
     assert module.main(["x", str(tmp_path), str(ROOT / "tests" / "data" / "real-asbgo")]) == 0
     picture = cv2.imread(str(tmp_path / "gait_sim_vs_real.png"))
     assert picture.shape == (960, 1280, 3)

@@ -204,14 +204,9 @@ def test_confidence_threshold_is_fitted_and_read_from_the_contract(sim_cache, ti
 
 
 def test_fit_conf_threshold_example_runs(sim_cache, tiny_models, capsys):
-    import importlib.util
-    from pathlib import Path
+    from examples_loader import load_example
 
-    path = Path(__file__).resolve().parents[1] / "examples" / "fit_conf_threshold.py"
-    spec = importlib.util.spec_from_file_location("fit_conf_threshold", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_example("fit_conf_threshold")
     assert module.main(["x", str(tiny_models), str(sim_cache), "--dry-run"]) == 0
     assert '"conf_threshold"' in capsys.readouterr().out
     assert module.main(["x"]) == 2
