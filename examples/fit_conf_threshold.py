@@ -12,6 +12,7 @@ import json
 import sys
 from pathlib import Path
 
+from gaitlab.errors import GaitlabError
 from gaitlab.train.calibrate import fit_conf_threshold, write_conf_threshold
 
 
@@ -20,10 +21,14 @@ def main(argv: list[str]) -> int:
         print(__doc__, file=sys.stderr)
         return 2
     models, test = Path(argv[1]), Path(argv[2])
-    fit = fit_conf_threshold(models, [test])
-    print(json.dumps(fit, indent=1))
-    if "--dry-run" not in argv:
-        write_conf_threshold(models / "pose2d.onnx", fit)
+    try:
+        fit = fit_conf_threshold(models, [test])
+        print(json.dumps(fit, indent=1))
+        if "--dry-run" not in argv:
+            write_conf_threshold(models / "pose2d.onnx", fit)
+    except GaitlabError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -23,37 +23,42 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from gaitlab.analyze.overlay import bgr
+from gaitlab.errors import GaitlabError
+from gaitlab.io.swdb import XSENS_TO_GAITLAB
 from gaitlab.pose.onnx import DEFAULT_MODEL_DIR, PoseEstimator
 from gaitlab.pose.preprocess import model_to_camera_px, preprocess_frame_set
 from gaitlab.skeleton import KEYPOINT_INDEX, SIDE_COLOURS
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL = ROOT / "tests" / "data" / "real-asbgo"
-XSENS = {"knee": "lower_leg", "heel": "foot", "toe": "toe"}
-"""gaitlab keypoint → Xsens segment whose origin is that joint in the projected skeleton."""
+LEGS = ("l_knee", "l_heel", "l_toe", "r_knee", "r_heel", "r_toe")
+"""The gait camera's keypoints compared (their Xsens segments: :data:`XSENS_TO_GAITLAB`)."""
 
 
 def xsens_px(csv: Path) -> dict[str, tuple[float, float]]:
     """The Xsens legs in image pixels (u, v) at 640×480, keyed by gaitlab keypoint name."""
     row = pd.read_csv(csv).iloc[0]
     out = {}
-    for side, prefix in (("left", "l_"), ("right", "r_")):
-        for kp, segment in XSENS.items():
-            out[prefix + kp] = (626.0 - float(row[f"{side}_{segment}_x"]),
-                                480.0 - float(row[f"{side}_{segment}_y"]))
+    for name in LEGS:
+        segment = XSENS_TO_GAITLAB[name]
+        out[name] = (626.0 - float(row[f"{segment}_x"]), 480.0 - float(row[f"{segment}_y"]))
     return out
 
 
-def _hex_bgr(colour: str) -> tuple[int, int, int]:
-    h = colour.lstrip("#")
-    r, g, b = (int(h[i:i + 2], 16) for i in (0, 2, 4))
-    return (b, g, r)
+def _read_real(real: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The real frame's colour (RGB) and depth (uint16 mm); a one-line error if absent."""
+    colour = cv2.imread(str(real / "gait_camera_colour.png"))
+    depth = cv2.imread(str(real / "gait_camera_depth_mm.png"), cv2.IMREAD_UNCHANGED)
+    if colour is None or depth is None or depth.dtype != np.uint16:
+        raise GaitlabError(f"{real}: expected gait_camera_colour.png and a 16-bit "
+                           "gait_camera_depth_mm.png (tests/data/real-asbgo)")
+    return cv2.cvtColor(colour, cv2.COLOR_BGR2RGB), depth
 
 
 def check(models: Path, real: Path) -> tuple[dict[str, float], np.ndarray]:
     """Per-keypoint pixel errors and the overlay picture (BGR)."""
-    colour = cv2.cvtColor(cv2.imread(str(real / "gait_camera_colour.png")), cv2.COLOR_BGR2RGB)
-    depth = cv2.imread(str(real / "gait_camera_depth_mm.png"), cv2.IMREAD_UNCHANGED)
+    colour, depth = _read_real(real)
     blank_depth = np.zeros_like(depth)
     x = preprocess_frame_set(np.zeros_like(colour), blank_depth, colour, depth)[None]
     est = PoseEstimator(models, threads=1, conf_threshold=0.0)
@@ -65,11 +70,11 @@ def check(models: Path, real: Path) -> tuple[dict[str, float], np.ndarray]:
         j = KEYPOINT_INDEX[name]
         u, v = uv_cam[0, j]
         errors[name] = float(np.hypot(u - tu, v - tv)) if cam[0, j] == 1 else float("nan")
-        bgr = _hex_bgr(SIDE_COLOURS["left" if name.startswith("l_") else "right"])
-        cv2.drawMarker(picture, (int(tu), int(tv)), bgr, cv2.MARKER_CROSS, 16, 2)
-        cv2.circle(picture, (int(u), int(v)), 7, bgr, 2)
+        colour_bgr = bgr(SIDE_COLOURS["left" if name.startswith("l_") else "right"])
+        cv2.drawMarker(picture, (int(tu), int(tv)), colour_bgr, cv2.MARKER_CROSS, 16, 2)
+        cv2.circle(picture, (int(u), int(v)), 7, colour_bgr, 2)
         cv2.putText(picture, f"{name} {errors[name]:.0f}px c{conf[0, j]:.2f}", (int(u) + 9,
-                    int(v) + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, bgr, 1, cv2.LINE_AA)
+                    int(v) + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, colour_bgr, 1, cv2.LINE_AA)
     return errors, picture
 
 
@@ -77,7 +82,11 @@ def main(argv: list[str]) -> int:
     models = Path(argv[1]) if len(argv) > 1 else DEFAULT_MODEL_DIR
     out = Path(argv[2]) if len(argv) > 2 else Path("real_frame_check.png")
     real = Path(argv[3]) if len(argv) > 3 else REAL
-    errors, picture = check(models, real)
+    try:
+        errors, picture = check(models, real)
+    except GaitlabError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     cv2.imwrite(str(out), picture)
     finite = [e for e in errors.values() if np.isfinite(e)]
     summary = {"errors_px": errors, "median_px": float(np.median(finite)) if finite else None}

@@ -113,10 +113,14 @@ def main(argv: list[str]) -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     out = Path(argv[1]) if len(argv) > 1 else ROOT / "docs" / "realism"
     real_dir = Path(argv[2]) if len(argv) > 2 else REAL
-    out.mkdir(parents=True, exist_ok=True)
     real_bgr = cv2.imread(str(real_dir / "gait_camera_colour.png"))
-    real_rgb = cv2.cvtColor(real_bgr, cv2.COLOR_BGR2RGB)
     real_mm = cv2.imread(str(real_dir / "gait_camera_depth_mm.png"), cv2.IMREAD_UNCHANGED)
+    if real_bgr is None or real_mm is None or real_mm.dtype != np.uint16:
+        print(f"error: {real_dir}: expected gait_camera_colour.png and a 16-bit "
+              "gait_camera_depth_mm.png (tests/data/real-asbgo)", file=sys.stderr)
+        return 2
+    real_rgb = cv2.cvtColor(real_bgr, cv2.COLOR_BGR2RGB)
+    out.mkdir(parents=True, exist_ok=True)
     scenario = real_like_scenario()
     plan, _ = plan_session(scenario)
     plan = dataclasses.replace(plan, depth_model=dataclasses.replace(

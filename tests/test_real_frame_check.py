@@ -30,3 +30,12 @@ def test_shipped_models_on_the_real_frame(tmp_path: Path) -> None:
     errors, _ = module.check(module.DEFAULT_MODEL_DIR, module.REAL)
     assert sorted(errors) == ["l_heel", "l_knee", "l_toe", "r_heel", "r_knee", "r_toe"]
     assert all(math.isfinite(e) for e in errors.values())  # all six found in the gait view
+
+
+def test_a_missing_real_frame_is_a_one_line_error(tmp_path: Path, capsys) -> None:
+    module = _example()
+    out = tmp_path / "o.png"
+    assert module.main(["x", str(module.DEFAULT_MODEL_DIR), str(out), str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and str(tmp_path) in err and err.count("\n") == 1
+    assert not out.exists()

@@ -32,3 +32,11 @@ def test_realism_check_writes_the_picture_and_the_table(tmp_path: Path) -> None:
     # (95th percentile of valid depth), where the real sunlit floor is lost sooner.
     assert abs(rows["depth p95 m"]["difference"]) < 0.2
     assert "| zero centre box % |" in (tmp_path / "depth_statistics.md").read_text()
+
+
+def test_a_missing_real_frame_is_a_one_line_error(tmp_path: Path, capsys) -> None:
+    module = load_example("realism_check")
+    assert module.main(["x", str(tmp_path / "out"), str(tmp_path / "nothing")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "nothing" in err and err.count("\n") == 1
+    assert not (tmp_path / "out").exists()

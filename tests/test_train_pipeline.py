@@ -210,3 +210,7 @@ def test_fit_conf_threshold_example_runs(sim_cache, tiny_models, capsys):
     assert module.main(["x", str(tiny_models), str(sim_cache), "--dry-run"]) == 0
     assert '"conf_threshold"' in capsys.readouterr().out
     assert module.main(["x"]) == 2
+    capsys.readouterr()
+    assert module.main(["x", str(tiny_models), str(sim_cache.parent / "no-such-split")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1
