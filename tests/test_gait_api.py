@@ -236,7 +236,7 @@ def test_legs_alone_give_the_same_gait(walk: tuple) -> None:
     time_s, kp, _ = walk
     full = compute_gait(skeleton.keypoints_to_table(time_s, kp), source="full")
     legs = kp.copy()
-    upper = [KP[k] for k in skeleton.KEYPOINTS if not k.endswith(("knee", "heel", "toe"))]
+    upper = [KP[k] for k in skeleton.CAMERA_KEYPOINTS["posture_camera"]]
     legs[:, upper] = np.nan
     alone = compute_gait(skeleton.keypoints_to_table(time_s, legs), source="legs")
     assert any(w.startswith("legs only:") for w in alone.warnings)

@@ -14,7 +14,7 @@ from gaitlab.pose.keypoints import soft_argmax
 from gaitlab.pose.onnx import PoseEstimator
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.session import simulate_session
-from gaitlab.skeleton import KEYPOINTS
+from gaitlab.skeleton import CAMERA_KEYPOINTS, KEYPOINTS
 from gaitlab.train.dataset import PoseDataset, cache_simulated_session, load_session_cache
 from gaitlab.train.evaluate import evaluate_models
 from gaitlab.train.export import export_lifter, export_pose2d, parity_2d, parity_3d
@@ -54,7 +54,7 @@ def test_cache_of_simulated_session(sim_cache):
               & (uv[..., 1] < 479.5))
     assert np.array_equal(target, inside)
     assert (cam[vis] == 1).any() and (cam[vis] == 0).any()
-    gait_parts = [j for j, name in enumerate(KEYPOINTS) if name.endswith(("knee", "heel", "toe"))]
+    gait_parts = [KEYPOINTS.index(name) for name in CAMERA_KEYPOINTS["gait_camera"]]
     assert (cam[:, gait_parts] == 1).all() and (np.delete(cam, gait_parts, axis=1) == 0).all()
     assert np.all(np.diff(c["time_s.npy"]) > 0.09)  # 10 Hz
     assert c.info["kind"] == "simulated" and c.info["subject"] == "sim-seed11"

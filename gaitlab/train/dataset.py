@@ -46,7 +46,7 @@ from gaitlab.calibration import Rig
 from gaitlab.errors import DatasetError
 from gaitlab.io.atomic import atomic_path, check_output_path
 from gaitlab.pose.preprocess import MODEL_SIZE, N_CHANNELS, camera_to_model_px
-from gaitlab.skeleton import KEYPOINT_INDEX, N_KEYPOINTS
+from gaitlab.skeleton import GAIT_CAMERA_KEYPOINTS, KEYPOINT_INDEX, N_KEYPOINTS
 
 log = logging.getLogger(__name__)
 
@@ -64,13 +64,11 @@ CACHE_FILES: Final[dict[str, tuple[tuple[int, ...], str]]] = {
 SESSION_FILE: Final[str] = "session.json"
 TRAIN_RATE_HZ: Final[float] = 10.0
 
-GAIT_PARTS: Final[frozenset[str]] = frozenset(
-    n for n in KEYPOINT_INDEX if n.endswith(("knee", "heel", "toe"))
-)
 PREFERRED_CAMERA: Final[np.ndarray] = np.array(
-    [1 if name in GAIT_PARTS else 0 for name in KEYPOINT_INDEX], dtype=np.int8
+    [1 if name in GAIT_CAMERA_KEYPOINTS else 0 for name in KEYPOINT_INDEX], dtype=np.int8
 )
-"""Camera each keypoint's 2D target comes from (its body part's: 0 posture, 1 gait)."""
+"""Camera each keypoint's 2D target comes from: 0 posture, 1 gait (the camera meant to see it,
+:data:`gaitlab.skeleton.CAMERA_KEYPOINTS`)."""
 
 
 def choose_target_camera(
