@@ -21,6 +21,7 @@ writes ``OUT/train/<session>/`` and ``OUT/test/<session>/`` (see gaitlab.train.d
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import shutil
@@ -79,6 +80,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--first-train-seed", type=int, default=1000,
                     help="seed of the first training subject (new subjects for a larger set)")
+    ap.add_argument("--rigs-at-edges-fraction", type=float, default=0.0,
+                    help="share of training subjects whose every camera-mounting offset sits at "
+                    "an edge of its range (where uniformly drawn rigs are few)")
     ap.add_argument("--keep-bags", action="store_true")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
@@ -91,12 +95,19 @@ def main() -> None:
 
 def simulate_training_set(args: argparse.Namespace) -> None:
     """Simulate the planned sessions that are not cached yet, then write the manifest."""
+    if not 0.0 <= args.rigs_at_edges_fraction <= 1.0:
+        raise GaitlabError(
+            f"--rigs-at-edges-fraction must be in [0, 1], got {args.rigs_at_edges_fraction}"
+        )
     rng = np.random.default_rng(args.seed)
     plan = []
     for i in range(args.train):
-        plan.append(
-            ("train", draw_scenario(rng, args.first_train_seed + i, duration_s=args.duration_s))
-        )
+        seed = args.first_train_seed + i
+        scen = draw_scenario(rng, seed, duration_s=args.duration_s)
+        # its own generator, so that the fraction leaves every other draw as it was
+        if np.random.default_rng([args.seed, seed]).random() < args.rigs_at_edges_fraction:
+            scen = dataclasses.replace(scen, rig_at_edges=True)
+        plan.append(("train", scen))
     # Held-out subjects: their own seeds, heights spread over the range, widths off-centre.
     test_heights = np.linspace(1.53, 1.92, max(1, args.test))
     test_widths = np.resize([0.85, 1.18, 0.95, 1.1], max(1, args.test))

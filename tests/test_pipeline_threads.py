@@ -169,11 +169,14 @@ class _FailingEstimator:
         self.contract = real.contract
         self.calls = 0
 
-    def estimate(self, *args: Any) -> Any:
+    def observe(self, *args: Any) -> Any:
         self.calls += 1
         if self.calls == 2:
             raise RuntimeError("simulated ONNX Runtime failure")
-        return self.real.estimate(*args)
+        return self.real.observe(*args)
+
+    def lift_observed(self, *args: Any, **kwargs: Any) -> Any:
+        return self.real.lift_observed(*args, **kwargs)
 
 
 def test_a_model_failure_stops_the_loop_with_one_error(

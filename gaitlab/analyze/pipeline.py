@@ -227,7 +227,7 @@ class _BatchFiller:
 
 
 class _ModelStage:
-    """Threads that run both models on batches, fed through a bounded queue.
+    """Threads that run the 2D-Stage and depth sampling on batches, through a bounded queue.
 
     ONNX Runtime releases the GIL while it runs, so ``workers`` threads keep that many model
     runs in flight; the queue holds at most ``2 * workers`` batches, which bounds memory.
@@ -259,7 +259,7 @@ class _ModelStage:
                 continue  # drain the queue; the reader stops at the next frame set
             t0, cpu0 = time.perf_counter(), time.thread_time()
             try:
-                est = self.estimator.estimate(
+                obs = self.estimator.observe(
                     batch.inputs, (batch.posture_depth, batch.gait_depth), self.rig
                 )
             except BaseException as err:  # re-raised in the caller's thread
@@ -269,7 +269,8 @@ class _ModelStage:
                 self.busy_s += time.perf_counter() - t0
                 self.cpu_s += time.thread_time() - cpu0
                 # only what the track keeps: a long session holds these for every frame set
-                kept = (est.keypoints_posture_m, est.conf, est.keypoints_2d_px, est.camera_index)
+                kept = (obs.features, obs.rejected, obs.conf, obs.keypoints_2d_px,
+                        obs.camera_index)
                 self.results.append((batch.seq, batch.time_ns, kept))
 
     def submit(self, batch: _Batch | None) -> None:
@@ -329,9 +330,16 @@ def _stream_through_models(
 
 
 def _assemble_track(
-    results: list[tuple[int, np.ndarray, Any]], rig: Rig, timings: dict[str, float]
+    results: list[tuple[int, np.ndarray, Any]],
+    estimator: Any,
+    rig: Rig,
+    timings: dict[str, float],
 ) -> PoseTrack:
-    """One PoseTrack from the batches' estimates (in batch order), sorted by stamp."""
+    """One PoseTrack from the batches' observations (in batch order), sorted by stamp, lifted.
+
+    The 3D-Stage runs here, once over the whole recording in time order, so that a temporal
+    3D-Stage finds each frame set's neighbours (:meth:`PoseEstimator.lift`).
+    """
     n_kp = skeleton.N_KEYPOINTS
     if not results:
         empty = np.zeros((0, n_kp, 3))
@@ -340,21 +348,25 @@ def _assemble_track(
             np.zeros((0, n_kp), np.int8), timings,
         )
     t0 = time.perf_counter()
-    kp_posture, conf, uv_px, camera = (
-        np.concatenate([r[2][i] for r in results]) for i in range(4)
+    time_ns = np.concatenate([r[1] for r in results])
+    order = np.argsort(time_ns, kind="stable")
+    features, rejected, conf, uv_px, camera = (
+        np.concatenate([r[2][i] for r in results])[order] for i in range(5)
     )
+    time_ns = time_ns[order]
+    kp_posture = estimator.lift_observed(
+        features, rejected, time_s=(time_ns - time_ns[0]) * 1e-9
+    )
+    timings["lift"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
     track = PoseTrack(
-        time_ns=np.concatenate([r[1] for r in results]),
+        time_ns=time_ns,
         keypoints_walker_m=rig.posture.to_walker(kp_posture),
         conf=conf,
         uv_px=uv_px,
         camera_index=camera.astype(np.int8),
         timings_s=timings,
     )
-    order = np.argsort(track.time_ns, kind="stable")
-    if not np.array_equal(order, np.arange(len(order))):
-        for name in ("time_ns", "keypoints_walker_m", "conf", "uv_px", "camera_index"):
-            setattr(track, name, getattr(track, name)[order])
     timings["to_walker"] = time.perf_counter() - t0
     return track
 
@@ -399,9 +411,10 @@ def estimate_track(
     -----
     The steps: this thread reads the stream and pre-processes each frame set straight into a
     batch (:class:`_BatchFiller`), while ``pose_workers`` threads run the models on the batches
-    already full (:class:`_ModelStage`); the estimates are then put together in order
-    (:func:`_assemble_track`). Memory is bounded by the queue: at most ``2 * pose_workers``
-    batches wait, whatever the session's length; only the keypoints are kept.
+    already full (:class:`_ModelStage`); their observations are then put together in time order
+    and lifted by the 3D-Stage in one call (:func:`_assemble_track`). Memory is bounded by the
+    queue: at most ``2 * pose_workers`` batches wait, whatever the session's length; only the
+    keypoints and the lifter features are kept.
     """
     filler = _BatchFiller(
         batch_size,
@@ -421,7 +434,7 @@ def estimate_track(
     timings["pose_cpu"] = models.cpu_s
     timings["pose_loop"] = time.perf_counter() - t_loop
     timings["pose_loop_cpu"] = time.process_time() - cpu_loop  # all threads of the process
-    return _assemble_track(results, rig, timings)
+    return _assemble_track(results, estimator, rig, timings)
 
 
 def leave_out_missing_cameras(track: PoseTrack, cameras: Sequence[str], /) -> list[str]:

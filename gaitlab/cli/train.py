@@ -72,6 +72,13 @@ def train(
     empty_view_p: Annotated[
         float, typer.Option(help="Chance a sample's posture or gait half is blanked (no targets).")
     ] = 0.1,
+    window_3d: Annotated[
+        int, typer.Option(help="Frame sets the 3D-Stage sees per output: 1 (frame by frame) or "
+                          "3, 9, 27 (a temporal 3D-Stage over the training data's frame interval).")
+    ] = 1,
+    interval_3d_s: Annotated[
+        float, typer.Option(help="Time between the frame sets of a 3D-Stage window, s.")
+    ] = 0.1,
 ) -> None:
     """Train the 2D-Stage, then the 3D-Stage on its frozen outputs, then export both to ONNX."""
     try:
@@ -90,13 +97,19 @@ def train(
         raise GaitlabError(f"--empty-view-p must be between 0 and 1, got {empty_view_p}")
     if threads is not None:
         torch.set_num_threads(threads)
+    try:
+        l3d = Lifter3DConfig(
+            hidden=64 if tiny else 256, blocks=1 if tiny else 2, window_frames=window_3d,
+            interval_s=interval_3d_s,
+        )
+    except ValueError as err:
+        raise GaitlabError(f"--window-3d / --interval-3d-s: {err}") from err
     if tiny:
         p2d = Pose2DConfig(
             width=0.25, depth=0.5, aspp_channels=16, decoder_channels=8, refine_channels=8
         )
-        l3d = Lifter3DConfig(hidden=64, blocks=1)
     else:
-        p2d, l3d = Pose2DConfig(width=width), Lifter3DConfig()
+        p2d = Pose2DConfig(width=width)
     cfg = RunConfig(
         pose2d=p2d,
         lift3d=l3d,

@@ -8,6 +8,7 @@ from gaitlab.pose.onnx import (
     PoseContracts,
     PoseEstimate,
     PoseEstimator,
+    PoseObservation,
     load_default_models,
     read_contract,
 )
@@ -25,6 +26,7 @@ __all__ = [
     "PoseContracts",
     "PoseEstimate",
     "PoseEstimator",
+    "PoseObservation",
     "camera_to_model_px",
     "load_default_models",
     "model_to_camera_px",

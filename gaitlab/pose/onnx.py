@@ -9,7 +9,9 @@ change, and a wrong file is refused with a one-line :class:`~gaitlab.errors.Mode
 Three separate steps, as STYLE.md asks: pre-processing (:func:`gaitlab.pose.preprocess.
 preprocess_frame_set`), inference (:meth:`PoseEstimator.infer_2d`, :meth:`PoseEstimator.lift`)
 and post-processing (:mod:`gaitlab.pose.keypoints`); :meth:`PoseEstimator.estimate` chains the
-last two for a batch of frame sets.
+last two for a batch of frame sets. A temporal 3D-Stage lifts each frame set from a window of
+them (:mod:`gaitlab.pose.temporal`): :meth:`PoseEstimator.observe` gives the frame sets' lifter
+features, and :meth:`PoseEstimator.lift` with their stamps lifts a whole recording at once.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from gaitlab.calibration import Rig
 from gaitlab.errors import InputError, ModelError
 from gaitlab.pose.keypoints import LIFTER_FEATURES, lifter_features, sample_depth
 from gaitlab.pose.preprocess import N_CHANNELS, model_to_camera_px
+from gaitlab.pose.temporal import window_indices
 from gaitlab.skeleton import CONNECTIONS, KEYPOINTS, N_KEYPOINTS
 
 log = logging.getLogger(__name__)
@@ -256,6 +259,30 @@ class PoseEstimate:
 
 
 @dataclass(frozen=True)
+class PoseObservation:
+    """The 2D-Stage's findings in N frame sets and the 3D-Stage's input, before lifting.
+
+    Attributes
+    ----------
+    keypoints_2d_px, camera_index, conf, keypoints_model_px, depth_m : ndarray
+        As in :class:`PoseEstimate`.
+    features : ndarray, shape (N, 17 × 7), float32
+        Lifter features (:func:`gaitlab.pose.keypoints.lifter_features`).
+    rejected : ndarray of bool, shape (N, 17)
+        Keypoints that get no 3D position: confidence below the threshold, or without depth in
+        a frame set where too many lack it.
+    """
+
+    keypoints_2d_px: np.ndarray
+    camera_index: np.ndarray
+    conf: np.ndarray
+    keypoints_model_px: np.ndarray
+    depth_m: np.ndarray
+    features: np.ndarray
+    rejected: np.ndarray
+
+
+@dataclass(frozen=True)
 class PoseContracts:
     """The contracts of both stages."""
 
@@ -343,6 +370,10 @@ class PoseEstimator:
         )
         self._in2d = self._s2d.get_inputs()[0].name
         self._in3d = self._s3d.get_inputs()[0].name
+        self.window_frames, self.interval_s = _temporal_window(
+            self.contract.lift3d.extra, p3d, input_rank=len(self._s3d.get_inputs()[0].shape)
+        )
+        """Frame sets per window of the 3D-Stage (1: frame by frame) and their spacing, s."""
 
     def infer_2d(
         self, batch_inputs: np.ndarray, /, *, heatmaps: bool = False
@@ -381,41 +412,46 @@ class PoseEstimator:
             return tuple(np.zeros((0, N_KEYPOINTS, 2)) for _ in names)
         return tuple(np.concatenate(p, axis=0) for p in parts)
 
-    def lift(self, features: np.ndarray, /) -> np.ndarray:
-        """Run the 3D-Stage on lifter features (N, 17 × 7) → keypoints (N, 17, 3), m."""
+    def lift(self, features: np.ndarray, /, *, time_s: np.ndarray | None = None) -> np.ndarray:
+        """Run the 3D-Stage on lifter features (N, 17 × 7) → keypoints (N, 17, 3), m.
+
+        A temporal 3D-Stage lifts each frame set from the window of frame sets around it in
+        time, taken among these N: ``time_s`` (N,), non-decreasing, are their stamps. Without
+        stamps every frame set is lifted alone, its window filled with itself.
+        """
         f = np.asarray(features, dtype=np.float32)
         n_feat = N_KEYPOINTS * len(LIFTER_FEATURES)
         if f.ndim != 2 or f.shape[1] != n_feat:
             raise InputError(f"lifter features must have shape (N, {n_feat}), got {f.shape}")
+        if time_s is not None and np.shape(time_s) != (f.shape[0],):
+            raise InputError(
+                f"time_s must hold one stamp per frame set ({f.shape[0]}), got {np.shape(time_s)}"
+            )
         if f.shape[0] == 0:
             return np.zeros((0, N_KEYPOINTS, 3))
+        if self.window_frames > 1:
+            windows = (
+                np.repeat(np.arange(f.shape[0])[:, None], self.window_frames, axis=1)
+                if time_s is None
+                else window_indices(np.asarray(time_s), self.window_frames, self.interval_s)
+            )
+            f = f[windows]
         outs = [
             self._s3d.run(None, {self._in3d: f[s : s + 4096]})[0]
             for s in range(0, f.shape[0], 4096)
         ]
         return np.concatenate(outs, axis=0).astype(np.float64)
 
-    def estimate(
+    def observe(
         self,
         batch_inputs: np.ndarray,
         depth_frames: tuple[np.ndarray, np.ndarray],
         rig: Rig,
         /,
-    ) -> PoseEstimate:
-        """2D keypoints, depth at each, and 3D keypoints for a batch of frame sets.
+    ) -> PoseObservation:
+        """The 2D-Stage, the depth at each keypoint and the lifter features of N frame sets.
 
-        Parameters
-        ----------
-        batch_inputs : ndarray, shape (N, 2, 224, 128), float32
-            Pre-processed frame sets.
-        depth_frames : (ndarray, ndarray)
-            Posture and gait depth frames, shape (N, 480, 640) each, uint16 mm.
-        rig : Rig
-            Calibration of the session (for back-projection).
-
-        Returns
-        -------
-        PoseEstimate
+        Parameters as :meth:`estimate`; lift the result with :meth:`lift_observed`.
         """
         uv_model, conf = self.infer_2d(batch_inputs)
         uv_cam, cam = model_to_camera_px(uv_model, size=self.contract.input_size_hw)
@@ -428,20 +464,66 @@ class PoseEstimator:
         feats = lifter_features(
             uv_cam, cam, depth_m, rig, depth_range_m=self.contract.lift3d.depth_range_m
         )
-        xyz = self.lift(feats)
         thresholds = (
             self.keypoint_thresholds if self.keypoint_thresholds is not None
             else self.conf_threshold
         )
-        xyz[conf < thresholds] = np.nan
-        xyz[_placed_without_enough_depth(depth_m, self.max_missing_depth_fraction)] = np.nan
-        return PoseEstimate(
+        rejected = (conf < thresholds) | _placed_without_enough_depth(
+            depth_m, self.max_missing_depth_fraction
+        )
+        return PoseObservation(
             keypoints_2d_px=uv_cam,
             camera_index=cam,
             conf=conf.astype(np.float64),
-            keypoints_posture_m=xyz,
             keypoints_model_px=uv_model.astype(np.float64),
             depth_m=depth_m,
+            features=feats,
+            rejected=np.asarray(rejected),
+        )
+
+    def lift_observed(
+        self, features: np.ndarray, rejected: np.ndarray, /, *, time_s: np.ndarray | None = None
+    ) -> np.ndarray:
+        """3D keypoints (N, 17, 3) of observed frame sets, m; NaN where ``rejected``."""
+        xyz = self.lift(features, time_s=time_s)
+        xyz[np.asarray(rejected, dtype=bool)] = np.nan
+        return xyz
+
+    def estimate(
+        self,
+        batch_inputs: np.ndarray,
+        depth_frames: tuple[np.ndarray, np.ndarray],
+        rig: Rig,
+        /,
+        *,
+        time_s: np.ndarray | None = None,
+    ) -> PoseEstimate:
+        """2D keypoints, depth at each, and 3D keypoints for a batch of frame sets.
+
+        Parameters
+        ----------
+        batch_inputs : ndarray, shape (N, 2, 224, 128), float32
+            Pre-processed frame sets.
+        depth_frames : (ndarray, ndarray)
+            Posture and gait depth frames, shape (N, 480, 640) each, uint16 mm.
+        rig : Rig
+            Calibration of the session (for back-projection).
+        time_s : ndarray, shape (N,), optional
+            The frame sets' stamps, s, non-decreasing: a temporal 3D-Stage takes each window
+            from among them (:meth:`lift`).
+
+        Returns
+        -------
+        PoseEstimate
+        """
+        obs = self.observe(batch_inputs, depth_frames, rig)
+        return PoseEstimate(
+            keypoints_2d_px=obs.keypoints_2d_px,
+            camera_index=obs.camera_index,
+            conf=obs.conf,
+            keypoints_posture_m=self.lift_observed(obs.features, obs.rejected, time_s=time_s),
+            keypoints_model_px=obs.keypoints_model_px,
+            depth_m=obs.depth_m,
         )
 
 
@@ -454,6 +536,33 @@ def _placed_without_enough_depth(depth_m: np.ndarray, max_fraction: float, /) ->
     missing = ~np.isfinite(depth_m)
     thin = missing.mean(axis=1) > max_fraction
     return np.asarray(missing & thin[:, None])
+
+
+def _temporal_window(extra: dict[str, str], path: Path, /, *, input_rank: int) -> tuple[int, float]:
+    """The 3D-Stage's window from its contract: (frame sets, interval s); (1, 0.1) if none."""
+    if "temporal_window_frames" not in extra:
+        if input_rank != 2:
+            raise ModelError(
+                f"model {path} takes inputs of rank {input_rank} but its contract names no "
+                "temporal_window_frames (expected features (N, 17 × 7))"
+            )
+        return 1, 0.1
+    try:
+        frames = int(extra["temporal_window_frames"])
+        interval = float(extra.get("temporal_interval_s", "nan"))
+    except ValueError as err:
+        raise ModelError(
+            f"model {path}: temporal_window_frames {extra['temporal_window_frames']!r} and "
+            f"temporal_interval_s {extra.get('temporal_interval_s')!r} must be an odd count "
+            "and a positive number of seconds"
+        ) from err
+    if frames < 1 or frames % 2 == 0 or not interval > 0 or input_rank != 3:
+        raise ModelError(
+            f"model {path}: temporal_window_frames {frames} and temporal_interval_s {interval} "
+            f"with inputs of rank {input_rank}; expected an odd count, a positive interval "
+            "and windows (N, T, 17 × 7)"
+        )
+    return frames, interval
 
 
 def _keypoint_thresholds(extra: dict[str, str], path: Path, /) -> np.ndarray | None:

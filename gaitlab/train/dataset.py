@@ -283,6 +283,9 @@ class PoseDataset:
             [np.full(s.n_frames, i, dtype=np.intp) for i, s in enumerate(self.sessions)]
         )
         self.index_in_session = np.concatenate([np.arange(s.n_frames) for s in self.sessions])
+        self.time_s = np.concatenate(
+            [np.asarray(s["time_s.npy"], dtype=np.float64) for s in self.sessions]
+        )
         # Every keypoint with a target is supervised, hidden or not; ``visible`` (what the
         # camera sees) is kept for evaluation.
         supervised = np.isfinite(self.uv_camera_px).all(axis=-1)

@@ -267,7 +267,7 @@ def evaluate_models(
     if not sessions:
         raise DatasetError("no test sessions given")
     parts: dict[str, list[np.ndarray]] = {
-        k: [] for k in ("x", "dp", "dg", "uv_cam", "cam", "vis", "xyz")
+        k: [] for k in ("x", "dp", "dg", "uv_cam", "cam", "vis", "xyz", "t")
     }
     rig_of: list[Any] = []
     for s in sessions:
@@ -283,6 +283,7 @@ def evaluate_models(
         parts["cam"].append(np.asarray(s["camera_index.npy"][take]))
         parts["vis"].append(np.asarray(s["visible.npy"][take]))
         parts["xyz"].append(np.asarray(s["keypoints_posture_m.npy"][take], dtype=np.float64))
+        parts["t"].append(np.asarray(s["time_s.npy"][take], dtype=np.float64))
         rig_of.extend([s.rig] * len(take))
     a = {k: np.concatenate(v) for k, v in parts.items()}
     from gaitlab.pose.preprocess import camera_to_model_px
@@ -304,7 +305,7 @@ def evaluate_models(
         outs: dict[str, list[np.ndarray]] = {k: [] for k in ("uvm", "uvc", "cam", "xyz", "d")}
         for i in range(len(bounds) - 1):
             sl = slice(bounds[i], bounds[i + 1])
-            e = est.estimate(x[sl], (dp[sl], dg[sl]), rig_of[bounds[i]])
+            e = est.estimate(x[sl], (dp[sl], dg[sl]), rig_of[bounds[i]], time_s=a["t"][sl])
             outs["uvm"].append(e.keypoints_model_px)
             outs["uvc"].append(e.keypoints_2d_px)
             outs["cam"].append(e.camera_index)
@@ -329,14 +330,13 @@ def evaluate_models(
     rows["Projection_Raw"], _, _ = _row(base["uvm"], base["uvc"], base["cam"], raw, truth)
     # every keypoint's true projection in its own camera, hidden or not, as the 2D-Stage gives
     gt_uv = a["uv_cam"]
-    gt_feats = []
+    gt_xyz = []
     for i in range(len(bounds) - 1):
         sl = slice(bounds[i], bounds[i + 1])
         d, _ = sample_depth((a["dp"][sl], a["dg"][sl]), gt_uv[sl], a["cam"][sl])
-        gt_feats.append(lifter_features(gt_uv[sl], a["cam"][sl], d, rig_of[bounds[i]]))
-    rows["GT 2D + 3D-Stage"], _, _ = _row(
-        None, None, None, est.lift(np.concatenate(gt_feats)), truth
-    )
+        feats = lifter_features(gt_uv[sl], a["cam"][sl], d, rig_of[bounds[i]])
+        gt_xyz.append(est.lift(feats, time_s=a["t"][sl]))
+    rows["GT 2D + 3D-Stage"], _, _ = _row(None, None, None, np.concatenate(gt_xyz), truth)
     no_img = a["x"].copy()
     no_img[:, 0] = 0.0
     r = estimate(no_img, a["dp"], a["dg"])

@@ -32,7 +32,7 @@ from gaitlab.pose.onnx import (
 )
 from gaitlab.pose.preprocess import DEPTH_RANGE_M, MODEL_SIZE, N_CHANNELS
 from gaitlab.skeleton import KEYPOINTS, N_KEYPOINTS
-from gaitlab.train.models import Lifter3D, Pose2D, Pose2DExport
+from gaitlab.train.models import Lifter3D, Pose2D, Pose2DExport, TemporalLifter3D
 
 log = logging.getLogger(__name__)
 OPSET = 17
@@ -140,18 +140,36 @@ def export_pose2d(
 
 
 def export_lifter(
-    model: Lifter3D, path: Path | str, /, *, training_data: str, extra: dict[str, Any] | None = None
+    model: Lifter3D | TemporalLifter3D,
+    path: Path | str,
+    /,
+    *,
+    training_data: str,
+    extra: dict[str, Any] | None = None,
 ) -> Path:
-    """Export the 3D-Stage to ``path`` with its contract; returns the path."""
+    """Export the 3D-Stage to ``path`` with its contract; returns the path.
+
+    A temporal 3D-Stage takes windows (N, T, 17 × 7) and its contract says how they are made
+    (``temporal_window_frames`` T, ``temporal_interval_s``; :mod:`gaitlab.pose.temporal`).
+    """
     path = Path(path)
-    example = torch.zeros(2, N_KEYPOINTS * len(LIFTER_FEATURES))
+    n_feat = N_KEYPOINTS * len(LIFTER_FEATURES)
+    cfg = model.config
+    example = torch.zeros(2, cfg.window_frames, n_feat) if cfg.temporal else torch.zeros(2, n_feat)
+    window = (
+        {"temporal_window_frames": cfg.window_frames, "temporal_interval_s": repr(cfg.interval_s)}
+        if cfg.temporal
+        else {}
+    )
     _write_onnx(
         model.eval(),
         example,
         path,
         input_name="features",
         outputs=OUTPUTS_3D,
-        metadata=contract_metadata(STAGE_3D, training_data=training_data, extra=extra),
+        metadata=contract_metadata(
+            STAGE_3D, training_data=training_data, extra={**window, **(extra or {})}
+        ),
     )
     return path
 
@@ -169,8 +187,11 @@ def parity_2d(model: Pose2D, path: Path | str, x: np.ndarray, /) -> dict[str, fl
     }
 
 
-def parity_3d(model: Lifter3D, path: Path | str, f: np.ndarray, /) -> float:
-    """Max abs difference (m) of the 3D-Stage between torch and onnxruntime on features ``f``."""
+def parity_3d(model: Lifter3D | TemporalLifter3D, path: Path | str, f: np.ndarray, /) -> float:
+    """Max abs difference (m) of the 3D-Stage between torch and onnxruntime on its inputs ``f``.
+
+    ``f``: features (N, 17 × 7), or windows (N, T, 17 × 7) for a temporal 3D-Stage.
+    """
     import onnxruntime as ort
 
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])

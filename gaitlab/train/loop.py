@@ -50,7 +50,14 @@ from gaitlab.skeleton import N_KEYPOINTS
 from gaitlab.train.augment import AugmentConfig, augment_sample
 from gaitlab.train.dataset import PoseDataset
 from gaitlab.train.losses import log_cosh_loss, pose2d_loss
-from gaitlab.train.models import Lifter3D, Lifter3DConfig, Pose2D, Pose2DConfig
+from gaitlab.train.models import (
+    Lifter3D,
+    Lifter3DConfig,
+    Pose2D,
+    Pose2DConfig,
+    TemporalLifter3D,
+    build_lifter,
+)
 
 log = logging.getLogger(__name__)
 
@@ -563,6 +570,23 @@ def _hide_depth(features: torch.Tensor, p: float, generator: torch.Generator) ->
     return f.reshape(features.shape)
 
 
+def lifter_windows(data: PoseDataset, config: RunConfig, /) -> np.ndarray | None:
+    """For a temporal 3D-Stage, each lifter sample's window: (copies × N, T) sample indices.
+
+    The lifter set holds the dataset's N samples once per copy (clean, then augmented), so a
+    window stays within its copy and its recording (:mod:`gaitlab.pose.temporal`). None for
+    a 3D-Stage that works frame by frame.
+    """
+    from gaitlab.pose.temporal import session_window_indices
+
+    cfg = config.lift3d
+    if not cfg.temporal:
+        return None
+    one = session_window_indices(data.session_of, data.time_s, cfg.window_frames, cfg.interval_s)
+    n = len(data)
+    return np.concatenate([one + copy * n for copy in range(1 + config.lifter_augmented_copies)])
+
+
 def train_lifter(
     features: np.ndarray,
     targets_m: np.ndarray,
@@ -571,24 +595,41 @@ def train_lifter(
     *,
     config: RunConfig,
     device: torch.device | None = None,
-) -> Lifter3D:
-    """Train (or resume, or load a finished) 3D-Stage on lifter features; returns it (eval)."""
+    windows: np.ndarray | None = None,
+) -> Lifter3D | TemporalLifter3D:
+    """Train (or resume, or load a finished) 3D-Stage on lifter features; returns it (eval).
+
+    ``windows`` (M, T): for a temporal 3D-Stage, the samples of each sample's window
+    (:func:`lifter_windows`); each training sample is then its window of features.
+    """
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     device = device or pick_device()
     sc = config.stage3d
     f = torch.from_numpy(np.asarray(features, dtype=np.float32))
     y = torch.from_numpy(np.asarray(targets_m, dtype=np.float32))
+    if config.lift3d.temporal and (windows is None or windows.shape[1:] != (
+        config.lift3d.window_frames,
+    )):
+        raise DatasetError(
+            f"a temporal 3D-Stage needs each sample's window of {config.lift3d.window_frames} "
+            "samples (lifter_windows)"
+        )
+    win = None if windows is None else torch.from_numpy(np.asarray(windows, dtype=np.int64))
 
-    def build() -> Lifter3D:
-        model = Lifter3D(config.lift3d).to(device)
-        model.start_output_at_mean(f.to(device), y.to(device))
+    def inputs(indices: np.ndarray | torch.Tensor) -> torch.Tensor:
+        return f[indices] if win is None else f[win[indices]]
+
+    def build() -> Lifter3D | TemporalLifter3D:
+        model = build_lifter(config.lift3d).to(device)
+        model.start_output_at_mean(inputs(torch.arange(len(y))).to(device), y.to(device))
         return model
 
     def make_batch(indices: np.ndarray, step: int) -> tuple[torch.Tensor, torch.Tensor]:
         gen = torch.Generator().manual_seed(sc.seed * 1_000_003 + step)
-        feats = _hide_depth(f[indices], config.lifter_depth_missing_p, gen)
-        return feats.to(device), y[indices].to(device)
+        x = inputs(indices)
+        feats = _hide_depth(x.reshape(-1, x.shape[-1]), config.lifter_depth_missing_p, gen)
+        return feats.reshape(x.shape).to(device), y[indices].to(device)
 
     def batch_loss(
         model: torch.nn.Module, batch: tuple[torch.Tensor, torch.Tensor]
@@ -610,13 +651,15 @@ def train_lifter(
     return _train_stage(stage, build, run_dir)
 
 
-def load_lifter(checkpoint: Path | str, /) -> Lifter3D:
+def load_lifter(checkpoint: Path | str, /) -> Lifter3D | TemporalLifter3D:
     """A 3D-Stage from a checkpoint written by :func:`train_lifter`, in eval mode."""
     state = _load(Path(checkpoint))
     if state is None:
         raise DatasetError(f"checkpoint {checkpoint} does not exist")
     # checkpoints from before residual_to_projection existed hold a plain regression
-    model = Lifter3D(Lifter3DConfig(**{"residual_to_projection": False, **state["lift3d_config"]}))
+    model = build_lifter(
+        Lifter3DConfig(**{"residual_to_projection": False, **state["lift3d_config"]})
+    )
     model.load_state_dict(state["model"])
     return model.eval()
 
@@ -692,13 +735,19 @@ def run_training(
         # finished before: train_lifter only loads it, so skip building its features
         feats = np.zeros((1, N_KEYPOINTS * len(LIFTER_FEATURES)), np.float32)
         targets = np.zeros((1, N_KEYPOINTS, 3), np.float32)
+        windows = (
+            np.zeros((1, config.lift3d.window_frames), np.intp) if config.lift3d.temporal else None
+        )
     else:
         feats, targets = _cached_lifter_set(
             run_dir,
             lambda: lifter_training_set(pose2d, data, config=config),
             key=_lifter_set_key(run_dir / "pose2d.pt", data, config),
         )
-    lifter = train_lifter(feats, targets, run_dir, config=config, device=dev).to("cpu").eval()
+        windows = lifter_windows(data, config)
+    lifter = train_lifter(
+        feats, targets, run_dir, config=config, device=dev, windows=windows
+    ).to("cpu").eval()
     out = Path(export_to) if export_to is not None else run_dir / "models"
     out.mkdir(parents=True, exist_ok=True)
     recipe = (

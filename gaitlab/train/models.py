@@ -12,6 +12,10 @@
   the posture camera's frame; by default its output is a residual added to each keypoint's
   back-projection (the paper's "Projection Residual"), so the measured geometry carries the
   motion and the network only corrects it.
+- :class:`TemporalLifter3D` — the temporal 3D-Stage: the same features over a window of frame
+  sets (:mod:`gaitlab.pose.temporal`) through dilated 1D convolutions (Pavllo et al. 2019:
+  kernel 3, dilations 1, 3, 9 …, so a window of 3^L frame sets shrinks to one), then the same
+  residual blocks and output, added to the middle frame set's back-projection.
 
 The backbone starts from random initialisation or from ImageNet weights loaded by
 :mod:`gaitlab.train.pretrained`.
@@ -327,12 +331,31 @@ class Lifter3DConfig:
         Add the network's output to each keypoint's back-projection (lifter features
         ``x/y/z_posture_m``) where its depth was measured; where it was not, the output is the
         keypoint itself. False gives the plain regression of the v2 models.
+    window_frames : int
+        Frame sets the 3D-Stage sees per output: 1 for frame by frame (:class:`Lifter3D`), or a
+        power of 3 for the temporal 3D-Stage (:class:`TemporalLifter3D`).
+    interval_s : float
+        Time between the frame sets of a window, s (the training data's frame interval).
     """
 
     hidden: int = 256
     blocks: int = 2
     dropout: float = 0.0
     residual_to_projection: bool = True
+    window_frames: int = 1
+    interval_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        levels = round(math.log(self.window_frames, 3)) if self.window_frames >= 1 else -1
+        if levels < 0 or 3**levels != self.window_frames:
+            raise ValueError(f"window_frames must be 1, 3, 9, 27 …, got {self.window_frames!r}")
+        if not self.interval_s > 0:
+            raise ValueError(f"interval_s must be positive, got {self.interval_s!r}")
+
+    @property
+    def temporal(self) -> bool:
+        """Whether the 3D-Stage sees a window of frame sets."""
+        return self.window_frames > 1
 
     def to_dict(self) -> dict[str, float | int]:
         """JSON-ready parameters."""
@@ -383,10 +406,7 @@ class Lifter3D(nn.Module):
         The back-projection where depth was measured (zero elsewhere), or zero everywhere
         without ``residual_to_projection``.
         """
-        f = x.reshape(x.shape[0], N_KEYPOINTS, len(LIFTER_FEATURES))
-        if not self.config.residual_to_projection:
-            return torch.zeros_like(f[..., LIFTER_XYZ])
-        return f[..., LIFTER_XYZ] * (1.0 - f[..., LIFTER_DEPTH_MISSING : LIFTER_DEPTH_MISSING + 1])
+        return _anchor(x.reshape(x.shape[0], -1), self.config.residual_to_projection)
 
     def start_output_at_mean(self, features: torch.Tensor, targets_m: torch.Tensor) -> None:
         """Start the output bias at the training set's mean residual, for faster training.
@@ -401,6 +421,84 @@ class Lifter3D(nn.Module):
         """Run the module."""
         y = self.out(self.blocks(self.inp(x)))
         return y.reshape(x.shape[0], N_KEYPOINTS, 3) + self.anchor(x)
+
+
+def _anchor(frame_features: torch.Tensor, residual: bool) -> torch.Tensor:
+    """(N, 17, 3): the back-projections of one frame set's features (N, 17 × 7), or zeros."""
+    f = frame_features.reshape(frame_features.shape[0], N_KEYPOINTS, len(LIFTER_FEATURES))
+    if not residual:
+        return torch.zeros_like(f[..., LIFTER_XYZ])
+    return f[..., LIFTER_XYZ] * (1.0 - f[..., LIFTER_DEPTH_MISSING : LIFTER_DEPTH_MISSING + 1])
+
+
+class _TemporalBlock(nn.Module):
+    """A dilated convolution (kernel 3) and a pointwise one, with the centre-cropped input added."""
+
+    def __init__(self, hidden: int, dilation: int, dropout: float) -> None:
+        super().__init__()
+        self.dilation = dilation
+        self.body = nn.Sequential(
+            nn.Conv1d(hidden, hidden, 3, dilation=dilation, bias=False),
+            nn.BatchNorm1d(hidden),
+            nn.ReLU(inplace=True),
+            nn.Dropout(dropout),
+            nn.Conv1d(hidden, hidden, 1, bias=False),
+            nn.BatchNorm1d(hidden),
+            nn.ReLU(inplace=True),
+            nn.Dropout(dropout),
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Run the module: (N, C, T) → (N, C, T − 2 · dilation)."""
+        d = self.dilation
+        return x[:, :, d:-d] + self.body(x)
+
+
+class TemporalLifter3D(nn.Module):
+    """The temporal 3D-Stage: windows (N, T, 17 × 7) → keypoints (N, 17, 3) of the middle, m."""
+
+    def __init__(self, config: Lifter3DConfig) -> None:
+        super().__init__()
+        if not config.temporal:
+            raise ValueError("TemporalLifter3D needs window_frames > 1 (Lifter3D: frame by frame)")
+        self.config = config
+        cfg = config
+        n_in = N_KEYPOINTS * len(LIFTER_FEATURES)
+        levels = round(math.log(cfg.window_frames, 3))
+        self.expand = nn.Sequential(
+            nn.Conv1d(n_in, cfg.hidden, 3, bias=False),
+            nn.BatchNorm1d(cfg.hidden),
+            nn.ReLU(inplace=True),
+            nn.Dropout(cfg.dropout),
+        )
+        self.temporal_blocks = nn.Sequential(
+            *[_TemporalBlock(cfg.hidden, 3**level, cfg.dropout) for level in range(1, levels)]
+        )
+        self.blocks = nn.Sequential(
+            *[_ResidualBlock(cfg.hidden, cfg.dropout) for _ in range(cfg.blocks)]
+        )
+        self.out = nn.Linear(cfg.hidden, N_KEYPOINTS * 3)
+
+    def anchor(self, x: torch.Tensor) -> torch.Tensor:
+        """What the output is added to: the middle frame set's back-projections, (N, 17, 3) m."""
+        return _anchor(x[:, self.config.window_frames // 2], self.config.residual_to_projection)
+
+    def start_output_at_mean(self, windows: torch.Tensor, targets_m: torch.Tensor) -> None:
+        """Start the output bias at the training set's mean residual (as :class:`Lifter3D`)."""
+        with torch.no_grad():
+            self.out.bias.copy_(torch.nanmean(targets_m - self.anchor(windows), dim=0).reshape(-1))
+            self.out.weight.mul_(0.1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Run the module on windows (N, T, 17 × 7)."""
+        h = self.temporal_blocks(self.expand(x.transpose(1, 2)))
+        y = self.out(self.blocks(h.reshape(h.shape[0], -1)))
+        return y.reshape(x.shape[0], N_KEYPOINTS, 3) + self.anchor(x)
+
+
+def build_lifter(config: Lifter3DConfig) -> Lifter3D | TemporalLifter3D:
+    """The 3D-Stage its configuration asks for: frame by frame, or over a window."""
+    return TemporalLifter3D(config) if config.temporal else Lifter3D(config)
 
 
 def parameter_count(model: nn.Module) -> int:
