@@ -64,6 +64,7 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("a_mpjpe_mm", "A-MPJPE (mm)"),
     ("pck_75mm", "PCK@75 (%)"),
     ("coverage_pct", "3D coverage (%)"),
+    ("knee_amplitude_pct", "knee amplitude (%)"),
 )
 
 
@@ -185,7 +186,32 @@ def _row(
     row["a_mpjpe_mm"] = 1000 * metrics.a_mpjpe(xyz, gt)
     row["pck_75mm"] = metrics.pck_3d(xyz, gt, threshold_m=0.075)
     row["coverage_pct"] = metrics.coverage(metrics.keypoint_errors_3d(xyz, gt, align="none"))
+    row["knee_amplitude_pct"] = 100 * knee_amplitude_ratio(xyz, gt, truth["session"])
     return row, e2, 1000 * e3
+
+
+def knee_amplitude_ratio(xyz: np.ndarray, truth_xyz: np.ndarray, session: np.ndarray, /) -> float:
+    """How much of the knees' motion the estimate keeps: 1 = all of it.
+
+    The least-squares slope, through the origin, of estimated against true knee flexion
+    (:func:`gaitlab.simulate.truth.knee_flexion_deg`, both knees), each recording's values
+    taken about their own mean, over the frame sets where both are defined. A model that pulls
+    every pose toward the mean scores below 1 however small its MPJPE.
+    """
+    from gaitlab.simulate.truth import knee_flexion_deg
+
+    est, true = [], []
+    for side in ("left", "right"):
+        e, t = knee_flexion_deg(xyz, side), knee_flexion_deg(truth_xyz, side)
+        for s in np.unique(session):
+            ok = (session == s) & np.isfinite(e) & np.isfinite(t)
+            if ok.sum() >= 2:
+                est.append(e[ok] - e[ok].mean())
+                true.append(t[ok] - t[ok].mean())
+    if not est:
+        return float("nan")
+    e_all, t_all = np.concatenate(est), np.concatenate(true)
+    return float(np.dot(e_all, t_all) / np.dot(t_all, t_all))
 
 
 def _latency(
@@ -267,7 +293,7 @@ def evaluate_models(
     if not sessions:
         raise DatasetError("no test sessions given")
     parts: dict[str, list[np.ndarray]] = {
-        k: [] for k in ("x", "dp", "dg", "uv_cam", "cam", "vis", "xyz", "t")
+        k: [] for k in ("x", "dp", "dg", "uv_cam", "cam", "vis", "xyz", "t", "session")
     }
     rig_of: list[Any] = []
     for s in sessions:
@@ -284,6 +310,7 @@ def evaluate_models(
         parts["vis"].append(np.asarray(s["visible.npy"][take]))
         parts["xyz"].append(np.asarray(s["keypoints_posture_m.npy"][take], dtype=np.float64))
         parts["t"].append(np.asarray(s["time_s.npy"][take], dtype=np.float64))
+        parts["session"].append(np.full(len(take), len(parts["session"])))
         rig_of.extend([s.rig] * len(take))
     a = {k: np.concatenate(v) for k, v in parts.items()}
     from gaitlab.pose.preprocess import camera_to_model_px
@@ -296,6 +323,7 @@ def evaluate_models(
         "visible": a["vis"],
         "xyz": a["xyz"],
         "uv_model": uv_model_gt,
+        "session": a["session"],
     }
     n = len(a["x"])
     # Sessions may carry different rigs: run per session, concatenate.
