@@ -12,7 +12,9 @@ Usage::
 
 (more subjects for a larger set: ``--first-train-seed 1100 --seed 2027`` into another OUT);
 
-writes ``OUT/train/<session>/`` and ``OUT/test/<session>/`` (see gaitlab.train.dataset), then::
+writes ``OUT/train/<session>/`` and ``OUT/test/<session>/`` (see gaitlab.train.dataset; with
+``--test-rigs-at-edges`` also ``OUT/test-edges/<session>/``: the held-out subjects with the
+cameras mounted at the edges of the rig variation), then::
 
     gaitlab train OUT/train --run runs/mine
     gaitlab evaluate OUT/test --models runs/mine/models
@@ -83,6 +85,9 @@ def main() -> None:
     ap.add_argument("--rigs-at-edges-fraction", type=float, default=0.0,
                     help="share of training subjects whose every camera-mounting offset sits at "
                     "an edge of its range (where uniformly drawn rigs are few)")
+    ap.add_argument("--test-rigs-at-edges", action="store_true",
+                    help="also cache the held-out subjects with every camera-mounting offset at "
+                    "an edge of its range, into OUT/test-edges/")
     ap.add_argument("--keep-bags", action="store_true")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
@@ -112,18 +117,17 @@ def simulate_training_set(args: argparse.Namespace) -> None:
     test_heights = np.linspace(1.53, 1.92, max(1, args.test))
     test_widths = np.resize([0.85, 1.18, 0.95, 1.1], max(1, args.test))
     for i in range(args.test):
-        plan.append(
-            (
-                "test",
-                draw_scenario(
-                    rng,
-                    9000 + i,
-                    duration_s=args.duration_s,
-                    height_m=float(test_heights[i]),
-                    body_width=float(test_widths[i]),
-                ),
-            )
+        scen = draw_scenario(
+            rng,
+            9000 + i,
+            duration_s=args.duration_s,
+            height_m=float(test_heights[i]),
+            body_width=float(test_widths[i]),
         )
+        plan.append(("test", scen))
+        if args.test_rigs_at_edges:
+            # the same subjects and walks, each camera mounting at the edges of its range
+            plan.append(("test-edges", dataclasses.replace(scen, rig_at_edges=True)))
     bags = args.out / "bags"
     bags.mkdir(parents=True, exist_ok=True)
     manifest = []
@@ -133,7 +137,7 @@ def simulate_training_set(args: argparse.Namespace) -> None:
         manifest.append({"split": split, "name": name, "scenario": scen.to_dict()})
         if cache.exists():
             continue
-        bag = bags / f"{name}.bag"
+        bag = bags / (f"{name}-edges.bag" if split == "test-edges" else f"{name}.bag")
         simulate_session(bag, scen, overwrite=True, workers=args.workers, progress=False)
         cache_simulated_session(bag, cache, overwrite=True)
         if not args.keep_bags:

@@ -95,3 +95,40 @@ def test_shipped_thresholds_keep_seen_keypoints_and_drop_an_empty_view():
     uninformative = set(extra.get("conf_threshold_uninformative", "").split(","))
     informative = [j for j, k in enumerate(KEYPOINTS) if k not in uninformative]
     assert np.isnan(e.keypoints_posture_m[0, informative]).all()
+
+
+@pytest.mark.parametrize("camera", [0, 1], ids=["posture camera", "gait camera"])
+def test_a_camera_that_sees_nothing_or_no_depth_gives_no_3d_keypoints(unseen_session, camera):
+    """For each camera: a black view (no image, no depth), then a view with its depth all zero.
+
+    The keypoints that camera holds in the real frames must get no 3D position: a black view
+    falls below the contract's thresholds (but for keypoints it lists as uninformative), and a
+    view without depth leaves too many keypoints without it (``max_missing_depth_fraction``).
+    """
+    bag, _ = unseen_session
+    est = load_default_models()
+    xs, depths = [], ([], [])
+    with open_session(bag) as reader:
+        rig = reader.rig
+        for fs in iter_frame_sets(reader):
+            xs.append(preprocess_frame_set(fs.posture_color, fs.posture_depth, fs.gait_color,
+                                           fs.gait_depth))
+            depths[0].append(fs.posture_depth)
+            depths[1].append(fs.gait_depth)
+    x, depth = np.stack(xs), [np.stack(d) for d in depths]
+    real = est.estimate(x, (depth[0], depth[1]), rig)
+    held = np.mean(real.camera_index == camera, axis=0) > 0.8  # keypoints this camera holds
+    uninformative = set(est.contract.pose2d.extra.get("conf_threshold_uninformative", "").split(","))
+    judged = held & np.array([k not in uninformative for k in KEYPOINTS])
+    assert judged.sum() >= 4
+    rows = slice(0, 112) if camera == 0 else slice(112, 224)
+    black, no_depth = x.copy(), x.copy()
+    black[:, :, rows] = 0.0
+    no_depth[:, 1, rows] = 0.0
+    zeros = np.zeros_like(depth[camera])
+    blank_depth = [d.copy() for d in depth]
+    blank_depth[camera] = zeros
+    for inputs in (black, no_depth):
+        e = est.estimate(inputs, (blank_depth[0], blank_depth[1]), rig)
+        found = np.isfinite(e.keypoints_posture_m[:, judged]).all(axis=-1)
+        assert found.mean() <= 0.05, f"{found.mean():.0%} of {np.array(KEYPOINTS)[judged]} found"
