@@ -118,7 +118,8 @@ def test_a_camera_that_sees_nothing_or_no_depth_gives_no_3d_keypoints(unseen_ses
     x, depth = np.stack(xs), [np.stack(d) for d in depths]
     real = est.estimate(x, (depth[0], depth[1]), rig)
     held = np.mean(real.camera_index == camera, axis=0) > 0.8  # keypoints this camera holds
-    uninformative = set(est.contract.pose2d.extra.get("conf_threshold_uninformative", "").split(","))
+    extra = est.contract.pose2d.extra
+    uninformative = set(extra.get("conf_threshold_uninformative", "").split(","))
     judged = held & np.array([k not in uninformative for k in KEYPOINTS])
     assert judged.sum() >= 4
     rows = slice(0, 112) if camera == 0 else slice(112, 224)
