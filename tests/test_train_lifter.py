@@ -95,3 +95,18 @@ def test_the_lifter_set_is_built_once_per_2d_stage_and_data(tmp_path) -> None:
     (tmp_path / "lifter_set.npz").write_bytes(b"not an npz")
     _cached_lifter_set(tmp_path, build, key="pose2d B")
     assert len(calls) == 3 and not list(tmp_path.glob("*.partial*"))
+
+
+def test_the_lifter_set_is_keyed_by_the_2d_weights_not_the_checkpoint_file(tmp_path) -> None:
+    """A resumed run rewrites pose2d.pt (its wall and CPU time); its lifter set stays valid."""
+    import torch
+
+    from gaitlab.train.loop import _weights_digest
+
+    weights = {"a.weight": torch.arange(6.0).reshape(2, 3), "b.bias": torch.ones(2)}
+    torch.save({"model": weights, "elapsed_s": 10.0}, tmp_path / "one.pt")
+    torch.save({"model": dict(weights), "elapsed_s": 99.0, "cpu_s": 5.0}, tmp_path / "two.pt")
+    moved = {**weights, "b.bias": torch.tensor([1.0, 1.5])}
+    torch.save({"model": moved, "elapsed_s": 10.0}, tmp_path / "three.pt")
+    assert _weights_digest(tmp_path / "one.pt") == _weights_digest(tmp_path / "two.pt")
+    assert _weights_digest(tmp_path / "one.pt") != _weights_digest(tmp_path / "three.pt")

@@ -547,12 +547,29 @@ def _cached_lifter_set(
 
 
 def _lifter_set_key(pose2d_checkpoint: Path, data: PoseDataset, config: RunConfig) -> str:
-    """What the lifter training set depends on: the 2D-Stage's weights, the data, the copies."""
-    digest = hashlib.sha256(pose2d_checkpoint.read_bytes()).hexdigest()
+    """What the lifter training set depends on: the 2D-Stage's weights, the data, the copies.
+
+    The weights, not the checkpoint file: a resumed run rewrites the file (its wall and CPU
+    time) without changing a weight.
+    """
     return (
-        f"pose2d {digest}; {data.describe()}; {len(data)} samples; "
+        f"pose2d weights {_weights_digest(pose2d_checkpoint)}; {data.describe()}; "
+        f"{len(data)} samples; "
         f"{config.lifter_augmented_copies} augmented copies, seed {config.stage3d.seed}"
     )
+
+
+def _weights_digest(checkpoint: Path) -> str:
+    """SHA-256 over a checkpoint's model tensors (names, shapes and values, in name order)."""
+    state = _load(checkpoint)
+    if state is None:
+        raise DatasetError(f"checkpoint {checkpoint} does not exist")
+    digest = hashlib.sha256()
+    for name in sorted(state["model"]):
+        tensor = state["model"][name].detach().cpu().contiguous()
+        digest.update(f"{name}{tuple(tensor.shape)}{tensor.dtype}".encode())
+        digest.update(tensor.numpy().tobytes())
+    return digest.hexdigest()
 
 
 def _hide_depth(features: torch.Tensor, p: float, generator: torch.Generator) -> torch.Tensor:
