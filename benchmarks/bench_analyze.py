@@ -137,7 +137,7 @@ class _SerialStages:
         uv, cam = model_to_camera_px(uv_model, size=est.contract.input_size_hw)
         depth_m, _ = sample_depth(depth, uv, cam)
         feats = lifter_features(uv, cam, depth_m, rig, depth_range_m=est.contract.depth_range_m)
-        rig.posture.to_walker(est.lift(feats))
+        rig.posture.to_walker(est.lift(est.lifter_input(feats, rig)))
         self.cost["pose_2d"] += t1 - t0
         self.cost["pose_3d"] += time.process_time() - t1
 

@@ -124,7 +124,7 @@ def main() -> None:
 
     def features():
         dm, _ = sample_depth(d1, uv_cam, cam)
-        return lifter_features(uv_cam, cam, dm, rig)
+        return est.lifter_input(lifter_features(uv_cam, cam, dm, rig), rig)
 
     f1 = features()
     res: dict[str, float] = {

@@ -79,6 +79,9 @@ def train(
     interval_3d_s: Annotated[
         float, typer.Option(help="Time between the frame sets of a 3D-Stage window, s.")
     ] = 0.1,
+    rig_3d: Annotated[
+        bool, typer.Option(help="The 3D-Stage also takes the rig (each camera's mounting).")
+    ] = False,
 ) -> None:
     """Train the 2D-Stage, then the 3D-Stage on its frozen outputs, then export both to ONNX."""
     try:
@@ -100,7 +103,7 @@ def train(
     try:
         l3d = Lifter3DConfig(
             hidden=64 if tiny else 256, blocks=1 if tiny else 2, window_frames=window_3d,
-            interval_s=interval_3d_s,
+            interval_s=interval_3d_s, rig_features=rig_3d,
         )
     except ValueError as err:
         raise GaitlabError(f"--window-3d / --interval-3d-s: {err}") from err

@@ -41,6 +41,25 @@ LIFTER_XYZ: Final[slice] = slice(
 )
 """Where a keypoint's depth, missing-depth flag and back-projection stand among its features."""
 
+RIG_FEATURES: Final[tuple[str, ...]] = tuple(
+    f"{camera}_{name}"
+    for camera in ("posture", "gait")
+    for name in ("r00", "r10", "r20", "r01", "r11", "r21", "x_m", "y_m", "z_m")
+)
+"""Per-frame-set rig features a 3D-Stage may take after the keypoints' (contract
+``rig_features``): for each camera, the first two columns of the rotation of its
+``walker_from_camera`` transform (the 6D rotation representation of Zhou et al. 2019) and its
+position in the walker frame, m."""
+
+
+def rig_features(rig: Rig, /) -> np.ndarray:
+    """The rig as the 3D-Stage sees it: the :data:`RIG_FEATURES` of a calibration, (18,)."""
+    out = [
+        np.concatenate([m[:3, :2].T.reshape(-1), m[:3, 3]])
+        for m in (rig.posture.walker_from_camera, rig.gait.walker_from_camera)
+    ]
+    return np.concatenate(out).astype(np.float32)
+
 
 def soft_argmax(logits: np.ndarray, /) -> tuple[np.ndarray, np.ndarray]:
     """Expected pixel position under the spatial softmax of each heatmap, and a confidence.

@@ -26,7 +26,13 @@ import numpy as np
 
 from gaitlab.calibration import Rig
 from gaitlab.errors import InputError, ModelError
-from gaitlab.pose.keypoints import LIFTER_FEATURES, lifter_features, sample_depth
+from gaitlab.pose.keypoints import (
+    LIFTER_FEATURES,
+    RIG_FEATURES,
+    lifter_features,
+    rig_features,
+    sample_depth,
+)
 from gaitlab.pose.preprocess import N_CHANNELS, model_to_camera_px
 from gaitlab.pose.temporal import window_indices
 from gaitlab.skeleton import CONNECTIONS, KEYPOINTS, N_KEYPOINTS
@@ -266,8 +272,9 @@ class PoseObservation:
     ----------
     keypoints_2d_px, camera_index, conf, keypoints_model_px, depth_m : ndarray
         As in :class:`PoseEstimate`.
-    features : ndarray, shape (N, 17 × 7), float32
-        Lifter features (:func:`gaitlab.pose.keypoints.lifter_features`).
+    features : ndarray, shape (N, 17 × 7 [+ 18]), float32
+        The 3D-Stage's input (:meth:`PoseEstimator.lifter_input`): lifter features
+        (:func:`gaitlab.pose.keypoints.lifter_features`), then the rig's if it takes them.
     rejected : ndarray of bool, shape (N, 17)
         Keypoints that get no 3D position: confidence below the threshold, or without depth in
         a frame set where too many lack it.
@@ -374,6 +381,11 @@ class PoseEstimator:
             self.contract.lift3d.extra, p3d, input_rank=len(self._s3d.get_inputs()[0].shape)
         )
         """Frame sets per window of the 3D-Stage (1: frame by frame) and their spacing, s."""
+        self.takes_rig = _takes_rig(self.contract.lift3d.extra, p3d)
+        """Whether the 3D-Stage also takes the rig (``RIG_FEATURES``, after the keypoints')."""
+        self.n_lifter_inputs = N_KEYPOINTS * len(LIFTER_FEATURES) + (
+            len(RIG_FEATURES) if self.takes_rig else 0
+        )
 
     def infer_2d(
         self, batch_inputs: np.ndarray, /, *, heatmaps: bool = False
@@ -420,9 +432,13 @@ class PoseEstimator:
         stamps every frame set is lifted alone, its window filled with itself.
         """
         f = np.asarray(features, dtype=np.float32)
-        n_feat = N_KEYPOINTS * len(LIFTER_FEATURES)
+        n_feat = self.n_lifter_inputs
         if f.ndim != 2 or f.shape[1] != n_feat:
-            raise InputError(f"lifter features must have shape (N, {n_feat}), got {f.shape}")
+            raise InputError(
+                f"lifter features must have shape (N, {n_feat}) for this 3D-Stage "
+                f"({'keypoints and rig' if self.takes_rig else 'keypoints only'}: "
+                f"PoseEstimator.lifter_input), got {f.shape}"
+            )
         if time_s is not None and np.shape(time_s) != (f.shape[0],):
             raise InputError(
                 f"time_s must hold one stamp per frame set ({f.shape[0]}), got {np.shape(time_s)}"
@@ -441,6 +457,17 @@ class PoseEstimator:
             for s in range(0, f.shape[0], 4096)
         ]
         return np.concatenate(outs, axis=0).astype(np.float64)
+
+    def lifter_input(self, keypoint_features: np.ndarray, rig: Rig, /) -> np.ndarray:
+        """What this 3D-Stage takes: the keypoints' features, then the rig's if it takes them.
+
+        ``keypoint_features`` (N, 17 × 7) from :func:`~gaitlab.pose.keypoints.lifter_features`;
+        the rig's (:func:`~gaitlab.pose.keypoints.rig_features`) are the same in every row.
+        """
+        f = np.asarray(keypoint_features, dtype=np.float32)
+        if not self.takes_rig:
+            return f
+        return np.concatenate([f, np.tile(rig_features(rig), (f.shape[0], 1))], axis=1)
 
     def observe(
         self,
@@ -461,8 +488,11 @@ class PoseEstimator:
             cam,
             window_px=int(self.contract.lift3d.extra.get("depth_window_px", "5")),
         )
-        feats = lifter_features(
-            uv_cam, cam, depth_m, rig, depth_range_m=self.contract.lift3d.depth_range_m
+        feats = self.lifter_input(
+            lifter_features(
+                uv_cam, cam, depth_m, rig, depth_range_m=self.contract.lift3d.depth_range_m
+            ),
+            rig,
         )
         thresholds = (
             self.keypoint_thresholds if self.keypoint_thresholds is not None
@@ -563,6 +593,18 @@ def _temporal_window(extra: dict[str, str], path: Path, /, *, input_rank: int) -
             "and windows (N, T, 17 × 7)"
         )
     return frames, interval
+
+
+def _takes_rig(extra: dict[str, str], path: Path, /) -> bool:
+    """Whether a 3D-Stage's contract names the rig features (and names them as gaitlab does)."""
+    if "rig_features" not in extra:
+        return False
+    if extra["rig_features"] != ",".join(RIG_FEATURES):
+        raise ModelError(
+            f"model {path}: metadata 'rig_features' is {extra['rig_features']!r}, expected "
+            f"{','.join(RIG_FEATURES)!r}"
+        )
+    return True
 
 
 def _keypoint_thresholds(extra: dict[str, str], path: Path, /) -> np.ndarray | None:

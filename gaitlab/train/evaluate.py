@@ -236,7 +236,7 @@ def _latency(
 
     def features() -> np.ndarray:
         dm, _ = sample_depth(d1, uv_cam, cam)
-        return lifter_features(uv_cam, cam, dm, rig)
+        return est.lifter_input(lifter_features(uv_cam, cam, dm, rig), rig)
 
     f1 = features()
     out = {
@@ -362,7 +362,9 @@ def evaluate_models(
     for i in range(len(bounds) - 1):
         sl = slice(bounds[i], bounds[i + 1])
         d, _ = sample_depth((a["dp"][sl], a["dg"][sl]), gt_uv[sl], a["cam"][sl])
-        feats = lifter_features(gt_uv[sl], a["cam"][sl], d, rig_of[bounds[i]])
+        feats = est.lifter_input(
+            lifter_features(gt_uv[sl], a["cam"][sl], d, rig_of[bounds[i]]), rig_of[bounds[i]]
+        )
         gt_xyz.append(est.lift(feats, time_s=a["t"][sl]))
     rows["GT 2D + 3D-Stage"], _, _ = _row(None, None, None, np.concatenate(gt_xyz), truth)
     no_img = a["x"].copy()

@@ -20,7 +20,7 @@ import torch
 from gaitlab import __version__
 from gaitlab.errors import ModelError
 from gaitlab.io.atomic import atomic_path
-from gaitlab.pose.keypoints import DEPTH_WINDOW_PX, LIFTER_FEATURES
+from gaitlab.pose.keypoints import DEPTH_WINDOW_PX, LIFTER_FEATURES, RIG_FEATURES
 from gaitlab.pose.onnx import (
     CHANNELS,
     CONTRACT_VERSION,
@@ -31,7 +31,7 @@ from gaitlab.pose.onnx import (
     connection_names,
 )
 from gaitlab.pose.preprocess import DEPTH_RANGE_M, MODEL_SIZE, N_CHANNELS
-from gaitlab.skeleton import KEYPOINTS, N_KEYPOINTS
+from gaitlab.skeleton import KEYPOINTS
 from gaitlab.train.models import Lifter3D, Pose2D, Pose2DExport, TemporalLifter3D
 
 log = logging.getLogger(__name__)
@@ -150,17 +150,21 @@ def export_lifter(
     """Export the 3D-Stage to ``path`` with its contract; returns the path.
 
     A temporal 3D-Stage takes windows (N, T, 17 × 7) and its contract says how they are made
-    (``temporal_window_frames`` T, ``temporal_interval_s``; :mod:`gaitlab.pose.temporal`).
+    (``temporal_window_frames`` T, ``temporal_interval_s``; :mod:`gaitlab.pose.temporal`); one
+    that takes the rig has its 18 features after the keypoints' and names them
+    (``rig_features``).
     """
     path = Path(path)
-    n_feat = N_KEYPOINTS * len(LIFTER_FEATURES)
     cfg = model.config
+    n_feat = cfg.n_inputs
     example = torch.zeros(2, cfg.window_frames, n_feat) if cfg.temporal else torch.zeros(2, n_feat)
-    window = (
+    window: dict[str, Any] = (
         {"temporal_window_frames": cfg.window_frames, "temporal_interval_s": repr(cfg.interval_s)}
         if cfg.temporal
         else {}
     )
+    if cfg.rig_features:
+        window["rig_features"] = ",".join(RIG_FEATURES)
     _write_onnx(
         model.eval(),
         example,

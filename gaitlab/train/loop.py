@@ -575,16 +575,33 @@ def _weights_digest(checkpoint: Path) -> str:
 def _hide_depth(features: torch.Tensor, p: float, generator: torch.Generator) -> torch.Tensor:
     """Mark each keypoint's depth missing with chance ``p``.
 
-    As a hole in the depth image would: no depth, no back-projection, the flag set.
+    As a hole in the depth image would: no depth, no back-projection, the flag set. Columns
+    after the keypoints' (the rig's) are left as they are.
     """
     if p <= 0:
         return features
-    f = features.reshape(features.shape[0], N_KEYPOINTS, len(LIFTER_FEATURES)).clone()
+    n_kp = N_KEYPOINTS * len(LIFTER_FEATURES)
+    f = features[:, :n_kp].reshape(features.shape[0], N_KEYPOINTS, len(LIFTER_FEATURES)).clone()
     hide = torch.rand(f.shape[:2], generator=generator) < p
     f[..., LIFTER_DEPTH] = torch.where(hide, 0.0, f[..., LIFTER_DEPTH])
     f[..., LIFTER_DEPTH_MISSING] = torch.where(hide, 1.0, f[..., LIFTER_DEPTH_MISSING])
     f[..., LIFTER_XYZ] = torch.where(hide[..., None], 0.0, f[..., LIFTER_XYZ])
-    return f.reshape(features.shape)
+    return torch.cat([f.reshape(features.shape[0], n_kp), features[:, n_kp:]], dim=1)
+
+
+def with_rig_columns(features: np.ndarray, data: PoseDataset, config: RunConfig, /) -> np.ndarray:
+    """The lifter set with each sample's rig features appended, when the 3D-Stage takes them.
+
+    ``features`` holds the dataset's samples once per copy (:func:`lifter_training_set`).
+    """
+    from gaitlab.pose.keypoints import rig_features
+
+    if not config.lift3d.rig_features:
+        return features
+    per_session = np.stack([rig_features(s.rig) for s in data.sessions])
+    rig = per_session[data.session_of]
+    copies = len(features) // len(data)
+    return np.concatenate([features, np.tile(rig, (copies, 1))], axis=1).astype(np.float32)
 
 
 def lifter_windows(data: PoseDataset, config: RunConfig, /) -> np.ndarray | None:
@@ -750,7 +767,7 @@ def run_training(
     done3d = _load(run_dir / "lift3d.pt")
     if done3d is not None and int(done3d["step"]) >= config.stage3d.steps:
         # finished before: train_lifter only loads it, so skip building its features
-        feats = np.zeros((1, N_KEYPOINTS * len(LIFTER_FEATURES)), np.float32)
+        feats = np.zeros((1, config.lift3d.n_inputs), np.float32)
         targets = np.zeros((1, N_KEYPOINTS, 3), np.float32)
         windows = (
             np.zeros((1, config.lift3d.window_frames), np.intp) if config.lift3d.temporal else None
@@ -761,6 +778,7 @@ def run_training(
             lambda: lifter_training_set(pose2d, data, config=config),
             key=_lifter_set_key(run_dir / "pose2d.pt", data, config),
         )
+        feats = with_rig_columns(feats, data, config)
         windows = lifter_windows(data, config)
     lifter = train_lifter(
         feats, targets, run_dir, config=config, device=dev, windows=windows

@@ -30,7 +30,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from gaitlab.pose.keypoints import LIFTER_DEPTH_MISSING, LIFTER_FEATURES, LIFTER_XYZ
+from gaitlab.pose.keypoints import LIFTER_DEPTH_MISSING, LIFTER_FEATURES, LIFTER_XYZ, RIG_FEATURES
 from gaitlab.skeleton import N_CONNECTIONS, N_KEYPOINTS
 
 FOCAL_PRIOR = 0.01
@@ -336,6 +336,9 @@ class Lifter3DConfig:
         power of 3 for the temporal 3D-Stage (:class:`TemporalLifter3D`).
     interval_s : float
         Time between the frame sets of a window, s (the training data's frame interval).
+    rig_features : bool
+        Also take each frame set's rig (:data:`gaitlab.pose.keypoints.RIG_FEATURES`, after the
+        keypoints' features), so that the residual can follow the cameras' mounting.
     """
 
     hidden: int = 256
@@ -344,6 +347,12 @@ class Lifter3DConfig:
     residual_to_projection: bool = True
     window_frames: int = 1
     interval_s: float = 0.1
+    rig_features: bool = False
+
+    @property
+    def n_inputs(self) -> int:
+        """Input features per frame set: the keypoints' (17 × 7), then the rig's if taken."""
+        return N_KEYPOINTS * len(LIFTER_FEATURES) + (len(RIG_FEATURES) if self.rig_features else 0)
 
     def __post_init__(self) -> None:
         levels = round(math.log(self.window_frames, 3)) if self.window_frames >= 1 else -1
@@ -388,9 +397,8 @@ class Lifter3D(nn.Module):
         super().__init__()
         self.config = config or Lifter3DConfig()
         cfg = self.config
-        n_in = N_KEYPOINTS * len(LIFTER_FEATURES)
         self.inp = nn.Sequential(
-            nn.Linear(n_in, cfg.hidden),
+            nn.Linear(cfg.n_inputs, cfg.hidden),
             nn.BatchNorm1d(cfg.hidden),
             nn.ReLU(inplace=True),
             nn.Dropout(cfg.dropout),
@@ -424,8 +432,9 @@ class Lifter3D(nn.Module):
 
 
 def _anchor(frame_features: torch.Tensor, residual: bool) -> torch.Tensor:
-    """(N, 17, 3): the back-projections of one frame set's features (N, 17 × 7), or zeros."""
-    f = frame_features.reshape(frame_features.shape[0], N_KEYPOINTS, len(LIFTER_FEATURES))
+    """(N, 17, 3): the back-projections in one frame set's features (N, 17 × 7 [+ rig]), or 0."""
+    n_kp_feat = N_KEYPOINTS * len(LIFTER_FEATURES)
+    f = frame_features[:, :n_kp_feat].reshape(-1, N_KEYPOINTS, len(LIFTER_FEATURES))
     if not residual:
         return torch.zeros_like(f[..., LIFTER_XYZ])
     return f[..., LIFTER_XYZ] * (1.0 - f[..., LIFTER_DEPTH_MISSING : LIFTER_DEPTH_MISSING + 1])
@@ -463,10 +472,9 @@ class TemporalLifter3D(nn.Module):
             raise ValueError("TemporalLifter3D needs window_frames > 1 (Lifter3D: frame by frame)")
         self.config = config
         cfg = config
-        n_in = N_KEYPOINTS * len(LIFTER_FEATURES)
         levels = round(math.log(cfg.window_frames, 3))
         self.expand = nn.Sequential(
-            nn.Conv1d(n_in, cfg.hidden, 3, bias=False),
+            nn.Conv1d(cfg.n_inputs, cfg.hidden, 3, bias=False),
             nn.BatchNorm1d(cfg.hidden),
             nn.ReLU(inplace=True),
             nn.Dropout(cfg.dropout),
