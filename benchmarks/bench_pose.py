@@ -30,7 +30,7 @@ import onnxruntime as ort
 
 from gaitlab.calibration import default_rig
 from gaitlab.pose.keypoints import lifter_features, sample_depth
-from gaitlab.pose.onnx import DEFAULT_MODEL_DIR, LIFT3D_FILE, POSE2D_FILE, PoseEstimator
+from gaitlab.pose.onnx import DEFAULT_MODEL_DIR, POSE2D_FILE, PoseEstimator
 from gaitlab.pose.preprocess import model_to_camera_px, preprocess_frame_set
 from gaitlab.timing import median_ms
 
@@ -146,9 +146,9 @@ def main() -> None:
             lambda s=s: s.run(None, {"input": xb}), repeats=max(5, args.repeats // 10), warmup=5
         )
         res[f"pose2d_batch16_{threads}thread_samples_per_s"] = 16 / (ms / 1000)
-    s3 = session(args.models / LIFT3D_FILE, 1)
-    fb = np.repeat(f1, 1024, axis=0)
-    ms = median_ms(lambda: s3.run(None, {"features": fb}), repeats=20, warmup=5)
+    # a recording of 1,024 frame sets at 30 fps, lifted at once as analyze does (windows too)
+    fb, tb = np.repeat(f1, 1024, axis=0), np.arange(1024) / 30.0
+    ms = median_ms(lambda: est.lift(fb, time_s=tb), repeats=20, warmup=5)
     res["lift3d_batch1024_samples_per_s"] = 1024 / (ms / 1000)
 
     if args.peer:
