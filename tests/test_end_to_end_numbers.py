@@ -8,8 +8,8 @@ tolerances are clinical: cadence ±1 %, stance ±2 percentage points, step width
 The sessions are simulated as the real ASBGo walker records them (its measured camera
 mounting, walker parts in view, the Astra's depth defects), and analysed with the shipped
 models. Measured with the v4 models (2026-12-18): cadence 68.4 vs 68.4 steps/min, stance
-67.1 vs 66.0 %, step width 12.9 vs 12.0 cm, knee ROM 53.7 vs 52.7° (v3: 51.1), step length
-42.2 vs 44.1 cm (v3: 42.7). A model whose figure leaves its tolerance fails here; the one figure
+66.9 vs 66.0 %, step width 13.0 vs 12.0 cm, knee ROM 52.1 vs 52.7° (v3: 51.1), step length
+42.3 vs 44.1 cm (v3: 42.7). A model whose figure leaves its tolerance fails here; the one figure
 the shipped models miss is marked ``xfail(strict=True)`` with the measured error, so that a
 model that meets it makes the mark fail and the mark comes off.
 """
@@ -82,9 +82,8 @@ def test_knee_range_of_motion_at_clinical_tolerance(gait: dict[str, Any]) -> Non
 
 
 STEP_REASON = (
-    "v4 models: step length 42.2 vs 44.1 cm on this session, both sides short (left 42.8 vs "
-    "43.8, right 41.7 vs 44.3); on the six held-out sessions the median error is 1.3 cm, no "
-    "systematic sign (models/README.md)"
+    "v4 models: step length 42.3 vs 44.1 cm on this session, both sides short; on the twelve "
+    "held-out sessions the median error is 1.1 cm, of either sign (models/README.md)"
 )
 
 
