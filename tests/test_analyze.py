@@ -28,7 +28,10 @@ def test_analyze_writes_a_complete_session_folder(short_session, tiny_models, tm
     assert run["frame_sets"]["analysed"] == 45  # 1.5 s at 30 fps, nothing dropped
     assert run["frames"]["trajectories"] == "walker"
     assert len(run["models"]) == 2 and all(len(m["sha256"]) == 64 for m in run["models"])
-    assert run["models"][1]["window_frames"] >= 1 and run["models"][1]["window_interval_s"] > 0
+    lift = run["models"][1]
+    assert lift["window_frames"] >= 1
+    assert (lift["window_interval_s"] > 0) if lift["window_frames"] > 1 else (
+        lift["window_interval_s"] is None)
     assert run["config"]["filter"] == "lowpass" and len(run["config_fingerprint"]) == 64
     assert run["input_sha256"] and run["input"]["calibration_source"]
     assert {"read_decode", "preprocess", "pose", "filter", "total"} <= set(run["timings_s"])

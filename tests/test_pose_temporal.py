@@ -191,3 +191,63 @@ def test_the_pose_loop_lifts_across_batches_as_one_recording(
     xyz = est.lift_observed(obs.features, obs.rejected, time_s=(t - t[0]) * 1e-9)
     assert np.allclose(rig.posture.to_walker(xyz), whole.keypoints_walker_m, equal_nan=True,
                        atol=1e-6)
+
+
+def _with_metadata(src: Path, dst: Path, **meta: str) -> Path:
+    import onnx
+
+    proto = onnx.load(str(src / "lift3d.onnx"))
+    for key, value in meta.items():
+        for entry in proto.metadata_props:
+            if entry.key == key:
+                entry.value = value
+                break
+        else:
+            entry = proto.metadata_props.add()
+            entry.key, entry.value = key, value
+    dst.mkdir(parents=True, exist_ok=True)
+    shutil.copy(src / "pose2d.onnx", dst / "pose2d.onnx")
+    onnx.save(proto, str(dst / "lift3d.onnx"))
+    return dst
+
+
+@pytest.mark.parametrize(
+    ("meta", "match"),
+    [
+        ({"max_missing_depth_fraction": "most"}, r"'max_missing_depth_fraction' is 'most'"),
+        ({"max_missing_depth_fraction": "1.5"}, r"expected a number in \[0, 1\]"),
+        ({"depth_window_px": "2.5"}, r"'depth_window_px' is '2.5', expected an integer"),
+        ({"temporal_window_frames": "3"}, r"takes inputs of shape \['batch', 9, 119\]"),
+        ({"temporal_interval_s": "inf"}, "expected an odd count, a positive interval"),
+    ],
+)
+def test_a_3d_stage_whose_contract_does_not_fit_is_refused_in_one_line(
+    temporal_models: Path, tmp_path: Path, meta: dict[str, str], match: str
+) -> None:
+    with pytest.raises(ModelError, match=match):
+        PoseEstimator(_with_metadata(temporal_models, tmp_path / "m", **meta))
+
+
+def test_frame_sets_without_a_stamp_are_refused() -> None:
+    with pytest.raises(InputError, match="finite stamps"):
+        window_indices(np.array([0.0, np.nan, 0.2]), 3, 0.1)
+
+
+def test_a_frame_by_frame_stage_has_no_window_interval(tiny_models: Path) -> None:
+    est = PoseEstimator(tiny_models)
+    assert (est.window_frames, est.interval_s) == (1, None)
+
+
+@pytest.mark.parametrize(
+    ("option", "match"),
+    [(["--window-3d", "4"], "window_frames must be 1, 3, 9, 27"),
+     (["--window-3d", "3", "--interval-3d-s", "0"], "interval_s must be positive")],
+)
+def test_train_refuses_a_window_it_cannot_build_in_one_line(tmp_path, option, match) -> None:
+    from typer.testing import CliRunner
+
+    from gaitlab.cli._app import app
+
+    r = CliRunner().invoke(app, ["train", str(tmp_path), "--run", str(tmp_path / "run"), *option])
+    assert r.exit_code != 0 and match in r.output and "Traceback" not in r.output
+    assert not (tmp_path / "run").exists()

@@ -1209,7 +1209,7 @@ def _models_record(estimator: Any, model_dir: Path, hashes: list[str]) -> list[d
         )
     # how the 3D-Stage saw the recording: frame by frame, or windows of frame sets
     out[1]["window_frames"] = int(estimator.window_frames)
-    out[1]["window_interval_s"] = float(estimator.interval_s)
+    out[1]["window_interval_s"] = estimator.interval_s
     return out
 
 

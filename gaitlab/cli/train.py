@@ -77,8 +77,10 @@ def train(
                           "3, 9, 27 (a temporal 3D-Stage over the training data's frame interval).")
     ] = 1,
     interval_3d_s: Annotated[
-        float, typer.Option(help="Time between the frame sets of a 3D-Stage window, s.")
-    ] = 0.1,
+        float | None,
+        typer.Option(help="Time between the frame sets of a 3D-Stage window, s (default: the "
+                     "training caches' frame interval, 1 / 10 Hz)."),
+    ] = None,
     rig_3d: Annotated[
         bool, typer.Option(help="The 3D-Stage also takes the rig (each camera's mounting).")
     ] = False,
@@ -103,7 +105,8 @@ def train(
     try:
         l3d = Lifter3DConfig(
             hidden=64 if tiny else 256, blocks=1 if tiny else 2, window_frames=window_3d,
-            interval_s=interval_3d_s, rig_features=rig_3d,
+            interval_s=Lifter3DConfig.interval_s if interval_3d_s is None else interval_3d_s,
+            rig_features=rig_3d,
         )
     except ValueError as err:
         raise GaitlabError(f"--window-3d / --interval-3d-s: {err}") from err

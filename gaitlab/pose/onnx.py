@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
@@ -372,20 +373,28 @@ class PoseEstimator:
         self.batch_size = int(batch_size)
         # The 3D-Stage places a keypoint without depth from the others only as far as its
         # training showed it such keypoints (its contract's limit; none given: no limit).
-        self.max_missing_depth_fraction = float(
-            self.contract.lift3d.extra.get("max_missing_depth_fraction", "1.0")
+        self.max_missing_depth_fraction = _contract_number(
+            self.contract.lift3d.extra, "max_missing_depth_fraction", p3d, default=1.0,
+            lo=0.0, hi=1.0,
+        )
+        self.depth_window_px = int(
+            _contract_number(self.contract.lift3d.extra, "depth_window_px", p3d, default=5.0,
+                             lo=1.0, hi=101.0, integer=True)
         )
         self._in2d = self._s2d.get_inputs()[0].name
         self._in3d = self._s3d.get_inputs()[0].name
+        input_shape = list(self._s3d.get_inputs()[0].shape)
         self.window_frames, self.interval_s = _temporal_window(
-            self.contract.lift3d.extra, p3d, input_rank=len(self._s3d.get_inputs()[0].shape)
+            self.contract.lift3d.extra, p3d, input_rank=len(input_shape)
         )
-        """Frame sets per window of the 3D-Stage (1: frame by frame) and their spacing, s."""
+        """Frame sets per window of the 3D-Stage (1: frame by frame) and their spacing, s
+        (None for a frame-by-frame stage)."""
         self.takes_rig = _takes_rig(self.contract.lift3d.extra, p3d)
         """Whether the 3D-Stage also takes the rig (``RIG_FEATURES``, after the keypoints')."""
         self.n_lifter_inputs = N_KEYPOINTS * len(LIFTER_FEATURES) + (
             len(RIG_FEATURES) if self.takes_rig else 0
         )
+        _check_lifter_input_shape(input_shape, self.window_frames, self.n_lifter_inputs, p3d)
 
     def infer_2d(
         self, batch_inputs: np.ndarray, /, *, heatmaps: bool = False
@@ -448,7 +457,7 @@ class PoseEstimator:
         if self.window_frames > 1:
             windows = (
                 np.repeat(np.arange(f.shape[0])[:, None], self.window_frames, axis=1)
-                if time_s is None
+                if time_s is None or self.interval_s is None
                 else window_indices(np.asarray(time_s), self.window_frames, self.interval_s)
             )
             f = f[windows]
@@ -486,7 +495,7 @@ class PoseEstimator:
             depth_frames,
             uv_cam,
             cam,
-            window_px=int(self.contract.lift3d.extra.get("depth_window_px", "5")),
+            window_px=self.depth_window_px,
         )
         feats = self.lifter_input(
             lifter_features(
@@ -568,15 +577,17 @@ def _placed_without_enough_depth(depth_m: np.ndarray, max_fraction: float, /) ->
     return np.asarray(missing & thin[:, None])
 
 
-def _temporal_window(extra: dict[str, str], path: Path, /, *, input_rank: int) -> tuple[int, float]:
-    """The 3D-Stage's window from its contract: (frame sets, interval s); (1, 0.1) if none."""
+def _temporal_window(
+    extra: dict[str, str], path: Path, /, *, input_rank: int
+) -> tuple[int, float | None]:
+    """The 3D-Stage's window from its contract: (frame sets, interval s); (1, None) if none."""
     if "temporal_window_frames" not in extra:
         if input_rank != 2:
             raise ModelError(
                 f"model {path} takes inputs of rank {input_rank} but its contract names no "
                 "temporal_window_frames (expected features (N, 17 × 7))"
             )
-        return 1, 0.1
+        return 1, None
     try:
         frames = int(extra["temporal_window_frames"])
         interval = float(extra.get("temporal_interval_s", "nan"))
@@ -586,13 +597,45 @@ def _temporal_window(extra: dict[str, str], path: Path, /, *, input_rank: int) -
             f"temporal_interval_s {extra.get('temporal_interval_s')!r} must be an odd count "
             "and a positive number of seconds"
         ) from err
-    if frames < 1 or frames % 2 == 0 or not interval > 0 or input_rank != 3:
+    if frames < 1 or frames % 2 == 0 or not 0 < interval < math.inf or input_rank != 3:
         raise ModelError(
             f"model {path}: temporal_window_frames {frames} and temporal_interval_s {interval} "
             f"with inputs of rank {input_rank}; expected an odd count, a positive interval "
             "and windows (N, T, 17 × 7)"
         )
     return frames, interval
+
+
+def _check_lifter_input_shape(
+    shape: list[Any], window_frames: int, n_inputs: int, path: Path, /
+) -> None:
+    """The 3D-Stage's declared input shape must fit its contract (fixed axes only)."""
+    expected = [n_inputs] if window_frames == 1 else [window_frames, n_inputs]
+    declared = shape[1:]
+    if any(isinstance(d, int) and d != e for d, e in zip(declared, expected, strict=False)):
+        raise ModelError(
+            f"model {path} takes inputs of shape {shape}, but its contract's window and features "
+            f"make (N, {', '.join(map(str, expected))})"
+        )
+
+
+def _contract_number(
+    extra: dict[str, str], key: str, path: Path, /, *, default: float, lo: float, hi: float,
+    integer: bool = False,
+) -> float:
+    """A number from a model's contract, within [lo, hi]; ``default`` when the key is absent."""
+    if key not in extra:
+        return default
+    try:
+        value = float(extra[key])
+    except ValueError:
+        value = math.nan
+    if not lo <= value <= hi or (integer and value != int(value)):
+        kind = "an integer" if integer else "a number"
+        raise ModelError(
+            f"model {path}: metadata {key!r} is {extra[key]!r}, expected {kind} in [{lo:g}, {hi:g}]"
+        )
+    return value
 
 
 def _takes_rig(extra: dict[str, str], path: Path, /) -> bool:

@@ -26,7 +26,7 @@ def window_offsets_s(window_frames: int, interval_s: float, /) -> np.ndarray:
     """Where each slot of a window falls, s from its centre: ``k · interval_s``, k = −h … h."""
     if window_frames < 1 or window_frames % 2 == 0:
         raise InputError(f"window_frames must be a positive odd number, got {window_frames!r}")
-    if not interval_s > 0:
+    if not 0 < interval_s < np.inf:
         raise InputError(f"interval_s must be positive, got {interval_s!r}")
     half = window_frames // 2
     return np.arange(-half, half + 1, dtype=np.float64) * float(interval_s)
@@ -53,6 +53,8 @@ def window_indices(time_s: np.ndarray, window_frames: int, interval_s: float, /)
     t = np.asarray(time_s, dtype=np.float64)
     if t.ndim != 1:
         raise InputError(f"time_s must be one stamp per frame set, got shape {t.shape}")
+    if not np.isfinite(t).all():
+        raise InputError("time_s must hold finite stamps (a frame set without a stamp)")
     if t.size > 1 and np.any(np.diff(t) < 0):
         raise InputError("time_s must not decrease (sort the frame sets by stamp first)")
     offsets = window_offsets_s(window_frames, interval_s)

@@ -211,7 +211,8 @@ def knee_amplitude_ratio(xyz: np.ndarray, truth_xyz: np.ndarray, session: np.nda
     if not est:
         return float("nan")
     e_all, t_all = np.concatenate(est), np.concatenate(true)
-    return float(np.dot(e_all, t_all) / np.dot(t_all, t_all))
+    motion = float(np.dot(t_all, t_all))
+    return float(np.dot(e_all, t_all) / motion) if motion > 0 else float("nan")
 
 
 def _latency(

@@ -540,9 +540,8 @@ def _cached_lifter_set(
         else:
             log.info("rebuilding %s: made for another 2D-Stage, data or copies", path)
     feats, targets = build()
-    tmp = path.with_suffix(".partial.npz")
-    np.savez(tmp, features=feats, targets_m=targets, key=np.array(key))
-    tmp.replace(path)
+    with atomic_path(path) as tmp, tmp.open("wb") as fh:
+        np.savez(fh, features=feats, targets_m=targets, key=np.array(key))
     return feats, targets
 
 

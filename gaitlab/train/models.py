@@ -32,6 +32,7 @@ from torch import nn
 
 from gaitlab.pose.keypoints import LIFTER_DEPTH_MISSING, LIFTER_FEATURES, LIFTER_XYZ, RIG_FEATURES
 from gaitlab.skeleton import N_CONNECTIONS, N_KEYPOINTS
+from gaitlab.train.dataset import TRAIN_RATE_HZ
 
 FOCAL_PRIOR = 0.01
 """Prior probability of a heatmap pixel being on, for the output-bias initialisation."""
@@ -346,7 +347,7 @@ class Lifter3DConfig:
     dropout: float = 0.0
     residual_to_projection: bool = True
     window_frames: int = 1
-    interval_s: float = 0.1
+    interval_s: float = 1.0 / TRAIN_RATE_HZ
     rig_features: bool = False
 
     @property
@@ -358,7 +359,7 @@ class Lifter3DConfig:
         levels = round(math.log(self.window_frames, 3)) if self.window_frames >= 1 else -1
         if levels < 0 or 3**levels != self.window_frames:
             raise ValueError(f"window_frames must be 1, 3, 9, 27 …, got {self.window_frames!r}")
-        if not self.interval_s > 0:
+        if not 0 < self.interval_s < math.inf:
             raise ValueError(f"interval_s must be positive, got {self.interval_s!r}")
 
     @property
