@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from gaitlab.errors import GaitlabError
+from gaitlab.io.atomic import write_text_atomic
 from gaitlab.simulate.scenario import IMPAIRMENTS, PATHS, Scenario
 from gaitlab.simulate.session import simulate_session, truth_path
 from gaitlab.train.dataset import cache_simulated_session
@@ -104,6 +105,14 @@ def simulate_training_set(args: argparse.Namespace) -> None:
         raise GaitlabError(
             f"--rigs-at-edges-fraction must be in [0, 1], got {args.rigs_at_edges_fraction}"
         )
+    last_train = args.first_train_seed + args.train - 1
+    if args.train > 0 and args.test > 0 and args.first_train_seed <= 9000 + args.test - 1 and (
+        last_train >= 9000
+    ):
+        raise GaitlabError(
+            f"--first-train-seed {args.first_train_seed} with --train {args.train} reaches the "
+            f"held-out seeds 9000–{9000 + args.test - 1}: start the training seeds elsewhere"
+        )
     rng = np.random.default_rng(args.seed)
     plan = []
     for i in range(args.train):
@@ -144,7 +153,7 @@ def simulate_training_set(args: argparse.Namespace) -> None:
             bag.unlink()
             shutil.rmtree(truth_path(bag), ignore_errors=True)
         log.info("%s/%s done", split, name)
-    (args.out / "manifest.json").write_text(json.dumps(manifest, indent=2), encoding="utf-8")
+    write_text_atomic(args.out / "manifest.json", json.dumps(manifest, indent=2))
 
 
 if __name__ == "__main__":

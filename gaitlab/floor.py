@@ -43,7 +43,7 @@ from gaitlab.calibration import (
     camera_mount,
     invert_transform,
 )
-from gaitlab.errors import CalibrationError, InputError, OutputError
+from gaitlab.errors import CalibrationError, InputError
 from gaitlab.skeleton import GAIT_CAMERA, POSTURE_CAMERA
 
 __all__ = [
@@ -848,9 +848,7 @@ def calibrate_session(
             f"got {frames}"
         )
     target = Path(out)
-    if target.is_dir():  # --overwrite would replace the whole folder with the file
-        raise OutputError(f"calibration file {target} is a folder: give a file name (rig.json)")
-    check_output_path(target, overwrite=overwrite, what="calibration file")
+    check_output_path(target, overwrite=overwrite, what="calibration file", file=True)
     mount = _read_mounting(Path(mounting)) if mounting is not None else dict(ASBGO_MOUNTING)
     transform = load_posture_from_gait(posture_from_gait) if posture_from_gait else None
     with SessionReader(session, floor_calibration=True, **reader_options) as reader:

@@ -239,3 +239,19 @@ def test_pose2sim_names_recognised(tmp_path: Path) -> None:
     for k in names:
         i = skeleton.KEYPOINT_INDEX[k]
         np.testing.assert_allclose(again.keypoints_m[:, i], motion.keypoints_m[:, i], atol=1e-5)
+
+
+def test_an_export_onto_a_folder_is_refused_even_with_overwrite(tmp_path: Path) -> None:
+    """--overwrite would otherwise replace the folder and all it holds with the one file."""
+    from gaitlab.errors import OutputError
+    from gaitlab.io.c3d import write_c3d
+
+    folder = tmp_path / "exports"
+    folder.mkdir()
+    (folder / "keep.txt").write_text("a clinician's file")
+    time_s, kp = _walk()
+    with pytest.raises(OutputError, match=r"TRC file .*exports is a folder"):
+        write_trc(folder, time_s, kp, overwrite=True)
+    with pytest.raises(OutputError, match=r"C3D file .*exports is a folder"):
+        write_c3d(folder, time_s, kp, None, overwrite=True)
+    assert (folder / "keep.txt").read_text() == "a clinician's file"

@@ -17,12 +17,10 @@ from pathlib import Path
 from typing import Any
 
 from gaitlab.errors import InputError
+from gaitlab.gait.events import EVENT_METHODS, HS_CORRECTIONS
 
 FILTERS: tuple[str, ...] = ("lowpass", "one_euro", "none")
 """Temporal filters: zero-phase Butterworth (offline default), the paper's One-Euro, none."""
-
-EVENT_METHODS: tuple[str, ...] = ("zeni", "velocity", "zeni+velocity")
-HS_CORRECTIONS: tuple[str, ...] = ("zeni_lead", "heel_landing")  # gaitlab.gait.events
 
 REPORT_FORMATS: tuple[str, ...] = ("html", "pdf")
 

@@ -293,7 +293,10 @@ def _read_run(folder: Path, /) -> dict[str, Any]:
 def _run_number(run: dict[str, Any], key: str, folder: Path, /) -> int | float:
     """``run.json``'s number ``key``, 0 when absent (an int stays exact: stamps are ns)."""
     value = run.get(key) or 0
-    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+    finite = (
+        -(2**63) <= value < 2**63 if isinstance(value, int) else np.isfinite(value)
+    ) if isinstance(value, int | float) else False
+    if isinstance(value, bool) or not finite:
         raise InputError(f"{folder / 'run.json'}: {key} must be a number, got {value!r}")
     return value
 
@@ -754,9 +757,7 @@ def write_overlay_video(
         raise InputError(f"preset must be one of {', '.join(X264_PRESETS)}, got {preset!r}")
     step = max(1, round(ann.rate_hz / rate_hz)) if rate_hz else 1
     target = Path(out) if out is not None else folder / VIDEO_FILE
-    if target.is_dir():  # --overwrite would replace the whole folder with the video
-        raise OutputError(f"video {target} is a folder: give a file name ({VIDEO_FILE})")
-    check_output_path(target, overwrite=overwrite, what="video")
+    check_output_path(target, overwrite=overwrite, what="video", file=True)
     require_av()
     with use_language(language), atomic_path(target) as tmp:
         n, stills = _encode(path_in, config, ann, tmp, step=step, crf=crf, preset=preset,

@@ -115,7 +115,7 @@ def metrics(
 
     for export, what in ((export_c3d, "C3D file"), (export_trc, "TRC file")):
         if export is not None:  # refused before any table is written, not after
-            check_output_path(export, overwrite=overwrite, what=what)
+            check_output_path(export, overwrite=overwrite, what=what, file=True)
     time_s = keypoints = None
     try:
         if is_mocap:

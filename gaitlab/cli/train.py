@@ -86,6 +86,8 @@ def train(
     ] = False,
 ) -> None:
     """Train the 2D-Stage, then the 3D-Stage on its frozen outputs, then export both to ONNX."""
+    from dataclasses import replace
+
     try:
         import torch
 
@@ -104,10 +106,12 @@ def train(
         torch.set_num_threads(threads)
     try:
         l3d = Lifter3DConfig(
-            hidden=64 if tiny else 256, blocks=1 if tiny else 2, window_frames=window_3d,
+            window_frames=window_3d,
             interval_s=Lifter3DConfig.interval_s if interval_3d_s is None else interval_3d_s,
             rig_features=rig_3d,
         )
+        if tiny:
+            l3d = replace(l3d, hidden=64, blocks=1)
     except ValueError as err:
         raise GaitlabError(f"--window-3d / --interval-3d-s: {err}") from err
     if tiny:

@@ -168,7 +168,10 @@ def event_options_for(method: str, /, *, hs_correction: str) -> EventOptions:
     ``"median_offset"``): the offset to each heel's landing, measured on the session. It needs
     a heel height as clean as a marker's; on pose-estimated heels the landing is found late (the
     height still falls, in noise, after contact), so ``analyze`` uses ``"zeni_lead"``: Zeni's
-    times moved later by :data:`ZENI_HEEL_STRIKE_LEAD_S`. The velocity methods need neither.
+    times moved later by :data:`ZENI_HEEL_STRIKE_LEAD_S`. For the velocity methods
+    (``"velocity"``, ``"zeni+velocity"``) ``"zeni_lead"`` changes nothing: they keep the
+    engine's default, the landing refinement, which :func:`detect_events` applies whatever the
+    method.
 
     Parameters
     ----------

@@ -18,8 +18,13 @@ from pathlib import Path
 from gaitlab.errors import OutputError
 
 
-def check_output_path(path: Path, /, *, overwrite: bool, what: str = "output") -> None:
+def check_output_path(
+    path: Path, /, *, overwrite: bool, what: str = "output", file: bool = False
+) -> None:
     """Refuse an existing output without ``overwrite`` and an unwritable parent folder.
+
+    With ``file``, also refuse a folder at ``path`` even with ``overwrite``: the atomic write
+    would replace the whole folder, and everything in it, with the one file.
 
     Raises
     ------
@@ -27,6 +32,8 @@ def check_output_path(path: Path, /, *, overwrite: bool, what: str = "output") -
         With a one-line message naming the path.
     """
     path = Path(path)
+    if file and path.is_dir():
+        raise OutputError(f"{what} {path} is a folder: give a file name")
     if path.exists() and not overwrite:
         raise OutputError(f"{what} {path} exists (pass --overwrite to replace it)")
     parent = path.parent if str(path.parent) else Path(".")

@@ -519,7 +519,7 @@ def write_c3d(
     if first_frame < 1:
         raise InputError(f"time_s starts at {time_s[0]} s; C3D frames start at or after 0 s")
     scale = 1e3 if units == "mm" else 1.0
-    check_output_path(path, overwrite=overwrite, what="C3D file")
+    check_output_path(path, overwrite=overwrite, what="C3D file", file=True)
     c3d = ezc3d.c3d()
     c3d["parameters"]["POINT"]["RATE"]["value"] = [rate_hz]
     c3d["parameters"]["POINT"]["LABELS"]["value"] = list(skeleton.KEYPOINTS)

@@ -230,7 +230,7 @@ def write_trc(
     rate_hz = even_rate_hz(time_s, what="TRC")
     if units not in ("m", "mm"):
         raise InputError(f"units must be 'm' or 'mm', got {units!r}")
-    check_output_path(path, overwrite=overwrite, what="TRC file")
+    check_output_path(path, overwrite=overwrite, what="TRC file", file=True)
     n = kp.shape[0]
     xyz = (z_up_to_y_up(kp) if y_up else kp) / _UNIT_SCALE_TO_M[units]
     first_frame = max(1, round(time_s[0] * rate_hz) + 1)
