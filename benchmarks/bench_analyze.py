@@ -135,8 +135,10 @@ class _SerialStages:
         uv_model, _ = est.infer_2d(x)
         t1 = time.process_time()
         uv, cam = model_to_camera_px(uv_model, size=est.contract.input_size_hw)
-        depth_m, _ = sample_depth(depth, uv, cam)
+        depth_m, _ = sample_depth(depth, uv, cam, window_px=est.depth_window_px)
         feats = lifter_features(uv, cam, depth_m, rig, depth_range_m=est.contract.depth_range_m)
+        # analyze lifts the whole recording at once; batch by batch, each frame set's window
+        # filled with itself, the 3D-Stage does the same work per frame set
         rig.posture.to_walker(est.lift(est.lifter_input(feats, rig)))
         self.cost["pose_2d"] += t1 - t0
         self.cost["pose_3d"] += time.process_time() - t1

@@ -123,8 +123,9 @@ def main() -> None:
     d1 = (depth[None], depth[None])
 
     def features():
-        dm, _ = sample_depth(d1, uv_cam, cam)
-        return est.lifter_input(lifter_features(uv_cam, cam, dm, rig), rig)
+        dm, _ = sample_depth(d1, uv_cam, cam, window_px=est.depth_window_px)
+        feats = lifter_features(uv_cam, cam, dm, rig, depth_range_m=est.contract.depth_range_m)
+        return est.lifter_input(feats, rig)
 
     f1 = features()
     res: dict[str, float] = {

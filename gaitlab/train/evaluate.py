@@ -236,8 +236,9 @@ def _latency(
     d1 = (depth[0][:1], depth[1][:1])
 
     def features() -> np.ndarray:
-        dm, _ = sample_depth(d1, uv_cam, cam)
-        return est.lifter_input(lifter_features(uv_cam, cam, dm, rig), rig)
+        dm, _ = sample_depth(d1, uv_cam, cam, window_px=est.depth_window_px)
+        feats = lifter_features(uv_cam, cam, dm, rig, depth_range_m=est.contract.depth_range_m)
+        return est.lifter_input(feats, rig)
 
     f1 = features()
     out = {
@@ -362,10 +363,14 @@ def evaluate_models(
     gt_xyz = []
     for i in range(len(bounds) - 1):
         sl = slice(bounds[i], bounds[i + 1])
-        d, _ = sample_depth((a["dp"][sl], a["dg"][sl]), gt_uv[sl], a["cam"][sl])
-        feats = est.lifter_input(
-            lifter_features(gt_uv[sl], a["cam"][sl], d, rig_of[bounds[i]]), rig_of[bounds[i]]
+        d, _ = sample_depth(
+            (a["dp"][sl], a["dg"][sl]), gt_uv[sl], a["cam"][sl], window_px=est.depth_window_px
         )
+        rig = rig_of[bounds[i]]
+        keypoint_feats = lifter_features(
+            gt_uv[sl], a["cam"][sl], d, rig, depth_range_m=est.contract.lift3d.depth_range_m
+        )
+        feats = est.lifter_input(keypoint_feats, rig)
         gt_xyz.append(est.lift(feats, time_s=a["t"][sl]))
     rows["GT 2D + 3D-Stage"], _, _ = _row(None, None, None, np.concatenate(gt_xyz), truth)
     no_img = a["x"].copy()
