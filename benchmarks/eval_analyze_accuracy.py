@@ -41,6 +41,7 @@ from gaitlab.analyze.pipeline import (
     odometry_table,
     session_gait,
 )
+from gaitlab.batch.resume import input_checksum, read_run_json, resume_decision
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.session import simulate_session
 
@@ -127,15 +128,32 @@ def print_targets(title: str, rows: list[tuple[str, list[float]]]) -> None:
     print("| median | | " + " | ".join(f"{v:.1f}" for v in med) + " |")
 
 
-def _earlier_run(out: Path, cfg: AnalyzeConfig) -> dict[str, Any] | None:
-    """run.json of an analysis in the cache made with these models, else None."""
-    path = out / "run.json"
-    if not path.is_file():
-        return None
-    run: dict[str, Any] = json.loads(path.read_text())
-    if [m.get("sha256") for m in run.get("models", [])] != model_hashes(cfg):
-        return None
-    return run
+def _earlier_run(out: Path, bag: Path, cfg: AnalyzeConfig) -> dict[str, Any] | None:
+    """run.json of a complete analysis of this bag with these options and models, else None.
+
+    The checks of ``gaitlab batch``'s resume (:func:`gaitlab.batch.resume.resume_decision`):
+    outputs complete, the same input bytes, options fingerprint and model hashes.
+    """
+    decision = resume_decision(
+        out, input_sha256=input_checksum(bag), config_fingerprint=cfg.fingerprint(),
+        model_sha256=model_hashes(cfg), metadata={},
+    )
+    return None if decision.run else read_run_json(out)
+
+
+def _check_cached_bag(bag: Path, sc: Scenario) -> None:
+    """Refuse a cached bag simulated from another scenario (cache named by seed only)."""
+    try:
+        cached = json.loads((bag.with_suffix(".truth") / "scenario.json").read_text())["scenario"]
+    except (OSError, ValueError, KeyError) as err:
+        raise SystemExit(f"error: cached {bag} has no readable truth scenario.json: {err}") from err
+    want = sc.to_dict()
+    differ = [k for k in ("seed", "duration_s", "fps", "rig_at_edges") if cached.get(k) != want[k]]
+    if differ:
+        raise SystemExit(
+            f"error: cached {bag} was simulated with other {', '.join(differ)} "
+            f"({', '.join(f'{k}={cached.get(k)!r}' for k in differ)}): use another --cache"
+        )
 
 
 def main() -> None:
@@ -150,6 +168,10 @@ def main() -> None:
     ap.add_argument("--rig-at-edges", action="store_true",
                     help="every session's camera mounting at the edges of the simulator's range")
     args = ap.parse_args()
+    if args.sessions < 1:
+        ap.error(f"--sessions must be at least 1, got {args.sessions}")
+    if not 1.0 <= args.duration_s <= 3600.0:
+        ap.error(f"--duration-s must be within 1–3600 s, got {args.duration_s}")
     args.cache.mkdir(parents=True, exist_ok=True)
     rows: dict[str, list[dict[str, Any]]] = {k: [] for k in FILTERS}
     gait_rows = []
@@ -158,12 +180,14 @@ def main() -> None:
         bag = args.cache / f"heldout_{sc.seed}.bag"
         if not bag.exists():
             simulate_session(bag, sc, compressed=True, progress=False)
+        else:
+            _check_cached_bag(bag, sc)
         out = args.cache / f"heldout_{sc.seed}.gaitlab"
         cfg = AnalyzeConfig(
             model_dir=str(args.models) if args.models else None, filter="lowpass",
             report_formats=(),
         )
-        earlier = _earlier_run(out, cfg) if args.reuse else None
+        earlier = _earlier_run(out, bag, cfg) if args.reuse else None
         if earlier is not None:
             result = SimpleNamespace(run=earlier)
         else:
