@@ -970,6 +970,7 @@ def session_gait(
         :func:`gaitlab.gait.compute_gait`'s result; raises its ``MetricsError``.
     """
     from gaitlab.gait import compute_gait
+    from gaitlab.gait.api import METRICS_MAX_GAP_S
     from gaitlab.gait.cycles import ValidityOptions
     from gaitlab.gait.events import event_options_for
 
@@ -978,7 +979,7 @@ def session_gait(
         odometry=odometry,
         event_options=event_options_for(config.event_method, hs_correction=config.hs_correction),
         validity=ValidityOptions(min_mean_conf=min_cycle_conf),
-        max_gap_s=max(config.max_gap_s, 0.25),
+        max_gap_s=max(config.max_gap_s, METRICS_MAX_GAP_S),
         source=source,
     )
 

@@ -30,7 +30,6 @@ import contextlib
 import json
 import logging
 import math
-import os
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -623,7 +622,7 @@ def _frame_sets(recording: Path, config: Any) -> Iterator[Iterator[Any]]:
     a bag's frame sets are then re-read in colour at full size, where ``analyze`` decodes gray
     for the models. A Smart Walker Database trial has depth only.
     """
-    from gaitlab.analyze.pipeline import _open_source
+    from gaitlab.analyze.pipeline import _default_threads, _open_source
     from gaitlab.io.sync import iter_frame_sets
 
     source = _open_source(recording, config)
@@ -632,7 +631,8 @@ def _frame_sets(recording: Path, config: Any) -> Iterator[Iterator[Any]]:
         if reader is None:
             yield source.frame_sets(decode_threads=1)
         else:  # JPEG colour in threads, as analyze decodes it; raw images need no decoding
-            threads = min(os.cpu_count() or 1, 4) if getattr(source, "compressed", False) else 1
+            decode = _default_threads(config)[1]  # the analysis' own decode threads
+            threads = decode if getattr(source, "compressed", False) else 1
             yield iter_frame_sets(
                 reader, tolerance_s=config.sync_tolerance_s, gray=False, threads=threads
             )

@@ -10,7 +10,7 @@ import warnings as pywarnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 import pandas as pd
@@ -181,6 +181,12 @@ def _angle_summaries(curves: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     return rom, np.where(enough, peak, np.nan), np.where(enough, k.astype(np.float64), np.nan)
 
 
+METRICS_MAX_GAP_S: Final[float] = 0.25
+"""Default of :func:`compute_gait`'s ``max_gap_s``: the longest gap in a keypoint's track the
+metrics bridge by linear interpolation (``analyze`` uses at least this, even with a shorter
+filter gap)."""
+
+
 def compute_gait(
     table: pd.DataFrame,
     /,
@@ -189,7 +195,7 @@ def compute_gait(
     event_method: str = "zeni",
     event_options: EventOptions | None = None,
     validity: ValidityOptions | None = None,
-    max_gap_s: float = 0.25,
+    max_gap_s: float = METRICS_MAX_GAP_S,
     min_cycles: int = 2,
     source: str = "trajectories",
 ) -> GaitResult:
