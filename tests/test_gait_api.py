@@ -253,3 +253,26 @@ def test_legs_alone_give_the_same_gait(walk: tuple) -> None:
         nothing = legs.copy()
         nothing[:, [KP["l_knee"], KP["r_knee"]]] = np.nan
         compute_gait(skeleton.keypoints_to_table(time_s, nothing), source="feet")
+
+
+def test_cli_metrics_of_a_session_use_its_heel_strike_correction(
+    walk: tuple, tmp_path: Path
+) -> None:
+    """Re-running the metrics on analyze's trajectories gives analyze's heel strikes."""
+    time_s, kp, _ = walk
+    session = tmp_path / "s.gaitlab"
+    session.mkdir()
+    skeleton.keypoints_to_table(time_s, kp).to_csv(session / "trajectories.csv", index=False)
+    (session / "run.json").write_text(json.dumps({"hs_correction": "zeni_lead"}))
+    runner = CliRunner()
+    strikes = {}
+    for name, extra in (("default", []), ("zeni_lead", ["--hs-correction", "zeni_lead"]),
+                        ("heel_landing", ["--hs-correction", "heel_landing"])):
+        res = runner.invoke(app, ["metrics", str(session), "-o", str(tmp_path / name), *extra])
+        assert res.exit_code == 0, res.output
+        events = pd.read_csv(tmp_path / name / "events.csv")
+        strikes[name] = events[events["kind"] == "heel_strike"]["time_s"].to_numpy()
+    assert np.array_equal(strikes["default"], strikes["zeni_lead"])
+    assert not np.array_equal(strikes["default"], strikes["heel_landing"])
+    res = runner.invoke(app, ["metrics", str(session), "--hs-correction", "late"])
+    assert res.exit_code != 0 and "hs_correction must be one of" in res.output

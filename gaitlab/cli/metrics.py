@@ -28,6 +28,20 @@ def _find_input(path: Path) -> Path:
     return path
 
 
+def _session_hs_correction(source: Path) -> str | None:
+    """The heel-strike correction an analyze session was measured with (its run.json), if any."""
+    import json
+
+    run_json = source.parent / "run.json"
+    if source.name != "trajectories.csv" or not run_json.is_file():
+        return None
+    try:
+        value = json.loads(run_json.read_text(encoding="utf-8")).get("hs_correction")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return value if isinstance(value, str) else None
+
+
 @app.command()
 def metrics(
     source: Path = typer.Argument(  # noqa: B008
@@ -67,6 +81,12 @@ def metrics(
     event_method: str = typer.Option(
         "zeni", help="Event detector: zeni, velocity or zeni+velocity."
     ),
+    hs_correction: str | None = typer.Option(
+        None,
+        help="Heel-strike correction: heel_landing (the engine's, for markers) or zeni_lead "
+        "(Zeni moved by its typical lead, for pose estimates). Default: an analyze session's "
+        "own (run.json), else heel_landing.",
+    ),
     min_cycles: int = typer.Option(2, min=1, help="Fewest valid cycles for a summary."),
     export_c3d: Path | None = typer.Option(  # noqa: B008
         None, help="Also write the keypoints and detected events as a C3D file."
@@ -90,13 +110,14 @@ def metrics(
     from gaitlab.errors import InputError, MetricsError
     from gaitlab.gait import compute_gait, read_trajectories
     from gaitlab.gait.api import metrics_from_motion
-    from gaitlab.gait.events import EventOptions
+    from gaitlab.gait.events import event_options_for
     from gaitlab.io.mapping import read_mapping_file
     from gaitlab.io.mocap import MOTION_SUFFIXES, describe, read_motion
 
     source = _find_input(source)
     out_dir = out if out is not None else source.with_name(source.stem + ".metrics")
-    options = EventOptions(method=event_method)
+    correction = hs_correction or _session_hs_correction(source) or "heel_landing"
+    options = event_options_for(event_method, hs_correction=correction)
     is_mocap = source.suffix.lower() in MOTION_SUFFIXES
     mapping = read_mapping_file(markers) if markers is not None else None
     if (markers is not None or show_markers) and not is_mocap:
