@@ -10,7 +10,9 @@ Usage::
 
     python examples/simulate_training_set.py OUT --train 32 --test 4 --duration-s 8 --workers 2
 
-(more subjects for a larger set: ``--first-train-seed 1100 --seed 2027`` into another OUT);
+(more subjects for a larger set: ``--first-train-seed 1100 --seed 2027`` into another OUT; a
+validation split of new subjects to choose models on: ``--train 0 --test 6 --first-test-seed
+9500 --seed 2029``);
 
 writes ``OUT/train/<session>/`` and ``OUT/test/<session>/`` (see gaitlab.train.dataset; with
 ``--test-rigs-at-edges`` also ``OUT/test-edges/<session>/``: the held-out subjects with the
@@ -29,6 +31,7 @@ import logging
 import shutil
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -36,7 +39,7 @@ from gaitlab.errors import GaitlabError
 from gaitlab.io.atomic import write_text_atomic
 from gaitlab.simulate.scenario import IMPAIRMENTS, PATHS, Scenario
 from gaitlab.simulate.session import simulate_session, truth_path
-from gaitlab.train.dataset import cache_simulated_session
+from gaitlab.train.dataset import SESSION_FILE, cache_simulated_session
 
 log = logging.getLogger("simulate_training_set")
 
@@ -83,6 +86,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--first-train-seed", type=int, default=1000,
                     help="seed of the first training subject (new subjects for a larger set)")
+    ap.add_argument("--first-test-seed", type=int, default=9000,
+                    help="seed of the first held-out subject (another one gives a validation "
+                    "split of new subjects, to choose between models on)")
     ap.add_argument("--rigs-at-edges-fraction", type=float, default=0.0,
                     help="share of training subjects whose every camera-mounting offset sits at "
                     "an edge of its range (where uniformly drawn rigs are few)")
@@ -106,12 +112,13 @@ def simulate_training_set(args: argparse.Namespace) -> None:
             f"--rigs-at-edges-fraction must be in [0, 1], got {args.rigs_at_edges_fraction}"
         )
     last_train = args.first_train_seed + args.train - 1
-    if args.train > 0 and args.test > 0 and args.first_train_seed <= 9000 + args.test - 1 and (
-        last_train >= 9000
+    first_test, last_test = args.first_test_seed, args.first_test_seed + args.test - 1
+    if args.train > 0 and args.test > 0 and args.first_train_seed <= last_test and (
+        last_train >= first_test
     ):
         raise GaitlabError(
             f"--first-train-seed {args.first_train_seed} with --train {args.train} reaches the "
-            f"held-out seeds 9000–{9000 + args.test - 1}: start the training seeds elsewhere"
+            f"held-out seeds {first_test}–{last_test}: start the training seeds elsewhere"
         )
     rng = np.random.default_rng(args.seed)
     plan = []
@@ -128,7 +135,7 @@ def simulate_training_set(args: argparse.Namespace) -> None:
     for i in range(args.test):
         scen = draw_scenario(
             rng,
-            9000 + i,
+            args.first_test_seed + i,
             duration_s=args.duration_s,
             height_m=float(test_heights[i]),
             body_width=float(test_widths[i]),
@@ -139,11 +146,15 @@ def simulate_training_set(args: argparse.Namespace) -> None:
             plan.append(("test-edges", dataclasses.replace(scen, rig_at_edges=True)))
     bags = args.out / "bags"
     bags.mkdir(parents=True, exist_ok=True)
-    manifest = []
+    manifest = _earlier_manifest(args.out)
+    for split, scen in plan:
+        cache = args.out / split / f"sim{scen.seed:05d}"
+        if cache.exists():
+            _check_cached_scenario(cache, scen)
     for split, scen in plan:
         name = f"sim{scen.seed:05d}"
         cache = args.out / split / name
-        manifest.append({"split": split, "name": name, "scenario": scen.to_dict()})
+        manifest[(split, name)] = {"split": split, "name": name, "scenario": scen.to_dict()}
         if cache.exists():
             continue
         bag = bags / (f"{name}-edges.bag" if split == "test-edges" else f"{name}.bag")
@@ -153,7 +164,43 @@ def simulate_training_set(args: argparse.Namespace) -> None:
             bag.unlink()
             shutil.rmtree(truth_path(bag), ignore_errors=True)
         log.info("%s/%s done", split, name)
-    write_text_atomic(args.out / "manifest.json", json.dumps(manifest, indent=2))
+    write_text_atomic(args.out / "manifest.json", json.dumps(list(manifest.values()), indent=2))
+
+
+def _earlier_manifest(out: Path) -> dict[tuple[str, str], dict[str, Any]]:
+    """The entries of an earlier run into ``out`` whose caches are still there, by split and name.
+
+    A run that adds subjects (``--train 49 --test 0`` after ``--train 48 --test 8``) keeps the
+    held-out entries of the first in the manifest.
+    """
+    path = out / "manifest.json"
+    if not path.is_file():
+        return {}
+    try:
+        entries = json.loads(path.read_text())
+        return {
+            (e["split"], e["name"]): e
+            for e in entries
+            if (out / e["split"] / e["name"]).is_dir()
+        }
+    except (ValueError, TypeError, KeyError) as err:
+        raise GaitlabError(
+            f"{path}: not a dataset manifest ({err}); remove it or use another OUT"
+        ) from None
+
+
+def _check_cached_scenario(cache: Path, scen: Scenario) -> None:
+    """Refuse a cached session simulated from another scenario than the one planned for it."""
+    cached = json.loads((cache / SESSION_FILE).read_text()).get("scenario", {})
+    planned = json.loads(json.dumps(scen.to_dict()))
+    differing = sorted(k for k in set(cached) | set(planned) if cached.get(k) != planned.get(k))
+    if differing:
+        key = differing[0]
+        raise GaitlabError(
+            f"{cache} was simulated from another scenario ({key}: cached {cached.get(key)!r}, "
+            f"planned {planned.get(key)!r}); these options draw other subjects: use another OUT "
+            "or remove that folder"
+        )
 
 
 if __name__ == "__main__":
