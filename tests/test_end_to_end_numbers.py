@@ -7,11 +7,10 @@ tolerances are clinical: cadence ±1 %, stance ±2 percentage points, step width
 
 The sessions are simulated as the real ASBGo walker records them (its measured camera
 mounting, walker parts in view, the Astra's depth defects), and analysed with the shipped
-models. Measured with the v4 models (2026-12-18): cadence 68.4 vs 68.4 steps/min, stance
-66.9 vs 66.0 %, step width 13.0 vs 12.0 cm, knee ROM 52.1 vs 52.7° (v3: 51.1), step length
-42.3 vs 44.1 cm (v3: 42.7). A model whose figure leaves its tolerance fails here; the one figure
-the shipped models miss is marked ``xfail(strict=True)`` with the measured error, so that a
-model that meets it makes the mark fail and the mark comes off.
+models. Measured with the v5 models (2026-12-18): cadence 68.4 vs 68.4 steps/min, stance
+66.4 vs 66.0 %, step width 12.9 vs 12.0 cm, knee ROM 50.9 vs 52.7° (v4: 52.1), step length
+43.3 vs 44.1 cm (v4: 42.3, outside the tolerance). A model whose figure leaves its tolerance
+fails here.
 """
 
 from __future__ import annotations
@@ -81,13 +80,6 @@ def test_knee_range_of_motion_at_clinical_tolerance(gait: dict[str, Any]) -> Non
     assert rom == pytest.approx(true_rom, abs=3.0)
 
 
-STEP_REASON = (
-    "v4 models: step length 42.3 vs 44.1 cm on this session, both sides short; on the twelve "
-    "held-out sessions the median error is 1.1 cm, of either sign (models/README.md)"
-)
-
-
-@pytest.mark.xfail(strict=True, reason=STEP_REASON)
 def test_step_length_at_clinical_tolerance(gait: dict[str, Any]) -> None:
     length_cm, true_length_cm = _pair(gait, "step_length_m")
     assert length_cm == pytest.approx(true_length_cm, abs=1.5)

@@ -94,6 +94,17 @@ def test_tiny_training_resumes_deterministically(sim_cache, tmp_path):
     assert any(not torch.equal(v, want[k]) for k, v in other.state_dict().items())
 
 
+def test_a_finished_stage_loaded_on_other_data_keeps_its_checkpoint(sim_cache, tmp_path):
+    """Retraining only the 3D-Stage on other data must not relabel the 2D-Stage's training."""
+    torch.set_num_threads(1)
+    train_pose2d(PoseDataset([sim_cache]), tmp_path, config=TINY)
+    before = (tmp_path / "pose2d.pt").read_bytes()
+    fewer = PoseDataset([sim_cache])
+    fewer.describe = lambda: "another training set"  # type: ignore[method-assign]
+    train_pose2d(fewer, tmp_path, config=TINY)
+    assert (tmp_path / "pose2d.pt").read_bytes() == before
+
+
 def test_tiny_run_exports_and_onnx_matches_torch(sim_cache, tmp_path):
     torch.set_num_threads(1)
     result = run_training([sim_cache], tmp_path / "run", config=TINY)

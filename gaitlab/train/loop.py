@@ -333,7 +333,9 @@ def _train_stage(
         if max_seconds is not None and now - t_start >= max_seconds:
             log.info("%s: time budget reached at step %d; checkpoint saved", stage.name, step)
             break
-    save()
+    if step > base_step or not ckpt_path.is_file():
+        # a finished stage loaded again keeps its checkpoint (and the data it was trained on)
+        save()
     return model.eval()
 
 
@@ -792,7 +794,7 @@ def run_training(
     export_pose2d(
         pose2d,
         out / POSE2D_FILE,
-        training_data=data.describe(),
+        training_data=str(state.get("training_data") or data.describe()),
         extra={
             "recipe": recipe,
             "model_config": json.dumps(config.pose2d.to_dict()),
