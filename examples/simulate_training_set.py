@@ -191,7 +191,13 @@ def _earlier_manifest(out: Path) -> dict[tuple[str, str], dict[str, Any]]:
 
 def _check_cached_scenario(cache: Path, scen: Scenario) -> None:
     """Refuse a cached session simulated from another scenario than the one planned for it."""
-    cached = json.loads((cache / SESSION_FILE).read_text()).get("scenario", {})
+    try:
+        cached = json.loads((cache / SESSION_FILE).read_text())["scenario"]
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise GaitlabError(
+            f"{cache / SESSION_FILE}: no readable scenario ({type(err).__name__}: {err}); "
+            "remove that folder (a cache cut short) or use another OUT"
+        ) from None
     planned = json.loads(json.dumps(scen.to_dict()))
     differing = sorted(k for k in set(cached) | set(planned) if cached.get(k) != planned.get(k))
     if differing:

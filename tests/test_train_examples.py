@@ -73,6 +73,22 @@ def test_simulate_training_set_refuses_a_cache_of_another_scenario(tmp_path, mon
     assert not (out / "manifest.json").exists()
 
 
+def test_simulate_training_set_refuses_a_cache_without_its_scenario(tmp_path, monkeypatch, capsys):
+    """A cache folder cut short (no session.json) ends in one line, before anything is simulated."""
+    module = load_example("simulate_training_set")
+    out = tmp_path / "sim"
+    cache = out / "train" / "sim01000"
+    cache.mkdir(parents=True)
+    with pytest.raises(SystemExit) as exit_:
+        _run_simulate_training_set(monkeypatch, module, str(out), "--train", "1", "--test", "0")
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: {cache / 'session.json'}: no readable scenario (")
+    assert err.endswith("remove that folder (a cache cut short) or use another OUT")
+    assert "\n" not in err
+    assert not (out / "manifest.json").exists() and not list((out / "bags").glob("*.bag"))
+
+
 def test_simulate_training_set_keeps_the_earlier_entries_in_the_manifest(tmp_path, monkeypatch):
     """A run that adds subjects keeps the held-out entries an earlier run wrote."""
     module = load_example("simulate_training_set")
