@@ -6,15 +6,15 @@ shipped models (trajectories → events → cycles → metrics → report), and 
 result came to the truth. Everything it writes stays in DIR.
 
 Running it again in the same DIR replaces what it wrote there before, and reuses the simulated
-session when the scenario is unchanged: the demo notes its own outputs in ``DIR/.gaitlab-demo.json``
-and only ever replaces those. A ``session.bag`` (or ``.truth``, ``.gaitlab``) it did not write
-is refused unless ``overwrite`` says otherwise.
+session when the scenario is unchanged: the demo's outputs are listed in DIR's output marker
+(:data:`gaitlab.io.atomic.OUTPUT_MARKER`) and it only ever replaces those. A ``session.bag``
+(or ``.truth``, ``.gaitlab``) it did not write is refused unless ``overwrite`` says otherwise,
+and even then a recording or folder that gaitlab did not write is never replaced.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import math
 import time
@@ -26,11 +26,10 @@ from gaitlab import __version__
 from gaitlab.analyze import AnalyzeConfig, analyze_session
 from gaitlab.analyze.accuracy import compare_to_truth
 from gaitlab.errors import GaitlabError
-from gaitlab.io.atomic import check_output_path, write_text_atomic
+from gaitlab.io.atomic import check_output_path, note_outputs, owned_outputs
 from gaitlab.simulate.scenario import Scenario
 
 __all__ = [
-    "DEMO_RECORD",
     "DEMO_SCENARIO",
     "DemoResult",
     "demo_lines",
@@ -40,9 +39,6 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
-
-DEMO_RECORD = ".gaitlab-demo.json"
-"""The demo's note, in its output folder, of the outputs it wrote there."""
 
 BAG, TRUTH, SESSION = "session.bag", "session.truth", "session.gaitlab"
 
@@ -65,28 +61,12 @@ class DemoResult:
 
 
 def own_outputs(out: Path | str, /) -> set[str]:
-    """Names of the outputs an earlier demo wrote in ``out`` (from its :data:`DEMO_RECORD`).
+    """Names of the outputs an earlier demo wrote in ``out`` (from the folder's output marker).
 
     A name counts only while it is a real file or folder directly in ``out`` (not a link the
-    user put there in its place); an unreadable or foreign record counts as none.
+    user put there in its place); an unreadable or foreign marker counts as none.
     """
-    folder = Path(out)
-    try:
-        record = json.loads((folder / DEMO_RECORD).read_text("utf-8"))
-    except (OSError, ValueError):
-        return set()
-    if not isinstance(record, dict) or record.get("format") != "gaitlab-demo":
-        return set()
-    names = record.get("outputs", [])
-    return {
-        n for n in names
-        if n in (BAG, TRUTH, SESSION) and (folder / n).exists() and not (folder / n).is_symlink()
-    }
-
-
-def _note_outputs(out: Path, names: set[str]) -> None:
-    record = {"format": "gaitlab-demo", "gaitlab_version": __version__, "outputs": sorted(names)}
-    write_text_atomic(out / DEMO_RECORD, json.dumps(record, indent=2) + "\n")
+    return owned_outputs(out) & {BAG, TRUTH, SESSION}
 
 
 def _reusable_bag(bag: Path, scenario: Scenario) -> bool:
@@ -123,7 +103,7 @@ def run_demo(
     out : Path
         Folder for everything the demo writes: ``session.bag``, ``session.truth/``, the
         session folder ``session.gaitlab/`` (report.html, report.pdf, tables, run.json) and
-        :data:`DEMO_RECORD`. What an earlier demo wrote there is replaced; the simulated
+        the folder's output marker. What an earlier demo wrote there is replaced; the simulated
         session is reused when its scenario and gaitlab version are the same.
     duration_s, seed : optional
         Override the demo scenario's length and seed.
@@ -164,7 +144,7 @@ def run_demo(
             bag, scenario, compressed=True, overwrite=bool(replace), progress=progress
         )
         own |= {BAG, TRUTH}
-        _note_outputs(out, own)
+        note_outputs(out, own)
     simulate_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     result = analyze_session(
@@ -180,7 +160,7 @@ def run_demo(
             "notes": "simulated demo session",
         },
     )
-    _note_outputs(out, own | {SESSION})
+    note_outputs(out, own | {SESSION})
     analyze_s = time.perf_counter() - t0
     comparison = compare_to_truth(session, truth_dir)
     return DemoResult(

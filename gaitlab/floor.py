@@ -848,7 +848,10 @@ def calibrate_session(
             f"got {frames}"
         )
     target = Path(out)
-    check_output_path(target, overwrite=overwrite, what="calibration file", file=True)
+    inputs = [p for p in (session, mounting, posture_from_gait) if p is not None]
+    check_output_path(
+        target, overwrite=overwrite, what="calibration file", file=True, inputs=inputs
+    )
     mount = _read_mounting(Path(mounting)) if mounting is not None else dict(ASBGO_MOUNTING)
     transform = load_posture_from_gait(posture_from_gait) if posture_from_gait else None
     with SessionReader(session, floor_calibration=True, **reader_options) as reader:

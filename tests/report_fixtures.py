@@ -27,6 +27,14 @@ CURVE_SHAPES = {
 }
 
 
+def mark_as_written(folder: Path) -> None:
+    """List every file of a hand-made session folder in its output marker, as analyze does."""
+    from gaitlab.io.atomic import note_outputs
+
+    note_outputs(folder, [p.relative_to(folder).as_posix() for p in folder.rglob("*")
+                          if p.is_file() and p.name != ".gaitlab-output.json"])
+
+
 def write_session(
     folder: Path,
     *,
@@ -148,6 +156,7 @@ def write_session(
         t = np.arange(0, duration, 1 / 30)
         kp = rng.normal(0, 0.01, (len(t), N_KEYPOINTS, 3))
         keypoints_to_table(t, kp).to_csv(folder / "trajectories.csv", index=False)
+    mark_as_written(folder)
     return folder
 
 
@@ -206,4 +215,5 @@ def write_real_session(
         "warnings": list(result.warnings),
     }
     (folder / "run.json").write_text(json.dumps(run, ensure_ascii=False))
+    mark_as_written(folder)
     return folder

@@ -51,27 +51,28 @@ def test_analyze_writes_a_complete_session_folder(short_session, tiny_models, tm
 
 def test_existing_output_is_refused_then_replaced_atomically(short_session, tiny_models, tmp_path):
     out = tmp_path / "s.gaitlab"
-    out.mkdir()
-    (out / "keep.txt").write_text("old result")
+    analyze_session(short_session, out, config=_config(tiny_models), progress=False)
+    first = (out / "run.json").read_bytes()
     with pytest.raises(OutputError, match="exists"):
         analyze_session(short_session, out, config=_config(tiny_models), progress=False)
-    assert (out / "keep.txt").read_text() == "old result"
+    assert (out / "run.json").read_bytes() == first
     analyze_session(
         short_session, out, config=_config(tiny_models), progress=False, overwrite=True
     )
-    assert not (out / "keep.txt").exists() and (out / "run.json").is_file()
+    assert (out / "run.json").read_bytes() != first  # its timings differ
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # nothing left over
 
 
 def test_failure_midway_leaves_the_previous_result(short_session, tiny_models, tmp_path):
     out = tmp_path / "s.gaitlab"
-    out.mkdir()
-    (out / "keep.txt").write_text("old result")
+    analyze_session(short_session, out, config=_config(tiny_models), progress=False)
+    first = (out / "run.json").read_bytes()
     broken = tmp_path / "broken_models"
     shutil.copytree(tiny_models, broken)
     (broken / "lift3d.onnx").write_bytes(b"not an onnx file")
     with pytest.raises(Exception):  # noqa: B017  (the model error type is the pose stage's)
         analyze_session(short_session, out, config=_config(broken), progress=False, overwrite=True)
-    assert (out / "keep.txt").read_text() == "old result"
+    assert (out / "run.json").read_bytes() == first
 
 
 def test_filters_are_selectable_and_recorded(short_session, tiny_models, tmp_path):

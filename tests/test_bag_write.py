@@ -11,6 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from gaitlab.calibration import CameraCalibration, Rig, default_rig
 from gaitlab.errors import InputError, OutputError
+from gaitlab.io.atomic import OUTPUT_MARKER
 from gaitlab.io.bagwrite import SessionBagWriter
 from gaitlab.io.topics import TopicNames
 
@@ -58,7 +59,10 @@ def test_layout_and_raw_payload(tmp_path: Path, fmt: str) -> None:
             )
     if fmt != "ros1":
         suffix = ".mcap" if fmt == "mcap" else ".db3"
-        assert sorted(p.name for p in path.iterdir()) == ["metadata.yaml", path.name + suffix]
+        # gaitlab's output marker: the folder is a bag gaitlab wrote (--overwrite may replace it)
+        assert sorted(p.name for p in path.iterdir()) == [
+            OUTPUT_MARKER, "metadata.yaml", path.name + suffix
+        ]
     assert [p.name for p in tmp_path.iterdir()] == [path.name]
     topics = TopicNames.default()
     with AnyReader([path]) as reader:

@@ -23,6 +23,7 @@ from gaitlab.analyze import AnalyzeConfig
 from gaitlab.batch.resume import input_checksum
 from gaitlab.batch.run import BatchResult, run_batch
 from gaitlab.cli import main
+from gaitlab.io.atomic import note_outputs
 
 IDENTICAL_FILES = ("trajectories.csv", "trajectories_raw.csv", "keypoints_2d.csv")
 
@@ -227,6 +228,7 @@ def test_full_disk_mid_session_is_a_one_line_failure(
         (disk / "P").mkdir()
         (disk / "P" / "old").mkdir()
         (disk / "P" / "old" / "run.json").write_text("{}")
+        note_outputs(disk / "P" / "old", ["run.json"])  # a session folder gaitlab wrote
         task = SessionTask(key="P/old", input_path=str(short_session),
                            out_dir=str(disk / "P" / "old"), config=_config(tiny_models))
         result = run_session_task(task)

@@ -39,6 +39,8 @@ def _capture(monkeypatch: pytest.MonkeyPatch) -> dict[str, AnalyzeConfig]:
 
 def test_analyze_and_batch_build_the_same_config(monkeypatch, tmp_path) -> None:
     seen = _capture(monkeypatch)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.bag").touch()  # analyze answers a missing recording before its options
     options = [
         "--topic", "gait_depth=/lower/depth/image_raw", "--topic", "odom=/walker/odom",
         "--single-camera", "--overlay", "3", "--filter", "one_euro", "--cutoff-hz", "5",
@@ -66,6 +68,8 @@ def test_analyze_and_batch_build_the_same_config(monkeypatch, tmp_path) -> None:
 
 def test_without_options_both_commands_use_the_default_config(monkeypatch, tmp_path) -> None:
     seen = _capture(monkeypatch)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.bag").touch()
     runner = CliRunner()
     assert runner.invoke(app, ["analyze", "s.bag", "-q"]).exit_code == 0
     assert runner.invoke(app, ["batch", str(tmp_path), "-o", "o", "-q"]).exit_code == 0
@@ -94,7 +98,8 @@ def test_the_cli_defaults_are_config_from_options_defaults() -> None:
 )
 def test_bad_analysis_options_name_the_option(tmp_path, monkeypatch, capsys, args, message):
     monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.bag").touch()  # analyze answers a missing recording before its options
     assert main(args) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1 and message in err, err
-    assert list(tmp_path.iterdir()) == []
+    assert list(tmp_path.iterdir()) == [tmp_path / "s.bag"]

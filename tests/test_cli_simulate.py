@@ -75,8 +75,15 @@ def test_existing_output_unwritable_path_and_bad_motion_files(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "exists (pass --overwrite" in err and err.count("\n") == 1
     assert out.read_bytes() == b"keep"
-    assert main(["simulate", str(out), *SMALL, "--quiet", "--overwrite", "--workers", "1"]) == 0
-    assert load_truth(out).meta["frame_slots"] > 0
+    # --overwrite replaces a simulated bag only, never a recording gaitlab did not simulate
+    assert main(["simulate", str(out), *SMALL, "--quiet", "--overwrite", "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "not a simulated bag" in err and err.count("\n") == 1
+    assert out.read_bytes() == b"keep"
+    sim = tmp_path / "sim.bag"
+    assert main(["simulate", str(sim), *SMALL, "--quiet", "--workers", "1"]) == 0
+    assert main(["simulate", str(sim), *SMALL, "--quiet", "--overwrite", "--workers", "1"]) == 0
+    assert load_truth(sim).meta["frame_slots"] > 0
     capsys.readouterr()
 
     blocker = tmp_path / "afile"
@@ -95,8 +102,8 @@ def test_existing_output_unwritable_path_and_bad_motion_files(tmp_path, capsys):
                  "--motion", str(junk)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "junk.c3d" in err and err.count("\n") == 1
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "junk.c3d", "x.bag",
-                                                          "x.truth"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "junk.c3d", "sim.bag",
+                                                          "sim.truth", "x.bag"]
 
 
 def test_recorded_motion_drives_the_body(tmp_path, test_data):

@@ -12,6 +12,7 @@ from gaitlab import demo
 from gaitlab.cli import main
 from gaitlab.cli._app import app
 from gaitlab.errors import OutputError
+from gaitlab.io.atomic import OUTPUT_MARKER
 
 
 class FakeChain:
@@ -49,8 +50,8 @@ def test_a_rerun_replaces_the_demos_own_outputs(tmp_path, monkeypatch):
     assert chain.calls == [
         ("simulate", False), ("analyze", False), ("simulate", True), ("analyze", True),
     ]
-    record = json.loads((out / demo.DEMO_RECORD).read_text())
-    assert record["outputs"] == ["session.bag", "session.gaitlab", "session.truth"]
+    record = json.loads((out / OUTPUT_MARKER).read_text())
+    assert record["files"] == ["session.bag", "session.gaitlab", "session.truth"]
 
 
 def test_the_demo_never_replaces_a_file_it_did_not_write(tmp_path, monkeypatch):

@@ -16,6 +16,7 @@ from gaitlab import skeleton
 from gaitlab.cli import app
 from gaitlab.errors import InputError, MetricsError, MotionFileError, OutputError
 from gaitlab.gait import CYCLE_COLUMNS, compute_gait, metrics_from_c3d
+from gaitlab.io.atomic import OUTPUT_MARKER
 from gaitlab.io.c3d import write_c3d
 from gaitlab.simulate import Scenario, generate_motion
 
@@ -61,7 +62,7 @@ def test_outputs_written_and_refused(walk: tuple, tmp_path: Path) -> None:
     result.write(tmp_path / "out", overwrite=True)
     # No temporary leftovers beside the outputs.
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(
-        ["events.csv", "cycles.csv", "curves.csv", "summary.json"]
+        ["events.csv", "cycles.csv", "curves.csv", "summary.json", OUTPUT_MARKER]
     )
     long = result.cycle_curves_table()
     assert set(long.columns) == {"variable", "side", "cycle", "pct", "value"}

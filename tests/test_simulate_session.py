@@ -15,6 +15,7 @@ from scipy.spatial.transform import Rotation
 
 from gaitlab.errors import InputError, OutputError
 from gaitlab.io import images
+from gaitlab.io.atomic import OUTPUT_MARKER
 from gaitlab.simulate import motion as motion_mod
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.session import (
@@ -99,7 +100,7 @@ def test_truth_folder_layout_and_frames(tmp_path):
     out = tmp_path / "walk.bag"
     truth = simulate_session(out, scenario, workers=1, progress=False, render_size=SIZE)
     folder = truth_path(out)
-    assert sorted(p.name for p in folder.iterdir()) == sorted(TRUTH_FILES)
+    assert sorted(p.name for p in folder.iterdir()) == sorted([*TRUTH_FILES, OUTPUT_MARKER])
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
     meta = json.loads((folder / "scenario.json").read_text())
     assert meta["scenario"] == scenario.to_dict() and meta["seed"] == 2

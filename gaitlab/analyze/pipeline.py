@@ -18,7 +18,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
 import platform
 import queue
 import threading
@@ -42,9 +41,8 @@ from gaitlab.errors import (
     InputError,
     MetricsError,
     ModelError,
-    OutputError,
 )
-from gaitlab.io.atomic import atomic_path
+from gaitlab.io.atomic import atomic_path, check_output_path
 from gaitlab.progress import Progress
 
 __all__ = [
@@ -679,7 +677,7 @@ def analyze_session(
     """
     config = config or AnalyzeConfig()
     session = Path(session)
-    out = _check_paths(session, out_dir, overwrite=overwrite)
+    out = _check_paths(session, out_dir, config, overwrite=overwrite)
     if config.video:  # say so now, not after the whole analysis
         from gaitlab.analyze.video import require_av
 
@@ -712,20 +710,23 @@ def analyze_session(
     return AnalyzeResult(out_dir=out, run=run, warnings=warnings)
 
 
-def _check_paths(session: Path, out_dir: Path | str | None, /, *, overwrite: bool) -> Path:
-    """The session folder to write; the input must exist and the output be writable."""
+def _check_paths(
+    session: Path, out_dir: Path | str | None, config: AnalyzeConfig, /, *, overwrite: bool
+) -> Path:
+    """The session folder to write; the input must exist and the output be writable.
+
+    The folder must not be, hold or lie inside the recording or a file the analysis reads,
+    and ``overwrite`` replaces only a folder gaitlab wrote
+    (:func:`gaitlab.io.atomic.check_output_path`).
+    """
     if not session.exists():
         raise InputError(f"session {session} does not exist")
     out = Path(out_dir) if out_dir is not None else default_output_dir(session)
-    if out.exists() and not overwrite:
-        raise OutputError(f"output folder {out} exists (pass --overwrite to replace it)")
-    parent = out.parent if str(out.parent) else Path(".")
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise OutputError(f"cannot create folder {parent}: {err.strerror}") from err
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f"cannot write output folder {out}: {parent} is not writable")
+    named = (config.posture_from_gait, config.profile, config.norms, config.model_dir)
+    inputs = [session, *(Path(p) for p in config.calibration), *(Path(p) for p in named if p)]
+    check_output_path(
+        out, overwrite=overwrite, what="output folder", inputs=[p for p in inputs if p.exists()]
+    )
     return out
 
 

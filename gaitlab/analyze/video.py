@@ -757,7 +757,7 @@ def write_overlay_video(
         raise InputError(f"preset must be one of {', '.join(X264_PRESETS)}, got {preset!r}")
     step = max(1, round(ann.rate_hz / rate_hz)) if rate_hz else 1
     target = Path(out) if out is not None else folder / VIDEO_FILE
-    check_output_path(target, overwrite=overwrite, what="video", file=True)
+    check_output_path(target, overwrite=overwrite, what="video", file=True, inputs=[path_in])
     require_av()
     with use_language(language), atomic_path(target) as tmp:
         n, stills = _encode(path_in, config, ann, tmp, step=step, crf=crf, preset=preset,

@@ -36,6 +36,7 @@ from typing import Any, Final, Literal
 
 from gaitlab.errors import InputError
 from gaitlab.io.swdb import DEPTH_FOLDERS
+from gaitlab.metadata import clean_patient_id, clean_text, parse_session_date
 
 log = logging.getLogger(__name__)
 
@@ -52,8 +53,6 @@ SWD_CAMERA_FOLDERS: Final[tuple[str, ...]] = tuple(DEPTH_FOLDERS.values())
 _SWD_TRIAL = re.compile(r"^(participant\d+)_(.+?)_((?:corner|corridor)\d+)$")
 _SWD_STAMP = re.compile(r"^sync_(\d+)_(\d+)\.stamp$")
 
-MAX_PATIENT_ID_CHARS: Final[int] = 128
-MAX_TEXT_CHARS: Final[int] = 4000
 
 
 @dataclass(frozen=True)
@@ -200,85 +199,6 @@ def safe_name(text: str, /, *, max_chars: int = 60) -> str:
         return cleaned
     digest = hashlib.sha256(text.encode("utf-8")).hexdigest()[:8]
     return f"{cleaned}-{digest}" if cleaned else digest
-
-
-# --- metadata values ---------------------------------------------------------------------------
-
-
-def _has_control(text: str, *, allow: str = "") -> bool:
-    return any(unicodedata.category(c) == "Cc" and c not in allow for c in text)
-
-
-def clean_patient_id(value: Any, /, *, where: str) -> str | None:
-    """Validate a patient id (``None`` or empty → ``None``).
-
-    Raises
-    ------
-    InputError
-        When it is not a string or integer, too long, or holds control characters.
-    """
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, str | int):
-        raise InputError(f"{where}: patient_id must be a string, got {type(value).__name__}")
-    text = str(value).strip()
-    if not text:
-        return None
-    if len(text) > MAX_PATIENT_ID_CHARS:
-        raise InputError(
-            f"{where}: patient_id is {len(text)} characters long "
-            f"(at most {MAX_PATIENT_ID_CHARS} expected)"
-        )
-    if _has_control(text):
-        raise InputError(f"{where}: patient_id {text!r} holds control characters")
-    return text
-
-
-def parse_session_date(value: Any, /, *, where: str) -> str | None:
-    """Validate a session date and return it as ISO ``YYYY-MM-DD`` (``None`` or empty → ``None``).
-
-    Accepts an ISO date or an ISO date-time (whose date part is kept).
-
-    Raises
-    ------
-    InputError
-        When the value is not an ISO date.
-    """
-    if value is None:
-        return None
-    if not isinstance(value, str):
-        raise InputError(
-            f"{where}: session_date must be an ISO date string YYYY-MM-DD, got {value!r}"
-        )
-    text = value.strip()
-    if not text:
-        return None
-    try:
-        return dt.date.fromisoformat(text).isoformat()
-    except ValueError:
-        pass
-    try:
-        return dt.datetime.fromisoformat(text).date().isoformat()
-    except ValueError as err:
-        raise InputError(
-            f"{where}: session_date {text!r} is not an ISO date (expected YYYY-MM-DD)"
-        ) from err
-
-
-def clean_text(value: Any, /, *, name: str, where: str, multiline: bool) -> str | None:
-    """Validate a free-text field (``None`` or empty → ``None``)."""
-    if value is None:
-        return None
-    if not isinstance(value, str | int | float) or isinstance(value, bool):
-        raise InputError(f"{where}: {name} must be text, got {type(value).__name__}")
-    text = str(value).strip()
-    if not text:
-        return None
-    if len(text) > MAX_TEXT_CHARS:
-        raise InputError(f"{where}: {name} is longer than {MAX_TEXT_CHARS} characters")
-    if _has_control(text, allow="\n\t\r" if multiline else ""):
-        raise InputError(f"{where}: {name} holds control characters")
-    return text
 
 
 def metadata_from_mapping(

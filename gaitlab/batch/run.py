@@ -475,9 +475,14 @@ def run_batch(
     start = time.perf_counter()
     if jobs < 1:
         raise InputError(f"--jobs must be at least 1, got {jobs}")
+    specs = discover(Path(source), exclude=[Path(out)])  # before anything is written
+    if not specs:
+        raise InputError(
+            f"batch input {source} holds no session (expected ROS1 .bag files, ROS2 bag "
+            "folders with metadata.yaml or Smart Walker Database trial folders)"
+        )
     out = prepare_output(out)
     with output_lock(out):
-        specs = discover(Path(source), exclude=[out])
         if config is None:
             config = default_config()
         client = None

@@ -13,16 +13,38 @@ if TYPE_CHECKING:
     from gaitlab.analyze import AnalyzeConfig
 
 
+def _existing_session(path: Path) -> Path:
+    """Answer a missing input at once, before the analysis (its models and libraries) loads."""
+    from gaitlab.errors import InputError
+
+    if not path.exists():
+        raise InputError(f"session {path} does not exist")
+    return path
+
+
+def _session_date(value: str | None) -> str | None:
+    """An ISO date (YYYY-MM-DD), checked as a batch manifest's is, before the analysis loads."""
+    from gaitlab.metadata import parse_session_date
+
+    return parse_session_date(value, where="--session-date")
+
+
+def _patient_id(value: str | None) -> str | None:
+    from gaitlab.metadata import clean_patient_id
+
+    return clean_patient_id(value, where="--patient-id")
+
+
 @app.command()
 @analysis_options
 def analyze(
-    session: Annotated[Path, typer.Argument(help="ROS1 .bag, ROS2 bag folder or Smart Walker Database trial folder.")],
+    session: Annotated[Path, typer.Argument(help="ROS1 .bag, ROS2 bag folder or Smart Walker Database trial folder.", callback=_existing_session)],
     *,
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Session folder to write (default: SESSION.gaitlab beside the input).")] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing session folder.")] = False,
     config: "AnalyzeConfig",
-    patient_id: Annotated[str | None, typer.Option(help="Patient identifier or pseudonym for the report.")] = None,
-    session_date: Annotated[str | None, typer.Option(help="Session date (YYYY-MM-DD) for the report.")] = None,
+    patient_id: Annotated[str | None, typer.Option(help="Patient identifier or pseudonym for the report.", callback=_patient_id)] = None,
+    session_date: Annotated[str | None, typer.Option(help="Session date (YYYY-MM-DD) for the report.", callback=_session_date)] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:
     """Analyse a recorded walker session: 3D trajectories, gait metrics and the report."""

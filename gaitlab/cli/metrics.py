@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
 from gaitlab.cli._app import app
+
+RECORDING_SUFFIXES = (".bag", ".mcap", ".db3")
+"""Recordings of the walker, which ``gaitlab analyze`` reads (not the metrics engine)."""
 
 
 def _find_input(path: Path) -> Path:
@@ -25,7 +29,20 @@ def _find_input(path: Path) -> Path:
         raise InputError(
             f"input {path} does not exist (expected a trajectory CSV, a C3D, TRC or BVH file)"
         )
+    if path.suffix.lower() in RECORDING_SUFFIXES:
+        raise InputError(
+            f"{path} is a recording: `gaitlab analyze {path}` measures it (metrics reads a "
+            "trajectory CSV, a session folder or a C3D, TRC or BVH file)"
+        )
     return path
+
+
+def _write_folder(result: Any, out_dir: Path) -> None:
+    """Write the metrics folder whole (checked by ``check_output_path`` before the analysis)."""
+    from gaitlab.io.atomic import atomic_path
+
+    with atomic_path(out_dir, directory=True) as tmp:
+        result.write(tmp, overwrite=True)
 
 
 def _session_hs_correction(source: Path) -> str | None:
@@ -134,9 +151,12 @@ def metrics(
         return
     from gaitlab.io.atomic import check_output_path
 
+    inputs = [p for p in (source, markers, odometry) if p is not None]
+    # Refused before any table is computed, not after.
+    check_output_path(out_dir, overwrite=overwrite, what="metrics folder", inputs=inputs)
     for export, what in ((export_c3d, "C3D file"), (export_trc, "TRC file")):
-        if export is not None:  # refused before any table is written, not after
-            check_output_path(export, overwrite=overwrite, what=what, file=True)
+        if export is not None:
+            check_output_path(export, overwrite=overwrite, what=what, file=True, inputs=inputs)
     time_s = keypoints = None
     try:
         if is_mocap:
@@ -164,13 +184,13 @@ def metrics(
         partial = getattr(err, "partial", None)
         if partial is None:
             raise
-        partial.write(out_dir, overwrite=overwrite)
+        _write_folder(partial, out_dir)
         raise MetricsError(f"{err} (partial tables written to {out_dir})") from err
     if export_c3d is not None and time_s is not None:
         from gaitlab.io.c3d import even_rate_hz
 
         even_rate_hz(time_s, what=f"C3D ({export_c3d}; a C3D holds evenly spaced frames)")
-    result.write(out_dir, overwrite=overwrite)
+    _write_folder(result, out_dir)
     if export_c3d is not None and time_s is not None and keypoints is not None:
         from gaitlab.io.c3d import write_c3d
 

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from gaitlab import skeleton
-from gaitlab.errors import InputError, MetricsError
+from gaitlab.errors import InputError, MetricsError, OutputError
 from gaitlab.gait.cycles import CYCLE_COLUMNS, ValidityOptions, cycle_timing, flag_validity
 from gaitlab.gait.events import EventOptions, detect_events, zeni_signals
 from gaitlab.gait.frames import LocalFrame, find_local_frame, smooth_nan, stance_foot_turn_deg
@@ -24,7 +24,7 @@ from gaitlab.gait.kinematics import ANGLE_VARIABLES, N_PCT, joint_angles, resamp
 from gaitlab.gait.signals import fill_gaps, gap_mask
 from gaitlab.gait.spatiotemporal import Odometry, spatial_parameters
 from gaitlab.gait.summary import mean_curves, parameter_stats, symmetry
-from gaitlab.io.atomic import check_output_path, write_text_atomic
+from gaitlab.io.atomic import check_output_path, foreign_files, note_outputs, write_text_atomic
 
 if TYPE_CHECKING:
     from gaitlab.io.mocap import RecordedMotion
@@ -122,6 +122,13 @@ class GaitResult:
         paths = [folder / name for name in OUTPUT_FILES]
         for path in paths:
             check_output_path(path, overwrite=overwrite, what="metrics output")
+        if any(p.exists() for p in paths):
+            theirs = sorted({p.name for p in paths} & set(foreign_files(folder)))
+            if theirs:
+                raise OutputError(
+                    f"metrics output {folder / theirs[0]} was not written by gaitlab: "
+                    f"--overwrite replaces only gaitlab's own files"
+                )
         texts = [
             self.events.to_csv(index=False, float_format="%.6f"),
             self.cycles.to_csv(index=False, float_format="%.6g"),
@@ -130,6 +137,7 @@ class GaitResult:
         ]
         for path, text in zip(paths, texts, strict=True):
             write_text_atomic(path, text)
+        note_outputs(folder, OUTPUT_FILES)
         return paths
 
 

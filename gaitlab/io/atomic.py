@@ -1,30 +1,52 @@
-"""Atomic outputs: write to a temporary name beside the target, then rename.
+"""Atomic outputs that replace only what gaitlab wrote.
 
 An interrupted run (a crash, a kill, a full disk) therefore never leaves a half-written file
 or folder where a good one stood: either the old result is intact or the new one is complete.
 A finished output gets the permissions the user's umask gives any new file (the temporary
 names are private while they are written).
+
+``--overwrite`` never deletes what gaitlab did not write. Every folder gaitlab writes as a whole
+carries :data:`OUTPUT_MARKER`, a JSON file listing the files it wrote there (files gaitlab
+writes into a marked folder later, a report or a video, are added to the list). An existing
+folder is replaced only while it is empty or everything in it is on its marker's list, and no
+output may be, hold or lie inside one of the run's inputs.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from gaitlab.errors import OutputError
 
+OUTPUT_MARKER = ".gaitlab-output.json"
+"""The file in each folder gaitlab wrote that lists what it wrote there (relative paths)."""
+
+_MARKER_FORMAT = "gaitlab-output"
+
 
 def check_output_path(
-    path: Path, /, *, overwrite: bool, what: str = "output", file: bool = False
+    path: Path | str,
+    /,
+    *,
+    overwrite: bool,
+    what: str = "output",
+    file: bool = False,
+    inputs: Iterable[Path | str] = (),
 ) -> None:
-    """Refuse an existing output without ``overwrite`` and an unwritable parent folder.
+    """Refuse an output that would destroy something gaitlab did not write.
 
-    With ``file``, also refuse a folder at ``path`` even with ``overwrite``: the atomic write
-    would replace the whole folder, and everything in it, with the one file.
+    Refused: an existing output without ``overwrite`` (an empty folder is no loss and is
+    taken); an output that is, holds or lies inside
+    one of ``inputs``; with ``file``, a folder at ``path`` (the atomic write would replace the
+    folder and everything in it by the one file); with ``overwrite``, an existing folder that
+    holds anything gaitlab did not write (see the module docstring); an unwritable parent
+    folder.
 
     Raises
     ------
@@ -32,11 +54,25 @@ def check_output_path(
         With a one-line message naming the path.
     """
     path = Path(path)
+    _refuse_inputs(path, inputs, what=what)
     if file and path.is_dir():
         raise OutputError(f"{what} {path} is a folder: give a file name")
-    if path.exists() and not overwrite:
-        raise OutputError(f"{what} {path} exists (pass --overwrite to replace it)")
+    if path.is_dir() and not path.is_symlink() and not any(path.iterdir()):
+        pass  # an empty folder holds nothing to lose
+    elif path.exists() or path.is_symlink():
+        if not overwrite:
+            raise OutputError(f"{what} {path} exists (pass --overwrite to replace it)")
+        if path.is_dir() and not path.is_symlink():
+            foreign = foreign_files(path)
+            if foreign:
+                shown = ", ".join(foreign[:3]) + (", …" if len(foreign) > 3 else "")
+                raise OutputError(
+                    f"{what} {path} holds files gaitlab did not write ({shown}): --overwrite "
+                    f"replaces only a folder gaitlab wrote; choose another folder or move them"
+                )
     parent = path.parent if str(path.parent) else Path(".")
+    if parent.exists() and not parent.is_dir():
+        raise OutputError(f"cannot create folder {parent} for {what} {path}: it is a file")
     if not parent.exists():
         try:
             parent.mkdir(parents=True, exist_ok=True)
@@ -46,6 +82,112 @@ def check_output_path(
             ) from err
     if not os.access(parent, os.W_OK | os.X_OK):
         raise OutputError(f"cannot write {what} {path}: folder {parent} is not writable")
+
+
+def _refuse_inputs(path: Path, inputs: Iterable[Path | str], /, *, what: str) -> None:
+    """An output must not be an input, hold one (a folder) or lie inside one (a bag folder)."""
+    target = path.resolve()
+    for given in inputs:
+        source = Path(given).resolve()
+        if target == source:
+            raise OutputError(f"{what} {path} is the input {given}: choose another output")
+        if source.is_relative_to(target):
+            raise OutputError(
+                f"{what} {path} holds the input {given}: choose an output folder apart from it"
+            )
+        if target.is_relative_to(source):
+            raise OutputError(f"{what} {path} lies inside the input {given}: choose another")
+
+
+def _listed(folder: Path, /) -> set[str] | None:
+    """The relative paths a folder's marker lists; None without a readable gaitlab marker."""
+    marker = folder / OUTPUT_MARKER
+    if marker.is_symlink() or not marker.is_file():
+        return None
+    try:
+        record = json.loads(marker.read_text("utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict) or record.get("format") != _MARKER_FORMAT:
+        return None
+    files = record.get("files")
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        return None
+    return set(files)
+
+
+def foreign_files(folder: Path | str, /) -> list[str]:
+    """Files (relative paths, sorted) in ``folder`` that its marker does not list.
+
+    A listed subfolder with a marker of its own is checked by that marker; a folder without a
+    readable marker has every file foreign. Links count as files (replacing the folder removes
+    the link, not what it points to). An empty folder has none.
+    """
+    folder = Path(folder)
+    listed = _listed(folder)
+    foreign: list[str] = []
+    for root, dirs, names in os.walk(folder):
+        here = Path(root)
+        rel_root = here.relative_to(folder)
+        for d in list(dirs):
+            sub = here / d
+            rel = (rel_root / d).as_posix()
+            if sub.is_symlink():
+                dirs.remove(d)
+                names.append(d)
+            elif listed is not None and rel in listed and _listed(sub) is not None:
+                dirs.remove(d)
+                foreign += [f"{rel}/{f}" for f in foreign_files(sub)]
+        for name in names:
+            rel = (rel_root / name).as_posix()
+            if rel == OUTPUT_MARKER or (listed is not None and rel in listed):
+                continue
+            foreign.append(rel)
+    return sorted(foreign)
+
+
+def written_by_gaitlab(folder: Path | str, /) -> bool:
+    """Whether ``folder`` is a folder gaitlab wrote, holding nothing else since."""
+    folder = Path(folder)
+    return folder.is_dir() and _listed(folder) is not None and not foreign_files(folder)
+
+
+def owned_outputs(folder: Path | str, /) -> set[str]:
+    """The names directly in ``folder`` that gaitlab wrote there (its marker's list).
+
+    A name counts only while it is a real file or folder (not a link the user put in its place).
+    """
+    folder = Path(folder)
+    listed = _listed(folder) or set()
+    top = {name.split("/", 1)[0] for name in listed}
+    return {n for n in top if (folder / n).exists() and not (folder / n).is_symlink()}
+
+
+def note_outputs(folder: Path | str, names: Iterable[str], /) -> None:
+    """Add ``names`` (relative to ``folder``) to its marker, creating the marker if needed."""
+    folder = Path(folder)
+    listed = _listed(folder) or set()
+    new = listed | {Path(n).as_posix() for n in names}
+    if new != listed or not (folder / OUTPUT_MARKER).is_file():
+        _write_marker(folder, new)
+
+
+def _write_marker(folder: Path, files: set[str], /) -> None:
+    from gaitlab import __version__
+
+    record = {"format": _MARKER_FORMAT, "gaitlab_version": __version__, "files": sorted(files)}
+    write_text_atomic(folder / OUTPUT_MARKER, json.dumps(record, indent=1) + "\n")
+
+
+def _mark_new_folder(folder: Path, /) -> None:
+    """Write the marker of a folder gaitlab has just filled: everything in it is its own."""
+    files = {
+        (Path(root) / name).relative_to(folder).as_posix()
+        for root, _dirs, names in os.walk(folder)
+        for name in names
+    }
+    files.discard(OUTPUT_MARKER)
+    _write_marker(folder, files)
 
 
 def current_umask() -> int:
@@ -87,8 +229,18 @@ def _temporary_sibling(path: Path, *, directory: bool) -> Path:
 
 
 def _replace(tmp: Path, path: Path) -> None:
-    """Move ``tmp`` onto ``path``; an existing folder is swapped out, then removed."""
+    """Move ``tmp`` onto ``path``; an existing folder is swapped out, then removed.
+
+    The folder is checked again here, not only before the run began: a file the user put in it
+    meanwhile is theirs and stops the replacement.
+    """
     if path.is_dir() and not path.is_symlink():
+        foreign = foreign_files(path)
+        if foreign:
+            raise OutputError(
+                f"{path} now holds files gaitlab did not write ({foreign[0]}, …): "
+                f"not replaced; the new result is not kept"
+            )
         old = path.with_name(f".{path.name}.old-{os.getpid()}")
         os.replace(path, old)
         try:
@@ -118,14 +270,21 @@ def atomic_path(path: Path | str, /, *, directory: bool = False) -> Iterator[Pat
     -----
     On any exception the temporary file or folder is removed and ``path`` is left as it was.
     On success the file or folder gets the mode the umask allows (0644 / 0755 under the usual
-    umask 022), not the private mode of its temporary name.
+    umask 022), not the private mode of its temporary name. A folder gets its
+    :data:`OUTPUT_MARKER` listing everything in it; an output written into a marked folder is
+    added to that folder's list.
     """
     path = Path(path)
     tmp = _temporary_sibling(path, directory=directory)
     try:
         yield tmp
+        if directory and tmp.is_dir():
+            _mark_new_folder(tmp)
         _publish_mode(tmp)
         _replace(tmp, path)
+        parent = path.parent if str(path.parent) else Path(".")
+        if path.name != OUTPUT_MARKER and _listed(parent) is not None:
+            note_outputs(parent, [path.name])
     except BaseException:
         if tmp.is_dir():
             shutil.rmtree(tmp, ignore_errors=True)

@@ -404,6 +404,12 @@ class SessionReader:
         text = str(err) or type(err).__name__
         if self.path.is_dir():
             if not (self.path / "metadata.yaml").exists():
+                held = _recordings_in(self.path)
+                if held:
+                    return (
+                        f"{self.path} is a folder of {held} recordings, not one: "
+                        f"`gaitlab batch {self.path}` analyses them all"
+                    )
                 return f"{self.path} is not a ROS2 bag folder (no metadata.yaml)"
             return f"cannot open ROS2 bag {self.path}: {text}"
         with open(self.path, "rb") as fh:
@@ -1013,6 +1019,18 @@ class SessionReader:
             "rig": self.rig.to_dict(),
             "warnings": list(self.warnings),
         }
+
+
+def _recordings_in(folder: Path, /) -> int:
+    """How many recordings a folder holds directly: ROS1 ``.bag`` files and ROS2 bag folders."""
+    try:
+        entries = list(folder.iterdir())
+    except OSError:
+        return 0
+    return sum(
+        (p.is_file() and p.suffix == ".bag") or (p.is_dir() and (p / "metadata.yaml").is_file())
+        for p in entries
+    )
 
 
 def _compose(tf: dict[tuple[str, str], np.ndarray], base: str, target: str) -> np.ndarray | None:

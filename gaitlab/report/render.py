@@ -12,6 +12,7 @@ import datetime as _dt
 import logging
 import math
 import os
+import re
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -21,6 +22,7 @@ from typing import Any
 import jinja2
 import numpy as np
 import pandas as pd
+from markupsafe import Markup
 
 from gaitlab import skeleton
 from gaitlab.errors import OutputError, ReportError
@@ -437,6 +439,23 @@ def _detail_rows(session: Session, scrub: Scrub) -> tuple[list[dict[str, Any]], 
     return out, [head1, head2]
 
 
+PRINT_TEXT_WIDTH_PT: float = (210.0 - 2 * 12.0) / 25.4 * 72.0 - 6.0
+"""Width of the printed page's text (A4 less report.css's side margins and the block's padding)."""
+MONO_ADVANCE_EM: float = 0.602
+"""Advance width of one character of DejaVu Sans Mono / Liberation Mono, in em."""
+
+
+def detail_font_pt(heads: Sequence[str], words: dict[str, str], /) -> float:
+    """The printed size of the per-cycle detail text, so that its widest line fits the page.
+
+    A language with longer column names makes longer lines; the text is made smaller rather
+    than cut at the page's edge (at most 7 pt, the print size).
+    """
+    widest_word = max(len(words["valid"]), len(words["yes"]), len(words["no"]))
+    chars = 3 + max((len(h) for h in heads), default=0) + 2 + widest_word
+    return min(7.0, math.floor(10 * PRINT_TEXT_WIDTH_PT / (MONO_ADVANCE_EM * chars)) / 10)
+
+
 def _toe_off(session: Session) -> dict[str, float]:
     out = {}
     for side in ("left", "right"):
@@ -472,8 +491,26 @@ def template_environment(loaders: Sequence[jinja2.BaseLoader], /) -> jinja2.Envi
         lstrip_blocks=True,
     )
     env.globals["side_colours"] = skeleton.SIDE_COLOURS  # report.css reads them
+    env.globals["page_footer_css"] = page_footer_css
     install_translations(env)
     return env
+
+
+def page_footer_css() -> Markup:
+    """The page footer as a CSS ``content`` value, from one message: "page 2 of 5".
+
+    The translated message is split at its two placeholders, which become CSS counters; the
+    text between them is quoted for CSS.
+    """
+    message = _("page %(page)s of %(pages)s")
+    parts = re.split(r"%\((page|pages)\)s", message)
+    out = []
+    for k, part in enumerate(parts):
+        if k % 2:
+            out.append(f"counter({part})")
+        elif part:
+            out.append('"' + part.replace("\\", "\\\\").replace('"', '\\"') + '"')
+    return Markup(" ".join(out))
 
 
 def install_translations(env: jinja2.Environment, /) -> None:
@@ -550,6 +587,7 @@ def build_context(
     )
     side_rows, side_not_reported = _side_summary(session) if has_valid else ([], [])
     detail_rows, detail_cols = _detail_rows(session, scrub)
+    words = {"valid": _("Valid"), "yes": _("yes"), "no": _("no"), "excluded": _("excluded")}
     title_id = pseudonym if anonymize else (session.patient_id or "")
     return {
         "lang": active_language(),
@@ -579,11 +617,10 @@ def build_context(
         "detail_legend": ", ".join(
             f"{_(c[1])} = {_(lbl)}" for c, lbl in zip(DETAIL_COLUMNS, DETAIL_LABELS, strict=True)
         ),
-        "detail_words": {
-            "valid": _("Valid"), "yes": _("yes"), "no": _("no"), "excluded": _("excluded"),
-        },
+        "detail_words": words,
         "video": None,  # write_report adds the overlay video's link and stills
         "detail_rows": detail_rows,
+        "detail_font_pt": detail_font_pt(detail_cols, words),
         "trunk_svg": figures.trunk_figure(cycles=session.cycles, signal=trunk_signal),
         "timeline_svg": figures.timeline_figure(
             events=session.events, cycles=session.cycles, duration_s=session.duration_s
@@ -1040,7 +1077,10 @@ def write_report(
     norms_obj, requested = _resolve_norms(norms)
     earlier = [load_session(p) for p in compare]
     for path in targets.values():
-        check_output_path(path, overwrite=overwrite, what="report")
+        check_output_path(
+            path, overwrite=overwrite, what="report", file=True,
+            inputs=[p for p in (norms, *compare) if isinstance(p, str | Path) and Path(p).exists()],
+        )
     with use_language(language):
         context = build_context(
             session,

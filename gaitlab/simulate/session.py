@@ -43,8 +43,8 @@ import numpy as np
 import pandas as pd
 
 from gaitlab.calibration import CameraCalibration, Rig
-from gaitlab.errors import GaitlabError, InputError
-from gaitlab.io.atomic import atomic_path, check_output_path
+from gaitlab.errors import GaitlabError, InputError, OutputError
+from gaitlab.io.atomic import atomic_path, check_output_path, written_by_gaitlab
 from gaitlab.progress import Progress
 from gaitlab.simulate.body import Appearance, BodyShape, body_capsules, draw_appearance
 from gaitlab.simulate.render import CameraRenderer, keypoint_visibility
@@ -686,8 +686,7 @@ def simulate_session(
     if fmt != "ros1" and out.name.endswith(".bag"):
         out = out.with_name(out.name[: -len(".bag")])
     truth_dir = truth_path(out)
-    check_output_path(out, overwrite=overwrite, what="bag")
-    check_output_path(truth_dir, overwrite=overwrite, what="ground truth folder")
+    _check_outputs(out, truth_dir, scenario, overwrite=overwrite)
     n_workers = int(workers) if workers is not None else (os.cpu_count() or 1)
     if n_workers < 1:
         raise InputError(f"workers must be at least 1, got {workers}")
@@ -777,6 +776,23 @@ def simulate_session(
         timings.update(spent)
     log.info("simulated %d frame sets into %s in %.1f s", n, out, spent["total"])
     return load_truth(out)
+
+
+def _check_outputs(out: Path, truth_dir: Path, scenario: Scenario, /, *, overwrite: bool) -> None:
+    """Refuse outputs that exist (without ``overwrite``) or that gaitlab did not simulate.
+
+    A bag is replaced only when it is a simulated one: a ROS2 folder with gaitlab's marker, or
+    a ROS1 file with a ground-truth folder of gaitlab's beside it. A recording of the walker's
+    is never overwritten by a simulation.
+    """
+    inputs = [p for p in (scenario.motion_file, scenario.motion_markers) if p]
+    check_output_path(out, overwrite=overwrite, what="bag", inputs=inputs)
+    check_output_path(truth_dir, overwrite=overwrite, what="ground truth folder", inputs=inputs)
+    if out.is_file() and not written_by_gaitlab(truth_dir):
+        raise OutputError(
+            f"bag {out} exists and has no ground-truth folder {truth_dir.name} of gaitlab's "
+            f"beside it (not a simulated bag?): --overwrite replaces only a simulated bag"
+        )
 
 
 def _write_odometry(bag: Any, motion: Any, t_s: float, stamp_ns: int) -> None:
