@@ -298,10 +298,24 @@ class _ModelStage:
         self._join()
 
     def _join(self) -> None:
+        """End the workers; Ctrl-C meanwhile cancels what waits but still waits for them.
+
+        A worker left inside ONNX Runtime when the interpreter exits aborts the process
+        ("terminate called without an active exception"); each finishes its batch in well
+        under a second.
+        """
+        interrupted: KeyboardInterrupt | None = None
         for _ in self._threads:
             self.queue.put(None)
         for t in self._threads:
-            t.join()
+            while t.is_alive():
+                try:
+                    t.join()
+                except KeyboardInterrupt as err:
+                    self.cancelled = True
+                    interrupted = err
+        if interrupted is not None:
+            raise interrupted
 
 
 def _stream_through_models(
@@ -853,6 +867,10 @@ def _read_session(
             recording=getattr(getattr(source, "reader", None), "recovery", None),
         )
     finally:
+        # The decoding threads end before the exception (an error, Ctrl-C) goes on: a thread
+        # still inside a decoder at interpreter exit aborts the process.
+        if "stream" in locals():
+            stream.close()
         source.close()
     timings.update(track.timings_s)
     return reading

@@ -15,6 +15,7 @@ import logging
 import multiprocessing
 import multiprocessing.connection
 import signal
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterable
@@ -68,6 +69,8 @@ def _child(conn: Connection, fn: Callable[[Any], TaskResult], task: Any) -> None
     try:
         result = fn(task)
         conn.send(result)
+    except (BrokenPipeError, EOFError):
+        pass  # the parent stopped listening (Ctrl-C): it cleans up after this session
     finally:
         conn.close()
 
@@ -84,8 +87,27 @@ def _context() -> multiprocessing.context.BaseContext:
                 continue
             preload.append(name)
         ctx.set_forkserver_preload(preload)
+        _start_forkserver_deaf_to_ctrl_c()
         return ctx
     return multiprocessing.get_context("spawn")
+
+
+def _start_forkserver_deaf_to_ctrl_c() -> None:
+    """Start the forkserver with SIGINT ignored: Ctrl-C during its preload is no traceback.
+
+    The forkserver protects itself from Ctrl-C only after its preload; the parent stops the
+    workers itself.
+    """
+    from multiprocessing import forkserver
+
+    if threading.current_thread() is not threading.main_thread():
+        forkserver.ensure_running()
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _death_reason(exitcode: int | None) -> str:

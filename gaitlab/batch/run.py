@@ -497,6 +497,7 @@ def run_batch(
             executor = f"local, {jobs} job{'s' if jobs > 1 else ''}"
         if getattr(config, "threads", None):  # an explicit budget wins over the automatic one
             threads = int(config.threads)
+        tasks: list[SessionTask] = []
         try:
             task_config = with_threads(config, threads)
             fingerprint, model_sha = _fingerprints(task_config, task_fn)
@@ -522,11 +523,29 @@ def run_batch(
         finally:
             if client is not None:
                 client.close()
+            else:  # the local workers have ended (an error, Ctrl-C): what they left goes too
+                for task in tasks:
+                    clean_partials(Path(task.out_dir))
+            _remove_empty_patient_folders(out)
         result.elapsed_s = time.perf_counter() - start
         write_batch_outputs(out, result, language=getattr(config, "language", None))
     for line in result.summary_lines():
         log.info("%s", line)
     return result
+
+
+def _remove_empty_patient_folders(out: Path, /) -> None:
+    """Remove the patient folders that hold no session (a batch stopped before it wrote one).
+
+    Only empty folders are removed (``rmdir`` refuses any other), never a file.
+    """
+    sessions = out / SESSIONS_FOLDER
+    if not sessions.is_dir():
+        return
+    for folder in sessions.iterdir():
+        if folder.is_dir() and not folder.is_symlink():
+            with contextlib.suppress(OSError):
+                folder.rmdir()
 
 
 def _fingerprints(config: Any, task_fn: Callable[..., Any]) -> tuple[str, list[str]]:

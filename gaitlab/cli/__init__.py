@@ -28,6 +28,11 @@ from gaitlab.errors import GaitlabError
 __all__ = ["app", "main"]
 
 
+INTERRUPTED = 130
+"""Exit code of a run stopped by Ctrl-C (128 + SIGINT, as a shell reports it)."""
+INTERRUPTED_MESSAGE = "interrupted: finished outputs are kept, nothing half-written is left"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the gaitlab CLI; return its exit code (0 ok, 1 a failed result, 2 a user error)."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s: %(message)s")
@@ -37,9 +42,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
-        return 130
-    except SystemExit as err:  # typer ends every run with SystemExit
+        print(f"error: {INTERRUPTED_MESSAGE}", file=sys.stderr)
+        return INTERRUPTED
+    except SystemExit as err:  # typer ends every run with SystemExit (130 for Ctrl-C)
+        if err.code == INTERRUPTED:
+            print(f"error: {INTERRUPTED_MESSAGE}", file=sys.stderr)
         if err.code is None or isinstance(err.code, int):
             return err.code or 0
         print(f"error: {err.code}", file=sys.stderr)

@@ -33,6 +33,7 @@ import logging
 import multiprocessing
 import os
 import shutil
+import signal
 import time
 from collections.abc import Generator
 from dataclasses import dataclass, field
@@ -429,6 +430,9 @@ _WORKER: FrameRenderer | None = None
 
 def _init_worker(plan: SessionPlan) -> None:
     global _WORKER
+    # Ctrl-C reaches the whole process group: the parent alone answers it (it stops the pool);
+    # a worker interrupted mid-task would leave the parent waiting for its result for ever.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _WORKER = FrameRenderer(plan)
 
 
