@@ -5,5 +5,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ -x .venv/bin/python ] || python3 -m venv .venv
-.venv/bin/python -m pip install -q --disable-pip-version-check -e .
+# the video extra too: the README's `analyze … --video` and `gaitlab overlay` need it
+.venv/bin/python -m pip install -q --disable-pip-version-check -e '.[video]'
 .venv/bin/gaitlab demo --out demo-output "$@"
+echo "The gaitlab command is .venv/bin/gaitlab; 'source .venv/bin/activate' puts it on the PATH" \
+     "for the README's examples."

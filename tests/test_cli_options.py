@@ -4,6 +4,7 @@ from them (one declaration, one builder: ``config_from_options``)."""
 from __future__ import annotations
 
 import inspect
+from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
@@ -26,7 +27,7 @@ def _capture(monkeypatch: pytest.MonkeyPatch) -> dict[str, AnalyzeConfig]:
     def fake_analyze(session: Any, out: Any, *, config: AnalyzeConfig, **kw: Any) -> Any:
         seen["analyze"] = config
         run = {"frame_sets": {"analysed": 1}, "throughput_frame_sets_s": 1.0}
-        return SimpleNamespace(out_dir=out, run=run, warnings=[])
+        return SimpleNamespace(out_dir=Path(out or "s.gaitlab"), run=run, warnings=[])
 
     def fake_batch(source: Any, out: Any, *, config: AnalyzeConfig, **kw: Any) -> Any:
         seen["batch"] = config

@@ -426,3 +426,21 @@ def test_side_colours_distinct_for_colour_blind_readers(vision: str) -> None:
         labs.append(_lab([sum(m[i][j] * lin[j] for j in range(3)) for i in range(3)]))
     delta_e = sum((a - b) ** 2 for a, b in zip(*labs, strict=True)) ** 0.5
     assert delta_e > 40, (vision, labs)  # CIE76; ~2.3 is a just-noticeable difference
+
+
+def test_the_clinics_protocol_and_notes_are_shown_and_the_path_is_not(tmp_path: Path) -> None:
+    # What a batch manifest carries into run.json: the clinic's own words.
+    folder = write_session(tmp_path / "s", n_cycles=6)
+    run = json.loads((folder / "run.json").read_text("utf-8"))
+    run["session"]["protocol"] = "10 m corridor with walker"
+    run["session"]["notes"] = "first visit after knee surgery\npain 3/10"
+    (folder / "run.json").write_text(json.dumps(run), "utf-8")
+    result = write_report(folder, overwrite=True)
+    _, text = pdf_text(result.pdf_path)  # type: ignore[arg-type]
+    flat = re.sub(r"\s+", " ", text)
+    assert "10 m corridor with walker" in flat and "first visit after knee surgery" in flat
+    assert "/data/recordings/PAT-0001" not in flat  # the file's name only
+    assert "session_2026-11-30.bag" in flat
+    anonymous = write_report(folder, anonymize=True, overwrite=True)
+    html = anonymous.html_path.read_text(encoding="utf-8")  # type: ignore[union-attr]
+    assert "knee surgery" not in html and "session_2026-11-30" not in html

@@ -567,3 +567,28 @@ def test_motion_pickles_for_worker_processes():
     t = np.array([0.0, 1.2345, 4.0])
     assert np.array_equal(back.sample(t), m.sample(t))
     pd.testing.assert_frame_equal(back.cycles, m.cycles)
+
+
+def test_one_subject_seed_is_one_patient_on_every_visit() -> None:
+    """Two visits of one simulated patient: the same body, clothing and walking style; the
+    visit's own variability (scene, rig, step timing) still differs."""
+    from gaitlab.simulate.motion import _ParametricGait
+    from gaitlab.simulate.session import plan_session
+
+    visits = [Scenario(seed=s, subject_seed=77, duration_s=8.0, impairments={"stiff_knee": 0.4})
+              for s in (1, 2)]
+    plans = [plan_session(v, render_size=(64, 48))[0] for v in visits]
+    gaits = [_ParametricGait(v) for v in visits]
+    assert plans[0].appearance == plans[1].appearance
+    assert plans[0].shape == plans[1].shape
+    style = ("lean0_deg", "crouch_deg", "sway_m", "toe_out_rad", "base_width_m")
+    assert [getattr(gaits[0], a) for a in style] == [getattr(gaits[1], a) for a in style]
+    assert not np.array_equal(plans[0].timing.stamp_ns["gait_camera"],
+                              plans[1].timing.stamp_ns["gait_camera"])
+    # without a subject seed, the seed draws the subject as well: two seeds, two subjects
+    other = [_ParametricGait(Scenario(seed=s, duration_s=8.0)) for s in (1, 2)]
+    assert other[0].base_width_m != other[1].base_width_m
+    assert _ParametricGait(Scenario(seed=1, duration_s=8.0)).base_width_m == pytest.approx(
+        _ParametricGait(Scenario(seed=1, subject_seed=None, duration_s=8.0)).base_width_m)
+    with pytest.raises(InputError, match="subject_seed"):
+        Scenario(subject_seed=-1)

@@ -35,6 +35,20 @@ def _patient_id(value: str | None) -> str | None:
     return clean_patient_id(value, where="--patient-id")
 
 
+def _echo_results(folder: Path) -> None:
+    """The key numbers and where the report is (what a user looks at first)."""
+    import json
+
+    from gaitlab.cli._lines import key_numbers
+
+    summary = folder / "summary.json"
+    if summary.is_file():
+        typer.echo(key_numbers(json.loads(summary.read_text("utf-8"))))
+    reports = [folder / name for name in ("report.html", "report.pdf") if (folder / name).is_file()]
+    if reports:
+        typer.echo("report: " + ", ".join(str(p) for p in reports))
+
+
 @app.command()
 @analysis_options
 def analyze(
@@ -59,5 +73,6 @@ def analyze(
         f"{result.out_dir}: {run['frame_sets']['analysed']} frame sets, "
         f"{run['throughput_frame_sets_s']:.1f} frame sets/s"
     )
+    _echo_results(result.out_dir)
     if result.warnings:  # each was logged as it arose
         typer.echo(f"{len(result.warnings)} warning(s), listed in {result.out_dir / 'run.json'}")

@@ -200,13 +200,11 @@ def metrics(
 
         # Camera stamps jitter and frames drop: onto even times, as analyze --export-trc does.
         write_trc(export_trc, time_s, keypoints, resample=True, overwrite=overwrite)
+    from gaitlab.cli._lines import key_numbers
+
     s = result.summary
-    cad = s["parameters"]["cadence_steps_per_min"]["both"]["mean"]
-    speed = s["speed"]["mean_m_s"]
     typer.echo(
-        f"{s['n_cycles']['valid_left']}+{s['n_cycles']['valid_right']} valid cycles "
-        f"(left+right), cadence {cad:.1f} steps/min, speed {speed:.2f} m/s "
-        f"({s['speed']['source']}), progression {s['frame']['progression']}, "
+        f"{key_numbers(s)}, progression {s['frame']['progression']}, "
         f"vertical {s['frame']['vertical']} → {out_dir}"
     )
     cmp = s.get("labelled_comparison")

@@ -91,6 +91,18 @@ def _image_size(spec: str | None) -> tuple[int, int] | None:
     return size
 
 
+def _impairments(sc: Any) -> str:
+    """The impairments with their side: the stiff knee and the asymmetry are one side's."""
+    from gaitlab.simulate.scenario import SIDED_IMPAIRMENTS
+
+    if not sc.impairments:
+        return "none"
+    return ", ".join(
+        f"{k}={v:g}" + (f" ({sc.impaired_side})" if k in SIDED_IMPAIRMENTS else "")
+        for k, v in sc.impairments.items()
+    )
+
+
 def _summary(truth: Any, elapsed_s: float | None = None) -> list[str]:
     """Lines describing a simulated session (for the console)."""
     sc = truth.scenario
@@ -103,9 +115,10 @@ def _summary(truth: Any, elapsed_s: float | None = None) -> list[str]:
         f"{meta['image_size'][0]}×{meta['image_size'][1]})",
         f"ground truth   {truth.truth_dir}",
         f"subject        {sc.height_m:.2f} m, speed {sc.speed_m_s:.2f} m/s, path {sc.path}, "
-        f"impairments {', '.join(f'{k}={v:g}' for k, v in sc.impairments.items()) or 'none'}",
+        f"impairments {_impairments(sc)}",
         f"frames         {meta['frame_slots']} frame slots over "
-        f"{truth.time_s[-1] - truth.time_s[0]:.1f} s at {sc.fps:g} fps (seed {sc.seed})",
+        f"{truth.time_s[-1] - truth.time_s[0]:.1f} s at {sc.fps:g} fps (seed {sc.seed}"
+        + (f", subject seed {sc.subject_seed})" if sc.subject_seed is not None else ")"),
         f"gait events    {len(events)} ({int((events['kind'] == 'heel_strike').sum())} heel "
         f"strikes), {len(cycles)} true cycles",
     ]
@@ -154,6 +167,9 @@ def simulate(
         help="Constant offset of the gait camera's stamps, ms.")] = None,
     drop_rate: Annotated[float | None, typer.Option(help="Fraction of images dropped.")] = None,
     seed: Annotated[int | None, typer.Option(help="Seed of every random choice.")] = None,
+    subject_seed: Annotated[int | None, typer.Option(
+        help="Seed of the subject's own body, clothing and walking style, apart from the "
+        "visit's (--seed): the visits of one simulated patient share it.")] = None,
     motion: Annotated[Path | None, typer.Option(
         help="Recorded motion (C3D, OpenSim TRC or BVH) driving the body.")] = None,
     markers: Annotated[Path | None, typer.Option(
@@ -203,7 +219,8 @@ def simulate(
             "distance_drift_m": distance_drift, "speed_drift": speed_drift,
             "stride_variability": stride_variability, "fps": fps,
             "stamp_jitter_ms": stamp_jitter, "camera_offset_ms": camera_offset,
-            "drop_rate": drop_rate, "seed": seed, "rig_variation": rig_variation,
+            "drop_rate": drop_rate, "seed": seed, "subject_seed": subject_seed,
+            "rig_variation": rig_variation,
             "motion_file": str(motion) if motion is not None else None,
             "motion_markers": str(markers) if markers is not None else None,
         },

@@ -672,6 +672,11 @@ def _header(
     protocol_doc = info.get("protocol")
     protocol: dict[str, Any] = protocol_doc if isinstance(protocol_doc, dict) else {}
     speed = finite_number(protocol.get("speed_m_s"))
+    # a clinic's own words (a batch manifest's protocol and notes) are shown as written
+    protocol_text = protocol_doc.strip() if isinstance(protocol_doc, str) else ""
+    notes = info.get("notes")
+    notes_text = notes.strip() if isinstance(notes, str) else ""
+    recording = info.get("path")
     return {
         "patient_label": _("Pseudonym") if anonymize else _("Patient"),
         "patient": pseudonym if anonymize else (session.patient_id or _("not available")),
@@ -688,7 +693,10 @@ def _header(
         ),
         "report_version": __version__,
         "models": [{k: scrub(v) for k, v in m.items()} for m in _models(session.run)],
-        "recording": None if anonymize else (str(info.get("path")) if info.get("path") else None),
+        "protocol_text": scrub(protocol_text) if protocol_text else None,
+        "notes": (_("withheld (anonymized)") if anonymize else notes_text) if notes_text else None,
+        # the file's name: its folder is the clinic's business (run.json keeps the whole path)
+        "recording": None if anonymize or not recording else Path(str(recording)).name,
     }
 
 

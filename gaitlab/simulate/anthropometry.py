@@ -30,8 +30,6 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from gaitlab.errors import InputError
 from gaitlab.skeleton import CONNECTIONS
 
@@ -146,7 +144,7 @@ class Anthropometry:
         """The subject of a scenario; a mass left open is drawn from the seed (BMI 19–30)."""
         mass = scenario.mass_kg
         if mass is None:
-            rng = np.random.default_rng([scenario.seed, _RNG_STREAM_MASS])
+            rng = scenario.subject_rng(_RNG_STREAM_MASS)
             mass = float(rng.uniform(*BMI_RANGE)) * scenario.height_m**2
         return anthropometry(scenario.height_m, mass, scenario.body_width)
 

@@ -104,6 +104,7 @@ WALK_RATIO_M_PER_STEPS_MIN: float = 0.0064
 
 _SIDE_SIGN = {"left": 1.0, "right": -1.0}  # +y is left in the walker frame
 _RNG_STREAM_GAIT = 202
+_RNG_STREAM_STYLE = 203  # the subject's walking style, with a subject_seed
 _MIN_KNEE_DEG = 5.0
 _CHUNK = 8192  # samples per evaluation block
 
@@ -398,12 +399,13 @@ class _ParametricGait:
         self.speed_noise = _SlowNoise(rng)
         self.dist_noise = _SlowNoise(rng)
 
-        # subject's own style
-        self.lean0_deg = float(rng.uniform(10.0, 16.0))
-        self.crouch_deg = float(rng.uniform(8.0, 12.0)) + 8.0 * imp["forward_lean"]
-        self.sway_m = float(rng.uniform(0.015, 0.025)) * scale + 0.03 * imp["wide_base"]
-        self.toe_out_rad = math.radians(float(rng.uniform(4.0, 9.0)))
-        self.base_width_m = float(rng.uniform(0.10, 0.14)) * scale + 0.15 * imp["wide_base"]
+        # subject's own style (a patient's, the same on every visit with one subject_seed)
+        style = rng if sc.subject_seed is None else sc.subject_rng(_RNG_STREAM_STYLE)
+        self.lean0_deg = float(style.uniform(10.0, 16.0))
+        self.crouch_deg = float(style.uniform(8.0, 12.0)) + 8.0 * imp["forward_lean"]
+        self.sway_m = float(style.uniform(0.015, 0.025)) * scale + 0.03 * imp["wide_base"]
+        self.toe_out_rad = math.radians(float(style.uniform(4.0, 9.0)))
+        self.base_width_m = float(style.uniform(0.10, 0.14)) * scale + 0.15 * imp["wide_base"]
         v0 = sc.speed_m_s
         self.bob_m = (0.006 + 0.010 * v0) * scale * (1.0 - 0.4 * imp["shuffling"])
         self.obliquity_rad = math.radians(2.0 + 2.0 * v0)

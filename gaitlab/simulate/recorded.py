@@ -527,6 +527,6 @@ def _subject(dense: np.ndarray, scenario: Scenario, /) -> Anthropometry:
     height = float(np.clip((np.median(thigh) + np.median(shank)) / 0.51, 1.0, 2.3))
     mass = scenario.mass_kg
     if mass is None:
-        rng = np.random.default_rng([scenario.seed, _RNG_STREAM_MASS])
+        rng = scenario.subject_rng(_RNG_STREAM_MASS)
         mass = float(rng.uniform(*BMI_RANGE)) * height**2
     return anthropometry(height, float(np.clip(mass, 20.0, 250.0)), scenario.body_width)

@@ -35,6 +35,9 @@ IMPAIRMENTS: dict[str, str] = {
 }
 """Impairments a physiotherapist would recognise, each with a magnitude in [0, 1]."""
 
+SIDED_IMPAIRMENTS: tuple[str, ...] = ("stiff_knee", "lateral_lean", "asymmetry")
+"""The impairments of one side, ``impaired_side``; the others are both sides'."""
+
 SIDES = ("left", "right")
 _RNG_STREAM_DISTANCE = 404
 
@@ -52,6 +55,12 @@ class Scenario:
     ----------
     seed : int
         Seed of every random choice (body, clothing, scene, variability, sensor noise).
+    subject_seed : int or None
+        Seed of the subject's own choices (the mass when none is given, clothing, walking
+        style: trunk lean, crouch, sway, toe-out, base width), apart from the visit's (scene,
+        mounting, timing, step-to-step variability, sensor noise), which stay ``seed``'s. The
+        visits of one simulated patient share it, so a history finds only the changes the
+        scenarios make (speed, impairments); ``None``: ``seed`` draws them too, as before.
     duration_s : float
         Length of the recording, s.
     speed_m_s : float
@@ -124,10 +133,19 @@ class Scenario:
     rig_variation: float = 1.0
     motion_markers: str | None = None
     rig_at_edges: bool = False
+    subject_seed: int | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.seed, int) or self.seed < 0:
             raise InputError(f"seed must be a non-negative integer, got {self.seed!r}")
+        if self.subject_seed is not None and (
+            isinstance(self.subject_seed, bool)
+            or not isinstance(self.subject_seed, int)
+            or self.subject_seed < 0
+        ):
+            raise InputError(
+                f"subject_seed must be a non-negative integer, got {self.subject_seed!r}"
+            )
         _check_range("duration_s", self.duration_s, 1.0, 3600.0, " s")
         _check_range("speed_m_s", self.speed_m_s, 0.1, 1.5, " m/s")
         _check_range("height_m", self.height_m, 1.45, 2.00, " m")
@@ -194,6 +212,11 @@ class Scenario:
         if name not in IMPAIRMENTS:
             raise InputError(f"unknown impairment {name!r} (known: {', '.join(IMPAIRMENTS)})")
         return float(self.impairments.get(name, 0.0))
+
+    def subject_rng(self, stream: int, /) -> np.random.Generator:
+        """The random stream ``stream`` of the subject's own choices (see ``subject_seed``)."""
+        seed = self.seed if self.subject_seed is None else self.subject_seed
+        return np.random.default_rng([seed, stream])
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict of every parameter."""

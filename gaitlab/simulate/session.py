@@ -299,7 +299,7 @@ def plan_session(
         turn_radius_m=scenario.turn_radius_m,
         walker=walker,
     )
-    appearance = draw_appearance(np.random.default_rng([scenario.seed, _STREAM_APPEARANCE]))
+    appearance = draw_appearance(scenario.subject_rng(_STREAM_APPEARANCE))
     shape = BodyShape.from_anthropometry(motion.anthropometry)
     depth_model, color_model = draw_sensor_models(
         np.random.default_rng([scenario.seed, _STREAM_SENSOR])
