@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -180,6 +181,9 @@ def test_index_html_lists_sessions_with_key_figures(out: Path) -> None:
     assert 'href="sessions/P1/2026-01-05_w1/report.html"' in html
     assert ">110.0<" in html  # cadence of w2, steps/min, one decimal as in the report
     assert "2 patients" in html
+    # a per-side measure is shown per side, not pooled (a one-sided knee problem must show)
+    assert "°, L / R" in html
+    assert re.search(r">(\d+\.\d|n/a) / (\d+\.\d|n/a)<", html)
 
 
 def test_wal_readers_do_not_block_the_writer(out: Path) -> None:

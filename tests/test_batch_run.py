@@ -294,6 +294,11 @@ def test_killed_worker_session_is_redone_and_nothing_half_written(tmp_path: Path
     assert not [p for p in out.rglob(".*partial*")]
 
 
+def _finished(out: Path) -> set[str]:
+    """The session folders in place (a hidden ``.name.partial-*`` one is still being written)."""
+    return {p.parent.name for p in out.rglob("run.json") if not p.parent.name.startswith(".")}
+
+
 def test_interrupted_batch_resumes(tmp_path: Path) -> None:
     src = tmp_path / "in"
     for i in range(4):
@@ -308,14 +313,13 @@ def test_interrupted_batch_resumes(tmp_path: Path) -> None:
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent)}
     proc = subprocess.Popen([sys.executable, "-c", code], env=env, start_new_session=True)
     try:
-        wait_for(lambda: len(list(out.rglob("run.json"))) >= 1, timeout_s=60,
-                 what="the first session")
+        wait_for(lambda: len(_finished(out)) >= 1, timeout_s=60, what="the first session")
         wait_for(lambda: list(out.rglob(".*partial*")), timeout_s=30,
                  what="a session being written")
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # power loss: the batch and its workers
         proc.wait()
-    done_before = {p.parent.name for p in out.rglob("run.json")}
+    done_before = _finished(out)  # not a run.json inside a session still being written
     assert 1 <= len(done_before) < 4
     result = _run(src, out, jobs=2)
     assert result.ok

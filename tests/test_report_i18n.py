@@ -115,10 +115,11 @@ def test_portuguese_pdf_has_its_accents_and_decimal_commas(
     result = write_report(session_dir, out_dir=tmp_path, language="pt", norms="schwartz2008-free")
     assert result.pdf_path is not None and result.html_path is not None
     text = _pdf_text(result.pdf_path)
+    flat = re.sub(r"\s+", " ", text)  # a table cell may break a label over lines
     for phrase in ("Relatório de análise da marcha", "Cadência", "Comprimento do passo",
                    "Largura do passo", "Amplitude de movimento do joelho",
                    "Inclinação do tronco", "Qualidade dos dados", "página"):
-        assert phrase in text, phrase
+        assert phrase in flat, phrase
     # the key table's cadence, as cycles.csv gives it, with a decimal comma
     cycles = pd.read_csv(session_dir / "cycles.csv")
     cadence = cycles.loc[cycles["valid"], "cadence_steps_per_min"].mean()

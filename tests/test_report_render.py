@@ -387,7 +387,7 @@ def test_walker_from_run_input(tmp_path: Path) -> None:
     (folder / "run.json").write_text(json.dumps(run))
     ctx = build_context(load_session(folder))
     assert ctx["header"]["walker"] == (
-        "cameras posture_camera, gait_camera; calibration from bag (CameraInfo, /tf_static)")
+        "cameras: posture (upper), gait (lower); calibration from bag (CameraInfo, /tf_static)")
 
 
 def _lab(linear_rgb: list[float]) -> tuple[float, float, float]:

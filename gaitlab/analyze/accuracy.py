@@ -189,6 +189,7 @@ def compare_gait(
             "truth_mean": float(np.mean(g) * scale),
             "mean_abs_error": float(np.mean(np.abs(e - g)) * scale),
             "median_abs_error": float(np.median(np.abs(e - g)) * scale),
+            "by_side": _side_means(rows, name, scale),
         }
     matched_est = pd.DataFrame([c for c, _ in rows])
     matched_true = pd.DataFrame([t for _, t in rows])
@@ -205,7 +206,22 @@ def compare_gait(
     return out
 
 
-_SYMMETRY_PARAMETERS = ("step_length_m", "stance_pct")
+_SYMMETRY_PARAMETERS = ("step_length_m", "stance_pct", "knee_rom_deg")
+
+
+def _side_means(rows: list[tuple[Any, Any]], name: str, scale: float, /) -> dict[str, Any]:
+    """Per side: the session's mean over the matched cycles, estimated and true, and n."""
+    out: dict[str, Any] = {}
+    for side in ("left", "right"):
+        pairs = [
+            (float(c[name]), float(t[name])) for c, t in rows
+            if c["side"] == side and np.isfinite(c[name]) and np.isfinite(t[name])
+        ]
+        if pairs:
+            e, g = np.array(pairs).T
+            out[side] = {"estimate_mean": float(np.mean(e) * scale),
+                         "truth_mean": float(np.mean(g) * scale), "n": len(pairs)}
+    return out
 
 
 def symmetry_index_pct(cycles: pd.DataFrame, name: str, /) -> float:

@@ -50,6 +50,7 @@ from gaitlab.report.compare import (
     Z_95,
     judge_change,
     mdc95,
+    measurement_sd,
     walker_speed_caveat,
     walker_speed_m_s,
 )
@@ -63,6 +64,7 @@ from gaitlab.report.i18n import (
     use_language,
 )
 from gaitlab.report.keytable import fmt
+from gaitlab.report.uncertainty import MeasurementError, measurement_error_of_run
 
 __all__ = ["TrendPoint", "history_context", "mdc95", "trend", "write_history_report"]
 
@@ -109,6 +111,7 @@ def trend(records: Sequence[SessionRecord], measure: str, side: str, /) -> list[
     Sessions without a date or without a value of the measure are left out.
     """
     points: list[TrendPoint] = []
+    prev_error: MeasurementError | None = None
     dated = [r for r in records if r.session_date]
     dated.sort(key=lambda r: (str(r.session_date), r.session_key))
     for r in dated:
@@ -120,10 +123,12 @@ def trend(records: Sequence[SessionRecord], measure: str, side: str, /) -> list[
         if not points:
             points.append(TrendPoint(r.session_key, day, value.mean, value.sd, value.n,
                                      walker_speed_m_s=speed))
+            prev_error = measurement_error_of_run(r.run)
             continue
         prev = points[-1]
         change = value.mean - prev.mean
-        judged = judge_change(change, prev.sd, prev.n, value.sd, value.n)
+        sigma = measurement_sd(prev_error, measurement_error_of_run(r.run), measure, side)
+        judged = judge_change(change, prev.sd, prev.n, value.sd, value.n, sigma)
         points.append(
             TrendPoint(
                 r.session_key, day, value.mean, value.sd, value.n, change, judged.mdc95,
@@ -131,6 +136,7 @@ def trend(records: Sequence[SessionRecord], measure: str, side: str, /) -> list[
                 speed_caveat=walker_speed_caveat(prev.walker_speed_m_s, speed),
             )
         )
+        prev_error = measurement_error_of_run(r.run)
     return points
 
 
@@ -218,6 +224,7 @@ def history_context(
     from gaitlab.report.keytable import KEY_PARAMETERS
 
     measures: list[dict[str, Any]] = []
+    runs = {r.session_key: r.run for r in records}
     for p in KEY_PARAMETERS:
         sides = ("left", "right") if p.per_side else ("both",)
         series = {side: trend(records, p.column, side) for side in sides}
@@ -258,7 +265,11 @@ def history_context(
         for side, points in series.items():
             if len(points) >= 2:
                 a, b = points[0], points[-1]
-                judged = judge_change(b.mean - a.mean, a.sd, a.n, b.sd, b.n)
+                sigma = measurement_sd(
+                    measurement_error_of_run(runs[a.session_key]),
+                    measurement_error_of_run(runs[b.session_key]), p.column, side,
+                )
+                judged = judge_change(b.mean - a.mean, a.sd, a.n, b.sd, b.n, sigma)
                 overall.append(
                     {
                         "side": _(SIDE_NAMES.get(side, side)),

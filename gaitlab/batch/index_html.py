@@ -20,6 +20,7 @@ from gaitlab.batch.history import SESSIONS_FOLDER, SessionRecord
 from gaitlab.errors import ReportError
 from gaitlab.io.atomic import write_text_atomic
 from gaitlab.report.i18n import N_, _, active_language, format_date, format_datetime, use_language
+from gaitlab.report.keytable import SIDE_LETTERS
 
 if TYPE_CHECKING:
     from gaitlab.batch.run import BatchResult
@@ -75,14 +76,22 @@ def key_parameters() -> dict[str, Any]:
 
 
 def display_value(record: SessionRecord, measure: str, /) -> str:
-    """A session's both-sides mean of one measure in the report's display unit."""
+    """A session's mean of one measure in the report's display unit.
+
+    ``left / right`` for a measure the report gives per side (a one-sided problem must not hide
+    in a pooled mean), else over both sides.
+    """
     from gaitlab.report.keytable import fmt
 
     param = key_parameters()[measure]
-    value = record.measure(measure, "both")
-    if value is None or value.n == 0 or not math.isfinite(value.mean):
-        return _("n/a")
-    return fmt(value.mean * param.scale, param.decimals)
+
+    def one(side: str) -> str:
+        value = record.measure(measure, side)
+        if value is None or value.n == 0 or not math.isfinite(value.mean):
+            return _("n/a")
+        return fmt(value.mean * param.scale, param.decimals)
+
+    return f"{one('left')} / {one('right')}" if param.per_side else one("both")
 
 
 def session_href(record: SessionRecord, /) -> str:
@@ -106,8 +115,10 @@ def _render_index_html(records: Sequence[SessionRecord], /, *, result: BatchResu
     from gaitlab import __version__
 
     params = key_parameters()
+    sides = f"{_(SIDE_LETTERS['left'])} / {_(SIDE_LETTERS['right'])}"
     columns = [
-        {"label": _(label), "unit": _(params[m].unit)}
+        {"label": _(label), "unit": f"{_(params[m].unit)}, {sides}" if params[m].per_side
+         else _(params[m].unit)}
         for m, label in INDEX_MEASURES.items()
         if m in params
     ]

@@ -30,6 +30,7 @@ SOURCES: tuple[str, ...] = (
     "report/quality.py",
     "report/figures.py",
     "report/compare.py",
+    "report/gps.py",
     "report/templates/report.html.j2",
     "report/templates/report.css",
     "batch/index_html.py",

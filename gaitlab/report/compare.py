@@ -7,7 +7,9 @@ session means is "beyond variability" when it exceeds the minimal detectable cha
     MDC95 = 1.96 · √(SEM₁² + SEM₂²),   SEM = SD / √n of each session mean,
 
 the half-width of the 95 % confidence interval of a difference of means (Welch); with equal
-SEMs it is the textbook 1.96 · √2 · SEM. It says the change is unlikely to be noise of this
+SEMs it is the textbook 1.96 · √2 · SEM. Where the pose pipeline's own session-to-session
+scatter of the measure was measured (:mod:`gaitlab.report.uncertainty`), its SD for each
+session's models joins the SEMs under the root. It says the change is unlikely to be noise of this
 patient's strides; whether it matters clinically is the physician's call (compare with the
 measure's MCID where one exists).
 
@@ -30,6 +32,7 @@ from gaitlab.report.i18n import N_, _
 from gaitlab.report.keytable import KEY_PARAMETERS, SIDE_LETTERS, KeyParameter, Stat, fmt, stat
 from gaitlab.report.quality import finite_number
 from gaitlab.report.session import Session
+from gaitlab.report.uncertainty import MeasurementError, measurement_error_of_run
 
 Z_95 = 1.96
 MIN_CYCLES_TO_JUDGE = 5
@@ -65,15 +68,31 @@ class Judgement:
         return self.verdict == "beyond"
 
 
-def mdc95(sd_a: float, n_a: int, sd_b: float, n_b: int) -> float:
-    """1.96 · √(SD₁²/n₁ + SD₂²/n₂); NaN when either session has fewer than 2 cycles."""
+def mdc95(
+    sd_a: float, n_a: int, sd_b: float, n_b: int, /, measurement_sd: float = 0.0
+) -> float:
+    """1.96 · √(SD₁²/n₁ + SD₂²/n₂ + σ²); NaN when either session has fewer than 2 cycles.
+
+    ``measurement_sd`` is σ, the pipeline's own scatter of a session's mean over the two
+    sessions (√(σ₁² + σ₂²), :mod:`gaitlab.report.uncertainty`); 0 where it is not measured.
+    """
     if n_a < 2 or n_b < 2:
         return math.nan
-    return Z_95 * math.sqrt(sd_a**2 / n_a + sd_b**2 / n_b)
+    return Z_95 * math.sqrt(sd_a**2 / n_a + sd_b**2 / n_b + measurement_sd**2)
+
+
+def measurement_sd(
+    earlier: MeasurementError | None, current: MeasurementError | None, column: str, side: str,
+    /,
+) -> float:
+    """√(σ₁² + σ₂²) of a measure on one side over two sessions' models; 0 where not measured."""
+    parts = [m.sd_for_side(column, side) for m in (earlier, current) if m is not None]
+    return math.sqrt(sum(p * p for p in parts if p is not None))
 
 
 def judge_change(
-    difference: float, sd_a: float, n_a: int, sd_b: float, n_b: int, /
+    difference: float, sd_a: float, n_a: int, sd_b: float, n_b: int, /,
+    measurement_sd: float = 0.0,
 ) -> Judgement:
     """Judge a change of a session mean against the two sessions' variability.
 
@@ -85,6 +104,9 @@ def judge_change(
         Stride-to-stride SDs of the two sessions (ddof 1).
     n_a, n_b : int
         Their numbers of valid cycles with a value.
+    measurement_sd : float
+        The pipeline's scatter of the two session means (:func:`measurement_sd`), in the
+        threshold beside the strides' own; 0 where it is not measured.
 
     Returns
     -------
@@ -97,7 +119,7 @@ def judge_change(
         return Judgement(math.nan, "not available")
     if min(n_a, n_b) < MIN_CYCLES_TO_JUDGE:
         return Judgement(math.nan, "too few cycles")
-    threshold = mdc95(sd_a, n_a, sd_b, n_b)
+    threshold = mdc95(sd_a, n_a, sd_b, n_b, measurement_sd)
     if not (math.isfinite(threshold) and threshold > 0):
         return Judgement(math.nan, "no variability")
     return Judgement(threshold, "beyond" if abs(difference) > threshold else "within")
@@ -180,7 +202,11 @@ def change(earlier: Session, current: Session, param: KeyParameter, side: str) -
     a = stat(earlier.valid_cycles, param.column, key)
     b = stat(current.valid_cycles, param.column, key)
     diff = b.mean - a.mean
-    judged = judge_change(diff, a.sd, a.n, b.sd, b.n)
+    sigma = measurement_sd(
+        measurement_error_of_run(earlier.run), measurement_error_of_run(current.run),
+        param.column, side,
+    )
+    judged = judge_change(diff, a.sd, a.n, b.sd, b.n, sigma)
     return Change(param, side, a, b, diff, judged.mdc95, judged.verdict)
 
 

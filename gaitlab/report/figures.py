@@ -397,3 +397,30 @@ def timeline_figure(
         ax.spines["left"].set_visible(False)
         ax.tick_params(axis="y", length=0)
         return svg_markup(fig)
+
+
+def map_figure(scores: Any, /) -> str | None:
+    """The Movement Analysis Profile: each variable's GVS per side, then the GPS (degrees).
+
+    ``scores`` is a :class:`gaitlab.report.gps.GaitScores`; None when it is None.
+    """
+    from gaitlab.report.gps import GPS_VARIABLES
+
+    if scores is None:
+        return None
+    with plt.rc_context(_RC):  # type: ignore[arg-type]
+        labels = [_(GPS_VARIABLES[v]) for v in scores.variables] + [_("GPS")]
+        fig, ax = plt.subplots(figsize=(7.2, 2.2), layout="constrained")
+        x = np.arange(len(labels), dtype=np.float64)
+        for k, side in enumerate(("left", "right")):
+            values = [scores.gvs.get((v, side), np.nan) for v in scores.variables]
+            values.append(scores.gps_side.get(side, np.nan))
+            ax.bar(x + (k - 0.5) * 0.38, values, width=0.36, color=SIDE_COLOURS[side],
+                   label=_(SIDE_LABELS[side]))
+        ax.axvline(len(scores.variables) - 0.5, color=NORM_COLOUR, lw=0.8)
+        ax.set_xticks(x, labels)
+        ax.set_ylabel(_("score (°)"))
+        ax.legend(loc="upper left", frameon=False, ncols=2)
+        ax.set_ylim(0, max(1.0, 1.25 * float(np.nanmax(
+            [*scores.gvs.values(), *scores.gps_side.values()]))))
+        return svg_markup(fig)

@@ -15,6 +15,12 @@ import pandas as pd
 
 from gaitlab.report.i18n import N_, _, decimal_symbol
 from gaitlab.report.norms import Norms, ParameterNorm
+from gaitlab.report.uncertainty import (
+    Interval,
+    MeasurementError,
+    mean_interval,
+    symmetry_interval,
+)
 
 SIDE_LETTERS = {"left": N_("L"), "right": N_("R")}
 """A side's letter wherever the report abbreviates it (a message of the catalogue)."""
@@ -132,6 +138,8 @@ class KeyValue:
     sd_display: str
     outside: bool
     direction: str = ""  # "above" or "below" the normal range when outside
+    interval: Interval | None = None  # 95 % interval of the mean (SI units)
+    ci_display: str = ""
 
 
 @dataclass(frozen=True)
@@ -145,6 +153,13 @@ class KeyRow:
     range_source: str
     symmetry_display: str
     symmetry_index: float
+    symmetry_interval: Interval | None = None
+    symmetry_ci_display: str = ""
+
+    @property
+    def symmetry_uncertain(self) -> bool:
+        """Whether the symmetry index's interval holds 0: no asymmetry these data can show."""
+        return self.symmetry_interval is not None and self.symmetry_interval.holds_zero
 
     @property
     def any_outside(self) -> bool:
@@ -158,8 +173,34 @@ class KeyRow:
         return " / ".join(found)
 
 
-def key_rows(valid: pd.DataFrame, norms: Norms | None) -> list[KeyRow]:
-    """Build the key table from the valid cycles and the norms' parameter ranges."""
+def interval_text(interval: Interval | None, scale: float, decimals: int) -> str:
+    """``'43.1 … 48.3'``: the 95 % interval in the display unit; empty without an interval.
+
+    Short, so that the key table keeps its width in every language (the table's note says
+    what the interval is).
+    """
+    if interval is None:
+        return ""
+    low, high = fmt(interval.low * scale, decimals), fmt(interval.high * scale, decimals)
+    return f"{low} … {high}"
+
+
+def _side_values(valid: pd.DataFrame, column: str, side: str) -> np.ndarray:
+    if column not in valid:
+        return np.zeros(0)
+    rows = valid if side == "both" else valid[valid["side"] == side]
+    return rows[column].to_numpy(dtype=np.float64)
+
+
+def key_rows(
+    valid: pd.DataFrame, norms: Norms | None, measurement: MeasurementError | None = None
+) -> list[KeyRow]:
+    """Build the key table from the valid cycles and the norms' parameter ranges.
+
+    Each per-side mean and each symmetry index carries its 95 % interval
+    (:mod:`gaitlab.report.uncertainty`): the cycles' spread, and the pipeline's measured error
+    when ``measurement`` has it for the parameter.
+    """
     rows = []
     for p in KEY_PARAMETERS:
         norm = norms.parameters.get(p.column) if norms is not None else None
@@ -171,6 +212,8 @@ def key_rows(valid: pd.DataFrame, norms: Norms | None) -> list[KeyRow]:
             direction = ""
             if outside and norm is not None:
                 direction = N_("above") if s.mean > norm.high else N_("below")
+            u95 = measurement.for_side(p.column, side) if measurement and p.per_side else None
+            interval = mean_interval(_side_values(valid, p.column, side), u95)
             values.append(
                 KeyValue(
                     side=side,
@@ -179,6 +222,8 @@ def key_rows(valid: pd.DataFrame, norms: Norms | None) -> list[KeyRow]:
                     sd_display=fmt(s.sd * p.scale, p.decimals),
                     outside=outside,
                     direction=direction,
+                    interval=interval,
+                    ci_display=interval_text(interval, p.scale, p.decimals),
                 )
             )
         if norm is not None:
@@ -188,9 +233,14 @@ def key_rows(valid: pd.DataFrame, norms: Norms | None) -> list[KeyRow]:
             range_source = norm.source or _("norms file")
         else:
             range_display, range_source = _("not available"), ""
-        si = math.nan
+        si, si_interval = math.nan, None
         if p.per_side:
             si = symmetry_index_pct(values[0].stat.mean, values[1].stat.mean)
+            u95_si = measurement.for_side(p.column, "symmetry_index") if measurement else None
+            si_interval = symmetry_interval(
+                _side_values(valid, p.column, "left"), _side_values(valid, p.column, "right"),
+                u95_si,
+            )
         rows.append(
             KeyRow(
                 param=p,
@@ -200,6 +250,8 @@ def key_rows(valid: pd.DataFrame, norms: Norms | None) -> list[KeyRow]:
                 range_source=range_source,
                 symmetry_display=symmetry_text(si) if p.per_side else "",
                 symmetry_index=si,
+                symmetry_interval=si_interval,
+                symmetry_ci_display=interval_text(si_interval, 1.0, 1),
             )
         )
     return rows

@@ -37,6 +37,7 @@ from gaitlab.report.compare import (
     walker_speed_caveat,
     walker_speed_m_s,
 )
+from gaitlab.report.gps import GPS_VARIABLES, gait_scores
 from gaitlab.report.i18n import (
     N_,
     _,
@@ -62,6 +63,7 @@ from gaitlab.report.quality import (
     missing_reason,
 )
 from gaitlab.report.session import Session, load_session
+from gaitlab.report.uncertainty import measurement_error_of_run
 
 log = logging.getLogger(__name__)
 
@@ -174,14 +176,24 @@ def _walker(run: dict[str, Any]) -> str:
     inp = run.get("input")
     if not isinstance(inp, dict) or not inp.get("cameras"):
         return _("not recorded")
-    text = _("cameras {cameras}").format(cameras=", ".join(str(c) for c in inp["cameras"]))
+    text = _("cameras: {cameras}").format(cameras=_camera_names(inp["cameras"]))
     if inp.get("missing_cameras"):
         text += " " + _("(missing: {cameras})").format(
-            cameras=", ".join(str(c) for c in inp["missing_cameras"])
+            cameras=_camera_names(inp["missing_cameras"])
         )
     if inp.get("calibration_source"):
         text += "; " + _("calibration from {source}").format(source=inp["calibration_source"])
     return text
+
+
+CAMERA_NAMES: dict[str, str] = {
+    "posture_camera": N_("posture (upper)"), "gait_camera": N_("gait (lower)"),
+}
+"""The walker's cameras as the report names them (messages of the catalogue)."""
+
+
+def _camera_names(cameras: Sequence[Any], /) -> str:
+    return ", ".join(_(CAMERA_NAMES.get(str(c), str(c))) for c in cameras)
 
 
 def _warnings(session: Session) -> list[str]:
@@ -602,6 +614,7 @@ def build_context(
         "poor": quality["poor"],
         "has_valid": has_valid,
         **_key_findings(session, norms),
+        "scores": _scores(session, norms) if has_valid else None,
         "speed_source": _speed_source(session, scrub),
         "norms": norms_info,
         "norms_note": norms_note,
@@ -746,7 +759,8 @@ def _key_findings(session: Session, norms: Norms | None, /) -> dict[str, Any]:
     confidence (:mod:`gaitlab.report.quality`).
     """
     valid = session.valid_cycles
-    rows = key_rows(valid, norms) if not valid.empty else []
+    measurement = measurement_error_of_run(session.run)
+    rows = key_rows(valid, norms, measurement) if not valid.empty else []
     threshold = _conf_threshold(session)
     groups = group_quality(session.run, threshold=threshold)
     low_conf: dict[str, str] = {}
@@ -768,10 +782,40 @@ def _key_findings(session: Session, norms: Norms | None, /) -> dict[str, Any]:
         )
     return {
         "key_rows": rows,
+        "uncertainty_note": (
+            _("Below each mean and symmetry index, its 95 % interval (low … high): the "
+              "cycles' spread (t · SD / √n) combined with the pose pipeline's measured error "
+              "per side ({source}); an asymmetry whose interval holds 0 is shown as within "
+              "the uncertainty, not as a finding.").format(
+                source=measurement.source)
+            if measurement is not None else
+            _("Below each mean and symmetry index, its 95 % interval (low … high) from the "
+              "cycles' spread alone (t · SD / √n): the measurement error of these pose models "
+              "has not been measured, so the true uncertainty is larger.")
+        ),
         "key_params_without_range": [_(r.param.label) for r in rows if r.norm is None],
         "flags": {r.param.column: " / ".join(_(d) for d in r.flag.split(" / ")) for r in rows},
         "range_sources": range_sources,
         "low_conf": low_conf,
+    }
+
+
+def _scores(session: Session, norms: Norms | None, /) -> dict[str, Any]:
+    """The Gait Profile Score and the Movement Analysis Profile (:mod:`gaitlab.report.gps`)."""
+    scores = gait_scores(session.curves, norms)
+    if scores is None:
+        return {"available": False, "reason": (
+            _("no normative reference with curves is selected (--norms)") if norms is None
+            or not norms.curves else _("the norms in use have none of its variables' curves")
+        )}
+    return {
+        "available": True,
+        "count": scores.label_count,
+        "variables": ", ".join(_(GPS_VARIABLES[v]) for v in scores.variables),
+        "left": fmt(scores.gps_side.get("left"), 1),
+        "right": fmt(scores.gps_side.get("right"), 1),
+        "overall": fmt(scores.gps, 1),
+        "svg": figures.map_figure(scores),
     }
 
 
