@@ -178,3 +178,22 @@ def test_history_trend_ticks_have_the_languages_decimals(tmp_path: Path) -> None
         ticks[language] = re.findall(r">\s*(\d[.,]\d+)\s*<", "".join(svgs))
     assert ticks["pt"] and all("," in t and "." not in t for t in ticks["pt"])
     assert ticks["en"] and all("." in t for t in ticks["en"])
+
+
+def test_recorded_reasons_and_sources_are_shown_in_the_reports_language() -> None:
+    # cycles.csv keeps the metrics engine's English; the report translates what it knows
+    from gaitlab.report.i18n import use_language
+    from gaitlab.report.recorded import reason_text, speed_source_text
+
+    recorded = "too long (1.42 s vs median 1.10 s); no left toe off; missing data (40 % of frames)"
+    with use_language("pt"):
+        assert reason_text(recorded) == (
+            "demasiado longo (1,42 s face à mediana de 1,10 s); sem saída dos dedos do lado "
+            "esquerdo; dados em falta (40 % das imagens)")
+        assert speed_source_text("odometry") == "odometria do andarilho"
+    with use_language("es"):
+        assert reason_text("right toe off before the left heel strike") == (
+            "despegue de dedos del lado derecho antes del contacto de talón del lado izquierdo")
+    with use_language("en"):
+        assert reason_text(recorded) == recorded  # English as recorded
+        assert reason_text("a reason from elsewhere") == "a reason from elsewhere"

@@ -31,6 +31,7 @@ SOURCES: tuple[str, ...] = (
     "report/figures.py",
     "report/compare.py",
     "report/gps.py",
+    "report/recorded.py",
     "report/templates/report.html.j2",
     "report/templates/report.css",
     "batch/index_html.py",

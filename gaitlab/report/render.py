@@ -62,6 +62,7 @@ from gaitlab.report.quality import (
     low_confidence_groups,
     missing_reason,
 )
+from gaitlab.report.recorded import reason_text, speed_source_text
 from gaitlab.report.session import Session, load_session
 from gaitlab.report.uncertainty import measurement_error_of_run
 
@@ -272,7 +273,7 @@ def _rejection_reasons(cycles: pd.DataFrame, /) -> list[tuple[str, int]]:
     if "invalid_reason" in cycles:
         for reason in cycles.loc[~cycles["valid"], "invalid_reason"]:
             for part in str(reason).split(";"):
-                part = part.strip()
+                part = reason_text(part.strip())
                 reasons[part or _("no reason given")] += 1
     else:
         reasons.update({_("no reason given"): int((~cycles["valid"]).sum())})
@@ -446,7 +447,9 @@ def _detail_rows(session: Session, scrub: Scrub) -> tuple[list[dict[str, Any]], 
             "side_letter": _(SIDE_LETTERS.get(str(sides[i]), "R")),
             "text": text,
             "valid": bool(valid[i]),
-            "reason": "" if valid[i] else scrub(str(reason[i]) or _("no reason given")),
+            "reason": (
+                "" if valid[i] else scrub(reason_text(str(reason[i])) or _("no reason given"))
+            ),
         })
     return out, [head1, head2]
 
@@ -952,8 +955,8 @@ def _recorded_speed_source(session: Session, /) -> str:
 
 
 def _speed_source(session: Session, scrub: Scrub, /) -> str:
-    """:func:`_recorded_speed_source` as shown."""
-    return scrub(_recorded_speed_source(session))
+    """:func:`_recorded_speed_source` as shown, in the report's language."""
+    return scrub(speed_source_text(_recorded_speed_source(session)))
 
 
 def _method(session: Session, scrub: Scrub, /) -> dict[str, str]:

@@ -1,0 +1,75 @@
+"""The session's recorded English words, shown in the report's language.
+
+``cycles.csv`` and ``summary.json`` are data files: their rejection reasons and sources stay in
+English, as the metrics engine writes them (:func:`gaitlab.gait.cycles.validate_cycles`,
+:mod:`gaitlab.gait.spatiotemporal`). The report translates the ones it knows when it shows
+them, numbers in the language's decimals; any other text is shown as recorded.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from typing import Final
+
+from gaitlab.report.i18n import N_, _, decimal_symbol
+
+__all__ = ["reason_text", "speed_source_text"]
+
+_SIDE: Final[dict[str, str]] = {"left": N_("left"), "right": N_("right")}
+
+
+def _number(text: str) -> str:
+    return text.replace(".", decimal_symbol())
+
+
+def _sides(*groups: str) -> dict[str, str]:
+    return {k: _(_SIDE[g]) for k, g in zip(("a", "b"), groups, strict=False)}
+
+
+_REASONS: Final[tuple[tuple[re.Pattern[str], str, Callable[..., dict[str, str]]], ...]] = (
+    (re.compile(r"too long \(([\d.]+) s vs median ([\d.]+) s\)"),
+     N_("too long ({a} s vs median {b} s)"), lambda a, b: {"a": _number(a), "b": _number(b)}),
+    (re.compile(r"too short \(([\d.]+) s vs median ([\d.]+) s\)"),
+     N_("too short ({a} s vs median {b} s)"), lambda a, b: {"a": _number(a), "b": _number(b)}),
+    (re.compile(r"missing data \((\d+) % of frames\)"),
+     N_("missing data ({a} % of frames)"), lambda a: {"a": a}),
+    (re.compile(r"event near a gap or the recording's edge"),
+     N_("event near a gap or the recording's edge"), lambda: {}),
+    (re.compile(r"low confidence \(([\d.]+)\)"),
+     N_("low confidence ({a})"), lambda a: {"a": _number(a)}),
+    (re.compile(r"turning \((\d+)° over the cycle\)"),
+     N_("turning ({a}° over the cycle)"), lambda a: {"a": a}),
+    (re.compile(r"no (left|right) toe off"), N_("no {a} toe off"), _sides),
+    (re.compile(r"no (left|right) heel strike"), N_("no {a} heel strike"), _sides),
+    (re.compile(r"two (left|right) heel strikes"), N_("two {a} heel strikes"), _sides),
+    (re.compile(r"(left|right) toe off before the (left|right) heel strike"),
+     N_("{a} toe off before the {b} heel strike"), _sides),
+)
+"""The reasons :func:`gaitlab.gait.cycles.validate_cycles` writes, as patterns and messages."""
+
+_SPEED_SOURCES: Final[dict[str, str]] = {
+    "odometry": N_("walker odometry"),
+    "walker odometry": N_("walker odometry"),
+    "stride": N_("stride length × cadence"),
+}
+
+
+def reason_text(recorded: str, /) -> str:
+    """One recorded rejection reason (or several joined by ``; ``) in the report's language."""
+    parts = []
+    for part in str(recorded).split(";"):
+        part = part.strip()
+        for pattern, message, fields in _REASONS:
+            match = pattern.fullmatch(part)
+            if match:
+                part = _(message).format(**fields(*match.groups()))
+                break
+        parts.append(part)
+    return "; ".join(p for p in parts if p)
+
+
+def speed_source_text(recorded: str, /) -> str:
+    """Where the walking speed came from, in the report's language (as recorded if unknown)."""
+    message = _SPEED_SOURCES.get(recorded.strip())
+    return _(message) if message else recorded
