@@ -25,13 +25,21 @@ def _pages(pdf: Path) -> list[tuple[str, float, pypdfium2.PdfTextPage]]:
     return pages
 
 
-@pytest.mark.parametrize("language", ["en", "pt", "es"])
-def test_each_page_says_its_number_and_the_count_in_its_language(
-    tmp_path: Path, language: str
-) -> None:
-    folder = write_session(tmp_path / "s", n_cycles=14, seed=3)
-    pdf = write_report(folder, formats=("pdf",), language=language).pdf_path
+@pytest.fixture(scope="module", params=["en", "pt", "es"])
+def printed(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> tuple[
+    str, Path
+]:
+    """(language, the PDF of a 14-cycle session's report in it), rendered once per language."""
+    folder = write_session(tmp_path_factory.mktemp("pages") / "s", n_cycles=14, seed=3)
+    pdf = write_report(folder, formats=("pdf",), language=request.param).pdf_path
     assert pdf is not None
+    return request.param, pdf
+
+
+def test_each_page_says_its_number_and_the_count_in_its_language(
+    printed: tuple[str, Path],
+) -> None:
+    language, pdf = printed
     pages = _pages(pdf)
     word, of = PAGE_WORDS[language]
     for k, (text, _w, _t) in enumerate(pages, start=1):
@@ -39,14 +47,11 @@ def test_each_page_says_its_number_and_the_count_in_its_language(
         assert "(page" not in text
 
 
-@pytest.mark.parametrize("language", ["en", "pt", "es"])
 def test_the_per_cycle_detail_keeps_its_last_column_on_the_page(
-    tmp_path: Path, language: str
+    printed: tuple[str, Path],
 ) -> None:
     # Longer column names (pt, es) once pushed the header's last column, "Valid", off the page.
-    folder = write_session(tmp_path / "s", n_cycles=14, seed=3)
-    pdf = write_report(folder, formats=("pdf",), language=language).pdf_path
-    assert pdf is not None
+    language, pdf = printed
     with use_language(language):
         first, second, last = _("Cycle"), _("Start"), _("Valid")
     headers = []
