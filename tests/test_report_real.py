@@ -52,7 +52,7 @@ def test_key_table_matches_metrics_tables(sessions: dict[str, Path]) -> None:
             assert abs(row.symmetry_index) == pytest.approx(si, rel=1e-4, abs=1e-4)
     speed = next(r for r in ctx["key_rows"] if r.param.column == "speed_m_s")
     assert speed.values[0].stat.mean == pytest.approx(0.5, abs=0.03)  # scenario: 0.5 m/s
-    assert ctx["speed_source"] == "odometry"
+    assert ctx["speed_source"] == "walker odometry"  # summary.json: "odometry", as shown
 
 
 def test_report_on_real_output(sessions: dict[str, Path]) -> None:
