@@ -194,6 +194,14 @@ def test_recorded_reasons_and_sources_are_shown_in_the_reports_language() -> Non
     with use_language("es"):
         assert reason_text("right toe off before the left heel strike") == (
             "despegue de dedos del lado derecho antes del contacto de talón del lado izquierdo")
+    with use_language("es"):
+        from gaitlab.report.recorded import warning_text
+
+        assert warning_text("1 of 33 cycles invalid: too short (0.80 s vs median 1.10 s) | "
+                            "no right heel strike") == (
+            "1 de 33 ciclos no válidos: demasiado corto (0,80 s frente a la mediana de 1,10 s)"
+            " | sin contacto de talón del lado derecho")
+        assert warning_text("odd warning") == "odd warning"
     with use_language("en"):
         assert reason_text(recorded) == recorded  # English as recorded
         assert reason_text("a reason from elsewhere") == "a reason from elsewhere"

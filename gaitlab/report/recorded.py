@@ -14,7 +14,7 @@ from typing import Final
 
 from gaitlab.report.i18n import N_, _, decimal_symbol
 
-__all__ = ["reason_text", "speed_source_text"]
+__all__ = ["reason_text", "speed_source_text", "warning_text"]
 
 _SIDE: Final[dict[str, str]] = {"left": N_("left"), "right": N_("right")}
 
@@ -67,6 +67,26 @@ def reason_text(recorded: str, /) -> str:
                 break
         parts.append(part)
     return "; ".join(p for p in parts if p)
+
+
+_INVALID_CYCLES: Final[re.Pattern[str]] = re.compile(r"(\d+) of (\d+) cycles invalid: (.*)")
+"""The metrics summary's warning on invalid cycles (:func:`gaitlab.gait.api.compute_gait`)."""
+
+
+def warning_text(recorded: str, /) -> str:
+    """A recorded warning in the report's language where it is one the report knows.
+
+    The summary of invalid cycles (``"3 of 33 cycles invalid: reason | reason"``) is translated
+    with its reasons; any other warning is shown as recorded.
+    """
+    match = _INVALID_CYCLES.fullmatch(recorded.strip())
+    if match is None:
+        return recorded
+    invalid, total, reasons = match.groups()
+    listed = " | ".join(reason_text(r) for r in reasons.split(" | "))
+    return _("{invalid} of {total} cycles invalid: {reasons}").format(
+        invalid=invalid, total=total, reasons=listed
+    )
 
 
 def speed_source_text(recorded: str, /) -> str:

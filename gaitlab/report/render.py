@@ -62,7 +62,7 @@ from gaitlab.report.quality import (
     low_confidence_groups,
     missing_reason,
 )
-from gaitlab.report.recorded import reason_text, speed_source_text
+from gaitlab.report.recorded import reason_text, speed_source_text, warning_text
 from gaitlab.report.session import Session, load_session
 from gaitlab.report.uncertainty import measurement_error_of_run
 
@@ -202,7 +202,7 @@ def _warnings(session: Session) -> list[str]:
     for src in (session.run.get("warnings"), session.summary.get("warnings")):
         if isinstance(src, list):
             for w in src:
-                seen.setdefault(str(w), None)
+                seen.setdefault(warning_text(str(w)), None)
     return list(seen)
 
 
