@@ -15,10 +15,13 @@ ROS2 mcap compressed — it simulates a session of ``--duration-s`` once into th
   them), pre-process (into the model input), 2D-Stage (batch ``--batch``), 3D-Stage (depth at
   the keypoints, lifter features, lifting, walker frame);
 * the bound those costs set: ``cores / sum`` frame sets/s;
-* end to end: :func:`gaitlab.analyze.analyze_session` in a child process, its pose loop (first
-  frame set read to the last 3D keypoints: the stages of the bound) in frame sets/s, its share
-  of the bound, and the loop's CPU per frame set (all threads) — on a loaded machine the wall
-  rate suffers but the CPU figure shows whether the overlap costs extra work;
+* end to end: :func:`gaitlab.analyze.analyze_session` in a child process (with its HTML
+  report), its pose loop (first frame set read to the last 3D keypoints: the stages of the
+  bound) in frame sets/s, its share of the bound, and the loop's CPU per frame set (all
+  threads) — on a loaded machine the wall rate suffers but the CPU figure shows whether the
+  overlap costs extra work; beside it the whole command (the child's wall time: interpreter
+  start, imports, models, loop, metrics, tables, report) in frame sets/s and its share of the
+  bound;
 * the child's peak RSS (VmHWM).
 
 Stage-alone and end-to-end runs alternate ``--repeats`` times; the medians are printed with
@@ -250,7 +253,8 @@ def child_analyze(
     if loops > 1:
         open_source = pipeline._open_source
         pipeline._open_source = lambda s, c: _LoopedSource(open_source(s, c), loops)  # type: ignore[assignment]
-    config = AnalyzeConfig(**threads) if report else AnalyzeConfig(report_formats=(), **threads)
+    formats = ("html",) if report else ()  # the whole command's HTML report, as users run it
+    config = AnalyzeConfig(report_formats=formats, **threads)
     result = analyze_session(bag, out, config=config, overwrite=True, progress=False)
     t = result.run["timings_s"]
     with open("/proc/self/status") as fh:  # VmHWM: ru_maxrss would carry the parent's
@@ -274,9 +278,11 @@ def end_to_end(
     """
     args = json.dumps({"bag": str(bag), "out": str(out), "loops": loops, "report": report,
                        "threads": threads or {}})
+    started = time.perf_counter()
     proc = subprocess.run(
         [sys.executable, __file__, "--child", args], capture_output=True, text=True
     )
+    wall_s = time.perf_counter() - started  # the whole command: start-up, loop, metrics, report
     if proc.returncode != 0:
         raise SystemExit(f"error: analyze of {bag} failed in the child process:\n{proc.stderr}")
     res = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -286,6 +292,7 @@ def end_to_end(
         "loop_fs_per_s": n / t["pose_loop"],
         "loop_cpu_ms_per_fs": 1e3 * t["pose_loop_cpu"] / n,
         "analyze_total_s": t["total"],
+        "whole_fs_per_s": n / wall_s,
         "peak_rss_mb": round(res["peak_rss_mb"], 1),
         "threads": res["threads"],
         "load": load_average(),
@@ -353,13 +360,16 @@ def measure_kind(
     stage_runs, e2e_runs = [], []
     for _ in range(repeats):
         stage_runs.append(stage_costs(bag, batch=batch, limit=limit) | {"load": load_average()})
-        e2e_runs.append(end_to_end(bag, cache / f"out_{bag.stem}", threads=threads))
+        e2e_runs.append(
+            end_to_end(bag, cache / f"out_{bag.stem}", report=True, threads=threads)
+        )
     per_stage = {
         k: statistics.median(r["per_frame_set_s"][k] for r in stage_runs) for k in STAGES
     }
     total = sum(per_stage.values())
     bound = n_cores / total
     rate = statistics.median(r["loop_fs_per_s"] for r in e2e_runs)
+    whole = statistics.median(r["whole_fs_per_s"] for r in e2e_runs)
     return {
         "bag": str(bag),
         "jpeg_half": stage_runs[0]["jpeg_half"],
@@ -369,6 +379,8 @@ def measure_kind(
         "bound_fs_per_s": round(bound, 1),
         "end_to_end_fs_per_s": round(rate, 1),
         "share_of_bound": round(rate / bound, 3),
+        "whole_fs_per_s": round(whole, 1),
+        "whole_share_of_bound": round(whole / bound, 3),
         "end_to_end_cpu_ms_per_fs": round(
             statistics.median(r["loop_cpu_ms_per_fs"] for r in e2e_runs), 3
         ),
@@ -384,8 +396,9 @@ def print_table(report: dict[str, Any]) -> None:
     results = report["kinds"]
     print(f"\n{report['machine']}, {report['started_utc']}, {report['duration_s']:g} s sessions")
     cols = " | ".join(STAGES)
-    print(f"\n| bag | {cols} | sum | bound | end to end | share | e2e CPU | peak RSS | load |")
-    print("|" + "---|" * (len(STAGES) + 8))
+    print(f"\n| bag | {cols} | sum | bound | pose loop | share | whole command | share | "
+          "e2e CPU | peak RSS | load |")
+    print("|" + "---|" * (len(STAGES) + 10))
     for kind, r in results.items():
         ms = " | ".join(f"{r['per_stage_cpu_ms'][k]:.2f}" for k in STAGES)
         loads = r["load_stage_runs"] + r["load_end_to_end_runs"]
@@ -393,6 +406,7 @@ def print_table(report: dict[str, Any]) -> None:
             f"| {LABELS[kind]} | {ms} | {r['sum_cpu_ms']:.2f} ms | "
             f"{r['bound_fs_per_s']:.0f} fs/s | "
             f"{r['end_to_end_fs_per_s']:.0f} fs/s | {r['share_of_bound']:.2f} | "
+            f"{r['whole_fs_per_s']:.0f} fs/s | {r['whole_share_of_bound']:.2f} | "
             f"{r['end_to_end_cpu_ms_per_fs']:.2f} ms | {r['peak_rss_mb']:.0f} MB | "
             f"{min(loads):.1f}–{max(loads):.1f} |"
         )
