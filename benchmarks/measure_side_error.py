@@ -9,8 +9,9 @@ Simulates a fixed set of held-out sessions (seeds 9600…, subjects never traine
 on or tested) that carry one-sided impairments on each side in equal shares (stiff knee,
 hemiparetic asymmetry, both) beside healthy walks, of 1.55–1.90 m subjects; analyses each with
 ``gaitlab analyze`` (the shipped models unless ``--models``); and compares the session means
-of the matched valid cycles with the truth, per side: the signed error of step length (cm),
-stance (pp) and knee range of motion (°), and of their symmetry indices (pp).
+of the matched valid cycles with the truth, per side: the signed error of step length,
+stance and knee range of motion (stored in their ``cycles.csv`` columns' units: m, pp, deg;
+printed in the report's: cm, pp, °), and of their symmetry indices (pp).
 
 Prints each session's errors, then per parameter and side the bias, SD, RMS and the 95 %
 measurement uncertainty ``u95 = 1.96 × RMS`` (bias included: a coverage interval for one
@@ -33,6 +34,7 @@ from typing import Any
 from gaitlab.analyze import AnalyzeConfig, analyze_session, model_hashes
 from gaitlab.analyze.accuracy import compare_to_truth
 from gaitlab.io.atomic import write_text_atomic
+from gaitlab.report.keytable import KEY_PARAMETERS
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.session import simulate_session
 
@@ -51,7 +53,10 @@ SESSIONS: tuple[tuple[int, float, float, str, dict[str, float], str], ...] = (
     (9606, 1.75, 0.35, "right", {"stiff_knee": 0.4, "asymmetry": 0.4}, "right"),
     (9607, 1.85, 0.55, "straight", {"stiff_knee": 0.4, "asymmetry": 0.4}, "left"),
 )
-PARAMETERS = (("step_length_m", "cm"), ("stance_pct", "pp"), ("knee_rom_deg", "°"))
+PARAMETERS = (("step_length_m", "m"), ("stance_pct", "pp"), ("knee_rom_deg", "deg"))
+"""The measures, in their cycles.csv columns' own units (what the file stores)."""
+DISPLAY_SCALE = {p.column: p.scale for p in KEY_PARAMETERS}
+"""The report's display unit per column (compare_gait's figures are in it): cm for lengths."""
 
 
 def scenarios(duration_s: float) -> list[Scenario]:
@@ -67,7 +72,9 @@ def session_errors(gait: dict[str, Any]) -> dict[str, dict[str, float]]:
     out: dict[str, dict[str, float]] = {}
     for name, _unit in PARAMETERS:
         entry = gait.get(name, {}).get("by_side", {})
-        errors = {side: v["estimate_mean"] - v["truth_mean"] for side, v in entry.items()}
+        scale = DISPLAY_SCALE[name]  # back from the display unit to the column's own
+        errors = {side: (v["estimate_mean"] - v["truth_mean"]) / scale
+                  for side, v in entry.items()}
         si = gait.get(f"symmetry_index_{name}")
         if si is not None and math.isfinite(si["estimate"]) and math.isfinite(si["truth"]):
             errors["symmetry_index"] = si["estimate"] - si["truth"]
@@ -79,7 +86,7 @@ def summarise(errors: list[dict[str, dict[str, float]]]) -> dict[str, Any]:
     """Bias, SD, RMS and u95 per parameter and side (and symmetry index) over the sessions."""
     out: dict[str, Any] = {}
     for name, unit in PARAMETERS:
-        out[name] = {"unit": "pp" if name == "stance_pct" else unit}
+        out[name] = {"unit": unit}
         for part in ("left", "right", "symmetry_index"):
             values = [e[name][part] for e in errors if part in e[name]]
             if len(values) < 2:
@@ -87,10 +94,10 @@ def summarise(errors: list[dict[str, dict[str, float]]]) -> dict[str, Any]:
             rms = math.sqrt(sum(v * v for v in values) / len(values))
             out[name][part] = {
                 "n_sessions": len(values),
-                "bias": round(statistics.fmean(values), 3),
-                "sd": round(statistics.stdev(values), 3),
-                "rms": round(rms, 3),
-                "u95": round(1.96 * rms, 3),
+                "bias": round(statistics.fmean(values), 5),
+                "sd": round(statistics.stdev(values), 5),
+                "rms": round(rms, 5),
+                "u95": round(1.96 * rms, 5),
             }
         out[name]["symmetry_index_unit"] = "pp"
     return out
@@ -120,24 +127,29 @@ def main() -> None:
         errors.append(e)
         imp = ", ".join(f"{k} {v:g} {sc.impaired_side}" for k, v in sc.impairments.items())
         print(f"{sc.seed} ({sc.height_m:.2f} m, {imp or 'healthy'}): " + "; ".join(
-            f"{name} " + " ".join(f"{k[0] if k != 'symmetry_index' else 'SI'} {v:+.1f}"
-                                   for k, v in e[name].items())
+            f"{name} " + " ".join(
+                f"{k[0] if k != 'symmetry_index' else 'SI'} "
+                f"{v * (1.0 if k == 'symmetry_index' else DISPLAY_SCALE[name]):+.1f}"
+                for k, v in e[name].items())
             for name, _ in PARAMETERS
-        ), flush=True)
+        ) + " (report units)", flush=True)
     table = summarise(errors)
     print(f"\n{len(errors)} sessions in {time.perf_counter() - t0:.0f} s")
     for name, entry in table.items():
         for part in ("left", "right", "symmetry_index"):
             if part in entry:
                 e = entry[part]
-                print(f"{name:14s} {part:15s} bias {e['bias']:+6.2f}  sd {e['sd']:5.2f}  "
-                      f"u95 {e['u95']:5.2f}")
+                k = 1.0 if part == "symmetry_index" else DISPLAY_SCALE[name]
+                print(f"{name:14s} {part:15s} bias {k * e['bias']:+6.2f}  sd {k * e['sd']:5.2f}"
+                      f"  u95 {k * e['u95']:5.2f} (report units)")
     if args.write:
         record = {
             "what": "measurement error of the pose pipeline through gaitlab analyze, per side "
                     "and of the symmetry indices: signed error of a session's mean over its "
                     "matched valid cycles (estimate − truth), over held-out simulated sessions",
             "u95": "1.96 × RMS of the per-session errors (bias included)",
+            "units": "each parameter's cycles.csv column unit (step_length_m: m; stance_pct: "
+                     "pp; knee_rom_deg: deg); symmetry indices: pp",
             "models_sha256": model_hashes(config),
             "duration_s": args.duration_s,
             "sessions": [sc.to_dict() for sc in scenarios(args.duration_s)],

@@ -102,3 +102,10 @@ def test_a_change_inside_the_pipelines_scatter_is_not_beyond_variability() -> No
     judged = judge_change(0.010, 0.01, 20, 0.01, 20, sigma)
     assert not judged.beyond and judged.mdc95 > 0.010
     assert measurement_sd(None, measured, "step_length_m", "right") == 0.0  # not measured
+
+
+def test_a_malformed_table_falls_back_to_the_cycles_alone(tmp_path: Path) -> None:
+    bad = tmp_path / "measurement_error.json"
+    bad.write_text(json.dumps({"models_sha256": ["a", "b"],
+                               "parameters": {"step_length_m": {"left": {"u95": "wide"}}}}))
+    assert measurement_error_for(("a", "b"), path=bad) is None

@@ -55,7 +55,6 @@ from gaitlab.report.compare import (
     walker_speed_m_s,
 )
 from gaitlab.report.i18n import (
-    N_,
     _,
     active_language,
     format_date,
@@ -63,7 +62,7 @@ from gaitlab.report.i18n import (
     resolve_language,
     use_language,
 )
-from gaitlab.report.keytable import fmt
+from gaitlab.report.keytable import SIDE_NAMES, fmt
 from gaitlab.report.uncertainty import MeasurementError, measurement_error_of_run
 
 __all__ = ["TrendPoint", "history_context", "mdc95", "trend", "write_history_report"]
@@ -151,7 +150,6 @@ def _verdict_text(verdict: str | None, n_a: int | None, n_b: int) -> str:
     return _(VERDICTS[verdict])
 
 
-SIDE_NAMES: dict[str, str] = {"left": N_("left"), "right": N_("right"), "both": N_("both sides")}
 """How the history names a side (messages of the catalogue)."""
 
 

@@ -24,6 +24,8 @@ from gaitlab.report.uncertainty import (
 
 SIDE_LETTERS = {"left": N_("L"), "right": N_("R")}
 """A side's letter wherever the report abbreviates it (a message of the catalogue)."""
+SIDE_NAMES: dict[str, str] = {"left": N_("left"), "right": N_("right"), "both": N_("both sides")}
+"""A side's name in running text (messages of the catalogue)."""
 
 
 @dataclass(frozen=True)

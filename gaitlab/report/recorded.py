@@ -13,18 +13,16 @@ from collections.abc import Callable
 from typing import Final
 
 from gaitlab.report.i18n import N_, _, decimal_symbol
+from gaitlab.report.keytable import SIDE_NAMES
 
 __all__ = ["reason_text", "speed_source_text", "warning_text"]
-
-_SIDE: Final[dict[str, str]] = {"left": N_("left"), "right": N_("right")}
-
 
 def _number(text: str) -> str:
     return text.replace(".", decimal_symbol())
 
 
 def _sides(*groups: str) -> dict[str, str]:
-    return {k: _(_SIDE[g]) for k, g in zip(("a", "b"), groups, strict=False)}
+    return {k: _(SIDE_NAMES[g]) for k, g in zip(("a", "b"), groups, strict=False)}
 
 
 _REASONS: Final[tuple[tuple[re.Pattern[str], str, Callable[..., dict[str, str]]], ...]] = (

@@ -454,8 +454,12 @@ def _detail_rows(session: Session, scrub: Scrub) -> tuple[list[dict[str, Any]], 
     return out, [head1, head2]
 
 
-PRINT_TEXT_WIDTH_PT: float = (210.0 - 2 * 12.0) / 25.4 * 72.0 - 6.0
-"""Width of the printed page's text (A4 less report.css's side margins and the block's padding)."""
+PAGE_MARGINS_MM: tuple[float, float, float, float] = (14.0, 12.0, 16.0, 12.0)
+"""The printed page's margins (top, right, bottom, left), A4; report.css's ``@page`` reads them."""
+PRINT_TEXT_WIDTH_PT: float = (
+    (210.0 - PAGE_MARGINS_MM[1] - PAGE_MARGINS_MM[3]) / 25.4 * 72.0 - 6.0
+)
+"""Width of the printed page's text: A4 less the side margins and a detail block's padding."""
 MONO_ADVANCE_EM: float = 0.602
 """Advance width of one character of DejaVu Sans Mono / Liberation Mono, in em."""
 
@@ -507,6 +511,7 @@ def template_environment(loaders: Sequence[jinja2.BaseLoader], /) -> jinja2.Envi
     )
     env.globals["side_colours"] = skeleton.SIDE_COLOURS  # report.css reads them
     env.globals["page_footer_css"] = page_footer_css
+    env.globals["page_margins_css"] = " ".join(f"{m:g}mm" for m in PAGE_MARGINS_MM)
     install_translations(env)
     return env
 

@@ -8,8 +8,8 @@ Two sources of uncertainty, combined in quadrature:
   ``u95`` (1.96 × RMS of the per-session errors, bias included) measured through ``gaitlab
   analyze`` on held-out sessions with impairments on each side
   (``benchmarks/measure_side_error.py``, stored in ``gaitlab/data/models/measurement_error.json``
-  for the models whose SHA-256 it names). Other models have no such figure: their intervals are
-  the cycles' alone, and the report says so.
+  in each ``cycles.csv`` column's own unit, for the models whose SHA-256 it names). Other
+  models have no such figure: their intervals are the cycles' alone, and the report says so.
 
 A symmetry index ``SI = 200 (L − R) / (L + R)`` (Robinson et al. 1987) takes the cycles' part by
 the delta method on the two side means (independent sides) and the measurement's part from the
@@ -25,6 +25,7 @@ scatter does not) to the two standard errors of its MDC95.
 from __future__ import annotations
 
 import json
+import logging
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -43,6 +44,8 @@ __all__ = [
     "measurement_error_of_run",
     "symmetry_interval",
 ]
+
+log = logging.getLogger(__name__)
 
 MEASUREMENT_ERROR_FILE = Path(__file__).resolve().parent.parent / "data" / "models" / (
     "measurement_error.json"
@@ -91,10 +94,6 @@ def measurement_error_of_run(run: dict[str, Any], /) -> MeasurementError | None:
     return measurement_error_for(shas) if shas and all(shas) else None
 
 
-_DISPLAY_TO_SI = {"step_length_m": 0.01}
-"""The measurement file's display units (cm) back to the columns' SI units (m)."""
-
-
 @lru_cache(maxsize=8)
 def _load(path: Path) -> dict[str, Any] | None:
     try:
@@ -112,14 +111,17 @@ def measurement_error_for(
     if record is None or tuple(record.get("models_sha256", ())) != tuple(models_sha256):
         return None
     tables: dict[str, dict[str, dict[str, float]]] = {"u95": {}, "sd": {}}
-    for column, entry in record.get("parameters", {}).items():
-        scale = _DISPLAY_TO_SI.get(column, 1.0)
-        for key, table in tables.items():
-            table[column] = {
-                part: float(entry[part][key]) * (1.0 if part == "symmetry_index" else scale)
-                for part in ("left", "right", "symmetry_index")
-                if isinstance(entry.get(part), dict) and key in entry[part]
-            }
+    try:
+        for column, entry in record.get("parameters", {}).items():  # the columns' own units
+            for key, table in tables.items():
+                table[column] = {
+                    part: float(entry[part][key])
+                    for part in ("left", "right", "symmetry_index")
+                    if isinstance(entry.get(part), dict) and key in entry[part]
+                }
+    except (AttributeError, TypeError, ValueError):
+        log.warning("%s is malformed: the report's intervals use the cycles alone", path)
+        return None
     n = max((e.get(p, {}).get("n_sessions", 0) for e in record.get("parameters", {}).values()
              for p in ("left", "right")), default=0)
     return MeasurementError(tables["u95"], source=f"{path.name} ({n} held-out simulated "
