@@ -5,20 +5,38 @@ coordinate-frame names and the column layout of the trajectory and event tables 
 (see DESIGN.md, "Skeleton", "Frames and units" and "Data between stages"). Every other module
 imports them from here; none redefines them.
 
-Keypoint order is the order of arrays, CSV columns and model outputs everywhere::
+Keypoint order is the order of arrays and CSV columns everywhere::
 
     0 pelvis      6 l_shoulder  12 r_toe
     1 mid_spine   7 l_elbow     13 l_hip
     2 neck        8 l_wrist     14 l_knee
-    3 r_shoulder  9 r_hip       15 l_heel
+    3 r_shoulder  9 r_hip       15 l_ankle
     4 r_elbow    10 r_knee      16 l_toe
-    5 r_wrist    11 r_heel
+    5 r_wrist    11 r_ankle     17 r_heel
+                                18 l_heel
 
-There is no ankle keypoint: the heel stands in for the distal end of the shank.
+One anatomical meaning per name, on every path (motion capture, the simulator's truth, the pose
+pipeline):
+
+``*_hip``, ``*_knee``, ``*_ankle``
+    Joint centres: the hip, knee and ankle (talocrural) joint centres. The ankle is the shank's
+    distal end.
+``*_toe``
+    The forefoot's tip point on the foot's long axis (toe marker, the second metatarsal head,
+    the simulated foot's toe point).
+``*_heel``
+    The calcaneus: the back of the heel (a heel marker, the simulated foot's heel point).
+
+The pose models give the first 17 (:data:`POSE_KEYPOINTS`): they have no calcaneus, so a pose
+session's heels are NaN and the gait engine takes the foot's rear point from the ankle
+(:func:`gaitlab.gait.feet.rear_foot`). Models and tables written before the ankle got its own
+name called the same point ``*_heel`` (:data:`LEGACY_POSE_KEYPOINTS`,
+:func:`upgrade_legacy_columns`).
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from typing import Final, Literal
 
@@ -39,17 +57,29 @@ KEYPOINTS: Final[tuple[str, ...]] = (
     "l_wrist",
     "r_hip",
     "r_knee",
-    "r_heel",
+    "r_ankle",
     "r_toe",
     "l_hip",
     "l_knee",
-    "l_heel",
+    "l_ankle",
     "l_toe",
+    "r_heel",
+    "l_heel",
 )
-"""Names of the 17 keypoints, in the order used everywhere."""
+"""Names of the 19 keypoints, in the order used everywhere."""
 
 N_KEYPOINTS: Final[int] = len(KEYPOINTS)
 KEYPOINT_INDEX: Final[dict[str, int]] = {name: i for i, name in enumerate(KEYPOINTS)}
+
+POSE_KEYPOINTS: Final[tuple[str, ...]] = KEYPOINTS[:17]
+"""The 17 keypoints the pose models give, in their output order (no calcaneus)."""
+N_POSE_KEYPOINTS: Final[int] = len(POSE_KEYPOINTS)
+
+LEGACY_POSE_KEYPOINTS: Final[tuple[str, ...]] = tuple(
+    n.replace("_ankle", "_heel") for n in POSE_KEYPOINTS
+)
+"""The pose keypoints as models and tables named them before the ankle had its own name: the
+same 17 points, the ankle joint called ``*_heel``."""
 
 CONNECTIONS: Final[tuple[tuple[str, str], ...]] = (
     ("pelvis", "mid_spine"),
@@ -62,20 +92,28 @@ CONNECTIONS: Final[tuple[tuple[str, str], ...]] = (
     ("l_elbow", "l_wrist"),
     ("pelvis", "r_hip"),
     ("r_hip", "r_knee"),
-    ("r_knee", "r_heel"),
-    ("r_heel", "r_toe"),
+    ("r_knee", "r_ankle"),
+    ("r_ankle", "r_toe"),
     ("pelvis", "l_hip"),
     ("l_hip", "l_knee"),
-    ("l_knee", "l_heel"),
-    ("l_heel", "l_toe"),
+    ("l_knee", "l_ankle"),
+    ("l_ankle", "l_toe"),
+    ("r_ankle", "r_heel"),
+    ("l_ankle", "l_heel"),
 )
-"""The 16 connections (limb segments) as (proximal, distal) keypoint names."""
+"""The 18 connections (limb segments) as (proximal, distal) keypoint names."""
 
 N_CONNECTIONS: Final[int] = len(CONNECTIONS)
 CONNECTION_INDICES: Final[np.ndarray] = np.array(
     [(KEYPOINT_INDEX[a], KEYPOINT_INDEX[b]) for a, b in CONNECTIONS], dtype=np.intp
 )
-"""Connections as an integer array of shape (16, 2): (proximal index, distal index)."""
+"""Connections as an integer array of shape (18, 2): (proximal index, distal index)."""
+
+POSE_CONNECTIONS: Final[tuple[tuple[str, str], ...]] = CONNECTIONS[:16]
+"""The 16 connections between pose keypoints (the 2D-Stage's limb fields, in their order)."""
+N_POSE_CONNECTIONS: Final[int] = len(POSE_CONNECTIONS)
+POSE_CONNECTION_INDICES: Final[np.ndarray] = CONNECTION_INDICES[:16]
+"""Pose connections as an integer array of shape (16, 2)."""
 
 Side = Literal["left", "right"]
 SIDES: Final[tuple[Side, Side]] = ("left", "right")
@@ -84,7 +122,7 @@ SIDE_PREFIX: Final[dict[str, str]] = {"left": "l_", "right": "r_"}
 LEFT_RIGHT_PAIRS: Final[tuple[tuple[str, str], ...]] = tuple(
     (name, "r_" + name[2:]) for name in KEYPOINTS if name.startswith("l_")
 )
-"""(left, right) keypoint-name pairs: shoulder, elbow, wrist, hip, knee, heel, toe."""
+"""(left, right) keypoint-name pairs: shoulder, elbow, wrist, hip, knee, ankle, toe, heel."""
 
 MIRROR_INDEX: Final[np.ndarray] = np.array(
     [
@@ -108,7 +146,7 @@ def keypoint_side(name: str) -> Side | None:
 
 
 def side_keypoint(side: str, part: str) -> str:
-    """Return the keypoint name of a body part on one side, e.g. ``('left', 'heel') → 'l_heel'``."""
+    """The keypoint name of a body part on one side, e.g. ``('left', 'ankle') → 'l_ankle'``."""
     if side not in SIDE_PREFIX:
         raise InputError(f"side must be one of {', '.join(SIDES)}, got {side!r}")
     name = SIDE_PREFIX[side] + part
@@ -127,10 +165,11 @@ MIDLINE_COLOUR: Final[str] = "#A0A0A0"
 KEYPOINT_GROUPS: Final[dict[str, tuple[str, ...]]] = {
     "trunk": ("pelvis", "mid_spine", "neck"),
     **{f"{part}s": (f"l_{part}", f"r_{part}")
-       for part in ("shoulder", "elbow", "wrist", "hip", "knee", "heel", "toe")},
+       for part in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle", "toe", "heel")},
 }
 """The keypoints by body part, for data quality (``run.json``'s ``mean_conf_by_group``): the
-midline, then each left/right pair (trunk, shoulders, elbows, wrists, hips, knees, heels, toes)."""
+midline, then each left/right pair (trunk, shoulders, elbows, wrists, hips, knees, ankles, toes,
+heels)."""
 
 
 # --- frames -------------------------------------------------------------------------------
@@ -146,7 +185,7 @@ FRAMES: Final[tuple[str, ...]] = (WALKER_FRAME, POSTURE_CAMERA, GAIT_CAMERA)
 
 
 GAIT_CAMERA_KEYPOINTS: Final[tuple[str, ...]] = (
-    "r_knee", "r_heel", "r_toe", "l_knee", "l_heel", "l_toe",
+    "r_knee", "r_ankle", "r_toe", "l_knee", "l_ankle", "l_toe", "r_heel", "l_heel",
 )
 CAMERA_KEYPOINTS: Final[dict[str, tuple[str, ...]]] = {
     POSTURE_CAMERA: tuple(k for k in KEYPOINTS if k not in GAIT_CAMERA_KEYPOINTS),
@@ -191,10 +230,10 @@ def keypoints_to_table(
     ----------
     time_s : ndarray, shape (n_frames,)
         Frame times in seconds.
-    keypoints_m : ndarray, shape (n_frames, 17, 3)
+    keypoints_m : ndarray, shape (n_frames, 19, 3)
         Keypoint positions in metres, in one named frame (the walker frame for trajectories).
         NaN marks a keypoint that is missing in a frame.
-    conf : ndarray, shape (n_frames, 17), optional
+    conf : ndarray, shape (n_frames, 19), optional
         Confidence in [0, 1] per keypoint; 1 where a keypoint is present and 0 where it is NaN
         when not given.
 
@@ -230,35 +269,88 @@ def table_to_keypoints(
     Parameters
     ----------
     table : DataFrame
-        Columns as :func:`trajectory_columns`; extra columns are ignored. A missing ``_conf``
-        column reads as confidence 1 where the keypoint is present.
+        Columns as :func:`trajectory_columns`; extra columns are ignored; the heel columns are
+        optional; legacy names are read as :func:`upgrade_legacy_columns` says. A missing
+        ``_conf`` column reads as confidence 1 where the keypoint is present.
     source : str
         Name of the table's origin (a file name), used in error messages.
 
     Returns
     -------
     time_s : ndarray, shape (n_frames,)
-    keypoints_m : ndarray, shape (n_frames, 17, 3)
-    conf : ndarray, shape (n_frames, 17)
+    keypoints_m : ndarray, shape (n_frames, 19, 3)
+        The heels NaN (confidence 0) where the table has no heel columns (a pose session's).
+    conf : ndarray, shape (n_frames, 19)
     """
-    missing = [c for c in trajectory_columns() if not c.endswith("_conf") and c not in table]
+    table = upgrade_legacy_columns(table)
+    missing = [
+        c for c in trajectory_columns(POSE_KEYPOINTS) if not c.endswith("_conf") and c not in table
+    ]
     if missing:
         shown = ", ".join(missing[:6]) + (" …" if len(missing) > 6 else "")
         raise InputError(
-            f"{source} lacks trajectory columns {shown} "
-            f"(expected time_s and {{keypoint}}_x/_y/_z for the 17 keypoints of gaitlab.skeleton)"
+            f"{source} lacks trajectory columns {shown} (expected time_s and "
+            f"{{keypoint}}_x/_y/_z for the {N_POSE_KEYPOINTS} pose keypoints of gaitlab.skeleton)"
         )
     time_s = table[TIME_COLUMN].to_numpy(dtype=np.float64)
-    xyz = [f"{n}_{a}" for n in KEYPOINTS for a in AXES]
-    kp = table[xyz].to_numpy(dtype=np.float64).reshape(len(table), N_KEYPOINTS, 3)
-    conf = np.empty((len(table), N_KEYPOINTS))
+    kp = np.full((len(table), N_KEYPOINTS, 3), np.nan)
+    conf = np.zeros((len(table), N_KEYPOINTS))
     for i, name in enumerate(KEYPOINTS):
+        xyz = [f"{name}_{a}" for a in AXES]
+        if not all(c in table for c in xyz):
+            continue  # an optional keypoint (the heels) the table does not have
+        kp[:, i] = table[xyz].to_numpy(dtype=np.float64)
         col = f"{name}_conf"
         if col in table:
             conf[:, i] = table[col].to_numpy(dtype=np.float64)
         else:
             conf[:, i] = np.where(np.isnan(kp[:, i]).any(axis=1), 0.0, 1.0)
     return time_s, kp, conf
+
+
+def upgrade_legacy_columns(table: pd.DataFrame, /) -> pd.DataFrame:
+    """A table with its keypoint columns in today's names.
+
+    Tables written before the ankle had its own name (trajectories, the simulator's truth,
+    per-keypoint tables) call the ankle joint ``*_heel`` and have no ``*_ankle`` column; their
+    heel columns are renamed to the ankle's (:data:`LEGACY_POSE_KEYPOINTS`). A table that has
+    ankle columns is returned unchanged.
+    """
+    names = [str(c) for c in table.columns]
+    if any(_ANKLE_NAME.search(c) for c in names):
+        return table
+    renames = {c: _LEGACY_HEEL_NAME.sub(r"\1_ankle", c) for c in names}
+    renames = {a: b for a, b in renames.items() if a != b}
+    return table.rename(columns=renames) if renames else table
+
+
+_ANKLE_NAME = re.compile(r"(?<![a-z])[lr]_ankle(?=_|$)")
+_LEGACY_HEEL_NAME = re.compile(r"(?<![a-z])([lr])_heel(?=_|$)")
+
+
+def pad_pose_keypoints(keypoints: np.ndarray, /, *, fill: float = np.nan) -> np.ndarray:
+    """Pose-model keypoints (…, 17, k) as the skeleton's 19, the heels filled with ``fill``.
+
+    Parameters
+    ----------
+    keypoints : ndarray, shape (..., 17, k)
+        In :data:`POSE_KEYPOINTS` order (positions, pixels or confidences with a last axis).
+    fill : float
+        The value of the keypoints the models do not give (NaN for positions, 0 for confidence).
+
+    Returns
+    -------
+    ndarray, shape (..., 19, k)
+    """
+    kp = np.asarray(keypoints)
+    if kp.ndim < 2 or kp.shape[-2] != N_POSE_KEYPOINTS:
+        raise InputError(
+            f"pose keypoints must have {N_POSE_KEYPOINTS} keypoints on their second-last axis, "
+            f"got shape {kp.shape}"
+        )
+    pad = [(0, 0)] * kp.ndim
+    pad[-2] = (0, N_KEYPOINTS - N_POSE_KEYPOINTS)
+    return np.pad(kp.astype(np.result_type(kp.dtype, np.float64)), pad, constant_values=fill)
 
 
 def pixel_columns(camera: str, keypoints: Sequence[str] = KEYPOINTS) -> list[str]:

@@ -10,7 +10,7 @@ from gaitlab.errors import InputError
 def _truth(n=60):
     t = np.arange(n) / 30.0
     rng = np.random.default_rng(3)
-    kp = rng.normal(size=(1, 17, 3)) * 0.3 + np.array([-0.5, 0.0, 0.9])
+    kp = rng.normal(size=(1, 19, 3)) * 0.3 + np.array([-0.5, 0.0, 0.9])
     kp = np.repeat(kp, n, axis=0)
     kp[:, :, 0] += 0.2 * np.sin(2 * np.pi * t)[:, None]
     return skeleton.keypoints_to_table(t, kp)
@@ -21,7 +21,7 @@ def test_known_offsets_give_known_errors():
     t, kp, _ = skeleton.table_to_keypoints(truth)
     est = kp.copy()
     est += np.array([0.01, 0.0, 0.0])  # whole body 10 mm off: no root-relative error
-    heel = skeleton.KEYPOINT_INDEX["l_heel"]
+    heel = skeleton.KEYPOINT_INDEX["l_ankle"]
     est[:, heel] += np.array([0.03, 0.04, 0.0])  # one keypoint 50 mm further off
     errs = track_errors(skeleton.keypoints_to_table(t, est), truth)
     assert errs["mpjpe_mm"] == pytest.approx(50.0 / 16, abs=1e-6)
@@ -43,7 +43,7 @@ def test_alignment_uses_the_shift_and_drops_unpaired_rows():
 
 def test_jitter_of_a_parabola_is_its_acceleration():
     t = np.linspace(0, 1, 31)
-    kp = np.zeros((31, 17, 3))
+    kp = np.zeros((31, 19, 3))
     kp[:, :, 2] = 0.5 * 2.0 * t[:, None] ** 2  # 2 m/s² everywhere
     assert jitter_m_s2(t, kp) == pytest.approx(2.0)
 

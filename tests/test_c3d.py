@@ -89,7 +89,7 @@ def test_real_files_read(name: str) -> None:
     assert 0.0 < np.nanmin(heel_z) < 0.3
     assert "LKneeAngles" in trial.angles
     time_s, kp, info = mocap_to_keypoints(trial)
-    assert kp.shape == (trial.n_frames, 17, 3)
+    assert kp.shape == (trial.n_frames, 19, 3)
     assert np.array_equal(time_s, trial.time_s)
     # Thigh and shank lengths of an adult.
     thigh = np.nanmedian(np.linalg.norm(kp[:, 13] - kp[:, 14], axis=1))
@@ -218,7 +218,7 @@ def test_events_labels_contexts_and_malformed(
 def test_write_read_roundtrip(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
     time_s = 2.0 + np.arange(60) / 30.0
-    kp = rng.normal(0, 0.5, (60, 17, 3))
+    kp = rng.normal(0, 0.5, (60, 19, 3))
     kp[10:15, 4] = np.nan
     events = skeleton.events_table(
         [(2.1, "left", "heel_strike"), (2.5, "right", "toe_off"), (3.0, "right", "heel_strike")]

@@ -106,7 +106,7 @@ def test_long_gaps_invalidate_their_cycles(walk: tuple) -> None:
     time_s, kp, _ = walk
     kp = kp.copy()
     gap = (time_s > 5.0) & (time_s < 6.5)
-    kp[gap, KP["l_heel"]] = np.nan
+    kp[gap, KP["l_ankle"]] = np.nan
     kp[gap, KP["l_toe"]] = np.nan
     short = (time_s > 8.0) & (time_s < 8.1)  # 3 frames: interpolated
     kp[short, KP["r_knee"]] = np.nan
@@ -131,7 +131,8 @@ def test_bad_tables() -> None:
     with pytest.raises(InputError, match="lacks trajectory columns"):
         compute_gait(pd.DataFrame({"time_s": [0.0, 1.0]}))
     t = np.arange(30) / 30.0
-    kp = np.zeros((30, 17, 3))
+    kp = np.zeros((30, 19, 3))
+    kp[:, 17:] = np.nan
     table = skeleton.keypoints_to_table(t, kp)
     table.loc[5, "time_s"] = 0.0
     with pytest.raises(InputError, match="increase"):

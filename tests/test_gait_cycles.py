@@ -104,13 +104,14 @@ def _footprints(travel: bool) -> tuple[np.ndarray, np.ndarray, pd.DataFrame]:
     """
     rate = 100.0
     t = np.arange(0, 4.0, 1 / rate)
-    kp = np.zeros((len(t), 17, 3))
+    kp = np.zeros((len(t), 19, 3))
+    kp[:, 17:] = np.nan  # no calcaneus, as a pose session: the ankle is the foot's rear point
     for side, y, phase in (("left", 0.1, 0.0), ("right", -0.1, 0.5)):
         p = skeleton.SIDE_PREFIX[side]
         n_strike = np.floor((t - phase) / 1.0)  # strikes at phase + k
         x = 1.0 * (n_strike + phase) + 0.25  # 1 m stride, half a step ahead at strike
         heel = np.stack([x, np.full_like(t, y), np.full_like(t, 0.05)], axis=1)
-        kp[:, KP[p + "heel"]] = heel
+        kp[:, KP[p + "ankle"]] = heel
         kp[:, KP[p + "toe"]] = heel + np.array([0.2, 0, -0.02])
         kp[:, KP[p + "hip"]] = np.stack([t, np.full_like(t, y), np.full_like(t, 0.9)], axis=1)
         kp[:, KP[p + "knee"]] = kp[:, KP[p + "hip"]] + [0.05, 0, -0.43]

@@ -70,7 +70,8 @@ def _synthetic_walk(
     half a stride.
     """
     t = np.arange(0, n_strides * stride_s, 1 / rate_hz)
-    kp = np.zeros((len(t), 17, 3))
+    kp = np.zeros((len(t), 19, 3))
+    kp[:, 17:] = np.nan  # no calcaneus, as a pose session: the ankle is the foot's rear point
     kp[:, KP["pelvis"]] = [0, 0, 1.0]
     kp[:, KP["neck"]] = [0.05, 0, 1.5]
     truth = {}
@@ -80,7 +81,7 @@ def _synthetic_walk(
         y = 0.1 if side == "left" else -0.1
         heel_x = 0.5 * step_m * np.cos(2 * np.pi * phase)
         toe_x = heel_x + 0.2
-        kp[:, KP[p + "heel"]] = np.stack([heel_x, np.full_like(t, y), 0.05 + 0 * t], axis=1)
+        kp[:, KP[p + "ankle"]] = np.stack([heel_x, np.full_like(t, y), 0.05 + 0 * t], axis=1)
         kp[:, KP[p + "toe"]] = np.stack([toe_x + 0.0 * t, np.full_like(t, y), 0.03 + 0 * t], axis=1)
         kp[:, KP[p + "hip"]] = [0, y, 0.95]
         kp[:, KP[p + "knee"]] = np.stack([0.5 * heel_x, np.full_like(t, y), 0.5 + 0 * t], axis=1)
@@ -109,7 +110,7 @@ def test_zeni_known_answer_constructed() -> None:
 
 def test_spurious_extremum_removed_and_gap_flagged() -> None:
     t, kp, _ = _synthetic_walk()
-    i = KP["l_heel"]
+    i = KP["l_ankle"]
     # A noise blip 80 ms after a left heel strike (a second, weaker maximum)
     blip = (t > 2.46) & (t < 2.50)
     kp[blip, i, 0] += 0.02
@@ -120,10 +121,10 @@ def test_spurious_extremum_removed_and_gap_flagged() -> None:
     assert all(a != b for a, b in itertools.pairwise(sides))
     # A long gap in the right heel: the events next to it are flagged.
     gap = (t > 4.0) & (t < 4.6)
-    long_gaps = np.zeros((len(t), 17), dtype=bool)
-    long_gaps[gap, KP["r_heel"]] = True
+    long_gaps = np.zeros((len(t), 19), dtype=bool)
+    long_gaps[gap, KP["r_ankle"]] = True
     kp2 = kp.copy()
-    kp2[gap, KP["r_heel"]] = np.nan
+    kp2[gap, KP["r_ankle"]] = np.nan
     ev2 = detect_events(t, kp2, frame, options=EventOptions(hs_refine="none"), long_gaps=long_gaps)
     flagged = ev2[ev2.near_gap & (ev2.side == "right")]
     assert len(flagged) >= 1

@@ -23,7 +23,8 @@ def _down(angle_deg: float) -> np.ndarray:
 
 def _pose() -> np.ndarray:
     """One pose with known angles in a z-up, x-forward frame."""
-    kp = np.zeros((17, 3))
+    kp = np.zeros((19, 3))
+    kp[17:] = np.nan  # no calcaneus
     kp[KP["pelvis"]] = [0, 0, 0.91]
     d = np.array([np.tan(np.radians(TRUNK_SAG_DEG)), np.tan(np.radians(TRUNK_FRONT_DEG)), 1.0])
     kp[KP["neck"]] = kp[KP["pelvis"]] + 0.55 * d / np.linalg.norm(d)
@@ -36,7 +37,7 @@ def _pose() -> np.ndarray:
         f = np.radians(FOOT_DEG)
         toe = heel + 0.2 * np.array([np.cos(f), 0, np.sin(f)])
         kp[KP[p + "hip"]], kp[KP[p + "knee"]] = hip, knee
-        kp[KP[p + "heel"]], kp[KP[p + "toe"]] = heel, toe
+        kp[KP[p + "ankle"]], kp[KP[p + "toe"]] = heel, toe
         shoulder = kp[KP["neck"]] + [0, y * 1.6, -0.02]
         elbow = shoulder + 0.3 * _down(ARM_DEG)
         fore = _down(ARM_DEG + ELBOW_DEG)  # the forearm turned forward/up by the elbow angle
@@ -89,8 +90,8 @@ def test_straight_leg_and_neutral_ankle_are_zero() -> None:
     for p in ("l_", "r_"):
         hip = kp[KP[p + "hip"]]
         kp[KP[p + "knee"]] = hip + np.array([0, 0, -0.42])
-        kp[KP[p + "heel"]] = hip + np.array([0, 0, -0.85])
-        kp[KP[p + "toe"]] = kp[KP[p + "heel"]] + [0.2, 0, 0]
+        kp[KP[p + "ankle"]] = hip + np.array([0, 0, -0.85])
+        kp[KP[p + "toe"]] = kp[KP[p + "ankle"]] + [0.2, 0, 0]
     series = np.repeat(kp[None], 10, axis=0)
     angles = joint_angles(series, find_local_frame(np.arange(10) / 30, series))
     for v in ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg"):

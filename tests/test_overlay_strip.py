@@ -56,9 +56,9 @@ def test_keypoints_drawn_in_the_report_side_colours() -> None:
     assert figures.SIDE_COLOURS is skeleton.SIDE_COLOURS
     left, right = bgr(skeleton.SIDE_COLOURS["left"]), bgr(skeleton.SIDE_COLOURS["right"])
     assert left == (178, 114, 0) and right == (0, 94, 213)  # blue left, vermillion right
-    for name in ("l_knee", "l_heel", "l_wrist"):
+    for name in ("l_knee", "l_ankle", "l_wrist"):
         assert _pixel(img, uv, name) == left, name
-    for name in ("r_knee", "r_heel"):
+    for name in ("r_knee", "r_ankle"):
         assert _pixel(img, uv, name) == right, name
     assert _pixel(img, uv, "neck") == bgr(skeleton.MIDLINE_COLOUR)
     assert _pixel(img, uv, "r_toe") == LOW_CONF_BGR

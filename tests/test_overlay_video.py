@@ -69,7 +69,7 @@ def test_a_frame_shows_the_skeleton_at_the_keypoints(analysed: Path) -> None:
     for cam_i, cam in enumerate(skeleton.CAMERAS):
         for name in skeleton.KEYPOINTS:
             side = skeleton.keypoint_side(name)
-            if side is None or name.endswith(("heel", "toe")):  # the event rings draw there
+            if side is None or name.endswith(("ankle", "toe")):  # the event rings draw there
                 continue
             confident = raw[f"{name}_conf"][i] >= run["conf_threshold"]
             if not (kp2d[f"{cam}_{name}_visible"][i] and confident):

@@ -28,7 +28,7 @@ def test_shipped_models_on_the_real_frame(tmp_path: Path) -> None:
     assert module.main(["x", str(module.DEFAULT_MODEL_DIR), str(out)]) == 0
     assert cv2.imread(str(out)).shape == (480, 640, 3)
     errors, _ = module.check(module.DEFAULT_MODEL_DIR, module.REAL)
-    assert sorted(errors) == ["l_heel", "l_knee", "l_toe", "r_heel", "r_knee", "r_toe"]
+    assert sorted(errors) == ["l_ankle", "l_knee", "l_toe", "r_ankle", "r_knee", "r_toe"]
     assert all(math.isfinite(e) for e in errors.values())  # all six found in the gait view
 
 

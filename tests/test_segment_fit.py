@@ -28,12 +28,12 @@ def _legs(flexion_deg: np.ndarray) -> np.ndarray:
         heel = knee + SHANK_M * np.stack([np.sin(shank_dir), np.zeros(n), -np.cos(shank_dir)], 1)
         kp[:, KEYPOINT_INDEX[f"{side}_hip"]] = hip
         kp[:, KEYPOINT_INDEX[f"{side}_knee"]] = knee
-        kp[:, KEYPOINT_INDEX[f"{side}_heel"]] = heel
+        kp[:, KEYPOINT_INDEX[f"{side}_ankle"]] = heel
     return kp
 
 
 def _flexion_deg(kp: np.ndarray, side: str) -> np.ndarray:
-    hip, knee, heel = (kp[:, KEYPOINT_INDEX[f"{side}_{j}"]] for j in ("hip", "knee", "heel"))
+    hip, knee, heel = (kp[:, KEYPOINT_INDEX[f"{side}_{j}"]] for j in ("hip", "knee", "ankle"))
     a, b = knee - hip, heel - knee
     cos = (a * b).sum(1) / np.linalg.norm(a, axis=1) / np.linalg.norm(b, axis=1)
     return np.degrees(np.arccos(np.clip(cos, -1, 1)))
@@ -54,7 +54,7 @@ def test_a_knee_pulled_toward_the_mean_pose_gets_its_flexion_back() -> None:
     truth = _legs(true_flexion)
     shrunk = truth.copy()
     for side in ("l", "r"):
-        hip, knee, heel = (KEYPOINT_INDEX[f"{side}_{j}"] for j in ("hip", "knee", "heel"))
+        hip, knee, heel = (KEYPOINT_INDEX[f"{side}_{j}"] for j in ("hip", "knee", "ankle"))
         # the estimate's knee sits halfway to the hip-heel line: flexion reads about half
         mid = truth[:, hip] + THIGH_M / (THIGH_M + SHANK_M) * (truth[:, heel] - truth[:, hip])
         shrunk[:, knee] = 0.5 * (truth[:, knee] + mid)
@@ -72,7 +72,7 @@ def test_a_knee_pulled_toward_the_mean_pose_gets_its_flexion_back() -> None:
 
 def test_a_leg_stretched_beyond_its_bones_is_straight() -> None:
     kp = _legs(np.zeros(40))
-    heel = KEYPOINT_INDEX["l_heel"]
+    heel = KEYPOINT_INDEX["l_ankle"]
     kp[:, heel, 2] -= 0.03  # the heel 3 cm too low: hip-heel longer than thigh + shank
     fitted = fit_segment_lengths(kp, SegmentLengths(THIGH_M, SHANK_M, 80))
     assert _flexion_deg(fitted, "l") == pytest.approx(np.zeros(40), abs=1e-6)
@@ -82,7 +82,7 @@ def test_a_leg_stretched_beyond_its_bones_is_straight() -> None:
 
 def test_missing_keypoints_leave_the_leg_alone_and_too_few_frames_give_no_lengths() -> None:
     kp = _legs(np.full(50, 30.0))
-    kp[10:20, KEYPOINT_INDEX["l_heel"]] = np.nan
+    kp[10:20, KEYPOINT_INDEX["l_ankle"]] = np.nan
     fitted = fit_segment_lengths(kp, SegmentLengths(0.40, 0.47, 100))
     l_knee, r_knee = KEYPOINT_INDEX["l_knee"], KEYPOINT_INDEX["r_knee"]
     np.testing.assert_array_equal(fitted[10:20, l_knee], kp[10:20, l_knee])

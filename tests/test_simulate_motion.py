@@ -168,7 +168,7 @@ def test_segment_lengths_are_constant(motion):
     )
     assert np.all(lengths.max(axis=0) - lengths.min(axis=0) < 1e-3)
     nominal = motion.anthropometry.segment_lengths_m()
-    from gaitlab.skeleton import CONNECTIONS
+    from gaitlab.skeleton import POSE_CONNECTIONS as CONNECTIONS
 
     for i, pair in enumerate(CONNECTIONS):
         assert lengths[0, i] == pytest.approx(nominal[pair], abs=1e-3), pair
@@ -177,9 +177,9 @@ def test_segment_lengths_are_constant(motion):
 def test_feet_never_below_the_floor(motion):
     b = motion.anthropometry
     kp = motion.keypoints_walker_m
-    heels = kp[:, [K["l_heel"], K["r_heel"]], 2]
+    heels = kp[:, [K["l_ankle"], K["r_ankle"]], 2]
     toes = kp[:, [K["l_toe"], K["r_toe"]], 2]
-    assert heels.min() >= b.heel_height_m - 1e-6
+    assert heels.min() >= b.ankle_height_m - 1e-6
     assert toes.min() >= b.toe_height_m - 1e-6
     assert np.all(kp[..., 2] > 0.0)
     assert np.all(np.isfinite(kp))
@@ -190,7 +190,7 @@ def test_stance_foot_is_planted_in_the_world(motion):
     t, kp, pose = motion.time_s, motion.keypoints_walker_m, motion.walker_pose_world
     for side in SIDES:
         pre = side[0] + "_"
-        heel = _world(kp[:, K[pre + "heel"]], pose)
+        heel = _world(kp[:, K[pre + "ankle"]], pose)
         toe = _world(kp[:, K[pre + "toe"]], pose)
         hs = _events(motion, side, "heel_strike")
         n_checked = 0
@@ -214,9 +214,9 @@ def test_events_are_where_heel_and_toe_touch_and_leave(motion):
         for h in _events(motion, side, "heel_strike"):
             if h < 0.1:
                 continue
-            before, at = motion.sample(np.array([h - 0.06, h]))[:, K[pre + "heel"], 2]
-            assert at == pytest.approx(b.heel_height_m, abs=1e-6)
-            assert before > b.heel_height_m + 1e-3  # coming down from the air
+            before, at = motion.sample(np.array([h - 0.06, h]))[:, K[pre + "ankle"], 2]
+            assert at == pytest.approx(b.ankle_height_m, abs=1e-6)
+            assert before > b.ankle_height_m + 1e-3  # coming down from the air
             _, toe_at = motion.sample(np.array([h - 0.06, h]))[:, K[pre + "toe"], 2]
             assert toe_at > b.toe_height_m + 0.01  # toe up at heel strike
         for to in _events(motion, side, "toe_off"):
@@ -225,8 +225,8 @@ def test_events_are_where_heel_and_toe_touch_and_leave(motion):
             at, after = motion.sample(np.array([to, to + 0.06]))[:, K[pre + "toe"], 2]
             assert at == pytest.approx(b.toe_height_m, abs=1e-6)
             assert after > b.toe_height_m + 1e-3
-            heel_at = motion.sample(np.array([to]))[0, K[pre + "heel"], 2]
-            assert heel_at > b.heel_height_m + 0.02  # heel already off
+            heel_at = motion.sample(np.array([to]))[0, K[pre + "ankle"], 2]
+            assert heel_at > b.ankle_height_m + 0.02  # heel already off
 
 
 def test_body_is_behind_the_walker_with_hands_on_the_handles(motion):
@@ -333,13 +333,13 @@ def test_truth_tables_match_events_and_heel_geometry(motion):
             # step length / width: the heels at the ending heel strike, walker frame
             kp = motion.sample(np.array([r.start_s, r.end_s]))
             assert r.step_length_m == pytest.approx(
-                kp[1, K[pre + "heel"], 0] - kp[1, K[opre + "heel"], 0], abs=1e-6
+                kp[1, K[pre + "ankle"], 0] - kp[1, K[opre + "ankle"], 0], abs=1e-6
             )
             assert r.step_width_m == pytest.approx(
-                abs(kp[1, K[pre + "heel"], 1] - kp[1, K[opre + "heel"], 1]), abs=1e-6
+                abs(kp[1, K[pre + "ankle"], 1] - kp[1, K[opre + "ankle"], 1]), abs=1e-6
             )
             pose = motion.sample_walker_pose(np.array([r.start_s, r.end_s]))
-            heels = _world(kp[:, K[pre + "heel"]], pose)
+            heels = _world(kp[:, K[pre + "ankle"]], pose)
             assert r.stride_length_m == pytest.approx(
                 np.linalg.norm(heels[1, :2] - heels[0, :2]), abs=2e-4
             )
@@ -356,7 +356,7 @@ def test_truth_angles_follow_their_definitions():
         sel = (t >= r.start_s) & (t <= r.end_s)
         pre = r.side[0] + "_"
         thigh = kp[sel, K[pre + "knee"]] - kp[sel, K[pre + "hip"]]
-        shank = kp[sel, K[pre + "heel"]] - kp[sel, K[pre + "knee"]]
+        shank = kp[sel, K[pre + "ankle"]] - kp[sel, K[pre + "knee"]]
         cos = (
             np.sum(thigh * shank, axis=1)
             / np.linalg.norm(thigh, axis=1)
@@ -426,8 +426,8 @@ def test_anthropometry_ratios():
     b = anthropometry(1.80, 80.0)
     assert isinstance(b, Anthropometry)
     assert b.thigh_m == pytest.approx(0.245 * 1.80)
-    assert b.shank_m + b.heel_height_m == pytest.approx(0.285 * 1.80)
-    assert b.hip_height_m == pytest.approx(b.leg_m + b.heel_height_m)
+    assert b.shank_m + b.ankle_height_m == pytest.approx(0.285 * 1.80)
+    assert b.hip_height_m == pytest.approx(b.leg_m + b.ankle_height_m)
     assert b.upper_arm_m == pytest.approx(0.186 * 1.80)
     assert b.foot_length_m == pytest.approx(0.152 * 1.80)
     assert set(b.limb_radius_m) == set(anthropometry(1.6, 50.0).limb_radius_m)
@@ -435,7 +435,7 @@ def test_anthropometry_ratios():
     assert wide.torso_width_m > b.torso_width_m and wide.torso_depth_m > b.torso_depth_m
     assert all(wide.limb_radius_m[p] >= b.limb_radius_m[p] for p in b.limb_radius_m)
     # the foot solid stays above the floor
-    assert b.limb_radius_m[("l_heel", "l_toe")] <= b.toe_height_m
+    assert b.limb_radius_m[("l_ankle", "l_toe")] <= b.toe_height_m
     given = Anthropometry.from_scenario(Scenario(mass_kg=64.0, height_m=1.6))
     assert given.mass_kg == 64.0
 

@@ -133,12 +133,12 @@ _CHAINS = [
     ("LHipJoint", None, "Hips"),
     ("LeftUpLeg", "l_hip", "LHipJoint"),
     ("LeftLeg", "l_knee", "LeftUpLeg"),
-    ("LeftFoot", "l_heel", "LeftLeg"),
+    ("LeftFoot", "l_ankle", "LeftLeg"),
     ("LeftToeBase", "l_toe", "LeftFoot"),
     ("RHipJoint", None, "Hips"),
     ("RightUpLeg", "r_hip", "RHipJoint"),
     ("RightLeg", "r_knee", "RightUpLeg"),
-    ("RightFoot", "r_heel", "RightLeg"),
+    ("RightFoot", "r_ankle", "RightLeg"),
     ("RightToeBase", "r_toe", "RightFoot"),
     ("LowerBack", None, "Hips"),
     ("Spine1", "mid_spine", "LowerBack"),
@@ -225,7 +225,7 @@ def walking(tmp_path_factory):
 def test_walking_bvh_reads_back_the_keypoints(walking):
     _, t, world, path = walking
     time_s, kp, sources = bvh_keypoints(path)
-    assert "(LeftFoot): no heel marker" in sources["l_heel"] and sources["pelvis"] == "Hips"
+    assert "(LeftFoot): no heel marker" in sources["l_ankle"] and sources["pelvis"] == "Hips"
     assert np.allclose(time_s, t)
     assert np.allclose(kp, world, atol=1e-5)  # 1e-6 cm rounding in the file; units inferred
     _, kp_m, _ = bvh_keypoints(path, scale_m=0.01)
@@ -264,7 +264,7 @@ def test_walking_bvh_drives_the_subject(walking):
             near = [np.min(np.abs(built - s)) for s in src[first_lap]]
             assert len(near) >= 1 and max(near) < tol, (side, kind, near)
     # the stance heel stays planted in the world across the loops
-    heel_world = kp[:, K["r_heel"], 0] + m.walker_pose_world[:, 0]
+    heel_world = kp[:, K["r_ankle"], 0] + m.walker_pose_world[:, 0]
     speed = np.abs(np.gradient(heel_world, m.time_s))
     assert np.percentile(speed, 20) < 0.01
 
@@ -292,7 +292,7 @@ def test_bad_recorded_motion_input(tmp_path, walking):
     with pytest.raises(InputError, match=r"needs scenario\.motion_file"):
         recorded_motion(Scenario(duration_s=5.0))
     with pytest.raises(MotionFileError, match="no BVH joints for keypoints"):
-        bvh_keypoints(path, mapping={"l_heel": "Nowhere"})
+        bvh_keypoints(path, mapping={"l_ankle": "Nowhere"})
     with pytest.raises(InputError, match="not a gaitlab keypoint"):
         bvh_keypoints(path, mapping={"ankle": "LeftFoot"})
     # walking in place (treadmill): no progression to remove
@@ -329,7 +329,7 @@ def test_c3d_drives_the_subject_with_its_own_events(path):
     kp = m.keypoints_walker_m
     assert np.all(np.isfinite(kp))
     assert kp[:, K["pelvis"], 0].mean() == pytest.approx(-1.05, abs=0.01)
-    assert kp[:, [K["l_heel"], K["r_heel"], K["l_toe"], K["r_toe"]], 2].min() >= 0.0
+    assert kp[:, [K["l_ankle"], K["r_ankle"], K["l_toe"], K["r_toe"]], 2].min() >= 0.0
     # a recorded overground walk of healthy adults: plausible truth values
     c = m.cycles
     assert len(c) >= 8
@@ -359,9 +359,9 @@ def test_c3d_mapping_is_overridable():
     path = C3D_DIR / "kineticstoolkit_walk.c3d"
     sc = Scenario(seed=2, duration_s=4.0, motion_file=str(path))
     base = recorded_motion(sc)
-    ankle = recorded_motion(sc, c3d_mapping={"l_heel": [["LANK"]], "r_heel": [["RANK"]]})
-    z_heel = base.keypoints_walker_m[:, K["l_heel"], 2].min()
-    z_ankle = ankle.keypoints_walker_m[:, K["l_heel"], 2].min()
+    ankle = recorded_motion(sc, c3d_mapping={"l_ankle": [["LANK"]], "r_ankle": [["RANK"]]})
+    z_heel = base.keypoints_walker_m[:, K["l_ankle"], 2].min()
+    z_ankle = ankle.keypoints_walker_m[:, K["l_ankle"], 2].min()
     assert z_ankle > z_heel + 0.02  # the lateral malleolus sits higher than the heel marker
     # the labelled events do not depend on the mapping
     assert np.allclose(base.events.time_s, ankle.events.time_s)
@@ -372,10 +372,10 @@ def test_c3d_mapping_is_overridable():
 def test_bvh_mapping_through_recorded_motion(walking):
     _, _, _, path = walking
     sc = Scenario(seed=1, duration_s=3.0, motion_file=str(path))
-    swapped = recorded_motion(sc, bvh_mapping={"l_toe": "LeftFoot", "l_heel": "LeftToeBase"})
+    swapped = recorded_motion(sc, bvh_mapping={"l_toe": "LeftFoot", "l_ankle": "LeftToeBase"})
     normal = recorded_motion(sc)
     assert swapped.source == normal.source
-    lt = swapped.keypoints_walker_m[:, K["l_toe"]] - swapped.keypoints_walker_m[:, K["l_heel"]]
+    lt = swapped.keypoints_walker_m[:, K["l_toe"]] - swapped.keypoints_walker_m[:, K["l_ankle"]]
     assert np.mean(lt[:, 0]) < 0  # toe now behind the heel: the mapping was used
     assert generate_motion(Scenario(seed=1, duration_s=3.0)).source_time_s is None
 

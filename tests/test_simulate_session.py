@@ -122,16 +122,16 @@ def test_truth_folder_layout_and_frames(tmp_path):
                                atol=1e-9)
     # Keypoints are the motion at those times, and the camera table is the rig's transform.
     xyz = [f"{k}_{a}" for k in KEYPOINTS for a in "xyz"]
-    kp = walker[xyz].to_numpy().reshape(n, 17, 3)
+    kp = walker[xyz].to_numpy().reshape(n, 19, 3)
     np.testing.assert_allclose(kp, motion.sample(walker["time_s"].to_numpy()), atol=1e-6)
-    cam_kp = truth.trajectories_posture_camera[xyz].to_numpy().reshape(n, 17, 3)
+    cam_kp = truth.trajectories_posture_camera[xyz].to_numpy().reshape(n, 19, 3)
     np.testing.assert_allclose(cam_kp, truth.rig.posture.from_walker(kp), atol=1e-6)
     # 2D projections agree with the calibration; visible flags agree with re-rendering.
     frame = render_frame(plan, 5)
     for cam in CAMERAS:
         cols = pixel_columns(cam)
         row = truth.keypoints_2d.iloc[5]
-        uv = row[cols].to_numpy().reshape(17, 3)
+        uv = row[cols].to_numpy().reshape(19, 3)
         np.testing.assert_allclose(uv[:, :2], frame.uv_px[cam], atol=1e-4)
         np.testing.assert_array_equal(uv[:, 2].astype(bool), frame.visible[cam])
     vis = np.stack([truth.keypoints_2d[[c for c in pixel_columns(cam) if c.endswith("visible")]]

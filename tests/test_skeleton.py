@@ -13,7 +13,9 @@ def test_order_matches_design_table():
     assert sk.KEYPOINTS[9] == "r_hip"
     assert sk.KEYPOINTS[12] == "r_toe"
     assert sk.KEYPOINTS[16] == "l_toe"
-    assert sk.N_KEYPOINTS == 17 and sk.N_CONNECTIONS == 16
+    assert sk.N_KEYPOINTS == 19 and sk.N_CONNECTIONS == 18
+    assert sk.N_POSE_KEYPOINTS == 17 and sk.N_POSE_CONNECTIONS == 16
+    assert sk.KEYPOINTS[11] == "r_ankle" and sk.KEYPOINTS[17] == "r_heel"
 
 
 def test_connections_form_a_tree_rooted_at_pelvis():
@@ -32,12 +34,12 @@ def test_mirror_is_an_involution_that_swaps_sides():
     assert np.array_equal(m[m], np.arange(sk.N_KEYPOINTS))
     assert sk.KEYPOINTS[m[sk.KEYPOINT_INDEX["l_heel"]]] == "r_heel"
     assert m[sk.KEYPOINT_INDEX["neck"]] == sk.KEYPOINT_INDEX["neck"]
-    assert len(sk.LEFT_RIGHT_PAIRS) == 7
+    assert len(sk.LEFT_RIGHT_PAIRS) == 8
 
 
 def test_table_round_trip_keeps_nan_and_conf():
     rng = np.random.default_rng(0)
-    kp = rng.normal(size=(5, 17, 3))
+    kp = rng.normal(size=(5, 19, 3))
     kp[2, 4] = np.nan
     t = np.arange(5) / 30
     table = sk.keypoints_to_table(t, kp)

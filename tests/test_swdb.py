@@ -127,7 +127,7 @@ def test_hand_built_trial(tmp_path: Path) -> None:
     arm = XSENS_SEGMENTS.index("left_upper_arm")
     assert kp[0, KEYPOINT_INDEX["l_shoulder"], 0] == pytest.approx(0.1 * arm)
     foot = XSENS_SEGMENTS.index("right_foot")
-    assert kp[1, KEYPOINT_INDEX["r_heel"], 1] == pytest.approx(0.1 * foot + 0.011)
+    assert kp[1, KEYPOINT_INDEX["r_ankle"], 1] == pytest.approx(0.1 * foot + 0.011)
     table = trial.skeleton_table(frame="walker")
     assert table is not None
     np.testing.assert_allclose(table["time_s"], [0, 0.033333, 0.066666])

@@ -121,6 +121,8 @@ def track_errors(estimate: pd.DataFrame, truth: pd.DataFrame, /) -> dict[str, An
     """
     t, est, _ = skeleton.table_to_keypoints(estimate, source="estimate")
     _, gt, _ = skeleton.table_to_keypoints(truth, source="truth")
+    # the pose keypoints: the models give no calcaneus, the truth's heels are not estimated
+    est, gt = est[:, : skeleton.N_POSE_KEYPOINTS], gt[:, : skeleton.N_POSE_KEYPOINTS]
     # a keypoint the estimate lacks is inf in these errors: count it as missing, not as error
     rel = keypoint_errors_3d(est, gt, align="root")
     absolute = keypoint_errors_3d(est, gt, align="none")
@@ -134,7 +136,7 @@ def track_errors(estimate: pd.DataFrame, truth: pd.DataFrame, /) -> dict[str, An
         "a_mpjpe_mm": float(np.nanmean(absolute) * 1e3),
         "pck75_pct": float(100.0 * np.mean(rel_nonroot[np.isfinite(rel_nonroot)] < 0.075)),
         "per_keypoint_mm": {
-            name: _mean_mm(absolute[:, i]) for i, name in enumerate(skeleton.KEYPOINTS)
+            name: _mean_mm(absolute[:, i]) for i, name in enumerate(skeleton.POSE_KEYPOINTS)
         },
         "found_pct": float(100.0 * finite.mean()),
         "jitter_m_s2": jitter_m_s2(t, est),

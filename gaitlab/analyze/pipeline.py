@@ -138,13 +138,14 @@ class PoseTrack:
     ----------
     time_ns : ndarray of int64, shape (n,)
         Frame-set reference stamps (posture depth), ns.
-    keypoints_walker_m : ndarray, shape (n, 17, 3)
-        Unfiltered 3D keypoints in the walker frame, m; NaN below the confidence threshold.
-    conf : ndarray, shape (n, 17)
-        2D-Stage confidence.
-    uv_px : ndarray, shape (n, 17, 2)
+    keypoints_walker_m : ndarray, shape (n, 19, 3)
+        Unfiltered 3D keypoints in the walker frame, m; NaN below the confidence threshold and
+        for the heels (the models give the 17 pose keypoints, no calcaneus).
+    conf : ndarray, shape (n, 19)
+        2D-Stage confidence (0 for the heels).
+    uv_px : ndarray, shape (n, 19, 2)
         2D keypoints in the 640×480 pixels of the camera each was found in.
-    camera_index : ndarray of int8, shape (n, 17)
+    camera_index : ndarray of int8, shape (n, 19)
         0 posture camera, 1 gait camera; -1 for a keypoint left out because its camera is
         missing from the session (:func:`leave_out_missing_cameras`).
     """
@@ -371,12 +372,14 @@ def _assemble_track(
     )
     timings["lift"] = time.perf_counter() - t0
     t0 = time.perf_counter()
+    # the models give the pose keypoints; the heels (calcaneus) they do not give stay empty
+    pad = skeleton.pad_pose_keypoints
     track = PoseTrack(
         time_ns=time_ns,
-        keypoints_walker_m=rig.posture.to_walker(kp_posture),
-        conf=conf,
-        uv_px=uv_px,
-        camera_index=camera.astype(np.int8),
+        keypoints_walker_m=pad(rig.posture.to_walker(kp_posture)),
+        conf=pad(conf[..., None], fill=0.0)[..., 0],
+        uv_px=pad(uv_px),
+        camera_index=pad(camera[..., None], fill=-1)[..., 0].astype(np.int8),
         timings_s=timings,
     )
     timings["to_walker"] = time.perf_counter() - t0
@@ -548,7 +551,7 @@ def fit_segments(
     if lengths is None:
         warnings.append(
             f"knees not fitted to constant bone lengths: fewer than {MIN_FRAMES_FOR_LENGTHS} "
-            "frames show a hip, knee and heel together"
+            "frames show a hip, knee and ankle together"
         )
         return keypoints_m, None
     return fit_segment_lengths(keypoints_m, lengths), lengths
@@ -1094,7 +1097,7 @@ def _run_record(
         "conf_threshold": models.conf_threshold,
         "conf_threshold_per_keypoint": (
             None if models.estimator.keypoint_thresholds is None
-            else dict(zip(skeleton.KEYPOINTS, models.estimator.keypoint_thresholds.tolist(),
+            else dict(zip(skeleton.POSE_KEYPOINTS, models.estimator.keypoint_thresholds.tolist(),
                           strict=True))
         ),
         "min_cycle_conf": models.min_cycle_conf,
@@ -1103,7 +1106,7 @@ def _run_record(
             "with_nobody": traj.empty_frames,
             **reading.sync_stats,
         },
-        "mean_conf": float(np.mean(track.conf)),
+        "mean_conf": float(np.mean(track.conf[:, : skeleton.N_POSE_KEYPOINTS])),
         **keypoint_group_quality(track.conf, traj.found),
         "keypoints_found_fraction": float(traj.found.mean()),
         "jitter_m_s2": {
@@ -1257,7 +1260,7 @@ def _segment_record(lengths: Any) -> dict[str, Any] | None:
         return None
     return {
         **lengths.to_dict(),
-        "method": "knees fitted to the session's median thigh (hip-knee) and shank (knee-heel) "
+        "method": "knees fitted to the session's median thigh (hip-knee) and shank (knee-ankle) "
         "lengths, both sides pooled (gaitlab.filters.segments)",
     }
 

@@ -90,7 +90,7 @@ _TEXT_PX = 17
 _WHITE = (255, 255, 255)
 _TRUTH_BGR = (235, 235, 235)
 _BAND_GREY = 30
-_EVENT_PART = {"heel_strike": "heel", "toe_off": "toe"}
+_EVENT_PART = {"heel_strike": "ankle", "toe_off": "toe"}  # a pose session's rear foot point
 _STANDARD_RATES_HZ = (6.0, 10.0, 15.0, 24.0, 25.0, 30.0, 50.0, 60.0, 90.0)
 
 
@@ -193,7 +193,7 @@ def _nearest(stamps: np.ndarray, stamp: int, tolerance: int) -> int | None:
 
 def _read_table(path: Path, columns: list[str], /) -> pd.DataFrame:
     try:
-        table = pd.read_csv(path)
+        table = skeleton.upgrade_legacy_columns(pd.read_csv(path))
     except (OSError, ValueError) as err:
         raise InputError(f"cannot read {path}: {err}") from err
     missing = [c for c in columns if c not in table]
@@ -209,6 +209,8 @@ def _pixels(table: pd.DataFrame, /) -> tuple[np.ndarray, np.ndarray]:
     camera = np.full((n, skeleton.N_KEYPOINTS), -1, np.int8)
     for cam_i, cam in enumerate(skeleton.CAMERAS):
         for k, name in enumerate(skeleton.KEYPOINTS):
+            if f"{cam}_{name}_visible" not in table:
+                continue  # a heel, in a table written before the heels had columns
             seen = table[f"{cam}_{name}_visible"].to_numpy() > 0
             take = seen & (camera[:, k] < 0)  # analyze finds each keypoint in one image
             camera[take, k] = cam_i
@@ -218,7 +220,9 @@ def _pixels(table: pd.DataFrame, /) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _pixel_columns() -> list[str]:
-    return [c for cam in skeleton.CAMERAS for c in skeleton.pixel_columns(cam)]
+    return [
+        c for cam in skeleton.CAMERAS for c in skeleton.pixel_columns(cam, skeleton.POSE_KEYPOINTS)
+    ]
 
 
 def load_annotations(
@@ -235,7 +239,7 @@ def load_annotations(
     folder = Path(folder)
     run = _read_run(folder)
     pixels = _read_table(folder / "keypoints_2d.csv", ["time_s", *_pixel_columns()])
-    conf_cols = [f"{k}_conf" for k in skeleton.KEYPOINTS]
+    conf_cols = [f"{k}_conf" for k in skeleton.POSE_KEYPOINTS]
     raw = _read_table(folder / "trajectories_raw.csv", ["time_s", *conf_cols])
     if len(raw) != len(pixels):
         raise InputError(
@@ -264,7 +268,9 @@ def load_annotations(
         time_s=time_s,
         uv_px=uv,
         camera_index=camera,
-        conf=raw[conf_cols].to_numpy(np.float64),
+        conf=skeleton.pad_pose_keypoints(raw[conf_cols].to_numpy(np.float64)[..., None], fill=0.0)[
+            ..., 0
+        ],
         conf_threshold=float(_run_number(run, "conf_threshold", folder)),
         events=events,
         cycles=cycles,

@@ -19,6 +19,7 @@ from gaitlab import skeleton
 from gaitlab.errors import InputError, MetricsError, OutputError
 from gaitlab.gait.cycles import CYCLE_COLUMNS, ValidityOptions, cycle_timing, flag_validity
 from gaitlab.gait.events import EventOptions, detect_events, zeni_signals
+from gaitlab.gait.feet import rear_foot_index, rear_foot_parts
 from gaitlab.gait.frames import LocalFrame, find_local_frame, smooth_nan, stance_foot_turn_deg
 from gaitlab.gait.kinematics import ANGLE_VARIABLES, N_PCT, joint_angles, resample_cycles
 from gaitlab.gait.signals import fill_gaps, gap_mask
@@ -40,8 +41,8 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 KP = skeleton.KEYPOINT_INDEX
-CORE = ("pelvis", "l_hip", "r_hip", "l_knee", "r_knee", "l_heel", "r_heel", "l_toe", "r_toe")
-_CORE_IDX = [KP[k] for k in CORE]
+CORE = ("pelvis", "l_hip", "r_hip", "l_knee", "r_knee", "l_toe", "r_toe")
+"""The keypoints a measured cycle needs, with each foot's rear point (:func:`_core_indices`)."""
 _STILL_M = 0.05
 _FINE = 401  # samples per cycle for ROM and peaks (≈ 8 per frame at 30 fps)
 
@@ -300,6 +301,7 @@ def compute_gait(
         warnings=warnings,
         source=source,
     )
+    summary["rear_foot"] = rear_foot_parts(kp)
     result = GaitResult(
         events=events,
         cycles=cycles,
@@ -355,7 +357,7 @@ def _stand_in_for_an_unseen_pelvis(
     the vertical, the heading and the events then come from the legs, and the hips leave the
     keypoints a valid cycle needs. Hip angles and the trunk stay unavailable.
     """
-    core = list(_CORE_IDX)
+    core = _core_indices(kp_raw)
     unseen = [k for k in ("pelvis", "l_hip", "r_hip") if np.isnan(kp_raw[:, KP[k]]).all()]
     knees = kp_raw[:, [KP["l_knee"], KP["r_knee"]]]
     if len(unseen) < 3 or np.isnan(knees).all():
@@ -371,7 +373,13 @@ def _stand_in_for_an_unseen_pelvis(
         f"midpoint averaged over {LEGS_ONLY_PELVIS_WINDOW_S:g} s (events, heading and speed "
         "from the legs; hip angles and trunk not available)"
     )
-    return out, [KP[k] for k in CORE if k not in ("l_hip", "r_hip")]
+    return out, [k for k in core if k not in (KP["l_hip"], KP["r_hip"])]
+
+
+def _core_indices(kp: np.ndarray, /) -> list[int]:
+    """:data:`CORE` and the rear point of each foot (the heels where they are the rear point)."""
+    core = [KP[k] for k in CORE]
+    return core + [i for i in (rear_foot_index(kp, s) for s in skeleton.SIDES) if i not in core]
 
 
 def _fill_short_gaps(
@@ -394,13 +402,13 @@ def _fill_short_gaps(
         frac = core_long.mean()
         warnings.append(
             f"{100 * frac:.0f} % of frames lie in gaps longer than {max_gap_s:g} s of the "
-            "pelvis, hips, knees, heels or toes; cycles there are not measured"
+            "pelvis, hips, knees, ankles, heels or toes; cycles there are not measured"
         )
     return kp, long_gaps
 
 
 def _require_walking(kp: np.ndarray, frame: LocalFrame, /, *, source: str) -> None:
-    """Raise :class:`MetricsError` unless a heel moves at least 5 cm fore-aft of the pelvis."""
+    """Raise :class:`MetricsError` unless a foot moves at least 5 cm fore-aft of the pelvis."""
     signals = zeni_signals(kp, frame)
     excursion = []
     for side in skeleton.SIDES:
@@ -410,7 +418,7 @@ def _require_walking(kp: np.ndarray, frame: LocalFrame, /, *, source: str) -> No
     if not excursion or max(excursion) < _STILL_M:
         moved = max(excursion) if excursion else float("nan")
         raise MetricsError(
-            f"{source}: no walking found: the heels move at most {100 * moved:.1f} cm "
+            f"{source}: no walking found: the feet move at most {100 * moved:.1f} cm "
             f"fore-aft relative to the pelvis (a subject standing still?); at least "
             f"{100 * _STILL_M:.0f} cm is needed"
         )

@@ -59,6 +59,7 @@ from scipy.signal import find_peaks
 
 from gaitlab import skeleton
 from gaitlab.errors import InputError
+from gaitlab.gait.feet import rear_foot, rear_foot_index
 from gaitlab.gait.frames import LocalFrame
 from gaitlab.gait.signals import lowpass_nan, parabolic_offset
 
@@ -197,6 +198,9 @@ def _project(v: np.ndarray, axis: np.ndarray) -> np.ndarray:
 def zeni_signals(kp: np.ndarray, frame: LocalFrame, /) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Heel and toe positions ahead of the pelvis along the local heading, per side, m.
 
+    The heel is the foot's rear point (:func:`gaitlab.gait.feet.rear_foot`: the calcaneus where
+    the data have it, else the ankle).
+
     Returns
     -------
     dict
@@ -206,7 +210,7 @@ def zeni_signals(kp: np.ndarray, frame: LocalFrame, /) -> dict[str, tuple[np.nda
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for side in skeleton.SIDES:
         p = skeleton.SIDE_PREFIX[side]
-        heel = _project(kp[:, KP[p + "heel"]] - pelvis, frame.forward)
+        heel = _project(rear_foot(kp, side) - pelvis, frame.forward)
         toe = _project(kp[:, KP[p + "toe"]] - pelvis, frame.forward)
         out[side] = (heel, toe)
     return out
@@ -511,7 +515,7 @@ def detect_events(
                 tpos = _snap_to(tpos, vt, window)
         hs_final[side] = hpos
         if options.hs_refine != "none":
-            heel_point = keypoints_m[:, KP[skeleton.SIDE_PREFIX[side] + "heel"]]
+            heel_point = rear_foot(keypoints_m, side)
             landing[side] = _refine_heel_minimum(hpos, heel_point, frame, rate_hz, options)
         to_times = np.interp(tpos, np.arange(n), time_s) - options.to_bias_s
         rows.extend((float(t), side, "toe_off") for t in to_times)
@@ -539,7 +543,8 @@ def detect_events(
     )
     if long_gaps is not None and long_gaps.any() and len(events):
         # Any foot or the pelvis: a cycle's step values need both heels at its events.
-        cols = [KP[k] for k in ("pelvis", "l_heel", "r_heel", "l_toe", "r_toe")]
+        cols = [KP["pelvis"], KP["l_toe"], KP["r_toe"]]
+        cols += [rear_foot_index(keypoints_m, s) for s in skeleton.SIDES]
         gap_any = long_gaps[:, cols].any(axis=1)
         gap_t = time_s[gap_any]
         if len(gap_t):

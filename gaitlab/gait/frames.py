@@ -25,6 +25,7 @@ from scipy.ndimage import uniform_filter1d
 
 from gaitlab import skeleton
 from gaitlab.errors import MetricsError
+from gaitlab.gait.feet import rear_foot
 
 __all__ = ["LocalFrame", "axis_name", "find_local_frame", "stance_foot_turn_deg"]
 
@@ -133,7 +134,8 @@ def find_local_frame(
         When the pelvis, heels or toes are never seen together.
     """
     kp = keypoints_m
-    feet = kp[:, [KP["l_heel"], KP["r_heel"], KP["l_toe"], KP["r_toe"]]]
+    left, right = rear_foot(kp, "left"), rear_foot(kp, "right")
+    feet = np.stack([left, right, kp[:, KP["l_toe"]], kp[:, KP["r_toe"]]], axis=1)
     with warnings.catch_warnings():  # all-NaN is the error below, not a warning
         warnings.simplefilter("ignore", RuntimeWarning)
         up_vectors = kp[:, KP["pelvis"]] - np.nanmean(feet, axis=1)
@@ -145,7 +147,7 @@ def find_local_frame(
         )
     vertical = _snap(up_mean)
     foot_dirs = np.concatenate(
-        [kp[:, KP["l_toe"]] - kp[:, KP["l_heel"]], kp[:, KP["r_toe"]] - kp[:, KP["r_heel"]]]
+        [kp[:, KP["l_toe"]] - left, kp[:, KP["r_toe"]] - right]
     )
     foot_dirs = foot_dirs - np.outer(foot_dirs @ vertical, vertical)
     norms = np.linalg.norm(foot_dirs, axis=1, keepdims=True)
@@ -231,7 +233,7 @@ def stance_foot_turn_deg(
         NaN where the foot is missing at either instant.
     """
     p = skeleton.SIDE_PREFIX[side]
-    foot = keypoints_m[:, KP[p + "toe"]] - keypoints_m[:, KP[p + "heel"]]
+    foot = keypoints_m[:, KP[p + "toe"]] - rear_foot(keypoints_m, side)
     a_frac, b_frac = 0.12, 0.38
     ta = start_s + a_frac * (end_s - start_s)
     tb = start_s + b_frac * (end_s - start_s)

@@ -1,4 +1,4 @@
-"""Joint and segment angles from the 17 keypoints, and their time-normalised curves.
+"""Joint and segment angles from the keypoints, and their time-normalised curves.
 
 Conventions (clinical, after the ISB recommendations and Plug-in Gait's output sign), written
 once here and quoted in the report's method section. Every angle is in degrees, computed in
@@ -13,16 +13,13 @@ forward–up plane.
     tilted ≈ 10° anteriorly: expect it ≈ pelvic tilt higher, with about the same ROM when the
     pelvic tilt barely changes over the cycle.
 ``knee_flexion_deg``
-    Angle between the thigh (hip → knee) and the shank line, in 3D (as
-    :func:`gaitlab.simulate.truth.knee_flexion_deg`); 0° = straight, flexion +. There is no ankle
-    keypoint: the **heel stands in for the distal end of the shank**, so the shank line runs
-    knee → heel instead of knee → ankle. The heel lies ≈ 5 cm behind and below the ankle on a
-    ≈ 40 cm shank, which tilts the line backwards by ≈ 5–8° at a neutral ankle and makes the
-    offset change with the ankle angle (the heel turns with the foot): expect knee flexion to
-    read several degrees higher than a true knee angle, most in early stance and swing.
+    Angle between the thigh (hip → knee) and the shank (knee → ankle joint centre), in 3D (as
+    :func:`gaitlab.simulate.truth.knee_flexion_deg`); 0° = straight, flexion +.
 ``ankle_dorsiflexion_deg``
-    Foot (heel → toe) against the shank (knee → heel), sagittal; 0° = foot perpendicular to
-    the shank (neutral), dorsiflexion +.
+    Foot (ankle → toe) against the shank (knee → ankle), sagittal; 0° = foot perpendicular to
+    the shank, dorsiflexion +. Plug-in Gait's foot axis is the same ankle → toe line, less a
+    static offset measured on the subject standing (none without a static trial), so expect
+    a constant offset against a lab's Plug-in Gait output.
 ``pelvic_obliquity_deg``
     Line between the hip centres against the horizontal, frontal; per side, + when that
     side's hip is higher (Plug-in Gait: pelvis up on that side).
@@ -39,10 +36,10 @@ forward–up plane.
     Angle between upper arm and forearm (elbow → wrist) in 3D; 0° = straight, flexion +.
 
 Against Plug-in Gait on real C3D files (gaitlab's angles from the markers mapped by
-:func:`gaitlab.io.c3d.mocap_to_keypoints`; ``examples/metrics_c3d_validation.py``) knee flexion
-reads higher (the heel stand-in), hip flexion lower (thigh against the vertical, not the tilted
-pelvis) and the ankle is offset (the heel→toe line is not the foot's Plug-in Gait axis); the
-offsets, RMSE and ROM differences: docs/metrics-validation.md.
+:func:`gaitlab.io.c3d.mocap_to_keypoints`; ``examples/metrics_c3d_validation.py``) hip flexion
+reads lower (thigh against the vertical, not the tilted pelvis) and the knee and ankle depend
+on how the file's ankle joint centre was built (the file's own, the malleoli's midpoint, or the
+lateral marker); the offsets, RMSE and ROM differences: docs/metrics-validation.md.
 """
 
 from __future__ import annotations
@@ -87,7 +84,7 @@ def joint_angles(kp: np.ndarray, frame: LocalFrame, /) -> dict[str, dict[str, np
 
     Parameters
     ----------
-    kp : ndarray, shape (n_frames, 17, 3)
+    kp : ndarray, shape (n_frames, 19, 3)
         Keypoints, m, NaN where missing.
     frame : LocalFrame
 
@@ -106,18 +103,18 @@ def joint_angles(kp: np.ndarray, frame: LocalFrame, /) -> dict[str, dict[str, np
     for side in skeleton.SIDES:
         p = skeleton.SIDE_PREFIX[side]
         other = skeleton.SIDE_PREFIX["right" if side == "left" else "left"]
-        hip, knee, heel, toe = (kp[:, KP[p + j]] for j in ("hip", "knee", "heel", "toe"))
+        hip, knee, ankle, toe = (kp[:, KP[p + j]] for j in ("hip", "knee", "ankle", "toe"))
         shoulder, elbow, wrist = (kp[:, KP[p + j]] for j in ("shoulder", "elbow", "wrist"))
         thigh = _sagittal_from_down(knee - hip, frame)
-        shank = _sagittal_from_down(heel - knee, frame)
-        foot = toe - heel
+        shank = _sagittal_from_down(ankle - knee, frame)
+        foot = toe - ankle
         foot_up = np.degrees(np.arctan2(_dot(foot, frame.vertical), _dot(foot, frame.forward)))
         arm = _sagittal_from_down(elbow - shoulder, frame)
         across = hip - kp[:, KP[other + "hip"]]
         rise = _dot(across, frame.vertical)
         flat = np.linalg.norm(across - rise[:, None] * frame.vertical, axis=1)
         out["hip_flexion_deg"][side] = thigh
-        out["knee_flexion_deg"][side] = _angle_between(knee - hip, heel - knee)
+        out["knee_flexion_deg"][side] = _angle_between(knee - hip, ankle - knee)
         out["ankle_dorsiflexion_deg"][side] = foot_up - shank
         out["pelvic_obliquity_deg"][side] = np.degrees(np.arctan2(rise, flat))
         out["trunk_inclination_sagittal_deg"][side] = trunk_sag

@@ -1,7 +1,8 @@
 """Spatial parameters of each cycle: step length and width, stride length, gait speed.
 
-Definitions (GAITRite's, Webster et al. 2005, Gait Posture 22:317–321, with the heel keypoint
-as the foot's reference point), for a cycle of side *i* ending with the heel strike at *t₁*:
+Definitions (GAITRite's, Webster et al. 2005, Gait Posture 22:317–321, with the foot's rear
+point as its reference: the heel where the data have it, else the ankle,
+:func:`gaitlab.gait.feet.rear_foot`), for a cycle of side *i* ending with the heel strike at *t₁*:
 
 * ``step_length_m``: distance along the local heading from the contralateral heel to the
   ipsilateral heel at *t₁*;
@@ -27,6 +28,7 @@ import pandas as pd
 
 from gaitlab import skeleton
 from gaitlab.errors import InputError
+from gaitlab.gait.feet import rear_foot
 from gaitlab.gait.frames import LocalFrame
 
 __all__ = ["Odometry", "spatial_parameters"]
@@ -183,7 +185,7 @@ def spatial_parameters(
     contra = cycles["contra_hs_s"].to_numpy(np.float64)
     sides = cycles["side"].to_numpy(str)
     heel: dict[str, np.ndarray] = {
-        s: keypoints_m[:, KP[skeleton.SIDE_PREFIX[s] + "heel"]] for s in skeleton.SIDES
+        s: rear_foot(keypoints_m, s) for s in skeleton.SIDES
     }
     fwd_end = frame.forward[_frame_index(time_s, end)]
     left_end = frame.left[_frame_index(time_s, end)]

@@ -39,6 +39,7 @@ from gaitlab.errors import MotionFileError
 
 __all__ = [
     "CORE_KEYPOINTS",
+    "REAR_FOOT_KEYPOINTS",
     "MarkerSet",
     "build_keypoints",
     "davis_hip_centres",
@@ -56,12 +57,16 @@ CORE_KEYPOINTS: tuple[str, ...] = (
     "r_hip",
     "l_knee",
     "r_knee",
-    "l_heel",
-    "r_heel",
     "l_toe",
     "r_toe",
 )
-"""Keypoints without which no gait metric can be computed: a file lacking them is refused."""
+"""Keypoints without which no gait metric can be computed: a file lacking them is refused, as is
+one without a rear point of each foot (its heel or its ankle, :data:`REAR_FOOT_KEYPOINTS`)."""
+
+REAR_FOOT_KEYPOINTS: dict[str, tuple[str, str]] = {"left": ("l_heel", "l_ankle"),
+                                                   "right": ("r_heel", "r_ankle")}
+"""Per side, the keypoints either of which can be the foot's rear point
+(:func:`gaitlab.gait.feet.rear_foot`)."""
 
 SIDED_ROLES: tuple[str, ...] = (
     "asis", "psis", "hjc", "knee_lat", "knee_med", "kjc", "ankle_lat", "ankle_med", "ajc",
@@ -545,10 +550,19 @@ def _central(
 
 
 def _feet(ctx: _Context, mset: MarkerSet | None, side: str, kp_out: dict[str, np.ndarray]) -> None:
-    """Heel (or the fallback distal point) and toe of one foot."""
+    """Ankle joint centre, heel (calcaneus) and toe of one foot.
+
+    The ankle is the file's joint centre, else the malleoli's midpoint, else the ankle marker
+    (:func:`_ankle`). The heel is the heel marker; without one, a virtual heel from the ankle
+    marker and the toe (:func:`virtual_heel`), which stands for the calcaneus; a joint-only file
+    (BVH) gets no heel, and the gait engine takes the ankle as the foot's rear point.
+    """
     pre = side[0] + "_"
     heel = _role(ctx, mset, "heel", side)
     ankle = _ankle(ctx, mset, side)
+    if ankle is not None:
+        kp_out[pre + "ankle"] = ankle[0]
+        ctx.used[pre + "ankle"] = [ankle[1]]
     if heel is not None:
         kp_out[pre + "heel"] = heel[0]
         ctx.used[pre + "heel"] = [heel[1]]
@@ -559,12 +573,12 @@ def _feet(ctx: _Context, mset: MarkerSet | None, side: str, kp_out: dict[str, np
         if mts:
             toe = (np.mean(np.stack([m[0] for m in mts]), axis=0), "+".join(m[1] for m in mts))
     if heel is None and ankle is not None:
-        point, what = ankle
         if toe is not None and not ankle[1].startswith("ankle joint"):
-            point = virtual_heel(ankle[0], toe[0], vertical_axis=ctx.vertical)
             what = f"virtual heel from the {ankle[1]} and the toe ({toe[1]})"
-        kp_out[pre + "heel"] = point
-        ctx.used[pre + "heel"] = [f"{what}: no heel marker"]
+            kp_out[pre + "heel"] = virtual_heel(ankle[0], toe[0], vertical_axis=ctx.vertical)
+            ctx.used[pre + "heel"] = [f"{what}: no heel marker"]
+        else:
+            what = f"the {ankle[1]} (no heel)"
         ctx.method.setdefault("heel_source", {})[side] = what
         ctx.method.setdefault("heel_fallback", {})[side] = what
     if toe is None and ankle is not None:
@@ -713,7 +727,8 @@ def vertical_axis(points: Mapping[str, np.ndarray], /) -> int:
 _KEYPOINT_ROLES: dict[str, tuple[tuple[str, ...], ...]] = {
     "hip": (("hjc",), ("asis", "psis"), ("asis", "sacrum")),
     "knee": (("kjc",), ("knee_lat",)),
-    "heel": (("heel",), ("ajc",), ("ankle_lat",), ("ankle_med",)),
+    "heel": (("heel",),),
+    "ankle": (("ajc",), ("ankle_lat", "ankle_med"), ("ankle_lat",), ("ankle_med",)),
     "toe": (("toe",), ("mt1",), ("mt5",)),
 }
 
@@ -817,7 +832,7 @@ def map_points(
     processing: Mapping[str, float] | None = None,
     bvh: bool = False,
 ) -> tuple[np.ndarray, dict[str, Any]]:
-    """A file's points → the 17 keypoints: recognise the set, build, apply the user's mapping.
+    """A file's points → the 19 keypoints: recognise the set, build, apply the user's mapping.
 
     Parameters
     ----------
@@ -836,7 +851,7 @@ def map_points(
 
     Returns
     -------
-    keypoints_m : ndarray, shape (n_frames, 17, 3)
+    keypoints_m : ndarray, shape (n_frames, 19, 3)
         In :data:`gaitlab.skeleton.KEYPOINTS` order; NaN where absent.
     info : dict
         :func:`build_keypoints`'s, plus ``marker_set`` (label or None), ``marker_set_key``,
@@ -864,6 +879,9 @@ def map_points(
                 )
     missing = [k for k in skeleton.KEYPOINTS if k not in kps]
     core_missing = [k for k in CORE_KEYPOINTS if k in missing]
+    core_missing += [
+        pair[1] for pair in REAR_FOOT_KEYPOINTS.values() if all(k in missing for k in pair)
+    ]
     if core_missing:
         raise missing_core_message(source, core_missing, list(tracked), mset, mapping)
     kp = np.full((n_frames, skeleton.N_KEYPOINTS, 3), np.nan)

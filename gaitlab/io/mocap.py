@@ -81,12 +81,12 @@ def turn_z_up(points: np.ndarray, /, *, axis: int, sign: float = 1.0) -> np.ndar
 
 
 def _vertical_of_keypoints(kp: np.ndarray) -> tuple[int, float]:
-    """The axis (and sign) along which the pelvis lies farthest above the heels."""
+    """The axis (and sign) along which the pelvis lies farthest above the feet (ankles)."""
     pelvis = kp[:, skeleton.KEYPOINT_INDEX["pelvis"]]
-    heels = 0.5 * (
-        kp[:, skeleton.KEYPOINT_INDEX["l_heel"]] + kp[:, skeleton.KEYPOINT_INDEX["r_heel"]]
+    feet = 0.5 * (
+        kp[:, skeleton.KEYPOINT_INDEX["l_ankle"]] + kp[:, skeleton.KEYPOINT_INDEX["r_ankle"]]
     )
-    diff = np.nanmedian(pelvis - heels, axis=0)
+    diff = np.nanmedian(pelvis - feet, axis=0)
     if not np.isfinite(diff).all():
         return 2, 1.0
     axis = int(np.argmax(np.abs(diff)))
@@ -106,7 +106,7 @@ def _leg_joints(bvh: Any, mapping: Mapping[str, Any] | None) -> tuple[int, int] 
                     hip = idx if slot == "hip" else hip
                     ankle = idx if slot == "ankle" else ankle
                     break
-    for key, slot in (("l_hip", "hip"), ("l_heel", "ankle")):
+    for key, slot in (("l_hip", "hip"), ("l_ankle", "ankle")):
         if mapping and key in mapping:
             idx = names.get(normalise_label(mapping[key][0][0]))
             if idx is not None:
@@ -132,7 +132,7 @@ def bvh_trial(
     path : Path or str
         The BVH file.
     mapping : mapping, optional
-        A user's mapping (names the hip and heel joints when the naming is not known).
+        A user's mapping (names the hip and ankle joints when the naming is not known).
     scale_m : float, optional
         Metres per file unit; by default the unit (m, cm, mm, inches, CMU units) that makes the
         rest-pose leg (hip to ankle bones) nearest an adult's.
@@ -257,7 +257,7 @@ def read_motion(
     if suffix != ".bvh":
         axis, sign = _vertical_of_keypoints(kp)
         extra["vertical"] = (
-            f"{'+' if sign > 0 else '−'}{skeleton.AXES[axis].upper()} up (pelvis above heels)"
+            f"{'+' if sign > 0 else '−'}{skeleton.AXES[axis].upper()} up (pelvis above ankles)"
         )
         if (axis, sign) != (2, 1.0):
             kp = turn_z_up(kp, axis=axis, sign=sign)

@@ -28,9 +28,10 @@ each checked where the data allow:
 * without ``synchronized_data_idx.csv`` the two depth streams are paired by their stamps
   (:class:`gaitlab.io.sync.Synchronizer`).
 
-Xsens segments map onto gaitlab's 17 keypoints as :data:`XSENS_TO_GAITLAB`: segment origins are
-joint centres (upper arm = shoulder, forearm = elbow, hand = wrist, upper leg = hip, lower leg =
-knee), the processed foot/toe entries are the C3D heel and toe points, and ``t12`` stands in for
+Xsens segments map onto gaitlab's 17 pose keypoints as :data:`XSENS_TO_GAITLAB`: segment origins
+are joint centres (upper arm = shoulder, forearm = elbow, hand = wrist, upper leg = hip, lower
+leg = knee, foot = ankle), the toe entry is the toe point (no calcaneus: the heels stay NaN), and
+``t12`` stands in for
 ``mid_spine`` (the thoraco-lumbar junction, the middle of the Xsens spine chain L5–L3–T12–T8).
 """
 
@@ -57,9 +58,10 @@ from gaitlab.io.sync import FrameSet, Synchronizer
 from gaitlab.skeleton import (
     CAMERAS,
     GAIT_CAMERA,
-    KEYPOINTS,
+    POSE_KEYPOINTS,
     POSTURE_CAMERA,
     keypoints_to_table,
+    pad_pose_keypoints,
 )
 
 __all__ = [
@@ -112,11 +114,11 @@ XSENS_TO_GAITLAB: dict[str, str] = {
     "l_wrist": "left_hand",
     "r_hip": "right_upper_leg",
     "r_knee": "right_lower_leg",
-    "r_heel": "right_foot",
+    "r_ankle": "right_foot",
     "r_toe": "right_toe",
     "l_hip": "left_upper_leg",
     "l_knee": "left_lower_leg",
-    "l_heel": "left_foot",
+    "l_ankle": "left_foot",
     "l_toe": "left_toe",
 }
 """gaitlab keypoint → Xsens segment (``t12`` for ``mid_spine``: the stated choice)."""
@@ -438,9 +440,9 @@ class SwdbTrial:
             raise DatasetError(
                 f"{path} has {len(table)} rows, expected one per row of {SYNC_FILE} ({len(self)})"
             )
-        cols = [f"{XSENS_TO_GAITLAB[k]}_{a}" for k in KEYPOINTS for a in axes]
+        cols = [f"{XSENS_TO_GAITLAB[k]}_{a}" for k in POSE_KEYPOINTS for a in axes]
         values = table[cols].apply(pd.to_numeric, errors="coerce").to_numpy(dtype=np.float64)
-        return values.reshape(len(table), len(KEYPOINTS), len(axes))
+        return values.reshape(len(table), len(POSE_KEYPOINTS), len(axes))
 
     def skeleton_3d(self) -> np.ndarray | None:
         """The Xsens skeleton mapped to the 17 keypoints, posture optical frame, m.
@@ -486,7 +488,7 @@ class SwdbTrial:
         elif frame != POSTURE_CAMERA:
             raise InputError(f"frame must be 'walker' or 'posture_camera', got {frame!r}")
         t = (self.time_ns - self.time_ns[0]) / 1e9
-        return keypoints_to_table(t, kp)
+        return keypoints_to_table(t, pad_pose_keypoints(kp))
 
     def projection_error_px(self) -> float | None:
         """Median distance between the projected 3D skeleton and the 2D posture file, px.
@@ -610,7 +612,7 @@ def write_swdb_trial(
     ).to_csv(processed / SYNC_FILE, index=False)
     if skeleton_posture_m is not None:
         kp = np.asarray(skeleton_posture_m, dtype=np.float64)
-        if kp.shape != (n, len(KEYPOINTS), 3):
+        if kp.shape != (n, len(POSE_KEYPOINTS), 3):
             raise InputError(f"skeleton_posture_m must have shape ({n}, 17, 3), got {kp.shape}")
         seg_of = {v: k for k, v in XSENS_TO_GAITLAB.items()}
         stand_in = {"l5": "pelvis", "l3": "pelvis", "t8": "mid_spine", "head": "neck"}
@@ -620,7 +622,7 @@ def write_swdb_trial(
             out = {}
             for seg in XSENS_SEGMENTS:
                 kp_name = seg_of.get(seg) or stand_in[seg]
-                out[seg] = points[:, KEYPOINTS.index(kp_name)]
+                out[seg] = points[:, POSE_KEYPOINTS.index(kp_name)]
             return out
 
         cols3 = {

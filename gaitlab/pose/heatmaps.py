@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from gaitlab.errors import InputError
-from gaitlab.skeleton import CONNECTION_INDICES, N_KEYPOINTS
+from gaitlab.skeleton import N_POSE_KEYPOINTS as N_KEYPOINTS
+from gaitlab.skeleton import POSE_CONNECTION_INDICES as CONNECTION_INDICES
 
 HEATMAP_SIGMA_PX: float = 3.0
 """σ of the keypoint and connection Gaussians, in heatmap pixels."""

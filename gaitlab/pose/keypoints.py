@@ -18,7 +18,7 @@ from gaitlab.calibration import Rig
 from gaitlab.errors import InputError
 from gaitlab.pose.preprocess import CAMERA_SIZE, DEPTH_RANGE_M
 from gaitlab.pose.projection import backproject_to_posture
-from gaitlab.skeleton import N_KEYPOINTS
+from gaitlab.skeleton import N_POSE_KEYPOINTS as N_KEYPOINTS
 
 DEPTH_WINDOW_PX: Final[int] = 5
 """Side of the square window, in 640×480 pixels, whose valid-pixel median is a keypoint's depth."""

@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
@@ -36,7 +37,8 @@ from gaitlab.pose.keypoints import (
 )
 from gaitlab.pose.preprocess import N_CHANNELS, model_to_camera_px
 from gaitlab.pose.temporal import window_indices
-from gaitlab.skeleton import CONNECTIONS, KEYPOINTS, N_KEYPOINTS
+from gaitlab.skeleton import LEGACY_POSE_KEYPOINTS, POSE_CONNECTIONS, POSE_KEYPOINTS
+from gaitlab.skeleton import N_POSE_KEYPOINTS as N_KEYPOINTS
 
 log = logging.getLogger(__name__)
 
@@ -72,9 +74,14 @@ REQUIRED_KEYS: Final[tuple[str, ...]] = (
 """Metadata keys every gaitlab pose model must carry."""
 
 
-def connection_names() -> str:
-    """The skeleton's connections as the contract writes them: ``a-b,c-d,…``."""
-    return ",".join(f"{a}-{b}" for a, b in CONNECTIONS)
+def connection_names(*, legacy: bool = False) -> str:
+    """The pose connections as the contract writes them: ``a-b,c-d,…``.
+
+    ``legacy``: in the names of models exported before the ankle had its own name (the same
+    connections, the ankle called ``*_heel``).
+    """
+    names = ",".join(f"{a}-{b}" for a, b in POSE_CONNECTIONS)
+    return re.sub(r"\b([lr])_ankle\b", r"\1_heel", names) if legacy else names
 
 
 @dataclass(frozen=True)
@@ -157,12 +164,16 @@ def _parse_contract(path: Path, meta: dict[str, str], *, stage: str) -> ModelCon
     if not depth_range > 0:
         raise bad("depth_range_m", "a positive number of metres")
     keypoints = tuple(meta["keypoints"].split(","))
-    if keypoints != KEYPOINTS:
-        raise bad("keypoints", f"gaitlab's 17 keypoints in order ({','.join(KEYPOINTS)})")
+    legacy = keypoints == LEGACY_POSE_KEYPOINTS
+    if keypoints != POSE_KEYPOINTS and not legacy:
+        raise bad(
+            "keypoints",
+            f"gaitlab's {N_KEYPOINTS} pose keypoints in order ({','.join(POSE_KEYPOINTS)})",
+        )
     frame = "model_image_px" if stage == STAGE_2D else "posture_camera"
     if meta["output_frame"] != frame:
         raise bad("output_frame", repr(frame))
-    if stage == STAGE_2D and meta.get("connections") != connection_names():
+    if stage == STAGE_2D and meta.get("connections") != connection_names(legacy=legacy):
         raise ModelError(
             f"model {path}: metadata 'connections' is {meta.get('connections')!r}, "
             f"expected the skeleton's 16 connections ({connection_names()})"
@@ -659,9 +670,9 @@ def _keypoint_thresholds(extra: dict[str, str], path: Path, /) -> np.ndarray | N
         values = np.array([float(v) for v in text.split(",")], dtype=np.float64)
     except ValueError as err:
         raise ModelError(f"model {path}: conf_threshold_per_keypoint is not numbers") from err
-    if values.shape != (len(KEYPOINTS),) or not np.all((values >= 0) & (values <= 1)):
+    if values.shape != (N_KEYPOINTS,) or not np.all((values >= 0) & (values <= 1)):
         raise ModelError(
-            f"model {path}: conf_threshold_per_keypoint must be {len(KEYPOINTS)} numbers in "
+            f"model {path}: conf_threshold_per_keypoint must be {N_KEYPOINTS} numbers in "
             f"[0, 1], got {text!r}"
         )
     return values

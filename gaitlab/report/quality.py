@@ -2,7 +2,7 @@
 
 The 2D-Stage's confidence is a heatmap peak, not a calibrated probability, and it differs a
 lot between body parts: on the demo session the 17 keypoints average 0.55, the knees 0.06 and
-the heels 0.12–0.16 — and the knees and heels make the knee angle. One mean over the skeleton
+the ankles 0.12–0.16 — and the knees and ankles make the knee angle. One mean over the skeleton
 hides that. ``gaitlab analyze`` therefore records, per group of
 :data:`gaitlab.skeleton.KEYPOINT_GROUPS`, the mean confidence and the fraction of frame sets
 the keypoints were found in (``run.json``: ``mean_conf_by_group``, ``found_fraction_by_group``,
@@ -24,16 +24,17 @@ from gaitlab import skeleton
 from gaitlab.report.i18n import N_, _
 
 MEASURE_GROUPS: Final[dict[str, tuple[str, ...]]] = {
-    # cycles.csv parameters; events come from the heels and toes relative to the pelvis (Zeni)
-    "speed_m_s": ("heels",),  # stride length / time; the walker's odometry rests on none
-    "cadence_steps_per_min": ("trunk", "heels"),
-    "step_length_m": ("heels",),
-    "stance_pct": ("trunk", "heels", "toes"),
-    "double_support_pct": ("trunk", "heels", "toes"),
-    "step_width_m": ("heels",),
-    "knee_rom_deg": ("hips", "knees", "heels"),
+    # cycles.csv parameters; events come from the feet's rear points (a pose session's: the
+    # ankles) and toes relative to the pelvis (Zeni)
+    "speed_m_s": ("ankles",),  # stride length / time; the walker's odometry rests on none
+    "cadence_steps_per_min": ("trunk", "ankles"),
+    "step_length_m": ("ankles",),
+    "stance_pct": ("trunk", "ankles", "toes"),
+    "double_support_pct": ("trunk", "ankles", "toes"),
+    "step_width_m": ("ankles",),
+    "knee_rom_deg": ("hips", "knees", "ankles"),
     "hip_rom_deg": ("hips", "knees"),
-    "ankle_rom_deg": ("knees", "heels", "toes"),
+    "ankle_rom_deg": ("knees", "ankles", "toes"),
     "pelvic_obliquity_rom_deg": ("hips",),
     "trunk_inclination_sagittal_deg": ("trunk",),
     "trunk_inclination_frontal_deg": ("trunk",),
@@ -41,8 +42,8 @@ MEASURE_GROUPS: Final[dict[str, tuple[str, ...]]] = {
     "elbow_flexion_rom_deg": ("shoulders", "elbows", "wrists"),
     # curves.csv variables (definitions: gaitlab.gait.kinematics)
     "hip_flexion_deg": ("hips", "knees"),
-    "knee_flexion_deg": ("hips", "knees", "heels"),
-    "ankle_dorsiflexion_deg": ("knees", "heels", "toes"),
+    "knee_flexion_deg": ("hips", "knees", "ankles"),
+    "ankle_dorsiflexion_deg": ("knees", "ankles", "toes"),
     "pelvic_obliquity_deg": ("hips",),
     "shoulder_flexion_deg": ("trunk", "shoulders", "elbows"),
     "elbow_flexion_deg": ("shoulders", "elbows", "wrists"),
@@ -56,8 +57,9 @@ GROUP_NAMES: Final[dict[str, str]] = {
     "wrists": N_("wrists"),
     "hips": N_("hips"),
     "knees": N_("knees"),
-    "heels": N_("heels"),
+    "ankles": N_("ankles"),
     "toes": N_("toes"),
+    "heels": N_("heels"),
 }
 """Each group of :data:`gaitlab.skeleton.KEYPOINT_GROUPS` as the report names it."""
 
@@ -71,9 +73,9 @@ def keypoint_group_quality(conf: np.ndarray, found: np.ndarray, /) -> dict[str, 
 
     Parameters
     ----------
-    conf : ndarray, shape (n_frames, 17)
+    conf : ndarray, shape (n_frames, 19)
         2D-Stage confidence of each keypoint (0–1), as ``run.json``'s ``mean_conf`` averages.
-    found : ndarray of bool, shape (n_frames, 17)
+    found : ndarray of bool, shape (n_frames, 19)
         Whether each keypoint has a 3D position in each frame set.
 
     Returns
@@ -81,12 +83,15 @@ def keypoint_group_quality(conf: np.ndarray, found: np.ndarray, /) -> dict[str, 
     dict
         ``{"mean_conf_by_group": {group: float}, "found_fraction_by_group": {group: float}}``
         over every frame set and every keypoint of the group (NaN for no frame set), in the
-        order of :data:`gaitlab.skeleton.KEYPOINT_GROUPS`.
+        order of :data:`gaitlab.skeleton.KEYPOINT_GROUPS`, for the groups the pose models
+        give (:data:`gaitlab.skeleton.POSE_KEYPOINTS`: not the heels).
     """
     conf = np.asarray(conf, dtype=np.float64)
     found = np.asarray(found, dtype=bool)
     mean_conf, found_fraction = {}, {}
     for group, names in skeleton.KEYPOINT_GROUPS.items():
+        if not set(names) <= set(skeleton.POSE_KEYPOINTS):
+            continue
         idx = [skeleton.KEYPOINT_INDEX[n] for n in names]
         c = conf[:, idx]
         c = c[np.isfinite(c)]

@@ -16,12 +16,15 @@ Keypoint conventions of the simulated body (the 17 keypoints of :mod:`gaitlab.sk
   the biacromial breadth (0.259 H, ``torso_width_m``) less the acromion-to-joint offsets.
 - ``neck`` is at shoulder (C7 / sternal notch) level, ``trunk_m`` (0.818 H − 0.530 H) from the
   pelvis; ``mid_spine`` halfway between them on the pelvis→neck line.
-- The skeleton has no ankle: the ``heel`` keypoint is the distal joint of the shank. It lies
-  ``heel_height_m`` above the floor under the knee when standing, so ``shank_m`` is the knee–heel
-  distance (0.285 H − heel height) and the leg chain is hip→knee→heel. The ``toe`` keypoint is
-  ``heel_toe_m`` ahead of the heel on the foot, ``toe_height_m`` above the floor when the foot is
-  flat. ``foot_length_m`` is the anatomical foot length (0.152 H, back of heel to toe tip); the
-  keypoints sit inside it, so a foot solid around heel→toe of radius ≈ the heel height covers it.
+- ``{l,r}_ankle`` is the distal joint of the shank, ``ankle_height_m`` above the floor under
+  the knee when standing, so ``shank_m`` is the knee–ankle distance (0.285 H − ankle height) and
+  the leg chain is hip→knee→ankle. The ``toe`` keypoint is ``ankle_toe_m`` ahead of the ankle on
+  the foot, ``toe_height_m`` above the floor when the foot is flat. ``foot_length_m`` is the
+  anatomical foot length (0.152 H, back of heel to toe tip); the keypoints sit inside it, so a
+  foot solid around ankle→toe of radius ≈ the ankle height covers it.
+- ``{l,r}_heel`` is the calcaneus (where a heel marker sits, inside the shoe's heel counter):
+  :data:`CALCANEUS_IN_FOOT` ankle-to-toe distances behind the ankle along the foot's long axis
+  and below it, in the foot's sagittal plane (:func:`calcaneus_m`).
 """
 
 from __future__ import annotations
@@ -30,8 +33,10 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from gaitlab.errors import InputError
-from gaitlab.skeleton import CONNECTIONS
+from gaitlab.skeleton import POSE_CONNECTIONS as CONNECTIONS
 
 if TYPE_CHECKING:
     from gaitlab.simulate.scenario import Scenario
@@ -57,11 +62,11 @@ class Anthropometry:
         Relative scale of widths and girths (1 = anthropometric average).
     hip_height_m, knee_height_m, shoulder_height_m : float
         Standing heights of the hip joint centre, the knee and the shoulder above the floor.
-    heel_height_m, toe_height_m : float
+    ankle_height_m, toe_height_m : float
         Heights of the heel and toe keypoints above the floor when the foot is flat.
     thigh_m, shank_m : float
         Hip→knee and knee→heel distances (constant in every pose).
-    heel_toe_m : float
+    ankle_toe_m : float
         Heel→toe keypoint distance.
     foot_length_m : float
         Anatomical foot length, back of the heel to the toe tip.
@@ -89,11 +94,11 @@ class Anthropometry:
     hip_height_m: float
     knee_height_m: float
     shoulder_height_m: float
-    heel_height_m: float
+    ankle_height_m: float
     toe_height_m: float
     thigh_m: float
     shank_m: float
-    heel_toe_m: float
+    ankle_toe_m: float
     foot_length_m: float
     trunk_m: float
     upper_arm_m: float
@@ -133,8 +138,8 @@ class Anthropometry:
                 "wrist": self.forearm_m,
                 "hip": self.pelvis_width_m / 2,
                 "knee": self.thigh_m,
-                "heel": self.shank_m,
-                "toe": self.heel_toe_m,
+                "ankle": self.shank_m,
+                "toe": self.ankle_toe_m,
             }[part]
             out[(a, b)] = length
         return out
@@ -182,7 +187,7 @@ def anthropometry(height_m: float, mass_kg: float, body_width: float = 1.0) -> A
     girth = body_width * math.sqrt(bmi / REFERENCE_BMI)
     # Skeletal widths grow less with girth than soft tissue does.
     bone_width = 1.0 + 0.35 * (girth - 1.0)
-    heel_height = 0.020 * h
+    ankle_height = 0.020 * h
     toe_height = 0.012 * h
     foot_length = 0.152 * h
     scale = h / 1.75
@@ -194,7 +199,7 @@ def anthropometry(height_m: float, mass_kg: float, body_width: float = 1.0) -> A
         "wrist": 0.035,
         "hip": 0.080,
         "knee": 0.072,
-        "heel": 0.050,
+        "ankle": 0.050,
         "toe": 0.030,
     }
     limb_radius: dict[tuple[str, str], float] = {}
@@ -211,11 +216,11 @@ def anthropometry(height_m: float, mass_kg: float, body_width: float = 1.0) -> A
         hip_height_m=0.530 * h,
         knee_height_m=0.285 * h,
         shoulder_height_m=0.818 * h,
-        heel_height_m=heel_height,
+        ankle_height_m=ankle_height,
         toe_height_m=toe_height,
         thigh_m=(0.530 - 0.285) * h,
-        shank_m=0.285 * h - heel_height,
-        heel_toe_m=0.80 * foot_length,
+        shank_m=0.285 * h - ankle_height,
+        ankle_toe_m=0.80 * foot_length,
         foot_length_m=foot_length,
         trunk_m=(0.818 - 0.530) * h,
         upper_arm_m=0.186 * h,
@@ -227,3 +232,34 @@ def anthropometry(height_m: float, mass_kg: float, body_width: float = 1.0) -> A
         torso_width_m=0.259 * h * (1.0 + 0.5 * (girth - 1.0)),
         torso_depth_m=0.125 * h * girth,
     )
+
+
+CALCANEUS_IN_FOOT: tuple[float, float] = (0.30, 0.05)
+"""The calcaneus (a heel marker's place) from the ankle, in ankle-to-toe distances: behind along
+the foot's long axis, and below it towards the sole; inside the simulated shoe's heel counter
+(:mod:`gaitlab.simulate.body`): 6.3 cm behind and 1 cm below the ankle of a 1.72 m subject."""
+
+
+def calcaneus_m(ankle: np.ndarray, toe: np.ndarray, knee: np.ndarray, /) -> np.ndarray:
+    """The calcaneus of each frame from the foot's ankle and toe and the knee, m.
+
+    Parameters
+    ----------
+    ankle, toe, knee : ndarray, shape (n, 3)
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        ``ankle − a·L·f − b·L·u``, with ``f`` the unit ankle→toe axis, ``L`` its length, ``u``
+        the unit component of ankle→knee perpendicular to ``f`` (the foot's up in its sagittal
+        plane) and ``(a, b)`` = :data:`CALCANEUS_IN_FOOT`; NaN where any input is.
+    """
+    foot = toe - ankle
+    length = np.linalg.norm(foot, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        f = foot / length
+        up = knee - ankle
+        up = up - np.sum(up * f, axis=-1, keepdims=True) * f
+        u = up / np.linalg.norm(up, axis=-1, keepdims=True)
+    back, down = CALCANEUS_IN_FOOT
+    return ankle - length * (back * f + down * u)

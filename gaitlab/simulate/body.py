@@ -23,7 +23,8 @@ from typing import Any, Final
 import numpy as np
 
 from gaitlab.errors import InputError
-from gaitlab.skeleton import CONNECTIONS, KEYPOINT_INDEX, N_KEYPOINTS
+from gaitlab.skeleton import KEYPOINT_INDEX, N_POSE_KEYPOINTS
+from gaitlab.skeleton import POSE_CONNECTIONS as CONNECTIONS
 
 __all__ = [
     "BODY_PARTS",
@@ -240,7 +241,7 @@ class BodyShape:
             "r_elbow": 0.036,
             "r_hip": 0.070,
             "r_knee": 0.050,
-            "r_heel": 0.035,
+            "r_ankle": 0.035,
         }
         limb: dict[tuple[str, str], float] = {}
         for a, b in CONNECTIONS:
@@ -331,8 +332,9 @@ def body_capsules(
 
     Parameters
     ----------
-    keypoints_m : ndarray, shape (17, 3)
-        Keypoints in the walker frame (x forward, y left, z up), metres, skeleton order.
+    keypoints_m : ndarray, shape (19, 3) or (17, 3)
+        Keypoints in the walker frame (x forward, y left, z up), metres, skeleton order (the
+        pose keypoints are enough: the shoe is built around the ankle and toe).
     shape : BodyShape
     appearance : Appearance
 
@@ -341,9 +343,12 @@ def body_capsules(
     Capsules
         In the walker frame.
     """
-    kp = np.asarray(keypoints_m, dtype=np.float64)
-    if kp.shape != (N_KEYPOINTS, 3) or not np.isfinite(kp).all():
-        raise InputError(f"a body pose needs 17 finite keypoints (17, 3), got shape {kp.shape}")
+    kp = np.asarray(keypoints_m, dtype=np.float64)[:N_POSE_KEYPOINTS]
+    if kp.shape != (N_POSE_KEYPOINTS, 3) or not np.isfinite(kp).all():
+        raise InputError(
+            f"a body pose needs {N_POSE_KEYPOINTS} finite keypoints ({N_POSE_KEYPOINTS}, 3), "
+            f"got shape {np.shape(keypoints_m)}"
+        )
     rows: list[tuple[np.ndarray, np.ndarray, float, int, tuple[float, ...], float]] = []
     part = {name: i for i, name in enumerate(BODY_PARTS)}
     app = appearance
@@ -398,12 +403,12 @@ def body_capsules(
         r_hand = 1.15 * shape.limb_radius_m[(side + "elbow", side + "wrist")]
         add(wr + hand_dir * 0.6 * r_hand, wr + hand_dir * 1.3 * r_hand, r_hand, "hand",
             app.skin_rgb, 0.0)
-        hip, knee, heel, toe = (p[side + n] for n in ("hip", "knee", "heel", "toe"))
+        hip, knee, ankle, toe = (p[side + n] for n in ("hip", "knee", "ankle", "toe"))
         ease = app.trousers_ease_m
         add(hip, knee, shape.limb_radius_m[(side + "hip", side + "knee")] + ease, "thigh",
             app.trousers_rgb, app.trousers_stripe_m)
-        _add_shank_and_shoe(add, knee, heel, toe, up, shape.limb_radius_m[(side + "knee",
-                            side + "heel")], ease, app)
+        _add_shank_and_shoe(add, knee, ankle, toe, up, shape.limb_radius_m[(side + "knee",
+                            side + "ankle")], ease, app)
 
     n = len(rows)
     contrast = np.where(np.array([r[5] for r in rows]) > 0, app.texture_contrast, 0.0)
@@ -427,32 +432,32 @@ def body_capsules(
 
 
 def _add_shank_and_shoe(
-    add: Any, knee: np.ndarray, heel: np.ndarray, toe: np.ndarray, up: np.ndarray,
+    add: Any, knee: np.ndarray, ankle: np.ndarray, toe: np.ndarray, up: np.ndarray,
     r_shank: float, ease: float, app: Appearance,
 ) -> None:
     """The trouser leg down to its hem, the sock, and a shoe shaped as a shoe.
 
-    ``heel`` is the ankle joint's keypoint (the shank's distal end, see
-    :mod:`gaitlab.simulate.anthropometry`); the shoe is built around it: a heel counter that
-    reaches behind and below it (so that from the walker's front the heel point is hidden
-    behind its own shoe, as on the real frames), a sole along the floor, an instep rising to
-    the ankle and a toe box ending a little beyond the toe keypoint.
+    ``ankle`` is the shank's distal joint (:mod:`gaitlab.simulate.anthropometry`); the shoe is
+    built around it: a heel counter that reaches behind and below it around the calcaneus (so
+    that from the walker's front the ankle and heel are hidden behind their own shoe, as on the
+    real frames), a sole along the floor, an instep rising to the ankle and a toe box ending a
+    little beyond the toe keypoint.
     """
-    foot_dir = _unit(toe - heel, np.array([1.0, 0.0, 0.0]))  # toes point along the walk
-    leg_dir = _unit(knee - heel, up)
-    hem = heel + leg_dir * 0.09
+    foot_dir = _unit(toe - ankle, np.array([1.0, 0.0, 0.0]))  # toes point along the walk
+    leg_dir = _unit(knee - ankle, up)
+    hem = ankle + leg_dir * 0.09
     add(knee, hem, r_shank + ease, "shank", app.trousers_rgb, app.trousers_stripe_m)
-    add(hem, heel + leg_dir * 0.03, 0.75 * r_shank, "shank", app.sock_rgb, 0.0)
-    length = float(np.linalg.norm(toe - heel))
+    add(hem, ankle + leg_dir * 0.03, 0.75 * r_shank, "shank", app.sock_rgb, 0.0)
+    length = float(np.linalg.norm(toe - ankle))
     down = -up
-    sole_a = heel - 0.05 * foot_dir + 0.05 * down
+    sole_a = ankle - 0.05 * foot_dir + 0.05 * down
     sole_b = toe + 0.03 * foot_dir + 0.03 * down
     add(sole_a, sole_b, 0.018, "foot", app.sole_rgb, 0.0)
-    add(heel - 0.035 * foot_dir + 0.02 * down, heel + 0.02 * foot_dir + 0.01 * down, 0.042,
+    add(ankle - 0.035 * foot_dir + 0.02 * down, ankle + 0.02 * foot_dir + 0.01 * down, 0.042,
         "foot", app.shoes_rgb, 0.0)
-    add(heel + 0.01 * foot_dir, heel + 0.55 * length * foot_dir + 0.01 * down, 0.040, "foot",
+    add(ankle + 0.01 * foot_dir, ankle + 0.55 * length * foot_dir + 0.01 * down, 0.040, "foot",
         app.shoes_rgb, 0.0)
-    add(heel + 0.5 * length * foot_dir + 0.005 * down, toe + 0.015 * foot_dir + 0.012 * down,
+    add(ankle + 0.5 * length * foot_dir + 0.005 * down, toe + 0.015 * foot_dir + 0.012 * down,
         0.030, "foot", app.shoes_rgb, 0.0)
 
 

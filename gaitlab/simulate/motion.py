@@ -27,7 +27,7 @@ How the motion is built
    pelvis and half a step width beside the path. During stance the foot rolls over the heel
    (heel rocker until foot flat at 10 % of the cycle), lies flat, then rolls over the toe (heel
    off at 40 % of the cycle) until toe off; the pivot keypoint never moves in the world.
-   Heel strike is the instant the heel keypoint reaches its floor height (toe up); toe off is
+   Heel strike is the instant the ankle keypoint reaches its floor height (toe up); toe off is
    the instant the toe keypoint leaves the floor. These are the events in :attr:`Motion.events`.
 3. **Pelvis.** It stays ``walker_distance_m`` (drifting slowly) behind the posture camera,
    sways towards the stance leg once per stride, bobs twice per stride (highest in mid single
@@ -35,9 +35,12 @@ How the motion is built
    a shape-preserving curve through knots — low at each heel strike, high in mid single
    support — each kept just below the height at which a stance leg would straighten past 5° of
    knee flexion; that bound is then enforced everywhere by a smooth local lowering.
-4. **Legs.** The leg chain is hip→knee→heel (the skeleton has no ankle: the heel keypoint is
-   the distal joint of the shank, see :mod:`gaitlab.simulate.anthropometry`). In stance the
-   knee follows from inverse kinematics onto the planted heel; in swing the hip→heel vector is
+4. **Legs.** The leg chain is hip→knee→ankle (the distal joint of the shank, see
+   :mod:`gaitlab.simulate.anthropometry`; in this module's foot code the ankle point is the
+   planted foot's rear pivot and its variables are named ``heel``, as the heel rocker turns
+   about it; the ``*_heel`` keypoint itself is the calcaneus, placed from the ankle, the toe
+   and the knee by :func:`~gaitlab.simulate.anthropometry.calcaneus_m`). In stance the
+   knee follows from inverse kinematics onto the planted ankle; in swing the hip→ankle vector is
    interpolated between its toe-off and heel-strike values (cubic Hermite in sagittal angle and
    lateral offset, matching the stance velocities at both ends) while the knee flexion follows a
    normal swing shape — a smooth blend of its end values plus a bump that peaks at 30 % of swing
@@ -91,7 +94,7 @@ from scipy.interpolate import CubicSpline, PchipInterpolator
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from gaitlab.errors import InputError
-from gaitlab.simulate.anthropometry import Anthropometry
+from gaitlab.simulate.anthropometry import Anthropometry, calcaneus_m
 from gaitlab.simulate.rig import handles_walker_m
 from gaitlab.simulate.scenario import IMPAIRMENTS, Scenario
 from gaitlab.skeleton import KEYPOINT_INDEX, N_KEYPOINTS, SIDES, events_table
@@ -183,7 +186,8 @@ class Motion:
     time_s : ndarray, shape (n,)
         Uniform times from 0 to the duration, s.
     keypoints_walker_m : ndarray, shape (n, 17, 3)
-        Keypoints in the walker frame (order of :data:`gaitlab.skeleton.KEYPOINTS`), m.
+        Keypoints in the walker frame (order of :data:`gaitlab.skeleton.KEYPOINTS`), m; the
+        heels are the calcaneus of :func:`gaitlab.simulate.anthropometry.calcaneus_m`.
     events : DataFrame
         True gait events (:func:`gaitlab.skeleton.events_table`: ``time_s, side, kind``).
     cycles : DataFrame
@@ -230,7 +234,7 @@ class Motion:
 
         Returns
         -------
-        ndarray, shape (m, 17, 3)
+        ndarray, shape (m, 19, 3)
             Keypoints, m: evaluated exactly for the parametric motion, linearly interpolated
             between the dense samples for a recorded one.
 
@@ -620,12 +624,12 @@ class _ParametricGait:
         x_toe = np.clip((u - uh) / (1.0 - uh), 0.0, 1.0)
         pitch = self.pitch_hs[j] * (1.0 - x_rock) ** 2 - self.pitch_to[j] * x_toe**2
         yaw_w = self.print_yaw[j]
-        p0 = math.asin((b.toe_height_m - b.heel_height_m) / b.heel_toe_m)
-        heel_w = np.concatenate([self.print_xy[j], np.full((len(j), 1), b.heel_height_m)], axis=-1)
+        p0 = math.asin((b.toe_height_m - b.ankle_height_m) / b.ankle_toe_m)
+        heel_w = np.concatenate([self.print_xy[j], np.full((len(j), 1), b.ankle_height_m)], axis=-1)
         fw = np.stack([np.cos(yaw_w), np.sin(yaw_w), np.zeros_like(yaw_w)], axis=-1)
         zw = np.array([0.0, 0.0, 1.0])
-        toe_flat = heel_w + b.heel_toe_m * (math.cos(p0) * fw + math.sin(p0) * zw)
-        foot_vec = b.heel_toe_m * (
+        toe_flat = heel_w + b.ankle_toe_m * (math.cos(p0) * fw + math.sin(p0) * zw)
+        foot_vec = b.ankle_toe_m * (
             np.cos(p0 + pitch)[:, None] * fw + np.sin(p0 + pitch)[:, None] * zw
         )
         on_toe = (u > uh)[:, None]
@@ -666,7 +670,7 @@ class _ParametricGait:
         t0, t1 = self.t_valid
         t0 = max(t0, float(self.hs_t[2]))
         l1, l2 = b.thigh_m, b.shank_m
-        top = b.heel_height_m + float(_leg_reach(math.radians(self.crouch_deg), l1, l2))
+        top = b.ankle_height_m + float(_leg_reach(math.radians(self.crouch_deg), l1, l2))
         low = top - 2.0 * self.bob_m
         # knots: heel strikes (low), heel offs and mid single supports (high)
         hs = self.hs_t
@@ -844,7 +848,7 @@ class _ParametricGait:
         """
         b = self.body
         clear = self.clearance_m[side] * _lift_profile(s)
-        return np.stack([b.toe_height_m + clear - toe[:, 2], b.heel_height_m + clear - heel[:, 2]])
+        return np.stack([b.toe_height_m + clear - toe[:, 2], b.ankle_height_m + clear - heel[:, 2]])
 
     def swing_foot(
         self, j: np.ndarray, t: np.ndarray, hip: np.ndarray, side: str, *, lifted: bool = True
@@ -886,9 +890,9 @@ class _ParametricGait:
         # the foot stops plantarflexing soon after toe off
         pitch = _hermite(s, e0["p"], e1["p"], 0.3 * e0["pd"] * dur, e1["pd"] * dur)
         yaw = e0["yaw"] + (e1["yaw"] - e0["yaw"]) * hs_
-        p0 = math.asin((b.toe_height_m - b.heel_height_m) / b.heel_toe_m)
+        p0 = math.asin((b.toe_height_m - b.ankle_height_m) / b.ankle_toe_m)
         fw = np.stack([np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)], axis=-1)
-        toe = heel + b.heel_toe_m * (
+        toe = heel + b.ankle_toe_m * (
             np.cos(p0 + pitch)[:, None] * fw
             + np.array([0.0, 0.0, 1.0]) * np.sin(p0 + pitch)[:, None]
         )
@@ -936,8 +940,9 @@ class _ParametricGait:
             knee, heel = _two_link(hips[side], heel, pole, b.thigh_m, b.shank_m)
             kp[:, KEYPOINT_INDEX[pre + "hip"]] = hips[side]
             kp[:, KEYPOINT_INDEX[pre + "knee"]] = knee
-            kp[:, KEYPOINT_INDEX[pre + "heel"]] = heel
+            kp[:, KEYPOINT_INDEX[pre + "ankle"]] = heel
             kp[:, KEYPOINT_INDEX[pre + "toe"]] = toe
+            kp[:, KEYPOINT_INDEX[pre + "heel"]] = calcaneus_m(heel, toe, knee)
         # trunk: the pelvis→neck line at the documented sagittal/frontal inclinations
         direction = _unit(
             np.stack([np.tan(pf["sagittal"]), np.tan(pf["frontal"]), np.ones(m)], axis=-1)
@@ -980,7 +985,7 @@ class _ParametricGait:
         return out
 
     def keypoints(self, t: np.ndarray) -> np.ndarray:
-        """Walker-frame keypoints at any times, shape (m, 17, 3) (picklable, for Motion)."""
+        """Walker-frame keypoints at any times, shape (m, 19, 3) (picklable, for Motion)."""
         return np.asarray(self.evaluate_chunked(t)["keypoints"])
 
     def keypoints_and_pose(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

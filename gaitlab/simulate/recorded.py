@@ -6,9 +6,10 @@ Pipeline (:func:`recorded_motion`)
    marker set or BVH joint naming is recognised from the labels (``gaitlab/data/markersets.toml``)
    and the joint centres built by its method; ``c3d_mapping`` (marker files) or ``bvh_mapping``
    overrides it keypoint by keypoint (:mod:`gaitlab.io.mapping`). A foot without a heel marker
-   (every BVH) has its ankle in the heel keypoint, as the skeleton's heel is the distal end of
-   the shank. BVH units and vertical come from the file's rest-pose leg unless
-   ``bvh_scale_m`` / ``bvh_up_axis`` are given. Short gaps (NaN) are interpolated linearly.
+   (every BVH) has no heel keypoint; the simulated body's heel is the calcaneus of its shoe,
+   placed from the ankle, toe and knee. BVH units and vertical come from the file's
+   rest-pose leg unless ``bvh_scale_m`` / ``bvh_up_axis`` are given. Short gaps (NaN) are
+   interpolated linearly.
 2. **Events.** The file's own labelled events when it has heel strikes on both sides (C3D);
    otherwise they are detected from the foot trajectories after Zeni et al. 2008 (Gait Posture
    27:710): heel strike at each maximum of the heel's position ahead of the pelvis along the
@@ -49,7 +50,7 @@ import pandas as pd
 from scipy.signal import find_peaks
 
 from gaitlab.errors import InputError, MotionFileError
-from gaitlab.simulate.anthropometry import BMI_RANGE, Anthropometry, anthropometry
+from gaitlab.simulate.anthropometry import BMI_RANGE, Anthropometry, anthropometry, calcaneus_m
 from gaitlab.simulate.motion import (
     Motion,
     _two_link,
@@ -97,9 +98,8 @@ def bvh_keypoints(
     Returns
     -------
     time_s : ndarray, shape (n,)
-    keypoints_m : ndarray, shape (n, 17, 3)
-        Z-up lab frame, m; NaN for keypoints without a joint. The heel keypoint is the ankle
-        joint (BVH has no heel), said in the sources.
+    keypoints_m : ndarray, shape (n, 19, 3)
+        Z-up lab frame, m; NaN for keypoints without a joint (the heels: BVH has none).
     sources : dict
         Keypoint → the joint(s) it was taken from.
     """
@@ -115,6 +115,21 @@ def bvh_keypoints(
         ) from err
     sources = {k: "; ".join(v) for k, v in motion.info["sources"].items()}
     return motion.time_s, motion.keypoints_m, sources
+
+
+def _with_simulated_heels(kp: np.ndarray, /) -> np.ndarray:
+    """The keypoints with the simulated body's calcaneus as the heels (the rendered shoe's).
+
+    The body is drawn around the recording's ankles and toes; its heel is where the simulated
+    shoe puts it (:func:`~gaitlab.simulate.anthropometry.calcaneus_m`), not a heel marker's
+    place on the recorded subject, so that the truth describes the rendered body.
+    """
+    out = kp.copy()
+    for p in ("l_", "r_"):
+        out[:, K[p + "heel"]] = calcaneus_m(
+            out[:, K[p + "ankle"]], out[:, K[p + "toe"]], out[:, K[p + "knee"]]
+        )
+    return out
 
 
 def _fill_gaps(kp: np.ndarray, time_s: np.ndarray, source: str) -> np.ndarray:
@@ -142,20 +157,20 @@ def detect_events(time_s: np.ndarray, keypoints_m: np.ndarray, /) -> pd.DataFram
     ----------
     time_s : ndarray, shape (n,)
         Uniform frame times, s.
-    keypoints_m : ndarray, shape (n, 17, 3)
+    keypoints_m : ndarray, shape (n, 19, 3)
         Keypoints with the progression along +x (any origin), m.
 
     Returns
     -------
     DataFrame
-        Events table; heel strike at maxima of ``heel_x − pelvis_x``, toe off at minima of
+        Events table; heel strike at maxima of ``ankle_x − pelvis_x``, toe off at minima of
         ``toe_x − pelvis_x``, sub-frame by parabolic interpolation.
     """
     dt = float(np.median(np.diff(time_s)))
     rows: list[tuple[float, str, str]] = []
     for side in SIDES:
         pre = "l_" if side == "left" else "r_"
-        for part, kind, sign in (("heel", "heel_strike", 1.0), ("toe", "toe_off", -1.0)):
+        for part, kind, sign in (("ankle", "heel_strike", 1.0), ("toe", "toe_off", -1.0)):
             sig = sign * (keypoints_m[:, K[pre + part], 0] - keypoints_m[:, K["pelvis"], 0])
             peaks, _ = find_peaks(sig, distance=max(1, int(0.35 / dt)), prominence=0.05)
             for p in peaks:
@@ -288,7 +303,7 @@ def recorded_motion(
     )
     out_events = _segment_events(events, segment, duration_s=scenario.duration_s)
     body = _subject(dense, scenario)
-    dense = _synthesize_upper_body(dense, body)
+    dense = _with_simulated_heels(_synthesize_upper_body(dense, body))
     n = len(out_t)
     pose = np.stack([speed_m_s * out_t, np.zeros(n), np.zeros(n)], axis=-1)
     twist = np.stack([np.full(n, speed_m_s), np.zeros(n), np.zeros(n)], axis=-1)
@@ -460,7 +475,7 @@ def _walker_relative(
         ]
     )
     rel = rel + shift
-    feet = rel[:, [K["l_heel"], K["r_heel"], K["l_toe"], K["r_toe"]], 2]
+    feet = rel[:, [K["l_ankle"], K["r_ankle"], K["l_toe"], K["r_toe"]], 2]
     if np.nanmin(feet) < 0.0:
         rel[..., 2] -= float(np.nanmin(feet))
     return rel, float(np.hypot(vel[0], vel[1]))
@@ -523,7 +538,7 @@ def _subject(dense: np.ndarray, scenario: Scenario, /) -> Anthropometry:
     The mass is drawn from the seed when the scenario gives none.
     """
     thigh = np.linalg.norm(dense[:, K["l_knee"]] - dense[:, K["l_hip"]], axis=1)
-    shank = np.linalg.norm(dense[:, K["l_heel"]] - dense[:, K["l_knee"]], axis=1)
+    shank = np.linalg.norm(dense[:, K["l_ankle"]] - dense[:, K["l_knee"]], axis=1)
     height = float(np.clip((np.median(thigh) + np.median(shank)) / 0.51, 1.0, 2.3))
     mass = scenario.mass_kg
     if mass is None:

@@ -504,9 +504,9 @@ def keypoint_visibility(
 
     Returns
     -------
-    uv_px : ndarray, shape (17, 2)
+    uv_px : ndarray, shape (19, 2)
         Projection at the camera's full resolution (its calibration's intrinsics).
-    visible : ndarray of bool, shape (17,)
+    visible : ndarray of bool, shape (19,)
     """
     cam = renderer.camera
     kp_cam = cam.from_walker(keypoints_walker_m)

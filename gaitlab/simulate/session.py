@@ -68,6 +68,7 @@ from gaitlab.skeleton import (
     POSTURE_CAMERA,
     keypoints_to_table,
     pixel_columns,
+    upgrade_legacy_columns,
 )
 
 __all__ = [
@@ -282,7 +283,7 @@ def plan_session(
             raise InputError(
                 f"{source} has no position for {KEYPOINTS[joint]} at "
                 f"t={timing.capture_s[cam][frame]:.3f} s ({int(np.any(bad, axis=1).sum())} frames "
-                "affected); the body needs all 17 keypoints in every frame"
+                f"affected); the body needs all {len(KEYPOINTS)} keypoints in every frame"
             )
     travel = {cam: _travel(motion, timing.capture_s[cam]) for cam in CAMERAS}
     dense = np.asarray(motion.keypoints_walker_m)
@@ -358,9 +359,9 @@ class FrameImages:
     index : int
     color, depth : dict of str to ndarray or None
         uint8 (H, W, 3) RGB and uint16 (H, W) mm per camera; None where dropped.
-    uv_px : dict of str to ndarray, shape (17, 2)
+    uv_px : dict of str to ndarray, shape (19, 2)
         Projections at the bag's resolution.
-    visible : dict of str to ndarray of bool, shape (17,)
+    visible : dict of str to ndarray of bool, shape (19,)
     seconds : dict of str to float
         CPU time spent per stage (``render``, ``sensor``), s.
     """
@@ -549,8 +550,9 @@ def load_truth(bag_path: Path | str, /) -> SessionTruth:
         meta = json.loads((folder / "scenario.json").read_text(encoding="utf-8"))
         scenario = Scenario.from_dict(meta["scenario"])
         rig = _Rig.from_dict(meta["rig"], source=str(folder / "scenario.json"))
+        # upgraded: a truth simulated before the ankle had its own name calls it the heel
         tables = {
-            name: pd.read_csv(folder / f"{name}.csv")
+            name: upgrade_legacy_columns(pd.read_csv(folder / f"{name}.csv"))
             for name in (
                 "trajectories_walker",
                 "trajectories_posture_camera",

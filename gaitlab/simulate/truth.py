@@ -20,14 +20,15 @@ each side from 0 in time order; only cycles with both heel strikes inside the re
 - ``double_support_pct``: total time within [start, end] during which both feet are on the
   ground (each foot from its heel strike to its toe off), / stride_time × 100.
 - The step values belong to the step that ENDS the cycle: ``step_time_s`` = end − the last
-  contralateral heel strike before it; ``step_length_m`` = walker-frame x of the ipsilateral heel
-  minus that of the contralateral heel at the ending heel strike (distance along the local
+  contralateral heel strike before it; ``step_length_m`` = walker-frame x of the ipsilateral
+  ankle minus that of the contralateral ankle at the ending heel strike (distance along the local
   progression direction); ``step_width_m`` = |difference of their walker-frame y| at that instant.
-- ``stride_length_m`` = straight-line distance in the world between the ipsilateral heel's
+  The ankle is the foot's reference point here, as it is for a pose session in the metrics
+  engine (:func:`gaitlab.gait.feet.rear_foot`).
+- ``stride_length_m`` = straight-line distance in the world between the ipsilateral ankle's
   positions at the start and end heel strikes; ``speed_m_s`` = stride_length / stride_time.
 - Knee flexion (:func:`knee_flexion_deg`): the angle between the thigh (hip→knee) and the shank
-  line (knee→heel: the skeleton has no ankle), in 3D, 0° = straight, flexion positive. The
-  parametric body's heel is the shank's distal joint, so this is its knee joint angle.
+  (knee→ankle), in 3D, 0° = straight, flexion positive: the simulated body's knee joint angle.
   ``knee_rom_deg`` = max − min and ``knee_flexion_max_deg`` = max over the cycle.
 - Hip flexion (:func:`hip_flexion_deg`): the sagittal-plane angle of the thigh (hip→knee) from the
   downward vertical, forward positive (x–z plane of the walker frame): a thigh angle, independent
@@ -90,7 +91,7 @@ def knee_flexion_deg(keypoints_m: np.ndarray, side: str, /) -> np.ndarray:
     pre = _prefix(side)
     kp = np.asarray(keypoints_m, dtype=np.float64)
     thigh = kp[:, _kp(pre + "knee")] - kp[:, _kp(pre + "hip")]
-    shank = kp[:, _kp(pre + "heel")] - kp[:, _kp(pre + "knee")]
+    shank = kp[:, _kp(pre + "ankle")] - kp[:, _kp(pre + "knee")]
     dot = np.einsum("ij,ij->i", thigh, shank)
     norms = np.sqrt(np.einsum("ij,ij->i", thigh, thigh) * np.einsum("ij,ij->i", shank, shank))
     cos = dot / norms
@@ -197,7 +198,7 @@ def cycles_table(
     kp, pose = sample(np.concatenate([t0, t1]))
     n = len(found)
     kp0, kp1, pose0, pose1 = kp[:n], kp[n:], pose[:n], pose[n:]
-    li, ri = _kp("l_heel"), _kp("r_heel")
+    li, ri = _kp("l_ankle"), _kp("r_ankle")
     heel_i1 = np.where(left[:, None], kp1[:, li], kp1[:, ri])
     heel_c1 = np.where(left[:, None], kp1[:, ri], kp1[:, li])
     heel_i0 = np.where(left[:, None], kp0[:, li], kp0[:, ri])

@@ -57,10 +57,10 @@ def _keypoint_thresholds(
     conf: np.ndarray, empty: list[list[np.ndarray]]
 ) -> tuple[dict[str, float], list[str]]:
     """Per-keypoint thresholds (module notes) and the keypoints with uninformative confidence."""
-    from gaitlab.skeleton import KEYPOINTS
+    from gaitlab.skeleton import POSE_KEYPOINTS
 
     out, uninformative = {}, []
-    for j, name in enumerate(KEYPOINTS):
+    for j, name in enumerate(POSE_KEYPOINTS):
         blank = float(np.percentile(np.concatenate(empty[j]), 99))
         if float(np.percentile(conf[:, j], 5)) > blank:
             out[name] = round(blank, 4)
@@ -166,10 +166,10 @@ def write_conf_threshold(pose2d_onnx: Path | str, fit: dict[str, Any], /) -> Non
     entries = {p.key: p.value for p in model.metadata_props}
     entries["conf_threshold"] = str(fit["conf_threshold"])
     if "per_keypoint" in fit:
-        from gaitlab.skeleton import KEYPOINTS
+        from gaitlab.skeleton import POSE_KEYPOINTS
 
         entries["conf_threshold_per_keypoint"] = ",".join(
-            f"{fit['per_keypoint'][k]:g}" for k in KEYPOINTS
+            f"{fit['per_keypoint'][k]:g}" for k in POSE_KEYPOINTS
         )
         entries["conf_threshold_uninformative"] = ",".join(fit.get("uninformative", []))
     entries["conf_threshold_fit"] = (

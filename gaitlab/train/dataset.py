@@ -46,7 +46,7 @@ from gaitlab.calibration import Rig
 from gaitlab.errors import DatasetError
 from gaitlab.io.atomic import atomic_path, check_output_path
 from gaitlab.pose.preprocess import MODEL_SIZE, N_CHANNELS, camera_to_model_px
-from gaitlab.skeleton import GAIT_CAMERA_KEYPOINTS, KEYPOINT_INDEX, N_KEYPOINTS
+from gaitlab.skeleton import GAIT_CAMERA_KEYPOINTS, N_POSE_KEYPOINTS, POSE_KEYPOINTS
 
 log = logging.getLogger(__name__)
 
@@ -54,10 +54,10 @@ CACHE_FILES: Final[dict[str, tuple[tuple[int, ...], str]]] = {
     "inputs.npy": ((N_CHANNELS, *MODEL_SIZE), "float16"),
     "depth_posture_mm.npy": ((480, 640), "uint16"),
     "depth_gait_mm.npy": ((480, 640), "uint16"),
-    "keypoints_2d_px.npy": ((N_KEYPOINTS, 2), "float32"),
-    "camera_index.npy": ((N_KEYPOINTS,), "int8"),
-    "visible.npy": ((N_KEYPOINTS,), "bool"),
-    "keypoints_posture_m.npy": ((N_KEYPOINTS, 3), "float32"),
+    "keypoints_2d_px.npy": ((N_POSE_KEYPOINTS, 2), "float32"),
+    "camera_index.npy": ((N_POSE_KEYPOINTS,), "int8"),
+    "visible.npy": ((N_POSE_KEYPOINTS,), "bool"),
+    "keypoints_posture_m.npy": ((N_POSE_KEYPOINTS, 3), "float32"),
     "time_s.npy": ((), "float64"),
 }
 """Files of a session cache: per-frame shape (after the frame axis) and dtype."""
@@ -65,7 +65,7 @@ SESSION_FILE: Final[str] = "session.json"
 TRAIN_RATE_HZ: Final[float] = 10.0
 
 PREFERRED_CAMERA: Final[np.ndarray] = np.array(
-    [1 if name in GAIT_CAMERA_KEYPOINTS else 0 for name in KEYPOINT_INDEX], dtype=np.int8
+    [1 if name in GAIT_CAMERA_KEYPOINTS else 0 for name in POSE_KEYPOINTS], dtype=np.int8
 )
 """Camera each keypoint's 2D target comes from: 0 posture, 1 gait (the camera meant to see it,
 :data:`gaitlab.skeleton.CAMERA_KEYPOINTS`)."""
@@ -373,7 +373,7 @@ def cache_simulated_session(
     from gaitlab.io.sync import iter_frame_sets
     from gaitlab.pose.preprocess import preprocess_frame_set
     from gaitlab.simulate.session import load_truth
-    from gaitlab.skeleton import pixel_columns, table_to_keypoints
+    from gaitlab.skeleton import pixel_columns, table_to_keypoints, upgrade_legacy_columns
 
     bag = Path(bag)
     out = Path(out)
@@ -385,17 +385,18 @@ def cache_simulated_session(
     t_truth, kp_post, _ = table_to_keypoints(
         truth.trajectories_posture_camera, source=str(truth.truth_dir)
     )
-    table2d = truth.keypoints_2d
+    kp_post = kp_post[:, :N_POSE_KEYPOINTS]  # the models' targets: no calcaneus
+    table2d = upgrade_legacy_columns(truth.keypoints_2d)
     uv_vis = {}
     for cam_name in ("posture_camera", "gait_camera"):
-        cols = pixel_columns(cam_name)
+        cols = pixel_columns(cam_name, POSE_KEYPOINTS)
         missing = [c for c in cols if c not in table2d]
         if missing:
             raise DatasetError(
                 f"{truth.truth_dir / 'keypoints_2d.csv'} lacks {missing[0]} "
                 "(expected time_s and {camera}_{keypoint}_u/_v/_visible for both cameras)"
             )
-        a = table2d[cols].to_numpy(dtype=np.float64).reshape(len(table2d), N_KEYPOINTS, 3)
+        a = table2d[cols].to_numpy(dtype=np.float64).reshape(len(table2d), N_POSE_KEYPOINTS, 3)
         uv_vis[cam_name] = (a[..., :2], a[..., 2] > 0.5)
     t2d = table2d["time_s"].to_numpy(dtype=np.float64)
     if len(t2d) != len(t_truth) or not np.allclose(t2d, t_truth, atol=1e-6):

@@ -33,7 +33,7 @@ from gaitlab.pose.keypoints import lifter_features, sample_depth
 from gaitlab.pose.onnx import PoseEstimator
 from gaitlab.pose.preprocess import CAMERA_SIZE, model_to_camera_px, preprocess_frame_set
 from gaitlab.pose.projection import projection_raw
-from gaitlab.skeleton import KEYPOINTS
+from gaitlab.skeleton import POSE_KEYPOINTS
 from gaitlab.timing import median_ms
 
 log = logging.getLogger(__name__)
@@ -106,10 +106,10 @@ class Evaluation:
             "targets": TARGETS,
             "models": self.models,
             "per_keypoint_mean_2d_px": dict(
-                zip(KEYPOINTS, _col_means(self.errors_2d_px), strict=True)
+                zip(POSE_KEYPOINTS, _col_means(self.errors_2d_px), strict=True)
             ),
             "per_keypoint_mean_3d_mm": dict(
-                zip(KEYPOINTS, _col_means(self.errors_3d_mm), strict=True)
+                zip(POSE_KEYPOINTS, _col_means(self.errors_3d_mm), strict=True)
             ),
         }
 
@@ -421,7 +421,8 @@ def write_evaluation(result: Evaluation, out_dir: Path | str, /) -> Path:
             fig, ax = plt.subplots(figsize=(10, 4), dpi=110)
             cols = [c[np.isfinite(c)] for c in err.T]
             ax.boxplot(cols, showfliers=False)
-            ax.set_xticks(range(1, len(KEYPOINTS) + 1), KEYPOINTS, rotation=60, ha="right")
+            ticks = range(1, len(POSE_KEYPOINTS) + 1)
+            ax.set_xticks(ticks, POSE_KEYPOINTS, rotation=60, ha="right")
             ax.axhline(thr, ls="--", color="grey", lw=1)
             ax.set_ylabel(f"error ({unit})")
             title = (

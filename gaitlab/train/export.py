@@ -31,7 +31,7 @@ from gaitlab.pose.onnx import (
     connection_names,
 )
 from gaitlab.pose.preprocess import DEPTH_RANGE_M, MODEL_SIZE, N_CHANNELS
-from gaitlab.skeleton import KEYPOINTS
+from gaitlab.skeleton import POSE_KEYPOINTS
 from gaitlab.train.models import Lifter3D, Pose2D, Pose2DExport, TemporalLifter3D
 
 log = logging.getLogger(__name__)
@@ -64,7 +64,7 @@ def contract_metadata(
         "input_size_hw": f"{MODEL_SIZE[0]},{MODEL_SIZE[1]}",
         "channels": CHANNELS,
         "depth_range_m": repr(DEPTH_RANGE_M),
-        "keypoints": ",".join(KEYPOINTS),
+        "keypoints": ",".join(POSE_KEYPOINTS),
         "output_frame": "model_image_px" if stage == STAGE_2D else "posture_camera",
         "training_data": training_data,
         "version": __version__,

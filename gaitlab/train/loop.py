@@ -46,7 +46,7 @@ from gaitlab.pose.keypoints import (
     sample_depth,
 )
 from gaitlab.pose.preprocess import MODEL_SIZE, model_to_camera_px
-from gaitlab.skeleton import N_KEYPOINTS
+from gaitlab.skeleton import N_POSE_KEYPOINTS
 from gaitlab.train.augment import AugmentConfig, augment_sample
 from gaitlab.train.dataset import PoseDataset
 from gaitlab.train.losses import log_cosh_loss, pose2d_loss
@@ -581,8 +581,9 @@ def _hide_depth(features: torch.Tensor, p: float, generator: torch.Generator) ->
     """
     if p <= 0:
         return features
-    n_kp = N_KEYPOINTS * len(LIFTER_FEATURES)
-    f = features[:, :n_kp].reshape(features.shape[0], N_KEYPOINTS, len(LIFTER_FEATURES)).clone()
+    n_kp = N_POSE_KEYPOINTS * len(LIFTER_FEATURES)
+    f = features[:, :n_kp].reshape(features.shape[0], N_POSE_KEYPOINTS, len(LIFTER_FEATURES))
+    f = f.clone()
     hide = torch.rand(f.shape[:2], generator=generator) < p
     f[..., LIFTER_DEPTH] = torch.where(hide, 0.0, f[..., LIFTER_DEPTH])
     f[..., LIFTER_DEPTH_MISSING] = torch.where(hide, 1.0, f[..., LIFTER_DEPTH_MISSING])
@@ -769,7 +770,7 @@ def run_training(
     if done3d is not None and int(done3d["step"]) >= config.stage3d.steps:
         # finished before: train_lifter only loads it, so skip building its features
         feats = np.zeros((1, config.lift3d.n_inputs), np.float32)
-        targets = np.zeros((1, N_KEYPOINTS, 3), np.float32)
+        targets = np.zeros((1, N_POSE_KEYPOINTS, 3), np.float32)
         windows = (
             np.zeros((1, config.lift3d.window_frames), np.intp) if config.lift3d.temporal else None
         )

@@ -31,7 +31,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from gaitlab.pose.keypoints import LIFTER_DEPTH_MISSING, LIFTER_FEATURES, LIFTER_XYZ, RIG_FEATURES
-from gaitlab.skeleton import N_CONNECTIONS, N_KEYPOINTS
+from gaitlab.skeleton import N_POSE_CONNECTIONS, N_POSE_KEYPOINTS
 from gaitlab.train.dataset import TRAIN_RATE_HZ
 
 FOCAL_PRIOR = 0.01
@@ -253,21 +253,21 @@ class Pose2D(nn.Module):
         self.aspp = ASPP(c16, cfg.aspp_channels)
         skips = [c8, c4, c2]
         self.keypoint_branch = DecoderBranch(
-            cfg.aspp_channels, skips, cfg.decoder_channels, N_KEYPOINTS, cfg.spatial_dropout
+            cfg.aspp_channels, skips, cfg.decoder_channels, N_POSE_KEYPOINTS, cfg.spatial_dropout
         )
         self.connection_branch = DecoderBranch(
-            cfg.aspp_channels, skips, cfg.decoder_channels, N_CONNECTIONS, cfg.spatial_dropout
+            cfg.aspp_channels, skips, cfg.decoder_channels, N_POSE_CONNECTIONS, cfg.spatial_dropout
         )
         rc = cfg.refine_channels
         # Shallow and depthwise-separable: it runs at half the input resolution, where full
         # 3×3 convolutions would cost more than the whole backbone.
         self.refine = nn.Sequential(
-            _conv_bn(N_KEYPOINTS + N_CONNECTIONS + in_channels, rc, 1),
+            _conv_bn(N_POSE_KEYPOINTS + N_POSE_CONNECTIONS + in_channels, rc, 1),
             _conv_bn(rc, rc, 3, groups=rc),
             _conv_bn(rc, rc, 1),
             nn.Dropout2d(cfg.spatial_dropout),
             _conv_bn(rc, rc, 3, groups=rc, dil=2),
-            nn.Conv2d(rc, N_KEYPOINTS, 1),
+            nn.Conv2d(rc, N_POSE_KEYPOINTS, 1),
         )
         head = self.refine[-1]
         assert isinstance(head, nn.Conv2d)
@@ -353,7 +353,8 @@ class Lifter3DConfig:
     @property
     def n_inputs(self) -> int:
         """Input features per frame set: the keypoints' (17 × 7), then the rig's if taken."""
-        return N_KEYPOINTS * len(LIFTER_FEATURES) + (len(RIG_FEATURES) if self.rig_features else 0)
+        rig = len(RIG_FEATURES) if self.rig_features else 0
+        return N_POSE_KEYPOINTS * len(LIFTER_FEATURES) + rig
 
     def __post_init__(self) -> None:
         levels = round(math.log(self.window_frames, 3)) if self.window_frames >= 1 else -1
@@ -407,7 +408,7 @@ class Lifter3D(nn.Module):
         self.blocks = nn.Sequential(
             *[_ResidualBlock(cfg.hidden, cfg.dropout) for _ in range(cfg.blocks)]
         )
-        self.out = nn.Linear(cfg.hidden, N_KEYPOINTS * 3)
+        self.out = nn.Linear(cfg.hidden, N_POSE_KEYPOINTS * 3)
 
     def anchor(self, x: torch.Tensor) -> torch.Tensor:
         """What the output is added to, (N, 17, 3) m.
@@ -429,13 +430,13 @@ class Lifter3D(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Run the module."""
         y = self.out(self.blocks(self.inp(x)))
-        return y.reshape(x.shape[0], N_KEYPOINTS, 3) + self.anchor(x)
+        return y.reshape(x.shape[0], N_POSE_KEYPOINTS, 3) + self.anchor(x)
 
 
 def _anchor(frame_features: torch.Tensor, residual: bool) -> torch.Tensor:
     """(N, 17, 3): the back-projections in one frame set's features (N, 17 × 7 [+ rig]), or 0."""
-    n_kp_feat = N_KEYPOINTS * len(LIFTER_FEATURES)
-    f = frame_features[:, :n_kp_feat].reshape(-1, N_KEYPOINTS, len(LIFTER_FEATURES))
+    n_kp_feat = N_POSE_KEYPOINTS * len(LIFTER_FEATURES)
+    f = frame_features[:, :n_kp_feat].reshape(-1, N_POSE_KEYPOINTS, len(LIFTER_FEATURES))
     if not residual:
         return torch.zeros_like(f[..., LIFTER_XYZ])
     return f[..., LIFTER_XYZ] * (1.0 - f[..., LIFTER_DEPTH_MISSING : LIFTER_DEPTH_MISSING + 1])
@@ -486,7 +487,7 @@ class TemporalLifter3D(nn.Module):
         self.blocks = nn.Sequential(
             *[_ResidualBlock(cfg.hidden, cfg.dropout) for _ in range(cfg.blocks)]
         )
-        self.out = nn.Linear(cfg.hidden, N_KEYPOINTS * 3)
+        self.out = nn.Linear(cfg.hidden, N_POSE_KEYPOINTS * 3)
 
     def anchor(self, x: torch.Tensor) -> torch.Tensor:
         """What the output is added to: the middle frame set's back-projections, (N, 17, 3) m."""
@@ -502,7 +503,7 @@ class TemporalLifter3D(nn.Module):
         """Run the module on windows (N, T, 17 × 7)."""
         h = self.temporal_blocks(self.expand(x.transpose(1, 2)))
         y = self.out(self.blocks(h.reshape(h.shape[0], -1)))
-        return y.reshape(x.shape[0], N_KEYPOINTS, 3) + self.anchor(x)
+        return y.reshape(x.shape[0], N_POSE_KEYPOINTS, 3) + self.anchor(x)
 
 
 def build_lifter(config: Lifter3DConfig) -> Lifter3D | TemporalLifter3D:
