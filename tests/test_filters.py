@@ -92,7 +92,7 @@ def test_lowpass_non_uniform_timestamps() -> None:
 
 def test_lowpass_table_keeps_time_and_conf() -> None:
     t = np.arange(0, 4, 1 / FS)
-    kp = np.zeros((t.size, 17, 3))
+    kp = np.zeros((t.size, 19, 3))
     kp[:, :, 0] = np.sin(2 * np.pi * t)[:, None] + 0.2 * np.sin(2 * np.pi * 13 * t)[:, None]
     kp[10:14, 3, :] = np.nan
     table = keypoints_to_table(t, kp)

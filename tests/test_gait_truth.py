@@ -48,7 +48,9 @@ WIDER = {("asymmetry", "stance_pct"): 3.0}
 def _run(kwargs: dict, seed: int) -> pd.DataFrame:
     motion = generate_motion(Scenario(seed=seed, duration_s=20.0, **kwargs))
     time_s = np.arange(0.0, motion.duration_s, 1.0 / FPS)
-    table = skeleton.keypoints_to_table(time_s, motion.sample(time_s))
+    kp = motion.sample(time_s)
+    kp[:, skeleton.N_POSE_KEYPOINTS :] = np.nan  # the pose keypoints: the truth's reference is the ankle
+    table = skeleton.keypoints_to_table(time_s, kp)
     logging.disable(logging.WARNING)
     try:
         result = compute_gait(table)

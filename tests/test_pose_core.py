@@ -12,7 +12,7 @@ from gaitlab.pose import metrics
 from gaitlab.pose.heatmaps import connection_heatmaps, keypoint_heatmaps, target_heatmaps
 from gaitlab.pose.preprocess import camera_to_model_px, model_to_camera_px, preprocess_frame_set
 from gaitlab.pose.projection import projection_raw
-from gaitlab.skeleton import N_KEYPOINTS
+from gaitlab.skeleton import N_POSE_KEYPOINTS
 
 
 def _frames(seed: int = 0):
@@ -221,7 +221,7 @@ def test_missing_predictions_count_as_wrong_in_pck():
 
 
 def test_n_keypoints_matches_skeleton():
-    assert len(kpm.LIFTER_FEATURES) * N_KEYPOINTS == 119
+    assert len(kpm.LIFTER_FEATURES) * N_POSE_KEYPOINTS == 119
 
 
 def test_runtime_does_not_import_torch():

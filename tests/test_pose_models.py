@@ -16,7 +16,7 @@ from gaitlab.pose.onnx import DEFAULT_MODEL_DIR, load_default_models
 from gaitlab.pose.preprocess import preprocess_frame_set
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.session import simulate_session
-from gaitlab.skeleton import KEYPOINTS, table_to_keypoints
+from gaitlab.skeleton import POSE_KEYPOINTS, table_to_keypoints
 
 CARD = DEFAULT_MODEL_DIR / "evaluation.json"
 
@@ -28,7 +28,7 @@ def card_figure(row: str, key: str) -> float:
 def test_shipped_models_carry_their_contract():
     est = load_default_models()
     for c in (est.contract.pose2d, est.contract.lift3d):
-        assert c.keypoints == KEYPOINTS
+        assert c.keypoints == POSE_KEYPOINTS
         assert c.input_size_hw == (224, 128) and c.depth_range_m == 10.0
         assert c.channels == "gray,depth" and c.version and len(c.git_hash) >= 7
         assert "simulated" in c.training_data
@@ -80,8 +80,8 @@ def test_shipped_models_on_an_unseen_simulated_subject(unseen_session):
     assert mpjpe_mm <= 1.5 * card_figure("default model", "mpjpe_mm") + 20.0
     assert a_mpjpe_mm <= 1.5 * card_figure("default model", "a_mpjpe_mm") + 30.0
     # Upper-body keypoints come from the posture camera, feet from the gait camera.
-    assert np.mean(e.camera_index[:, KEYPOINTS.index("neck")] == 0) > 0.8
-    assert np.mean(e.camera_index[:, KEYPOINTS.index("l_toe")] == 1) > 0.8
+    assert np.mean(e.camera_index[:, POSE_KEYPOINTS.index("neck")] == 0) > 0.8
+    assert np.mean(e.camera_index[:, POSE_KEYPOINTS.index("l_toe")] == 1) > 0.8
 
 
 def test_shipped_thresholds_keep_seen_keypoints_and_drop_an_empty_view():
@@ -93,7 +93,7 @@ def test_shipped_thresholds_keep_seen_keypoints_and_drop_an_empty_view():
     e = est.estimate(black, (depth, depth), default_rig())
     extra = est.contract.pose2d.extra
     uninformative = set(extra.get("conf_threshold_uninformative", "").split(","))
-    informative = [j for j, k in enumerate(KEYPOINTS) if k not in uninformative]
+    informative = [j for j, k in enumerate(POSE_KEYPOINTS) if k not in uninformative]
     assert np.isnan(e.keypoints_posture_m[0, informative]).all()
 
 
@@ -120,7 +120,7 @@ def test_a_camera_that_sees_nothing_or_no_depth_gives_no_3d_keypoints(unseen_ses
     held = np.mean(real.camera_index == camera, axis=0) > 0.8  # keypoints this camera holds
     extra = est.contract.pose2d.extra
     uninformative = set(extra.get("conf_threshold_uninformative", "").split(","))
-    judged = held & np.array([k not in uninformative for k in KEYPOINTS])
+    judged = held & np.array([k not in uninformative for k in POSE_KEYPOINTS])
     assert judged.sum() >= 4
     rows = slice(0, 112) if camera == 0 else slice(112, 224)
     black, no_depth = x.copy(), x.copy()
@@ -132,4 +132,4 @@ def test_a_camera_that_sees_nothing_or_no_depth_gives_no_3d_keypoints(unseen_ses
     for inputs in (black, no_depth):
         e = est.estimate(inputs, (blank_depth[0], blank_depth[1]), rig)
         found = np.isfinite(e.keypoints_posture_m[:, judged]).all(axis=-1)
-        assert found.mean() <= 0.05, f"{found.mean():.0%} of {np.array(KEYPOINTS)[judged]} found"
+        assert found.mean() <= 0.05, f"{found.mean():.0%} of {np.array(POSE_KEYPOINTS)[judged]} found"

@@ -144,7 +144,7 @@ def test_missing_contract_key(tiny_models, tmp_path):
 @pytest.mark.parametrize(
     ("key", "value", "expected"),
     [
-        ("keypoints", "nose,pelvis", "gaitlab's 17 keypoints in order"),
+        ("keypoints", "nose,pelvis", "gaitlab's 17 pose keypoints in order"),
         ("input_size_hw", "224x128", "'H,W' in pixels"),
         ("channels", "rgb,depth", "'gray,depth'"),
         ("stage", "lift3d", "'pose2d'"),

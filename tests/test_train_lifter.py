@@ -6,7 +6,7 @@ import numpy as np
 import torch
 
 from gaitlab.pose.keypoints import LIFTER_FEATURES
-from gaitlab.skeleton import N_KEYPOINTS
+from gaitlab.skeleton import N_POSE_KEYPOINTS
 from gaitlab.train.loop import _hide_depth
 from gaitlab.train.models import Lifter3D, Lifter3DConfig
 
@@ -15,7 +15,7 @@ N_FEAT = len(LIFTER_FEATURES)
 
 def _features(n: int = 8) -> torch.Tensor:
     rng = np.random.default_rng(0)
-    f = rng.normal(size=(n, N_KEYPOINTS, N_FEAT)).astype(np.float32)
+    f = rng.normal(size=(n, N_POSE_KEYPOINTS, N_FEAT)).astype(np.float32)
     f[..., LIFTER_FEATURES.index("depth_missing")] = 0.0
     f[0, 3, LIFTER_FEATURES.index("depth_missing")] = 1.0  # one keypoint without depth
     return torch.from_numpy(f.reshape(n, -1))
@@ -28,7 +28,7 @@ def test_the_output_is_a_residual_on_the_back_projection_where_depth_was_measure
         model.out.weight.zero_()
         model.out.bias.zero_()  # a zero residual: the output is the anchor itself
         y = model(x).numpy()
-    f = x.numpy().reshape(len(x), N_KEYPOINTS, N_FEAT)
+    f = x.numpy().reshape(len(x), N_POSE_KEYPOINTS, N_FEAT)
     xyz = f[..., LIFTER_FEATURES.index("x_posture_m") : LIFTER_FEATURES.index("z_posture_m") + 1]
     expected = xyz.copy()
     expected[0, 3] = 0.0  # no depth: no anchor, the network alone places the keypoint
@@ -42,7 +42,7 @@ def test_the_output_is_a_residual_on_the_back_projection_where_depth_was_measure
 
 def test_the_output_starts_at_the_mean_target() -> None:
     x = _features(64)
-    targets = torch.randn(64, N_KEYPOINTS, 3)
+    targets = torch.randn(64, N_POSE_KEYPOINTS, 3)
     model = Lifter3D(Lifter3DConfig(hidden=16, blocks=1)).eval()
     model.start_output_at_mean(x, targets)
     with torch.no_grad():
@@ -55,21 +55,21 @@ def test_hidden_depth_looks_like_a_hole_in_the_depth_image() -> None:
     x = _features()
     gen = torch.Generator().manual_seed(0)
     np.testing.assert_array_equal(_hide_depth(x, 0.0, gen).numpy(), x.numpy())
-    hidden = _hide_depth(x, 1.0, gen).reshape(len(x), N_KEYPOINTS, N_FEAT)
+    hidden = _hide_depth(x, 1.0, gen).reshape(len(x), N_POSE_KEYPOINTS, N_FEAT)
     assert (hidden[..., LIFTER_FEATURES.index("depth_missing")] == 1).all()
     assert (hidden[..., LIFTER_FEATURES.index("depth_norm")] == 0).all()
     assert (hidden[..., 4:7] == 0).all()
     np.testing.assert_array_equal(hidden[..., :2].numpy(),
-                                  x.reshape(len(x), N_KEYPOINTS, N_FEAT)[..., :2].numpy())
+                                  x.reshape(len(x), N_POSE_KEYPOINTS, N_FEAT)[..., :2].numpy())
     some = _hide_depth(x, 0.3, torch.Generator().manual_seed(1))
-    flags = some.reshape(len(x), N_KEYPOINTS, N_FEAT)[..., LIFTER_FEATURES.index("depth_missing")]
+    flags = some.reshape(len(x), N_POSE_KEYPOINTS, N_FEAT)[..., LIFTER_FEATURES.index("depth_missing")]
     assert 0.1 < flags.float().mean() < 0.5
 
 
 def test_keypoints_without_depth_get_no_3d_where_most_of_a_frame_set_lacks_it() -> None:
     from gaitlab.pose.onnx import _placed_without_enough_depth
 
-    depth = np.ones((3, N_KEYPOINTS))
+    depth = np.ones((3, N_POSE_KEYPOINTS))
     depth[1, :2] = np.nan  # 2 of 17: the 3D-Stage places them from the others
     depth[2, :10] = np.nan  # 10 of 17: outside what it was trained on
     out = _placed_without_enough_depth(depth, 0.25)

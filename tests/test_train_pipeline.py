@@ -14,7 +14,7 @@ from gaitlab.pose.keypoints import soft_argmax
 from gaitlab.pose.onnx import PoseEstimator
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.session import simulate_session
-from gaitlab.skeleton import CAMERA_KEYPOINTS, KEYPOINTS
+from gaitlab.skeleton import CAMERA_KEYPOINTS, POSE_KEYPOINTS
 from gaitlab.train.dataset import PoseDataset, cache_simulated_session, load_session_cache
 from gaitlab.train.evaluate import evaluate_models
 from gaitlab.train.export import export_lifter, export_pose2d, parity_2d, parity_3d
@@ -57,7 +57,7 @@ def test_cache_of_simulated_session(sim_cache):
               & (uv[..., 1] < 479.5))
     assert np.array_equal(target, inside)
     assert (cam[vis] == 1).any() and (cam[vis] == 0).any()
-    gait_parts = [KEYPOINTS.index(name) for name in CAMERA_KEYPOINTS["gait_camera"]]
+    gait_parts = [POSE_KEYPOINTS.index(name) for name in CAMERA_KEYPOINTS["gait_camera"]]
     assert (cam[:, gait_parts] == 1).all() and (np.delete(cam, gait_parts, axis=1) == 0).all()
     assert np.all(np.diff(c["time_s.npy"]) > 0.09)  # 10 Hz
     assert c.info["kind"] == "simulated" and c.info["subject"] == "sim-seed11"
@@ -208,7 +208,7 @@ def test_confidence_threshold_is_fitted_and_read_from_the_contract(sim_cache, ti
     assert resolve_threshold(AnalyzeConfig(), est, "conf_threshold") == fit["conf_threshold"]
     assert resolve_threshold(AnalyzeConfig(conf_threshold=0.3), est, "conf_threshold") == 0.3
     # Per-keypoint thresholds: in the contract, used unless a threshold is asked for.
-    from gaitlab.skeleton import KEYPOINTS as NAMES
+    from gaitlab.skeleton import POSE_KEYPOINTS as NAMES
 
     assert sorted(fit["per_keypoint"]) == sorted(NAMES)
     assert set(fit["uninformative"]) <= set(NAMES)

@@ -49,7 +49,7 @@ def test_round_trip_header_units_rate(tmp_path: Path, units: str) -> None:
     assert lines[0] == "PathFileType\t4\t(X/Y/Z)\twalk.trc"
     assert lines[1].split("\t") == list(TRC_HEADER_FIELDS)
     values = lines[2].split("\t")
-    assert values[:6] == ["60.00", "60.00", "50", "17", units, "60.00"]
+    assert values[:6] == ["60.00", "60.00", "50", "19", units, "60.00"]
     assert values[6] == "31" and values[7] == "50"  # 0.5 s at 60 Hz is frame 31
     assert lines[3].split("\t")[:3] == ["Frame#", "Time", "pelvis"]
     assert lines[4].split("\t")[2:5] == ["X1", "Y1", "Z1"] and lines[5] == ""

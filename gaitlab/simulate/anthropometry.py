@@ -234,10 +234,11 @@ def anthropometry(height_m: float, mass_kg: float, body_width: float = 1.0) -> A
     )
 
 
-CALCANEUS_IN_FOOT: tuple[float, float] = (0.30, 0.05)
+CALCANEUS_IN_FOOT: tuple[float, float] = (0.26, 0.04)
 """The calcaneus (a heel marker's place) from the ankle, in ankle-to-toe distances: behind along
 the foot's long axis, and below it towards the sole; inside the simulated shoe's heel counter
-(:mod:`gaitlab.simulate.body`): 6.3 cm behind and 1 cm below the ankle of a 1.72 m subject."""
+(:mod:`gaitlab.simulate.body`), also in a steeply plantarflexed foot: 5.4 cm behind and 0.8 cm
+below the ankle of a 1.72 m subject."""
 
 
 def calcaneus_m(ankle: np.ndarray, toe: np.ndarray, knee: np.ndarray, /) -> np.ndarray:

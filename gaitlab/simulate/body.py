@@ -356,7 +356,7 @@ def body_capsules(
     def add(a: np.ndarray, b: np.ndarray, r: float, name: str, rgb: tuple[float, ...], st: float):
         rows.append((a, b, float(r), part[name], rgb, st))
 
-    p = {name: kp[i] for name, i in _K.items()}
+    p = {name: kp[i] for name, i in _K.items() if i < N_POSE_KEYPOINTS}
     up = _unit(p["neck"] - p["pelvis"], np.array([0.0, 0.0, 1.0]))
     # Trunk: two parallel capsules per segment, spread across the body so the trunk is as wide
     # as torso_width_m (chest) or pelvis_width_m (waist) and as deep as torso_depth_m.
@@ -473,7 +473,7 @@ def keypoint_thickness_m(
 
     Parameters
     ----------
-    keypoints_m : ndarray, shape (17, 3)
+    keypoints_m : ndarray, shape (k, 3)
         In the same frame as ``capsules``.
     capsules : Capsules
     margin_m : float
@@ -481,15 +481,15 @@ def keypoint_thickness_m(
 
     Returns
     -------
-    ndarray, shape (17,)
+    ndarray, shape (k,)
         NaN for a keypoint inside no capsule.
     """
     kp = np.asarray(keypoints_m, dtype=np.float64)
     ab = capsules.b_m - capsules.a_m  # (m, 3)
     ab2 = np.maximum((ab * ab).sum(axis=1), 1e-12)
-    ap = kp[:, None, :] - capsules.a_m[None]  # (17, m, 3)
+    ap = kp[:, None, :] - capsules.a_m[None]  # (k, m, 3)
     h = np.clip((ap * ab[None]).sum(axis=2) / ab2[None], 0.0, 1.0)
-    dist = np.linalg.norm(ap - h[..., None] * ab[None], axis=2)  # (17, m)
+    dist = np.linalg.norm(ap - h[..., None] * ab[None], axis=2)  # (k, m)
     inside = dist < capsules.radius_m[None]
     diameter = np.where(inside, 2.0 * capsules.radius_m[None], -np.inf).max(axis=1)
     return np.where(np.isfinite(diameter), diameter + margin_m, np.nan)
