@@ -27,6 +27,7 @@ logger = logging.getLogger(__name__)
 
 __all__ = [
     "MOTION_SUFFIXES",
+    "UPRIGHT_LEG_FRACTION",
     "RecordedMotion",
     "bvh_trial",
     "describe",
@@ -91,6 +92,43 @@ def _vertical_of_keypoints(kp: np.ndarray) -> tuple[int, float]:
         return 2, 1.0
     axis = int(np.argmax(np.abs(diff)))
     return axis, (1.0 if diff[axis] > 0 else -1.0)
+
+
+#: A walking body's hips lie above its ankles by at least this many leg lengths (the hip-to-ankle
+#: bones of the rest pose): about 0.9 in mid-stance, more than 0.8 anywhere in a gait cycle; a
+#: lying or crawling body, or one turned about the wrong axis, has much less along its vertical.
+UPRIGHT_LEG_FRACTION = 0.6
+
+
+def _posed_up_axis(
+    positions_m: np.ndarray, /, *, hip: int, ankle: int, leg_m: float
+) -> tuple[int, float] | None:
+    """The file axis (and sign) along which the posed hip lies above the ankle by most of a leg.
+
+    Parameters
+    ----------
+    positions_m : ndarray, shape (n_frames, n_joints, 3)
+        Joint positions in the file's axes, m (after forward kinematics: the root's rotation
+        applied).
+    hip, ankle : int
+        Joint indices of one leg.
+    leg_m : float
+        The rest-pose leg (hip to ankle bones), m.
+
+    Returns
+    -------
+    tuple or None
+        ``(axis, sign)``, or ``None`` when no axis has the hip above the ankle by
+        :data:`UPRIGHT_LEG_FRACTION` leg lengths (the posed body is not upright).
+    """
+    with np.errstate(all="ignore"):
+        d = np.nanmedian(positions_m[:, hip] - positions_m[:, ankle], axis=0)
+    if not np.isfinite(d).all():
+        return None
+    axis = int(np.argmax(np.abs(d)))
+    if abs(float(d[axis])) < UPRIGHT_LEG_FRACTION * leg_m:
+        return None
+    return axis, (1.0 if d[axis] > 0 else -1.0)
 
 
 def _leg_joints(bvh: Any, mapping: Mapping[str, Any] | None) -> tuple[int, int] | None:
@@ -189,7 +227,25 @@ def bvh_trial(
         )
     else:
         how_units = f"{scale_m:g} m per unit (given)"
-    raw = turn_z_up(bvh.positions(scale_m=scale_m), axis=axis, sign=sign)
+    file_m = bvh.positions(scale_m=scale_m)
+    if up_axis is None and chain and leg is not None:
+        # The rest pose says where up is only if the root's rotation leaves it up; a file whose
+        # rest pose lies down (legs along −X, say) and that is stood up by its root's rotation
+        # must be turned by its posed body, else it would be read lying on the floor.
+        leg_m = float(sum(np.linalg.norm(bvh.joints[i].offset) for i in chain[1:])) * scale_m
+        with np.errstate(all="ignore"):
+            rest_height_m = sign * float(
+                np.nanmedian(file_m[:, leg[0], axis] - file_m[:, leg[1], axis])
+            )
+        posed = _posed_up_axis(file_m, hip=leg[0], ankle=leg[1], leg_m=leg_m)
+        if not rest_height_m >= UPRIGHT_LEG_FRACTION * leg_m and posed is not None:
+            rest_how = how_up.split(" (")[0]
+            axis, sign = posed
+            how_up = (
+                f"{'+' if sign > 0 else '−'}{skeleton.AXES[axis].upper()} up (posed body: the "
+                f"rest-pose leg says {rest_how}, the root's rotation stands the body up)"
+            )
+    raw = turn_z_up(file_m, axis=axis, sign=sign)
     points = {name: raw[:, i] for i, name in enumerate(bvh.names)}
     trial = MocapTrial(
         path=path,

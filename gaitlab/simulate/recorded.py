@@ -8,7 +8,11 @@ Pipeline (:func:`recorded_motion`)
    overrides it keypoint by keypoint (:mod:`gaitlab.io.mapping`). A foot without a heel marker
    (every BVH) has its ankle in the heel keypoint, as the skeleton's heel is the distal end of
    the shank. BVH units and vertical come from the file's rest-pose leg unless
-   ``bvh_scale_m`` / ``bvh_up_axis`` are given. Short gaps (NaN) are interpolated linearly.
+   ``bvh_scale_m`` / ``bvh_up_axis`` are given; a BVH whose rest pose lies down and whose root's
+   rotation stands it up is turned by its posed body (:func:`gaitlab.io.mocap.bvh_trial`). Short
+   gaps (NaN) are interpolated linearly. A body that is not upright after that (its pelvis
+   above its heels by less than 0.6 leg lengths: lying, crawling, or a wrong ``--bvh-up``) is
+   refused rather than replayed lying on the floor.
 2. **Events.** The file's own labelled events when it has heel strikes on both sides (C3D);
    otherwise they are detected from the foot trajectories after Zeni et al. 2008 (Gait Posture
    27:710): heel strike at each maximum of the heel's position ahead of the pelvis along the
@@ -256,7 +260,8 @@ def recorded_motion(
     Raises
     ------
     InputError
-        For a missing motion file, an unknown extension or a cornering path.
+        For a missing motion file, an unknown extension, a cornering path, or a recorded body
+        that is not upright (its pelvis above its heels by less than 0.6 leg lengths).
     MotionFileError
         When the file cannot be read or mapped, has no gait cycle, or does not progress.
     """
@@ -356,7 +361,47 @@ def _read_motion_file(
     events: pd.DataFrame | None = motion.events if len(motion.events) else None
     if len(time_s) < 10:
         raise MotionFileError(f"{path}: {len(time_s)} frames are too few for a gait cycle")
-    return time_s, _fill_gaps(np.asarray(kp, dtype=np.float64), time_s, str(path)), events
+    kp = _fill_gaps(np.asarray(kp, dtype=np.float64), time_s, str(path))
+    _require_upright(kp, source=path, given_up=bvh_up_axis if suffix == ".bvh" else None)
+    return time_s, kp, events
+
+
+def _require_upright(kp: np.ndarray, /, *, source: Path, given_up: str | None) -> None:
+    """Refuse a recording whose posed body does not stand along Z (module notes, 1).
+
+    The simulator keeps the recorded heights, so a body lying along the floor would be replayed
+    lying (its pelvis a few cm up) without a word; a walk has its pelvis above its heels by most
+    of a leg (:data:`gaitlab.io.mocap.UPRIGHT_LEG_FRACTION` of hip-to-knee plus knee-to-heel).
+
+    Raises
+    ------
+    InputError
+        One line: the file, the pelvis height above the heels against the leg length, what is
+        expected.
+    """
+    from gaitlab.io.mocap import UPRIGHT_LEG_FRACTION
+
+    legs = []
+    for p in ("l_", "r_"):
+        thigh = np.linalg.norm(kp[:, K[p + "knee"]] - kp[:, K[p + "hip"]], axis=1)
+        shank = np.linalg.norm(kp[:, K[p + "heel"]] - kp[:, K[p + "knee"]], axis=1)
+        legs.append(float(np.nanmedian(thigh) + np.nanmedian(shank)))
+    leg_m = float(np.nanmean(legs))
+    heels_z = 0.5 * (kp[:, K["l_heel"], 2] + kp[:, K["r_heel"], 2])
+    height_m = float(np.nanmedian(kp[:, K["pelvis"], 2] - heels_z))
+    if np.isfinite(leg_m) and leg_m > 0 and height_m >= UPRIGHT_LEG_FRACTION * leg_m:
+        return
+    hint = (
+        f"the vertical given (--bvh-up {given_up}) is not the body's"
+        if given_up
+        else "check the file's vertical (--bvh-up for a BVH) or give a walking trial"
+    )
+    raise InputError(
+        f"motion file {source}: the recorded body is not upright: its pelvis is {height_m:.2f} m "
+        f"above its heels along the vertical, {height_m / leg_m:.2f} of its leg length "
+        f"({leg_m:.2f} m); expected a standing or walking body, at least "
+        f"{UPRIGHT_LEG_FRACTION:g} leg lengths; {hint}"
+    )
 
 
 def _face_progression(kp: np.ndarray, time_s: np.ndarray, /, *, source: str) -> np.ndarray:
