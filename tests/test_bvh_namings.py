@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from gaitlab.gait.validation import cycle_timing
 from gaitlab.io.bvh import BvhJoint, write_bvh
@@ -45,6 +46,13 @@ _UNITY = {
     "l_elbow": "LowerArm_L", "l_wrist": "Hand_L", "r_shoulder": "UpperArm_R",
     "r_elbow": "LowerArm_R", "r_wrist": "Hand_R",
 }  # fmt: skip
+_UNITY_HUMANOID = {
+    "pelvis": "Hips", "l_hip": "LeftUpperLeg", "l_knee": "LeftLowerLeg", "l_heel": "LeftFoot",
+    "l_toe": "LeftToes", "r_hip": "RightUpperLeg", "r_knee": "RightLowerLeg",
+    "r_heel": "RightFoot", "r_toe": "RightToes", "mid_spine": "Chest", "neck": "Neck",
+    "l_shoulder": "LeftUpperArm", "l_elbow": "LeftLowerArm", "l_wrist": "LeftHand",
+    "r_shoulder": "RightUpperArm", "r_elbow": "RightLowerArm", "r_wrist": "RightHand",
+}  # fmt: skip
 _ROKOKO = {
     "pelvis": "Hips", "l_hip": "LeftThigh", "l_knee": "LeftShin", "l_heel": "LeftFoot",
     "l_toe": "LeftToe", "r_hip": "RightThigh", "r_knee": "RightShin", "r_heel": "RightFoot",
@@ -66,6 +74,7 @@ CASES = {
     "cmu_3dsmax_inches_y": (_CMU_MAX, "bvh_cmu_3dsmax", "", 0.0254, "y", (), False),
     "mixamo_cm_y_end_sites": (_CMU_MB, "bvh_mixamo", "mixamorig:", 0.01, "y", (), True),
     "unity_m_y": (_UNITY, "bvh_unity", "", 1.0, "y", (), False),
+    "unity_humanoid_m_y": (_UNITY_HUMANOID, "bvh_unity_humanoid", "", 1.0, "y", (), False),
     "xsens_cm_y": (_CMU_MAX, "bvh_xsens", "", 0.01, "y", ("Chest2", "Chest3", "Chest4"), False),
     "rokoko_m_z": (_ROKOKO, "bvh_rokoko_blender", "", 1.0, "z", (), False),
     "blender_m_z_end_sites": (_BLENDER, "bvh_blender_rig", "", 1.0, "z", (), True),
@@ -242,3 +251,98 @@ def test_cli_bvh_units_and_axis(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "--bvh-scale" in res.output and not (tmp_path / "a").exists()
     res = runner.invoke(app, ["metrics", str(REAL / "trc_btk_gait.trc"), "--bvh-up", "y"])
     assert res.exit_code == 2 and "apply to a BVH file" in res.output
+
+
+# --- a rest pose lying down, stood up by the root's rotation ---------------------------------
+
+_ROOT_ROT = ("Zrotation", "Xrotation", "Yrotation")
+
+
+def write_rotated_root_bvh(
+    path: Path, world_m: np.ndarray, frame_time_s: float, root_zxy_deg: tuple[float, ...]
+) -> None:
+    """A Unity humanoid BVH (m, Y up) whose root carries a constant rotation.
+
+    The children's OFFSETs and position channels are in the root's frame, so the rest pose is
+    the posed body turned back by the root's rotation: ``(90, 0, 0)`` (90° about Z) has the
+    rest-pose legs along −X, and the posed body (what the file's motion draws) upright along Y.
+    """
+    pts = _file_axes(world_m, "y")
+    rot = Rotation.from_euler("ZXY", root_zxy_deg, degrees=True).as_matrix()
+    rest = pts @ rot  # each row R^T p: the root's frame
+    joints: list[BvhJoint] = []
+    cols = []
+    index: dict[str, int] = {}
+    for name in _depth_first("pelvis"):
+        parent = _PARENT.get(name)
+        if parent is None:
+            joints.append(BvhJoint(_UNITY_HUMANOID[name], -1, np.zeros(3), _POS + _ROOT_ROT))
+            angles = np.broadcast_to(np.asarray(root_zxy_deg, float), (len(pts), 3))
+            cols.append(np.concatenate([pts[:, K[name]], angles], axis=1))
+        else:
+            rel = rest[:, K[name]] - rest[:, K[parent]]
+            joints.append(BvhJoint(_UNITY_HUMANOID[name], index[parent], rel[0].copy(), _POS))
+            cols.append(rel - rel[0])
+        index[name] = len(joints) - 1
+    write_bvh(path, joints=joints, frame_time_s=frame_time_s, values=np.concatenate(cols, axis=1))
+
+
+def test_rest_pose_lying_down_is_stood_up_by_its_root_rotation(
+    walk: tuple[np.ndarray, np.ndarray, float], tmp_path: Path
+) -> None:
+    _, world, cadence = walk
+    path = tmp_path / "unity_rest_along_minus_x.bvh"
+    write_rotated_root_bvh(path, world, 0.01, (90.0, 0.0, 0.0))
+    from gaitlab.io.bvh import read_bvh, rest_up_axis
+
+    bvh = read_bvh(path)
+    names = bvh.names
+    chain = [names.index(n) for n in ("LeftUpperLeg", "LeftLowerLeg", "LeftFoot")]
+    assert rest_up_axis(bvh, leg_chain=chain) == (0, 1.0)  # the rest pose says +X up
+    motion = read_motion(path)
+    assert motion.info["marker_set_key"] == "bvh_unity_humanoid"
+    assert motion.info["vertical"].startswith("+Y up (posed body")
+    np.testing.assert_allclose(motion.keypoints_m, world, atol=1e-5)
+    # the simulator's body stands: pelvis a leg above the floor, the feet on it
+    m = recorded_motion(Scenario(seed=1, duration_s=4.0, motion_file=str(path)))
+    kp = m.keypoints_walker_m
+    leg = np.median(
+        np.linalg.norm(kp[:, K["l_knee"]] - kp[:, K["l_hip"]], axis=1)
+        + np.linalg.norm(kp[:, K["l_heel"]] - kp[:, K["l_knee"]], axis=1)
+    )
+    pelvis_z = np.median(kp[:, K["pelvis"], 2])
+    assert 0.85 * leg < pelvis_z < 1.15 * leg, (pelvis_z, leg)
+    feet = kp[:, [K["l_heel"], K["r_heel"], K["l_toe"], K["r_toe"]], 2]
+    assert feet.min() > -1e-6 and np.percentile(feet.min(axis=1), 50) < 0.05
+    assert m.cycles.cadence_steps_per_min.mean() == pytest.approx(cadence, rel=0.02)
+
+
+def test_a_body_not_upright_is_refused_in_one_line(
+    walk: tuple[np.ndarray, np.ndarray, float], tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    from gaitlab.errors import InputError
+
+    world = walk[1]
+    upright = tmp_path / "upright.bvh"
+    write_rotated_root_bvh(upright, world, 0.01, (90.0, 0.0, 0.0))
+    # the user's vertical for it is wrong: the body would lie along the floor
+    with pytest.raises(InputError, match=r"upright\.bvh: the recorded body is not upright.*"
+                       r"--bvh-up x"):  # fmt: skip
+        recorded_motion(Scenario(seed=1, duration_s=4.0, motion_file=str(upright)),
+                        bvh_up_axis="x")  # fmt: skip
+    # a body leaning along the diagonal of the file's axes is upright along none of them
+    lean, _ = Rotation.align_vectors([[1.0, 1.0, 1.0]], [[0.0, 0.0, 1.0]])
+    leaning = lean.apply(world.reshape(-1, 3)).reshape(world.shape)
+    tilted = tmp_path / "tilted.bvh"
+    write_rotated_root_bvh(tilted, leaning, 0.01, (0.0, 0.0, 0.0))
+    with pytest.raises(InputError, match=r"tilted\.bvh: .*not upright.*0\.6 leg lengths") as err:
+        recorded_motion(Scenario(seed=1, duration_s=4.0, motion_file=str(tilted)))
+    assert "\n" not in str(err.value)
+    from gaitlab.cli import main
+
+    out = tmp_path / "m.bag"
+    assert main(["simulate", str(out), "--image-size", "64x48", "--duration", "1", "--quiet",
+                 "--motion", str(tilted)]) == 2  # fmt: skip
+    msg = capsys.readouterr().err
+    assert msg.startswith("error: ") and "tilted.bvh" in msg and msg.count("\n") == 1
+    assert not out.exists()
