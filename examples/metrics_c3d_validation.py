@@ -24,7 +24,7 @@ def validate(folder: Path, *, options: EventOptions | None = None) -> list[dict]
     """Per-file figures (a list of dicts) for every C3D in a folder."""
     rows = []
     for path in sorted(folder.glob("*.c3d")):
-        result, trial = metrics_from_c3d(path, event_options=options)
+        result, trial = metrics_from_c3d(path, event_options=options, events="detect")
         ev = compare_events(result.events, trial.events)
         lab_cad = labelled_cadence(trial.events)
         span = (trial.events.time_s.min() - 0.05, trial.events.time_s.max() + 0.05)

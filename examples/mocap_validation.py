@@ -120,7 +120,7 @@ def validate(
     rows = []
     files = sorted(p for f in folders for p in f.iterdir() if p.suffix.lower() in SUFFIXES)
     for path in files:
-        result, trial = metrics_from_c3d(path, event_options=options)
+        result, trial = metrics_from_c3d(path, event_options=options, events="detect")
         rows.append(_row(path, result, trial, label=path.name))
     for path in files:
         if path.suffix.lower() != ".c3d":
@@ -149,7 +149,7 @@ def without_heel_markers(trial: Any, *, options: EventOptions | None = None) -> 
     time_s, kp, info = mocap_to_keypoints(trial)
     info["format"] = "C3D"
     motion = RecordedMotion(trial=trial, time_s=time_s, keypoints_m=kp, info=info)
-    return metrics_from_motion(motion, event_options=options, min_cycles=1), trial
+    return metrics_from_motion(motion, event_options=options, min_cycles=1, events="detect"), trial
 
 
 def main(argv: list[str]) -> int:

@@ -25,7 +25,8 @@ KP = skeleton.KEYPOINT_INDEX
 def real_results() -> dict:
     logging.disable(logging.WARNING)
     try:
-        return {name: metrics_from_c3d(DATA / name) for name in REAL}
+        # The detector's events (the default would form the cycles from the files' labels).
+        return {name: metrics_from_c3d(DATA / name, events="detect") for name in REAL}
     finally:
         logging.disable(logging.NOTSET)
 
@@ -52,7 +53,9 @@ def test_real_c3d_events_meet_targets(name: str, real_results: dict) -> None:
 def test_plain_zeni_is_worse_than_refined(real_results: dict) -> None:
     # The bias correction is what brings HS under 20 ms: plain Zeni lands 30–60 ms early.
     name = "btkdata_FunctionalWalk.c3d"
-    plain, trial = metrics_from_c3d(DATA / name, event_options=EventOptions(hs_refine="none"))
+    plain, trial = metrics_from_c3d(
+        DATA / name, event_options=EventOptions(hs_refine="none"), events="detect"
+    )
     refined = real_results[name][0]
     e_plain = compare_events(plain.events, trial.events)["heel_strike"]
     e_ref = compare_events(refined.events, trial.events)["heel_strike"]
@@ -140,7 +143,8 @@ def test_velocity_methods_on_real_files(method: str) -> None:
     # it is less accurate than the default here (measured: 8–50 ms median).
     for name in REAL:
         result, trial = metrics_from_c3d(
-            DATA / name, event_options=EventOptions(method=method, hs_refine="none")
+            DATA / name, event_options=EventOptions(method=method, hs_refine="none"),
+            events="detect",
         )
         ev = compare_events(result.events, trial.events)
         for kind in skeleton.EVENT_KINDS:

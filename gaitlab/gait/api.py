@@ -72,6 +72,9 @@ class GaitResult:
         The input's frame times.
     angles : dict or None
         Per-frame angles, ``variable → side → ndarray (n_frames,)`` (degrees).
+    detected_events : DataFrame or None
+        The detector's events (as :attr:`events`); the same table as :attr:`events` unless the
+        cycles were formed from given (a lab file's labelled) events.
     """
 
     events: pd.DataFrame
@@ -83,6 +86,7 @@ class GaitResult:
     frame: LocalFrame | None = None
     time_s: np.ndarray | None = None
     angles: dict[str, dict[str, np.ndarray]] | None = None
+    detected_events: pd.DataFrame | None = None
 
     def cycle_curves_table(self) -> pd.DataFrame:
         """Per-cycle curves in long format: ``variable, side, cycle, pct, value``."""
@@ -206,6 +210,7 @@ def compute_gait(
     max_gap_s: float = METRICS_MAX_GAP_S,
     min_cycles: int = 2,
     source: str = "trajectories",
+    labelled_events: pd.DataFrame | None = None,
 ) -> GaitResult:
     """Gait events, cycles, parameters and curves from a trajectory table.
 
@@ -233,13 +238,21 @@ def compute_gait(
         :class:`MetricsError` carrying the partial result in ``err.partial``.
     source : str
         Name of the input, for messages.
+    labelled_events : DataFrame, optional
+        ``time_s, side, kind``: events to form the cycles from instead of the detector's (a lab
+        file's labels, :func:`gaitlab.gait.lab_events.choose_events`). The detector still runs;
+        its agreement with them is ``summary["events_check"]`` and a line of the warnings.
 
     Returns
     -------
     GaitResult
         ``summary`` holds ``source, n_frames, duration_s, rate_hz, frame`` (vertical and
-        progression found), ``event_method``, ``n_events``, ``n_cycles``, ``parameters``
-        (per side and both: mean, sd, cv_pct, n), ``symmetry`` (ratio L/R, symmetry index %),
+        progression found), ``event_method``, ``events_source`` (``"detected"``, or ``"file"``
+        with ``labelled_events``; then also ``events_check``,
+        :func:`gaitlab.gait.lab_events.events_check`), ``n_events``, ``n_cycles``,
+        ``parameters`` (per side and both: mean, sd, cv_pct, n; sd and cv_pct ``None`` at
+        n = 1), ``single_cycle_sides`` (sides with one valid cycle: no variability, also a
+        warning), ``symmetry`` (ratio L/R, symmetry index %),
         ``speed`` (value and ``source``: ``"odometry"`` or ``"stride"``), ``stride_length_method``,
         ``toe_off_pct`` (mean per side), ``warnings``.
 
@@ -269,7 +282,17 @@ def compute_gait(
     )
     frame = find_local_frame(time_s, kp, source=source)
     _require_walking(kp, frame, source=source)
-    events = detect_events(time_s, kp, frame, options=options, long_gaps=long_gaps)
+    detected = detect_events(time_s, kp, frame, options=options, long_gaps=long_gaps)
+    if labelled_events is not None:
+        from gaitlab.gait.lab_events import labelled_events_in_use
+
+        # The same feet and pelvis the detector's near_gap flag looks at.
+        events = labelled_events_in_use(
+            labelled_events, time_s=time_s, long_gaps=long_gaps,
+            keypoint_index=[KP[k] for k in ("pelvis", "l_heel", "r_heel", "l_toe", "r_toe")],
+        )
+    else:
+        events = detected
     timing = cycle_timing(
         events, max_stride_time_s=(validity or ValidityOptions()).max_stride_time_s
     )
@@ -300,6 +323,13 @@ def compute_gait(
         warnings=warnings,
         source=source,
     )
+    summary["events_source"] = "detected" if labelled_events is None else "file"
+    if labelled_events is not None:
+        from gaitlab.gait.lab_events import events_check, events_check_line
+
+        summary["events_check"] = events_check(detected, events)
+        warnings.append(events_check_line(summary["events_check"], method=options.method))
+    flag_single_cycles(summary, warnings=warnings)
     result = GaitResult(
         events=events,
         cycles=cycles,
@@ -310,6 +340,7 @@ def compute_gait(
         frame=frame,
         time_s=time_s,
         angles=angles,
+        detected_events=detected,
     )
     _require_cycles(result, min_cycles=min_cycles, source=source)
     for w in warnings:
@@ -673,6 +704,24 @@ def _summary(
     return summary
 
 
+def flag_single_cycles(summary: dict[str, Any], /, *, warnings: list[str]) -> None:
+    """Record the sides measured on one valid cycle: ``summary["single_cycle_sides"]``.
+
+    A walkway trial often holds one cycle per side; its means are still the measurement, but
+    there is no spread (SD and CV are ``None``), which the warning says so a reader does not
+    take a missing SD for a zero one.
+    """
+    n = summary["n_cycles"]
+    single = [s for s in skeleton.SIDES if n.get(f"valid_{s}") == 1]
+    summary["single_cycle_sides"] = single
+    if len(single) == len(skeleton.SIDES):
+        warnings.append("n = 1 per side: no variability (SD and CV not available)")
+    elif single:
+        warnings.append(
+            f"n = 1 on the {single[0]} side: no variability there (SD and CV not available)"
+        )
+
+
 def _require_cycles(result: GaitResult, /, *, min_cycles: int, source: str) -> None:
     """Set the summary's ``status``; raise :class:`MetricsError` below ``min_cycles`` valid cycles.
 
@@ -729,6 +778,7 @@ def metrics_from_c3d(
     event_options: EventOptions | None = None,
     validity: ValidityOptions | None = None,
     min_cycles: int = 2,
+    events: str = "auto",
 ) -> tuple[GaitResult, Any]:
     """Run the metrics engine on a motion-capture file (C3D, OpenSim TRC or BVH).
 
@@ -742,16 +792,24 @@ def metrics_from_c3d(
         (:func:`gaitlab.io.mapping.parse_mapping`); overrides the recognised set.
     event_method, event_options, validity, min_cycles
         As :func:`compute_gait`.
+    events : str
+        Where the cycles' events come from: ``"auto"`` (default: the file's labelled heel
+        strikes and toe offs when they form a complete cycle on both sides, else the
+        detector's), ``"file"`` (the labels; :class:`InputError` when there are none or too
+        few) or ``"detect"`` (:mod:`gaitlab.gait.lab_events`).
 
     Returns
     -------
     result : GaitResult
         Events on the C3D's own time base; the summary adds ``labelled_events`` (how many the
-        file carries), ``hip_centre_method``, ``marker_set``, ``heel_source`` and
+        file carries), ``events_mode`` (``events`` as asked), ``events_source`` and, with the
+        file's events, ``events_check`` (:func:`compute_gait`), ``hip_centre_method``,
+        ``marker_set``, ``heel_source`` and
         ``heel_fallback`` (side → the distal point that stood in for a missing heel marker;
         also a warning) and, when the file has labels,
-        ``labelled_comparison`` (:func:`gaitlab.gait.validation.compare_events` per kind and
-        the cadence against the labelled events'); the mapping's warnings are prepended.
+        ``labelled_comparison`` (:func:`gaitlab.gait.validation.compare_events` of the
+        detector's events per kind and the cadence against the labelled events'); the
+        mapping's warnings, labels left out and why the detector was used are prepended.
     trial : MocapTrial
         The trial as read (labelled events, Plug-in Gait angles) for comparisons.
     """
@@ -764,6 +822,7 @@ def metrics_from_c3d(
         event_options=event_options,
         validity=validity,
         min_cycles=min_cycles,
+        events=events,
     )
     return result, motion.trial
 
@@ -776,6 +835,7 @@ def metrics_from_motion(
     event_options: EventOptions | None = None,
     validity: ValidityOptions | None = None,
     min_cycles: int = 2,
+    events: str = "auto",
 ) -> GaitResult:
     """:func:`metrics_from_c3d` of a motion already read (:func:`gaitlab.io.mocap.read_motion`).
 
@@ -786,6 +846,11 @@ def metrics_from_motion(
     """
     trial, time_s, kp, info = motion.trial, motion.time_s, motion.keypoints_m, motion.info
     path = trial.path
+    from gaitlab.gait.lab_events import choose_events
+
+    choice = choose_events(events, trial.events, time_s=time_s, source=str(path))
+    for line in choice.notes:
+        logger.warning("%s: %s", path, line)
     table = skeleton.keypoints_to_table(time_s, kp)
     event_options = _virtual_heel_options(event_options, info, event_method=event_method)
     try:
@@ -796,13 +861,20 @@ def metrics_from_motion(
             validity=validity,
             min_cycles=min_cycles,
             source=str(path),
+            labelled_events=choice.events,
         )
     except MetricsError as err:
         partial = getattr(err, "partial", None)
         if partial is not None:
-            partial.warnings[:0] = info["warnings"]
+            partial.warnings[:0] = info["warnings"] + choice.notes
+            partial.summary["events_mode"] = events
         raise
-    result.warnings[:0] = info["warnings"] + [f"dropped labelled {d}" for d in trial.dropped_events]
+    result.warnings[:0] = (
+        info["warnings"]
+        + [f"dropped labelled {d}" for d in trial.dropped_events]
+        + choice.notes
+    )
+    result.summary["events_mode"] = events
     result.summary["labelled_events"] = len(trial.events)
     result.summary["hip_centre_method"] = info["hip_centre_method"]
     result.summary["marker_set"] = info.get("marker_set")
@@ -813,11 +885,13 @@ def metrics_from_motion(
 
         lo = float(trial.events.time_s.min()) - 0.05
         hi = float(trial.events.time_s.max()) + 0.05
-        inside = result.events[result.events.time_s.between(lo, hi)]
+        # The detector's events, also where the cycles use the labels (its agreement with them).
+        detected = result.detected_events if result.detected_events is not None else result.events
+        inside = detected[detected.time_s.between(lo, hi)]
         lab_cad = labelled_cadence(trial.events)
         det_cad = labelled_cadence(inside)
         result.summary["labelled_comparison"] = {
-            **compare_events(result.events, trial.events),
+            **compare_events(detected, trial.events),
             "cadence_labelled_steps_per_min": lab_cad,
             "cadence_detected_steps_per_min": det_cad,
             "cadence_error_pct": 100.0 * (det_cad - lab_cad) / lab_cad,
