@@ -59,12 +59,44 @@ def _session_hs_correction(source: Path) -> str | None:
     return value if isinstance(value, str) else None
 
 
+def _check_trials(sources: list[Path], *, out: Path | None, options: dict[str, Any]) -> None:
+    """Several inputs are the motion-capture trials of one visit: refuse what does not fit."""
+    from gaitlab.errors import InputError
+    from gaitlab.io.mocap import MOTION_SUFFIXES
+
+    for path in sources:
+        if path.suffix.lower() not in MOTION_SUFFIXES:
+            raise InputError(
+                f"{path}: several inputs are the motion-capture trials of one visit "
+                f"({', '.join(MOTION_SUFFIXES)}); a trajectory table or folder is measured alone"
+            )
+    for name, value in options.items():
+        if value is not None:
+            raise InputError(f"{name} applies to one input file, not {len(sources)} trials")
+    if out is None:
+        raise InputError(
+            f"--out is needed with {len(sources)} trials (one folder for the visit's summary)"
+        )
+
+
+def _echo_events(summary: dict[str, Any]) -> None:
+    """Say where the trials' events came from when they differ.
+
+    One source (the file's labels, or detected) is said by the warnings already logged.
+    """
+    if summary.get("events_source") == "mixed":
+        by_trial = ", ".join(f"{t['trial']}: {t['events_source']}" for t in summary["trials"])
+        typer.echo(f"events: {by_trial}")
+
+
 @app.command()
 def metrics(
-    source: Path = typer.Argument(  # noqa: B008
+    sources: list[Path] = typer.Argument(  # noqa: B008
         ...,
+        metavar="SOURCE...",
         help="Trajectory table (CSV), motion-capture file (C3D, OpenSim TRC, BVH), or a "
-        "session / simulator-truth folder.",
+        "session / simulator-truth folder; several motion-capture files: the trials of one "
+        "visit, pooled into one summary (cycles.csv's trial column names each cycle's file).",
     ),
     markers: Path | None = typer.Option(  # noqa: B008
         None,
@@ -98,6 +130,13 @@ def metrics(
     event_method: str = typer.Option(
         "zeni", help="Event detector: zeni, velocity or zeni+velocity."
     ),
+    events: str = typer.Option(
+        "auto",
+        "--events",
+        help="A motion file's gait events: auto (the file's labelled foot strikes and foot "
+        "offs when they form a cycle on both sides, else detected), file (the labels) or "
+        "detect (the detector). With the labels, the detector's agreement is in summary.json.",
+    ),
     hs_correction: str | None = typer.Option(
         None,
         help="Heel-strike correction: heel_landing (the engine's, for markers) or zeni_lead "
@@ -118,8 +157,11 @@ def metrics(
     Writes events.csv, cycles.csv, curves.csv and summary.json. Events are on the input's own
     time base (a C3D's: the time of its events). A motion-capture file's marker set (Plug-in
     Gait, CGM 2.x, Helen Hayes, CAST / IOR, Codamotion, Xsens MVN, Theia3D, Pose2Sim, OpenCap)
-    or BVH naming is recognised from its labels; --markers maps any other. With fewer valid cycles than --min-cycles the
-    partial tables are still written, with summary.json saying so, and the command fails.
+    or BVH naming is recognised from its labels; --markers maps any other. A C3D's labelled
+    events form the cycles by default (--events). Several motion files are one visit's trials:
+    each is measured on its own, the summary is over all their cycles. With fewer valid cycles
+    than --min-cycles the partial tables are still written, with summary.json saying so, and the
+    command fails.
     """
     import pandas as pd
 
@@ -128,10 +170,33 @@ def metrics(
     from gaitlab.gait import compute_gait, read_trajectories
     from gaitlab.gait.api import metrics_from_motion
     from gaitlab.gait.events import event_options_for
+    from gaitlab.gait.lab_events import EVENTS_MODES
     from gaitlab.io.mapping import read_mapping_file
     from gaitlab.io.mocap import MOTION_SUFFIXES, describe, read_motion
 
-    source = _find_input(source)
+    if events not in EVENTS_MODES:
+        raise InputError(f"--events must be one of {', '.join(EVENTS_MODES)}, got {events!r}")
+    if len(sources) > 1:
+        _metrics_of_trials(
+            [_find_input(p) for p in sources],
+            out=out,
+            markers=markers,
+            show_markers=show_markers,
+            event_method=event_method,
+            hs_correction=hs_correction,
+            events=events,
+            min_cycles=min_cycles,
+            overwrite=overwrite,
+            single={
+                "--odometry": odometry,
+                "--export-c3d": export_c3d,
+                "--export-trc": export_trc,
+                "--bvh-scale": bvh_scale,
+                "--bvh-up": bvh_up,
+            },
+        )
+        return
+    source = _find_input(sources[0])
     out_dir = out if out is not None else source.with_name(source.stem + ".metrics")
     correction = hs_correction or _session_hs_correction(source) or "heel_landing"
     options = event_options_for(event_method, hs_correction=correction)
@@ -144,6 +209,11 @@ def metrics(
         )
     if (bvh_scale is not None or bvh_up is not None) and source.suffix.lower() != ".bvh":
         raise InputError(f"--bvh-scale / --bvh-up apply to a BVH file, not {source}")
+    if events == "file" and not is_mocap:
+        raise InputError(
+            f"--events file uses a motion-capture file's labelled events "
+            f"({', '.join(MOTION_SUFFIXES)}); {source} has none (use --events detect)"
+        )
     if show_markers:
         shown = read_motion(source, mapping=mapping, bvh_scale_m=bvh_scale, bvh_up_axis=bvh_up)
         for line in describe(shown):
@@ -162,7 +232,9 @@ def metrics(
         if is_mocap:
             motion = read_motion(source, mapping=mapping, bvh_scale_m=bvh_scale, bvh_up_axis=bvh_up)
             time_s, keypoints = motion.time_s, motion.keypoints_m
-            result = metrics_from_motion(motion, event_options=options, min_cycles=min_cycles)
+            result = metrics_from_motion(
+                motion, event_options=options, min_cycles=min_cycles, events=events
+            )
         else:
             table = read_trajectories(source)
             odom = None
@@ -207,6 +279,7 @@ def metrics(
         f"{key_numbers(s)}, progression {s['frame']['progression']}, "
         f"vertical {s['frame']['vertical']} → {out_dir}"
     )
+    _echo_events(s)
     cmp = s.get("labelled_comparison")
     if cmp:
         for kind, label in (("heel_strike", "heel strikes"), ("toe_off", "toe offs")):
@@ -217,3 +290,56 @@ def metrics(
             )
         typer.echo(f"vs the file's labels: cadence {cmp['cadence_error_pct']:+.2f} %")
     # result.warnings were logged as they arose (WARNING level, on stderr).
+
+
+def _metrics_of_trials(
+    sources: list[Path],
+    *,
+    out: Path | None,
+    markers: Path | None,
+    show_markers: bool,
+    event_method: str,
+    hs_correction: str | None,
+    events: str,
+    min_cycles: int,
+    overwrite: bool,
+    single: dict[str, Any],
+) -> None:
+    """``gaitlab metrics A.c3d B.c3d … --out DIR``: one visit's trials, one summary."""
+    from gaitlab.cli._lines import key_numbers
+    from gaitlab.errors import MetricsError
+    from gaitlab.gait.events import event_options_for
+    from gaitlab.gait.trials import metrics_from_trials
+    from gaitlab.io.atomic import check_output_path
+    from gaitlab.io.mapping import read_mapping_file
+    from gaitlab.io.mocap import describe, read_motion
+
+    mapping = read_mapping_file(markers) if markers is not None else None
+    if show_markers:
+        _check_trials(sources, out=Path("-"), options=single)
+        for path in sources:
+            typer.echo(f"{path}:")
+            for line in describe(read_motion(path, mapping=mapping)):
+                typer.echo(f"  {line}")
+        return
+    _check_trials(sources, out=out, options=single)
+    assert out is not None  # _check_trials refused it
+    inputs = [*sources, *([markers] if markers is not None else [])]
+    check_output_path(out, overwrite=overwrite, what="metrics folder", inputs=inputs)
+    options = event_options_for(event_method, hs_correction=hs_correction or "heel_landing")
+    try:
+        result = metrics_from_trials(
+            sources, mapping=mapping, event_options=options, min_cycles=min_cycles, events=events
+        )
+    except MetricsError as err:
+        partial = getattr(err, "partial", None)
+        if partial is None:
+            raise
+        _write_folder(partial, out)
+        raise MetricsError(f"{err} (partial tables written to {out})") from err
+    _write_folder(result, out)
+    s = result.summary
+    typer.echo(
+        f"{len(sources)} trials: {key_numbers(s)}, progression {s['frame']['progression']} → {out}"
+    )
+    _echo_events(s)
