@@ -972,10 +972,38 @@ def _method(session: Session, scrub: Scrub, /) -> dict[str, str]:
         else str(filt) if filt else _("not available")
     )
     return {
-        "event_method": scrub(str(session.run.get("event_method") or _("not available"))),
+        "event_method": scrub(_event_method_text(session)),
         "filter": scrub(filter_text),
         "calibration": scrub(_calibration_text(session.run)),
     }
+
+
+def _event_method_text(session: Session, /) -> str:
+    """The events the cycles rest on: the detector, or a lab file's labels checked by it.
+
+    ``run.json``'s detector (an analyzed session), else ``summary.json``'s (a metrics folder);
+    ``summary.json``'s ``events_source`` ``"file"`` (``gaitlab metrics --events``) adds how
+    many labels the detector matched.
+    """
+    method = session.run.get("event_method") or session.summary.get("event_method")
+    if not method:
+        return _("not available")
+    check = session.summary.get("events_check")
+    if session.summary.get("events_source") != "file" or not isinstance(check, dict):
+        return str(method)
+    counts = [
+        c for side in ("left", "right") for c in (check.get(side) or {}).values()
+        if isinstance(c, dict)
+    ]
+    return _(
+        "the file's labelled events; detector {method} as a check: {matched} of {labelled} "
+        "within ±{window} ms"
+    ).format(
+        method=method,
+        matched=sum(int(c.get("n_matched", 0)) for c in counts),
+        labelled=sum(int(c.get("n_labelled", 0)) for c in counts),
+        window=f"{float(check.get('match_window_ms', 150)):.0f}",
+    )
 
 
 def _calibration_text(run: dict[str, Any], /) -> str:
