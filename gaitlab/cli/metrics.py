@@ -93,7 +93,7 @@ def _echo_events(summary: dict[str, Any]) -> None:
 def metrics(
     sources: list[Path] = typer.Argument(  # noqa: B008
         ...,
-        metavar="SOURCE...",
+        metavar="SOURCE",
         help="Trajectory table (CSV), motion-capture file (C3D, OpenSim TRC, BVH), or a "
         "session / simulator-truth folder; several motion-capture files: the trials of one "
         "visit, pooled into one summary (cycles.csv's trial column names each cycle's file).",
