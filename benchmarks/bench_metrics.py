@@ -32,7 +32,7 @@ def main() -> None:
     t0 = time.perf_counter()
     motion = generate_motion(Scenario(seed=0, duration_s=60.0 * args.minutes, speed_m_s=0.5))
     time_s = np.arange(0.0, motion.duration_s, 1.0 / args.fps)
-    kp = motion.sample(time_s)
+    kp = skeleton.pose_keypoints_only(motion.sample(time_s))
     rng = np.random.default_rng(0)
     kp = kp + rng.normal(0.0, 0.005, kp.shape)
     for start in rng.integers(0, len(time_s) - 30, 20):

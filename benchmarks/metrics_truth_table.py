@@ -38,7 +38,9 @@ def matched_cycles(kwargs: dict, seed: int) -> tuple[pd.DataFrame, int]:
     """The engine's valid cycles merged with the true ones, and the number of true cycles."""
     motion = generate_motion(Scenario(seed=seed, duration_s=20.0, **kwargs))
     time_s = np.arange(0.0, motion.duration_s, 1.0 / FPS)
-    result = compute_gait(skeleton.keypoints_to_table(time_s, motion.sample(time_s)))
+    result = compute_gait(
+        skeleton.keypoints_to_table(time_s, skeleton.pose_keypoints_only(motion.sample(time_s)))
+    )
     ours = result.cycles[result.cycles.valid]
     merged = ours.merge(motion.cycles, on="side", suffixes=("", "_true"))
     return merged[(merged.start_s - merged.start_s_true).abs() < 0.2], len(motion.cycles)

@@ -42,7 +42,9 @@ def run(out: Path, *, speed_m_s: float, impairments: dict[str, float]) -> dict[s
         Scenario(seed=7, duration_s=20.0, speed_m_s=speed_m_s, impairments=impairments)
     )
     time_s = np.arange(0.0, motion.duration_s, 1.0 / 30.0)
-    result = compute_gait(skeleton.keypoints_to_table(time_s, motion.sample(time_s)))
+    result = compute_gait(
+        skeleton.keypoints_to_table(time_s, skeleton.pose_keypoints_only(motion.sample(time_s)))
+    )
     result.write(out, overwrite=True)
     ours = result.cycles[result.cycles.valid]
     m = ours.merge(motion.cycles, on="side", suffixes=("", "_true"))

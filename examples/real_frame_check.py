@@ -2,7 +2,7 @@
 
 The real frame (tests/data/real-asbgo) has no posture-camera image, so the posture half of the
 input is blank — as a recording from a walker whose upper camera sees no one. The 2D-Stage's
-knees, heels (the simulator's and the paper's ankle joint) and toes are compared with the Xsens
+knees, ankles (the simulator's and the paper's ankle joint) and toes are compared with the Xsens
 skeleton projected into the image (its ``*_lower_leg``, ``*_foot`` and ``*_toe`` segment
 origins; pixel convention u = 626 − x, v = 480 − y, see the folder's README), in pixels at
 640×480, and drawn: circles the model, crosses the Xsens projection (left blue, right
@@ -32,7 +32,7 @@ from gaitlab.skeleton import KEYPOINT_INDEX, SIDE_COLOURS
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL = ROOT / "tests" / "data" / "real-asbgo"
-LEGS = ("l_knee", "l_heel", "l_toe", "r_knee", "r_heel", "r_toe")
+LEGS = ("l_knee", "l_ankle", "l_toe", "r_knee", "r_ankle", "r_toe")
 """The gait camera's keypoints compared (their Xsens segments: :data:`XSENS_TO_GAITLAB`)."""
 
 

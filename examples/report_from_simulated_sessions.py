@@ -24,7 +24,7 @@ from gaitlab.gait import compute_gait
 from gaitlab.report import build_norms, write_norms, write_report
 from gaitlab.simulate.motion import generate_motion
 from gaitlab.simulate.scenario import Scenario
-from gaitlab.skeleton import keypoints_to_table
+from gaitlab.skeleton import keypoints_to_table, pose_keypoints_only
 
 log = logging.getLogger("example")
 
@@ -38,7 +38,7 @@ def simulated_session(
         Scenario(seed=seed, duration_s=seconds, speed_m_s=0.5, impairments=impairments or {})
     )
     t = np.arange(0.0, motion.duration_s, 1 / 30)
-    table = keypoints_to_table(t, motion.sample(t))
+    table = keypoints_to_table(t, pose_keypoints_only(motion.sample(t)))
     odometry = pd.DataFrame({"time_s": motion.time_s, "linear_x_m_s": motion.walker_twist[:, 0]})
     result = compute_gait(table, odometry=odometry)
     result.write(folder, overwrite=True)

@@ -170,6 +170,11 @@ KEYPOINT_GROUPS: Final[dict[str, tuple[str, ...]]] = {
 """The keypoints by body part, for data quality (``run.json``'s ``mean_conf_by_group``): the
 midline, then each left/right pair (trunk, shoulders, elbows, wrists, hips, knees, ankles, toes,
 heels)."""
+POSE_KEYPOINT_GROUPS: Final[dict[str, tuple[str, ...]]] = {
+    group: names for group, names in KEYPOINT_GROUPS.items() if set(names) <= set(POSE_KEYPOINTS)
+}
+"""The groups of the pose keypoints (all but the heels): what a pose session's data quality
+(``run.json``) reports."""
 
 
 # --- frames -------------------------------------------------------------------------------
@@ -185,14 +190,14 @@ FRAMES: Final[tuple[str, ...]] = (WALKER_FRAME, POSTURE_CAMERA, GAIT_CAMERA)
 
 
 GAIT_CAMERA_KEYPOINTS: Final[tuple[str, ...]] = (
-    "r_knee", "r_ankle", "r_toe", "l_knee", "l_ankle", "l_toe", "r_heel", "l_heel",
+    "r_knee", "r_ankle", "r_toe", "l_knee", "l_ankle", "l_toe",
 )
 CAMERA_KEYPOINTS: Final[dict[str, tuple[str, ...]]] = {
-    POSTURE_CAMERA: tuple(k for k in KEYPOINTS if k not in GAIT_CAMERA_KEYPOINTS),
-    GAIT_CAMERA: tuple(k for k in KEYPOINTS if k in GAIT_CAMERA_KEYPOINTS),
+    POSTURE_CAMERA: tuple(k for k in POSE_KEYPOINTS if k not in GAIT_CAMERA_KEYPOINTS),
+    GAIT_CAMERA: tuple(k for k in POSE_KEYPOINTS if k in GAIT_CAMERA_KEYPOINTS),
 }
-"""The keypoints each camera is meant to see: the posture camera the trunk, arms and hips, the
-gait camera the knees and feet (the hip–knee connections cross between the two images)."""
+"""The pose keypoints each camera is meant to see: the posture camera the trunk, arms and hips,
+the gait camera the knees and feet (the hip–knee connections cross between the two images)."""
 
 
 def optical_frame_id(camera: str) -> str:
@@ -326,6 +331,22 @@ def upgrade_legacy_columns(table: pd.DataFrame, /) -> pd.DataFrame:
 
 _ANKLE_NAME = re.compile(r"(?<![a-z])[lr]_ankle(?=_|$)")
 _LEGACY_HEEL_NAME = re.compile(r"(?<![a-z])([lr])_heel(?=_|$)")
+
+
+def pose_keypoints_only(keypoints_m: np.ndarray, /) -> np.ndarray:
+    """A copy with only what a pose session can have: the heels (calcaneus) set to NaN.
+
+    The simulator's truth carries the calcaneus, but its cycle parameters are defined at the
+    ankle, the foot's rear point of a pose session (:mod:`gaitlab.simulate.truth`); run the
+    metrics engine on this to compare with them.
+
+    Parameters
+    ----------
+    keypoints_m : ndarray, shape (..., 19, 3)
+    """
+    out = np.array(keypoints_m, dtype=np.float64, copy=True)
+    out[..., N_POSE_KEYPOINTS:, :] = np.nan
+    return out
 
 
 def pad_pose_keypoints(keypoints: np.ndarray, /, *, fill: float = np.nan) -> np.ndarray:

@@ -181,14 +181,14 @@ def write_real_session(
     from gaitlab.gait import compute_gait
     from gaitlab.simulate.motion import generate_motion
     from gaitlab.simulate.scenario import Scenario
-    from gaitlab.skeleton import keypoints_to_table
+    from gaitlab.skeleton import keypoints_to_table, pose_keypoints_only
 
     scenario = Scenario(
         seed=seed, duration_s=duration_s, speed_m_s=speed_m_s, impairments=impairments or {}
     )
     motion = generate_motion(scenario)
     t = np.arange(0.0, motion.duration_s, 1.0 / rate_hz)
-    table = keypoints_to_table(t, motion.sample(t))
+    table = keypoints_to_table(t, pose_keypoints_only(motion.sample(t)))
     odometry = pd.DataFrame({"time_s": motion.time_s, "linear_x_m_s": motion.walker_twist[:, 0]})
     result = compute_gait(table, odometry=odometry)
     folder.mkdir(parents=True, exist_ok=True)

@@ -279,6 +279,6 @@ def test_single_camera_with_the_shipped_models_tracks_the_legs(legs_bag, tmp_pat
     assert "0 valid gait cycles" in run["metrics_error"]
     assert "vertical" not in run["metrics_error"]
     traj = pd.read_csv(out / "trajectories.csv")
-    for name in skeleton.CAMERA_KEYPOINTS["gait_camera"]:  # knees, heels, toes
+    for name in skeleton.CAMERA_KEYPOINTS["gait_camera"]:  # knees, ankles, toes
         assert traj[f"{name}_z"].notna().mean() >= 0.5, name
     assert traj["pelvis_z"].isna().all() and traj["neck_z"].isna().all()

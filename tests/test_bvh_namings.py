@@ -20,49 +20,50 @@ from gaitlab.io.bvh import BvhJoint, write_bvh
 from gaitlab.io.mocap import read_motion, turn_z_up
 from gaitlab.simulate import Scenario, generate_motion
 from gaitlab.simulate.recorded import detect_events, recorded_motion
-from gaitlab.skeleton import KEYPOINT_INDEX, KEYPOINTS, SIDES
+from gaitlab.skeleton import KEYPOINT_INDEX, SIDES
+from gaitlab.skeleton import POSE_KEYPOINTS as KEYPOINTS  # a BVH has joints, no calcaneus
 
 K = KEYPOINT_INDEX
 REAL = Path(__file__).resolve().parent / "data" / "mocap"
 
 _CMU_MB = {
-    "pelvis": "Hips", "l_hip": "LeftUpLeg", "l_knee": "LeftLeg", "l_heel": "LeftFoot",
-    "l_toe": "LeftToeBase", "r_hip": "RightUpLeg", "r_knee": "RightLeg", "r_heel": "RightFoot",
+    "pelvis": "Hips", "l_hip": "LeftUpLeg", "l_knee": "LeftLeg", "l_ankle": "LeftFoot",
+    "l_toe": "LeftToeBase", "r_hip": "RightUpLeg", "r_knee": "RightLeg", "r_ankle": "RightFoot",
     "r_toe": "RightToeBase", "mid_spine": "Spine1", "neck": "Neck", "l_shoulder": "LeftArm",
     "l_elbow": "LeftForeArm", "l_wrist": "LeftHand", "r_shoulder": "RightArm",
     "r_elbow": "RightForeArm", "r_wrist": "RightHand",
 }  # fmt: skip
 _CMU_MAX = {
-    "pelvis": "Hips", "l_hip": "LeftHip", "l_knee": "LeftKnee", "l_heel": "LeftAnkle",
-    "l_toe": "LeftToe", "r_hip": "RightHip", "r_knee": "RightKnee", "r_heel": "RightAnkle",
+    "pelvis": "Hips", "l_hip": "LeftHip", "l_knee": "LeftKnee", "l_ankle": "LeftAnkle",
+    "l_toe": "LeftToe", "r_hip": "RightHip", "r_knee": "RightKnee", "r_ankle": "RightAnkle",
     "r_toe": "RightToe", "mid_spine": "Chest", "neck": "Neck", "l_shoulder": "LeftShoulder",
     "l_elbow": "LeftElbow", "l_wrist": "LeftWrist", "r_shoulder": "RightShoulder",
     "r_elbow": "RightElbow", "r_wrist": "RightWrist",
 }  # fmt: skip
 _UNITY = {
-    "pelvis": "Hips", "l_hip": "UpperLeg_L", "l_knee": "LowerLeg_L", "l_heel": "Foot_L",
-    "l_toe": "Toes_L", "r_hip": "UpperLeg_R", "r_knee": "LowerLeg_R", "r_heel": "Foot_R",
+    "pelvis": "Hips", "l_hip": "UpperLeg_L", "l_knee": "LowerLeg_L", "l_ankle": "Foot_L",
+    "l_toe": "Toes_L", "r_hip": "UpperLeg_R", "r_knee": "LowerLeg_R", "r_ankle": "Foot_R",
     "r_toe": "Toes_R", "mid_spine": "Chest", "neck": "Neck", "l_shoulder": "UpperArm_L",
     "l_elbow": "LowerArm_L", "l_wrist": "Hand_L", "r_shoulder": "UpperArm_R",
     "r_elbow": "LowerArm_R", "r_wrist": "Hand_R",
 }  # fmt: skip
 _UNITY_HUMANOID = {
-    "pelvis": "Hips", "l_hip": "LeftUpperLeg", "l_knee": "LeftLowerLeg", "l_heel": "LeftFoot",
+    "pelvis": "Hips", "l_hip": "LeftUpperLeg", "l_knee": "LeftLowerLeg", "l_ankle": "LeftFoot",
     "l_toe": "LeftToes", "r_hip": "RightUpperLeg", "r_knee": "RightLowerLeg",
-    "r_heel": "RightFoot", "r_toe": "RightToes", "mid_spine": "Chest", "neck": "Neck",
+    "r_ankle": "RightFoot", "r_toe": "RightToes", "mid_spine": "Chest", "neck": "Neck",
     "l_shoulder": "LeftUpperArm", "l_elbow": "LeftLowerArm", "l_wrist": "LeftHand",
     "r_shoulder": "RightUpperArm", "r_elbow": "RightLowerArm", "r_wrist": "RightHand",
 }  # fmt: skip
 _ROKOKO = {
-    "pelvis": "Hips", "l_hip": "LeftThigh", "l_knee": "LeftShin", "l_heel": "LeftFoot",
-    "l_toe": "LeftToe", "r_hip": "RightThigh", "r_knee": "RightShin", "r_heel": "RightFoot",
+    "pelvis": "Hips", "l_hip": "LeftThigh", "l_knee": "LeftShin", "l_ankle": "LeftFoot",
+    "l_toe": "LeftToe", "r_hip": "RightThigh", "r_knee": "RightShin", "r_ankle": "RightFoot",
     "r_toe": "RightToe", "mid_spine": "Spine1", "neck": "Neck", "l_shoulder": "LeftArm",
     "l_elbow": "LeftForeArm", "l_wrist": "LeftHand", "r_shoulder": "RightArm",
     "r_elbow": "RightForeArm", "r_wrist": "RightHand",
 }  # fmt: skip
 _BLENDER = {
-    "pelvis": "hips", "l_hip": "thigh.L", "l_knee": "shin.L", "l_heel": "foot.L",
-    "l_toe": "toe.L", "r_hip": "thigh.R", "r_knee": "shin.R", "r_heel": "foot.R",
+    "pelvis": "hips", "l_hip": "thigh.L", "l_knee": "shin.L", "l_ankle": "foot.L",
+    "l_toe": "toe.L", "r_hip": "thigh.R", "r_knee": "shin.R", "r_ankle": "foot.R",
     "r_toe": "toe.R", "mid_spine": "chest", "neck": "neck", "l_shoulder": "upper_arm.L",
     "l_elbow": "forearm.L", "l_wrist": "hand.L", "r_shoulder": "upper_arm.R",
     "r_elbow": "forearm.R", "r_wrist": "hand.R",
@@ -81,8 +82,8 @@ CASES = {
 }
 
 _PARENT = {
-    "l_hip": "pelvis", "l_knee": "l_hip", "l_heel": "l_knee", "l_toe": "l_heel",
-    "r_hip": "pelvis", "r_knee": "r_hip", "r_heel": "r_knee", "r_toe": "r_heel",
+    "l_hip": "pelvis", "l_knee": "l_hip", "l_ankle": "l_knee", "l_toe": "l_ankle",
+    "r_hip": "pelvis", "r_knee": "r_hip", "r_ankle": "r_knee", "r_toe": "r_ankle",
     "mid_spine": "pelvis", "neck": "mid_spine", "l_shoulder": "neck", "l_elbow": "l_shoulder",
     "l_wrist": "l_elbow", "r_shoulder": "neck", "r_elbow": "r_shoulder", "r_wrist": "r_elbow",
 }  # fmt: skip
@@ -129,8 +130,8 @@ def write_position_bvh(path: Path, world_m: np.ndarray, frame_time_s: float, cas
         joints.append(BvhJoint(name, index["mid_spine"], np.zeros(3), ()))
     if toe_end:
         for side in ("l", "r"):
-            off = pts[0, K[f"{side}_toe"]] - pts[0, K[f"{side}_heel"]]
-            joints.append(BvhJoint(f"{naming[side + '_heel']}_end", index[f"{side}_heel"], off,
+            off = pts[0, K[f"{side}_toe"]] - pts[0, K[f"{side}_ankle"]]
+            joints.append(BvhJoint(f"{naming[side + '_ankle']}_end", index[f"{side}_ankle"], off,
                                    (), end_site=True))  # fmt: skip
     write_bvh(path, joints=joints, frame_time_s=frame_time_s, values=np.concatenate(cols, axis=1))
 
@@ -159,7 +160,7 @@ def test_naming_read_and_drives_the_simulator(
     # the writer keeps 6 decimals of the file unit per channel, summed down a chain of 5 joints
     np.testing.assert_allclose(kp[:, check], world[:, check], atol=5e-6 * spec[3] + 1e-9)
     if spec[6]:  # no toe joint: the foot's End Site is the toe
-        assert motion.info["sources"]["l_toe"] == [spec[2] + spec[0]["l_heel"] + "_end"]
+        assert motion.info["sources"]["l_toe"] == [spec[2] + spec[0]["l_ankle"] + "_end"]
     assert set(motion.info["heel_fallback"]) == set(SIDES)  # BVH has no heel: the ankle
     m = recorded_motion(Scenario(seed=1, duration_s=4.0, motion_file=str(path)))
     assert m.cycles.cadence_steps_per_min.mean() == pytest.approx(cadence, rel=0.02)
@@ -222,7 +223,7 @@ def test_unknown_naming_is_one_line_naming_the_option(tmp_path: Path, walk: tupl
         read_motion(path)
     mapping = {k: f"J{i}" for i, k in enumerate(KEYPOINTS)}
     motion = read_motion(path, mapping=mapping)
-    np.testing.assert_allclose(motion.keypoints_m, world, atol=1e-5)
+    np.testing.assert_allclose(motion.keypoints_m[:, :17], world[:, :17], atol=1e-5)
 
 
 def test_a_leg_without_length_is_refused_naming_the_units(tmp_path: Path) -> None:
@@ -302,17 +303,17 @@ def test_rest_pose_lying_down_is_stood_up_by_its_root_rotation(
     motion = read_motion(path)
     assert motion.info["marker_set_key"] == "bvh_unity_humanoid"
     assert motion.info["vertical"].startswith("+Y up (posed body")
-    np.testing.assert_allclose(motion.keypoints_m, world, atol=1e-5)
+    np.testing.assert_allclose(motion.keypoints_m[:, :17], world[:, :17], atol=1e-5)
     # the simulator's body stands: pelvis a leg above the floor, the feet on it
     m = recorded_motion(Scenario(seed=1, duration_s=4.0, motion_file=str(path)))
     kp = m.keypoints_walker_m
     leg = np.median(
         np.linalg.norm(kp[:, K["l_knee"]] - kp[:, K["l_hip"]], axis=1)
-        + np.linalg.norm(kp[:, K["l_heel"]] - kp[:, K["l_knee"]], axis=1)
+        + np.linalg.norm(kp[:, K["l_ankle"]] - kp[:, K["l_knee"]], axis=1)
     )
     pelvis_z = np.median(kp[:, K["pelvis"], 2])
     assert 0.85 * leg < pelvis_z < 1.15 * leg, (pelvis_z, leg)
-    feet = kp[:, [K["l_heel"], K["r_heel"], K["l_toe"], K["r_toe"]], 2]
+    feet = kp[:, [K["l_ankle"], K["r_ankle"], K["l_toe"], K["r_toe"]], 2]
     assert feet.min() > -1e-6 and np.percentile(feet.min(axis=1), 50) < 0.05
     assert m.cycles.cadence_steps_per_min.mean() == pytest.approx(cadence, rel=0.02)
 

@@ -160,8 +160,8 @@ def test_missing_core_markers_listed(tmp_path: Path) -> None:
     with pytest.raises(MotionFileError) as info:
         mocap_to_keypoints(trial)
     msg = str(info.value)
-    # without a heel marker the heel falls back on the ankle; this file has neither
-    assert "l_heel (needs LHEE or LANK or LMED)" in msg
+    # without a heel marker the foot's rear point is the ankle; this file has neither
+    assert "l_heel or l_ankle (needs LHEE or LANK or LMED)" in msg
     assert "LASI and RASI and LPSI and RPSI or LASI and RASI and SACR" in msg
     assert "found markers: LASI, LKNE" in msg
     assert "--markers FILE" in msg and "\n" not in msg

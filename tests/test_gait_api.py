@@ -29,7 +29,7 @@ FPS = 30.0
 def walk() -> tuple[np.ndarray, np.ndarray, object]:
     motion = generate_motion(Scenario(seed=5, duration_s=12.0, speed_m_s=0.5))
     time_s = np.arange(0.0, motion.duration_s, 1.0 / FPS)
-    return time_s, motion.sample(time_s), motion
+    return time_s, skeleton.pose_keypoints_only(motion.sample(time_s)), motion
 
 
 @pytest.fixture(autouse=True)
@@ -169,7 +169,7 @@ def test_c3d_without_markers(tmp_path: Path, walk: tuple) -> None:
     kp = kp.copy()
     kp[:, [skeleton.KEYPOINT_INDEX[k] for k in ("pelvis", "l_hip", "r_hip")]] = np.nan
     write_c3d(tmp_path / "k.c3d", time_s, kp, None)
-    with pytest.raises(MotionFileError, match=r"set\): missing pelvis, .*found markers: l_elbow"):
+    with pytest.raises(MotionFileError, match=r"missing pelvis, .*found markers: l_ankle, l_elbow"):
         metrics_from_c3d(tmp_path / "k.c3d")
 
 

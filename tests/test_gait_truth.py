@@ -48,8 +48,7 @@ WIDER = {("asymmetry", "stance_pct"): 3.0}
 def _run(kwargs: dict, seed: int) -> pd.DataFrame:
     motion = generate_motion(Scenario(seed=seed, duration_s=20.0, **kwargs))
     time_s = np.arange(0.0, motion.duration_s, 1.0 / FPS)
-    kp = motion.sample(time_s)
-    kp[:, skeleton.N_POSE_KEYPOINTS :] = np.nan  # the pose keypoints: the truth's reference is the ankle
+    kp = skeleton.pose_keypoints_only(motion.sample(time_s))  # the truth's reference: the ankle
     table = skeleton.keypoints_to_table(time_s, kp)
     logging.disable(logging.WARNING)
     try:
@@ -96,7 +95,7 @@ def test_cycles_match_truth(name: str, seed: int) -> None:
 def test_summary_on_truth_session() -> None:
     motion = generate_motion(Scenario(seed=3, duration_s=20.0, speed_m_s=0.5))
     time_s = np.arange(0.0, motion.duration_s, 1.0 / FPS)
-    table = skeleton.keypoints_to_table(time_s, motion.sample(time_s))
+    table = skeleton.keypoints_to_table(time_s, skeleton.pose_keypoints_only(motion.sample(time_s)))
     result = compute_gait(table)
     s = result.summary
     assert s["frame"]["vertical"] == "+z" and s["frame"]["progression"] == "+x"
@@ -129,7 +128,7 @@ def test_turning_found_in_the_walker_frame() -> None:
 
     motion = generate_motion(Scenario(seed=1, duration_s=12.0, path="right", turn_radius_m=1.5))
     time_s = np.arange(0.0, motion.duration_s, 1.0 / FPS)
-    kp = motion.sample(time_s)
+    kp = skeleton.pose_keypoints_only(motion.sample(time_s))
     with pytest.raises(MetricsError, match="0 valid gait cycles") as info:
         compute_gait(skeleton.keypoints_to_table(time_s, kp))
     cycles = info.value.partial.cycles  # type: ignore[attr-defined]
@@ -150,7 +149,7 @@ def test_turning_found_in_the_walker_frame() -> None:
 def test_odometry_gives_world_strides_on_a_corner() -> None:
     motion = generate_motion(Scenario(seed=1, duration_s=20.0, path="left"))
     time_s = np.arange(0.0, motion.duration_s, 1.0 / FPS)
-    table = skeleton.keypoints_to_table(time_s, motion.sample(time_s))
+    table = skeleton.keypoints_to_table(time_s, skeleton.pose_keypoints_only(motion.sample(time_s)))
     twist = [np.interp(time_s, motion.time_s, motion.walker_twist[:, k]) for k in range(3)]
     # The walker frame's origin (under the posture camera) turns about a centre beside the
     # subject, so it also moves sideways on the curve.

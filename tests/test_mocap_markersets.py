@@ -194,8 +194,8 @@ def test_mapping_errors(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="does not exist"):
         read_mapping_file(tmp_path / "none.toml")
     _write_c3d(tmp_path / "cast.c3d", _named(_CAST))
-    with pytest.raises(MotionFileError, match=r"missing l_heel \(the mapping's NOPE: not in the"):
-        read_motion(tmp_path / "cast.c3d", mapping={"l_heel": "NOPE"})
+    with pytest.raises(MotionFileError, match=r"missing l_knee \(the mapping's NOPE: not in the"):
+        read_motion(tmp_path / "cast.c3d", mapping={"l_knee": "NOPE"})
 
 
 def test_cli_show_markers_and_unknown_set(tmp_path: Path) -> None:

@@ -75,10 +75,10 @@ def test_file_recognised_and_analysed(name: str, rows: dict[str, dict]) -> None:
     assert motion.info["marker_set_key"] == key
     assert bool(motion.info.get("heel_fallback")) is fallback
     kp = motion.keypoints_m
-    # the lower body is there, Z up: the pelvis above the heels by a leg's length
+    # the lower body is there, Z up: the pelvis above the ankles by a leg's length
     k = KEYPOINT_INDEX
     legs = np.nanmedian(
-        kp[:, k["pelvis"], 2] - 0.5 * (kp[:, k["l_heel"], 2] + kp[:, k["r_heel"], 2])
+        kp[:, k["pelvis"], 2] - 0.5 * (kp[:, k["l_ankle"], 2] + kp[:, k["r_ankle"], 2])
     )
     assert 0.35 < legs < 1.1, legs  # the c3d.org Plug-in Gait sample is a child's
     row = rows[name]

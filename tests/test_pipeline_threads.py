@@ -146,7 +146,7 @@ def test_half_size_jpeg_keypoints_within_tolerance(
         for h in (False, True)
     )
     np.testing.assert_array_equal(full.time_ns, half.time_ns)
-    uv = np.linalg.norm(full.uv_px - half.uv_px, axis=-1)
+    uv = np.linalg.norm(full.uv_px - half.uv_px, axis=-1)[:, :17]  # the heels: not estimated
     assert np.median(uv) < HALF_UV_MEDIAN_PX and uv.max() < HALF_UV_MAX_PX
     assert np.abs(full.conf - half.conf).max() < HALF_CONF_MAX
     found = [np.isfinite(t.keypoints_walker_m).all(-1) for t in (full, half)]

@@ -71,7 +71,7 @@ def test_shipped_models_on_an_unseen_simulated_subject(unseen_session):
             t = (fs.time_ns - truth.start_stamp_ns) / 1e9
             rows.append(int(np.argmin(np.abs(t_truth - t))))
     e = est.estimate(np.stack(xs), (np.stack(dps), np.stack(dgs)), rig)
-    gt = kp_truth[rows]
+    gt = kp_truth[rows][:, :17]  # the pose keypoints (the truth has the calcaneus too)
     assert e.keypoints_2d_px.shape == (len(rows), 17, 2)
     assert set(np.unique(e.camera_index)) <= {0, 1}
     mpjpe_mm = 1000 * metrics.mpjpe(e.keypoints_posture_m, gt)

@@ -189,7 +189,7 @@ def test_the_pose_loop_lifts_across_batches_as_one_recording(
     t = np.array([fs.time_ns for fs in sets])
     obs = est.observe(x, depth, rig)
     xyz = est.lift_observed(obs.features, obs.rejected, time_s=(t - t[0]) * 1e-9)
-    assert np.allclose(rig.posture.to_walker(xyz), whole.keypoints_walker_m, equal_nan=True,
+    assert np.allclose(rig.posture.to_walker(xyz), whole.keypoints_walker_m[:, :17], equal_nan=True,
                        atol=1e-6)
 
 

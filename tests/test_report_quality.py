@@ -17,33 +17,33 @@ from gaitlab.report.render import build_context, render_html
 from gaitlab.report.session import load_session
 
 # The demo session's confidences (gaitlab demo, shipped models): the knees far below the
-# 0.10 a cycle must reach, the heels just above it, the wrists never found.
+# 0.10 a cycle must reach, the ankles just above it, the wrists never found.
 DEMO_CONF = {"trunk": 0.47, "shoulders": 0.90, "elbows": 0.92, "wrists": 0.0, "hips": 0.94,
-             "knees": 0.06, "heels": 0.14, "toes": 1.0}
+             "knees": 0.06, "ankles": 0.14, "toes": 1.0}
 DEMO_FOUND = {**dict.fromkeys(DEMO_CONF, 1.0), "wrists": 0.0}
 
 
 def test_group_quality_known_answer() -> None:
     n = 10
-    conf = np.tile(np.linspace(0.0, 0.8, skeleton.N_KEYPOINTS), (n, 1))
-    found = np.ones((n, skeleton.N_KEYPOINTS), bool)
+    conf = np.tile(np.linspace(0.0, 0.8, skeleton.N_POSE_KEYPOINTS), (n, 1))
+    found = np.ones((n, skeleton.N_POSE_KEYPOINTS), bool)
     found[:, skeleton.KEYPOINT_INDEX["l_wrist"]] = False
     found[: n // 2, skeleton.KEYPOINT_INDEX["r_wrist"]] = False
     q = keypoint_group_quality(conf, found)
-    assert list(q["mean_conf_by_group"]) == list(skeleton.KEYPOINT_GROUPS)
-    for group, names in skeleton.KEYPOINT_GROUPS.items():
+    assert list(q["mean_conf_by_group"]) == list(skeleton.POSE_KEYPOINT_GROUPS)
+    for group, names in skeleton.POSE_KEYPOINT_GROUPS.items():
         expected = np.mean([conf[0, skeleton.KEYPOINT_INDEX[k]] for k in names])
         assert q["mean_conf_by_group"][group] == pytest.approx(expected, abs=1e-12)
     assert q["found_fraction_by_group"]["wrists"] == pytest.approx(0.25)
     assert q["found_fraction_by_group"]["knees"] == 1.0
     # every keypoint in exactly one group: the groups' weighted mean is run.json's mean_conf
-    sizes = {g: len(k) for g, k in skeleton.KEYPOINT_GROUPS.items()}
-    assert sum(sizes.values()) == skeleton.N_KEYPOINTS
-    assert sorted(k for ks in skeleton.KEYPOINT_GROUPS.values() for k in ks) == sorted(
-        skeleton.KEYPOINTS)
-    weighted = sum(q["mean_conf_by_group"][g] * sizes[g] for g in sizes) / skeleton.N_KEYPOINTS
+    sizes = {g: len(k) for g, k in skeleton.POSE_KEYPOINT_GROUPS.items()}
+    assert sum(sizes.values()) == skeleton.N_POSE_KEYPOINTS
+    assert sorted(k for ks in skeleton.POSE_KEYPOINT_GROUPS.values() for k in ks) == sorted(
+        skeleton.POSE_KEYPOINTS)
+    weighted = sum(q["mean_conf_by_group"][g] * sizes[g] for g in sizes) / skeleton.N_POSE_KEYPOINTS
     assert weighted == pytest.approx(float(conf.mean()), abs=1e-12)
-    assert set().union(*MEASURE_GROUPS.values()) <= set(skeleton.KEYPOINT_GROUPS)
+    assert set().union(*MEASURE_GROUPS.values()) <= set(skeleton.POSE_KEYPOINT_GROUPS)
 
 
 def _demo_like(folder: Path, *, speed_source: str = "walker odometry",
@@ -89,10 +89,10 @@ def test_low_confidence_caveat_in_the_key_findings(tmp_path: Path) -> None:
     assert "low keypoint confidence" not in _key_row(html, "speed_m_s")  # odometry
 
 
-def test_stride_speed_rests_on_the_heels(tmp_path: Path) -> None:
+def test_stride_speed_rests_on_the_ankles(tmp_path: Path) -> None:
     folder = _demo_like(tmp_path / "s", speed_source="stride")
     run = json.loads((folder / "run.json").read_text())
-    run["mean_conf_by_group"] = {**DEMO_CONF, "heels": 0.05}
+    run["mean_conf_by_group"] = {**DEMO_CONF, "ankles": 0.05}
     (folder / "run.json").write_text(json.dumps(run))
     ctx = build_context(load_session(folder))
     assert {"speed_m_s", "step_length_m", "step_width_m", "knee_rom_deg", "cadence_steps_per_min",
@@ -104,9 +104,9 @@ def test_data_quality_shows_each_group(tmp_path: Path) -> None:
     html = render_html(build_context(load_session(_demo_like(tmp_path / "s"))))
     quality = html[html.find('<section id="data-quality"'):html.find('<section id="curves"')]
     rows = dict(re.findall(r'<tr data-group="(\w+)"[^>]*>(.*?)</tr>', quality, re.DOTALL))
-    assert list(rows) == list(skeleton.KEYPOINT_GROUPS)
+    assert list(rows) == list(skeleton.POSE_KEYPOINT_GROUPS)
     assert ">0.06<" in rows["knees"] and "below 0.10" in rows["knees"]
-    assert ">0.14<" in rows["heels"] and "below" not in rows["heels"]
+    assert ">0.14<" in rows["ankles"] and "below" not in rows["ankles"]
     assert ">0 %<" in rows["wrists"] and ">100 %<" in rows["knees"]
     assert '<tr data-group="knees" class="low-conf">' in quality
 

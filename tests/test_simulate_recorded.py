@@ -225,11 +225,13 @@ def walking(tmp_path_factory):
 def test_walking_bvh_reads_back_the_keypoints(walking):
     _, t, world, path = walking
     time_s, kp, sources = bvh_keypoints(path)
-    assert "(LeftFoot): no heel marker" in sources["l_ankle"] and sources["pelvis"] == "Hips"
+    assert "LeftFoot" in sources["l_ankle"] and sources["pelvis"] == "Hips"
     assert np.allclose(time_s, t)
-    assert np.allclose(kp, world, atol=1e-5)  # 1e-6 cm rounding in the file; units inferred
+    # 1e-6 cm rounding in the file; units inferred; a BVH has no calcaneus
+    assert np.allclose(kp[:, :17], world[:, :17], atol=1e-5)
+    assert np.isnan(kp[:, 17:]).all()
     _, kp_m, _ = bvh_keypoints(path, scale_m=0.01)
-    assert np.allclose(kp_m, kp)
+    assert np.allclose(kp_m, kp, equal_nan=True)
 
 
 def test_walking_bvh_drives_the_subject(walking):
@@ -335,7 +337,8 @@ def test_c3d_drives_the_subject_with_its_own_events(path):
     assert len(c) >= 8
     assert c.speed_m_s.between(0.6, 1.6).all()
     assert c.stance_pct.between(50, 72).all()
-    assert c.knee_rom_deg.between(35, 80).all()
+    # Vicon's own knee angles span 43° (left) and 51° (right) over this whole trial
+    assert c.knee_rom_deg.between(30, 80).all()
     assert c.step_length_m.between(0.35, 0.85).all()
     # the walker's speed is the recorded progression speed of the pelvis
     assert m.walker_twist[0, 0] == pytest.approx(c.speed_m_s.mean(), rel=0.08)
@@ -359,12 +362,12 @@ def test_c3d_mapping_is_overridable():
     path = C3D_DIR / "kineticstoolkit_walk.c3d"
     sc = Scenario(seed=2, duration_s=4.0, motion_file=str(path))
     base = recorded_motion(sc)
-    ankle = recorded_motion(sc, c3d_mapping={"l_ankle": [["LANK"]], "r_ankle": [["RANK"]]})
-    z_heel = base.keypoints_walker_m[:, K["l_ankle"], 2].min()
-    z_ankle = ankle.keypoints_walker_m[:, K["l_ankle"], 2].min()
-    assert z_ankle > z_heel + 0.02  # the lateral malleolus sits higher than the heel marker
+    heel = recorded_motion(sc, c3d_mapping={"l_ankle": [["LHEE"]], "r_ankle": [["RHEE"]]})
+    z_ankle = base.keypoints_walker_m[:, K["l_ankle"], 2].min()
+    z_heel = heel.keypoints_walker_m[:, K["l_ankle"], 2].min()
+    assert z_heel < z_ankle - 0.02  # the ankle put on the heel marker, which sits lower
     # the labelled events do not depend on the mapping
-    assert np.allclose(base.events.time_s, ankle.events.time_s)
+    assert np.allclose(base.events.time_s, heel.events.time_s)
     with pytest.raises(InputError, match="not a gaitlab keypoint"):
         recorded_motion(sc, c3d_mapping={"ankle": [["LANK"]]})
 

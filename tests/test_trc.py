@@ -209,13 +209,13 @@ def test_trc_drives_the_simulator_with_a_mapping_file(tmp_path: Path) -> None:
 
     base = recorded_motion(Scenario(seed=1, duration_s=8.0, motion_file=str(REAL)))  # loops
     assert len(base.cycles) >= 2 and np.isfinite(base.keypoints_walker_m).all()
-    # --markers: the heels from the lateral malleoli instead (they sit higher than the heels)
-    mapping = tmp_path / "ankles.toml"
-    mapping.write_text('l_heel = "L.Ankle"\nr_heel = "R.Ankle"\n')
+    # --markers: the ankles on the heel markers instead (they sit lower than the malleoli)
+    mapping = tmp_path / "heels.toml"
+    mapping.write_text('l_ankle = "L.Heel"\nr_ankle = "R.Heel"\n')
     sc = Scenario(seed=1, duration_s=8.0, motion_file=str(REAL), motion_markers=str(mapping))
-    ankles = recorded_motion(sc)
-    k = skeleton.KEYPOINT_INDEX["l_heel"]
-    assert ankles.keypoints_walker_m[:, k, 2].min() > base.keypoints_walker_m[:, k, 2].min() + 0.02
+    heels = recorded_motion(sc)
+    k = skeleton.KEYPOINT_INDEX["l_ankle"]
+    assert heels.keypoints_walker_m[:, k, 2].min() < base.keypoints_walker_m[:, k, 2].min() - 0.02
     with pytest.raises(InputError, match="needs a motion_file"):
         Scenario(motion_markers=str(mapping))
 

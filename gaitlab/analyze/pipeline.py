@@ -1108,7 +1108,7 @@ def _run_record(
         },
         "mean_conf": float(np.mean(track.conf[:, : skeleton.N_POSE_KEYPOINTS])),
         **keypoint_group_quality(track.conf, traj.found),
-        "keypoints_found_fraction": float(traj.found.mean()),
+        "keypoints_found_fraction": float(traj.found[:, : skeleton.N_POSE_KEYPOINTS].mean()),
         "jitter_m_s2": {
             "raw": jitter_m_s2(time_s, track.keypoints_walker_m),
             "filtered": jitter_m_s2(time_s, traj.filtered),

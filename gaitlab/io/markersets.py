@@ -728,7 +728,7 @@ _KEYPOINT_ROLES: dict[str, tuple[tuple[str, ...], ...]] = {
     "hip": (("hjc",), ("asis", "psis"), ("asis", "sacrum")),
     "knee": (("kjc",), ("knee_lat",)),
     "heel": (("heel",),),
-    "ankle": (("ajc",), ("ankle_lat", "ankle_med"), ("ankle_lat",), ("ankle_med",)),
+    "ankle": (("ajc",), ("ankle_lat",), ("ankle_med",)),
     "toe": (("toe",), ("mt1",), ("mt5",)),
 }
 
@@ -767,8 +767,12 @@ def missing_core_message(
     shown = ", ".join(sorted(labels)[:40]) + (" …" if len(labels) > 40 else "")
     what = f"recognised as {mset.label}" if mset is not None else "no known marker set"
     needs = []
+    rear = {ankle: heel for heel, ankle in REAR_FOOT_KEYPOINTS.values()}
     for k in missing:
-        if mapping and k in mapping:
+        if k in rear and mset is not None and not (mapping and k in mapping):
+            heel = rear[k]
+            needs.append(f"{heel} or {k} (needs {_needs(mset, heel)} or {_needs(mset, k)})")
+        elif mapping and k in mapping:
             groups = " or ".join("+".join(g) for g in mapping[k])
             needs.append(f"{k} (the mapping's {groups}: not in the file)")
         else:

@@ -190,7 +190,7 @@ def _parse_contract(path: Path, meta: dict[str, str], *, stage: str) -> ModelCon
         input_size_hw=(h, w),
         channels=meta["channels"],
         depth_range_m=depth_range,
-        keypoints=keypoints,
+        keypoints=POSE_KEYPOINTS,  # a legacy model's heel channel is the same ankle joint
         output_frame=meta["output_frame"],
         training_data=meta["training_data"],
         version=meta["version"],

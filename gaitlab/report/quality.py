@@ -83,15 +83,13 @@ def keypoint_group_quality(conf: np.ndarray, found: np.ndarray, /) -> dict[str, 
     dict
         ``{"mean_conf_by_group": {group: float}, "found_fraction_by_group": {group: float}}``
         over every frame set and every keypoint of the group (NaN for no frame set), in the
-        order of :data:`gaitlab.skeleton.KEYPOINT_GROUPS`, for the groups the pose models
-        give (:data:`gaitlab.skeleton.POSE_KEYPOINTS`: not the heels).
+        order of :data:`gaitlab.skeleton.POSE_KEYPOINT_GROUPS` (the heels are not a pose
+        keypoint).
     """
     conf = np.asarray(conf, dtype=np.float64)
     found = np.asarray(found, dtype=bool)
     mean_conf, found_fraction = {}, {}
-    for group, names in skeleton.KEYPOINT_GROUPS.items():
-        if not set(names) <= set(skeleton.POSE_KEYPOINTS):
-            continue
+    for group, names in skeleton.POSE_KEYPOINT_GROUPS.items():
         idx = [skeleton.KEYPOINT_INDEX[n] for n in names]
         c = conf[:, idx]
         c = c[np.isfinite(c)]
