@@ -1,0 +1,678 @@
+"""Lower-limb joint angles from a C3D trial's markers, in Plug-in Gait's conventions.
+
+This is the conventional gait model (Davis et al. 1991; Kadaba et al. 1990) as Vicon's
+Plug-in Gait (PiG) computes it for the lower body, from the raw markers of one dynamic trial and
+the subject parameters of its ``PROCESSING`` group. It exists so that gaitlab's angles can be
+compared one-to-one with the ``LHipAngles`` … points a lab's software wrote into the same file
+(``examples/pig_validation.py``; the numbers: docs/metrics-validation.md), and so that the
+metrics engine can use true joint centres (the ankle joint centre, which the 17 keypoints lack).
+
+Markers
+    Pelvis ``LASI``, ``RASI`` and ``LPSI`` + ``RPSI`` (their midpoint), else ``SACR``, else
+    ``VSAC``; per side ``THI`` (thigh wand), ``KNE`` (lateral epicondyle), ``TIB`` (tibia wand),
+    ``ANK`` (lateral malleolus), ``TOE`` (second metatarsal head).
+
+Subject parameters (``PROCESSING``, mm and radians as Vicon writes them)
+    ``LLegLength`` / ``RLegLength``, ``InterAsisDistance``, ``L/RAsisTrocanterDistance``,
+    ``L/RKneeWidth``, ``L/RAnkleWidth``, ``MarkerDiameter`` (also ``Marker Diameter``),
+    ``L/RTibialTorsion``, ``L/RThighRotation``, ``L/RShankRotation``, ``L/RStaticPlantFlex``,
+    ``L/RStaticRotOff``. What is missing is assumed and said in
+    :attr:`PluginGaitAngles.assumptions`.
+
+Lab frame
+    The vertical is the lab axis along which the body spreads most
+    (:func:`gaitlab.io.markersets.vertical_axis`), up where the ASIS lie above the malleoli.
+    The progression frame (PiG's "lab frame aligned with the walk") has its x axis along the
+    horizontal lab axis closest to the pelvis's displacement over the trial (signed), z up,
+    y = z × x (to the walker's left).
+
+Segment frames (every one: x anterior, y to the subject's left, z superior — the left
+direction for both sides, as PiG does; right-handed, as columns of a rotation matrix)
+    *Pelvis*: origin mid-ASIS; y along RASI → LASI; x in the plane of the ASIS and the
+    posterior point (mid-PSIS), perpendicular to y, forward; z = x × y.
+    *Hip joint centre* (Davis 1991 as PiG writes it, in the pelvis frame, mm):
+    ``C = 0.115·L̄ − 15.3`` (L̄ the mean leg length), ``x = C·cosθ·sinβ − (d + r)·cosβ``,
+    ``y = ±(a − C·sinθ)`` (+ left), ``z = −C·cosθ·cosβ − (d + r)·sinβ`` with θ = 0.5 rad,
+    β = 0.314 rad, a half the inter-ASIS distance, r the marker radius and d the ASIS–trochanter
+    distance (its parameter, else ``0.1288·L − 48.56``).
+    *Knee joint centre*: the chord function of (HJC, THI, KNE) — the point K in the plane of
+    the three such that ``|K − KNE| = (knee width + marker diameter) / 2`` and the angle
+    HJC–K–KNE is 90°, medial to KNE (on the side of the line KNE → HJC away from the wand). A
+    thigh rotation offset turns that plane about the line KNE → HJC.
+    *Ankle joint centre*: the same chord function of (KJC, TIB, ANK), half (ankle width + marker
+    diameter), turned by the shank rotation offset.
+    *Thigh (femur)*: origin KJC, z KJC → HJC, y along KJC → KNE (left side) or KNE → KJC (right
+    side), x = y × z.
+    *Shank (tibia)*: origin AJC, z AJC → KJC, y along the AJC → ANK line likewise: the
+    **torsioned** tibia, whose y is the ankle flexion axis (the tibia wand is set in its plane);
+    the untorsioned tibia, used for the knee angles, is it turned about z by the tibial torsion.
+    *Foot*: PiG's uncorrected foot has z from TOE to AJC, y the torsioned tibia's y
+    (orthogonalised), x = y × z; the static offsets turn it about its y by the static
+    plantar flexion and then about its x by the static rotation offset, which puts z along the
+    foot as it was flat in the static trial. For the angles the foot is re-expressed with
+    x = −z (towards the toe), z = x (dorsal), so that it coincides with the shank at a neutral
+    ankle: PiG's "dorsiflexion = 90° − the angle of the foot's long axis on the shank".
+
+Joint angles
+    The rotation of the distal frame in the proximal one, ``R = Pᵀ·D``, decomposed in PiG's
+    order — flexion about the proximal y, then ab/adduction about the floated x, then rotation
+    about the distal z: ``R = R_y(a)·R_x(b)·R_z(c)``. Signs as PiG outputs them:
+    hip flexion ``−a`` (the thigh's x tilts up), knee flexion ``+a``, ankle dorsiflexion ``−a``; adduction (knee: varus)
+    ``−b`` on the left, ``+b`` on the right; internal rotation ``−c`` on the left, ``+c`` on
+    the right. The pelvis is decomposed against the progression frame in the same order:
+    anterior tilt ``+a``; obliquity (that side up +) ``+b`` left, ``−b`` right; rotation
+    (that side forward, internal +) ``−c`` left, ``+c`` right. Foot progression is the angle of
+    the foot's long axis (AJC-free corrected foot, towards the toe) on the progression
+    direction in the horizontal plane, internal (toe towards the midline) +.
+
+References
+----------
+Davis RB, Õunpuu S, Tyburski D, Gage JR (1991), "A gait analysis data collection and reduction
+technique", Hum Mov Sci 10:575–587.
+Kadaba MP, Ramakrishnan HK, Wootten ME (1990), "Measurement of lower extremity kinematics
+during level walking", J Orthop Res 8:383–392.
+Vicon Motion Systems, *Plug-in Gait Reference Guide* (Nexus 2 documentation): the marker set,
+the chord function, the segment axes, the Y-X-Z Cardan order and the static offsets.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Final
+
+import numpy as np
+
+from gaitlab.errors import InputError
+from gaitlab.io.c3d import MocapTrial
+from gaitlab.io.markersets import vertical_axis
+
+__all__ = [
+    "ANGLE_NAMES",
+    "PluginGaitAngles",
+    "PluginGaitSubject",
+    "chord_joint_centre",
+    "davis_hip_centres_pig",
+    "plugin_gait_angles",
+    "subject_parameters",
+]
+
+SIDES: Final[tuple[str, str]] = ("left", "right")
+_LETTER: Final[dict[str, str]] = {"left": "L", "right": "R"}
+
+ANGLE_NAMES: Final[tuple[str, ...]] = (
+    "pelvic_tilt_deg",
+    "pelvic_obliquity_deg",
+    "pelvic_rotation_deg",
+    "hip_flexion_deg",
+    "hip_adduction_deg",
+    "hip_rotation_deg",
+    "knee_flexion_deg",
+    "knee_varus_deg",
+    "knee_rotation_deg",
+    "ankle_dorsiflexion_deg",
+    "ankle_inversion_deg",
+    "ankle_rotation_deg",
+    "foot_progression_deg",
+)
+"""The variables of :attr:`PluginGaitAngles.angles`, each per side, degrees."""
+
+PIG_OUTPUT: Final[dict[str, tuple[str, int]]] = {
+    "pelvic_tilt_deg": ("PelvisAngles", 0),
+    "pelvic_obliquity_deg": ("PelvisAngles", 1),
+    "pelvic_rotation_deg": ("PelvisAngles", 2),
+    "hip_flexion_deg": ("HipAngles", 0),
+    "hip_adduction_deg": ("HipAngles", 1),
+    "hip_rotation_deg": ("HipAngles", 2),
+    "knee_flexion_deg": ("KneeAngles", 0),
+    "knee_varus_deg": ("KneeAngles", 1),
+    "knee_rotation_deg": ("KneeAngles", 2),
+    "ankle_dorsiflexion_deg": ("AnkleAngles", 0),
+    "ankle_inversion_deg": ("AnkleAngles", 1),
+    "ankle_rotation_deg": ("AnkleAngles", 2),
+    "foot_progression_deg": ("FootProgressAngles", 2),
+}
+"""Each variable's Plug-in Gait output point (without the side letter) and component."""
+
+_DEFAULT_MARKER_DIAMETER_MM: Final = 14.0
+_DEFAULT_KNEE_WIDTH_MM: Final = 100.0
+_DEFAULT_ANKLE_WIDTH_MM: Final = 70.0
+_DAVIS_THETA_RAD: Final = 0.5
+_DAVIS_BETA_RAD: Final = 0.314
+_PROGRESSION_MIN_M: Final = 0.5
+"""Pelvis displacement under which the walk has no direction and the pelvis's facing is used."""
+
+
+@dataclass(frozen=True)
+class PluginGaitSubject:
+    """The subject parameters of the model, per side where PiG has one per side.
+
+    Attributes
+    ----------
+    leg_length_mm, asis_trochanter_mm, knee_width_mm, ankle_width_mm : dict of str to float
+        By side (``"left"``, ``"right"``), mm. ``asis_trochanter_mm`` 0 means "by the Davis
+        regression from the leg length".
+    inter_asis_mm : float or None
+        Inter-ASIS distance, mm; None: measured from the markers (their median over the trial).
+    marker_diameter_mm : float
+        Marker diameter, mm.
+    tibial_torsion_rad, thigh_rotation_rad, shank_rotation_rad : dict of str to float
+        By side, radians, as PiG stores them.
+    static_plantar_flexion_rad, static_rotation_offset_rad : dict of str to float
+        The foot's static offsets by side, radians.
+    """
+
+    leg_length_mm: dict[str, float]
+    asis_trochanter_mm: dict[str, float]
+    knee_width_mm: dict[str, float]
+    ankle_width_mm: dict[str, float]
+    inter_asis_mm: float | None
+    marker_diameter_mm: float
+    tibial_torsion_rad: dict[str, float]
+    thigh_rotation_rad: dict[str, float]
+    shank_rotation_rad: dict[str, float]
+    static_plantar_flexion_rad: dict[str, float]
+    static_rotation_offset_rad: dict[str, float]
+
+
+@dataclass
+class PluginGaitAngles:
+    """Plug-in Gait-compatible angles and joint centres of one trial.
+
+    Attributes
+    ----------
+    time_s : ndarray, shape (n_frames,)
+        Frame times on the trial's time base.
+    angles : dict of str to dict of str to ndarray, shape (n_frames,)
+        ``angles[variable][side]`` in degrees, the variables of :data:`ANGLE_NAMES`; NaN where a
+        marker is missing.
+    joint_centres : dict of str to dict of str to ndarray, shape (n_frames, 3)
+        ``joint_centres[joint][side]``, joint ``"hip"``, ``"knee"`` or ``"ankle"``, m, lab frame.
+    progression : str
+        The lab axis of the progression frame's x, e.g. ``"+x"``.
+    vertical : str
+        The lab's up axis, e.g. ``"+z"``.
+    subject : PluginGaitSubject
+        The parameters used.
+    sources : list of str
+        The markers each structure was built from.
+    assumptions : list of str
+        What was assumed (a parameter absent from the file, the units read).
+    """
+
+    time_s: np.ndarray
+    angles: dict[str, dict[str, np.ndarray]]
+    joint_centres: dict[str, dict[str, np.ndarray]]
+    progression: str
+    vertical: str
+    subject: PluginGaitSubject
+    sources: list[str] = field(default_factory=list)
+    assumptions: list[str] = field(default_factory=list)
+
+
+# --- vector helpers (rows are frames) ---------------------------------------------------------
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("...i,...i->...", a, b)
+
+
+def _rotate_about(v: np.ndarray, axis: np.ndarray, angle_rad: float) -> np.ndarray:
+    """Rodrigues' rotation of the rows of ``v`` about the unit rows of ``axis``."""
+    if angle_rad == 0.0:
+        return v
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return v * c + np.cross(axis, v) * s + axis * _dot(axis, v)[..., None] * (1.0 - c)
+
+
+def _frame(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Stack unit axes as the columns of rotation matrices, shape (n, 3, 3)."""
+    return np.stack([x, y, z], axis=-1)
+
+
+def _frame_from_zy(z_dir: np.ndarray, y_dir: np.ndarray) -> np.ndarray:
+    """Frame with z along ``z_dir`` and y the part of ``y_dir`` perpendicular to it."""
+    z = _unit(z_dir)
+    x = _unit(np.cross(y_dir, z))
+    y = np.cross(z, x)
+    return _frame(x, y, z)
+
+
+def _cardan_yxz(proximal: np.ndarray, distal: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Angles (a, b, c) of ``Pᵀ·D = R_y(a)·R_x(b)·R_z(c)``, degrees."""
+    r = np.einsum("nji,njk->nik", proximal, distal)
+    a = np.arctan2(r[:, 0, 2], r[:, 2, 2])
+    b = np.arcsin(np.clip(-r[:, 1, 2], -1.0, 1.0))
+    c = np.arctan2(r[:, 1, 0], r[:, 1, 1])
+    return np.degrees(a), np.degrees(b), np.degrees(c)
+
+
+# --- joint centres ------------------------------------------------------------------------------
+
+
+def chord_joint_centre(
+    wand: np.ndarray,
+    proximal: np.ndarray,
+    lateral: np.ndarray,
+    /,
+    *,
+    offset_m: float,
+    rotation_rad: float = 0.0,
+) -> np.ndarray:
+    """A joint centre by Plug-in Gait's chord function.
+
+    Parameters
+    ----------
+    wand : ndarray, shape (n_frames, 3)
+        The wand (or plane) marker, THI for the knee, TIB for the ankle, m.
+    proximal : ndarray, shape (n_frames, 3)
+        The proximal joint centre, HJC for the knee, KJC for the ankle, m.
+    lateral : ndarray, shape (n_frames, 3)
+        The lateral marker at the joint, KNE or ANK, m.
+    offset_m : float
+        Distance of the joint centre from the lateral marker: half (joint width + marker
+        diameter), m.
+    rotation_rad : float
+        Rotation of the plane of the three points about the line lateral → proximal (PiG's
+        thigh and shank rotation offsets), radians, right-handed about that line.
+
+    Returns
+    -------
+    ndarray, shape (n_frames, 3)
+        The point J in the plane of the three markers with ``|J − lateral| = offset_m`` and a
+        right angle proximal–J–lateral, on the side of the line lateral → proximal away from
+        the wand (medial).
+    """
+    to_prox = proximal - lateral
+    dist = np.linalg.norm(to_prox, axis=-1)
+    u = _unit(to_prox)
+    w = wand - lateral
+    w_perp = _unit(w - _dot(w, u)[..., None] * u)
+    w_perp = _rotate_about(w_perp, u, rotation_rad)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos_a = np.clip(offset_m / dist, -1.0, 1.0)
+    sin_a = np.sqrt(1.0 - cos_a**2)
+    return lateral + offset_m * (cos_a[..., None] * u - sin_a[..., None] * w_perp)
+
+
+def _pelvis_frame(lasi: np.ndarray, rasi: np.ndarray, posterior: np.ndarray) -> np.ndarray:
+    """Pelvis axes (x anterior, y left, z up) as matrix columns."""
+    y = _unit(lasi - rasi)
+    back_to_front = 0.5 * (lasi + rasi) - posterior
+    z = _unit(np.cross(back_to_front, y))
+    x = np.cross(y, z)
+    return _frame(x, y, z)
+
+
+def davis_hip_centres_pig(
+    lasi: np.ndarray,
+    rasi: np.ndarray,
+    posterior: np.ndarray,
+    /,
+    *,
+    subject: PluginGaitSubject,
+) -> dict[str, np.ndarray]:
+    """Hip joint centres by the Davis et al. 1991 regression with PiG's constants.
+
+    Parameters
+    ----------
+    lasi, rasi, posterior : ndarray, shape (n_frames, 3)
+        ASIS markers and the mid-PSIS (or sacral) point, m.
+    subject : PluginGaitSubject
+        Leg lengths, ASIS–trochanter distances, inter-ASIS distance, marker diameter.
+
+    Returns
+    -------
+    dict of str to ndarray, shape (n_frames, 3)
+        ``{"left": …, "right": …}``, m, in the frame of the inputs.
+
+    Notes
+    -----
+    Unlike :func:`gaitlab.io.markersets.davis_hip_centres` this takes the inter-ASIS and
+    ASIS–trochanter distances from the subject parameters where measured, and PiG's θ = 0.5 rad
+    and β = 0.314 rad (Davis' 28.4° and 18°); the formula is in the module's docstring.
+    """
+    pelvis = _pelvis_frame(lasi, rasi, posterior)
+    origin = 0.5 * (lasi + rasi)
+    mean_leg = 0.5 * (subject.leg_length_mm["left"] + subject.leg_length_mm["right"])
+    c = 0.115 * mean_leg - 15.3
+    if subject.inter_asis_mm is not None:
+        half_asis = 0.5 * subject.inter_asis_mm
+    else:
+        half_asis = 0.5e3 * float(np.nanmedian(np.linalg.norm(lasi - rasi, axis=1)))
+    r = 0.5 * subject.marker_diameter_mm
+    th, be = _DAVIS_THETA_RAD, _DAVIS_BETA_RAD
+    out: dict[str, np.ndarray] = {}
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        d = subject.asis_trochanter_mm[side]
+        if d <= 0:
+            d = 0.1288 * subject.leg_length_mm[side] - 48.56
+        local_mm = np.array(
+            [
+                c * math.cos(th) * math.sin(be) - (d + r) * math.cos(be),
+                sign * (half_asis - c * math.sin(th)),
+                -c * math.cos(th) * math.cos(be) - (d + r) * math.sin(be),
+            ]
+        )
+        out[side] = origin + np.einsum("nij,j->ni", pelvis, local_mm * 1e-3)
+    return out
+
+
+# --- subject parameters -------------------------------------------------------------------------
+
+
+def _first(processing: Mapping[str, float], *keys: str) -> float | None:
+    for key in keys:
+        value = processing.get(key)
+        if value is not None and math.isfinite(value):
+            return float(value)
+    return None
+
+
+def subject_parameters(
+    processing: Mapping[str, float], /, *, leg_length_from_markers_mm: float | None = None
+) -> tuple[PluginGaitSubject, list[str]]:
+    """The model's subject parameters from a ``PROCESSING`` group, and what was assumed.
+
+    Parameters
+    ----------
+    processing : mapping of str to float
+        :attr:`gaitlab.io.c3d.MocapTrial.processing` (mm and radians as Vicon writes them).
+    leg_length_from_markers_mm : float, optional
+        Leg length to use where the file has none (e.g. ASIS → lateral malleolus), mm.
+
+    Returns
+    -------
+    PluginGaitSubject
+    list of str
+        One line per assumption: a parameter missing or zero (not measured), and the units the
+        static offsets were read in.
+
+    Notes
+    -----
+    Vicon stores the angle parameters in radians. Files written by older software carry the
+    static plantar flexion in degrees (a value above π/2, impossible in radians, gives it away);
+    a file whose ``L/RStaticPlantFlex`` exceeds π/2 in magnitude has all its angle parameters
+    read as degrees.
+    """
+    notes: list[str] = []
+
+    def width(kind: str, side: str, default: float) -> float:
+        key = f"{_LETTER[side]}{kind}Width"
+        value = _first(processing, key)
+        if value is None or value <= 0:
+            notes.append(f"{key} absent or 0: {default:.0f} mm assumed")
+            return default
+        return value
+
+    leg: dict[str, float] = {}
+    for side in SIDES:
+        key = f"{_LETTER[side]}LegLength"
+        value = _first(processing, key)
+        if value is None or value <= 0:
+            if leg_length_from_markers_mm is not None:
+                value = leg_length_from_markers_mm
+                notes.append(
+                    f"{key} absent: {value:.0f} mm from the markers (ASIS to lateral malleolus)"
+                )
+            else:
+                value = 850.0
+                notes.append(f"{key} absent: 850 mm assumed")
+        leg[side] = value
+    asis_troc = {
+        s: max(_first(processing, f"{_LETTER[s]}AsisTrocanterDistance") or 0.0, 0.0)
+        for s in SIDES
+    }
+    for side, value in asis_troc.items():
+        if value <= 0:
+            notes.append(
+                f"{_LETTER[side]}AsisTrocanterDistance absent or 0: 0.1288·leg length − 48.56 mm"
+            )
+    inter_asis = _first(processing, "InterAsisDistance")
+    if inter_asis is None or inter_asis <= 0:
+        inter_asis = None
+        notes.append("InterAsisDistance absent or 0: measured from LASI–RASI (trial median)")
+    diameter = _first(processing, "MarkerDiameter", "Marker Diameter", "Marker diameter")
+    if diameter is None or diameter <= 0:
+        diameter = _DEFAULT_MARKER_DIAMETER_MM
+        notes.append(f"MarkerDiameter absent: {diameter:.0f} mm assumed")
+    plant_raw = [_first(processing, f"{_LETTER[s]}StaticPlantFlex") for s in SIDES]
+    in_degrees = any(v is not None and abs(v) > math.pi / 2 for v in plant_raw)
+    if in_degrees:
+        notes.append("static offsets read as degrees (L/RStaticPlantFlex above π/2)")
+
+    def angle(name: str, side: str, *, say: bool) -> float:
+        key = f"{_LETTER[side]}{name}"
+        value = _first(processing, key)
+        if value is None:
+            if say:
+                notes.append(f"{key} absent: 0 assumed")
+            return 0.0
+        return math.radians(value) if in_degrees else value
+
+    subject = PluginGaitSubject(
+        leg_length_mm=leg,
+        asis_trochanter_mm=asis_troc,
+        knee_width_mm={s: width("Knee", s, _DEFAULT_KNEE_WIDTH_MM) for s in SIDES},
+        ankle_width_mm={s: width("Ankle", s, _DEFAULT_ANKLE_WIDTH_MM) for s in SIDES},
+        inter_asis_mm=inter_asis,
+        marker_diameter_mm=diameter,
+        tibial_torsion_rad={s: angle("TibialTorsion", s, say=False) for s in SIDES},
+        thigh_rotation_rad={s: angle("ThighRotation", s, say=False) for s in SIDES},
+        shank_rotation_rad={s: angle("ShankRotation", s, say=False) for s in SIDES},
+        static_plantar_flexion_rad={s: angle("StaticPlantFlex", s, say=True) for s in SIDES},
+        static_rotation_offset_rad={s: angle("StaticRotOff", s, say=True) for s in SIDES},
+    )
+    return subject, notes
+
+
+# --- the model ----------------------------------------------------------------------------------
+
+
+def _marker(trial: MocapTrial, *names: str) -> tuple[np.ndarray, str]:
+    for name in names:
+        if name in trial.markers:
+            return np.asarray(trial.markers[name], dtype=np.float64), name
+    raise InputError(
+        f"{trial.path}: no {' / '.join(names)} marker, which Plug-in Gait's lower body needs"
+    )
+
+
+def _lab_axes(trial: MocapTrial, lasi: np.ndarray, rasi: np.ndarray, ank: np.ndarray):
+    """Vertical unit vector, progression frame (n, 3, 3) and their names."""
+    vert = vertical_axis({k: trial.markers[k] for k in ("LASI", "RASI", "LANK", "RANK")})
+    up = np.zeros(3)
+    up[vert] = 1.0
+    if np.nanmedian(lasi[:, vert]) < np.nanmedian(ank[:, vert]):
+        up = -up
+    vertical = f"{'+' if up[vert] > 0 else '-'}{'xyz'[vert]}"
+    mid = 0.5 * (lasi + rasi)
+    seen = np.flatnonzero(~np.isnan(mid).any(axis=1))
+    horizontal = [i for i in range(3) if i != vert]
+    move = mid[seen[-1]] - mid[seen[0]] if seen.size else np.zeros(3)
+    if np.linalg.norm(move[horizontal]) < _PROGRESSION_MIN_M:
+        # Standing or turning on the spot: the pelvis's mean facing gives the direction.
+        left = _unit(lasi - rasi)
+        move = np.nanmean(np.cross(left, np.broadcast_to(up, left.shape)), axis=0)
+    axis = horizontal[int(np.argmax(np.abs(move[horizontal])))]
+    x = np.zeros(3)
+    x[axis] = math.copysign(1.0, move[axis])
+    y = np.cross(up, x)
+    lab = _frame(x, y, up)[None].repeat(lasi.shape[0], axis=0)
+    progression = f"{'+' if x[axis] > 0 else '-'}{'xyz'[axis]}"
+    return up, lab, vertical, progression
+
+
+def _leg_length_from_markers_mm(trial: MocapTrial) -> float | None:
+    values = []
+    for s in SIDES:
+        asis = trial.markers.get(f"{_LETTER[s]}ASI")
+        ank = trial.markers.get(f"{_LETTER[s]}ANK")
+        if asis is not None and ank is not None:
+            values.append(float(np.nanmedian(np.linalg.norm(asis - ank, axis=1))))
+    return 1e3 * float(np.mean(values)) if values else None
+
+
+def plugin_gait_angles(
+    trial: MocapTrial, /, *, subject: PluginGaitSubject | None = None
+) -> PluginGaitAngles:
+    """Plug-in Gait-compatible lower-limb angles and joint centres of a trial.
+
+    Parameters
+    ----------
+    trial : MocapTrial
+        From :func:`gaitlab.io.c3d.read_c3d`, with PiG's lower-body markers.
+    subject : PluginGaitSubject, optional
+        Subject parameters; by default :func:`subject_parameters` of the trial's
+        ``PROCESSING`` group.
+
+    Returns
+    -------
+    PluginGaitAngles
+        Angles in degrees per variable and side, joint centres in m, and what was assumed.
+
+    Raises
+    ------
+    InputError
+        A marker the model needs is absent (the message names the file and the marker).
+    """
+    lasi, _ = _marker(trial, "LASI")
+    rasi, _ = _marker(trial, "RASI")
+    sources = ["pelvis: LASI, RASI"]
+    if "LPSI" in trial.markers and "RPSI" in trial.markers:
+        posterior = 0.5 * (trial.markers["LPSI"] + trial.markers["RPSI"])
+        sources[0] += ", LPSI+RPSI (midpoint)"
+    else:
+        posterior, name = _marker(trial, "SACR", "VSAC")
+        sources[0] += f", {name}"
+    legs: dict[str, dict[str, np.ndarray]] = {}
+    for side in SIDES:
+        letter = _LETTER[side]
+        legs[side] = {m: _marker(trial, f"{letter}{m}")[0] for m in ("THI", "KNE", "TIB", "ANK")}
+        legs[side]["TOE"] = _marker(trial, f"{letter}TOE")[0]
+    assumptions: list[str] = []
+    if subject is None:
+        subject, assumptions = subject_parameters(
+            trial.processing, leg_length_from_markers_mm=_leg_length_from_markers_mm(trial)
+        )
+    up, lab, vertical, progression = _lab_axes(trial, lasi, rasi, legs["left"]["ANK"])
+    pelvis = _pelvis_frame(lasi, rasi, posterior)
+    hips = davis_hip_centres_pig(lasi, rasi, posterior, subject=subject)
+    sources.append("hip joint centres: Davis 1991 (PiG constants) from the pelvis markers")
+
+    angles: dict[str, dict[str, np.ndarray]] = {name: {} for name in ANGLE_NAMES}
+    centres: dict[str, dict[str, np.ndarray]] = {"hip": hips, "knee": {}, "ankle": {}}
+    tilt, obliquity, rotation = _cardan_yxz(lab, pelvis)
+    for side in SIDES:
+        m = legs[side]
+        sign = -1.0 if side == "left" else 1.0  # adduction and internal rotation, PiG's sign
+        d = subject.marker_diameter_mm
+        kjc = chord_joint_centre(
+            m["THI"],
+            hips[side],
+            m["KNE"],
+            offset_m=0.5e-3 * (subject.knee_width_mm[side] + d),
+            rotation_rad=subject.thigh_rotation_rad[side],
+        )
+        ajc = chord_joint_centre(
+            m["TIB"],
+            kjc,
+            m["ANK"],
+            offset_m=0.5e-3 * (subject.ankle_width_mm[side] + d),
+            rotation_rad=subject.shank_rotation_rad[side],
+        )
+        centres["knee"][side], centres["ankle"][side] = kjc, ajc
+        # y to the subject's left on both sides: lateral on the left leg, medial on the right.
+        lat_to_left = 1.0 if side == "left" else -1.0
+        thigh = _frame_from_zy(hips[side] - kjc, lat_to_left * (m["KNE"] - kjc))
+        tibia_torsioned = _frame_from_zy(kjc - ajc, lat_to_left * (m["ANK"] - ajc))
+        # The untorsioned tibia's y is the knee's flexion axis: the ankle's turned back about
+        # the shank's long axis by the tibial torsion (external torsion turns the ankle axis
+        # outwards: about +z on the left, −z on the right).
+        torsion = subject.tibial_torsion_rad[side]
+        tz = tibia_torsioned[..., 2]
+        tibia = _frame(
+            _rotate_about(tibia_torsioned[..., 0], tz, -sign * torsion),
+            _rotate_about(tibia_torsioned[..., 1], tz, -sign * torsion),
+            tz,
+        )
+        foot = _corrected_foot(
+            m["TOE"],
+            ajc,
+            tibia_torsioned[..., 1],
+            plantar_flexion_rad=subject.static_plantar_flexion_rad[side],
+            rotation_offset_rad=subject.static_rotation_offset_rad[side],
+            side=side,
+        )
+        a, b, c = _cardan_yxz(pelvis, thigh)
+        angles["hip_flexion_deg"][side] = -a
+        angles["hip_adduction_deg"][side] = sign * b
+        angles["hip_rotation_deg"][side] = sign * c
+        a, b, c = _cardan_yxz(thigh, tibia)
+        angles["knee_flexion_deg"][side] = a
+        angles["knee_varus_deg"][side] = sign * b
+        angles["knee_rotation_deg"][side] = sign * c
+        a, b, c = _cardan_yxz(tibia_torsioned, foot)
+        angles["ankle_dorsiflexion_deg"][side] = -a
+        angles["ankle_inversion_deg"][side] = sign * b
+        angles["ankle_rotation_deg"][side] = sign * c
+        angles["pelvic_tilt_deg"][side] = tilt
+        angles["pelvic_obliquity_deg"][side] = -sign * obliquity
+        angles["pelvic_rotation_deg"][side] = sign * rotation
+        angles["foot_progression_deg"][side] = _progression_angle(foot[..., 0], lab, up, side)
+    sources += [
+        "knee joint centres: chord function of HJC, THI, KNE",
+        "ankle joint centres: chord function of KJC, TIB, ANK",
+        "foot: AJC → TOE with the static offsets",
+    ]
+    return PluginGaitAngles(
+        time_s=trial.time_s,
+        angles=angles,
+        joint_centres=centres,
+        progression=progression,
+        vertical=vertical,
+        subject=subject,
+        sources=sources,
+        assumptions=assumptions,
+    )
+
+
+def _corrected_foot(
+    toe: np.ndarray,
+    ajc: np.ndarray,
+    ankle_axis: np.ndarray,
+    *,
+    plantar_flexion_rad: float,
+    rotation_offset_rad: float,
+    side: str,
+) -> np.ndarray:
+    """The foot frame for the angles: x towards the toe, y left, z dorsal.
+
+    PiG's uncorrected foot (z TOE → AJC, y the ankle axis) is turned about its y by the static
+    plantar flexion and then about its new x by the static rotation offset (sign mirrored on
+    the right), and re-expressed so that it coincides with the shank at a neutral ankle.
+    """
+    raw = _frame_from_zy(ajc - toe, ankle_axis)
+    x, y, z = raw[..., 0], raw[..., 1], raw[..., 2]
+    cb, sb = math.cos(plantar_flexion_rad), math.sin(plantar_flexion_rad)
+    x, z = cb * x + sb * z, -sb * x + cb * z
+    alpha = -rotation_offset_rad if side == "left" else rotation_offset_rad
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    y, z = ca * y + sa * z, -sa * y + ca * z
+    return _frame(-z, y, x)
+
+
+def _progression_angle(forward: np.ndarray, lab: np.ndarray, up: np.ndarray, side: str) -> np.ndarray:
+    """Angle of the foot's long axis on the progression direction, horizontal, internal +."""
+    flat = forward - _dot(forward, up)[..., None] * up
+    along = _dot(flat, lab[..., 0])
+    to_left = _dot(flat, lab[..., 1])
+    towards_left = np.degrees(np.arctan2(to_left, along))
+    # The left foot turned to the walker's right points towards the midline: internal.
+    return -towards_left if side == "left" else towards_left
