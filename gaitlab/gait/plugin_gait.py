@@ -253,6 +253,15 @@ def _cardan_yxz(proximal: np.ndarray, distal: np.ndarray) -> tuple[np.ndarray, .
     return np.degrees(a), np.degrees(b), np.degrees(c)
 
 
+def _cardan_yzx(proximal: np.ndarray, distal: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Angles (a, b, c) of ``Pᵀ·D = R_y(a)·R_z(c)·R_x(b)``, degrees (PiG's ankle order)."""
+    r = np.einsum("nji,njk->nik", proximal, distal)
+    a = np.arctan2(-r[:, 2, 0], r[:, 0, 0])
+    c = np.arcsin(np.clip(r[:, 1, 0], -1.0, 1.0))
+    b = np.arctan2(-r[:, 1, 2], r[:, 1, 1])
+    return np.degrees(a), np.degrees(b), np.degrees(c)
+
+
 # --- joint centres ------------------------------------------------------------------------------
 
 
@@ -618,14 +627,14 @@ def plugin_gait_angles(
         angles["knee_flexion_deg"][side] = a
         angles["knee_varus_deg"][side] = sign * b
         angles["knee_rotation_deg"][side] = sign * c
-        a, b, c = _cardan_yxz(tibia_torsioned, foot)
+        a, b, c = _cardan_yzx(tibia_torsioned, foot)
         angles["ankle_dorsiflexion_deg"][side] = -a
-        angles["ankle_inversion_deg"][side] = sign * b
+        angles["ankle_inversion_deg"][side] = -sign * b
         angles["ankle_rotation_deg"][side] = sign * c
         angles["pelvic_tilt_deg"][side] = tilt
         angles["pelvic_obliquity_deg"][side] = -sign * obliquity
         angles["pelvic_rotation_deg"][side] = sign * rotation
-        angles["foot_progression_deg"][side] = _progression_angle(foot[..., 0], lab, up, side)
+        angles["foot_progression_deg"][side] = sign * _cardan_yxz(lab, foot)[2]
     sources += [
         "knee joint centres: chord function of HJC, THI, KNE",
         "ankle joint centres: chord function of KJC, TIB, ANK",
@@ -666,13 +675,3 @@ def _corrected_foot(
     ca, sa = math.cos(alpha), math.sin(alpha)
     y, z = ca * y + sa * z, -sa * y + ca * z
     return _frame(-z, y, x)
-
-
-def _progression_angle(forward: np.ndarray, lab: np.ndarray, up: np.ndarray, side: str) -> np.ndarray:
-    """Angle of the foot's long axis on the progression direction, horizontal, internal +."""
-    flat = forward - _dot(forward, up)[..., None] * up
-    along = _dot(flat, lab[..., 0])
-    to_left = _dot(flat, lab[..., 1])
-    towards_left = np.degrees(np.arctan2(to_left, along))
-    # The left foot turned to the walker's right points towards the midline: internal.
-    return -towards_left if side == "left" else towards_left
