@@ -92,7 +92,9 @@ __all__ = [
     "ANGLE_NAMES",
     "PluginGaitAngles",
     "PluginGaitSubject",
+    "OutputComparison",
     "chord_joint_centre",
+    "compare_with_outputs",
     "davis_hip_centres_pig",
     "plugin_gait_angles",
     "subject_parameters",
@@ -587,14 +589,14 @@ def plugin_gait_angles(
             hips[side],
             m["KNE"],
             offset_m=0.5e-3 * (subject.knee_width_mm[side] + d),
-            rotation_rad=subject.thigh_rotation_rad[side],
+            rotation_rad=sign * subject.thigh_rotation_rad[side],
         )
         ajc = chord_joint_centre(
             m["TIB"],
             kjc,
             m["ANK"],
             offset_m=0.5e-3 * (subject.ankle_width_mm[side] + d),
-            rotation_rad=subject.shank_rotation_rad[side],
+            rotation_rad=sign * subject.shank_rotation_rad[side],
         )
         centres["knee"][side], centres["ankle"][side] = kjc, ajc
         # y to the subject's left on both sides: lateral on the left leg, medial on the right.
@@ -675,3 +677,115 @@ def _corrected_foot(
     ca, sa = math.cos(alpha), math.sin(alpha)
     y, z = ca * y + sa * z, -sa * y + ca * z
     return _frame(-z, y, x)
+
+
+# --- comparison with the lab software's own outputs ----------------------------------------------
+
+
+@dataclass(frozen=True)
+class OutputComparison:
+    """gaitlab's angle against the file's Plug-in Gait output, over the labelled cycles.
+
+    Attributes
+    ----------
+    variable, side : str
+        A name of :data:`ANGLE_NAMES` and ``"left"`` / ``"right"``.
+    output : str
+        The file's point and component compared, e.g. ``"LKneeAngles[0]"``.
+    n_cycles : int
+        Cycles (heel strike to the next of the same side) where both curves are complete.
+    rom_error_median_deg : float
+        Median over the cycles of |ROM gaitlab − ROM output|.
+    curve_rmse_deg : float
+        RMSE between the two mean curves (101 samples) after removing their mean difference.
+    offset_deg : float
+        Mean difference of the mean curves, gaitlab − output.
+    """
+
+    variable: str
+    side: str
+    output: str
+    n_cycles: int
+    rom_error_median_deg: float
+    curve_rmse_deg: float
+    offset_deg: float
+
+
+def _cycle_curve(values: np.ndarray, i0: int, i1: int, n_samples: int) -> np.ndarray:
+    seg = values[i0 : i1 + 1]
+    if seg.size < 2 or not np.isfinite(seg).all():
+        return np.full(n_samples, np.nan)
+    return np.interp(np.linspace(0.0, seg.size - 1, n_samples), np.arange(seg.size), seg)
+
+
+def compare_with_outputs(
+    trial: MocapTrial,
+    result: PluginGaitAngles,
+    /,
+    *,
+    variables: tuple[str, ...] = ANGLE_NAMES,
+    n_samples: int = 101,
+) -> list[OutputComparison]:
+    """Compare the angles with the Plug-in Gait outputs the file carries, cycle by cycle.
+
+    Parameters
+    ----------
+    trial : MocapTrial
+        The trial, with its labelled heel strikes (``trial.events``) and the lab software's
+        angle points (``trial.angles``: ``LKneeAngles`` …).
+    result : PluginGaitAngles
+        :func:`plugin_gait_angles` of the same trial.
+    variables : tuple of str
+        Which variables to compare (those without an output in the file are skipped).
+    n_samples : int
+        Samples of a time-normalised cycle (0–100 %).
+
+    Returns
+    -------
+    list of OutputComparison
+        One per variable and side that has an output and at least one complete cycle.
+
+    Notes
+    -----
+    A cycle runs from a labelled heel strike to the next one of the same side, both cut at the
+    nearest frame; each curve is resampled linearly over the cycle.
+    """
+    out: list[OutputComparison] = []
+    strikes = trial.events[trial.events["kind"] == "heel_strike"]
+    for side in SIDES:
+        times = np.sort(strikes.loc[strikes["side"] == side, "time_s"].to_numpy(dtype=float))
+        frames = np.rint((times - trial.first_time_s) * trial.rate_hz).astype(int)
+        cycles = [
+            (int(a), int(b))
+            for a, b in zip(frames[:-1], frames[1:], strict=True)
+            if 0 <= a < b < trial.n_frames
+        ]
+        for variable in variables:
+            point, component = PIG_OUTPUT[variable]
+            name = f"{_LETTER[side]}{point}"
+            if name not in trial.angles or not cycles:
+                continue
+            ours = result.angles[variable][side]
+            theirs = trial.angles[name][:, component]
+            pairs = [
+                (_cycle_curve(ours, a, b, n_samples), _cycle_curve(theirs, a, b, n_samples))
+                for a, b in cycles
+            ]
+            pairs = [(o, t) for o, t in pairs if np.isfinite(o).all() and np.isfinite(t).all()]
+            if not pairs:
+                continue
+            rom = [abs(np.ptp(o) - np.ptp(t)) for o, t in pairs]
+            diff = np.mean([o for o, _ in pairs], axis=0) - np.mean([t for _, t in pairs], axis=0)
+            offset = float(np.mean(diff))
+            out.append(
+                OutputComparison(
+                    variable=variable,
+                    side=side,
+                    output=f"{name}[{component}]",
+                    n_cycles=len(pairs),
+                    rom_error_median_deg=float(np.median(rom)),
+                    curve_rmse_deg=float(np.sqrt(np.mean((diff - offset) ** 2))),
+                    offset_deg=offset,
+                )
+            )
+    return out
