@@ -79,7 +79,7 @@ def table(paths: list[Path]) -> list[str]:
             )
         if result.assumptions:
             notes.append(f"- {path.stem}: " + "; ".join(result.assumptions))
-    return lines + [""] + notes
+    return [*lines, "", *notes]
 
 
 def main(argv: list[str]) -> int:

@@ -57,13 +57,22 @@ Joint angles
     The rotation of the distal frame in the proximal one, ``R = Pᵀ·D``, decomposed in PiG's
     order — flexion about the proximal y, then ab/adduction about the floated x, then rotation
     about the distal z: ``R = R_y(a)·R_x(b)·R_z(c)``. Signs as PiG outputs them:
-    hip flexion ``−a`` (the thigh's x tilts up), knee flexion ``+a``, ankle dorsiflexion ``−a``; adduction (knee: varus)
+    hip flexion ``−a`` (the thigh's x tilts up), knee flexion ``+a``; adduction (knee: varus)
     ``−b`` on the left, ``+b`` on the right; internal rotation ``−c`` on the left, ``+c`` on
     the right. The pelvis is decomposed against the progression frame in the same order:
     anterior tilt ``+a``; obliquity (that side up +) ``+b`` left, ``−b`` right; rotation
-    (that side forward, internal +) ``−c`` left, ``+c`` right. Foot progression is the angle of
-    the foot's long axis (AJC-free corrected foot, towards the toe) on the progression
-    direction in the horizontal plane, internal (toe towards the midline) +.
+    (that side forward, internal +) ``−c`` left, ``+c`` right. The ankle (the corrected foot
+    in the torsioned tibia) is decomposed flexion first, then rotation about the floated z,
+    then inversion about the foot's long axis, ``R = R_y(a)·R_z(c)·R_x(b)``: dorsiflexion
+    ``−a``; inversion ``+b`` left, ``−b`` right; internal foot rotation ``−c`` left, ``+c``
+    right. Foot progression is the last (z) angle of the corrected foot against the
+    progression frame in the hip's order, internal (toe towards the midline) +: ``−c`` left,
+    ``+c`` right.
+
+Agreement with Vicon's outputs (``examples/pig_validation.py``, docs/metrics-validation.md)
+    Two files with their subject parameters complete reproduce every angle to 0.01°; the pelvis
+    (which needs no parameter) to 0.1° on all four; where widths, marker diameter or calibration
+    offsets are missing or unusual the table says what remains and why.
 
 References
 ----------
@@ -77,6 +86,7 @@ the chord function, the segment axes, the Y-X-Z Cardan order and the static offs
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -90,9 +100,9 @@ from gaitlab.io.markersets import vertical_axis
 
 __all__ = [
     "ANGLE_NAMES",
+    "OutputComparison",
     "PluginGaitAngles",
     "PluginGaitSubject",
-    "OutputComparison",
     "chord_joint_centre",
     "compare_with_outputs",
     "davis_hip_centres_pig",
@@ -437,8 +447,7 @@ def subject_parameters(
                 notes.append(f"{key} absent: 850 mm assumed")
         leg[side] = value
     asis_troc = {
-        s: max(_first(processing, f"{_LETTER[s]}AsisTrocanterDistance") or 0.0, 0.0)
-        for s in SIDES
+        s: max(_first(processing, f"{_LETTER[s]}AsisTrocanterDistance") or 0.0, 0.0) for s in SIDES
     }
     for side, value in asis_troc.items():
         if value <= 0:
@@ -495,8 +504,10 @@ def _marker(trial: MocapTrial, *names: str) -> tuple[np.ndarray, str]:
     )
 
 
-def _lab_axes(trial: MocapTrial, lasi: np.ndarray, rasi: np.ndarray, ank: np.ndarray):
-    """Vertical unit vector, progression frame (n, 3, 3) and their names."""
+def _lab_axes(
+    trial: MocapTrial, lasi: np.ndarray, rasi: np.ndarray, ank: np.ndarray
+) -> tuple[np.ndarray, str, str]:
+    """The progression frame (n, 3, 3), and the names of the up and progression axes."""
     vert = vertical_axis({k: trial.markers[k] for k in ("LASI", "RASI", "LANK", "RANK")})
     up = np.zeros(3)
     up[vert] = 1.0
@@ -517,7 +528,7 @@ def _lab_axes(trial: MocapTrial, lasi: np.ndarray, rasi: np.ndarray, ank: np.nda
     y = np.cross(up, x)
     lab = _frame(x, y, up)[None].repeat(lasi.shape[0], axis=0)
     progression = f"{'+' if x[axis] > 0 else '-'}{'xyz'[axis]}"
-    return up, lab, vertical, progression
+    return lab, vertical, progression
 
 
 def _leg_length_from_markers_mm(trial: MocapTrial) -> float | None:
@@ -572,7 +583,7 @@ def plugin_gait_angles(
         subject, assumptions = subject_parameters(
             trial.processing, leg_length_from_markers_mm=_leg_length_from_markers_mm(trial)
         )
-    up, lab, vertical, progression = _lab_axes(trial, lasi, rasi, legs["left"]["ANK"])
+    lab, vertical, progression = _lab_axes(trial, lasi, rasi, legs["left"]["ANK"])
     pelvis = _pelvis_frame(lasi, rasi, posterior)
     hips = davis_hip_centres_pig(lasi, rasi, posterior, subject=subject)
     sources.append("hip joint centres: Davis 1991 (PiG constants) from the pelvis markers")
@@ -756,9 +767,7 @@ def compare_with_outputs(
         times = np.sort(strikes.loc[strikes["side"] == side, "time_s"].to_numpy(dtype=float))
         frames = np.rint((times - trial.first_time_s) * trial.rate_hz).astype(int)
         cycles = [
-            (int(a), int(b))
-            for a, b in zip(frames[:-1], frames[1:], strict=True)
-            if 0 <= a < b < trial.n_frames
+            (int(a), int(b)) for a, b in itertools.pairwise(frames) if 0 <= a < b < trial.n_frames
         ]
         for variable in variables:
             point, component = PIG_OUTPUT[variable]
