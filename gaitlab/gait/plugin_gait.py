@@ -38,7 +38,9 @@ direction for both sides, as PiG does; right-handed, as columns of a rotation ma
     *Knee joint centre*: the chord function of (HJC, THI, KNE) — the point K in the plane of
     the three such that ``|K − KNE| = (knee width + marker diameter) / 2`` and the angle
     HJC–K–KNE is 90°, medial to KNE (on the side of the line KNE → HJC away from the wand). A
-    thigh rotation offset turns that plane about the line KNE → HJC.
+    thigh rotation offset turns that plane about the line KNE → HJC (mirrored on the left); on a
+    KAD-calibrated file with offsets near −100° this leaves the knee centre 36 mm from Vicon's
+    (docs/metrics-validation.md): PiG applies large offsets in a way not reproduced here.
     *Ankle joint centre*: the same chord function of (KJC, TIB, ANK), half (ankle width + marker
     diameter), turned by the shank rotation offset.
     *Thigh (femur)*: origin KJC, z KJC → HJC, y along KJC → KNE (left side) or KNE → KJC (right
