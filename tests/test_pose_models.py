@@ -132,4 +132,5 @@ def test_a_camera_that_sees_nothing_or_no_depth_gives_no_3d_keypoints(unseen_ses
     for inputs in (black, no_depth):
         e = est.estimate(inputs, (blank_depth[0], blank_depth[1]), rig)
         found = np.isfinite(e.keypoints_posture_m[:, judged]).all(axis=-1)
-        assert found.mean() <= 0.05, f"{found.mean():.0%} of {np.array(POSE_KEYPOINTS)[judged]} found"
+        names = np.array(POSE_KEYPOINTS)[judged]
+        assert found.mean() <= 0.05, f"{found.mean():.0%} of {names} found"

@@ -198,8 +198,9 @@ def test_visible_keypoints_land_on_the_body_in_one_camera_only(height_m, end, se
                 iu, iv = (int(np.floor(c + 0.5)) for c in uv[j])
                 assert buf.label[iv, iu] >= BODY_LABEL_BASE, (cam, KEYPOINTS[j])
                 assert abs(buf.depth_m[iv, iu] - kp_cam[j, 2]) <= thick[j]
-                if own_camera_only:
-                    assert KEYPOINTS[j] in CAMERA_KEYPOINTS[cam], (cam, KEYPOINTS[j])
+                if own_camera_only:  # the heels (no pose keypoint) are the gait camera's too
+                    heels = ("l_heel", "r_heel") if cam == "gait_camera" else ()
+                    assert KEYPOINTS[j] in CAMERA_KEYPOINTS[cam] + heels, (cam, KEYPOINTS[j])
             visible_in += vis
         assert visible_in.max() <= 1
         seen += visible_in

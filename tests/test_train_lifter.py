@@ -62,7 +62,8 @@ def test_hidden_depth_looks_like_a_hole_in_the_depth_image() -> None:
     np.testing.assert_array_equal(hidden[..., :2].numpy(),
                                   x.reshape(len(x), N_POSE_KEYPOINTS, N_FEAT)[..., :2].numpy())
     some = _hide_depth(x, 0.3, torch.Generator().manual_seed(1))
-    flags = some.reshape(len(x), N_POSE_KEYPOINTS, N_FEAT)[..., LIFTER_FEATURES.index("depth_missing")]
+    flags = some.reshape(len(x), N_POSE_KEYPOINTS, N_FEAT)
+    flags = flags[..., LIFTER_FEATURES.index("depth_missing")]
     assert 0.1 < flags.float().mean() < 0.5
 
 

@@ -212,6 +212,8 @@ def compute_gait(
     min_cycles: int = 2,
     source: str = "trajectories",
     labelled_events: pd.DataFrame | None = None,
+    angles: Mapping[str, Mapping[str, np.ndarray]] | None = None,
+    angle_model: str = "keypoints",
 ) -> GaitResult:
     """Gait events, cycles, parameters and curves from a trajectory table.
 
@@ -239,6 +241,12 @@ def compute_gait(
         :class:`MetricsError` carrying the partial result in ``err.partial``.
     source : str
         Name of the input, for messages.
+    angles : mapping, optional
+        ``variable → side → ndarray (n_frames,)``, degrees, row by row with ``table``: angles
+        computed elsewhere (Plug-in Gait's, from a file's markers,
+        :mod:`gaitlab.gait.plugin_gait`), which replace the keypoint angles of those variables.
+    angle_model : str
+        What ``angles`` are, for ``summary.json``'s ``angle_model`` (:data:`ANGLE_MODELS`).
     labelled_events : DataFrame, optional
         ``time_s, side, kind``: events to form the cycles from instead of the detector's (a lab
         file's labels, :func:`gaitlab.gait.lab_events.choose_events`). The detector still runs;
@@ -301,8 +309,9 @@ def compute_gait(
     spatial, speed_source, stride_method = spatial_parameters(
         timing, time_s, kp, frame, odometry=odom
     )
-    angles = joint_angles(kp, frame)
-    cycle_curves, kin_cols = _cycle_kinematics(time_s, angles, timing)
+    given = _given_angles(angles, n_frames=len(time_s))
+    every_angle = {**joint_angles(kp, frame), **given}
+    cycle_curves, kin_cols = _cycle_kinematics(time_s, every_angle, timing)
     mean_conf, valid, reasons = _validate_cycles(
         timing, time_s, kp_raw, conf, kp, frame, spatial, odometry=odom, validity=validity,
         core_idx=core_idx,
@@ -325,6 +334,7 @@ def compute_gait(
         source=source,
     )
     summary["rear_foot"] = rear_foot_parts(kp)
+    summary["angle_model"] = angle_model if given else "keypoints"
     summary["events_source"] = "detected" if labelled_events is None else "file"
     if labelled_events is not None:
         from gaitlab.gait.lab_events import events_check, events_check_line
@@ -341,13 +351,48 @@ def compute_gait(
         warnings=warnings,
         frame=frame,
         time_s=time_s,
-        angles=angles,
+        angles=every_angle,
         detected_events=detected,
     )
     _require_cycles(result, min_cycles=min_cycles, source=source)
     for w in warnings:
         logger.warning("%s", w)
     return result
+
+
+ANGLE_MODELS: dict[str, str] = {
+    "keypoints": "angles from the keypoints (gaitlab.gait.kinematics): the hip is the thigh's "
+    "angle from the vertical, not against the pelvis",
+    "plugin_gait": "Plug-in Gait lower body from the markers (gaitlab.gait.plugin_gait): hip, "
+    "knee, ankle and pelvic obliquity; the other angles from the keypoints",
+}
+"""``summary.json``'s ``angle_model``: which model gave the lower-limb angles."""
+
+PLUGIN_GAIT_CURVES: tuple[str, ...] = (
+    "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg", "pelvic_obliquity_deg",
+)
+"""The curves.csv variables Plug-in Gait gives where a file's markers allow it (same names,
+same signs: :mod:`gaitlab.gait.plugin_gait`)."""
+
+
+def _given_angles(
+    angles: Mapping[str, Mapping[str, np.ndarray]] | None, /, *, n_frames: int
+) -> dict[str, dict[str, np.ndarray]]:
+    """Angles given by the caller, checked: known variables, both sides, one value a frame."""
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for variable, by_side in (angles or {}).items():
+        if variable not in ANGLE_VARIABLES:
+            raise InputError(f"angles: {variable!r} is not a curve variable ({ANGLE_VARIABLES})")
+        out[variable] = {}
+        for side in skeleton.SIDES:
+            values = np.asarray(by_side[side], dtype=np.float64)
+            if values.shape != (n_frames,):
+                raise InputError(
+                    f"angles[{variable!r}][{side!r}] must have one value per frame "
+                    f"({n_frames}), got shape {values.shape}"
+                )
+            out[variable][side] = values
+    return out
 
 
 def _read_table(
@@ -835,6 +880,42 @@ def metrics_from_c3d(
     return result, motion.trial
 
 
+def _plugin_gait_model(motion: RecordedMotion, /) -> tuple[Any, str]:
+    """Plug-in Gait's angles of a Plug-in Gait trial with its markers, else ``None`` and why."""
+    from gaitlab.gait.plugin_gait import plugin_gait_angles
+
+    if motion.info.get("marker_set_key") != "plugin_gait":
+        what = motion.info.get("marker_set") or "a user mapping"
+        return None, f"angles from the keypoints: {what} is not a Plug-in Gait marker set"
+    try:
+        pig = plugin_gait_angles(motion.trial)
+    except InputError as err:
+        return None, f"angles from the keypoints: {err}"
+    if len(pig.time_s) != len(motion.time_s):
+        return None, "angles from the keypoints: Plug-in Gait's frames differ from the file's"
+    return pig, ""
+
+
+def _with_plugin_gait_centres(kp: np.ndarray, pig: Any, info: Mapping[str, Any], /) -> np.ndarray:
+    """The keypoints with Plug-in Gait's knee and ankle joint centres (the chord function).
+
+    The centres are in the file's lab axes; the keypoints were turned Z up where the file's
+    vertical is another axis (``info["z_up_turn"]``), and so are they. The hips stay those of
+    :mod:`gaitlab.io.markersets` (the pelvis, and so the events, do not move).
+    """
+    from gaitlab.io.mocap import turn_z_up
+
+    out = np.array(kp, copy=True)
+    turn = info.get("z_up_turn")
+    for joint in ("knee", "ankle"):
+        for side in skeleton.SIDES:
+            centre = np.asarray(pig.joint_centres[joint][side], dtype=np.float64)
+            if turn is not None:
+                centre = turn_z_up(centre, axis=int(turn[0]), sign=float(turn[1]))
+            out[:, KP[skeleton.side_keypoint(side, joint)]] = centre
+    return out
+
+
 def metrics_from_motion(
     motion: RecordedMotion,
     /,
@@ -859,6 +940,11 @@ def metrics_from_motion(
     choice = choose_events(events, trial.events, time_s=time_s, source=str(path))
     for line in choice.notes:
         logger.warning("%s: %s", path, line)
+    pig, pig_note = _plugin_gait_model(motion)
+    angles = None
+    if pig is not None:
+        kp = _with_plugin_gait_centres(kp, pig, info)
+        angles = {v: pig.angles[v] for v in PLUGIN_GAIT_CURVES}
     table = skeleton.keypoints_to_table(time_s, kp)
     event_options = _virtual_heel_options(event_options, info, event_method=event_method)
     try:
@@ -870,6 +956,8 @@ def metrics_from_motion(
             min_cycles=min_cycles,
             source=str(path),
             labelled_events=choice.events,
+            angles=angles,
+            angle_model="plugin_gait",
         )
     except MetricsError as err:
         partial = getattr(err, "partial", None)
@@ -883,6 +971,7 @@ def metrics_from_motion(
         + choice.notes
     )
     result.summary["events_mode"] = events
+    result.summary["angle_model_notes"] = pig.assumptions if pig is not None else [pig_note]
     result.summary["labelled_events"] = len(trial.events)
     result.summary["hip_centre_method"] = info["hip_centre_method"]
     result.summary["marker_set"] = info.get("marker_set")

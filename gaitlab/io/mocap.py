@@ -318,6 +318,7 @@ def read_motion(
         if (axis, sign) != (2, 1.0):
             kp = turn_z_up(kp, axis=axis, sign=sign)
             extra["vertical"] += ", turned Z up"
+            extra["z_up_turn"] = (axis, sign)
     info.update(extra)
     return RecordedMotion(trial=trial, time_s=time_s, keypoints_m=kp, info=info)
 

@@ -965,7 +965,10 @@ def _speed_source(session: Session, scrub: Scrub, /) -> str:
 
 
 def _method(session: Session, scrub: Scrub, /) -> dict[str, str]:
-    """Section 6's recorded choices: the event method and the filter with its parameters."""
+    """Section 6's recorded choices: events, filter, calibration and angle model.
+
+    The angle model is ``summary.json``'s ``angle_model`` (``keypoints`` when absent).
+    """
     filt = session.run.get("filter")
     filter_text = (
         ", ".join(f"{k} = {v}" for k, v in filt.items()) if isinstance(filt, dict) and filt
@@ -975,6 +978,7 @@ def _method(session: Session, scrub: Scrub, /) -> dict[str, str]:
         "event_method": scrub(_event_method_text(session)),
         "filter": scrub(filter_text),
         "calibration": scrub(_calibration_text(session.run)),
+        "angle_model": str(session.summary.get("angle_model") or "keypoints"),
     }
 
 
