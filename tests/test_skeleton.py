@@ -60,3 +60,46 @@ def test_events_table_rejects_unknown_kind():
         sk.events_table([(0.1, "left", "foot_strike")])
     ev = sk.events_table([(0.5, "left", "toe_off"), (0.1, "right", "heel_strike")])
     assert list(ev["time_s"]) == [0.1, 0.5]
+
+
+def test_one_meaning_per_name_and_the_pose_subset():
+    assert sk.POSE_KEYPOINTS == sk.KEYPOINTS[:17]
+    assert "l_ankle" in sk.POSE_KEYPOINTS and "l_heel" not in sk.POSE_KEYPOINTS
+    assert ("l_ankle", "l_heel") in sk.CONNECTIONS and sk.POSE_CONNECTIONS == sk.CONNECTIONS[:16]
+    assert all(a in sk.POSE_KEYPOINTS and b in sk.POSE_KEYPOINTS for a, b in sk.POSE_CONNECTIONS)
+    # a legacy name list is the same 17 points, the ankle called heel
+    assert sk.LEGACY_POSE_KEYPOINTS[11] == "r_heel" and sk.LEGACY_POSE_KEYPOINTS[15] == "l_heel"
+    assert all("heel" not in k for k in sk.CAMERA_KEYPOINTS["gait_camera"])
+    assert set(sk.POSE_KEYPOINT_GROUPS) == set(sk.KEYPOINT_GROUPS) - {"heels"}
+
+
+def test_pose_keypoints_pad_to_the_skeleton_and_back():
+    kp = np.arange(2 * 17 * 3, dtype=float).reshape(2, 17, 3)
+    padded = sk.pad_pose_keypoints(kp)
+    assert padded.shape == (2, 19, 3)
+    np.testing.assert_array_equal(padded[:, :17], kp)
+    assert np.isnan(padded[:, 17:]).all()
+    conf = sk.pad_pose_keypoints(np.ones((2, 17, 1)), fill=0.0)
+    assert conf.shape == (2, 19, 1) and (conf[:, 17:] == 0).all()
+    with pytest.raises(InputError, match="17 keypoints on their second-last axis"):
+        sk.pad_pose_keypoints(np.zeros((2, 19, 3)))
+    only = sk.pose_keypoints_only(padded + 1.0)
+    assert np.isnan(only[:, 17:]).all() and np.isfinite(only[:, :17]).all()
+
+
+def test_legacy_tables_read_their_heel_as_the_ankle():
+    rng = np.random.default_rng(1)
+    kp = sk.pad_pose_keypoints(rng.normal(size=(4, 17, 3)))
+    table = sk.keypoints_to_table(np.arange(4.0), kp)
+    legacy = table[[c for c in table.columns if "_heel" not in c]].rename(
+        columns=lambda c: c.replace("_ankle", "_heel")
+    )
+    assert "l_heel_x" in legacy and "l_ankle_x" not in legacy
+    _, back, conf = sk.table_to_keypoints(legacy)
+    np.testing.assert_allclose(back[:, :17], kp[:, :17])
+    assert np.isnan(back[:, 17:]).all() and (conf[:, 17:] == 0).all()
+    # a table with ankles is today's: its heel columns are the calcaneus
+    assert sk.upgrade_legacy_columns(table) is table
+    pixels = pd.DataFrame(columns=["time_s", "gait_camera_r_heel_u", "gait_camera_r_heel_v"])
+    assert list(sk.upgrade_legacy_columns(pixels)) == [
+        "time_s", "gait_camera_r_ankle_u", "gait_camera_r_ankle_v"]

@@ -204,3 +204,23 @@ def test_estimator_batching_threshold_and_input_checks(tiny_models):
         PoseEstimator(tiny_models).estimate(x[:, :1], (depth, depth), rig)
     with pytest.raises(InputError, match="depth frames must have shape"):
         PoseEstimator(tiny_models).estimate(x, (depth[:2], depth), rig)
+
+
+def test_models_named_before_the_ankle_are_read_as_today(tiny_models, tmp_path):
+    """A model exported with the ankle called ``*_heel`` (the shipped v5 models) loads; its
+    contract speaks today's names; a model with another order is refused."""
+    from gaitlab.pose.onnx import connection_names
+    from gaitlab.skeleton import LEGACY_POSE_KEYPOINTS, POSE_KEYPOINTS
+
+    fresh = read_contract(tiny_models / "pose2d.onnx", stage="pose2d")
+    assert fresh.keypoints == POSE_KEYPOINTS
+    legacy = {"keypoints": ",".join(LEGACY_POSE_KEYPOINTS),
+              "connections": connection_names(legacy=True)}
+    _rewrite(tiny_models / "pose2d.onnx", tmp_path / "old.onnx", set_=legacy)
+    old = read_contract(tmp_path / "old.onnx", stage="pose2d")
+    assert old.keypoints == POSE_KEYPOINTS
+    assert "r_heel" in connection_names(legacy=True) and "r_heel" not in connection_names()
+    mixed = {"keypoints": ",".join(LEGACY_POSE_KEYPOINTS), "connections": connection_names()}
+    _rewrite(tiny_models / "pose2d.onnx", tmp_path / "mixed.onnx", set_=mixed)
+    with pytest.raises(ModelError, match="connections"):
+        read_contract(tmp_path / "mixed.onnx", stage="pose2d")

@@ -1,0 +1,105 @@
+"""One meaning per keypoint name: the ankle joint, the heel (calcaneus) and the foot's rear point.
+
+The simulator's truth carries both; the gait engine takes the heel as the foot's rear point where
+the data have it and the ankle otherwise (every pose session); a Plug-in Gait trial is measured
+with Plug-in Gait's own angles and joint centres.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitlab import skeleton
+from gaitlab.gait import compute_gait
+from gaitlab.gait.api import PLUGIN_GAIT_CURVES, metrics_from_c3d
+from gaitlab.gait.feet import rear_foot, rear_foot_part
+from gaitlab.gait.kinematics import N_PCT
+from gaitlab.gait.plugin_gait import PIG_OUTPUT
+from gaitlab.simulate import Scenario, generate_motion
+from gaitlab.simulate.anthropometry import CALCANEUS_IN_FOOT
+
+K = skeleton.KEYPOINT_INDEX
+DATA = Path(__file__).resolve().parent / "data"
+
+
+@pytest.fixture(scope="module")
+def motion():
+    return generate_motion(Scenario(seed=8, duration_s=8.0, speed_m_s=0.6))
+
+
+def test_the_simulated_heel_is_the_calcaneus_behind_the_ankle(motion) -> None:
+    kp = motion.keypoints_walker_m
+    for p in ("l_", "r_"):
+        ankle, toe, heel = kp[:, K[p + "ankle"]], kp[:, K[p + "toe"]], kp[:, K[p + "heel"]]
+        foot = toe - ankle
+        length = np.linalg.norm(foot, axis=1)
+        along = np.einsum("ij,ij->i", heel - ankle, foot) / length
+        # behind the ankle along the foot, by the stated fraction of the ankle–toe distance
+        np.testing.assert_allclose(along / length, -CALCANEUS_IN_FOOT[0], atol=1e-9)
+        # a rigid offset of the foot: its distance to the ankle never changes
+        dist = np.linalg.norm(heel - ankle, axis=1)
+        assert np.ptp(dist) < 1e-9
+        assert heel[:, 2].min() > 0.0  # never below the floor
+
+
+def test_rear_foot_is_the_heel_where_the_data_have_it(motion) -> None:
+    kp = motion.keypoints_walker_m.copy()
+    assert rear_foot_part(kp, "left") == "heel"
+    np.testing.assert_array_equal(rear_foot(kp, "left"), kp[:, K["l_heel"]])
+    pose = skeleton.pose_keypoints_only(kp)
+    assert rear_foot_part(pose, "left") == "ankle"
+    np.testing.assert_array_equal(rear_foot(pose, "right"), kp[:, K["r_ankle"]])
+    # a heel marker lost for most of the trial: the ankle, decided once for the whole session
+    sparse = kp.copy()
+    sparse[: int(0.6 * len(kp)), K["l_heel"]] = np.nan
+    assert rear_foot_part(sparse, "left") == "ankle" and rear_foot_part(sparse, "right") == "heel"
+
+
+def test_the_engine_says_which_rear_point_and_angles_it_used(motion) -> None:
+    t = np.arange(0.0, motion.duration_s, 1 / 30)
+    logging.disable(logging.WARNING)
+    try:
+        pose = compute_gait(skeleton.keypoints_to_table(t, skeleton.pose_keypoints_only(
+            motion.sample(t))))
+        full = compute_gait(skeleton.keypoints_to_table(t, motion.sample(t)))
+    finally:
+        logging.disable(logging.NOTSET)
+    assert pose.summary["rear_foot"] == {"left": "ankle", "right": "ankle"}
+    assert full.summary["rear_foot"] == {"left": "heel", "right": "heel"}
+    assert pose.summary["angle_model"] == full.summary["angle_model"] == "keypoints"
+    # the knee angle rests on the ankle, not on the heel: the same either way (the cycles'
+    # bounds move a little with the events' rear point)
+    a = pose.cycles[pose.cycles.valid].knee_rom_deg.median()
+    b = full.cycles[full.cycles.valid].knee_rom_deg.median()
+    assert abs(a - b) < 1.0
+    # steps from the calcaneus or from the ankle: the same walk, within a few centimetres
+    assert abs(pose.cycles.step_length_m.median() - full.cycles.step_length_m.median()) < 0.03
+
+
+@pytest.mark.parametrize("name", ["btkdata_FunctionalWalk.c3d", "gaitalytics_test_small.c3d"])
+def test_a_plug_in_gait_trial_gets_vicons_angles_through_the_engine(name: str) -> None:
+    """The mean curves of ``gaitlab metrics`` against Vicon's own outputs in the same file, cut
+    at the same cycles: RMS within 0.1° (measured 0.01–0.05°, docs/metrics-validation.md)."""
+    logging.disable(logging.WARNING)
+    try:
+        result, trial = metrics_from_c3d(DATA / "c3d" / name)
+    finally:
+        logging.disable(logging.NOTSET)
+    assert result.summary["angle_model"] == "plugin_gait"
+    assert result.summary["rear_foot"] == {"left": "heel", "right": "heel"}
+    for variable in PLUGIN_GAIT_CURVES:
+        output, axis = PIG_OUTPUT[variable]
+        for side in skeleton.SIDES:
+            vicon = trial.angles[side[0].upper() + output][:, axis]
+            cycles = result.cycles[(result.cycles.side == side) & result.cycles.valid]
+            theirs = np.mean([np.interp(np.linspace(c.start_s, c.end_s, N_PCT), trial.time_s,
+                                        vicon) for c in cycles.itertuples()], axis=0)
+            ours = result.curves[(result.curves.variable == variable)
+                                 & (result.curves.side == side)]["mean"].to_numpy()
+            # the engine resamples with a cubic spline, this check linearly: 0.3° at a peak
+            assert np.sqrt(np.nanmean((ours - theirs) ** 2)) < 0.1, (variable, side)
+            assert np.nanmax(np.abs(ours - theirs)) < 0.5, (variable, side)
