@@ -15,6 +15,8 @@ from gaitlab.gait.plugin_gait import (
     chord_joint_centre,
     compare_with_outputs,
     davis_hip_centres_pig,
+    file_model_labels,
+    markers_only,
     plugin_gait_angles,
     subject_parameters,
 )
@@ -143,25 +145,114 @@ def test_static_offsets_in_degrees_are_recognised() -> None:
     assert any("LKneeWidth" in n for n in notes)
 
 
+def test_file_joint_centre_is_used_and_gaps_filled() -> None:
+    trial = _synthetic(hip_flexion_deg=20.0, knee_flexion_deg=20.0)
+    derived = plugin_gait_angles(trial).joint_centres["knee"]["left"]
+    own = derived + np.array([0.0, 0.0, 0.01])
+    own[0] = np.nan
+    trial.markers["LKJC"] = own
+    result = plugin_gait_angles(trial)
+    np.testing.assert_allclose(result.joint_centres["knee"]["left"][1:], own[1:])
+    np.testing.assert_allclose(result.joint_centres["knee"]["left"][0], derived[0])
+    np.testing.assert_allclose(
+        result.joint_centres["knee"]["right"],
+        plugin_gait_angles(_synthetic(hip_flexion_deg=20.0, knee_flexion_deg=20.0)).joint_centres[
+            "knee"
+        ]["right"],
+    )
+    assert "left knee joint centre: the file's LKJC (the lab's own model)" in result.sources
+    assert "right knee joint centre: chord function of HJC, THI, KNE" in result.sources
+    assert any("LKJC" in n and "1 frame(s)" in n for n in result.assumptions)
+    # A point of that name far from the knee is not a knee centre.
+    trial.markers["LKJC"] = derived + np.array([0.0, 0.0, 0.5])
+    far = plugin_gait_angles(trial)
+    np.testing.assert_allclose(far.joint_centres["knee"]["left"], derived)
+    assert any(n.startswith("LKJC ignored") for n in far.assumptions)
+
+
+def test_file_segment_points_give_the_frames() -> None:
+    """A thigh frame written by the lab (LFEO …) turned 10° about its axis: hip rotation +10°."""
+    trial = _synthetic()
+    hjc = plugin_gait_angles(trial).joint_centres["hip"]["left"]
+    kjc = plugin_gait_angles(trial).joint_centres["knee"]["left"]
+    t = math.radians(10.0)  # internal: the thigh's x turns towards the right (−y)
+    axes = {"A": [math.cos(t), -math.sin(t), 0.0], "L": [math.sin(t), math.cos(t), 0.0]}
+    trial.markers["LFEO"] = kjc
+    trial.markers["LFEP"] = hjc
+    for k, v in axes.items():
+        trial.markers[f"LFE{k}"] = kjc + 0.3 * np.asarray(v)
+    result = plugin_gait_angles(trial)
+    np.testing.assert_allclose(result.angles["hip_rotation_deg"]["left"], 10.0, atol=1e-6)
+    np.testing.assert_allclose(result.angles["knee_rotation_deg"]["left"], -10.0, atol=1e-6)
+    assert any("LFEO/LFEA/LFEL/LFEP" in s for s in result.sources)
+    assert set(file_model_labels(trial)) == {"LFEO", "LFEA", "LFEL", "LFEP"}
+    assert file_model_labels(markers_only(trial)) == []
+
+
+def test_kineticstoolkit_uses_vicons_own_centres() -> None:
+    trial = read_c3d(DATA / "c3d/kineticstoolkit_walk.c3d")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        result = plugin_gait_angles(trial)
+        rederived = plugin_gait_angles(markers_only(trial))
+    for side, letter in (("left", "L"), ("right", "R")):
+        np.testing.assert_array_equal(
+            result.joint_centres["knee"][side], trial.markers[f"{letter}KJC"]
+        )
+        np.testing.assert_array_equal(
+            result.joint_centres["ankle"][side], trial.markers[f"{letter}AJC"]
+        )
+        np.testing.assert_array_equal(
+            result.joint_centres["hip"][side], trial.markers[f"{letter}FEP"]
+        )
+        assert (
+            f"{side} knee joint centre: the file's {letter}KJC (the lab's own model)"
+            in result.sources
+        )
+        assert (
+            f"{side} ankle joint centre: the file's {letter}AJC (the lab's own model)"
+            in result.sources
+        )
+        # The chord function with the KAD thigh rotation offset is 36–38 mm away (documented).
+        gap = np.linalg.norm(
+            rederived.joint_centres["knee"][side] - trial.markers[f"{letter}KJC"], axis=1
+        )
+        assert 0.030 < float(np.median(gap)) < 0.045
+    assert any("the lab's model" in n for n in result.assumptions)
+    assert not any("MarkerDiameter" in n for n in result.assumptions)  # not used: all from the file
+    assert any("MarkerDiameter" in n for n in rederived.assumptions)
+
+
 # Measured 2026-12-23 (docs/metrics-validation.md); bounds slightly looser than measured.
-# file: (sagittal curve RMSE, sagittal |offset|, sagittal ROM error) bound, degrees.
+# (file, model): (curve RMSE, |offset|, ROM error) bound, degrees; "file": the file's own joint
+# centres and segment points (every variable checked), "markers": re-derived from the markers
+# and the subject parameters alone (sagittal angles checked).
 REAL = {
-    "c3d/btkdata_FunctionalWalk.c3d": (0.05, 0.05, 0.05),
-    "c3d/gaitalytics_test_small.c3d": (0.05, 0.05, 0.05),
-    "c3d/kineticstoolkit_walk.c3d": (1.5, 13.0, 4.0),
-    "mocap/c3d_pig_lowerbody_noHEE_c3dorg_2198928.c3d": (5.5, 14.0, 17.5),
+    ("c3d/btkdata_FunctionalWalk.c3d", "file"): (0.02, 0.02, 0.02),
+    ("c3d/gaitalytics_test_small.c3d", "file"): (0.02, 0.02, 0.02),
+    ("c3d/kineticstoolkit_walk.c3d", "file"): (0.02, 0.02, 0.02),
+    ("mocap/c3d_pig_lowerbody_noHEE_c3dorg_2198928.c3d", "file"): (0.1, 0.1, 0.2),
+    ("c3d/btkdata_FunctionalWalk.c3d", "markers"): (0.02, 0.02, 0.02),
+    ("c3d/gaitalytics_test_small.c3d", "markers"): (0.02, 0.02, 0.02),
+    ("c3d/kineticstoolkit_walk.c3d", "markers"): (1.2, 12.5, 4.0),
+    ("mocap/c3d_pig_lowerbody_noHEE_c3dorg_2198928.c3d", "markers"): (5.5, 13.5, 17.5),
 }
 SAGITTAL = ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg")
 
 
-@pytest.mark.parametrize("name", sorted(REAL))
-def test_against_vicon_outputs(name: str) -> None:
+@pytest.mark.parametrize(("name", "model"), sorted(REAL))
+def test_against_vicon_outputs(name: str, model: str) -> None:
     trial = read_c3d(DATA / name)
+    assert file_model_labels(trial)  # all four carry Vicon's segment points
+    if model == "markers":
+        trial = markers_only(trial)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         result = plugin_gait_angles(trial)
         rows = compare_with_outputs(trial, result)
-    rmse, offset, rom = REAL[name]
+    from_file = any("the lab's own" in s for s in result.sources)
+    assert from_file == (model == "file")
+    rmse, offset, rom = REAL[name, model]
     seen = {(r.variable, r.side) for r in rows}
     for variable in (*SAGITTAL, "pelvic_tilt_deg", "pelvic_obliquity_deg"):
         assert {(variable, "left"), (variable, "right")} <= seen
@@ -169,7 +260,7 @@ def test_against_vicon_outputs(name: str) -> None:
         if row.variable.startswith("pelvic"):
             # The pelvis needs no subject parameter: it must match everywhere.
             assert row.curve_rmse_deg < 0.1 and abs(row.offset_deg) < 0.1, row
-        elif row.variable in SAGITTAL:
+        if row.variable in SAGITTAL or model == "file":
             assert row.curve_rmse_deg < rmse, row
             assert abs(row.offset_deg) < offset, row
             assert row.rom_error_median_deg < rom, row

@@ -40,7 +40,8 @@ direction for both sides, as PiG does; right-handed, as columns of a rotation ma
     HJC–K–KNE is 90°, medial to KNE (on the side of the line KNE → HJC away from the wand). A
     thigh rotation offset turns that plane about the line KNE → HJC (mirrored on the left); on a
     KAD-calibrated file with offsets near −100° this leaves the knee centre 36 mm from Vicon's
-    (docs/metrics-validation.md): PiG applies large offsets in a way not reproduced here.
+    (docs/metrics-validation.md): PiG applies large offsets in a way not reproduced here (such
+    a file's own ``LKJC`` is used where it carries one: "The file's own model" below).
     *Ankle joint centre*: the same chord function of (KJC, TIB, ANK), half (ankle width + marker
     diameter), turned by the shank rotation offset.
     *Thigh (femur)*: origin KJC, z KJC → HJC, y along KJC → KNE (left side) or KNE → KJC (right
@@ -67,14 +68,31 @@ Joint angles
     in the torsioned tibia) is decomposed flexion first, then rotation about the floated z,
     then inversion about the foot's long axis, ``R = R_y(a)·R_z(c)·R_x(b)``: dorsiflexion
     ``−a``; inversion ``+b`` left, ``−b`` right; internal foot rotation ``−c`` left, ``+c``
-    right. Foot progression is the last (z) angle of the corrected foot against the
-    progression frame in the hip's order, internal (toe towards the midline) +: ``−c`` left,
-    ``+c`` right.
+    right. Foot progression is the z angle of the corrected foot against the progression frame
+    in the ankle's order (flexion, then the floated z, then the long axis), internal (toe
+    towards the midline) +: ``−c`` left, ``+c`` right.
+
+The file's own model
+    Where the file carries the joint centres or segment points Vicon wrote with the angles
+    (:func:`file_model_labels`), they are used as the lab computed them: the hip centre
+    ``LHJC``, else the femur's proximal point ``LFEP``; the knee centre ``LKJC``, else the femur
+    origin ``LFEO``; the ankle centre ``LAJC``, else the tibia origin ``LTIO``; and the segment
+    frames from the origin (O), left (L) and proximal (P) points, z O → P, y O → L: the pelvis
+    ``PELO`` …, the thigh ``LFEO`` …, the **untorsioned** tibia ``LTIO`` … (the knee's distal
+    frame) and the corrected foot ``LFOO`` … (z towards the heel, re-expressed as above). The
+    torsioned tibia is always built from the centres and ``ANK`` as above (Vicon writes no point
+    for it). Such angles re-decompose the lab's model (they match its outputs to the points'
+    precision) instead of re-deriving it; frames missing those points are re-derived from the
+    markers, and :attr:`PluginGaitAngles.sources` says which came from where.
+    :func:`markers_only` strips them, to validate the re-derivation itself.
 
 Agreement with Vicon's outputs (``examples/pig_validation.py``, docs/metrics-validation.md)
-    Two files with their subject parameters complete reproduce every angle to 0.01°; the pelvis
-    (which needs no parameter) to 0.1° on all four; where widths, marker diameter or calibration
-    offsets are missing or unusual the table says what remains and why.
+    From the file's own centres and frames every angle of three files matches to 0.01°; on a
+    60 Hz file whose points are stored with less precision, within 0.1° (curve and offset) and
+    0.2° (ROM). Re-derived from the
+    markers, two files with their subject parameters complete reproduce every angle to 0.01°;
+    the pelvis (which needs no parameter) to 0.1° on all four; where widths, marker diameter or
+    calibration offsets are missing or unusual the table says what remains and why.
 
 References
 ----------
@@ -88,8 +106,10 @@ the chord function, the segment axes, the Y-X-Z Cardan order and the static offs
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Final
@@ -108,6 +128,8 @@ __all__ = [
     "chord_joint_centre",
     "compare_with_outputs",
     "davis_hip_centres_pig",
+    "file_model_labels",
+    "markers_only",
     "plugin_gait_angles",
     "subject_parameters",
 ]
@@ -543,10 +565,124 @@ def _leg_length_from_markers_mm(trial: MocapTrial) -> float | None:
     return 1e3 * float(np.mean(values)) if values else None
 
 
+_FILE_CENTRES: Final[dict[str, tuple[str, ...]]] = {
+    "hip": ("HJC", "FEP"),
+    "knee": ("KJC", "FEO"),
+    "ankle": ("AJC", "TIO"),
+}
+"""Per joint, the labels (after the side letter) of the file's own centre, in preference order:
+the joint centre Vicon writes as a point, then the segment point that lies on it (the femur's
+proximal point on the hip centre, its origin on the knee centre, the tibia's origin on the ankle
+centre)."""
+
+_FILE_SEGMENTS: Final[dict[str, str]] = {"thigh": "FE", "tibia": "TI", "foot": "FO"}
+"""Per segment, the stem of the file's segment points ``{L,R}{stem}{O,A,L,P}`` (origin,
+anterior, left, proximal points as Plug-in Gait writes them); the pelvis's are ``PELO`` …"""
+
+_FILE_CENTRE_MAX_M: Final[dict[str, tuple[str, float]]] = {
+    "hip": ("ASI", 0.25),
+    "knee": ("KNE", 0.15),
+    "ankle": ("ANK", 0.15),
+}
+"""A file's centre is only used where its median distance to this marker is under the bound (m):
+a point of that name from an unrelated model is ignored."""
+
+_PARAMETERS_OF: Final[dict[str, tuple[str, ...]]] = {
+    "hip": ("LegLength", "AsisTrocanterDistance", "InterAsisDistance", "MarkerDiameter"),
+    "knee": ("KneeWidth", "MarkerDiameter", "ThighRotation"),
+    "ankle": ("AnkleWidth", "MarkerDiameter", "ShankRotation"),
+    "foot": ("StaticPlantFlex", "StaticRotOff", "static offsets"),
+}
+"""The subject parameters each derived structure needs (to keep only the notes that matter)."""
+
+
+def file_model_labels(trial: MocapTrial, /) -> list[str]:
+    """The labels of the file's own Plug-in Gait joint centres and segment points it carries.
+
+    Parameters
+    ----------
+    trial : MocapTrial
+        A trial from :func:`gaitlab.io.c3d.read_c3d`.
+
+    Returns
+    -------
+    list of str
+        Those of ``L/RHJC``, ``L/RKJC``, ``L/RAJC``, ``PELO`` …, ``L/RFEO`` …, ``L/RTIO`` …,
+        ``L/RFOO`` … (origin, anterior, left and proximal points) present in ``trial.markers``.
+    """
+    names = [f"PEL{k}" for k in "OALP"]
+    for letter in _LETTER.values():
+        names += [f"{letter}{j}" for j in ("HJC", "KJC", "AJC")]
+        names += [f"{letter}{stem}{k}" for stem in _FILE_SEGMENTS.values() for k in "OALP"]
+    return [n for n in names if n in trial.markers]
+
+
+def markers_only(trial: MocapTrial, /) -> MocapTrial:
+    """A copy of the trial without the file's own model points (:func:`file_model_labels`).
+
+    :func:`plugin_gait_angles` of it re-derives every joint centre and segment frame from the raw
+    markers and the subject parameters (the path taken for files that carry no model outputs).
+    """
+    drop = set(file_model_labels(trial))
+    return dataclasses.replace(
+        trial, markers={k: v for k, v in trial.markers.items() if k not in drop}
+    )
+
+
+def _filled(preferred: np.ndarray, fallback: np.ndarray, what: str, notes: list[str]) -> np.ndarray:
+    """``preferred`` where complete in a frame, else ``fallback`` (the count said in ``notes``)."""
+    bad = np.isnan(preferred).reshape(preferred.shape[0], -1).any(axis=1)
+    fill = bad & ~np.isnan(fallback).reshape(fallback.shape[0], -1).any(axis=1)
+    if not fill.any():
+        return preferred
+    notes.append(
+        f"{what}: {int(fill.sum())} frame(s) without the file's own points re-derived from the "
+        "markers"
+    )
+    shape = (-1,) + (1,) * (preferred.ndim - 1)
+    return np.where(fill.reshape(shape), fallback, preferred)
+
+
+def _file_centre(
+    trial: MocapTrial, joint: str, side: str
+) -> tuple[np.ndarray | None, str | None, str | None]:
+    """The file's own centre of a joint, its label, and why one present was not used."""
+    letter = _LETTER[side]
+    near, bound = _FILE_CENTRE_MAX_M[joint]
+    for suffix in _FILE_CENTRES[joint]:
+        name = f"{letter}{suffix}"
+        if name not in trial.markers:
+            continue
+        point = np.asarray(trial.markers[name], dtype=np.float64)
+        marker = trial.markers.get(f"{letter}{near}")
+        if marker is not None:
+            with np.errstate(invalid="ignore"):
+                dist = np.linalg.norm(point - marker, axis=1)
+            if not np.isfinite(dist).any() or float(np.nanmedian(dist)) > bound:
+                return None, None, f"{name} ignored: not within {bound:.2f} m of {letter}{near}"
+        return point, name, None
+    return None, None, None
+
+
+def _file_frame(trial: MocapTrial, prefix: str) -> np.ndarray | None:
+    """A segment frame from the file's points ``{prefix}O/A/L/P``: z O → P, y O → L."""
+    names = [f"{prefix}{k}" for k in "OALP"]
+    if not all(n in trial.markers for n in names):
+        return None
+    o, _a, left, p = (np.asarray(trial.markers[n], dtype=np.float64) for n in names)
+    return _frame_from_zy(p - o, left - o)
+
+
 def plugin_gait_angles(
     trial: MocapTrial, /, *, subject: PluginGaitSubject | None = None
 ) -> PluginGaitAngles:
     """Plug-in Gait-compatible lower-limb angles and joint centres of a trial.
+
+    Where the file carries the lab's own model outputs (Vicon's ``LKJC`` … joint centres, the
+    ``LFEO`` … segment points: :func:`file_model_labels`), its joint centres and segment frames
+    are used as the lab computed them and only decomposed here; otherwise (and in frames where
+    those points are missing) everything is re-derived from the raw markers and the subject
+    parameters. :attr:`PluginGaitAngles.sources` says which.
 
     Parameters
     ----------
@@ -568,65 +704,140 @@ def plugin_gait_angles(
     """
     lasi, _ = _marker(trial, "LASI")
     rasi, _ = _marker(trial, "RASI")
-    sources = ["pelvis: LASI, RASI"]
+    pelvis_sources = "LASI, RASI"
     if "LPSI" in trial.markers and "RPSI" in trial.markers:
         posterior = 0.5 * (trial.markers["LPSI"] + trial.markers["RPSI"])
-        sources[0] += ", LPSI+RPSI (midpoint)"
+        pelvis_sources += ", LPSI+RPSI (midpoint)"
     else:
         posterior, name = _marker(trial, "SACR", "VSAC")
-        sources[0] += f", {name}"
+        pelvis_sources += f", {name}"
     legs: dict[str, dict[str, np.ndarray]] = {}
     for side in SIDES:
         letter = _LETTER[side]
         legs[side] = {m: _marker(trial, f"{letter}{m}")[0] for m in ("THI", "KNE", "TIB", "ANK")}
         legs[side]["TOE"] = _marker(trial, f"{letter}TOE")[0]
-    assumptions: list[str] = []
+    subject_notes: list[str] = []
     if subject is None:
-        subject, assumptions = subject_parameters(
+        subject, subject_notes = subject_parameters(
             trial.processing, leg_length_from_markers_mm=_leg_length_from_markers_mm(trial)
         )
+    notes: list[str] = []
+    derived: set[str] = set()  # structures re-derived from the markers in some frame
     lab, vertical, progression = _lab_axes(trial, lasi, rasi, legs["left"]["ANK"])
     pelvis = _pelvis_frame(lasi, rasi, posterior)
-    hips = davis_hip_centres_pig(lasi, rasi, posterior, subject=subject)
-    sources.append("hip joint centres: Davis 1991 (PiG constants) from the pelvis markers")
+    file_pelvis = _file_frame(trial, "PEL")
+    if file_pelvis is not None:
+        pelvis = _filled(file_pelvis, pelvis, "pelvis", notes)
+        sources = [f"pelvis: the file's PELO/PELA/PELL/PELP (frames missing: {pelvis_sources})"]
+    else:
+        sources = [f"pelvis: {pelvis_sources}"]
+    davis = davis_hip_centres_pig(lasi, rasi, posterior, subject=subject)
+
+    def centre(joint: str, side: str, fallback: np.ndarray, how: str) -> np.ndarray:
+        point, name, why = _file_centre(trial, joint, side)
+        if why is not None:
+            notes.append(why)
+        if point is None:
+            derived.add(joint)
+            sources.append(f"{side} {joint} joint centre: {how}")
+            return fallback
+        n_before = len(notes)
+        out = _filled(point, fallback, f"{side} {joint} joint centre ({name})", notes)
+        if len(notes) > n_before:
+            derived.add(joint)
+        sources.append(f"{side} {joint} joint centre: the file's {name} (the lab's own model)")
+        return out
+
+    def segment(seg: str, side: str, fallback: np.ndarray, how: str) -> np.ndarray:
+        prefix = f"{_LETTER[side]}{_FILE_SEGMENTS[seg]}"
+        frame = _file_frame(trial, prefix)
+        if frame is None:
+            sources.append(f"{side} {seg} frame: {how}")
+            if seg == "foot":
+                derived.add("foot")
+            return fallback
+        n_before = len(notes)
+        out = _filled(frame, fallback, f"{side} {seg} frame ({prefix}O …)", notes)
+        if seg == "foot" and len(notes) > n_before:
+            derived.add("foot")
+        sources.append(
+            f"{side} {seg} frame: the file's {prefix}O/{prefix}A/{prefix}L/{prefix}P "
+            "(the lab's own segment axes)"
+        )
+        return out
 
     angles: dict[str, dict[str, np.ndarray]] = {name: {} for name in ANGLE_NAMES}
-    centres: dict[str, dict[str, np.ndarray]] = {"hip": hips, "knee": {}, "ankle": {}}
+    centres: dict[str, dict[str, np.ndarray]] = {"hip": {}, "knee": {}, "ankle": {}}
     tilt, obliquity, rotation = _cardan_yxz(lab, pelvis)
     for side in SIDES:
         m = legs[side]
         sign = -1.0 if side == "left" else 1.0  # adduction and internal rotation, PiG's sign
         d = subject.marker_diameter_mm
-        kjc = chord_joint_centre(
-            m["THI"],
-            hips[side],
-            m["KNE"],
-            offset_m=0.5e-3 * (subject.knee_width_mm[side] + d),
-            rotation_rad=sign * subject.thigh_rotation_rad[side],
+        hjc = centre("hip", side, davis[side], "Davis 1991 (PiG constants) from the pelvis markers")
+        kjc = centre(
+            "knee",
+            side,
+            chord_joint_centre(
+                m["THI"],
+                hjc,
+                m["KNE"],
+                offset_m=0.5e-3 * (subject.knee_width_mm[side] + d),
+                rotation_rad=sign * subject.thigh_rotation_rad[side],
+            ),
+            "chord function of HJC, THI, KNE",
         )
-        ajc = chord_joint_centre(
-            m["TIB"],
-            kjc,
-            m["ANK"],
-            offset_m=0.5e-3 * (subject.ankle_width_mm[side] + d),
-            rotation_rad=sign * subject.shank_rotation_rad[side],
+        ajc = centre(
+            "ankle",
+            side,
+            chord_joint_centre(
+                m["TIB"],
+                kjc,
+                m["ANK"],
+                offset_m=0.5e-3 * (subject.ankle_width_mm[side] + d),
+                rotation_rad=sign * subject.shank_rotation_rad[side],
+            ),
+            "chord function of KJC, TIB, ANK",
         )
-        centres["knee"][side], centres["ankle"][side] = kjc, ajc
+        centres["hip"][side], centres["knee"][side], centres["ankle"][side] = hjc, kjc, ajc
         # y to the subject's left on both sides: lateral on the left leg, medial on the right.
         lat_to_left = 1.0 if side == "left" else -1.0
-        thigh = _frame_from_zy(hips[side] - kjc, lat_to_left * (m["KNE"] - kjc))
+        thigh = segment(
+            "thigh",
+            side,
+            _frame_from_zy(hjc - kjc, lat_to_left * (m["KNE"] - kjc)),
+            "z KJC → HJC, y towards KNE",
+        )
+        # The torsioned tibia (y the ankle's flexion axis) is always PiG's own construction
+        # from the centres and ANK: Vicon writes only the untorsioned tibia's points.
         tibia_torsioned = _frame_from_zy(kjc - ajc, lat_to_left * (m["ANK"] - ajc))
         # The untorsioned tibia's y is the knee's flexion axis: the ankle's turned back about
         # the shank's long axis by the tibial torsion (external torsion turns the ankle axis
         # outwards: about +z on the left, −z on the right).
         torsion = subject.tibial_torsion_rad[side]
         tz = tibia_torsioned[..., 2]
-        tibia = _frame(
-            _rotate_about(tibia_torsioned[..., 0], tz, -sign * torsion),
-            _rotate_about(tibia_torsioned[..., 1], tz, -sign * torsion),
-            tz,
+        tibia = segment(
+            "tibia",
+            side,
+            _frame(
+                _rotate_about(tibia_torsioned[..., 0], tz, -sign * torsion),
+                _rotate_about(tibia_torsioned[..., 1], tz, -sign * torsion),
+                tz,
+            ),
+            "z AJC → KJC, y towards ANK, turned back by the tibial torsion",
         )
-        foot = _corrected_foot(
+        if torsion == 0.0 and _file_frame(trial, f"{_LETTER[side]}TI") is not None:
+            # The file's untorsioned tibia against PiG's torsioned one: the lab's torsion.
+            r = np.einsum("nji,njk->nik", tibia, tibia_torsioned)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                lab_torsion = float(np.nanmedian(np.degrees(np.arctan2(r[:, 1, 0], r[:, 0, 0]))))
+            if math.isfinite(lab_torsion) and abs(lab_torsion) > 0.5:
+                notes.append(
+                    f"{side} tibia: the file's {_LETTER[side]}TI* points are {lab_torsion:+.1f}° "
+                    "about the shank from the ankle axis (a tibial torsion its PROCESSING group "
+                    "does not carry)"
+                )
+        raw_foot = _corrected_foot(
             m["TOE"],
             ajc,
             tibia_torsioned[..., 1],
@@ -634,6 +845,15 @@ def plugin_gait_angles(
             rotation_offset_rad=subject.static_rotation_offset_rad[side],
             side=side,
         )
+        # The file's foot points give PiG's corrected foot (z towards the heel, x dorsal);
+        # re-expressed like ours: x towards the toe, z dorsal.
+        foot_pig = segment(
+            "foot",
+            side,
+            _frame(raw_foot[..., 2], raw_foot[..., 1], -raw_foot[..., 0]),
+            "AJC → TOE with the static offsets",
+        )
+        foot = _frame(-foot_pig[..., 2], foot_pig[..., 1], foot_pig[..., 0])
         a, b, c = _cardan_yxz(pelvis, thigh)
         angles["hip_flexion_deg"][side] = -a
         angles["hip_adduction_deg"][side] = sign * b
@@ -649,12 +869,15 @@ def plugin_gait_angles(
         angles["pelvic_tilt_deg"][side] = tilt
         angles["pelvic_obliquity_deg"][side] = -sign * obliquity
         angles["pelvic_rotation_deg"][side] = sign * rotation
-        angles["foot_progression_deg"][side] = sign * _cardan_yxz(lab, foot)[2]
-    sources += [
-        "knee joint centres: chord function of HJC, THI, KNE",
-        "ankle joint centres: chord function of KJC, TIB, ANK",
-        "foot: AJC → TOE with the static offsets",
-    ]
+        angles["foot_progression_deg"][side] = sign * _cardan_yzx(lab, foot)[2]
+    if file_model_labels(trial):
+        notes.insert(
+            0,
+            "joint centres and segment frames from the file's own model outputs where present "
+            "(see sources): those angles re-decompose the lab's model rather than re-derive it",
+        )
+    used = {k for joint in derived for k in _PARAMETERS_OF[joint]}
+    assumptions = [n for n in subject_notes if any(k in n.split(" absent")[0] for k in used)]
     return PluginGaitAngles(
         time_s=trial.time_s,
         angles=angles,
@@ -663,7 +886,7 @@ def plugin_gait_angles(
         vertical=vertical,
         subject=subject,
         sources=sources,
-        assumptions=assumptions,
+        assumptions=[*assumptions, *notes],
     )
 
 
