@@ -39,7 +39,7 @@ def cycle_figures(motion) -> dict[str, list[float]]:
         hs = ev[(ev.side == side) & (ev.kind == "heel_strike")].time_s.to_numpy()
         to = ev[(ev.side == side) & (ev.kind == "toe_off")].time_s.to_numpy()
         knee = angles["knee_flexion_deg"][side]
-        thigh = angles["hip_flexion_deg"][side]
+        thigh = angles["thigh_inclination_deg"][side]
         foot = angles["ankle_dorsiflexion_deg"][side]
         for start, end in itertools.pairwise(hs):
             off = to[(to > start) & (to < end)]

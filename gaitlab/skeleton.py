@@ -431,6 +431,7 @@ CYCLE_ANGLE_PARAMETERS: Final[tuple[str, ...]] = (
     "knee_flexion_max_deg",
     "knee_flexion_max_timing_pct",
     "hip_rom_deg",
+    "thigh_rom_deg",
     "ankle_rom_deg",
     "pelvic_obliquity_rom_deg",
     "trunk_inclination_sagittal_deg",
@@ -454,6 +455,7 @@ CYCLE_COLUMNS: Final[tuple[str, ...]] = CYCLE_ID_COLUMNS + CYCLE_PARAMETERS + CY
 
 CURVE_VARIABLES: Final[tuple[str, ...]] = (
     "hip_flexion_deg",
+    "thigh_inclination_deg",
     "knee_flexion_deg",
     "ankle_dorsiflexion_deg",
     "pelvic_obliquity_deg",

@@ -53,7 +53,7 @@ def _yaw(kp: np.ndarray, deg: float) -> np.ndarray:
 
 
 EXPECTED = {
-    "hip_flexion_deg": (THIGH_DEG, THIGH_DEG),
+    "thigh_inclination_deg": (THIGH_DEG, THIGH_DEG),
     "knee_flexion_deg": (KNEE_DEG, KNEE_DEG),
     # dorsiflexion = foot angle − shank angle from down = 5 − (20 − 30) = 15°
     "ankle_dorsiflexion_deg": (15.0, 15.0),
@@ -94,7 +94,9 @@ def test_straight_leg_and_neutral_ankle_are_zero() -> None:
         kp[KP[p + "toe"]] = kp[KP[p + "ankle"]] + [0.2, 0, 0]
     series = np.repeat(kp[None], 10, axis=0)
     angles = joint_angles(series, find_local_frame(np.arange(10) / 30, series))
-    for v in ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg"):
+    # keypoints give no pelvis frame: no hip angle, the thigh's inclination instead
+    assert np.isnan(angles["hip_flexion_deg"]["left"]).all()
+    for v in ("thigh_inclination_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg"):
         np.testing.assert_allclose(angles[v]["left"], 0.0, atol=1e-9)
 
 

@@ -106,7 +106,7 @@ def test_summary_on_truth_session() -> None:
         true_cad, rel=0.01
     )
     assert 0.0 <= s["symmetry"]["step_length_m"]["symmetry_index_pct"] < 10.0
-    assert set(result.curves.variable) >= {"knee_flexion_deg", "hip_flexion_deg"}
+    assert set(result.curves.variable) >= {"knee_flexion_deg", "thigh_inclination_deg"}
     assert (result.curves.groupby(["variable", "side"]).size() == 101).all()
     knee = result.curves[(result.curves.variable == "knee_flexion_deg")]
     assert knee["mean"].max() > 35.0  # swing peak

@@ -88,7 +88,7 @@ def test_stiff_knee_change_is_beyond_variability(sessions: dict[str, Path]) -> N
 def test_lab_norms_flag_the_stiff_knee(sessions: dict[str, Path], tmp_path: Path) -> None:
     norms = build_norms([sessions["healthy"], sessions["h2"], sessions["h3"]],
                         population="simulated healthy walkers, 0.5 m/s", source="test")
-    assert set(norms.curves) >= {"knee_flexion_deg", "hip_flexion_deg"}
+    assert set(norms.curves) >= {"knee_flexion_deg", "thigh_inclination_deg"}
     assert {p.column for p in KEY_PARAMETERS} <= set(norms.parameters)
     ctx = build_context(load_session(sessions["stiff"]), norms=norms)
     knee = next(r for r in ctx["key_rows"] if r.param.column == "knee_rom_deg")

@@ -78,7 +78,7 @@ def test_every_section_present_in_order(report: tuple[str, Path]) -> None:
                     "6. Method and limits"):
         assert heading in text
     # eight curve figures, each an inline SVG
-    assert html.count('class="fig" data-variable=') == 8
+    assert html.count('class="fig" data-variable=') == 9
     assert html.count("<svg") >= 10
 
 
@@ -210,12 +210,12 @@ def test_norms_for_other_variables_show_no_band(tmp_path: Path) -> None:
     path.write_text(json.dumps(norms))
     ctx = build_context(load_session(folder), norms=load_norms(path))
     assert all(c["svg"] is None or "no band" in c["note"] for c in ctx["curves"])
-    assert len(ctx["missing_band"]) == 8
+    assert len(ctx["missing_band"]) == 9
     assert all(r.norm is None for r in ctx["key_rows"])
     assert all("#9a9a9a" not in (c["svg"] or "") for c in ctx["curves"])  # no band drawn
     html = render_html(ctx)
     assert "racehorses at trot" in html
-    assert html.count("no band: the norms file has no data for this variable") == 8
+    assert html.count("no band: the norms file has no data for this variable") == 9
     assert "not available" in html  # normal ranges
 
 

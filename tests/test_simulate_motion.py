@@ -249,10 +249,10 @@ def test_body_is_behind_the_walker_with_hands_on_the_handles(motion):
 
 def test_knee_and_hip_patterns_are_normal_shapes():
     m = generate_motion(Scenario(seed=2, duration_s=20.0))
-    from gaitlab.simulate.truth import hip_flexion_deg, knee_flexion_deg
+    from gaitlab.simulate.truth import knee_flexion_deg, thigh_inclination_deg
 
     kn = knee_flexion_deg(m.keypoints_walker_m, "right")
-    hp = hip_flexion_deg(m.keypoints_walker_m, "right")
+    hp = thigh_inclination_deg(m.keypoints_walker_m, "right")
     hs = _events(m, "right", "heel_strike")
     for h, h2 in itertools.pairwise(hs):
         pct = np.linspace(0.0, 1.0, 101)
@@ -366,7 +366,7 @@ def test_truth_angles_follow_their_definitions():
         assert r.knee_rom_deg == pytest.approx(np.ptp(knee), abs=1e-6)
         assert r.knee_flexion_max_deg == pytest.approx(knee.max(), abs=1e-6)
         hip = np.degrees(np.arctan2(thigh[:, 0], -thigh[:, 2]))
-        assert r.hip_rom_deg == pytest.approx(np.ptp(hip), abs=1e-6)
+        assert r.thigh_rom_deg == pytest.approx(np.ptp(hip), abs=1e-6)
         trunk = kp[sel, K["neck"]] - kp[sel, K["pelvis"]]
         sag = np.degrees(np.arctan2(trunk[:, 0], trunk[:, 2])).mean()
         front = np.degrees(np.arctan2(trunk[:, 1], trunk[:, 2])).mean()

@@ -553,6 +553,7 @@ def _cycle_kinematics(
         kin_cols["knee_flexion_max_timing_pct"][sel] = 100.0 * when / (_FINE - 1)
         for variable, col in (
             ("hip_flexion_deg", "hip_rom_deg"),
+            ("thigh_inclination_deg", "thigh_rom_deg"),
             ("ankle_dorsiflexion_deg", "ankle_rom_deg"),
             ("pelvic_obliquity_deg", "pelvic_obliquity_rom_deg"),
             ("shoulder_flexion_deg", "shoulder_flexion_rom_deg"),

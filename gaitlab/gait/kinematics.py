@@ -7,11 +7,14 @@ left = up × forward); sagittal angles use the projections of the segments on th
 forward–up plane.
 
 ``hip_flexion_deg``
+    The thigh against the *pelvis* (Plug-in Gait's hip angle): it needs a pelvis frame, which
+    keypoints do not give (no ASIS or PSIS), so it is NaN here; a Plug-in Gait trial gets it from
+    its markers (:mod:`gaitlab.gait.plugin_gait`, ``summary.json``'s ``angle_model``).
+``thigh_inclination_deg``
     Thigh (hip → knee) against the downward vertical, sagittal; flexion (knee forward) +: a
-    thigh angle, as :mod:`gaitlab.simulate.truth` defines it, so that it exists for lab files
-    without trunk markers. Plug-in Gait's hip angle is the thigh against the *pelvis*, which is
-    tilted ≈ 10° anteriorly: expect it ≈ pelvic tilt higher, with about the same ROM when the
-    pelvic tilt barely changes over the cycle.
+    thigh angle, as :mod:`gaitlab.simulate.truth` defines it, on every path. It is the hip
+    angle less the pelvis's anterior tilt (≈ 10° in walking): the norms give it as Plug-in
+    Gait's hip flexion less pelvic tilt (:func:`gaitlab.report.norms.convert_schwartz`).
 ``knee_flexion_deg``
     Angle between the thigh (hip → knee) and the shank (knee → ankle joint centre), in 3D (as
     :func:`gaitlab.simulate.truth.knee_flexion_deg`); 0° = straight, flexion +.
@@ -36,8 +39,8 @@ forward–up plane.
     Angle between upper arm and forearm (elbow → wrist) in 3D; 0° = straight, flexion +.
 
 Against Plug-in Gait on real C3D files (gaitlab's angles from the markers mapped by
-:func:`gaitlab.io.c3d.mocap_to_keypoints`; ``examples/metrics_c3d_validation.py``) hip flexion
-reads lower (thigh against the vertical, not the tilted pelvis) and the knee and ankle depend
+:func:`gaitlab.io.c3d.mocap_to_keypoints`; ``examples/metrics_c3d_validation.py``) the thigh
+inclination reads lower than the hip angle by the pelvic tilt, and the knee and ankle depend
 on how the file's ankle joint centre was built (the file's own, the malleoli's midpoint, or the
 lateral marker); the offsets, RMSE and ROM differences: docs/metrics-validation.md.
 """
@@ -113,7 +116,8 @@ def joint_angles(kp: np.ndarray, frame: LocalFrame, /) -> dict[str, dict[str, np
         across = hip - kp[:, KP[other + "hip"]]
         rise = _dot(across, frame.vertical)
         flat = np.linalg.norm(across - rise[:, None] * frame.vertical, axis=1)
-        out["hip_flexion_deg"][side] = thigh
+        out["hip_flexion_deg"][side] = np.full(len(kp), np.nan)  # no pelvis frame
+        out["thigh_inclination_deg"][side] = thigh
         out["knee_flexion_deg"][side] = _angle_between(knee - hip, ankle - knee)
         out["ankle_dorsiflexion_deg"][side] = foot_up - shank
         out["pelvic_obliquity_deg"][side] = np.degrees(np.arctan2(rise, flat))

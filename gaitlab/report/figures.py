@@ -42,6 +42,7 @@ SIDE_LABELS = {"left": N_("Left"), "right": N_("Right")}
 
 CURVE_TITLES: dict[str, str] = {
     "hip_flexion_deg": N_("Hip flexion (+) / extension (−)"),
+    "thigh_inclination_deg": N_("Thigh inclination from the vertical (+ forward)"),
     "knee_flexion_deg": N_("Knee flexion (+) / extension (−)"),
     "ankle_dorsiflexion_deg": N_("Ankle dorsiflexion (+) / plantarflexion (−)"),
     "pelvic_obliquity_deg": N_("Pelvic obliquity (+ up)"),

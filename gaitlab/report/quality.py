@@ -34,6 +34,7 @@ MEASURE_GROUPS: Final[dict[str, tuple[str, ...]]] = {
     "step_width_m": ("ankles",),
     "knee_rom_deg": ("hips", "knees", "ankles"),
     "hip_rom_deg": ("hips", "knees"),
+    "thigh_rom_deg": ("hips", "knees"),
     "ankle_rom_deg": ("knees", "ankles", "toes"),
     "pelvic_obliquity_rom_deg": ("hips",),
     "trunk_inclination_sagittal_deg": ("trunk",),
@@ -42,6 +43,7 @@ MEASURE_GROUPS: Final[dict[str, tuple[str, ...]]] = {
     "elbow_flexion_rom_deg": ("shoulders", "elbows", "wrists"),
     # curves.csv variables (definitions: gaitlab.gait.kinematics)
     "hip_flexion_deg": ("hips", "knees"),
+    "thigh_inclination_deg": ("hips", "knees"),
     "knee_flexion_deg": ("hips", "knees", "ankles"),
     "ankle_dorsiflexion_deg": ("knees", "ankles", "toes"),
     "pelvic_obliquity_deg": ("hips",),

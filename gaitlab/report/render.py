@@ -91,7 +91,7 @@ DETAIL_COLUMNS: tuple[tuple[str, str, str, float, int], ...] = (
     ("step_width_m", N_("StepW"), "cm", 100.0, 1),
     ("speed_m_s", N_("Speed"), "m/s", 1.0, 2),
     ("knee_rom_deg", N_("KneeROM"), "°", 1.0, 1),
-    ("hip_rom_deg", N_("HipROM"), "°", 1.0, 1),
+    ("thigh_rom_deg", N_("ThighROM"), "°", 1.0, 1),
     ("trunk_inclination_sagittal_deg", N_("Trunk"), "°", 1.0, 1),
     ("mean_conf", N_("Conf"), "0-1", 1.0, 2),
 )
@@ -99,7 +99,7 @@ DETAIL_COLUMNS: tuple[tuple[str, str, str, float, int], ...] = (
 DETAIL_LABELS: tuple[str, ...] = (
     N_("cycle start"), N_("stride time"), N_("cadence"), N_("stance"), N_("double support"),
     N_("step length"), N_("stride length"), N_("step width"), N_("speed"),
-    N_("knee range of motion"), N_("hip range of motion"), N_("trunk inclination (sagittal)"),
+    N_("knee range of motion"), N_("thigh range of motion"), N_("trunk inclination (sagittal)"),
     N_("mean keypoint confidence"),
 )
 
@@ -119,6 +119,7 @@ SUMMARY_PARAMETERS: tuple[tuple[str, str, str, float, int], ...] = (
     ("knee_flexion_max_deg", N_("Peak knee flexion"), "°", 1.0, 1),
     ("knee_flexion_max_timing_pct", N_("Timing of peak knee flexion"), N_("% cycle"), 1.0, 1),
     ("hip_rom_deg", N_("Hip ROM"), "°", 1.0, 1),
+    ("thigh_rom_deg", N_("Thigh ROM"), "°", 1.0, 1),
     ("ankle_rom_deg", N_("Ankle ROM"), "°", 1.0, 1),
     ("pelvic_obliquity_rom_deg", N_("Pelvic obliquity ROM"), "°", 1.0, 1),
     ("trunk_inclination_sagittal_deg", N_("Trunk inclination, sagittal"), "°", 1.0, 1),
@@ -385,7 +386,11 @@ def _side_summary(session: Session) -> tuple[list[dict[str, Any]], list[str]]:
             continue
         stats = [stat(valid, column, side) for side in ("left", "right")]
         if not any(s.available for s in stats):
-            why = missing_reason(column, groups) or _("no valid cycle with a value")
+            why = (
+                _no_pelvis_frame(session, column)
+                or missing_reason(column, groups)
+                or _("no valid cycle with a value")
+            )
             not_reported.append(_("{label} not reported: {why}.").format(label=_(label), why=why))
             continue
         cells = []
@@ -879,7 +884,11 @@ def _curve_items(
             missing_band.append(title)
         if not sides:
             if has_valid and session.curves is not None:
-                why = missing_reason(variable, groups) or _("no valid cycle with this angle")
+                why = (
+                    _no_pelvis_frame(session, variable)
+                    or missing_reason(variable, groups)
+                    or _("no valid cycle with this angle")
+                )
                 not_reported.append(_("{label} not reported: {why}.").format(label=title, why=why))
             continue
         ov = [
@@ -962,6 +971,16 @@ def _recorded_speed_source(session: Session, /) -> str:
 def _speed_source(session: Session, scrub: Scrub, /) -> str:
     """:func:`_recorded_speed_source` as shown, in the report's language."""
     return scrub(speed_source_text(_recorded_speed_source(session)))
+
+
+def _no_pelvis_frame(session: Session, measure: str, /) -> str:
+    """Why the hip angle is missing from a keypoint session ("" for any other measure)."""
+    if measure not in ("hip_flexion_deg", "hip_rom_deg"):
+        return ""
+    if (session.summary.get("angle_model") or "keypoints") != "keypoints":
+        return ""
+    return _("the hip angle is the thigh against the pelvis, and keypoints give no pelvis frame "
+             "(no ASIS or PSIS); the thigh inclination from the vertical is reported instead")
 
 
 def _method(session: Session, scrub: Scrub, /) -> dict[str, str]:

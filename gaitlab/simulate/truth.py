@@ -30,9 +30,10 @@ each side from 0 in time order; only cycles with both heel strikes inside the re
 - Knee flexion (:func:`knee_flexion_deg`): the angle between the thigh (hip→knee) and the shank
   (knee→ankle), in 3D, 0° = straight, flexion positive: the simulated body's knee joint angle.
   ``knee_rom_deg`` = max − min and ``knee_flexion_max_deg`` = max over the cycle.
-- Hip flexion (:func:`hip_flexion_deg`): the sagittal-plane angle of the thigh (hip→knee) from the
-  downward vertical, forward positive (x–z plane of the walker frame): a thigh angle, independent
-  of the trunk. ``hip_rom_deg`` = max − min over the cycle.
+- Thigh inclination (:func:`thigh_inclination_deg`): the sagittal-plane angle of the thigh
+  (hip→knee) from the downward vertical, forward positive (x–z plane of the walker frame): a
+  thigh angle, independent of the trunk (not the hip angle, which is against the pelvis).
+  ``thigh_rom_deg`` = max − min over the cycle.
 - Trunk inclination (:func:`trunk_inclination_deg`): the pelvis→neck line's angle to the vertical,
   projected on the sagittal plane (x–z; **forward positive**) and on the frontal plane (y–z;
   **positive towards the subject's left, +y**); ``trunk_inclination_*_deg`` = its mean over the
@@ -66,6 +67,7 @@ _NOT_TRUE_VALUES = frozenset(
     {
         "single_support_pct",
         "knee_flexion_max_timing_pct",
+        "hip_rom_deg",  # the hip against the pelvis: the parametric body has no pelvis frame
         "ankle_rom_deg",
         "pelvic_obliquity_rom_deg",
         "shoulder_flexion_rom_deg",
@@ -98,7 +100,7 @@ def knee_flexion_deg(keypoints_m: np.ndarray, side: str, /) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
-def hip_flexion_deg(keypoints_m: np.ndarray, side: str, /) -> np.ndarray:
+def thigh_inclination_deg(keypoints_m: np.ndarray, side: str, /) -> np.ndarray:
     """Sagittal thigh angle from the downward vertical, forward positive, degrees, shape (n,)."""
     pre = _prefix(side)
     kp = np.asarray(keypoints_m, dtype=np.float64)
@@ -168,7 +170,7 @@ def cycles_table(
         for s in SIDES
     }
     knee: dict[str, np.ndarray] = {s: knee_flexion_deg(keypoints_walker_m, s) for s in SIDES}
-    hip: dict[str, np.ndarray] = {s: hip_flexion_deg(keypoints_walker_m, s) for s in SIDES}
+    hip: dict[str, np.ndarray] = {s: thigh_inclination_deg(keypoints_walker_m, s) for s in SIDES}
     trunk = trunk_inclination_deg(keypoints_walker_m)
 
     found: list[tuple[str, float, float, float, float, float]] = []
@@ -238,7 +240,7 @@ def cycles_table(
             "speed_m_s": stride_len / stride,
             "knee_rom_deg": knee_max - knee_min,
             "knee_flexion_max_deg": knee_max,
-            "hip_rom_deg": hip_rom,
+            "thigh_rom_deg": hip_rom,
             "trunk_inclination_sagittal_deg": trunk_mean[:, 0],
             "trunk_inclination_frontal_deg": trunk_mean[:, 1],
         }
@@ -342,6 +344,9 @@ def _read_csv(path: Path | str, columns: tuple[str, ...]) -> pd.DataFrame:
         raise InputError(f"truth table {path} does not exist") from err
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
         raise InputError(f"{path} is not a readable CSV table: {err}") from err
+    if "thigh_rom_deg" in columns and "thigh_rom_deg" not in table and "hip_rom_deg" in table:
+        # a truth written before the thigh angle had its own name called it the hip's
+        table = table.rename(columns={"hip_rom_deg": "thigh_rom_deg"})
     missing = [c for c in columns if c not in table]
     if missing:
         raise InputError(
