@@ -459,9 +459,25 @@ CURVE_VARIABLES: Final[tuple[str, ...]] = (
     "knee_flexion_deg",
     "ankle_dorsiflexion_deg",
     "pelvic_obliquity_deg",
+    "pelvic_tilt_deg",
+    "pelvic_rotation_deg",
+    "hip_adduction_deg",
+    "hip_rotation_deg",
+    "foot_progression_deg",
     "trunk_inclination_sagittal_deg",
     "trunk_inclination_frontal_deg",
     "shoulder_flexion_deg",
     "elbow_flexion_deg",
 )
 """Variables of the curves table (degrees over 0–100 % of the gait cycle), in report order."""
+
+MARKER_MODEL_CURVES: Final[tuple[str, ...]] = (
+    "hip_flexion_deg",
+    "pelvic_tilt_deg",
+    "pelvic_rotation_deg",
+    "hip_adduction_deg",
+    "hip_rotation_deg",
+    "foot_progression_deg",
+)
+"""Curves that need segment frames keypoints do not give (a pelvis from ASIS and PSIS, a foot
+with its own axes): a marker model's (Plug-in Gait's), NaN in a pose session."""

@@ -66,7 +66,7 @@ def test_outputs_written_and_refused(walk: tuple, tmp_path: Path) -> None:
     )
     long = result.cycle_curves_table()
     assert set(long.columns) == {"variable", "side", "cycle", "pct", "value"}
-    assert len(long) == len(result.cycles) * 9 * 101
+    assert len(long) == len(result.cycles) * len(skeleton.CURVE_VARIABLES) * 101
 
 
 def test_lab_frame_overground_from_the_walker_pose(walk: tuple) -> None:

@@ -43,7 +43,7 @@ def test_a_constant_offset_is_its_own_gvs_and_the_gps_is_their_rms() -> None:
     left = [abs(o) for (v, s), o in offsets.items() if s == "left"]
     assert scores.gps_side["left"] == pytest.approx(math.sqrt(np.mean(np.square(left))))
     assert scores.gps == pytest.approx(math.sqrt(np.mean(np.square(list(offsets.values())))))
-    assert scores.label_count == "4 / 9"  # four of Baker's nine, and said so
+    assert scores.label_count == "9 / 9"  # a marker model's curves: all of Baker's nine
 
 
 def test_only_the_variables_both_have_are_scored() -> None:
@@ -52,8 +52,7 @@ def test_only_the_variables_both_have_are_scored() -> None:
                              ("knee_flexion_deg", "right"): 4.0})
     scores = gait_scores(curves, norms)
     assert scores is not None and scores.variables == ("knee_flexion_deg",)
-    assert set(scores.missing) == {"hip_flexion_deg", "pelvic_obliquity_deg",
-                                   "ankle_dorsiflexion_deg"}
+    assert set(scores.missing) == set(GPS_VARIABLES) - {"knee_flexion_deg"}
     assert scores.label_count == "1 / 9"
     assert gait_scores(curves, None) is None
     assert gait_scores(None, norms) is None

@@ -363,13 +363,15 @@ def compute_gait(
 ANGLE_MODELS: dict[str, str] = {
     "keypoints": "angles from the keypoints (gaitlab.gait.kinematics): the hip is the thigh's "
     "angle from the vertical, not against the pelvis",
-    "plugin_gait": "Plug-in Gait lower body from the markers (gaitlab.gait.plugin_gait): hip, "
-    "knee, ankle and pelvic obliquity; the other angles from the keypoints",
+    "plugin_gait": "Plug-in Gait lower body from the markers (gaitlab.gait.plugin_gait): the "
+    "pelvis, hip, knee, ankle and foot progression; the thigh, trunk and arms from the keypoints",
 }
 """``summary.json``'s ``angle_model``: which model gave the lower-limb angles."""
 
 PLUGIN_GAIT_CURVES: tuple[str, ...] = (
     "hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg", "pelvic_obliquity_deg",
+    "pelvic_tilt_deg", "pelvic_rotation_deg", "hip_adduction_deg", "hip_rotation_deg",
+    "foot_progression_deg",
 )
 """The curves.csv variables Plug-in Gait gives where a file's markers allow it (same names,
 same signs: :mod:`gaitlab.gait.plugin_gait`)."""

@@ -10,6 +10,10 @@ forward–up plane.
     The thigh against the *pelvis* (Plug-in Gait's hip angle): it needs a pelvis frame, which
     keypoints do not give (no ASIS or PSIS), so it is NaN here; a Plug-in Gait trial gets it from
     its markers (:mod:`gaitlab.gait.plugin_gait`, ``summary.json``'s ``angle_model``).
+``pelvic_tilt_deg``, ``pelvic_rotation_deg``, ``hip_adduction_deg``, ``hip_rotation_deg``,
+``foot_progression_deg``
+    Plug-in Gait's, where a file's markers give them; NaN from keypoints
+    (:data:`gaitlab.skeleton.MARKER_MODEL_CURVES`).
 ``thigh_inclination_deg``
     Thigh (hip → knee) against the downward vertical, sagittal; flexion (knee forward) +: a
     thigh angle, as :mod:`gaitlab.simulate.truth` defines it, on every path. It is the hip
@@ -116,7 +120,8 @@ def joint_angles(kp: np.ndarray, frame: LocalFrame, /) -> dict[str, dict[str, np
         across = hip - kp[:, KP[other + "hip"]]
         rise = _dot(across, frame.vertical)
         flat = np.linalg.norm(across - rise[:, None] * frame.vertical, axis=1)
-        out["hip_flexion_deg"][side] = np.full(len(kp), np.nan)  # no pelvis frame
+        for variable in skeleton.MARKER_MODEL_CURVES:  # no pelvis or foot frame
+            out[variable][side] = np.full(len(kp), np.nan)
         out["thigh_inclination_deg"][side] = thigh
         out["knee_flexion_deg"][side] = _angle_between(knee - hip, ankle - knee)
         out["ankle_dorsiflexion_deg"][side] = foot_up - shank

@@ -42,10 +42,15 @@ SIDE_LABELS = {"left": N_("Left"), "right": N_("Right")}
 
 CURVE_TITLES: dict[str, str] = {
     "hip_flexion_deg": N_("Hip flexion (+) / extension (−)"),
-    "thigh_inclination_deg": N_("Thigh inclination from the vertical (+ forward)"),
+    "thigh_inclination_deg": N_("Thigh inclination (+ forward)"),
     "knee_flexion_deg": N_("Knee flexion (+) / extension (−)"),
     "ankle_dorsiflexion_deg": N_("Ankle dorsiflexion (+) / plantarflexion (−)"),
     "pelvic_obliquity_deg": N_("Pelvic obliquity (+ up)"),
+    "pelvic_tilt_deg": N_("Pelvic tilt (+ anterior)"),
+    "pelvic_rotation_deg": N_("Pelvic rotation (+ forward)"),
+    "hip_adduction_deg": N_("Hip adduction (+) / abduction (−)"),
+    "hip_rotation_deg": N_("Hip rotation (+ internal)"),
+    "foot_progression_deg": N_("Foot progression (+ internal)"),
     "trunk_inclination_sagittal_deg": N_("Trunk inclination, sagittal (+ forward)"),
     "trunk_inclination_frontal_deg": N_("Trunk inclination, frontal"),
     "shoulder_flexion_deg": N_("Shoulder flexion (+) / extension (−)"),

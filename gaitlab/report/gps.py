@@ -12,8 +12,11 @@ the bar chart of the GVS per variable and side, with the GPS.
 
 Baker's GPS takes nine Plug-in Gait variables per side: pelvic tilt, obliquity and rotation,
 hip flexion, abduction and rotation, knee flexion, ankle dorsiflexion and foot progression.
-gaitlab's keypoints give four of them (:data:`GPS_VARIABLES`), so its score is a GPS over those
-four and is labelled so, never passed off as Baker's nine-variable score. The reference is the
+A Plug-in Gait trial gives all nine (:data:`GPS_VARIABLES`, ``angle_model`` ``plugin_gait``); a
+walker session's keypoints give three (pelvic obliquity, knee and ankle: the hip angle and the
+transverse angles need pelvis and foot frames, :data:`gaitlab.skeleton.MARKER_MODEL_CURVES`), so
+its score is a GPS over those three and is labelled so, never passed off as Baker's
+nine-variable score. The reference is the
 norms in use: Plug-in Gait norms (the shipped Schwartz 2008 children's curves) carry the
 difference between gaitlab's angle definitions and Plug-in Gait's (see
 :mod:`gaitlab.gait.kinematics`) into every GVS; a lab's own walker norms (``gaitlab norms
@@ -39,10 +42,15 @@ from gaitlab.report.norms import Norms
 __all__ = ["BAKER_VARIABLE_COUNT", "GPS_VARIABLES", "GaitScores", "gait_scores"]
 
 GPS_VARIABLES: Final[dict[str, str]] = {
+    "pelvic_tilt_deg": N_("pelvic tilt"),
     "pelvic_obliquity_deg": N_("pelvic obliquity"),
+    "pelvic_rotation_deg": N_("pelvic rotation"),
     "hip_flexion_deg": N_("hip flexion"),
+    "hip_adduction_deg": N_("hip adduction"),
+    "hip_rotation_deg": N_("hip rotation"),
     "knee_flexion_deg": N_("knee flexion"),
     "ankle_dorsiflexion_deg": N_("ankle dorsiflexion"),
+    "foot_progression_deg": N_("foot progression"),
 }
 """The curves of ``curves.csv`` that stand for variables of Baker's GPS (short labels)."""
 

@@ -349,7 +349,18 @@ _SCHWARTZ_MAP: dict[str, tuple[str, str]] = {
     "knee_flexion_deg": ("KneeAngles", "X"),
     "ankle_dorsiflexion_deg": ("AnkleAngles", "X"),
     "pelvic_obliquity_deg": ("PelvisAngles", "Y"),
+    "pelvic_tilt_deg": ("PelvisAngles", "X"),
+    "pelvic_rotation_deg": ("PelvisAngles", "Z"),
+    "hip_adduction_deg": ("HipAngles", "Y"),
+    "hip_rotation_deg": ("HipAngles", "Z"),
+    "foot_progression_deg": ("FootProgressAngles", "Z"),
 }
+
+_SCHWARTZ_OPTIONAL = frozenset(
+    {"pelvic_tilt_deg", "pelvic_rotation_deg", "hip_adduction_deg", "hip_rotation_deg",
+     "foot_progression_deg"}
+)
+"""Variables converted when the file has them (the sagittal ones and obliquity are required)."""
 
 SCHWARTZ_SOURCE = (
     "Schwartz MH, Rozumalski A, Trost JP. The effect of walking speed on the gait of typically "
@@ -419,6 +430,8 @@ def convert_schwartz(doc: Any, /, *, speed_class: str, where: str = "Schwartz200
     grid = np.arange(101, dtype=np.float64)
     curves: dict[str, CurveNorm] = {}
     for variable, (angle, axis) in _SCHWARTZ_MAP.items():
+        if variable in _SCHWARTZ_OPTIONAL and axis not in (data.get(angle) or {}):
+            continue
         band = _schwartz_band(data, angle, axis, grid, where=f"{where} {speed_class}")
         if band is None:
             continue

@@ -65,6 +65,7 @@ from gaitlab.report.quality import (
 from gaitlab.report.recorded import reason_text, speed_source_text, warning_text
 from gaitlab.report.session import Session, load_session
 from gaitlab.report.uncertainty import measurement_error_of_run
+from gaitlab.skeleton import MARKER_MODEL_CURVES
 
 log = logging.getLogger(__name__)
 
@@ -876,7 +877,10 @@ def _curve_items(
     missing_band = []
     if has_valid and session.curves is None:
         not_reported.append(_("Curves not available: the session has no curves.csv."))
+    keypoint_angles = (session.summary.get("angle_model") or "keypoints") == "keypoints"
     for variable in CURVE_VARIABLES:
+        if keypoint_angles and variable in MARKER_ONLY_CURVES:
+            continue  # a marker model's angle: not a gap of this session (the hip is explained)
         title = _(figures.CURVE_TITLES.get(variable, variable))
         sides = figures.curves_from_table(session.curves, variable) if has_valid else {}
         band = norms.curves.get(variable) if norms is not None else None
@@ -971,6 +975,11 @@ def _recorded_speed_source(session: Session, /) -> str:
 def _speed_source(session: Session, scrub: Scrub, /) -> str:
     """:func:`_recorded_speed_source` as shown, in the report's language."""
     return scrub(speed_source_text(_recorded_speed_source(session)))
+
+
+MARKER_ONLY_CURVES: frozenset[str] = frozenset(MARKER_MODEL_CURVES) - {"hip_flexion_deg"}
+"""Curves a keypoint session's report leaves out without a word: the transverse and pelvic
+angles only a marker model gives (the hip angle's absence is explained, _no_pelvis_frame)."""
 
 
 def _no_pelvis_frame(session: Session, measure: str, /) -> str:
