@@ -20,6 +20,7 @@ from pathlib import Path
 
 from gaitlab.errors import InputError
 from gaitlab.gait.plugin_gait import (
+    ANGLE_NAMES,
     compare_with_outputs,
     file_model_labels,
     markers_only,
@@ -34,18 +35,12 @@ DEFAULT_FILES: tuple[Path, ...] = (
     ROOT / "tests/data/c3d/kineticstoolkit_walk.c3d",
     ROOT / "tests/data/mocap/c3d_pig_lowerbody_noHEE_c3dorg_2198928.c3d",
 )
-VARIABLES: tuple[str, ...] = (
-    "pelvic_tilt_deg",
-    "pelvic_obliquity_deg",
-    "pelvic_rotation_deg",
-    "hip_flexion_deg",
-    "hip_adduction_deg",
-    "hip_rotation_deg",
-    "knee_flexion_deg",
-    "knee_varus_deg",
-    "ankle_dorsiflexion_deg",
-    "foot_progression_deg",
+VARIABLES: tuple[str, ...] = tuple(
+    v for v in ANGLE_NAMES if v not in ("knee_rotation_deg", "ankle_inversion_deg",
+                                        "ankle_rotation_deg")
 )
+"""The angles docs/metrics-validation.md's table compares: every Plug-in Gait output but knee
+rotation and the ankle's frontal and transverse angles."""
 
 
 def table(paths: list[Path]) -> list[str]:

@@ -24,7 +24,7 @@ from gaitlab.gait.frames import LocalFrame, find_local_frame, smooth_nan, stance
 from gaitlab.gait.kinematics import ANGLE_VARIABLES, N_PCT, joint_angles, resample_cycles
 from gaitlab.gait.signals import fill_gaps, gap_mask
 from gaitlab.gait.spatiotemporal import Odometry, spatial_parameters
-from gaitlab.gait.summary import mean_curves, parameter_stats, symmetry
+from gaitlab.gait.summary import counts, mean_curves, parameter_stats, symmetry
 from gaitlab.io.atomic import check_output_path, foreign_files, note_outputs, write_text_atomic
 
 if TYPE_CHECKING:
@@ -717,7 +717,6 @@ def _summary(
 
     Adds to ``warnings`` (the summary's own list) how many cycles are invalid and why.
     """
-    sides = _cycle_sides(cycles)
     valid = cycles["valid"].to_numpy(bool)
     stats = parameter_stats(cycles)
     speed_stats = stats["speed_m_s"]["both"]
@@ -729,17 +728,7 @@ def _summary(
         "frame": frame.describe(),
         "event_method": options.method,
         "hs_refinement": options.hs_refine,
-        "n_events": {
-            s: {
-                k: int(((events.side == s) & (events.kind == k)).sum())
-                for k in skeleton.EVENT_KINDS
-            }
-            for s in skeleton.SIDES
-        },
-        "n_cycles": {
-            **{s: int(np.sum(sides == s)) for s in skeleton.SIDES},
-            **{f"valid_{s}": int(np.sum(valid & (sides == s))) for s in skeleton.SIDES},
-        },
+        **counts(events, cycles),
         "parameters": stats,
         "symmetry": symmetry(stats),
         "speed": {

@@ -20,7 +20,7 @@ import pandas as pd
 from gaitlab import skeleton
 from gaitlab.gait.kinematics import ANGLE_VARIABLES, N_PCT
 
-__all__ = ["SUMMARY_PARAMETERS", "mean_curves", "parameter_stats", "symmetry"]
+__all__ = ["SUMMARY_PARAMETERS", "counts", "mean_curves", "parameter_stats", "symmetry"]
 
 SUMMARY_PARAMETERS: Final[tuple[str, ...]] = skeleton.CYCLE_PARAMETERS
 """Cycle parameters summarised in ``summary.json``."""
@@ -46,6 +46,25 @@ def _stats(values: np.ndarray) -> dict[str, Any]:
         "sd": _finite_or_none(sd),
         "cv_pct": _finite_or_none(cv),
         "n": n,
+    }
+
+
+def counts(events: pd.DataFrame, cycles: pd.DataFrame, /) -> dict[str, Any]:
+    """``summary.json``'s ``n_events`` (side → kind → n) and ``n_cycles`` (per side, valid too)."""
+    sides = cycles["side"].to_numpy(str)
+    valid = cycles["valid"].to_numpy(bool)
+    return {
+        "n_events": {
+            s: {
+                k: int(((events.side == s) & (events.kind == k)).sum())
+                for k in skeleton.EVENT_KINDS
+            }
+            for s in skeleton.SIDES
+        },
+        "n_cycles": {
+            **{s: int(np.sum(sides == s)) for s in skeleton.SIDES},
+            **{f"valid_{s}": int(np.sum(valid & (sides == s))) for s in skeleton.SIDES},
+        },
     }
 
 

@@ -28,7 +28,7 @@ from gaitlab.gait.api import (
 from gaitlab.gait.cycles import ValidityOptions
 from gaitlab.gait.events import EventOptions
 from gaitlab.gait.kinematics import ANGLE_VARIABLES, N_PCT
-from gaitlab.gait.summary import mean_curves, parameter_stats, symmetry
+from gaitlab.gait.summary import counts, mean_curves, parameter_stats, symmetry
 
 if TYPE_CHECKING:
     from gaitlab.io.mocap import RecordedMotion
@@ -187,17 +187,7 @@ def combine_trials(
         "event_method": first["event_method"],
         "hs_refinement": first["hs_refinement"],
         "events_source": sources.pop() if len(sources) == 1 else "mixed",
-        "n_events": {
-            s: {
-                k: int(((events.side == s) & (events.kind == k)).sum())
-                for k in skeleton.EVENT_KINDS
-            }
-            for s in skeleton.SIDES
-        },
-        "n_cycles": {
-            **{s: int(np.sum(sides == s)) for s in skeleton.SIDES},
-            **{f"valid_{s}": int(np.sum(valid & (sides == s))) for s in skeleton.SIDES},
-        },
+        **counts(events, cycles),
         "parameters": stats,
         "symmetry": symmetry(stats),
         "speed": {
