@@ -106,3 +106,24 @@ def test_a_plug_in_gait_trial_gets_vicons_angles_through_the_engine(name: str) -
             # the engine resamples with a cubic spline, this check linearly: 0.3° at a peak
             assert np.sqrt(np.nanmean((ours - theirs) ** 2)) < 0.2, (variable, side)
             assert np.nanmax(np.abs(ours - theirs)) < 0.5, (variable, side)
+
+
+def test_a_session_from_before_the_thigh_had_its_name_reads_as_the_thigh(tmp_path: Path) -> None:
+    """Its ``hip_flexion_deg`` / ``hip_rom_deg`` were the thigh against the vertical: the report
+    shows them as the thigh inclination, never as a hip angle."""
+    import pandas as pd
+    from report_fixtures import write_session
+
+    from gaitlab.report.session import load_session
+
+    folder = write_session(tmp_path / "old")
+    cycles = pd.read_csv(folder / "cycles.csv").drop(columns=["thigh_rom_deg"])
+    cycles.to_csv(folder / "cycles.csv", index=False)
+    curves = pd.read_csv(folder / "curves.csv")
+    curves = curves[curves.variable != "thigh_inclination_deg"]
+    curves.to_csv(folder / "curves.csv", index=False)
+    session = load_session(folder)
+    assert "thigh_rom_deg" in session.cycles and "hip_rom_deg" not in session.cycles
+    assert session.curves is not None
+    assert "thigh_inclination_deg" in set(session.curves.variable)
+    assert "hip_flexion_deg" not in set(session.curves.variable)

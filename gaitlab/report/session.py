@@ -170,12 +170,31 @@ def load_session(folder: Path | str, /, *, trajectories: bool = False) -> Sessio
     traj = None
     if trajectories and (folder / "trajectories.csv").is_file():
         traj = _read_csv(folder / "trajectories.csv", ("time_s",))
+    summary = _read_json(folder / "summary.json")
+    cycles, curves = _thigh_named(cycles, curves, summary)
     return Session(
         folder=folder,
         cycles=cycles,
         curves=curves,
         events=events,
-        summary=_read_json(folder / "summary.json"),
+        summary=summary,
         run=_read_json(folder / "run.json"),
         trajectories=traj,
     )
+
+
+def _thigh_named(
+    cycles: pd.DataFrame, curves: pd.DataFrame | None, summary: dict[str, Any], /
+) -> tuple[pd.DataFrame, pd.DataFrame | None]:
+    """A session written before the thigh angle had its own name, with today's names.
+
+    Such a session (no ``angle_model`` in its summary) called the thigh's angle from the
+    vertical ``hip_flexion_deg`` / ``hip_rom_deg``: it is shown as the thigh inclination it is,
+    never as a hip angle (:mod:`gaitlab.gait.kinematics`).
+    """
+    if "angle_model" in summary or "thigh_rom_deg" in cycles:
+        return cycles, curves
+    cycles = cycles.rename(columns={"hip_rom_deg": "thigh_rom_deg"})
+    if curves is not None:
+        curves = curves.replace({"variable": {"hip_flexion_deg": "thigh_inclination_deg"}})
+    return cycles, curves
