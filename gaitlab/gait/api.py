@@ -400,7 +400,7 @@ def _given_angles(
 def _read_table(
     table: pd.DataFrame, /, *, source: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Frame times, keypoints (n, 17, 3), confidences (n, 17) and the frame rate (Hz).
+    """Frame times, keypoints (n, 19, 3), confidences (n, 19) and the frame rate (Hz).
 
     Raises
     ------
@@ -466,7 +466,7 @@ def _fill_short_gaps(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Interpolate gaps up to ``max_gap_s``; the longer ones stay NaN.
 
-    Returns the filled keypoints (n, 17, 3) and the mask of frames in long gaps (n, 17); adds a
+    Returns the filled keypoints (n, 19, 3) and the mask of frames in long gaps (n, 19); adds a
     warning when long gaps hit the pelvis or legs.
     """
     max_gap = max(1, round(max_gap_s * rate_hz))

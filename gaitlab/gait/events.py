@@ -461,7 +461,7 @@ def detect_events(
     ----------
     time_s : ndarray, shape (n_frames,)
         Evenly sampled frame times, s.
-    keypoints_m : ndarray, shape (n_frames, 17, 3)
+    keypoints_m : ndarray, shape (n_frames, 19, 3)
         Gap-filled keypoints (long gaps NaN), m.
     frame : LocalFrame
         From :func:`gaitlab.gait.frames.find_local_frame`.

@@ -119,7 +119,7 @@ def find_local_frame(
     Parameters
     ----------
     time_s : ndarray, shape (n_frames,)
-    keypoints_m : ndarray, shape (n_frames, 17, 3)
+    keypoints_m : ndarray, shape (n_frames, 19, 3)
         Any right-handed frame in metres; NaN where missing.
     source : str
         Name for error messages.

@@ -5,7 +5,7 @@ Plug-in Gait (PiG) computes it for the lower body, from the raw markers of one d
 the subject parameters of its ``PROCESSING`` group. It exists so that gaitlab's angles can be
 compared one-to-one with the ``LHipAngles`` … points a lab's software wrote into the same file
 (``examples/pig_validation.py``; the numbers: docs/metrics-validation.md), and so that the
-metrics engine can use true joint centres (the ankle joint centre, which the 17 keypoints lack).
+metrics engine can use true joint centres (the knee and the ankle joint centre, ``*_ankle``).
 
 Markers
     Pelvis ``LASI``, ``RASI`` and ``LPSI`` + ``RPSI`` (their midpoint), else ``SACR``, else

@@ -160,7 +160,7 @@ def spatial_parameters(
     cycles : DataFrame
         From :func:`gaitlab.gait.cycles.cycle_timing`.
     time_s : ndarray, shape (n_frames,)
-    keypoints_m : ndarray, shape (n_frames, 17, 3)
+    keypoints_m : ndarray, shape (n_frames, 19, 3)
     frame : LocalFrame
     odometry : Odometry, optional
 

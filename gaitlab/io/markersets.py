@@ -11,10 +11,12 @@ anatomical *role* (ASIS, lateral knee, heel …), the labels each set uses. This
    centre the file carries, else Harrington et al. 2007 or Davis et al. 1991 from the pelvis
    markers; knees from the lateral and medial epicondyle markers, else from the lateral marker
    and half the knee width; ankles from the malleoli,
-4. when a foot has no heel marker, puts the best distal point the file has in the heel keypoint
-   and records the fallback (``info["heel_fallback"]``), which the metrics summary and report
-   repeat: a virtual heel from the ankle and toe markers (:func:`virtual_heel`), else the ankle
-   centre or marker; a joint-centre export or a BVH, its ankle joint (the foot segment's origin).
+4. puts the ankle joint centre in the ``*_ankle`` keypoint (the file's, else the malleoli's
+   midpoint, else the ankle marker) and the heel marker in ``*_heel``; a foot without a heel
+   marker gets a virtual heel from the ankle and toe markers (:func:`virtual_heel`), and a
+   joint-centre export or a BVH none (the gait engine then takes the ankle as the foot's rear
+   point); the fallback is recorded (``info["heel_fallback"]``) and the metrics summary and
+   report repeat it.
 
 A user's mapping (:mod:`gaitlab.io.mapping`) overrides the set keypoint by keypoint, or replaces
 it when no set is recognised.
@@ -578,7 +580,7 @@ def _feet(ctx: _Context, mset: MarkerSet | None, side: str, kp_out: dict[str, np
             kp_out[pre + "heel"] = virtual_heel(ankle[0], toe[0], vertical_axis=ctx.vertical)
             ctx.used[pre + "heel"] = [f"{what}: no heel marker"]
         else:
-            what = f"the {ankle[1]} (no heel)"
+            what = f"{ankle[1]}, the foot's rear point (no heel)"
         ctx.method.setdefault("heel_source", {})[side] = what
         ctx.method.setdefault("heel_fallback", {})[side] = what
     if toe is None and ankle is not None:
@@ -901,9 +903,14 @@ def map_points(
     )
     if info.get("heel_fallback"):
         for side, what in info["heel_fallback"].items():
+            made = (
+                f"the {side} heel keypoint (and its heel strikes) come from the {what}"
+                if str(what).startswith("virtual heel")
+                else f"its heel strikes come from the {what}"
+            )
             info["warnings"].append(
-                f"no heel marker on the {side}: the {side} heel keypoint (and its heel strikes) "
-                f"come from the {what}; accuracy of this fallback: docs/metrics-validation.md"
+                f"no heel marker on the {side}: {made}; accuracy of this fallback: "
+                "docs/metrics-validation.md"
             )
     if missing:
         info["warnings"].append(

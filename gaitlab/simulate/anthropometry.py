@@ -8,7 +8,7 @@ width 0.259 H, hip width 0.191 H, head height 0.130 H. Girths (capsule radii, tr
 depth) scale with height, with ``body_width`` and with the square root of the body-mass index
 relative to 22.5 kg/m².
 
-Keypoint conventions of the simulated body (the 17 keypoints of :mod:`gaitlab.skeleton`)
+Keypoint conventions of the simulated body (the keypoints of :mod:`gaitlab.skeleton`)
 -----------------------------------------------------------------------------------------
 - ``pelvis`` is the midpoint of the two hip joint centres; ``{l,r}_hip`` are the hip joint
   centres, ``pelvis_width_m`` apart (0.105 H, a typical inter-hip-joint-centre distance).

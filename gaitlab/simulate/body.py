@@ -1,7 +1,7 @@
 """The simulated subject's body: simple solids around the skeleton, with clothing and skin.
 
 The body is a set of capsules (a segment with a radius; a sphere is a capsule of zero length)
-built around the 17 keypoints of :mod:`gaitlab.skeleton` in the walker frame:
+built around the pose keypoints of :mod:`gaitlab.skeleton` in the walker frame:
 
 - limbs: one capsule per arm and leg connection (upper arm, forearm, thigh, shank), the radius
   from the subject's anthropometry; a foot capsule from heel to toe; a sphere for each hand;

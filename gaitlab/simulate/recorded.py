@@ -84,7 +84,7 @@ def bvh_keypoints(
     scale_m: float | None = None,
     up_axis: str | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
-    """Read a BVH file and map its joints onto the 17 keypoints.
+    """Read a BVH file and map its joints onto the keypoints.
 
     Parameters
     ----------
@@ -363,7 +363,7 @@ def _read_motion_file(
 ) -> tuple[np.ndarray, np.ndarray, pd.DataFrame | None]:
     """Read and map a C3D, TRC or BVH file (module notes, 1).
 
-    Returns the frame times (n,), the gap-filled keypoints (n, 17, 3) in the lab frame (m) and
+    Returns the frame times (n,), the gap-filled keypoints (n, 19, 3) in the lab frame (m) and
     the file's labelled events (C3D) or ``None`` (TRC, BVH).
     """
     from gaitlab.io.mocap import read_motion
@@ -499,7 +499,7 @@ def _walker_relative(
 ) -> tuple[np.ndarray, float]:
     """Keypoints relative to the walker and the walker's speed (module notes, 3).
 
-    Returns the keypoints (n, 17, 3), m, on the recording's time base, and the speed, m/s. The
+    Returns the keypoints (n, 19, 3), m, on the recording's time base, and the speed, m/s. The
     fitted progression is subtracted; the pelvis is on average ``walker_distance_m`` behind
     the posture camera on the centre line over the segment; heights are raised only if a foot
     point lies below the floor.
@@ -536,7 +536,7 @@ def _resample(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The dense output: its times (m,), the recording time of each (m,), the keypoints there.
 
-    Keypoints shape (m, 17, 3); a loop's end-to-start mismatch is spread linearly over the loop
+    Keypoints shape (m, 19, 3); a loop's end-to-start mismatch is spread linearly over the loop
     (module notes, 4).
     """
     n = math.ceil(duration_s * rate_hz - 1e-9) + 1

@@ -496,7 +496,7 @@ def keypoint_visibility(
 
     Parameters
     ----------
-    keypoints_walker_m : ndarray, shape (17, 3)
+    keypoints_walker_m : ndarray, shape (19, 3)
     body_walker : Capsules
         The body the view was rendered with, walker frame.
     buffers : RenderBuffers

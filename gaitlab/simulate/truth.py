@@ -148,10 +148,10 @@ def cycles_table(
         The motion's events (``time_s, side, kind``), every heel strike and toe off it contains.
     time_s : ndarray, shape (n,)
         Dense sample times, s.
-    keypoints_walker_m : ndarray, shape (n, 17, 3)
+    keypoints_walker_m : ndarray, shape (n, 19, 3)
         Dense keypoints in the walker frame, m (for the angle summaries).
     sample : callable
-        ``sample(times) -> (keypoints (m, 17, 3), walker_pose_world (m, 3))``: the motion's own
+        ``sample(times) -> (keypoints (m, 19, 3), walker_pose_world (m, 3))``: the motion's own
         keypoints and walker pose at exactly the given event times.
 
     Returns
