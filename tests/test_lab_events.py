@@ -266,3 +266,16 @@ def test_cli_takes_a_visits_trials(
     assert "--export-c3d applies to one input file" in _one_line_error(capsys)
     assert main(["metrics", str(a), "--events", "both"]) == 2
     assert "--events must be one of auto, file, detect" in _one_line_error(capsys)
+
+
+def test_the_c3d_export_says_where_its_events_come_from(tmp_path: Path) -> None:
+    import ezc3d
+
+    for mode, said in (("auto", "the file's own labels"), ("detect", "detected by gaitlab")):
+        out = tmp_path / mode
+        c3d = tmp_path / f"{mode}.c3d"
+        res = CliRunner().invoke(app, ["metrics", str(KTK), "--events", mode, "--out", str(out),
+                                       "--export-c3d", str(c3d)])
+        assert res.exit_code == 0, res.output
+        descriptions = ezc3d.c3d(str(c3d))["parameters"]["EVENT"]["DESCRIPTIONS"]["value"]
+        assert descriptions and set(descriptions) == {said}

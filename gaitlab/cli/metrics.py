@@ -266,7 +266,11 @@ def metrics(
     if export_c3d is not None and time_s is not None and keypoints is not None:
         from gaitlab.io.c3d import write_c3d
 
-        write_c3d(export_c3d, time_s, keypoints, result.events, overwrite=overwrite)
+        labelled = result.summary.get("events_source") == "file"
+        write_c3d(
+            export_c3d, time_s, keypoints, result.events, overwrite=overwrite,
+            events_description="the file's own labels" if labelled else "detected by gaitlab",
+        )
     if export_trc is not None and time_s is not None and keypoints is not None:
         from gaitlab.io.trc import write_trc
 

@@ -479,8 +479,9 @@ def write_c3d(
     units: str = "mm",
     overwrite: bool = False,
     subject: str = "",
+    events_description: str = "detected by gaitlab",
 ) -> None:
-    """Export the 17 keypoints and gait events as a C3D file (opens in Mokka and Vicon tools).
+    """Export the keypoints and gait events as a C3D file (opens in Mokka and Vicon tools).
 
     Parameters
     ----------
@@ -489,7 +490,7 @@ def write_c3d(
     time_s : ndarray, shape (n_frames,)
         Frame times, s, evenly spaced; the rate and the first frame come from them (the first
         frame is ``round(time_s[0] · rate) + 1`` so event times keep their time base).
-    keypoints_m : ndarray, shape (n_frames, 17, 3)
+    keypoints_m : ndarray, shape (n_frames, 19, 3)
         Keypoints in :data:`gaitlab.skeleton.KEYPOINTS` order, m; NaN → a missing point.
     events : DataFrame or None
         ``time_s, side, kind``; written to the EVENT group as ``Foot Strike`` / ``Foot Off``
@@ -500,6 +501,8 @@ def write_c3d(
         Replace an existing file.
     subject : str
         Written to each event's ``SUBJECTS`` entry.
+    events_description : str
+        Each event's ``DESCRIPTIONS`` entry: where the events come from.
 
     Raises
     ------
@@ -555,7 +558,7 @@ def write_c3d(
                 time=[minutes, float(t) - 60.0 * minutes],
                 context=_VICON_SIDE[side],
                 label=_VICON_KIND[kind],
-                description="detected by gaitlab",
+                description=events_description,
                 subject=subject,
                 icon_id=1 if kind == "heel_strike" else 2,
             )
