@@ -279,3 +279,16 @@ def test_the_c3d_export_says_where_its_events_come_from(tmp_path: Path) -> None:
         assert res.exit_code == 0, res.output
         descriptions = ezc3d.c3d(str(c3d))["parameters"]["EVENT"]["DESCRIPTIONS"]["value"]
         assert descriptions and set(descriptions) == {said}
+
+
+def test_too_few_cycles_write_the_partial_tables_and_say_where(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """One trial and a visit's trials alike: rc 2, one line naming the folder, tables in it."""
+    other = KTK.parent / "gaitalytics_test_small.c3d"
+    for name, inputs in (("one", [KTK]), ("visit", [KTK, other])):
+        out = tmp_path / name
+        assert main(["metrics", *map(str, inputs), "--min-cycles", "50", "--out", str(out)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()[-1]
+        assert err.startswith("error: ") and f"(partial tables written to {out})" in err
+        assert {"events.csv", "cycles.csv", "summary.json"} <= {p.name for p in out.iterdir()}

@@ -45,6 +45,23 @@ def _write_folder(result: Any, out_dir: Path) -> None:
         result.write(tmp, overwrite=True)
 
 
+def _write_partial(err: Exception, out_dir: Path) -> None:
+    """A failed run's partial tables, when it has them: written whole, then said in the error.
+
+    Raises
+    ------
+    MetricsError
+        ``err``'s message with where the partial tables went; returns when there are none.
+    """
+    from gaitlab.errors import MetricsError
+
+    partial = getattr(err, "partial", None)
+    if partial is None:
+        return
+    _write_folder(partial, out_dir)
+    raise MetricsError(f"{err} (partial tables written to {out_dir})") from err
+
+
 def _session_hs_correction(source: Path) -> str | None:
     """The heel-strike correction an analyze session was measured with (its run.json), if any."""
     import json
@@ -253,11 +270,8 @@ def metrics(
             if export_c3d is not None or export_trc is not None:
                 time_s, keypoints, _ = skeleton.table_to_keypoints(table, source=str(source))
     except MetricsError as err:
-        partial = getattr(err, "partial", None)
-        if partial is None:
-            raise
-        _write_folder(partial, out_dir)
-        raise MetricsError(f"{err} (partial tables written to {out_dir})") from err
+        _write_partial(err, out_dir)
+        raise
     if export_c3d is not None and time_s is not None:
         from gaitlab.io.c3d import even_rate_hz
 
@@ -336,11 +350,8 @@ def _metrics_of_trials(
             sources, mapping=mapping, event_options=options, min_cycles=min_cycles, events=events
         )
     except MetricsError as err:
-        partial = getattr(err, "partial", None)
-        if partial is None:
-            raise
-        _write_folder(partial, out)
-        raise MetricsError(f"{err} (partial tables written to {out})") from err
+        _write_partial(err, out)
+        raise
     _write_folder(result, out)
     s = result.summary
     typer.echo(
