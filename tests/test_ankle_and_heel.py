@@ -127,3 +127,14 @@ def test_a_session_from_before_the_thigh_had_its_name_reads_as_the_thigh(tmp_pat
     assert session.curves is not None
     assert "thigh_inclination_deg" in set(session.curves.variable)
     assert "hip_flexion_deg" not in set(session.curves.variable)
+
+
+def test_events_rest_on_the_rear_point_detected_or_labelled(motion) -> None:
+    """One list of keypoints for the near-gap flag of detected and labelled events alike."""
+    from gaitlab.gait.events import event_keypoints
+
+    kp = motion.keypoints_walker_m
+    with_heels = {skeleton.KEYPOINTS[i] for i in event_keypoints(kp)}
+    assert with_heels == {"pelvis", "l_toe", "r_toe", "l_heel", "r_heel"}
+    pose = {skeleton.KEYPOINTS[i] for i in event_keypoints(skeleton.pose_keypoints_only(kp))}
+    assert pose == {"pelvis", "l_toe", "r_toe", "l_ankle", "r_ankle"}

@@ -18,7 +18,7 @@ import pandas as pd
 from gaitlab import skeleton
 from gaitlab.errors import InputError, MetricsError, OutputError
 from gaitlab.gait.cycles import CYCLE_COLUMNS, ValidityOptions, cycle_timing, flag_validity
-from gaitlab.gait.events import EventOptions, detect_events, zeni_signals
+from gaitlab.gait.events import EventOptions, detect_events, event_keypoints, zeni_signals
 from gaitlab.gait.feet import rear_foot_index, rear_foot_parts
 from gaitlab.gait.frames import LocalFrame, find_local_frame, smooth_nan, stance_foot_turn_deg
 from gaitlab.gait.kinematics import ANGLE_VARIABLES, N_PCT, joint_angles, resample_cycles
@@ -298,7 +298,7 @@ def compute_gait(
         # The same feet and pelvis the detector's near_gap flag looks at.
         events = labelled_events_in_use(
             labelled_events, time_s=time_s, long_gaps=long_gaps,
-            keypoint_index=[KP[k] for k in ("pelvis", "l_heel", "r_heel", "l_toe", "r_toe")],
+            keypoint_index=event_keypoints(kp),
         )
     else:
         events = detected
@@ -361,8 +361,8 @@ def compute_gait(
 
 
 ANGLE_MODELS: dict[str, str] = {
-    "keypoints": "angles from the keypoints (gaitlab.gait.kinematics): the hip is the thigh's "
-    "angle from the vertical, not against the pelvis",
+    "keypoints": "angles from the keypoints (gaitlab.gait.kinematics): the thigh against the "
+    "vertical, no hip angle (no pelvis frame), the knee and ankle from the ankle joint",
     "plugin_gait": "Plug-in Gait lower body from the markers (gaitlab.gait.plugin_gait): the "
     "pelvis, hip, knee, ankle and foot progression; the thigh, trunk and arms from the keypoints",
 }

@@ -216,6 +216,16 @@ def zeni_signals(kp: np.ndarray, frame: LocalFrame, /) -> dict[str, tuple[np.nda
     return out
 
 
+def event_keypoints(keypoints_m: np.ndarray, /) -> list[int]:
+    """The keypoints events and a cycle's step values rest on, by index.
+
+    The pelvis, both toes and each foot's rear point (:func:`gaitlab.gait.feet.rear_foot`); an
+    event beside a long gap of any of them is flagged ``near_gap``.
+    """
+    cols = [KP["pelvis"], KP["l_toe"], KP["r_toe"]]
+    return cols + [rear_foot_index(keypoints_m, s) for s in skeleton.SIDES]
+
+
 def _extrema(
     signal: np.ndarray, *, maxima: bool, min_distance: int, rel_prominence: float = 0.3
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -542,10 +552,7 @@ def detect_events(
         time_s[-1] - events["time_s"] < margin
     )
     if long_gaps is not None and long_gaps.any() and len(events):
-        # Any foot or the pelvis: a cycle's step values need both heels at its events.
-        cols = [KP["pelvis"], KP["l_toe"], KP["r_toe"]]
-        cols += [rear_foot_index(keypoints_m, s) for s in skeleton.SIDES]
-        gap_any = long_gaps[:, cols].any(axis=1)
+        gap_any = long_gaps[:, event_keypoints(keypoints_m)].any(axis=1)
         gap_t = time_s[gap_any]
         if len(gap_t):
             t_ev = events["time_s"].to_numpy()

@@ -203,8 +203,9 @@ def labelled_events_in_use(
 ) -> pd.DataFrame:
     """Labelled events as the cycles use them: ``time_s, side, kind, near_gap``, by time.
 
-    ``near_gap`` marks an event whose nearest frame lies in a long gap of the pelvis, a heel or
-    a toe (its step values cannot be measured there). Unlike detected events, labelled events
+    ``near_gap`` marks an event whose nearest frame lies in a long gap of ``keypoint_index``
+    (the pelvis, the toes and the feet's rear points, :func:`gaitlab.gait.events.event_keypoints`:
+    its step values cannot be measured there). Unlike detected events, labelled events
     at the recording's edges are not flagged: the lab placed them on the force plate or by eye,
     so their time does not depend on the signal around them.
     """
