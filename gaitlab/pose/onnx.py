@@ -19,7 +19,6 @@ from __future__ import annotations
 import hashlib
 import logging
 import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
@@ -80,8 +79,9 @@ def connection_names(*, legacy: bool = False) -> str:
     ``legacy``: in the names of models exported before the ankle had its own name (the same
     connections, the ankle called ``*_heel``).
     """
-    names = ",".join(f"{a}-{b}" for a, b in POSE_CONNECTIONS)
-    return re.sub(r"\b([lr])_ankle\b", r"\1_heel", names) if legacy else names
+    name = dict(zip(POSE_KEYPOINTS, LEGACY_POSE_KEYPOINTS if legacy else POSE_KEYPOINTS,
+                    strict=True))
+    return ",".join(f"{name[a]}-{name[b]}" for a, b in POSE_CONNECTIONS)
 
 
 @dataclass(frozen=True)
