@@ -131,6 +131,43 @@ def test_an_output_inside_a_bag_folder_or_equal_to_an_input_is_refused(tmp_path:
 def test_an_empty_folder_is_taken_without_overwrite(tmp_path: Path) -> None:
     (tmp_path / "empty").mkdir()
     check_output_path(tmp_path / "empty", overwrite=False)
+    with atomic_path(tmp_path / "empty", directory=True) as tmp:
+        (tmp / "summary.json").write_text("{}")
+    assert (tmp_path / "empty" / "summary.json").is_file()
+    assert written_by_gaitlab(tmp_path / "empty")
+
+
+def test_a_users_file_is_never_replaced_by_an_output_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    mine = tmp_path / "thesis.docx"
+    mine.write_bytes(b"my thesis")
+    for overwrite in (False, True):
+        with pytest.raises(OutputError, match="is a file, not a folder"):
+            check_output_path(mine, overwrite=overwrite, what="metrics folder", folder=True)
+    # the atomic layer refuses it too, whoever called it, and keeps the file
+    with pytest.raises(OutputError, match="is a file, not a folder"):
+        with atomic_path(mine, directory=True) as tmp:
+            (tmp / "x.csv").write_text("1")
+    assert mine.read_bytes() == b"my thesis"
+    c3d = Path(__file__).resolve().parent / "data" / "c3d" / "kineticstoolkit_walk.c3d"
+    assert main(["metrics", str(c3d), "--out", str(mine), "--overwrite"]) == 2
+    assert "is a file, not a folder" in _one_line_error(capsys)
+    assert mine.read_bytes() == b"my thesis"
+
+
+def test_a_swap_left_by_a_killed_run_does_not_stop_the_next(tmp_path: Path) -> None:
+    out = tmp_path / "session.gaitlab"
+    for _ in range(2):
+        with atomic_path(out, directory=True) as tmp:
+            (tmp / "summary.json").write_text("{}")
+    # what a run killed between its two renames leaves beside the folder
+    left = tmp_path / f".session.gaitlab.old-{os.getpid()}"
+    left.mkdir()
+    (left / "summary.json").write_text("{}")
+    with atomic_path(out, directory=True) as tmp:
+        (tmp / "summary.json").write_text('{"new": 1}')
+    assert json.loads((out / "summary.json").read_text()) == {"new": 1}
 
 
 def test_foreign_files_reads_nested_markers_and_links(tmp_path: Path) -> None:
@@ -199,6 +236,28 @@ def test_a_simulated_ros2_bag_is_marked_and_replaced(tmp_path: Path) -> None:
     assert written_by_gaitlab(bag) and written_by_gaitlab(tmp_path / "sim.truth")
     simulate_session(bag, Scenario(duration_s=1.0, seed=3), fmt="mcap", overwrite=True,
                      progress=False, workers=1, render_size=(64, 48))
+    scenario = json.loads((tmp_path / "sim.truth" / "scenario.json").read_text())
+    assert scenario["scenario"]["seed"] == 3  # replaced, not kept
+
+
+def test_a_failed_simulation_keeps_a_users_empty_folder(tmp_path: Path, monkeypatch) -> None:
+    """The clean-up after a failure removes only what the run published, never the folder the
+    user gave (empty, so taken without --overwrite) nor a file put in it meanwhile."""
+    import gaitlab.simulate.session as session
+    from gaitlab.simulate.scenario import Scenario
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+
+    def fail(*_args, **_kwargs):
+        (mine / "notes.txt").write_text("mine")
+        raise RuntimeError("render failed")
+
+    monkeypatch.setattr(session, "_frames", fail)
+    with pytest.raises(RuntimeError, match="render failed"):
+        session.simulate_session(mine, Scenario(duration_s=1.0), fmt="mcap", progress=False,
+                                 workers=1, render_size=(64, 48))
+    assert (mine / "notes.txt").read_text() == "mine"
 
 
 def test_metrics_refuses_a_foreign_folder_and_its_own_input(

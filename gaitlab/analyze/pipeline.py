@@ -742,7 +742,8 @@ def _check_paths(
     named = (config.posture_from_gait, config.profile, config.norms, config.model_dir)
     inputs = [session, *(Path(p) for p in config.calibration), *(Path(p) for p in named if p)]
     check_output_path(
-        out, overwrite=overwrite, what="output folder", inputs=[p for p in inputs if p.exists()]
+        out, overwrite=overwrite, what="output folder", folder=True,
+        inputs=[p for p in inputs if p.exists()],
     )
     return out
 

@@ -240,7 +240,9 @@ def metrics(
 
     inputs = [p for p in (source, markers, odometry) if p is not None]
     # Refused before any table is computed, not after.
-    check_output_path(out_dir, overwrite=overwrite, what="metrics folder", inputs=inputs)
+    check_output_path(
+        out_dir, overwrite=overwrite, what="metrics folder", folder=True, inputs=inputs
+    )
     for export, what in ((export_c3d, "C3D file"), (export_trc, "TRC file")):
         if export is not None:
             check_output_path(export, overwrite=overwrite, what=what, file=True, inputs=inputs)
@@ -343,7 +345,7 @@ def _metrics_of_trials(
     _check_trials(sources, out=out, options=single)
     assert out is not None  # _check_trials refused it
     inputs = [*sources, *([markers] if markers is not None else [])]
-    check_output_path(out, overwrite=overwrite, what="metrics folder", inputs=inputs)
+    check_output_path(out, overwrite=overwrite, what="metrics folder", folder=True, inputs=inputs)
     options = event_options_for(event_method, hs_correction=hs_correction or "heel_landing")
     try:
         result = metrics_from_trials(

@@ -37,6 +37,7 @@ def check_output_path(
     overwrite: bool,
     what: str = "output",
     file: bool = False,
+    folder: bool = False,
     inputs: Iterable[Path | str] = (),
 ) -> None:
     """Refuse an output that would destroy something gaitlab did not write.
@@ -44,9 +45,10 @@ def check_output_path(
     Refused: an existing output without ``overwrite`` (an empty folder is no loss and is
     taken); an output that is, holds or lies inside
     one of ``inputs``; with ``file``, a folder at ``path`` (the atomic write would replace the
-    folder and everything in it by the one file); with ``overwrite``, an existing folder that
-    holds anything gaitlab did not write (see the module docstring); an unwritable parent
-    folder.
+    folder and everything in it by the one file); with ``folder`` (a folder output), a file at
+    ``path``, with or without ``overwrite`` (never replaced by a folder); with ``overwrite``, an
+    existing folder that holds anything gaitlab did not write (see the module docstring); an
+    unwritable parent folder.
 
     Raises
     ------
@@ -57,6 +59,8 @@ def check_output_path(
     _refuse_inputs(path, inputs, what=what)
     if file and path.is_dir():
         raise OutputError(f"{what} {path} is a folder: give a file name")
+    if folder and (path.is_file() or (path.is_symlink() and not path.is_dir())):
+        raise OutputError(f"{what} {path} is a file, not a folder: give a folder name")
     if path.is_dir() and not path.is_symlink() and not any(path.iterdir()):
         pass  # an empty folder holds nothing to lose
     elif path.exists() or path.is_symlink():
@@ -241,18 +245,26 @@ def _replace(tmp: Path, path: Path) -> None:
                 f"{path} now holds files gaitlab did not write ({foreign[0]}, …): "
                 f"not replaced; the new result is not kept"
             )
-        old = path.with_name(f".{path.name}.old-{os.getpid()}")
-        os.replace(path, old)
+        # a unique name: one left by a killed run must not stop this one
+        old = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.parent))
+        try:
+            os.replace(path, old)
+        except OSError as err:
+            shutil.rmtree(old, ignore_errors=True)
+            raise OutputError(f"cannot replace {path}: {err.strerror or err}") from err
         try:
             os.replace(tmp, path)
-        except OSError:
+        except OSError as err:
             os.replace(old, path)
-            raise
+            raise OutputError(f"cannot replace {path}: {err.strerror or err}") from err
         shutil.rmtree(old, ignore_errors=True)
     else:
-        if path.exists() and tmp.is_dir():
-            path.unlink()
-        os.replace(tmp, path)
+        if tmp.is_dir() and (path.exists() or path.is_symlink()):
+            raise OutputError(f"{path} is a file, not a folder: not replaced by one")
+        try:
+            os.replace(tmp, path)
+        except OSError as err:
+            raise OutputError(f"cannot write {path}: {err.strerror or err}") from err
 
 
 @contextlib.contextmanager

@@ -45,7 +45,12 @@ import pandas as pd
 
 from gaitlab.calibration import CameraCalibration, Rig
 from gaitlab.errors import GaitlabError, InputError, OutputError
-from gaitlab.io.atomic import atomic_path, check_output_path, written_by_gaitlab
+from gaitlab.io.atomic import (
+    atomic_path,
+    check_output_path,
+    foreign_files,
+    written_by_gaitlab,
+)
 from gaitlab.progress import Progress
 from gaitlab.simulate.body import Appearance, BodyShape, body_capsules, draw_appearance
 from gaitlab.simulate.render import CameraRenderer, keypoint_visibility
@@ -706,6 +711,7 @@ def simulate_session(
     vis = {cam: np.zeros((n, len(KEYPOINTS)), dtype=bool) for cam in CAMERAS}
     bar = Progress(n, label="simulating", unit="frame sets", enabled=progress)
     topics = TopicNames.default(compressed=compressed)
+    bag_published = False
     try:
         with atomic_path(truth_dir, directory=True) as tmp_truth:
             with SessionBagWriter(
@@ -765,17 +771,19 @@ def simulate_session(
                 )
                 _write_truth(tmp_truth, plan, motion, uv, vis, meta)
             # The bag is in place; the truth folder is renamed when this block ends.
+            bag_published = True
         truth_done = True
     except BaseException:
         truth_done = False
         raise
     finally:
         bar.close()
-        if not truth_done and not overwrite and out.exists() and not truth_dir.exists():
-            # The bag was renamed but the truth could not be: leave neither.
-            if out.is_dir():
+        if bag_published and not truth_done and not truth_dir.exists():
+            # The bag was renamed but the truth could not be: leave neither (only what this run
+            # wrote: a ROS2 folder goes only when it holds nothing but gaitlab's files).
+            if out.is_dir() and written_by_gaitlab(out) and not foreign_files(out):
                 shutil.rmtree(out, ignore_errors=True)
-            else:
+            elif out.is_file():
                 out.unlink(missing_ok=True)
     spent["total"] = time.perf_counter() - t_start
     if timings is not None:
@@ -793,7 +801,9 @@ def _check_outputs(out: Path, truth_dir: Path, scenario: Scenario, /, *, overwri
     """
     inputs = [p for p in (scenario.motion_file, scenario.motion_markers) if p]
     check_output_path(out, overwrite=overwrite, what="bag", inputs=inputs)
-    check_output_path(truth_dir, overwrite=overwrite, what="ground truth folder", inputs=inputs)
+    check_output_path(
+        truth_dir, overwrite=overwrite, what="ground truth folder", folder=True, inputs=inputs
+    )
     if out.is_file() and not written_by_gaitlab(truth_dir):
         raise OutputError(
             f"bag {out} exists and has no ground-truth folder {truth_dir.name} of gaitlab's "

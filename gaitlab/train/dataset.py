@@ -140,7 +140,7 @@ def write_session_cache(
 ) -> Path:
     """Write one session cache atomically (see the module docstring for the files)."""
     folder = Path(folder)
-    check_output_path(folder, overwrite=overwrite, what="session cache")
+    check_output_path(folder, overwrite=overwrite, what="session cache", folder=True)
     n = len(arrays["time_s.npy"])
     for name, (shape, _dtype) in CACHE_FILES.items():
         if name not in arrays:
@@ -377,7 +377,7 @@ def cache_simulated_session(
 
     bag = Path(bag)
     out = Path(out)
-    check_output_path(out, overwrite=overwrite, what="session cache")
+    check_output_path(out, overwrite=overwrite, what="session cache", folder=True)
     try:
         truth = load_truth(bag)
     except GaitlabError as err:
@@ -515,7 +515,7 @@ def cache_swdb_trial(
     from gaitlab.skeleton import GAIT_CAMERA, POSTURE_CAMERA
 
     trial_path, out = Path(trial), Path(out)
-    check_output_path(out, overwrite=overwrite, what="session cache")
+    check_output_path(out, overwrite=overwrite, what="session cache", folder=True)
     t = open_swdb_trial(trial_path)
     kp3d = t.skeleton_3d()
     uv_p, uv_g = t.skeleton_2d(POSTURE_CAMERA), t.skeleton_2d(GAIT_CAMERA)
