@@ -138,3 +138,75 @@ def test_events_rest_on_the_rear_point_detected_or_labelled(motion) -> None:
     assert with_heels == {"pelvis", "l_toe", "r_toe", "l_heel", "r_heel"}
     pose = {skeleton.KEYPOINTS[i] for i in event_keypoints(skeleton.pose_keypoints_only(kp))}
     assert pose == {"pelvis", "l_toe", "r_toe", "l_ankle", "r_ankle"}
+
+
+def _untracked_copy(tmp_path: Path, *labels: str) -> Path:
+    """gaitalytics_test_small.c3d with ``labels`` and the file's own model points present but
+    never tracked (0 with residual −1: C3D's missing), so the markers alone give the model."""
+    import ezc3d
+
+    from gaitlab.gait.plugin_gait import file_model_labels
+    from gaitlab.io.c3d import read_c3d
+
+    src = DATA / "c3d" / "gaitalytics_test_small.c3d"
+    drop = set(file_model_labels(read_c3d(src))) | set(labels)
+    c3d = ezc3d.c3d(str(src))
+    points = c3d["data"]["points"]
+    residuals = c3d["data"]["meta_points"]["residuals"]
+    for i, label in enumerate(c3d["parameters"]["POINT"]["LABELS"]["value"]):
+        if label in drop:
+            points[:3, i, :] = 0.0
+            residuals[0, i, :] = -1.0
+    c3d["data"]["points"] = points
+    c3d["data"]["meta_points"]["residuals"] = residuals
+    out = tmp_path / "untracked.c3d"
+    c3d.write(str(out))
+    return out
+
+
+def test_an_untracked_thigh_wand_keeps_that_sides_keypoints_and_says_so(tmp_path: Path) -> None:
+    """LTHI present but never tracked: the left knee and ankle stay the marker set's keypoints
+    and the left angles the keypoints' (a note names LTHI); the right side stays Plug-in
+    Gait's, whose knee angle is Vicon's."""
+    logging.disable(logging.WARNING)
+    try:
+        result, trial = metrics_from_c3d(_untracked_copy(tmp_path, "LTHI"))
+    finally:
+        logging.disable(logging.NOTSET)
+    valid = result.cycles[result.cycles.valid]
+    assert set(valid.side) == {"left", "right"}
+    assert (valid.side == "left").sum() >= 2 and (valid.side == "right").sum() >= 2
+    left_rom = valid[valid.side == "left"].knee_rom_deg
+    assert left_rom.notna().all() and (left_rom > 30).all()
+    assert result.summary["angle_model"] == "plugin_gait"
+    notes = result.summary["angle_model_notes"]
+    for what in ("left knee_flexion_deg", "left knee joint centre", "left ankle joint centre"):
+        assert any(what in n and "LTHI" in n and "kept" in n for n in notes), (what, notes)
+    assert not any(n.startswith("Plug-in Gait's right") for n in notes)
+    right = result.curves[(result.curves.variable == "knee_flexion_deg")
+                          & (result.curves.side == "right")]["mean"].to_numpy()
+    cycles = valid[valid.side == "right"]
+    vicon = np.mean([np.interp(np.linspace(c.start_s, c.end_s, N_PCT), trial.time_s,
+                               trial.angles["RKneeAngles"][:, 0]) for c in cycles.itertuples()],
+                    axis=0)
+    assert np.sqrt(np.nanmean((right - vicon) ** 2)) < 0.5
+
+
+def test_untracked_tibia_wands_keep_the_keypoint_knee_and_ankle(tmp_path: Path) -> None:
+    """Both TIB never tracked: knee and ankle ROM from the keypoints on both sides, not None;
+    the hip angles (which need no tibia) stay Plug-in Gait's."""
+    logging.disable(logging.WARNING)
+    try:
+        result, _ = metrics_from_c3d(_untracked_copy(tmp_path, "LTIB", "RTIB"))
+    finally:
+        logging.disable(logging.NOTSET)
+    valid = result.cycles[result.cycles.valid]
+    assert set(valid.side) == {"left", "right"}
+    assert valid.knee_rom_deg.notna().all() and valid.ankle_rom_deg.notna().all()
+    assert result.summary["angle_model"] == "plugin_gait"
+    notes = result.summary["angle_model_notes"]
+    for side, letter in (("left", "L"), ("right", "R")):
+        assert any(f"{side} knee_flexion_deg" in n and f"{letter}TIB" in n for n in notes)
+        assert not any(f"{side} hip_flexion_deg" in n for n in notes)
+    hip = result.curves[result.curves.variable == "hip_flexion_deg"]["mean"]
+    assert hip.notna().any()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from pathlib import Path
@@ -12,11 +13,14 @@ import pytest
 from gaitlab import skeleton
 from gaitlab.errors import InputError
 from gaitlab.gait.plugin_gait import (
+    angles_in_use,
     chord_joint_centre,
     compare_with_outputs,
     davis_hip_centres_pig,
+    fallback_reason,
     file_model_labels,
     markers_only,
+    missing_inputs,
     plugin_gait_angles,
     subject_parameters,
 )
@@ -264,3 +268,85 @@ def test_against_vicon_outputs(name: str, model: str) -> None:
             assert row.curve_rmse_deg < rmse, row
             assert abs(row.offset_deg) < offset, row
             assert row.rom_error_median_deg < rom, row
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "field", "expected"),
+    [
+        ("LKneeWidth", 5000.0, "knee_width_mm", 100.0),  # a width: PiG's default
+        ("RAnkleWidth", 2.0, "ankle_width_mm", 70.0),
+        ("RLegLength", 1e9, "leg_length_mm", 850.0),  # a leg length: as absent (no markers)
+        ("LThighRotation", 1e6, "thigh_rotation_rad", 0.0),  # an offset: 0
+        ("RStaticRotOff", -4.0, "static_rotation_offset_rad", 0.0),
+    ],
+)
+def test_implausible_subject_parameters_are_treated_as_absent(
+    key: str, value: float, field: str, expected: float
+) -> None:
+    side = "left" if key[0] == "L" else "right"
+    subject, notes = subject_parameters({**PROCESSING, key: value})
+    assert getattr(subject, field)[side] == expected
+    other = "right" if side == "left" else "left"
+    reference, _ = subject_parameters(PROCESSING)
+    assert getattr(subject, field)[other] == getattr(reference, field)[other]
+    said = [n for n in notes if n.startswith(f"{key} = ")]
+    assert len(said) == 1 and f"{value:g}" in said[0] and "outside the plausible" in said[0]
+
+
+def test_plausible_ranges_of_the_other_lengths() -> None:
+    processing = {**PROCESSING, "MarkerDiameter": 140.0, "InterAsisDistance": 2400.0,
+                  "LAsisTrocanterDistance": 900.0}
+    subject, notes = subject_parameters(processing, leg_length_from_markers_mm=910.0)
+    assert subject.marker_diameter_mm == 14.0
+    assert subject.inter_asis_mm is None  # measured from the markers
+    assert subject.asis_trochanter_mm["left"] == 0.0  # the regression
+    assert any("5–30 mm" in n for n in notes) and any("100–450 mm" in n for n in notes)
+    # A leg length of 1 m is kept; one of 2 m falls back to the markers' measure.
+    subject, notes = subject_parameters({**PROCESSING, "LLegLength": 2000.0},
+                                        leg_length_from_markers_mm=910.0)
+    assert subject.leg_length_mm == {"left": 910.0, "right": 900.0}
+    assert any("LLegLength = 2000" in n and "400–1300 mm" in n for n in notes)
+
+
+def test_offsets_in_degrees_are_bounded_by_90() -> None:
+    processing = {**PROCESSING, "LStaticPlantFlex": 10.0, "RStaticPlantFlex": 8.0,
+                  "LTibialTorsion": 120.0, "RTibialTorsion": 20.0}
+    subject, notes = subject_parameters(processing)
+    assert subject.tibial_torsion_rad["left"] == 0.0
+    assert subject.tibial_torsion_rad["right"] == pytest.approx(math.radians(20.0))
+    assert any("LTibialTorsion = 120°" in n and "±90°" in n for n in notes)
+    # An impossible static plantar flexion does not turn the file's units to degrees.
+    subject, notes = subject_parameters({**PROCESSING, "LStaticPlantFlex": 1e6,
+                                         "RStaticPlantFlex": 0.1})
+    assert subject.static_plantar_flexion_rad == {"left": 0.0, "right": 0.1}
+    assert not any("read as degrees" in n for n in notes)
+
+
+def test_an_implausible_knee_width_does_not_reach_the_angles() -> None:
+    """LKneeWidth 5000 mm gave a hip ROM of 433°: now the default width, same as absent."""
+    trial = _synthetic(hip_flexion_deg=30.0, knee_flexion_deg=40.0)
+    bad = dataclasses.replace(trial, processing={**PROCESSING, "LKneeWidth": 5000.0})
+    ok = dataclasses.replace(trial, processing=PROCESSING)
+    for v in ("hip_flexion_deg", "knee_flexion_deg"):
+        np.testing.assert_allclose(plugin_gait_angles(bad).angles[v]["left"],
+                                   plugin_gait_angles(ok).angles[v]["left"], atol=1e-9)
+    assert any("LKneeWidth = 5000" in n for n in plugin_gait_angles(bad).assumptions)
+
+
+def test_an_untracked_marker_is_named() -> None:
+    """A marker present but never tracked: said in the assumptions, and named as the reason a
+    structure is missing (:func:`fallback_reason`)."""
+    trial = _synthetic(knee_flexion_deg=20.0)
+    markers = {**trial.markers, "LTHI": np.full_like(trial.markers["LTHI"], np.nan)}
+    pig = plugin_gait_angles(dataclasses.replace(trial, markers=markers))
+    assert any(n.startswith("LTHI present but never tracked") for n in pig.assumptions)
+    everywhere = np.ones(N, dtype=bool)
+    assert missing_inputs(pig, "knee", "left", everywhere) == ["LTHI"]
+    why = fallback_reason(pig, "knee_flexion_deg", "left", everywhere)
+    assert why is not None and "LTHI" in why and "100 %" in why
+    assert fallback_reason(pig, "knee_flexion_deg", "right", everywhere) is None
+    other = {"knee_flexion_deg": {s: np.full(N, 5.0) for s in skeleton.SIDES}}
+    angles, notes = angles_in_use(pig, other, ("knee_flexion_deg",))
+    np.testing.assert_array_equal(angles["knee_flexion_deg"]["left"], 5.0)
+    np.testing.assert_allclose(angles["knee_flexion_deg"]["right"], 20.0, atol=1e-6)
+    assert len(notes) == 1 and "left knee_flexion_deg" in notes[0]

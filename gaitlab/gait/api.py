@@ -126,7 +126,7 @@ class GaitResult:
         folder = Path(folder)
         paths = [folder / name for name in OUTPUT_FILES]
         for path in paths:
-            check_output_path(path, overwrite=overwrite, what="metrics output")
+            check_output_path(path, overwrite=overwrite, what="metrics output", folder=True)
         if any(p.exists() for p in paths):
             theirs = sorted({p.name for p in paths} & set(foreign_files(folder)))
             if theirs:
@@ -891,20 +891,35 @@ def _plugin_gait_model(motion: RecordedMotion, /) -> tuple[Any, str]:
 def _with_plugin_gait_centres(kp: np.ndarray, pig: Any, info: Mapping[str, Any], /) -> np.ndarray:
     """The keypoints with Plug-in Gait's knee and ankle joint centres (the chord function).
 
+    Per side and joint, Plug-in Gait's centre replaces the keypoint where it is complete enough
+    (:func:`gaitlab.gait.plugin_gait.fallback_reason`: finite in most frames where the keypoint
+    is), and only in the frames where it is finite; elsewhere the marker set's keypoint stays,
+    and a side whose centre Plug-in Gait lacks (a marker present but untracked) keeps the
+    marker set's keypoint throughout, said in ``pig.assumptions``.
+
     The centres are in the file's lab axes; the keypoints were turned Z up where the file's
     vertical is another axis (``info["z_up_turn"]``), and so are they. The hips stay those of
     :mod:`gaitlab.io.markersets` (the pelvis, and so the events, do not move).
     """
+    from gaitlab.gait.plugin_gait import fallback_reason
     from gaitlab.io.mocap import turn_z_up
 
     out = np.array(kp, copy=True)
     turn = info.get("z_up_turn")
     for joint in ("knee", "ankle"):
         for side in skeleton.SIDES:
+            index = KP[skeleton.side_keypoint(side, joint)]
+            why = fallback_reason(pig, joint, side, np.isfinite(kp[:, index]).all(axis=1))
+            if why is not None:
+                pig.assumptions.append(
+                    f"{why}; the marker set's {side} {joint} keypoint kept for this side"
+                )
+                continue
             centre = np.asarray(pig.joint_centres[joint][side], dtype=np.float64)
             if turn is not None:
                 centre = turn_z_up(centre, axis=int(turn[0]), sign=float(turn[1]))
-            out[:, KP[skeleton.side_keypoint(side, joint)]] = centre
+            finite = np.isfinite(centre).all(axis=1)
+            out[finite, index] = centre[finite]
     return out
 
 
@@ -936,7 +951,23 @@ def metrics_from_motion(
     angles = None
     if pig is not None:
         kp = _with_plugin_gait_centres(kp, pig, info)
-        angles = {v: pig.angles[v] for v in PLUGIN_GAIT_CURVES}
+        # Per side and variable, Plug-in Gait's curve where it is complete, else the keypoints'
+        # (as compute_gait computes them: short gaps filled), never the two within one curve.
+        from gaitlab.gait.plugin_gait import angles_in_use
+
+        keypoint_angles: dict[str, dict[str, np.ndarray]] = {
+            v: {s: np.full(len(time_s), np.nan) for s in skeleton.SIDES}
+            for v in PLUGIN_GAIT_CURVES
+        }
+        if len(time_s) >= 10:  # else compute_gait says why
+            rate_hz = 1.0 / float(np.median(np.diff(time_s)))
+            filled = fill_gaps(kp, max_gap_frames=max(1, round(METRICS_MAX_GAP_S * rate_hz)))
+            try:
+                keypoint_angles = joint_angles(filled, find_local_frame(time_s, filled))
+            except MetricsError:  # compute_gait says why
+                pass
+        angles, fallbacks = angles_in_use(pig, keypoint_angles, PLUGIN_GAIT_CURVES)
+        pig.assumptions.extend(fallbacks)
     table = skeleton.keypoints_to_table(time_s, kp)
     event_options = _virtual_heel_options(event_options, info, event_method=event_method)
     try:

@@ -119,22 +119,26 @@ import numpy as np
 from gaitlab.errors import InputError
 from gaitlab.io.c3d import MocapTrial
 from gaitlab.io.markersets import vertical_axis
+from gaitlab.skeleton import SIDES
 
 __all__ = [
     "ANGLE_NAMES",
+    "PLAUSIBLE_RANGES",
     "OutputComparison",
     "PluginGaitAngles",
     "PluginGaitSubject",
+    "angles_in_use",
     "chord_joint_centre",
     "compare_with_outputs",
     "davis_hip_centres_pig",
+    "fallback_reason",
     "file_model_labels",
     "markers_only",
+    "missing_inputs",
     "plugin_gait_angles",
     "subject_parameters",
 ]
 
-SIDES: Final[tuple[str, str]] = ("left", "right")
 _LETTER: Final[dict[str, str]] = {"left": "L", "right": "R"}
 
 ANGLE_NAMES: Final[tuple[str, ...]] = (
@@ -178,6 +182,29 @@ _DAVIS_THETA_RAD: Final = 0.5
 _DAVIS_BETA_RAD: Final = 0.314
 _PROGRESSION_MIN_M: Final = 0.5
 """Pelvis displacement under which the walk has no direction and the pelvis's facing is used."""
+
+PLAUSIBLE_RANGES: Final[dict[str, tuple[float, float]]] = {
+    "LegLength": (400.0, 1300.0),
+    "KneeWidth": (50.0, 200.0),
+    "AnkleWidth": (40.0, 150.0),
+    "MarkerDiameter": (5.0, 30.0),
+    "AsisTrocanterDistance": (20.0, 200.0),
+    "InterAsisDistance": (100.0, 450.0),
+}
+"""The subject parameters' plausible values, mm (a person's, PiG's markers): outside them a
+value is treated as absent (:func:`subject_parameters`)."""
+
+_MAX_ANGLE_RAD: Final = math.pi
+"""Rotation, torsion and static offsets beyond ± this (radians) are treated as absent."""
+_MAX_ANGLE_DEG: Final = 90.0
+"""The same bound for a file whose angle parameters are read as degrees."""
+
+MIN_UNTRACKED_FRACTION: Final = 0.1
+"""A marker missing in at least this fraction of the frames is said in the assumptions."""
+
+PREFERRED_MIN_FRACTION: Final = 0.9
+"""Plug-in Gait's value is used in place of another model's (the keypoints') where it is finite
+in at least this fraction of the frames where the other is (:func:`fallback_reason`)."""
 
 
 @dataclass(frozen=True)
@@ -234,7 +261,16 @@ class PluginGaitAngles:
     sources : list of str
         The markers each structure was built from.
     assumptions : list of str
-        What was assumed (a parameter absent from the file, the units read).
+        What was assumed (a parameter absent from the file or implausible, the units read), and
+        each marker the model uses that is missing in at least
+        :data:`MIN_UNTRACKED_FRACTION` of the frames (present but not tracked), with what it
+        leaves undefined there.
+    inputs : dict of str to dict of str to tuple of str
+        ``inputs[what][side]``: the labels (raw markers, and the file's own model points where
+        used) that a joint centre (``"hip"``, ``"knee"``, ``"ankle"``) or an angle variable was
+        built from; :func:`missing_inputs` names those missing where a value is.
+    marker_gaps : dict of str to ndarray of bool, shape (n_frames,)
+        Per label of :attr:`inputs`, the frames where it is missing (NaN).
     """
 
     time_s: np.ndarray
@@ -245,6 +281,8 @@ class PluginGaitAngles:
     subject: PluginGaitSubject
     sources: list[str] = field(default_factory=list)
     assumptions: list[str] = field(default_factory=list)
+    inputs: dict[str, dict[str, tuple[str, ...]]] = field(default_factory=dict)
+    marker_gaps: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 # --- vector helpers (rows are frames) ---------------------------------------------------------
@@ -436,33 +474,52 @@ def subject_parameters(
     -------
     PluginGaitSubject
     list of str
-        One line per assumption: a parameter missing or zero (not measured), and the units the
-        static offsets were read in.
+        One line per assumption: a parameter missing or zero (not measured), one outside its
+        plausible range (named with its value and the range, then treated as missing), and the
+        units the static offsets were read in.
 
     Notes
     -----
     Vicon stores the angle parameters in radians. Files written by older software carry the
     static plantar flexion in degrees (a value above π/2, impossible in radians, gives it away);
-    a file whose ``L/RStaticPlantFlex`` exceeds π/2 in magnitude has all its angle parameters
-    read as degrees.
+    a file whose ``L/RStaticPlantFlex`` exceeds π/2 in magnitude (and not 90) has all its angle
+    parameters read as degrees.
+
+    Lengths outside :data:`PLAUSIBLE_RANGES` (a typing slip, another unit) are treated as absent:
+    the default, the regression or the markers' measure is used instead, as for a missing value.
+    The rotation, torsion and static offsets must lie within ±π rad (±90° when read as degrees);
+    beyond, 0 is used.
     """
     notes: list[str] = []
 
+    def plausible(key: str, kind: str, value: float | None) -> float | None:
+        """``value`` where inside its :data:`PLAUSIBLE_RANGES`; else None, said in the notes."""
+        if value is None or value <= 0:
+            return None
+        lo, hi = PLAUSIBLE_RANGES[kind]
+        if lo <= value <= hi:
+            return value
+        notes.append(f"{key} = {value:g} mm outside the plausible {lo:g}–{hi:g} mm: ignored")
+        return None
+
     def width(kind: str, side: str, default: float) -> float:
         key = f"{_LETTER[side]}{kind}Width"
-        value = _first(processing, key)
-        if value is None or value <= 0:
+        value = plausible(key, f"{kind}Width", _first(processing, key))
+        if value is None:
             notes.append(f"{key} absent or 0: {default:.0f} mm assumed")
             return default
         return value
 
     leg: dict[str, float] = {}
+    from_markers = plausible(
+        "LegLength from the markers", "LegLength", leg_length_from_markers_mm
+    )
     for side in SIDES:
         key = f"{_LETTER[side]}LegLength"
-        value = _first(processing, key)
-        if value is None or value <= 0:
-            if leg_length_from_markers_mm is not None:
-                value = leg_length_from_markers_mm
+        value = plausible(key, "LegLength", _first(processing, key))
+        if value is None:
+            if from_markers is not None:
+                value = from_markers
                 notes.append(
                     f"{key} absent: {value:.0f} mm from the markers (ASIS to lateral malleolus)"
                 )
@@ -470,30 +527,44 @@ def subject_parameters(
                 value = 850.0
                 notes.append(f"{key} absent: 850 mm assumed")
         leg[side] = value
-    asis_troc = {
-        s: max(_first(processing, f"{_LETTER[s]}AsisTrocanterDistance") or 0.0, 0.0) for s in SIDES
-    }
-    for side, value in asis_troc.items():
-        if value <= 0:
-            notes.append(
-                f"{_LETTER[side]}AsisTrocanterDistance absent or 0: 0.1288·leg length − 48.56 mm"
-            )
-    inter_asis = _first(processing, "InterAsisDistance")
-    if inter_asis is None or inter_asis <= 0:
-        inter_asis = None
+    asis_troc: dict[str, float] = {}
+    for side in SIDES:
+        key = f"{_LETTER[side]}AsisTrocanterDistance"
+        value = plausible(key, "AsisTrocanterDistance", _first(processing, key))
+        if value is None:
+            value = 0.0
+            notes.append(f"{key} absent or 0: 0.1288·leg length − 48.56 mm")
+        asis_troc[side] = value
+    inter_asis = plausible(
+        "InterAsisDistance", "InterAsisDistance", _first(processing, "InterAsisDistance")
+    )
+    if inter_asis is None:
         notes.append("InterAsisDistance absent or 0: measured from LASI–RASI (trial median)")
-    diameter = _first(processing, "MarkerDiameter", "Marker Diameter", "Marker diameter")
-    if diameter is None or diameter <= 0:
+    diameter = plausible(
+        "MarkerDiameter",
+        "MarkerDiameter",
+        _first(processing, "MarkerDiameter", "Marker Diameter", "Marker diameter"),
+    )
+    if diameter is None:
         diameter = _DEFAULT_MARKER_DIAMETER_MM
         notes.append(f"MarkerDiameter absent: {diameter:.0f} mm assumed")
     plant_raw = [_first(processing, f"{_LETTER[s]}StaticPlantFlex") for s in SIDES]
-    in_degrees = any(v is not None and abs(v) > math.pi / 2 for v in plant_raw)
+    # Above π/2 is impossible in radians; above 90 impossible in degrees too (ignored below).
+    in_degrees = any(
+        v is not None and math.pi / 2 < abs(v) <= _MAX_ANGLE_DEG for v in plant_raw
+    )
     if in_degrees:
         notes.append("static offsets read as degrees (L/RStaticPlantFlex above π/2)")
+    bound, unit = (_MAX_ANGLE_DEG, "°") if in_degrees else (_MAX_ANGLE_RAD, " rad")
 
     def angle(name: str, side: str, *, say: bool) -> float:
         key = f"{_LETTER[side]}{name}"
         value = _first(processing, key)
+        if value is not None and abs(value) > bound:
+            notes.append(
+                f"{key} = {value:g}{unit} outside the plausible ±{bound:g}{unit}: 0 assumed"
+            )
+            return 0.0
         if value is None:
             if say:
                 notes.append(f"{key} absent: 0 assumed")
@@ -596,6 +667,14 @@ _PARAMETERS_OF: Final[dict[str, tuple[str, ...]]] = {
 """The subject parameters each derived structure needs (to keep only the notes that matter)."""
 
 
+_MODEL_POINT_LABELS: Final[frozenset[str]] = frozenset(
+    [f"PEL{k}" for k in "OALP"]
+    + [f"{letter}{j}" for letter in "LR" for j in ("HJC", "KJC", "AJC")]
+    + [f"{letter}{stem}{k}" for letter in "LR" for stem in ("FE", "TI", "FO") for k in "OALP"]
+)
+"""Every label :func:`file_model_labels` looks for."""
+
+
 def file_model_labels(trial: MocapTrial, /) -> list[str]:
     """The labels of the file's own Plug-in Gait joint centres and segment points it carries.
 
@@ -658,7 +737,9 @@ def _file_centre(
         if marker is not None:
             with np.errstate(invalid="ignore"):
                 dist = np.linalg.norm(point - marker, axis=1)
-            if not np.isfinite(dist).any() or float(np.nanmedian(dist)) > bound:
+            if not np.isfinite(dist).any():
+                return None, None, f"{name} ignored: never tracked together with {letter}{near}"
+            if float(np.nanmedian(dist)) > bound:
                 return None, None, f"{name} ignored: not within {bound:.2f} m of {letter}{near}"
         return point, name, None
     return None, None, None
@@ -705,12 +786,15 @@ def plugin_gait_angles(
     lasi, _ = _marker(trial, "LASI")
     rasi, _ = _marker(trial, "RASI")
     pelvis_sources = "LASI, RASI"
+    pelvis_labels = ["LASI", "RASI"]
     if "LPSI" in trial.markers and "RPSI" in trial.markers:
         posterior = 0.5 * (trial.markers["LPSI"] + trial.markers["RPSI"])
         pelvis_sources += ", LPSI+RPSI (midpoint)"
+        pelvis_labels += ["LPSI", "RPSI"]
     else:
         posterior, name = _marker(trial, "SACR", "VSAC")
         pelvis_sources += f", {name}"
+        pelvis_labels.append(name)
     legs: dict[str, dict[str, np.ndarray]] = {}
     for side in SIDES:
         letter = _LETTER[side]
@@ -726,17 +810,22 @@ def plugin_gait_angles(
     lab, vertical, progression = _lab_axes(trial, lasi, rasi, legs["left"]["ANK"])
     pelvis = _pelvis_frame(lasi, rasi, posterior)
     file_pelvis = _file_frame(trial, "PEL")
+    pelvis_frame_labels = list(pelvis_labels)
     if file_pelvis is not None:
         pelvis = _filled(file_pelvis, pelvis, "pelvis", notes)
+        pelvis_frame_labels += [f"PEL{k}" for k in "OALP"]
         sources = [f"pelvis: the file's PELO/PELA/PELL/PELP (frames missing: {pelvis_sources})"]
     else:
         sources = [f"pelvis: {pelvis_sources}"]
     davis = davis_hip_centres_pig(lasi, rasi, posterior, subject=subject)
 
+    used_labels: dict[str, list[str]] = {}  # the file's points each structure ("left knee") used
+
     def centre(joint: str, side: str, fallback: np.ndarray, how: str) -> np.ndarray:
         point, name, why = _file_centre(trial, joint, side)
         if why is not None:
             notes.append(why)
+        used_labels[f"{side} {joint}"] = [name] if name is not None else []
         if point is None:
             derived.add(joint)
             sources.append(f"{side} {joint} joint centre: {how}")
@@ -751,6 +840,7 @@ def plugin_gait_angles(
     def segment(seg: str, side: str, fallback: np.ndarray, how: str) -> np.ndarray:
         prefix = f"{_LETTER[side]}{_FILE_SEGMENTS[seg]}"
         frame = _file_frame(trial, prefix)
+        used_labels[f"{side} {seg}"] = [] if frame is None else [f"{prefix}{k}" for k in "OALP"]
         if frame is None:
             sources.append(f"{side} {seg} frame: {how}")
             if seg == "foot":
@@ -768,6 +858,7 @@ def plugin_gait_angles(
 
     angles: dict[str, dict[str, np.ndarray]] = {name: {} for name in ANGLE_NAMES}
     centres: dict[str, dict[str, np.ndarray]] = {"hip": {}, "knee": {}, "ankle": {}}
+    inputs: dict[str, dict[str, tuple[str, ...]]] = {k: {} for k in (*centres, *ANGLE_NAMES)}
     tilt, obliquity, rotation = _cardan_yxz(lab, pelvis)
     for side in SIDES:
         m = legs[side]
@@ -870,6 +961,16 @@ def plugin_gait_angles(
         angles["pelvic_obliquity_deg"][side] = -sign * obliquity
         angles["pelvic_rotation_deg"][side] = sign * rotation
         angles["foot_progression_deg"][side] = sign * _cardan_yzx(lab, foot)[2]
+        for what, labels in _structure_inputs(
+            side, pelvis_labels, pelvis_frame_labels, used_labels
+        ).items():
+            inputs[what][side] = labels
+    marker_gaps: dict[str, np.ndarray] = {
+        label: np.asarray(np.isnan(trial.markers[label]).any(axis=1), dtype=bool)
+        for label in sorted({n for by_side in inputs.values() for t in by_side.values() for n in t})
+        if label in trial.markers
+    }
+    notes.extend(_untracked_notes(inputs, marker_gaps, file_model_labels(trial)))
     if file_model_labels(trial):
         notes.insert(
             0,
@@ -887,7 +988,220 @@ def plugin_gait_angles(
         subject=subject,
         sources=sources,
         assumptions=[*assumptions, *notes],
+        inputs=inputs,
+        marker_gaps=marker_gaps,
     )
+
+
+def _structure_inputs(
+    side: str,
+    pelvis_labels: list[str],
+    pelvis_frame_labels: list[str],
+    used_labels: Mapping[str, list[str]],
+) -> dict[str, tuple[str, ...]]:
+    """The labels each joint centre and angle variable of one side is built from.
+
+    As constructed in :func:`plugin_gait_angles`: the raw markers, and the file's own points
+    where those were used (their gaps filled from the markers).
+    """
+    letter = _LETTER[side]
+
+    def file_points(what: str) -> list[str]:
+        return list(used_labels.get(f"{side} {what}", []))
+
+    hip = [*pelvis_labels, *file_points("hip")]
+    knee = [*hip, f"{letter}THI", f"{letter}KNE", *file_points("knee")]
+    ankle = [*knee, f"{letter}TIB", f"{letter}ANK", *file_points("ankle")]
+    thigh = [*knee, *file_points("thigh")]
+    torsioned = list(ankle)
+    tibia = [*torsioned, *file_points("tibia")]
+    foot = [*torsioned, f"{letter}TOE", *file_points("foot")]
+    by_segments = {
+        "pelvic": pelvis_frame_labels,
+        "hip": [*pelvis_frame_labels, *thigh],
+        "knee": [*thigh, *tibia],
+        "ankle": [*torsioned, *foot],
+        "foot": foot,
+    }
+    out = {"hip": hip, "knee": knee, "ankle": ankle}
+    for variable in ANGLE_NAMES:
+        out[variable] = by_segments[variable.split("_")[0]]
+    return {k: tuple(dict.fromkeys(v)) for k, v in out.items()}
+
+
+def _untracked_notes(
+    inputs: Mapping[str, Mapping[str, tuple[str, ...]]],
+    marker_gaps: Mapping[str, np.ndarray],
+    file_labels: list[str],
+) -> list[str]:
+    """One line per raw marker missing in many frames, and the structures built on it.
+
+    There they are undefined unless the file's own points stand in.
+    """
+    out = []
+    for label, gaps in marker_gaps.items():
+        frac = float(gaps.mean()) if gaps.size else 0.0
+        if label in file_labels or frac < MIN_UNTRACKED_FRACTION:
+            continue
+        needs = [
+            f"{side} {what}" + (" joint centre" if what in ("hip", "knee", "ankle") else "")
+            for what, by_side in inputs.items()
+            for side, labels in by_side.items()
+            if label in labels
+        ]
+        state = "never tracked" if frac >= 1.0 else f"missing in {100 * frac:.0f} % of the frames"
+        out.append(
+            f"{label} present but {state}: built on it (there, unless the file's own points "
+            f"stand in): {', '.join(needs)}"
+        )
+    return out
+
+
+def missing_inputs(
+    result: PluginGaitAngles, what: str, side: str, frames: np.ndarray, /
+) -> list[str]:
+    """The labels ``what`` of ``side`` was built from that are missing in most of ``frames``.
+
+    Parameters
+    ----------
+    result : PluginGaitAngles
+        :func:`plugin_gait_angles`' result.
+    what : str
+        A joint of :attr:`PluginGaitAngles.joint_centres` or a variable of :data:`ANGLE_NAMES`.
+    side : str
+        ``"left"`` or ``"right"``.
+    frames : ndarray of bool, shape (n_frames,)
+        The frames asked about (e.g. where the value is NaN).
+
+    Returns
+    -------
+    list of str
+        Labels (``"LTHI"`` …) missing in at least half of ``frames``, most missing first; empty
+        where none is (or ``frames`` selects none).
+    """
+    frames = np.asarray(frames, dtype=bool)
+    if not frames.any():
+        return []
+    labels = result.inputs.get(what, {}).get(side, ())
+    gaps = result.marker_gaps
+    share = {n: float(gaps[n][frames].mean()) for n in labels if n in gaps}
+    named = sorted((n for n, f in share.items() if f >= 0.5), key=lambda n: -share[n])
+    # The raw markers first: the file's own points are filled from them where missing.
+    raw = [n for n in named if n not in _MODEL_POINT_LABELS]
+    return raw or named
+
+
+def fallback_reason(
+    result: PluginGaitAngles,
+    what: str,
+    side: str,
+    other_finite: np.ndarray,
+    /,
+    *,
+    min_fraction: float = PREFERRED_MIN_FRACTION,
+) -> str | None:
+    """Why Plug-in Gait's ``what`` of ``side`` should not replace another model's, or None.
+
+    Parameters
+    ----------
+    result : PluginGaitAngles
+        :func:`plugin_gait_angles`' result.
+    what : str
+        A joint of :attr:`PluginGaitAngles.joint_centres` or a variable of :data:`ANGLE_NAMES`.
+    side : str
+        ``"left"`` or ``"right"``.
+    other_finite : ndarray of bool, shape (n_frames,)
+        The frames where the other model (the keypoints) has a value; where it has none at all,
+        every frame counts.
+    min_fraction : float
+        Plug-in Gait's value must be finite in at least this fraction of those frames.
+
+    Returns
+    -------
+    str or None
+        None where Plug-in Gait's value is complete enough; else a sentence with the share of
+        frames it lacks and the markers missing there (:func:`missing_inputs`).
+    """
+    if what in result.joint_centres:
+        values = np.asarray(result.joint_centres[what][side], dtype=np.float64)
+        finite = np.isfinite(values).all(axis=1)
+        name = f"{side} {what} joint centre"
+    else:
+        finite = np.isfinite(np.asarray(result.angles[what][side], dtype=np.float64))
+        name = f"{side} {what}"
+    finite = np.asarray(finite, dtype=bool)
+    frames = np.asarray(other_finite, dtype=bool)
+    if not frames.any():
+        frames = np.ones_like(finite)
+    share = float(finite[frames].mean())
+    if share >= min_fraction:
+        return None
+    missing = missing_inputs(result, what, side, frames & ~finite)
+    why = (
+        f"{', '.join(missing)} not tracked there"
+        if missing
+        else "no marker it needs is missing there"
+    )
+    return (
+        f"Plug-in Gait's {name} is missing in {100 * (1 - share):.0f} % of the {int(frames.sum())} "
+        f"frames ({why})"
+    )
+
+
+def angles_in_use(
+    result: PluginGaitAngles,
+    other: Mapping[str, Mapping[str, np.ndarray]],
+    variables: tuple[str, ...],
+    /,
+    *,
+    other_name: str = "keypoint",
+    min_fraction: float = PREFERRED_MIN_FRACTION,
+) -> tuple[dict[str, dict[str, np.ndarray]], list[str]]:
+    """Plug-in Gait's angles where complete enough, per variable and side, else another model's.
+
+    Two models are never mixed inside one curve: each side of each variable is either Plug-in
+    Gait's whole curve (NaN where it has none) or the other model's (:func:`fallback_reason`).
+
+    Parameters
+    ----------
+    result : PluginGaitAngles
+        :func:`plugin_gait_angles`' result.
+    other : mapping
+        ``variable → side → ndarray (n_frames,)``: the other model's angles (the keypoints').
+    variables : tuple of str
+        The variables to choose (names of :data:`ANGLE_NAMES` that ``other`` also has).
+    other_name : str
+        The other model's name, for the notes.
+    min_fraction : float
+        See :func:`fallback_reason`.
+
+    Returns
+    -------
+    angles : dict
+        ``variable → side → ndarray``, only the variables where at least one side is Plug-in
+        Gait's (the other side then the other model's curve).
+    notes : list of str
+        One line per variable and side that kept the other model's curve, and why.
+    """
+    angles: dict[str, dict[str, np.ndarray]] = {}
+    notes: list[str] = []
+    for variable in variables:
+        chosen: dict[str, np.ndarray] = {}
+        own = 0
+        for side in SIDES:
+            theirs = np.asarray(other[variable][side], dtype=np.float64)
+            why = fallback_reason(
+                result, variable, side, np.isfinite(theirs), min_fraction=min_fraction
+            )
+            if why is None:
+                chosen[side] = result.angles[variable][side]
+                own += 1
+            else:
+                chosen[side] = theirs
+                notes.append(f"{why}; the {other_name} angle kept for this side")
+        if own:
+            angles[variable] = chosen
+    return angles, notes
 
 
 def _corrected_foot(
