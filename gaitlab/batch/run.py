@@ -9,6 +9,11 @@ Output folder layout::
       sessions.csv                        one row per session, the summary columns
       batch.json                          the last batch: every session's outcome and reason
       logs/<key>.log                      tracebacks of unexpected errors
+      .gaitlab-output.json                gaitlab's marker: what the batch wrote here
+
+``OUT`` must be empty or a batch's own folder: one holding any file gaitlab did not write (a
+user's ``index.html``) is refused before anything is written (:func:`prepare_output`), and the
+marker lists every file and session folder the batch writes, as the batch writes them.
 
 ``<patient>`` and ``<name>`` are :func:`~gaitlab.batch.discover.safe_name` of the patient id
 and of the session's path relative to the input, so no metadata can place a file outside
@@ -44,7 +49,7 @@ from pathlib import Path
 from typing import Any, Final, Literal
 
 from gaitlab.batch.discover import METADATA_FIELDS, SessionSpec, discover, safe_name
-from gaitlab.batch.history import SESSIONS_FOLDER, HistoryIndex, record_from_folder
+from gaitlab.batch.history import DB_NAME, SESSIONS_FOLDER, HistoryIndex, record_from_folder
 from gaitlab.batch.resume import input_checksum, read_run_json, resume_decision, stat_key
 from gaitlab.batch.task import (
     FrameProgress,
@@ -55,7 +60,13 @@ from gaitlab.batch.task import (
     with_threads,
 )
 from gaitlab.errors import GaitlabError, InputError, OutputError
-from gaitlab.io.atomic import write_text_atomic
+from gaitlab.io.atomic import (
+    OUTPUT_MARKER,
+    foreign_files,
+    note_outputs,
+    write_text_atomic,
+    written_by_gaitlab,
+)
 from gaitlab.timing import available_cores
 
 log = logging.getLogger(__name__)
@@ -193,26 +204,179 @@ class _Planned:
 # --- output folder ---------------------------------------------------------------------------
 
 
-def prepare_output(out: Path, /) -> Path:
-    """Create the output folder and prove it writable by writing into it.
+BATCH_FILES: Final[frozenset[str]] = frozenset(
+    {
+        SUMMARY_NAME,
+        "index.html",
+        "sessions.csv",
+        DB_NAME,
+        f"{DB_NAME}-wal",
+        f"{DB_NAME}-shm",
+        f"{DB_NAME}-journal",
+        LOCK_NAME,
+    }
+)
+"""The files a batch writes directly in its output folder (listed in its marker from the start)."""
+
+LOGS_FOLDER: Final[str] = "logs"
+_PROBE_PREFIX: Final[str] = ".gaitlab-write-test-"
+_marker_lock = threading.Lock()
+
+
+def _is_temporary(name: str, /) -> bool:
+    """Whether ``name`` is a temporary of :mod:`gaitlab.io.atomic` that a killed run left.
+
+    Those are ``.<name>.partial-*`` and ``.<name>.old-*``: the batch's leftovers, not the user's.
+    """
+    return name.startswith(".") and (".partial-" in name or ".old-" in name)
+
+
+def _has_marker(out: Path, /) -> bool:
+    """Whether ``out`` holds a readable gaitlab :data:`~gaitlab.io.atomic.OUTPUT_MARKER`."""
+    marker = out / OUTPUT_MARKER
+    if marker.is_symlink() or not marker.is_file():
+        return False
+    try:
+        record = json.loads(marker.read_text("utf-8"))
+    except (OSError, ValueError):
+        return False
+    return (
+        isinstance(record, dict)
+        and record.get("format") == "gaitlab-output"
+        and isinstance(record.get("files"), list)
+    )
+
+
+def _legacy_batch_folder(out: Path, /) -> bool:
+    """Whether ``out`` is a batch folder from before batches wrote a marker.
+
+    Its ``batch.json`` is then one gaitlab wrote (:meth:`BatchResult.to_dict`).
+    """
+    summary = out / SUMMARY_NAME
+    if summary.is_symlink() or not summary.is_file():
+        return False
+    try:
+        record = json.loads(summary.read_text("utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(record, dict) and {"executor", "counts", "sessions"} <= record.keys()
+
+
+class _Layout:
+    """Which paths of a batch folder are the batch's own (see the module notes).
+
+    A session folder ``sessions/<patient>/<session>`` is the batch's when gaitlab wrote it as a
+    whole (its own marker, nothing else in it), even when the batch was killed before it listed
+    it; the temporaries a killed run left are the batch's too.
+    """
+
+    def __init__(self, out: Path, /) -> None:
+        self.out = out
+        self._sessions: dict[str, bool] = {}
+
+    def session_folder(self, rel: str, /) -> str | None:
+        """``sessions/<patient>/<session>`` of a path inside one (``None`` for any other)."""
+        parts = rel.split("/")
+        if len(parts) < 4 or parts[0] != SESSIONS_FOLDER:
+            return None
+        return "/".join(parts[:3])
+
+    def leftover(self, rel: str, /) -> bool:
+        """Whether ``rel`` is what a stopped batch leaves: its lock, write probe, temporaries."""
+        parts = rel.split("/")
+        if len(parts) == 1:
+            name = parts[0]
+            return name == LOCK_NAME or name.startswith(_PROBE_PREFIX) or _is_temporary(name)
+        if parts[0] == LOGS_FOLDER and len(parts) == 2:
+            return _is_temporary(parts[1])
+        folder = self.session_folder(rel)
+        return folder is not None and _is_temporary(folder.rsplit("/", 1)[1])
+
+    def owns(self, rel: str, /) -> bool:
+        if self.leftover(rel):
+            return True
+        parts = rel.split("/")
+        if len(parts) == 1:
+            return parts[0] in BATCH_FILES or parts[0] == OUTPUT_MARKER
+        if parts[0] == LOGS_FOLDER and len(parts) == 2:
+            return parts[1].endswith(".log")
+        folder = self.session_folder(rel)
+        if folder is None:
+            return False
+        if folder not in self._sessions:
+            self._sessions[folder] = written_by_gaitlab(self.out / folder)
+        return self._sessions[folder]
+
+
+def _refuse_foreign(out: Path, /) -> list[str]:
+    """Check that ``out`` is empty or a batch's own folder; return what to list in its marker.
 
     Raises
     ------
     OutputError
-        When it cannot be created or written (read-only disk, no permission, no space).
+        When it holds files gaitlab's batch did not write (naming the folder and them).
+    """
+    layout = _Layout(out)
+    unlisted = foreign_files(out)
+    # what a batch stopped before it wrote anything leaves is no content
+    content = [f for f in unlisted if not layout.leftover(f)]
+    if content and not (_has_marker(out) or _legacy_batch_folder(out)):
+        foreign = content
+    else:
+        foreign = [f for f in content if not layout.owns(f)]
+    if foreign:
+        shown = ", ".join(foreign[:3]) + (f", … ({len(foreign)} files)" if len(foreign) > 3 else "")
+        raise OutputError(
+            f"batch output {out} holds files gaitlab did not write ({shown}): a batch writes "
+            f"only into an empty folder or its own; choose another folder or move them"
+        )
+    adopt = set()
+    for rel in content:  # an earlier batch's files the marker does not list yet
+        folder = layout.session_folder(rel)
+        adopt.add(rel if folder is None else folder)
+    return sorted(adopt)
+
+
+def note_batch_outputs(out: Path, names: Sequence[str], /) -> None:
+    """List ``names`` (relative to ``out``) in the batch folder's marker (thread-safe)."""
+    with _marker_lock:
+        note_outputs(out, names)
+
+
+def prepare_output(out: Path, /) -> Path:
+    """Create the output folder, prove it writable and refuse one that is not the batch's.
+
+    An existing folder is taken only while it is empty or a batch's own: marked by gaitlab
+    (:data:`~gaitlab.io.atomic.OUTPUT_MARKER`) or, from before batches marked their folder,
+    holding a ``batch.json`` gaitlab wrote, and holding nothing but what its marker lists and
+    the batch's outputs (module notes). The folder's marker then lists the batch's files, so
+    :func:`~gaitlab.io.atomic.foreign_files` counts none of them.
+
+    Raises
+    ------
+    OutputError
+        When it cannot be created or written (read-only disk, no permission, no space), or
+        holds files gaitlab's batch did not write (the user's: nothing is changed).
     """
     out = Path(os.path.abspath(out))
     if out.exists() and not out.is_dir():
         raise OutputError(f"batch output {out} exists and is not a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".gaitlab-write-test-", dir=out)
+        fd, probe = tempfile.mkstemp(prefix=_PROBE_PREFIX, dir=out)
         try:
             os.write(fd, b"x" * 4096)
             os.fsync(fd)
         finally:
             os.close(fd)
             os.unlink(probe)
+    except OSError as err:
+        raise OutputError(
+            f"cannot write batch output folder {out}: {err.strerror or err}"
+        ) from err
+    adopt = _refuse_foreign(out)
+    try:
+        note_batch_outputs(out, sorted(BATCH_FILES | set(adopt)))
     except OSError as err:
         raise OutputError(
             f"cannot write batch output folder {out}: {err.strerror or err}"
@@ -417,10 +581,12 @@ def default_config() -> Any:
 
 
 def _write_log(out: Path, key: str, text: str) -> None:
-    logs = out / "logs"
-    with contextlib.suppress(OSError):
+    logs = out / LOGS_FOLDER
+    name = f"{safe_name(key.replace('/', '__'))}.log"
+    with contextlib.suppress(OSError, OutputError):
         logs.mkdir(exist_ok=True)
-        write_text_atomic(logs / f"{safe_name(key.replace('/', '__'))}.log", text)
+        write_text_atomic(logs / name, text)
+        note_batch_outputs(out, [f"{LOGS_FOLDER}/{name}"])
 
 
 def run_batch(
@@ -649,6 +815,14 @@ def _metrics_error(folder: Path) -> str | None:
     return str(error).splitlines()[0] if error else None
 
 
+def _note_session_folder(out: Path, folder: Path, /) -> None:
+    """List a session folder the batch wrote in the output folder's marker."""
+    try:
+        note_batch_outputs(out, [folder.relative_to(out).as_posix()])
+    except (OSError, OutputError) as err:  # the next run adopts it (prepare_output)
+        log.warning("session folder %s not listed in %s: %s", folder, OUTPUT_MARKER, err)
+
+
 def _index_folder(index: HistoryIndex, out: Path, item: _Planned) -> None:
     assert item.folder is not None
     try:
@@ -711,6 +885,8 @@ def _execute(
             o.status, o.reason = "failed", res.reason or "failed"
             if res.detail:
                 _write_log(out, res.key, res.detail)
+        if res.ok and item.folder is not None and item.folder.is_dir():
+            _note_session_folder(out, item.folder)
         frames.finished(res.key)
         bar.update(1)
 
