@@ -16,7 +16,7 @@ import pandas as pd
 
 CURVE_SHAPES = {
     # variable: (offset deg, amplitude deg, phase) — rough textbook shapes, nothing more
-    "hip_flexion_deg": (10.0, 20.0, 0.0),
+    # a keypoint session: the thigh against the vertical, no hip angle (no pelvis frame)
     "thigh_inclination_deg": (2.0, 20.0, 0.0),
     "knee_flexion_deg": (25.0, 28.0, 2.1),
     "ankle_dorsiflexion_deg": (0.0, 10.0, 1.3),
@@ -86,7 +86,7 @@ def write_session(
                 "knee_rom_deg": 55.0 + knee_rom_offset_deg + rng.normal(0, 2.0),
                 "knee_flexion_max_deg": 58.0 + rng.normal(0, 2.0),
                 "knee_flexion_max_timing_pct": 72.0 + rng.normal(0, 1.0),
-                "hip_rom_deg": 40.0 + rng.normal(0, 2.0),
+                "hip_rom_deg": np.nan,
                 "thigh_rom_deg": 40.0 + rng.normal(0, 2.0),
                 "ankle_rom_deg": 22.0 + rng.normal(0, 2.0),
                 "pelvic_obliquity_rom_deg": 7.0 + rng.normal(0, 0.5),

@@ -117,10 +117,12 @@ def test_a_session_from_before_the_thigh_had_its_name_reads_as_the_thigh(tmp_pat
     from gaitlab.report.session import load_session
 
     folder = write_session(tmp_path / "old")
-    cycles = pd.read_csv(folder / "cycles.csv").drop(columns=["thigh_rom_deg"])
-    cycles.to_csv(folder / "cycles.csv", index=False)
+    # as written then: the thigh's columns under the hip's names
+    cycles = pd.read_csv(folder / "cycles.csv").drop(columns=["hip_rom_deg"])
+    cycles.rename(columns={"thigh_rom_deg": "hip_rom_deg"}).to_csv(folder / "cycles.csv",
+                                                                   index=False)
     curves = pd.read_csv(folder / "curves.csv")
-    curves = curves[curves.variable != "thigh_inclination_deg"]
+    curves["variable"] = curves["variable"].replace({"thigh_inclination_deg": "hip_flexion_deg"})
     curves.to_csv(folder / "curves.csv", index=False)
     session = load_session(folder)
     assert "thigh_rom_deg" in session.cycles and "hip_rom_deg" not in session.cycles

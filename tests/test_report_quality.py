@@ -114,7 +114,7 @@ def test_data_quality_shows_each_group(tmp_path: Path) -> None:
 def test_no_elbow_panel_without_wrists_and_no_na_rows(tmp_path: Path) -> None:
     html = render_html(build_context(load_session(_demo_like(tmp_path / "s"))))
     assert 'data-variable="elbow_flexion_deg"' not in html
-    assert html.count('class="fig" data-variable=') == 8
+    assert html.count('class="fig" data-variable=') == 7
     assert "Elbow flexion not reported: wrists found in 0 % of frame sets." in html
     assert "Elbow flexion ROM not reported: wrists found in 0 % of frame sets." in html
     detail = html[html.find('<section id="detail"'):html.find("<h3>Trunk inclination")]

@@ -77,8 +77,9 @@ def test_every_section_present_in_order(report: tuple[str, Path]) -> None:
                     "4. Kinematics over the gait cycle", "5. Spatio-temporal detail",
                     "6. Method and limits"):
         assert heading in text
-    # eight curve figures, each an inline SVG
-    assert html.count('class="fig" data-variable=') == 9
+    # a keypoint session's eight curve figures (no hip angle), each an inline SVG
+    assert html.count('class="fig" data-variable=') == 8
+    assert 'data-variable="hip_flexion_deg"' not in html and "Hip flexion (+) / extension (−) not reported" in html
     assert html.count("<svg") >= 10
 
 
@@ -215,7 +216,7 @@ def test_norms_for_other_variables_show_no_band(tmp_path: Path) -> None:
     assert all("#9a9a9a" not in (c["svg"] or "") for c in ctx["curves"])  # no band drawn
     html = render_html(ctx)
     assert "racehorses at trot" in html
-    assert html.count("no band: the norms file has no data for this variable") == 9
+    assert html.count("no band: the norms file has no data for this variable") == 8
     assert "not available" in html  # normal ranges
 
 

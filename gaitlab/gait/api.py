@@ -126,7 +126,7 @@ class GaitResult:
         folder = Path(folder)
         paths = [folder / name for name in OUTPUT_FILES]
         for path in paths:
-            check_output_path(path, overwrite=overwrite, what="metrics output", folder=True)
+            check_output_path(path, overwrite=overwrite, what="metrics output", file=True)
         if any(p.exists() for p in paths):
             theirs = sorted({p.name for p in paths} & set(foreign_files(folder)))
             if theirs:

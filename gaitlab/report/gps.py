@@ -73,7 +73,7 @@ class GaitScores:
 
     @property
     def label_count(self) -> str:
-        """``'4 of 9'``: how many of Baker's variables the score rests on."""
+        """``'4 / 9'``: how many of Baker's variables the score rests on."""
         return f"{len(self.variables)} / {BAKER_VARIABLE_COUNT}"
 
 
@@ -111,8 +111,13 @@ def gait_scores(curves: pd.DataFrame | None, norms: Norms | None, /) -> GaitScor
         found = False
         for side in ("left", "right"):
             patient = _mean_curve(curves, variable, side)
-            if patient is not None:
-                gvs[(variable, side)] = float(np.sqrt(np.mean((patient - reference) ** 2)))
+            with np.errstate(over="ignore", invalid="ignore"):
+                score = (
+                    float(np.sqrt(np.mean((patient - reference) ** 2))) if patient is not None
+                    else math.nan
+                )
+            if math.isfinite(score):  # a curve off any scale (a corrupt table) scores nothing
+                gvs[(variable, side)] = score
                 found = True
         (scored if found else missing).append(variable)
     if not gvs:

@@ -195,7 +195,9 @@ CAMERA_NAMES: dict[str, str] = {
 """The walker's cameras as the report names them (messages of the catalogue)."""
 
 
-def _camera_names(cameras: Sequence[Any], /) -> str:
+def _camera_names(cameras: Any, /) -> str:
+    if not isinstance(cameras, (list, tuple)):
+        return str(cameras)  # not a list: shown as recorded
     return ", ".join(_(CAMERA_NAMES.get(str(c), str(c))) for c in cameras)
 
 
@@ -1023,18 +1025,21 @@ def _event_method_text(session: Session, /) -> str:
     check = session.summary.get("events_check")
     if session.summary.get("events_source") != "file" or not isinstance(check, dict):
         return str(method)
-    counts = [
-        c for side in ("left", "right") for c in (check.get(side) or {}).values()
-        if isinstance(c, dict)
-    ]
+    sides = [check.get(side) for side in ("left", "right")]
+    counts = [c for d in sides if isinstance(d, dict) for c in d.values() if isinstance(c, dict)]
+    matched = [finite_number(c.get("n_matched")) for c in counts]
+    labelled = [finite_number(c.get("n_labelled")) for c in counts]
+    window = finite_number(check.get("match_window_ms"))
+    if not counts or window is None or None in matched or None in labelled:
+        return str(method)  # a summary.json this report cannot read: the detector's name only
     return _(
         "the file's labelled events; detector {method} as a check: {matched} of {labelled} "
         "within ±{window} ms"
     ).format(
         method=method,
-        matched=sum(int(c.get("n_matched", 0)) for c in counts),
-        labelled=sum(int(c.get("n_labelled", 0)) for c in counts),
-        window=f"{float(check.get('match_window_ms', 150)):.0f}",
+        matched=int(sum(matched)),  # type: ignore[arg-type]
+        labelled=int(sum(labelled)),  # type: ignore[arg-type]
+        window=f"{window:.0f}",
     )
 
 

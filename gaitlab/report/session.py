@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from gaitlab.errors import ReportError
+from gaitlab.skeleton import MARKER_MODEL_CURVES
 
 CYCLE_ID_COLUMNS: tuple[str, ...] = ("side", "cycle")
 REQUIRED_CYCLE_COLUMNS: tuple[str, ...] = ("side", "cycle", "start_s", "end_s", "valid")
@@ -171,7 +172,7 @@ def load_session(folder: Path | str, /, *, trajectories: bool = False) -> Sessio
     if trajectories and (folder / "trajectories.csv").is_file():
         traj = _read_csv(folder / "trajectories.csv", ("time_s",))
     summary = _read_json(folder / "summary.json")
-    cycles, curves = _thigh_named(cycles, curves, summary)
+    cycles, curves = _keypoint_angles_only(*_thigh_named(cycles, curves, summary), summary)
     return Session(
         folder=folder,
         cycles=cycles,
@@ -197,4 +198,23 @@ def _thigh_named(
     cycles = cycles.rename(columns={"hip_rom_deg": "thigh_rom_deg"})
     if curves is not None:
         curves = curves.replace({"variable": {"hip_flexion_deg": "thigh_inclination_deg"}})
+    return cycles, curves
+
+
+def _keypoint_angles_only(
+    cycles: pd.DataFrame, curves: pd.DataFrame | None, summary: dict[str, Any], /
+) -> tuple[pd.DataFrame, pd.DataFrame | None]:
+    """A keypoint session without the angles only a marker model gives, whatever its tables say.
+
+    Keypoints give no pelvis or foot frame (:data:`gaitlab.skeleton.MARKER_MODEL_CURVES`): such
+    a curve or the hip's range of motion in a keypoint session's tables (``angle_model``
+    ``keypoints``, or none recorded) is not a measurement, and the report neither draws nor
+    scores it (the hip's absence is said, :func:`gaitlab.report.render._no_pelvis_frame`).
+    """
+    if (summary.get("angle_model") or "keypoints") != "keypoints":
+        return cycles, curves
+    if "hip_rom_deg" in cycles:
+        cycles = cycles.assign(hip_rom_deg=np.nan)
+    if curves is not None and "variable" in curves:
+        curves = curves[~curves["variable"].isin(MARKER_MODEL_CURVES)].reset_index(drop=True)
     return cycles, curves

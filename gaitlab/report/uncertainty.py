@@ -106,24 +106,49 @@ def _load(path: Path) -> dict[str, Any] | None:
 def measurement_error_for(
     models_sha256: tuple[str, ...], /, *, path: Path = MEASUREMENT_ERROR_FILE
 ) -> MeasurementError | None:
-    """The measured error of these models (their SHA-256 in run.json order), if measured."""
+    """The measured error of these models (their SHA-256 in run.json order), if measured.
+
+    A file whose models differ is not these models' (None); a malformed one (a non-list of
+    hashes, a non-number, a negative or non-finite u95 or SD) is logged and ignored (None): the
+    report's intervals then rest on the cycles alone.
+    """
     record = _load(path)
-    if record is None or tuple(record.get("models_sha256", ())) != tuple(models_sha256):
+    if record is None:
         return None
-    tables: dict[str, dict[str, dict[str, float]]] = {"u95": {}, "sd": {}}
     try:
-        for column, entry in record.get("parameters", {}).items():  # the columns' own units
-            for key, table in tables.items():
-                table[column] = {
-                    part: float(entry[part][key])
-                    for part in ("left", "right", "symmetry_index")
-                    if isinstance(entry.get(part), dict) and key in entry[part]
-                }
-    except (AttributeError, TypeError, ValueError):
-        log.warning("%s is malformed: the report's intervals use the cycles alone", path)
+        return _measurement_error(record, models_sha256, path=path)
+    except (AttributeError, TypeError, ValueError) as err:
+        log.warning("%s is malformed (%s): the report's intervals use the cycles alone", path, err)
         return None
-    n = max((e.get(p, {}).get("n_sessions", 0) for e in record.get("parameters", {}).values()
-             for p in ("left", "right")), default=0)
+
+
+def _measurement_error(
+    record: dict[str, Any], models_sha256: tuple[str, ...], /, *, path: Path
+) -> MeasurementError | None:
+    shas = record.get("models_sha256")
+    if not isinstance(shas, list) or not all(isinstance(x, str) for x in shas):
+        raise ValueError("models_sha256 is not a list of hashes")
+    if tuple(shas) != tuple(models_sha256):
+        return None
+    parameters = record.get("parameters", {})
+    if not isinstance(parameters, dict):
+        raise ValueError("parameters is not a mapping")
+    tables: dict[str, dict[str, dict[str, float]]] = {"u95": {}, "sd": {}}
+    n = 0
+    for column, entry in parameters.items():  # the columns' own units
+        for key, table in tables.items():
+            table[column] = {}
+            for part in ("left", "right", "symmetry_index"):
+                values = entry.get(part)
+                if not isinstance(values, dict) or key not in values:
+                    continue
+                value = float(values[key])
+                if not math.isfinite(value) or value < 0:
+                    raise ValueError(f"{column}.{part}.{key} = {value} is not a spread")
+                table[column][part] = value
+        for part in ("left", "right"):
+            if isinstance(entry.get(part), dict):
+                n = max(n, int(entry[part].get("n_sessions", 0)))
     return MeasurementError(tables["u95"], source=f"{path.name} ({n} held-out simulated "
                             "sessions)", sd=tables["sd"])
 
