@@ -79,7 +79,8 @@ def test_every_section_present_in_order(report: tuple[str, Path]) -> None:
         assert heading in text
     # a keypoint session's eight curve figures (no hip angle), each an inline SVG
     assert html.count('class="fig" data-variable=') == 8
-    assert 'data-variable="hip_flexion_deg"' not in html and "Hip flexion (+) / extension (−) not reported" in html
+    assert 'data-variable="hip_flexion_deg"' not in html
+    assert "Hip flexion (+) / extension (−) not reported" in html
     assert html.count("<svg") >= 10
 
 
