@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 import pytest
 
+from gaitlab import skeleton
+
 GAITLAB = [sys.executable, "-c", "import sys; from gaitlab.cli import main; sys.exit(main())"]
 
 
@@ -97,7 +99,7 @@ class _SlowEstimator:
     def observe(self, inputs: Any, depths: Any, rig: Any) -> Any:
         time.sleep(0.3)
         n = len(inputs)
-        zeros = np.zeros((n, 17))
+        zeros = np.zeros((n, skeleton.N_POSE_KEYPOINTS))
         return type("Obs", (), {"features": zeros, "rejected": zeros, "conf": zeros,
                                 "keypoints_2d_px": zeros, "camera_index": zeros})()
 

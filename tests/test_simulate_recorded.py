@@ -396,3 +396,11 @@ def test_bvh_tabs_crlf_and_two_end_sites(tmp_path):
     assert bvh.names == ["Hips", "Hips_end", "Hips_end2"]
     # Zrotation 90°: the End Sites' +y offsets turn to −x
     assert np.allclose(bvh.positions()[0], [[1, 2, 3], [0, 2, 3], [-1, 2, 3]], atol=1e-12)
+
+
+def test_a_motion_without_legs_is_refused_in_one_line() -> None:
+    from gaitlab.simulate.recorded import _require_upright
+
+    kp = np.full((20, len(K), 3), np.nan)
+    with pytest.raises(InputError, match=r"odd\.c3d: no leg to stand the body on"):
+        _require_upright(kp, source=Path("odd.c3d"), given_up=None)

@@ -150,9 +150,6 @@ def _verdict_text(verdict: str | None, n_a: int | None, n_b: int) -> str:
     return _(VERDICTS[verdict])
 
 
-"""How the history names a side (messages of the catalogue)."""
-
-
 def _trend_svg(
     series: dict[str, list[TrendPoint]], *, unit: str, scale: float
 ) -> str:

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import logging
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -400,10 +401,17 @@ def _require_upright(kp: np.ndarray, /, *, source: Path, given_up: str | None) -
         thigh = np.linalg.norm(kp[:, K[p + "knee"]] - kp[:, K[p + "hip"]], axis=1)
         shank = np.linalg.norm(kp[:, K[p + "ankle"]] - kp[:, K[p + "knee"]], axis=1)
         legs.append(float(np.nanmedian(thigh) + np.nanmedian(shank)))
-    leg_m = float(np.nanmean(legs))
-    ankles_z = 0.5 * (kp[:, K["l_ankle"], 2] + kp[:, K["r_ankle"], 2])
-    height_m = float(np.nanmedian(kp[:, K["pelvis"], 2] - ankles_z))
-    if np.isfinite(leg_m) and leg_m > 0 and height_m >= UPRIGHT_LEG_FRACTION * leg_m:
+    with warnings.catch_warnings():  # all-NaN legs are the error below, not a warning
+        warnings.simplefilter("ignore", RuntimeWarning)
+        leg_m = float(np.nanmean(legs))
+        ankles_z = 0.5 * (kp[:, K["l_ankle"], 2] + kp[:, K["r_ankle"], 2])
+        height_m = float(np.nanmedian(kp[:, K["pelvis"], 2] - ankles_z))
+    if not (np.isfinite(leg_m) and leg_m > 0 and np.isfinite(height_m)):
+        raise InputError(
+            f"motion file {source}: no leg to stand the body on (hips, knees, ankles and the "
+            "pelvis are never all seen); expected a walking trial with its legs"
+        )
+    if height_m >= UPRIGHT_LEG_FRACTION * leg_m:
         return
     hint = (
         f"the vertical given (--bvh-up {given_up}) is not the body's"
