@@ -292,3 +292,16 @@ def test_too_few_cycles_write_the_partial_tables_and_say_where(
         err = capsys.readouterr().err.strip().splitlines()[-1]
         assert err.startswith("error: ") and f"(partial tables written to {out})" in err
         assert {"events.csv", "cycles.csv", "summary.json"} <= {p.name for p in out.iterdir()}
+
+
+def test_a_visit_counts_each_trial_once_and_keeps_its_angle_model(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="given more than once"):
+        metrics_from_trials([KTK, KTK.parent / ".." / "c3d" / KTK.name])
+    other = KTK.parent / "gaitalytics_test_small.c3d"
+    pooled = metrics_from_trials([KTK, other])
+    assert pooled.summary["angle_model"] == "plugin_gait"  # both Plug-in Gait trials
+    assert pooled.summary["rear_foot"] == {"left": "heel", "right": "heel"}
+    bvh = HERE / "data" / "mocap" / "bvh_cmu_mb_02_01_walk.bvh"
+    mixed = metrics_from_trials([KTK, bvh], events="detect")
+    assert mixed.summary["angle_model"] == "mixed"
+    assert any("different models" in w for w in mixed.warnings)

@@ -75,6 +75,40 @@ def _mixing_warnings(motions: Sequence[RecordedMotion], names: Sequence[str]) ->
     return out
 
 
+def _pool_models(
+    summary: dict[str, Any],
+    trials: Sequence[dict[str, Any]],
+    names: Sequence[str],
+    /,
+    *,
+    warnings: list[str],
+) -> None:
+    """The pooled summary's angle model, rear foot and heel sources, from its trials'.
+
+    One value where every trial agrees; ``"mixed"`` (with a warning naming each trial's)
+    where they differ: a mean over a Plug-in Gait trial's and a keypoint trial's curves is not
+    one model's curve.
+    """
+    models = [str(t.get("angle_model") or "keypoints") for t in trials]
+    summary["angle_model"] = models[0] if len(set(models)) == 1 else "mixed"
+    if len(set(models)) > 1:
+        listed = ", ".join(f"{n}: {m}" for n, m in zip(names, models, strict=True))
+        warnings.append(
+            f"the trials' angles come from different models ({listed}): their mean curves mix "
+            "them"
+        )
+    summary["angle_model_notes"] = [
+        f"{n}: {note}" for n, t in zip(names, trials, strict=True)
+        for note in t.get("angle_model_notes") or []
+    ]
+    for key in ("rear_foot", "heel_source", "heel_fallback", "events_mode"):
+        values = [t.get(key) for t in trials]
+        if values and all(v == values[0] for v in values):
+            summary[key] = values[0]
+        else:
+            summary[key] = {n: v for n, v in zip(names, values, strict=True)}
+
+
 def combine_trials(
     results: Sequence[GaitResult],
     names: Sequence[str],
@@ -202,6 +236,7 @@ def combine_trials(
     for key in ("marker_set", "hip_centre_method"):
         if key in first:
             summary[key] = first[key]
+    _pool_models(summary, [r.summary for r in results], names, warnings=all_warnings)
     flag_single_cycles(summary, warnings=all_warnings)
     result = GaitResult(
         events=events,
@@ -257,6 +292,12 @@ def metrics_from_trials(
 
     if not sources:
         raise InputError("metrics_from_trials needs at least one motion file")
+    files = [Path(s).resolve() for s in sources if not isinstance(s, RecordedMotion)]
+    twice = sorted({str(f) for f in files if files.count(f) > 1})
+    if twice:
+        raise InputError(
+            f"{twice[0]} is given more than once: each trial of a visit counts once"
+        )
     motions = [
         s if isinstance(s, RecordedMotion) else read_motion(s, mapping=mapping) for s in sources
     ]
