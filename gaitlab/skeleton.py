@@ -1,6 +1,6 @@
 """The skeleton, the frames and the table layouts that every stage of gaitlab shares.
 
-This is the one place where the 17 keypoints, their 16 connections, the left/right pairs, the
+This is the one place where the 19 keypoints, their 18 connections, the left/right pairs, the
 coordinate-frame names and the column layout of the trajectory and event tables are defined
 (see DESIGN.md, "Skeleton", "Frames and units" and "Data between stages"). Every other module
 imports them from here; none redefines them.

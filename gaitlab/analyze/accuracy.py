@@ -50,7 +50,7 @@ def jitter_m_s2(time_s: np.ndarray, keypoints_m: np.ndarray, /) -> float:
     Parameters
     ----------
     time_s : ndarray, shape (n,)
-    keypoints_m : ndarray, shape (n, 17, 3)
+    keypoints_m : ndarray, shape (n, 19, 3)
 
     Notes
     -----

@@ -505,7 +505,7 @@ def _single_camera_note(cameras: Sequence[str], left_out: Sequence[str], /) -> s
 def filter_track(
     time_s: np.ndarray, keypoints_m: np.ndarray, /, *, config: AnalyzeConfig
 ) -> np.ndarray:
-    """Apply the configured temporal filter to (n, 17, 3) trajectories; NaN gaps kept."""
+    """Apply the configured temporal filter to (n, 19, 3) trajectories; NaN gaps kept."""
     from gaitlab import filters
 
     if config.filter == "none" or len(time_s) < 2:
@@ -886,7 +886,7 @@ class _Trajectories:
 
     origin_ns: int
     time_s: np.ndarray
-    found: np.ndarray  # (n, 17) bool: a 3D estimate above the confidence threshold
+    found: np.ndarray  # (n, 19) bool: a 3D estimate above the confidence threshold
     empty_frames: int
     filtered: np.ndarray
     segment_lengths: Any  # SegmentLengths the knees were fitted to, or None

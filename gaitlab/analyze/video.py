@@ -118,11 +118,11 @@ class Annotations:
         Frame-set stamps (``run.json``'s ``time_origin_ns`` + ``time_s``).
     time_s : ndarray, shape (n,)
         The session folder's time base.
-    uv_px : ndarray, shape (n, 17, 2)
+    uv_px : ndarray, shape (n, 19, 2)
         Detected 2D keypoints in the pixels of the camera each was found in (NaN: none).
-    camera_index : ndarray of int8, shape (n, 17)
+    camera_index : ndarray of int8, shape (n, 19)
         0 posture camera, 1 gait camera, -1 none.
-    conf : ndarray, shape (n, 17)
+    conf : ndarray, shape (n, 19)
         2D confidence.
     conf_threshold : float
         Below it a keypoint is hidden (the analysis dropped it).

@@ -76,7 +76,7 @@ def estimate_segment_lengths(
 
     Parameters
     ----------
-    keypoints_m : ndarray, shape (n_frames, 17, 3)
+    keypoints_m : ndarray, shape (n_frames, 19, 3)
         Trajectories in any metric frame, m; NaN where a keypoint was not found.
     min_frames : int
         Fewest frame × side pairs with hip, knee and ankle found.
@@ -130,7 +130,7 @@ def fit_segment_lengths(keypoints_m: np.ndarray, lengths: SegmentLengths, /) -> 
 
     Parameters
     ----------
-    keypoints_m : ndarray, shape (n_frames, 17, 3)
+    keypoints_m : ndarray, shape (n_frames, 19, 3)
         Trajectories, m; NaN where not found. The forward axis (for a knee whose estimate lies
         on the hip–ankle line) is the walker frame's x.
     lengths : SegmentLengths
@@ -138,7 +138,7 @@ def fit_segment_lengths(keypoints_m: np.ndarray, lengths: SegmentLengths, /) -> 
 
     Returns
     -------
-    ndarray, shape (n_frames, 17, 3)
+    ndarray, shape (n_frames, 19, 3)
         A copy with the knees moved; frames where the hip, knee or ankle of a leg is missing are
         left as they were.
 
