@@ -3,7 +3,9 @@
 The metrics engine measures a Plug-in Gait trial with :mod:`gaitlab.gait.plugin_gait`
 (``summary.json``'s ``angle_model``); this prints, per file, curve variable and side, the median
 |ROM error| over the valid cycles (the engine's ROM from its fine resampling, Vicon's from its
-output resampled linearly at the same cycles), the RMSE of the mean curve after removing the
+output resampled linearly at the same cycles; for the pelvic tilt and rotation, hip adduction
+and rotation and foot progression, which have no cycles.csv column, the range of the engine's
+101-sample cycle curve), the RMSE of the mean curve after removing the
 offset, and the offset (gaitlab − Vicon). The table is docs/metrics-validation.md's
 "Through the metrics engine".
 
@@ -51,7 +53,12 @@ def rows(path: Path) -> list[str]:
                 np.interp(np.linspace(c.start_s, c.end_s, N_PCT), trial.time_s, vicon)
                 for c in cycles.itertuples()
             ])
-            rom = np.median(np.abs(cycles[ROM_COLUMN[variable]].to_numpy() - np.ptp(theirs, 1)))
+            if variable in ROM_COLUMN:
+                ours_rom = cycles[ROM_COLUMN[variable]].to_numpy()
+            else:  # no cycles.csv column: the range of the engine's 101-sample cycle curve
+                of_side = result.cycles[result.cycles.side == side]
+                ours_rom = np.ptp(result.cycle_curves[variable][side][of_side.valid.to_numpy()], 1)
+            rom = np.median(np.abs(ours_rom - np.ptp(theirs, 1)))
             ours = result.curves[(result.curves.variable == variable)
                                  & (result.curves.side == side)]["mean"].to_numpy()
             diff = ours - theirs.mean(axis=0)
