@@ -212,3 +212,12 @@ def test_untracked_tibia_wands_keep_the_keypoint_knee_and_ankle(tmp_path: Path) 
         assert not any(f"{side} hip_flexion_deg" in n for n in notes)
     hip = result.curves[result.curves.variable == "hip_flexion_deg"]["mean"]
     assert hip.notna().any()
+
+
+def test_the_engine_validation_example_prints_every_curve() -> None:
+    from examples_loader import load_example
+
+    module = load_example("pig_engine_validation")
+    lines = module.rows(DATA / "c3d" / "gaitalytics_test_small.c3d")
+    assert len(lines) == len(PLUGIN_GAIT_CURVES)
+    assert all("| plugin_gait |" in line for line in lines)
