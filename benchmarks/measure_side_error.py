@@ -3,7 +3,7 @@
 Usage::
 
     .venv/bin/python benchmarks/measure_side_error.py [--cache data-cache/side-error]
-        [--duration-s 20] [--models DIR] [--write]
+        [--duration-s 20] [--models DIR] [--knees shank_depth|lifted] [--write]
 
 Simulates a fixed set of held-out sessions (seeds 9600…, subjects never trained on, validated
 on or tested) that carry one-sided impairments on each side in equal shares (stiff knee,
@@ -108,11 +108,13 @@ def main() -> None:
     ap.add_argument("--cache", type=Path, default=Path("data-cache/side-error"))
     ap.add_argument("--duration-s", type=float, default=20.0)
     ap.add_argument("--models", type=Path, default=None)
+    ap.add_argument("--knees", default=AnalyzeConfig.knees,
+                    help="shank_depth (default) or lifted: compare the two knee methods")
     ap.add_argument("--write", action="store_true",
                     help=f"store the figures in {OUT.relative_to(OUT.parents[3])}")
     args = ap.parse_args()
     config = AnalyzeConfig(model_dir=str(args.models) if args.models else None,
-                           report_formats=())
+                           knees=args.knees, report_formats=())
     args.cache.mkdir(parents=True, exist_ok=True)
     errors = []
     t0 = time.perf_counter()
@@ -151,6 +153,7 @@ def main() -> None:
             "units": "each parameter's cycles.csv column unit (step_length_m: m; stance_pct: "
                      "pp; knee_rom_deg: deg); symmetry indices: pp",
             "models_sha256": model_hashes(config),
+            "knees": args.knees,
             "duration_s": args.duration_s,
             "sessions": [sc.to_dict() for sc in scenarios(args.duration_s)],
             "command": " ".join(["benchmarks/measure_side_error.py", *sys.argv[1:]]),

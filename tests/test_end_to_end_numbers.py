@@ -33,13 +33,16 @@ SECONDS = 12.0
 VISIT_1 = Scenario(duration_s=SECONDS, speed_m_s=0.5, height_m=1.72, path="straight", seed=0)
 VISIT_2 = Scenario(duration_s=8.0, speed_m_s=0.5, height_m=1.72, path="straight", seed=0,
                    impairments={"stiff_knee": 0.5}, impaired_side="right")
+VISIT_3 = Scenario(duration_s=8.0, speed_m_s=0.5, height_m=1.72, path="straight", seed=0,
+                   impairments={"stiff_knee": 0.7}, impaired_side="left")
 
 
 @pytest.fixture(scope="module")
 def recordings(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Two visits of one simulated patient, 12 s and 8 s (the second with a stiffer right knee)."""
+    """Three visits of one simulated patient, 12, 8 and 8 s (a stiff right, then left, knee)."""
     folder = tmp_path_factory.mktemp("e2e")
-    for name, scenario in (("visit1.bag", VISIT_1), ("visit2.bag", VISIT_2)):
+    for name, scenario in (("visit1.bag", VISIT_1), ("visit2.bag", VISIT_2),
+                           ("visit3.bag", VISIT_3)):
         simulate_session(folder / name, scenario, compressed=True, progress=False)
     return folder
 
@@ -83,6 +86,26 @@ def test_knee_range_of_motion_at_clinical_tolerance(gait: dict[str, Any]) -> Non
 def test_step_length_at_clinical_tolerance(gait: dict[str, Any]) -> None:
     length_cm, true_length_cm = _pair(gait, "step_length_m")
     assert length_cm == pytest.approx(true_length_cm, abs=1.5)
+
+
+@pytest.mark.parametrize(("visit", "side"), [("visit2", "right"), ("visit3", "left")])
+def test_a_stiff_knee_reads_stiff_on_its_own_side(
+    recordings: Path, tmp_path: Path, visit: str, side: str
+) -> None:
+    """The impaired knee's range of motion and the asymmetry's side, from the knees placed
+    along the shanks measured in the depth (the default ``knees="shank_depth"``)."""
+    out = tmp_path / f"{visit}.gaitlab"
+    analyze_session(recordings / f"{visit}.bag", out, config=AnalyzeConfig(report_formats=()),
+                    progress=False)
+    gait = compare_to_truth(out, recordings / f"{visit}.truth")["gait"]
+    knee = gait["knee_rom_deg"]["by_side"][side]
+    assert knee["estimate_mean"] == pytest.approx(knee["truth_mean"], abs=4.0)
+    si = gait["symmetry_index_knee_rom_deg"]
+    assert abs(si["truth"]) >= 10.0
+    assert si["estimate"] * si["truth"] > 0, f"the asymmetry is read on the wrong side: {si}"
+    knees = json.loads((out / "run.json").read_text("utf-8"))["knees"]
+    assert knees["method"] == "shank_depth"
+    assert knees["source_fraction"][side]["shank_depth"] >= 0.8
 
 
 def test_batch_of_two_visits_is_done_with_a_history(recordings: Path, tmp_path: Path) -> None:

@@ -24,6 +24,10 @@ FILTERS: tuple[str, ...] = ("lowpass", "one_euro", "none")
 
 REPORT_FORMATS: tuple[str, ...] = ("html", "pdf")
 
+KNEE_METHODS: tuple[str, ...] = ("shank_depth", "lifted")
+"""Where the knees come from: placed along the shank measured in the gait camera's depth
+(:mod:`gaitlab.pose.shank`; default), or the 3D-Stage's own."""
+
 DEFAULT_CONF_THRESHOLD = 0.01
 """Confidence below which a keypoint is a gap when the model recommends none.
 
@@ -96,6 +100,11 @@ class AnalyzeConfig:
         Gaps up to this long are interpolated before filtering; longer ones stay NaN.
     one_euro_min_cutoff_hz, one_euro_beta, one_euro_d_cutoff_hz : float
         One-Euro parameters (paper: fc_min = 1.5 Hz, β = 0.15).
+    knees : str
+        ``shank_depth`` (default): each knee at the session's shank length from its ankle, along
+        the shank's direction measured in the gait camera's depth (:mod:`gaitlab.pose.shank`),
+        wherever the shank is seen, the 3D-Stage's knee elsewhere; ``lifted``: the 3D-Stage's
+        knees throughout.
     segment_fit : bool
         After filtering, fit every frame's knees to one thigh and one shank length per session
         (:mod:`gaitlab.filters.segments`). Off by default: with the shipped models it costs knee
@@ -157,6 +166,7 @@ class AnalyzeConfig:
     one_euro_min_cutoff_hz: float = 1.5
     one_euro_beta: float = 0.15
     one_euro_d_cutoff_hz: float = 1.0
+    knees: str = "shank_depth"
     segment_fit: bool = False
     event_method: str = "zeni"
     hs_correction: str = "zeni_lead"
@@ -177,6 +187,8 @@ class AnalyzeConfig:
     def __post_init__(self) -> None:
         if self.filter not in FILTERS:
             raise InputError(f"filter must be one of {', '.join(FILTERS)}, got {self.filter!r}")
+        if self.knees not in KNEE_METHODS:
+            raise InputError(f"knees must be one of {', '.join(KNEE_METHODS)}, got {self.knees!r}")
         if self.event_method not in EVENT_METHODS:
             raise InputError(
                 f"event method must be one of {', '.join(EVENT_METHODS)}, got {self.event_method!r}"
@@ -254,6 +266,7 @@ class AnalyzeConfig:
 # AnalyzeConfig's message prefix → the option of config_from_options (and of the CLI) that sets it
 _OPTION_OF_MESSAGE: tuple[tuple[str, str], ...] = (
     ("filter must", "--filter"),
+    ("knees must", "--knees"),
     ("event method must", "--event-method"),
     ("hs correction must", "--hs-correction"),
     ("conf_threshold must", "--conf-threshold"),
@@ -291,6 +304,7 @@ def config_from_options(
     depth_only: bool = AnalyzeConfig.depth_only,
     filter: str = AnalyzeConfig.filter,  # the option's name (shadows the builtin here only)
     cutoff_hz: float = AnalyzeConfig.cutoff_hz,
+    knees: str = AnalyzeConfig.knees,
     segment_fit: bool = AnalyzeConfig.segment_fit,
     conf_threshold: float | None = None,
     event_method: str = AnalyzeConfig.event_method,
@@ -320,7 +334,7 @@ def config_from_options(
         ``posture_depth``, ``gait_color``, ``gait_depth``, ``odom``.
     single_camera, depth_only, filter, cutoff_hz, conf_threshold, event_method, norms : optional
         As :class:`AnalyzeConfig`.
-    segment_fit, hs_correction : optional
+    knees, segment_fit, hs_correction : optional
         As :class:`AnalyzeConfig`.
     report, pdf : bool
         Write the report (``report.html``), and ``report.pdf`` with it.
@@ -355,6 +369,7 @@ def config_from_options(
             depth_only=depth_only,
             filter=filter,
             cutoff_hz=cutoff_hz,
+            knees=knees,
             segment_fit=segment_fit,
             conf_threshold=conf_threshold,
             event_method=event_method,

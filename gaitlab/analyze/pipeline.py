@@ -148,6 +148,12 @@ class PoseTrack:
     camera_index : ndarray of int8, shape (n, 19)
         0 posture camera, 1 gait camera; -1 for a keypoint left out because its camera is
         missing from the session (:func:`leave_out_missing_cameras`).
+    knee_source : ndarray of int8, shape (n, 2)
+        How each knee was obtained, per side in :data:`gaitlab.skeleton.SIDES` order: the index
+        in :data:`gaitlab.pose.shank.KNEE_SOURCES` (none, along the shank measured in the
+        depth, the 3D-Stage's).
+    shank_m : dict of str to float
+        Per side, the shank length the knees were placed at (empty with ``knees="lifted"``).
     """
 
     time_ns: np.ndarray
@@ -156,6 +162,8 @@ class PoseTrack:
     uv_px: np.ndarray
     camera_index: np.ndarray
     timings_s: dict[str, float] = field(default_factory=dict)
+    knee_source: np.ndarray | None = None
+    shank_m: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -232,9 +240,10 @@ class _ModelStage:
     runs in flight; the queue holds at most ``2 * workers`` batches, which bounds memory.
     """
 
-    def __init__(self, estimator: Any, rig: Rig, *, workers: int) -> None:
+    def __init__(self, estimator: Any, rig: Rig, *, workers: int, shanks: bool) -> None:
         self.estimator = estimator
         self.rig = rig
+        self.shanks = shanks
         self.queue: queue.Queue[_Batch | None] = queue.Queue(maxsize=2 * workers)
         self.results: list[tuple[int, np.ndarray, Any]] = []
         self.failure: list[BaseException] = []
@@ -250,6 +259,8 @@ class _ModelStage:
             t.start()
 
     def _work(self) -> None:
+        from gaitlab.pose.shank import observe_shanks
+
         while True:
             batch = self.queue.get()
             if batch is None:
@@ -261,6 +272,11 @@ class _ModelStage:
                 obs = self.estimator.observe(
                     batch.inputs, (batch.posture_depth, batch.gait_depth), self.rig
                 )
+                shanks = (
+                    observe_shanks(
+                        batch.gait_depth, obs.keypoints_2d_px, obs.camera_index, self.rig
+                    ) if self.shanks else None
+                )
             except BaseException as err:  # re-raised in the caller's thread
                 self.failure.append(err)
                 continue
@@ -269,7 +285,7 @@ class _ModelStage:
                 self.cpu_s += time.thread_time() - cpu0
                 # only what the track keeps: a long session holds these for every frame set
                 kept = (obs.features, obs.rejected, obs.conf, obs.keypoints_2d_px,
-                        obs.camera_index)
+                        obs.camera_index, shanks)
                 self.results.append((batch.seq, batch.time_ns, kept))
 
     def submit(self, batch: _Batch | None) -> None:
@@ -383,7 +399,28 @@ def _assemble_track(
         timings_s=timings,
     )
     timings["to_walker"] = time.perf_counter() - t0
+    if results[0][2][5] is not None:
+        t0 = time.perf_counter()
+        _place_knees(track, [r[2][5] for r in results], order)
+        timings["knees"] = time.perf_counter() - t0
     return track
+
+
+def _place_knees(track: PoseTrack, shanks: list[Any], order: np.ndarray, /) -> None:
+    """Put the track's knees along the shanks measured in the depth (in place)."""
+    from gaitlab.pose.shank import ShankObservation, place_knees
+
+    observed = ShankObservation(
+        *(np.concatenate([getattr(o, f) for o in shanks])[order]
+          for f in ("direction_walker", "support", "rms_m", "axis_point_walker"))
+    )
+    placed = place_knees(
+        track.keypoints_walker_m, track.conf, observed, index=skeleton.KEYPOINT_INDEX
+    )
+    track.keypoints_walker_m = placed.keypoints_m
+    track.conf = placed.conf
+    track.knee_source = placed.source
+    track.shank_m = placed.shank_m
 
 
 def estimate_track(
@@ -395,6 +432,7 @@ def estimate_track(
     batch_size: int = 16,
     pose_workers: int = 1,
     progress: Progress | None = None,
+    knees: str = "lifted",
 ) -> PoseTrack:
     """Run the pose stages over a stream of frame sets.
 
@@ -415,6 +453,10 @@ def estimate_track(
         concurrent runs); the results are put back in the order the frame sets came.
     progress : Progress, optional
         Updated once per frame set.
+    knees : str
+        ``lifted``: the 3D-Stage's knees; ``shank_depth``: placed along the shank measured in
+        the gait camera's depth where it is seen (:mod:`gaitlab.pose.shank`; the knee
+        decision of :attr:`AnalyzeConfig.knees`).
 
     Returns
     -------
@@ -438,7 +480,7 @@ def estimate_track(
     )
     timings = {"read_decode": 0.0, "preprocess": 0.0}
     t_loop, cpu_loop = time.perf_counter(), time.process_time()
-    models = _ModelStage(estimator, rig, workers=pose_workers)
+    models = _ModelStage(estimator, rig, workers=pose_workers, shanks=knees == "shank_depth")
     try:
         _stream_through_models(frame_sets, filler, models, timings, progress)
     except BaseException:
@@ -852,6 +894,7 @@ def _read_session(
                 batch_size=config.batch_size,
                 pose_workers=models.pose_workers,
                 progress=bar,
+                knees=config.knees,
             )
         cameras = tuple(source.cameras)
         left_out = leave_out_missing_cameras(track, cameras)
@@ -1093,6 +1136,7 @@ def _run_record(
         },
         "filter": _filter_record(config),
         "segment_lengths": _segment_record(traj.segment_lengths),
+        "knees": _knees_record(config, track),
         "event_method": config.event_method,
         "hs_correction": config.hs_correction,
         "conf_threshold": models.conf_threshold,
@@ -1119,6 +1163,20 @@ def _run_record(
         "versions": _versions(),
         "warnings": warnings,
     }
+
+
+def _knees_record(config: AnalyzeConfig, track: PoseTrack, /) -> dict[str, Any]:
+    """``run.json``'s ``knees``: how the knees were obtained, per side (docs/contracts.md)."""
+    from gaitlab.pose.shank import KNEE_SOURCES
+
+    out: dict[str, Any] = {"method": config.knees, "shank_m": dict(track.shank_m)}
+    if track.knee_source is not None and len(track.knee_source):
+        out["source_fraction"] = {
+            side: {name: float(np.mean(track.knee_source[:, s] == code))
+                   for code, name in enumerate(KNEE_SOURCES)}
+            for s, side in enumerate(skeleton.SIDES)
+        }
+    return out
 
 
 def _recording_record(recovery: dict[str, Any] | None, origin_ns: int, /) -> dict[str, Any]:

@@ -1,0 +1,417 @@
+"""The shank's axis measured in the gait camera's depth: what the ankle and knee rest on.
+
+The gait camera sees each shank over most of its length, from the ankle up to the knee at the
+top edge of the image (on the real walker too), but the
+knee itself only as a few pixels at the edge, or not at all with a tall subject or a steep
+mounting. What moves the knee in a walk is mostly toward the camera, which only the depth shows.
+So the shank's 3D direction is measured directly: the depth along the shank's image, between the
+2D-Stage's ankle and knee, back-projected and fitted with a straight line (a robust principal
+axis). The front of a shank is a straight surface line parallel to the bone (a cylinder's
+generator), so the fitted direction is the shank's, whatever its radius.
+
+:func:`observe_shanks` runs on the depth frames beside the 2D-Stage; after the 3D-Stage,
+:func:`place_knees` puts each ankle on its shank's axis and the knee the session's shank length
+up it. Measured against the 3D-Stage's knees: docs/measurements.md, "Knees from the depth".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+
+from gaitlab.calibration import Rig
+from gaitlab.errors import InputError
+from gaitlab.pose.preprocess import CAMERA_SIZE
+from gaitlab.skeleton import POSE_KEYPOINTS, SIDE_PREFIX, SIDES
+
+SAMPLE_FRACTIONS: Final[np.ndarray] = np.linspace(0.1, 0.8, 24)
+"""Where the depth is read along the shank's image, as fractions of the way from the 2D ankle
+(0) to the 2D knee (1), short of the thigh at the top. (Seen from above, the upper shank hides
+the lower: in late stance the lowest samples land on the shank well above the sock.)"""
+
+SAMPLE_WINDOW_PX: Final[int] = 5
+"""Side of the square window whose valid-pixel median is one sample's depth, 640×480 px."""
+
+INLIER_M: Final[float] = 0.002
+"""Largest distance of a sample from the shank's line for it to count as on the shank, at 1 m
+range, m (it grows with the range squared: :func:`_inlier_tolerance_m`)."""
+
+MIN_INLIER_M: Final[float] = 0.003
+"""The tolerance's floor, m."""
+
+LEG_HALF_WIDTH_PX: Final[int] = 60
+"""How far from a sample, along its image row, the leg's edges are looked for, px."""
+
+LEG_DEPTH_BAND_M: Final[float] = 0.07
+"""Depth difference from a sample within which a pixel of its row belongs to the same leg, m."""
+
+MIN_INLIERS: Final[int] = 5
+"""Fewest samples a shank direction may rest on."""
+
+MIN_SPAN_M: Final[float] = 0.08
+"""Shortest stretch of shank, along the fitted line, the inliers must cover, m."""
+
+MIN_IMAGE_SPAN_PX: Final[float] = 25.0
+"""Shortest 2D ankle–knee distance in the image for the shank to be sampled at all, px."""
+
+
+@dataclass(frozen=True)
+class ShankObservation:
+    """The shanks measured in the gait camera's depth, per frame set and side.
+
+    Attributes
+    ----------
+    direction_walker : ndarray, shape (N, 2, 3)
+        Unit vector from ankle to knee in the walker frame; NaN where the shank was not
+        measured. Sides in :data:`gaitlab.skeleton.SIDES` order.
+    support : ndarray, shape (N, 2)
+        Share of the shank's samples the line rests on, in [0, 1] (0 where not measured).
+    rms_m : ndarray, shape (N, 2)
+        RMS distance of those samples from the line, m (NaN where not measured).
+    axis_point_walker : ndarray, shape (N, 2, 3)
+        A point of the shank's axis in the walker frame, m: the fitted surface line moved away
+        from the camera by the shank's radius as its image width gives it
+        (:func:`_axis_points`).
+    """
+
+    direction_walker: np.ndarray
+    support: np.ndarray
+    rms_m: np.ndarray
+    axis_point_walker: np.ndarray
+
+    @property
+    def measured(self) -> np.ndarray:
+        """(N, 2) bool: the frame sets and sides with a shank direction."""
+        return np.asarray(np.isfinite(self.direction_walker).all(axis=-1))
+
+
+def _side_indices(side: str) -> tuple[int, int]:
+    p = SIDE_PREFIX[side]
+    return POSE_KEYPOINTS.index(p + "knee"), POSE_KEYPOINTS.index(p + "ankle")
+
+
+def _sample_depth_m(depth_mm: np.ndarray, uv: np.ndarray, window_px: int) -> np.ndarray:
+    """Median of the non-zero pixels in a window around each (N, S) sample, m; NaN if none."""
+    height, width = CAMERA_SIZE
+    r = window_px // 2
+    finite = np.isfinite(uv).all(axis=-1)
+    ui = np.rint(np.where(finite, uv[..., 0], -1e6)).astype(np.int64)
+    vi = np.rint(np.where(finite, uv[..., 1], -1e6)).astype(np.int64)
+    inside = finite & (ui >= r) & (ui < width - r) & (vi >= r) & (vi < height - r)
+    offsets = np.arange(-r, r + 1)
+    rows = np.clip(vi[..., None, None] + offsets[:, None], 0, height - 1)
+    cols = np.clip(ui[..., None, None] + offsets[None, :], 0, width - 1)
+    frame = np.arange(depth_mm.shape[0])[:, None, None, None]
+    win = depth_mm[frame, rows, cols].reshape(*uv.shape[:-1], -1)
+    values = np.where(win > 0, win.astype(np.float64), np.nan)
+    values[~inside] = np.nan
+    out = np.full(uv.shape[:-1], np.nan)
+    valid = np.isfinite(values).any(axis=-1)
+    if valid.any():
+        out[valid] = np.nanmedian(values[valid], axis=-1)  # rows with a value only
+    return out / 1000.0
+
+
+def _centre_on_leg(
+    depth_mm: np.ndarray, uv: np.ndarray, z_m: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Move each sample sideways to the middle of the leg's run of depth on its image row.
+
+    The 2D-Stage's ankle and knee are a few pixels off the shank's image axis, which would lead
+    the samples across the shank's surface instead of along it. On each sample's row the leg
+    is the run of pixels, around the sample, whose depth is within :data:`LEG_DEPTH_BAND_M` of
+    the sample's; the middle of a horizontal chord of a straight band lies on its centre line,
+    whatever the band's tilt. Samples without depth stay where they are. Also returns the
+    run's half width, px (NaN where there is no run).
+    """
+    height, width = CAMERA_SIZE
+    half = LEG_HALF_WIDTH_PX
+    offsets = np.arange(-half, half + 1)
+    finite = np.isfinite(uv).all(axis=-1) & np.isfinite(z_m)
+    ui = np.rint(np.where(finite, uv[..., 0], 0)).astype(np.int64)
+    vi = np.clip(np.rint(np.where(finite, uv[..., 1], 0)).astype(np.int64), 0, height - 1)
+    cols = ui[..., None] + offsets  # (N, S, 2h+1)
+    inside = (cols >= 0) & (cols < width)
+    frame = np.arange(depth_mm.shape[0])[:, None, None]
+    row = depth_mm[frame, vi[..., None], np.clip(cols, 0, width - 1)].astype(np.float64) / 1e3
+    on_leg = inside & (row > 0) & (np.abs(row - np.nan_to_num(z_m)[..., None]) <= LEG_DEPTH_BAND_M)
+    # the run through the sample: every pixel between it and the first gap on each side
+    right = np.cumprod(on_leg[..., half:], axis=-1).sum(axis=-1)
+    left = np.cumprod(on_leg[..., half::-1], axis=-1).sum(axis=-1)
+    shift = np.where(finite & (left > 0) & (right > 0), (right - left) / 2.0, 0.0)
+    out = uv.copy()
+    out[..., 0] = uv[..., 0] + shift
+    found = finite & (left > 0) & (right > 0) & (left < half + 1) & (right < half + 1)
+    return out, np.where(found, (left + right - 1) / 2.0, np.nan)
+
+
+def _axis_points(
+    points: np.ndarray, inliers: np.ndarray, direction: np.ndarray, half_width_m: np.ndarray
+) -> np.ndarray:
+    """A point of each shank's axis, in the camera frame: behind the surface line's centroid.
+
+    The samples lie on the shank's front, the generator of the cylinder nearest the camera; the
+    axis is one radius behind it, in the plane through the camera and the line. The radius is
+    the median half width of the leg's runs through the inliers (:func:`_centre_on_leg`).
+    """
+    keep = inliers & np.isfinite(half_width_m)
+    centroid = np.where(inliers[..., None], np.nan_to_num(points), 0.0).sum(axis=1) / np.maximum(
+        inliers.sum(axis=1), 1
+    )[:, None]
+    radius = np.full(keep.shape[0], np.nan)
+    some = keep.any(axis=1)
+    radius[some] = np.nanmedian(np.where(keep, half_width_m, np.nan)[some], axis=1)
+    d = np.nan_to_num(direction)
+    away = centroid - np.einsum("mi,mi->m", centroid, d)[:, None] * d  # from the camera, ⟂ axis
+    away /= np.maximum(np.linalg.norm(away, axis=-1, keepdims=True), 1e-9)
+    return np.asarray(centroid + radius[:, None] * away)
+
+
+def _fit_lines(points: np.ndarray, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Principal axis of each row's kept points: centroid (M, 3) and unit direction (M, 3)."""
+    w = keep.astype(np.float64)
+    n = np.maximum(w.sum(axis=1), 1.0)
+    p = np.where(keep[..., None], points, 0.0)
+    centroid = p.sum(axis=1) / n[:, None]
+    d = np.where(keep[..., None], points - centroid[:, None, :], 0.0)
+    cov = np.einsum("msi,msj->mij", d, d) / n[:, None, None]
+    _, vecs = np.linalg.eigh(cov)
+    return centroid, vecs[..., -1]
+
+
+def _inlier_tolerance_m(points: np.ndarray) -> np.ndarray:
+    """Distance from a line within which a sample is on the shank, per sample (..., ) m.
+
+    The depth of a structured-light sensor is quantised in disparity, so its steps grow with
+    the square of the range: :data:`INLIER_M` at 1 m, never below :data:`MIN_INLIER_M`.
+    """
+    z = np.nan_to_num(points[..., 2], nan=1.0)
+    return np.maximum(MIN_INLIER_M, INLIER_M * z**2)
+
+
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sample pairs at least a third of the samples apart (the candidate lines' two points)."""
+    i, j = np.triu_indices(n, k=max(1, n // 3))
+    return i, j
+
+
+def _robust_lines(
+    points: np.ndarray, valid: np.ndarray, /
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The line through the most samples, refitted on them; (direction, inliers, distance).
+
+    Every pair of samples (:func:`_pairs`) proposes a line; the one with the most samples
+    within :func:`_inlier_tolerance_m` wins (an exhaustive RANSAC: a thigh, a hand or the other
+    leg in front of the shank, or the floor behind its edge, are what it leaves out), and its
+    inliers are fitted by their principal axis.
+    """
+    m, n, _ = points.shape
+    p = np.nan_to_num(points)
+    tol = _inlier_tolerance_m(points)
+    i, j = _pairs(n)
+    pair_ok = valid[:, i] & valid[:, j]  # (M, P)
+    a = p[:, i]  # (M, P, 3)
+    u = p[:, j] - a
+    u /= np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-9)
+    rel = p[:, None, :, :] - a[:, :, None, :]  # (M, P, S, 3)
+    along = np.einsum("mpsi,mpi->mps", rel, u)
+    dist = np.linalg.norm(rel - along[..., None] * u[:, :, None, :], axis=-1)
+    close = (dist <= tol[:, None, :]) & valid[:, None, :] & pair_ok[..., None]
+    best = close.sum(axis=2).argmax(axis=1)
+    keep = close[np.arange(m), best]
+    direction = np.full((m, 3), np.nan)
+    enough = keep.sum(axis=1) >= MIN_INLIERS
+    if enough.any():
+        centroid, direction = _fit_lines(p, keep & enough[:, None])
+        rel1 = p - centroid[:, None, :]
+        along1 = np.einsum("msi,mi->ms", rel1, direction)
+        dist1 = np.linalg.norm(rel1 - along1[..., None] * direction[:, None, :], axis=-1)
+        keep &= dist1 <= tol
+    else:
+        dist1 = np.full(valid.shape, np.inf)
+    return direction, keep, dist1
+
+
+def observe_shanks(
+    gait_depth_mm: np.ndarray,
+    uv_camera_px: np.ndarray,
+    camera_index: np.ndarray,
+    rig: Rig,
+    /,
+) -> ShankObservation:
+    """Measure each shank's direction in the gait camera's depth.
+
+    Parameters
+    ----------
+    gait_depth_mm : ndarray, shape (N, 480, 640), uint16
+        Gait camera depth frames, mm, 0 = no reading.
+    uv_camera_px : ndarray, shape (N, 17, 2)
+        The 2D-Stage's keypoints in their camera's pixels (pose keypoint order).
+    camera_index : ndarray of int, shape (N, 17)
+        0 posture camera, 1 gait camera.
+    rig : Rig
+        The session's calibration (the gait camera's intrinsics and mounting).
+
+    Returns
+    -------
+    ShankObservation
+
+    Notes
+    -----
+    A side is measured where its 2D ankle is in the gait camera's image and its 2D knee at
+    least :data:`MIN_IMAGE_SPAN_PX` above it (a knee the 2D-Stage placed in the posture camera's
+    image is taken at the top edge, straight above the ankle). The depth is read at
+    :data:`SAMPLE_FRACTIONS` of the way from ankle to knee, each sample moved to the middle of
+    the leg on its image row (:func:`_centre_on_leg`), back-projected with the gait camera's
+    intrinsics, and fitted with a straight line through the most samples
+    (:func:`_robust_lines`): what lies in front of the shank (the thigh, a hand, the other leg)
+    or behind its edge (the floor) is left out. A line needs :data:`MIN_INLIERS` samples over
+    :data:`MIN_SPAN_M` of shank.
+    """
+    depth = np.asarray(gait_depth_mm)
+    uv = np.asarray(uv_camera_px, dtype=np.float64)
+    cam = np.asarray(camera_index)
+    n = uv.shape[0]
+    if depth.shape != (n, *CAMERA_SIZE) or uv.shape != (n, len(POSE_KEYPOINTS), 2):
+        raise InputError(
+            f"observe_shanks needs gait depth (N, {CAMERA_SIZE[0]}, {CAMERA_SIZE[1]}) and "
+            f"keypoints (N, {len(POSE_KEYPOINTS)}, 2) of the same N, got {depth.shape} and "
+            f"{uv.shape}"
+        )
+    directions = np.full((n, len(SIDES), 3), np.nan)
+    support = np.zeros((n, len(SIDES)))
+    rms = np.full((n, len(SIDES)), np.nan)
+    rotation = rig.gait.walker_from_camera[:3, :3]
+    fx = rig.gait.intrinsics.fx
+    axis_points = np.full((n, len(SIDES), 3), np.nan)
+    for s, side in enumerate(SIDES):
+        knee, ankle = _side_indices(side)
+        a, k = uv[:, ankle], uv[:, knee].copy()
+        # a knee the 2D-Stage put in the other image is above this one: the shank runs up
+        # from the ankle to the top edge
+        above = cam[:, knee] != 1
+        k[above] = np.stack([a[above, 0], np.zeros(int(above.sum()))], axis=-1)
+        seen = (cam[:, ankle] == 1) & np.isfinite(a).all(-1) & np.isfinite(k).all(-1)
+        seen &= np.linalg.norm(np.nan_to_num(k - a), axis=-1) >= MIN_IMAGE_SPAN_PX
+        if not seen.any():
+            continue
+        samples_uv = a[:, None, :] + SAMPLE_FRACTIONS[None, :, None] * (k - a)[:, None, :]
+        z = _sample_depth_m(depth, samples_uv, SAMPLE_WINDOW_PX)
+        z[~seen] = np.nan
+        samples_uv, half_width_px = _centre_on_leg(depth, samples_uv, z)
+        z = _sample_depth_m(depth, samples_uv, SAMPLE_WINDOW_PX)
+        z[~seen] = np.nan
+        points = rig.gait.intrinsics.backproject(samples_uv, z)
+        valid = np.isfinite(points).all(axis=-1)
+        direction, inliers, dist = _robust_lines(points, valid)
+        axis_point = _axis_points(points, inliers, direction, half_width_px * z / fx)
+        along = np.einsum("msi,mi->ms", np.nan_to_num(points), np.nan_to_num(direction))
+        extent = np.where(inliers, along, -np.inf).max(axis=1) + np.where(
+            inliers, -along, -np.inf
+        ).max(axis=1)  # max − min over the inliers; -inf where there are none
+        ok = seen & (inliers.sum(axis=1) >= MIN_INLIERS) & (np.nan_to_num(extent) >= MIN_SPAN_M)
+        # from the ankle up to the knee: a standing or walking shank never points down
+        walker = direction @ rotation.T
+        walker *= np.where(walker[:, 2] < 0, -1.0, 1.0)[:, None]
+        directions[ok, s] = walker[ok]
+        axis_points[ok, s] = rig.gait.to_walker(axis_point[ok])
+        support[ok, s] = inliers[ok].sum(axis=1) / len(SAMPLE_FRACTIONS)
+        sq = np.where(inliers, dist, 0.0) ** 2
+        rms[ok, s] = np.sqrt(sq[ok].sum(axis=1) / inliers[ok].sum(axis=1))
+    return ShankObservation(
+        direction_walker=directions, support=support, rms_m=rms, axis_point_walker=axis_points
+    )
+
+
+KNEE_SOURCES: Final[tuple[str, ...]] = ("none", "shank_depth", "lifted")
+"""How each knee of each frame set was obtained (codes 0, 1, 2 of :class:`PlacedKnees`):
+not at all, from the ankle along the shank measured in the depth, or the 3D-Stage's own."""
+
+MIN_FRAMES_FOR_SHANK: Final[int] = 30
+"""Fewest frame sets with a 3D-Stage knee and ankle that a side's shank length may rest on."""
+
+
+@dataclass(frozen=True)
+class PlacedKnees:
+    """The knees after :func:`place_knees`.
+
+    Attributes
+    ----------
+    keypoints_m : ndarray, shape (N, K, 3)
+        The keypoints with the ankles and knees moved where the shank was measured.
+    conf : ndarray, shape (N, K)
+        Confidences; a knee placed along the shank takes its ankle's confidence times the
+        shank's support (:attr:`ShankObservation.support`).
+    source : ndarray of int8, shape (N, 2)
+        Per side (:data:`gaitlab.skeleton.SIDES` order), the index in :data:`KNEE_SOURCES`.
+    shank_m : dict of str to float
+        Per side, the shank length the knees were placed at (NaN: too few frames, none placed).
+    """
+
+    keypoints_m: np.ndarray
+    conf: np.ndarray
+    source: np.ndarray
+    shank_m: dict[str, float]
+
+
+def place_knees(
+    keypoints_m: np.ndarray,
+    conf: np.ndarray,
+    shanks: ShankObservation,
+    /,
+    *,
+    index: dict[str, int],
+) -> PlacedKnees:
+    """Put each ankle on its measured shank axis and the knee a shank length up that axis.
+
+    Parameters
+    ----------
+    keypoints_m : ndarray, shape (N, K, 3)
+        The 3D-Stage's keypoints in the walker frame, m (NaN where rejected).
+    conf : ndarray, shape (N, K)
+        Their 2D-Stage confidences.
+    shanks : ShankObservation
+        From :func:`observe_shanks`, the same N frame sets.
+    index : dict of str to int
+        Keypoint name → index in K (``{side}_knee``, ``{side}_ankle``).
+
+    Returns
+    -------
+    PlacedKnees
+
+    Notes
+    -----
+    The shank length of a side is the median 3D-Stage knee–ankle distance over the session
+    (a bone does not change length, and the median of a few hundred frames is steady where each
+    frame's knee is not). The ankle keeps the 3D-Stage's position along the measured axis and
+    loses what it had across it: it goes to the nearest point of the axis. The knee is then
+    ``ankle + length × direction``. Where the shank was not measured, or the ankle has no 3D
+    position, the 3D-Stage's ankle and knee stay (or their gaps).
+    """
+    kp = np.array(keypoints_m, dtype=np.float64, copy=True)
+    cf = np.array(conf, dtype=np.float64, copy=True)
+    n = kp.shape[0]
+    source = np.zeros((n, len(SIDES)), dtype=np.int8)
+    lengths: dict[str, float] = {}
+    for s, side in enumerate(SIDES):
+        knee, ankle = index[SIDE_PREFIX[side] + "knee"], index[SIDE_PREFIX[side] + "ankle"]
+        lifted = np.isfinite(kp[:, knee]).all(axis=-1)
+        bone = np.linalg.norm(kp[:, knee] - kp[:, ankle], axis=-1)
+        bone = bone[np.isfinite(bone)]
+        length = float(np.median(bone)) if bone.size >= MIN_FRAMES_FOR_SHANK else float("nan")
+        lengths[side] = length
+        source[lifted, s] = KNEE_SOURCES.index("lifted")
+        if not np.isfinite(length):
+            continue
+        placed = shanks.measured[:, s] & np.isfinite(kp[:, ankle]).all(axis=-1)
+        placed &= np.isfinite(shanks.axis_point_walker[:, s]).all(axis=-1)
+        d = shanks.direction_walker[placed, s]
+        p0 = shanks.axis_point_walker[placed, s]
+        on_axis = p0 + np.einsum("ni,ni->n", kp[placed, ankle] - p0, d)[:, None] * d
+        kp[placed, ankle] = on_axis
+        kp[placed, knee] = on_axis + length * d
+        cf[placed, knee] = cf[placed, ankle] * shanks.support[placed, s]
+        source[placed, s] = KNEE_SOURCES.index("shank_depth")
+    return PlacedKnees(keypoints_m=kp, conf=cf, source=source, shank_m=lengths)
