@@ -240,7 +240,7 @@ class _ModelStage:
     runs in flight; the queue holds at most ``2 * workers`` batches, which bounds memory.
     """
 
-    def __init__(self, estimator: Any, rig: Rig, *, workers: int, shanks: bool) -> None:
+    def __init__(self, estimator: Any, rig: Rig, *, workers: int, shanks: bool = False) -> None:
         self.estimator = estimator
         self.rig = rig
         self.shanks = shanks
