@@ -63,7 +63,9 @@ from gaitlab.errors import GaitlabError, InputError, OutputError
 from gaitlab.io.atomic import (
     OUTPUT_MARKER,
     foreign_files,
+    listed_outputs,
     note_outputs,
+    read_json_record,
     write_text_atomic,
     written_by_gaitlab,
 )
@@ -233,18 +235,7 @@ def _is_temporary(name: str, /) -> bool:
 
 def _has_marker(out: Path, /) -> bool:
     """Whether ``out`` holds a readable gaitlab :data:`~gaitlab.io.atomic.OUTPUT_MARKER`."""
-    marker = out / OUTPUT_MARKER
-    if marker.is_symlink() or not marker.is_file():
-        return False
-    try:
-        record = json.loads(marker.read_text("utf-8"))
-    except (OSError, ValueError):
-        return False
-    return (
-        isinstance(record, dict)
-        and record.get("format") == "gaitlab-output"
-        and isinstance(record.get("files"), list)
-    )
+    return listed_outputs(out) is not None
 
 
 def _legacy_batch_folder(out: Path, /) -> bool:
@@ -252,14 +243,8 @@ def _legacy_batch_folder(out: Path, /) -> bool:
 
     Its ``batch.json`` is then one gaitlab wrote (:meth:`BatchResult.to_dict`).
     """
-    summary = out / SUMMARY_NAME
-    if summary.is_symlink() or not summary.is_file():
-        return False
-    try:
-        record = json.loads(summary.read_text("utf-8"))
-    except (OSError, ValueError):
-        return False
-    return isinstance(record, dict) and {"executor", "counts", "sessions"} <= record.keys()
+    record = read_json_record(out / SUMMARY_NAME)
+    return record is not None and {"executor", "counts", "sessions"} <= record.keys()
 
 
 class _Layout:

@@ -103,16 +103,25 @@ def _refuse_inputs(path: Path, inputs: Iterable[Path | str], /, *, what: str) ->
             raise OutputError(f"{what} {path} lies inside the input {given}: choose another")
 
 
-def _listed(folder: Path, /) -> set[str] | None:
-    """The relative paths a folder's marker lists; None without a readable gaitlab marker."""
-    marker = folder / OUTPUT_MARKER
-    if marker.is_symlink() or not marker.is_file():
+def read_json_record(path: Path, /) -> dict[str, object] | None:
+    """A JSON object read from a plain file; None for a link, no file, unreadable or not an object.
+
+    For the records gaitlab looks for in folders it may replace (markers, batch summaries): a
+    file that is not one of them is never an error there, only not gaitlab's.
+    """
+    if path.is_symlink() or not path.is_file():
         return None
     try:
-        record = json.loads(marker.read_text("utf-8"))
+        record = json.loads(path.read_text("utf-8"))
     except (OSError, ValueError):
         return None
-    if not isinstance(record, dict) or record.get("format") != _MARKER_FORMAT:
+    return record if isinstance(record, dict) else None
+
+
+def listed_outputs(folder: Path, /) -> set[str] | None:
+    """The relative paths a folder's marker lists; None without a readable gaitlab marker."""
+    record = read_json_record(folder / OUTPUT_MARKER)
+    if record is None or record.get("format") != _MARKER_FORMAT:
         return None
     files = record.get("files")
     if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
@@ -128,7 +137,7 @@ def foreign_files(folder: Path | str, /) -> list[str]:
     the link, not what it points to). An empty folder has none.
     """
     folder = Path(folder)
-    listed = _listed(folder)
+    listed = listed_outputs(folder)
     foreign: list[str] = []
     for root, dirs, names in os.walk(folder):
         here = Path(root)
@@ -139,7 +148,7 @@ def foreign_files(folder: Path | str, /) -> list[str]:
             if sub.is_symlink():
                 dirs.remove(d)
                 names.append(d)
-            elif listed is not None and rel in listed and _listed(sub) is not None:
+            elif listed is not None and rel in listed and listed_outputs(sub) is not None:
                 dirs.remove(d)
                 foreign += [f"{rel}/{f}" for f in foreign_files(sub)]
         for name in names:
@@ -153,7 +162,7 @@ def foreign_files(folder: Path | str, /) -> list[str]:
 def written_by_gaitlab(folder: Path | str, /) -> bool:
     """Whether ``folder`` is a folder gaitlab wrote, holding nothing else since."""
     folder = Path(folder)
-    return folder.is_dir() and _listed(folder) is not None and not foreign_files(folder)
+    return folder.is_dir() and listed_outputs(folder) is not None and not foreign_files(folder)
 
 
 def owned_outputs(folder: Path | str, /) -> set[str]:
@@ -162,7 +171,7 @@ def owned_outputs(folder: Path | str, /) -> set[str]:
     A name counts only while it is a real file or folder (not a link the user put in its place).
     """
     folder = Path(folder)
-    listed = _listed(folder) or set()
+    listed = listed_outputs(folder) or set()
     top = {name.split("/", 1)[0] for name in listed}
     return {n for n in top if (folder / n).exists() and not (folder / n).is_symlink()}
 
@@ -170,7 +179,7 @@ def owned_outputs(folder: Path | str, /) -> set[str]:
 def note_outputs(folder: Path | str, names: Iterable[str], /) -> None:
     """Add ``names`` (relative to ``folder``) to its marker, creating the marker if needed."""
     folder = Path(folder)
-    listed = _listed(folder) or set()
+    listed = listed_outputs(folder) or set()
     new = listed | {Path(n).as_posix() for n in names}
     if new != listed or not (folder / OUTPUT_MARKER).is_file():
         _write_marker(folder, new)
@@ -295,7 +304,7 @@ def atomic_path(path: Path | str, /, *, directory: bool = False) -> Iterator[Pat
         _publish_mode(tmp)
         _replace(tmp, path)
         parent = path.parent if str(path.parent) else Path(".")
-        if path.name != OUTPUT_MARKER and _listed(parent) is not None:
+        if path.name != OUTPUT_MARKER and listed_outputs(parent) is not None:
             note_outputs(parent, [path.name])
     except BaseException:
         if tmp.is_dir():
