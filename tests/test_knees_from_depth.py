@@ -162,7 +162,7 @@ def test_knees_are_placed_a_shank_length_up_the_measured_axis() -> None:
     np.testing.assert_allclose(
         placed.keypoints_m[0, k], ankle + placed.shank_m["right"] * direction, atol=1e-9
     )
-    assert placed.conf[0, k] == pytest.approx(0.5 * 0.8)
+    assert placed.conf[0, k] == pytest.approx(conf[0, a])  # the ankle's
     np.testing.assert_allclose(placed.keypoints_m[-1, k], lifted_knee)  # the 3D-Stage's kept
     sources = [KNEE_SOURCES[c] for c in placed.source[:, 1]]
     assert sources[:n - 5] == ["shank_depth"] * (n - 5)

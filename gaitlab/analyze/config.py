@@ -25,8 +25,8 @@ FILTERS: tuple[str, ...] = ("lowpass", "one_euro", "none")
 REPORT_FORMATS: tuple[str, ...] = ("html", "pdf")
 
 KNEE_METHODS: tuple[str, ...] = ("shank_depth", "lifted")
-"""Where the knees come from: placed along the shank measured in the gait camera's depth
-(:mod:`gaitlab.pose.shank`; default), or the 3D-Stage's own."""
+"""Where the knees (and the ankles across their shank) come from: the shank's axis measured in
+the gait camera's depth (:mod:`gaitlab.pose.shank`; default), or the 3D-Stage's own."""
 
 DEFAULT_CONF_THRESHOLD = 0.01
 """Confidence below which a keypoint is a gap when the model recommends none.
@@ -101,10 +101,10 @@ class AnalyzeConfig:
     one_euro_min_cutoff_hz, one_euro_beta, one_euro_d_cutoff_hz : float
         One-Euro parameters (paper: fc_min = 1.5 Hz, β = 0.15).
     knees : str
-        ``shank_depth`` (default): each knee at the session's shank length from its ankle, along
-        the shank's direction measured in the gait camera's depth (:mod:`gaitlab.pose.shank`),
-        wherever the shank is seen, the 3D-Stage's knee elsewhere; ``lifted``: the 3D-Stage's
-        knees throughout.
+        ``shank_depth`` (default): wherever the gait camera's depth shows a shank, its axis is
+        fitted there, the ankle put on it and the knee the session's shank length up it
+        (:mod:`gaitlab.pose.shank`); the 3D-Stage's ankle and knee elsewhere. ``lifted``: the
+        3D-Stage's throughout.
     segment_fit : bool
         After filtering, fit every frame's knees to one thigh and one shank length per session
         (:mod:`gaitlab.filters.segments`). Off by default: with the shipped models it costs knee

@@ -32,7 +32,12 @@ import pandas as pd
 
 from gaitlab import __version__, skeleton
 from gaitlab.analyze.accuracy import jitter_m_s2
-from gaitlab.analyze.config import DEFAULT_CONF_THRESHOLD, DEFAULT_MIN_CYCLE_CONF, AnalyzeConfig
+from gaitlab.analyze.config import (
+    DEFAULT_CONF_THRESHOLD,
+    DEFAULT_MIN_CYCLE_CONF,
+    KNEE_METHODS,
+    AnalyzeConfig,
+)
 from gaitlab.analyze.overlay import FrameKeeper, write_strip
 from gaitlab.calibration import Rig
 from gaitlab.errors import (
@@ -432,7 +437,7 @@ def estimate_track(
     batch_size: int = 16,
     pose_workers: int = 1,
     progress: Progress | None = None,
-    knees: str = "lifted",
+    knees: str = AnalyzeConfig.knees,
 ) -> PoseTrack:
     """Run the pose stages over a stream of frame sets.
 
@@ -454,9 +459,10 @@ def estimate_track(
     progress : Progress, optional
         Updated once per frame set.
     knees : str
-        ``lifted``: the 3D-Stage's knees; ``shank_depth``: placed along the shank measured in
-        the gait camera's depth where it is seen (:mod:`gaitlab.pose.shank`; the knee
-        decision of :attr:`AnalyzeConfig.knees`).
+        One of :data:`~gaitlab.analyze.config.KNEE_METHODS`, as :attr:`AnalyzeConfig.knees`
+        (its default): ``shank_depth`` puts each ankle on its shank's axis measured in the gait
+        camera's depth and the knee a shank length up it (:mod:`gaitlab.pose.shank`);
+        ``lifted`` keeps the 3D-Stage's.
 
     Returns
     -------
@@ -473,6 +479,8 @@ def estimate_track(
     queue: at most ``2 * pose_workers`` batches wait, whatever the session's length; only the
     keypoints and the lifter features are kept.
     """
+    if knees not in KNEE_METHODS:
+        raise InputError(f"knees must be one of {', '.join(KNEE_METHODS)}, got {knees!r}")
     filler = _BatchFiller(
         batch_size,
         size_hw=estimator.contract.input_size_hw,
@@ -1171,11 +1179,15 @@ def _knees_record(config: AnalyzeConfig, track: PoseTrack, /) -> dict[str, Any]:
 
     out: dict[str, Any] = {"method": config.knees, "shank_m": dict(track.shank_m)}
     if track.knee_source is not None and len(track.knee_source):
-        out["source_fraction"] = {
-            side: {name: float(np.mean(track.knee_source[:, s] == code))
-                   for code, name in enumerate(KNEE_SOURCES)}
-            for s, side in enumerate(skeleton.SIDES)
-        }
+        fractions = {}
+        for s, side in enumerate(skeleton.SIDES):
+            knee_index = skeleton.KEYPOINT_INDEX[skeleton.SIDE_PREFIX[side] + "knee"]
+            knee = track.keypoints_walker_m[:, knee_index]
+            # a knee left out afterwards (its camera missing from the session) is none
+            source = np.where(np.isfinite(knee).all(axis=1), track.knee_source[:, s], 0)
+            fractions[side] = {name: float(np.mean(source == code))
+                               for code, name in enumerate(KNEE_SOURCES)}
+        out["source_fraction"] = fractions
     return out
 
 

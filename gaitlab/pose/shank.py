@@ -87,6 +87,15 @@ class ShankObservation:
         return np.asarray(np.isfinite(self.direction_walker).all(axis=-1))
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Dot products over the last axis, broadcast.
+
+    Row by row, so that a frame set's result does not depend on the batch it came in (einsum's
+    vectorised sums may).
+    """
+    return np.asarray((a * b).sum(axis=-1))
+
+
 def _side_indices(side: str) -> tuple[int, int]:
     p = SIDE_PREFIX[side]
     return POSE_KEYPOINTS.index(p + "knee"), POSE_KEYPOINTS.index(p + "ankle")
@@ -164,7 +173,7 @@ def _axis_points(
     some = keep.any(axis=1)
     radius[some] = np.nanmedian(np.where(keep, half_width_m, np.nan)[some], axis=1)
     d = np.nan_to_num(direction)
-    away = centroid - np.einsum("mi,mi->m", centroid, d)[:, None] * d  # from the camera, ⟂ axis
+    away = centroid - _dot(centroid, d)[:, None] * d  # from the camera, ⟂ axis
     away /= np.maximum(np.linalg.norm(away, axis=-1, keepdims=True), 1e-9)
     return np.asarray(centroid + radius[:, None] * away)
 
@@ -176,7 +185,7 @@ def _fit_lines(points: np.ndarray, keep: np.ndarray) -> tuple[np.ndarray, np.nda
     p = np.where(keep[..., None], points, 0.0)
     centroid = p.sum(axis=1) / n[:, None]
     d = np.where(keep[..., None], points - centroid[:, None, :], 0.0)
-    cov = np.einsum("msi,msj->mij", d, d) / n[:, None, None]
+    cov = (d[..., :, None] * d[..., None, :]).sum(axis=1) / n[:, None, None]
     _, vecs = np.linalg.eigh(cov)
     return centroid, vecs[..., -1]
 
@@ -216,7 +225,7 @@ def _robust_lines(
     u = p[:, j] - a
     u /= np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-9)
     rel = p[:, None, :, :] - a[:, :, None, :]  # (M, P, S, 3)
-    along = np.einsum("mpsi,mpi->mps", rel, u)
+    along = _dot(rel, u[:, :, None, :])
     dist = np.linalg.norm(rel - along[..., None] * u[:, :, None, :], axis=-1)
     close = (dist <= tol[:, None, :]) & valid[:, None, :] & pair_ok[..., None]
     best = close.sum(axis=2).argmax(axis=1)
@@ -226,7 +235,7 @@ def _robust_lines(
     if enough.any():
         centroid, direction = _fit_lines(p, keep & enough[:, None])
         rel1 = p - centroid[:, None, :]
-        along1 = np.einsum("msi,mi->ms", rel1, direction)
+        along1 = _dot(rel1, direction[:, None, :])
         dist1 = np.linalg.norm(rel1 - along1[..., None] * direction[:, None, :], axis=-1)
         keep &= dist1 <= tol
     else:
@@ -284,6 +293,7 @@ def observe_shanks(
     support = np.zeros((n, len(SIDES)))
     rms = np.full((n, len(SIDES)), np.nan)
     rotation = rig.gait.walker_from_camera[:3, :3]
+    translation = rig.gait.walker_from_camera[:3, 3]
     fx = rig.gait.intrinsics.fx
     axis_points = np.full((n, len(SIDES), 3), np.nan)
     for s, side in enumerate(SIDES):
@@ -307,16 +317,16 @@ def observe_shanks(
         valid = np.isfinite(points).all(axis=-1)
         direction, inliers, dist = _robust_lines(points, valid)
         axis_point = _axis_points(points, inliers, direction, half_width_px * z / fx)
-        along = np.einsum("msi,mi->ms", np.nan_to_num(points), np.nan_to_num(direction))
+        along = _dot(np.nan_to_num(points), np.nan_to_num(direction)[:, None, :])
         extent = np.where(inliers, along, -np.inf).max(axis=1) + np.where(
             inliers, -along, -np.inf
         ).max(axis=1)  # max − min over the inliers; -inf where there are none
         ok = seen & (inliers.sum(axis=1) >= MIN_INLIERS) & (np.nan_to_num(extent) >= MIN_SPAN_M)
         # from the ankle up to the knee: a standing or walking shank never points down
-        walker = direction @ rotation.T
+        walker = _dot(direction[:, None, :], rotation)  # rotation @ d, row by row
         walker *= np.where(walker[:, 2] < 0, -1.0, 1.0)[:, None]
         directions[ok, s] = walker[ok]
-        axis_points[ok, s] = rig.gait.to_walker(axis_point[ok])
+        axis_points[ok, s] = _dot(axis_point[ok][:, None, :], rotation) + translation
         support[ok, s] = inliers[ok].sum(axis=1) / len(SAMPLE_FRACTIONS)
         sq = np.where(inliers, dist, 0.0) ** 2
         rms[ok, s] = np.sqrt(sq[ok].sum(axis=1) / inliers[ok].sum(axis=1))
@@ -342,8 +352,9 @@ class PlacedKnees:
     keypoints_m : ndarray, shape (N, K, 3)
         The keypoints with the ankles and knees moved where the shank was measured.
     conf : ndarray, shape (N, K)
-        Confidences; a knee placed along the shank takes its ankle's confidence times the
-        shank's support (:attr:`ShankObservation.support`).
+        Confidences; a knee placed along the shank takes its ankle's 2D-Stage confidence: its
+        position rests on the ankle's 2D point and on the shank's depth, whose fit passed the
+        gates of :func:`observe_shanks` (:attr:`source` says which knees these are).
     source : ndarray of int8, shape (N, 2)
         Per side (:data:`gaitlab.skeleton.SIDES` order), the index in :data:`KNEE_SOURCES`.
     shank_m : dict of str to float
@@ -409,9 +420,9 @@ def place_knees(
         placed &= np.isfinite(shanks.axis_point_walker[:, s]).all(axis=-1)
         d = shanks.direction_walker[placed, s]
         p0 = shanks.axis_point_walker[placed, s]
-        on_axis = p0 + np.einsum("ni,ni->n", kp[placed, ankle] - p0, d)[:, None] * d
+        on_axis = p0 + _dot(kp[placed, ankle] - p0, d)[:, None] * d
         kp[placed, ankle] = on_axis
         kp[placed, knee] = on_axis + length * d
-        cf[placed, knee] = cf[placed, ankle] * shanks.support[placed, s]
+        cf[placed, knee] = cf[placed, ankle]
         source[placed, s] = KNEE_SOURCES.index("shank_depth")
     return PlacedKnees(keypoints_m=kp, conf=cf, source=source, shank_m=lengths)
