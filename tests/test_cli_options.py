@@ -95,6 +95,7 @@ def test_the_cli_defaults_are_config_from_options_defaults() -> None:
         (["batch", "in/", "-o", "o", "--overlay", "99"], "--overlay: overlay_frames must be"),
         (["analyze", "s.bag", "--cutoff-hz", "40"], "--cutoff-hz: cutoff_hz must be between"),
         (["analyze", "s.bag", "--event-method", "x"], "--event-method: event method must be"),
+        (["batch", "in/", "-o", "o", "--knees", "x"], "--knees: knees must be one of shank_depth"),
     ],
 )
 def test_bad_analysis_options_name_the_option(tmp_path, monkeypatch, capsys, args, message):
