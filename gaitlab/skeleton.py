@@ -441,13 +441,32 @@ CYCLE_ANGLE_PARAMETERS: Final[tuple[str, ...]] = (
 )
 """Per-cycle summaries of the joint and trunk angles."""
 
+ANGLE_PARAMETER_CURVES: Final[dict[str, str]] = {
+    "knee_rom_deg": "knee_flexion_deg",
+    "knee_flexion_max_deg": "knee_flexion_deg",
+    "knee_flexion_max_timing_pct": "knee_flexion_deg",
+    "hip_rom_deg": "hip_flexion_deg",
+    "thigh_rom_deg": "thigh_inclination_deg",
+    "ankle_rom_deg": "ankle_dorsiflexion_deg",
+    "pelvic_obliquity_rom_deg": "pelvic_obliquity_deg",
+    "trunk_inclination_sagittal_deg": "trunk_inclination_sagittal_deg",
+    "trunk_inclination_frontal_deg": "trunk_inclination_frontal_deg",
+    "shoulder_flexion_rom_deg": "shoulder_flexion_deg",
+    "elbow_flexion_rom_deg": "elbow_flexion_deg",
+}
+"""The curve (:data:`CURVE_VARIABLES`) each angle parameter of a cycle is taken from."""
+
 CYCLE_PARAMETERS: Final[tuple[str, ...]] = (
     CYCLE_SPATIOTEMPORAL_PARAMETERS + CYCLE_ANGLE_PARAMETERS
 )
 """The measured per-cycle parameters, unit-suffixed (definitions: ``gaitlab.simulate.truth``)."""
 
-CYCLE_QUALITY_COLUMNS: Final[tuple[str, ...]] = ("mean_conf", "valid", "invalid_reason")
-"""Data quality of a measured cycle: mean keypoint confidence, validity flag and reason."""
+CYCLE_QUALITY_COLUMNS: Final[tuple[str, ...]] = (
+    "mean_conf", "valid", "invalid_reason", "unmeasured"
+)
+"""Data quality of a measured cycle: the mean confidence of the keypoints its timing and steps
+rest on, its validity flag and the reason it is invalid, and the angles it does not measure
+(``"knee_flexion_deg: missing data (62 % of frames)"``, several joined by ``"; "``)."""
 
 CYCLE_COLUMNS: Final[tuple[str, ...]] = CYCLE_ID_COLUMNS + CYCLE_PARAMETERS + CYCLE_QUALITY_COLUMNS
 """Columns of the cycles table that the metrics engine writes (one row per gait cycle)."""

@@ -20,6 +20,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
 import pytest
 
 from gaitlab.analyze import AnalyzeConfig, analyze_session
@@ -149,3 +150,44 @@ def test_the_gait_camera_alone_gives_the_cadence(recordings: Path, tmp_path: Pat
     assert gait["matched"] >= 6
     cadence, true_cadence = _pair(gait, "cadence_steps_per_min")
     assert cadence == pytest.approx(true_cadence, rel=0.01)
+
+
+TALL_STEEP = Scenario(duration_s=8.0, speed_m_s=0.5, height_m=1.95, path="straight", seed=4,
+                      rig_variation=0.0)
+"""A tall subject behind a gait camera at the steep end of its mounting (−48.5°, 8° below the
+ASBGo's): the knees are above the gait camera's image in most frames."""
+
+
+def test_batch_reports_a_session_whose_knees_leave_the_view(tmp_path: Path) -> None:
+    from gaitlab.batch import run_batch
+    from gaitlab.calibration import default_rig
+
+    bag = tmp_path / "in" / "tall.bag"
+    bag.parent.mkdir()
+    simulate_session(bag, TALL_STEEP, rig=default_rig(gait_pitch_deg=-48.5), compressed=True,
+                     progress=False)
+    image = json.loads((bag.with_suffix(".truth") / "scenario.json").read_text())["image_size"]
+    truth_2d = pd.read_csv(bag.with_suffix(".truth") / "keypoints_2d.csv")
+    for knee in ("l_knee", "r_knee"):  # the knee above the gait image's top edge
+        assert (truth_2d[f"gait_camera_{knee}_v"] < 0).mean() > 0.5, image
+    result = run_batch(bag.parent, tmp_path / "out", config=AnalyzeConfig(report_formats=()),
+                       jobs=1, progress=False)
+    assert [o.status for o in result.outcomes] == ["done"], [o.reason for o in result.outcomes]
+    folder = tmp_path / "out" / "sessions" / str(result.outcomes[0].key)
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["status"] == "ok"
+    gait = compare_to_truth(folder, bag.with_suffix(".truth"))["gait"]
+    assert gait["matched"] >= 0.9 * gait["true"]  # every true cycle valid for timing and steps
+    cadence = gait["cadence_steps_per_min"]
+    assert cadence["estimate_mean"] == pytest.approx(cadence["truth_mean"], rel=0.01)
+    # The knee: measured from the shank below the image's edge, or left out with its reason;
+    # never a silent gap. (Measured: 5 of the 6 valid cycles keep it; the sixth loses the right
+    # knee in 18 % of its frames, where neither the shank nor the 3D-Stage placed it.)
+    cycles = pd.read_csv(folder / "cycles.csv", keep_default_na=False, na_values=[""])
+    valid = cycles[cycles["valid"].astype(str) == "True"]
+    unmeasured = valid["unmeasured"].fillna("").astype(str)
+    no_knee = valid["knee_rom_deg"].isna()
+    assert unmeasured[no_knee].str.contains("knee_flexion_deg: ").all()
+    assert no_knee.mean() <= 1 / 3, unmeasured[no_knee].tolist()
+    knees = json.loads((folder / "run.json").read_text("utf-8"))["knees"]
+    assert min(knees["source_fraction"][s]["shank_depth"] for s in ("left", "right")) >= 0.8

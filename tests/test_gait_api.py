@@ -120,6 +120,61 @@ def test_long_gaps_invalidate_their_cycles(walk: tuple) -> None:
     assert any("gaps longer than" in w for w in result.warnings)
 
 
+def test_a_cycle_keeps_every_measure_its_data_allow(walk: tuple) -> None:
+    # The right knee unseen for 4 s (above the image): those cycles keep their timing, steps
+    # and every angle without the knee; the knee's angles are left out with their reason, and
+    # the summary and mean curves rest on the cycles that measured them.
+    time_s, kp, _ = walk
+    whole = compute_gait(skeleton.keypoints_to_table(time_s, kp))
+    kp = kp.copy()
+    unseen = (time_s > 3.0) & (time_s < 7.0)
+    kp[unseen, KP["r_knee"]] = np.nan
+    result = compute_gait(skeleton.keypoints_to_table(time_s, kp))
+    c = result.cycles
+    assert c.valid.sum() == whole.cycles.valid.sum()
+    pd.testing.assert_series_equal(c.step_length_m, whole.cycles.step_length_m)
+    hit = (c.side == "right") & (c.start_s < 7.0) & (c.end_s > 3.0)
+    inside = hit & (c.start_s > 3.0) & (c.end_s < 7.0)
+    assert inside.sum() >= 2 and hit.sum() > inside.sum()
+    for variable in ("thigh_inclination_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg"):
+        assert c[inside].unmeasured.str.contains(
+            f"{variable}: missing data (100 % of frames)", regex=False
+        ).all()
+        # A cycle half in the gap: too little of its curve is left once short gaps are filled.
+        assert c[hit & ~inside].unmeasured.str.contains(
+            rf"{variable}: (?:missing data|gaps over \d+ % of the cycle)"
+        ).all()
+    assert c.loc[hit, ["knee_rom_deg", "thigh_rom_deg", "ankle_rom_deg"]].isna().all().all()
+    assert c.loc[hit, "elbow_flexion_rom_deg"].notna().all()
+    assert (c.loc[~hit, "unmeasured"].eq("")).all()
+    assert c.loc[~hit, "knee_rom_deg"].notna().all()
+    knee = result.summary["parameters"]["knee_rom_deg"]
+    assert knee["right"]["n"] == int((c.valid & (c.side == "right")).sum() - hit.sum())
+    assert knee["left"]["n"] == int((c.valid & (c.side == "left")).sum())
+    curve = result.curves[(result.curves.variable == "knee_flexion_deg")
+                          & (result.curves.side == "right")]
+    assert curve.n_cycles.max() == knee["right"]["n"]
+    assert any(w.startswith("angles not measured in some of the") and "knee_flexion_deg" in w
+               for w in result.warnings)
+
+
+def test_knees_never_seen_leave_the_spatiotemporal_measures(walk: tuple) -> None:
+    # Knees out of view in every frame (a tall subject, a steep mounting): the session is
+    # still measured, its knee angles empty with their reason.
+    time_s, kp, _ = walk
+    kp = kp.copy()
+    kp[:, [KP["l_knee"], KP["r_knee"]]] = np.nan
+    result = compute_gait(skeleton.keypoints_to_table(time_s, kp))
+    c = result.cycles
+    assert result.summary["status"] == "ok"
+    assert c.valid.sum() >= 8
+    assert c.knee_rom_deg.isna().all()
+    assert c.unmeasured.str.contains("knee_flexion_deg: missing data (100 % of frames)",
+                                     regex=False).all()
+    assert result.summary["parameters"]["knee_rom_deg"]["left"]["n"] == 0
+    assert result.summary["parameters"]["step_length_m"]["left"]["n"] >= 4
+
+
 def test_standing_still(walk: tuple) -> None:
     time_s, kp, _ = walk
     still = np.repeat(kp[:1], len(time_s), axis=0)

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from gaitlab import skeleton
-from gaitlab.gait.cycles import ValidityOptions, cycle_timing, flag_validity
+from gaitlab.gait.cycles import ValidityOptions, cycle_timing, flag_validity, unmeasured_reason
 from gaitlab.gait.frames import find_local_frame
 from gaitlab.gait.spatiotemporal import Odometry, spatial_parameters
 from gaitlab.gait.summary import SUMMARY_PARAMETERS, parameter_stats, symmetry
@@ -172,3 +172,16 @@ def test_summary_stats_and_symmetry() -> None:
     assert sym["ratio_left_right"] == pytest.approx(0.52 / 0.42)
     assert sym["symmetry_index_pct"] == pytest.approx(200 * 0.10 / 0.94)
     assert "trunk_inclination_sagittal_deg" not in symmetry(stats)
+
+
+def test_unmeasured_reason_names_what_is_missing() -> None:
+    options = ValidityOptions(max_missing_fraction=0.2, min_mean_conf=0.5)
+    ok = {"missing_fraction": 0.2, "mean_conf": 0.5, "gap_fraction": 0.1, "options": options}
+    assert unmeasured_reason(**ok) == ""
+    assert unmeasured_reason(**{**ok, "missing_fraction": 0.62}) == "missing data (62 % of frames)"
+    assert unmeasured_reason(**{**ok, "gap_fraction": 0.18}) == "gaps over 18 % of the cycle"
+    assert unmeasured_reason(**{**ok, "mean_conf": 0.31}) == "low confidence (0.31)"
+    assert unmeasured_reason(**{**ok, "missing_fraction": 1.0, "mean_conf": 0.1}) == (
+        "missing data (100 % of frames), low confidence (0.10)"
+    )
+    assert unmeasured_reason(**{**ok, "mean_conf": float("nan")}) == ""  # no confidence known

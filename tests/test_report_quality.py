@@ -12,6 +12,7 @@ import pytest
 from report_fixtures import write_session
 
 from gaitlab import skeleton
+from gaitlab.report.i18n import use_language
 from gaitlab.report.quality import MEASURE_GROUPS, keypoint_group_quality
 from gaitlab.report.render import build_context, render_html
 from gaitlab.report.session import load_session
@@ -129,3 +130,89 @@ def test_without_group_records_the_reason_is_generic(tmp_path: Path) -> None:
     html = render_html(ctx)
     assert "Elbow flexion not reported: no valid cycle with this angle." in html
     assert "Keypoints by body part" not in html
+
+
+def test_group_quality_per_side_known_answer() -> None:
+    n = 10
+    conf = np.full((n, skeleton.N_POSE_KEYPOINTS), 0.9)
+    conf[:, skeleton.KEYPOINT_INDEX["r_knee"]] = 0.1
+    found = np.ones((n, skeleton.N_POSE_KEYPOINTS), bool)
+    found[:4, skeleton.KEYPOINT_INDEX["r_knee"]] = False
+    q = keypoint_group_quality(conf, found)
+    assert q["mean_conf_by_group"]["knees"] == pytest.approx(0.5)
+    assert q["mean_conf_by_group_side"]["knees"] == pytest.approx({"left": 0.9, "right": 0.1})
+    assert q["found_fraction_by_group_side"]["knees"] == pytest.approx(
+        {"left": 1.0, "right": 0.6})
+    assert "trunk" not in q["mean_conf_by_group_side"]  # the midline has no sides
+    assert set(q["mean_conf_by_group_side"]) == set(skeleton.POSE_KEYPOINT_GROUPS) - {"trunk"}
+
+
+def _one_weak_knee(folder: Path) -> Path:
+    """The demo-like session whose right knee alone is weak: the pair's mean is above 0.10."""
+    _demo_like(folder)
+    run = json.loads((folder / "run.json").read_text())
+    run["mean_conf_by_group"] = {**DEMO_CONF, "knees": 0.25}
+    run["mean_conf_by_group_side"] = {
+        g: {"left": v, "right": v} for g, v in DEMO_CONF.items() if g != "trunk"}
+    run["mean_conf_by_group_side"]["knees"] = {"left": 0.45, "right": 0.05}
+    run["found_fraction_by_group_side"] = {
+        g: {"left": v, "right": v} for g, v in DEMO_FOUND.items() if g != "trunk"}
+    run["knees"] = {"method": "shank_depth", "shank_m": {"left": 0.42, "right": 0.42},
+                    "source_fraction": {
+                        "left": {"none": 0.0, "shank_depth": 0.96, "lifted": 0.04},
+                        "right": {"none": 0.05, "shank_depth": 0.75, "lifted": 0.2}}}
+    (folder / "run.json").write_text(json.dumps(run))
+    return folder
+
+
+def test_one_sides_weak_knee_is_not_hidden_in_the_pairs_mean(tmp_path: Path) -> None:
+    ctx = build_context(load_session(_one_weak_knee(tmp_path / "s")))
+    assert "knee_rom_deg" in ctx["low_conf"]
+    assert "knees, right 0.05" in ctx["low_conf"]["knee_rom_deg"]
+    assert "left 0.45" not in ctx["low_conf"]["knee_rom_deg"]
+    html = render_html(ctx)
+    quality = html[html.find('<section id="data-quality"'):html.find('<section id="curves"')]
+    rows = re.findall(r'<tr data-group="knees" data-side="(\w+)"([^>]*)>(.*?)</tr>', quality,
+                      re.DOTALL)
+    assert [side for side, _, _ in rows] == ["left", "right"]
+    (_, left_attrs, left), (_, right_attrs, right) = rows
+    assert ">0.45<" in left and "low-conf" not in left_attrs and "l_knee" in left
+    assert ">0.05<" in right and 'class="low-conf"' in right_attrs and "below 0.10" in right
+    assert "r_knee" in right and "l_knee" not in right
+    assert '<tr data-group="trunk" class="low-conf">' not in quality  # trunk 0.47: one row
+    sources = re.search(r'<p class="small" id="knee-sources">(.*?)</p>', quality, re.DOTALL)
+    assert sources is not None
+    assert ("Knee, right: from the shank in the gait camera&#39;s depth in 75 % of frame sets, "
+            "from the 3D-Stage in 20 % of frame sets, not found in 5 % of frame sets.") in (
+        sources.group(1))
+
+
+def test_each_measure_says_how_many_cycles_it_rests_on(tmp_path: Path) -> None:
+    folder = _demo_like(tmp_path / "s")
+    cycles = pd.read_csv(folder / "cycles.csv")
+    cycles["unmeasured"] = ""
+    right = cycles.index[(cycles["side"] == "right") & cycles["valid"]][:3]
+    cycles.loc[right, "unmeasured"] = "knee_flexion_deg: missing data (100 % of frames)"
+    cycles.loc[right[:1], "unmeasured"] = (
+        "thigh_inclination_deg: gaps over 18 % of the cycle; "
+        "knee_flexion_deg: missing data (40 % of frames), low confidence (0.05)")
+    cycles.loc[right, "knee_rom_deg"] = np.nan
+    cycles.to_csv(folder / "cycles.csv", index=False)
+    session = load_session(folder)
+    n_valid = {s: int((session.valid_cycles["side"] == s).sum()) for s in ("left", "right")}
+    ctx = build_context(session)
+    rows = {m["name"]: m for m in ctx["quality"]["measures"]}
+    assert rows["Events, timing and steps"]["left"] == n_valid["left"]
+    knee = rows["Knee flexion (+) / extension (−)"]
+    assert (knee["left"], knee["right"]) == (n_valid["left"], n_valid["right"] - 3)
+    assert knee["why"] == ("missing data (100 % of frames): 2 cycle(s); missing data (40 % of "
+                           "frames), low confidence (0.05): 1 cycle(s)")
+    thigh = rows["Thigh inclination (+ forward)"]
+    assert thigh["right"] == n_valid["right"] - 1
+    assert thigh["why"] == "gaps over 18 % of the cycle: 1 cycle(s)"
+    assert "Elbow flexion" not in rows  # never measured in this session, nor named
+    html = render_html(ctx)
+    assert "Cycles each measure rests on" in html
+    with use_language("pt"):
+        pt = render_html(build_context(session))
+    assert "Ciclos em que assenta cada medida" in pt and "falhas em 18 % do ciclo" in pt

@@ -212,7 +212,10 @@ _SYMMETRY_PARAMETERS = ("step_length_m", "stance_pct", "knee_rom_deg")
 
 
 def _side_means(rows: list[tuple[Any, Any]], name: str, scale: float, /) -> dict[str, Any]:
-    """Per side: the session's mean over the matched cycles, estimated and true, and n."""
+    """Per side over the matched cycles: mean (estimated, true), median |error| and n.
+
+    In the display unit; the median absolute error is of one matched cycle.
+    """
     out: dict[str, Any] = {}
     for side in ("left", "right"):
         pairs = [
@@ -222,7 +225,9 @@ def _side_means(rows: list[tuple[Any, Any]], name: str, scale: float, /) -> dict
         if pairs:
             e, g = np.array(pairs).T
             out[side] = {"estimate_mean": float(np.mean(e) * scale),
-                         "truth_mean": float(np.mean(g) * scale), "n": len(pairs)}
+                         "truth_mean": float(np.mean(g) * scale),
+                         "median_abs_error": float(np.median(np.abs(e - g)) * scale),
+                         "n": len(pairs)}
     return out
 
 

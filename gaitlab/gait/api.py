@@ -17,11 +17,24 @@ import pandas as pd
 
 from gaitlab import skeleton
 from gaitlab.errors import InputError, MetricsError, OutputError
-from gaitlab.gait.cycles import CYCLE_COLUMNS, ValidityOptions, cycle_timing, flag_validity
+from gaitlab.gait.cycles import (
+    CYCLE_COLUMNS,
+    MAX_CURVE_GAP_FRACTION,
+    ValidityOptions,
+    cycle_timing,
+    flag_validity,
+    unmeasured_reason,
+)
 from gaitlab.gait.events import EventOptions, detect_events, event_keypoints, zeni_signals
 from gaitlab.gait.feet import rear_foot_index, rear_foot_parts
 from gaitlab.gait.frames import LocalFrame, find_local_frame, smooth_nan, stance_foot_turn_deg
-from gaitlab.gait.kinematics import ANGLE_VARIABLES, N_PCT, joint_angles, resample_cycles
+from gaitlab.gait.kinematics import (
+    ANGLE_VARIABLES,
+    N_PCT,
+    angle_keypoints,
+    joint_angles,
+    resample_cycles,
+)
 from gaitlab.gait.signals import fill_gaps, gap_mask
 from gaitlab.gait.spatiotemporal import Odometry, spatial_parameters
 from gaitlab.gait.summary import counts, mean_curves, parameter_stats, symmetry
@@ -41,8 +54,11 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 KP = skeleton.KEYPOINT_INDEX
-CORE = ("pelvis", "l_hip", "r_hip", "l_knee", "r_knee", "l_toe", "r_toe")
-"""The keypoints a measured cycle needs, with each foot's rear point (:func:`_core_indices`)."""
+CORE = ("pelvis", "l_toe", "r_toe")
+"""The keypoints a valid cycle needs, with each foot's rear point (:func:`_core_indices`): its
+events, timing and steps rest on the feet and the pelvis alone. Each angle needs its own
+keypoints (:data:`gaitlab.gait.kinematics.ANGLE_KEYPOINTS`), judged on its own
+(:func:`_unmeasured_angles`)."""
 _STILL_M = 0.05
 _FINE = 401  # samples per cycle for ROM and peaks (≈ 8 per frame at 30 fps)
 
@@ -185,7 +201,7 @@ def _angle_summaries(curves: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     n = len(curves)
     if n == 0 or curves.shape[1] == 0:
         return np.empty(0), np.empty(0), np.empty(0)
-    enough = np.isnan(curves).mean(axis=1) <= 0.1
+    enough = np.isnan(curves).mean(axis=1) <= MAX_CURVE_GAP_FRACTION
     filled = np.where(np.isnan(curves), -np.inf, curves)
     k = np.argmax(filled, axis=1)
     peak = filled[np.arange(n), k]
@@ -279,8 +295,9 @@ def compute_gait(
     The steps: read and check the table; interpolate short gaps; find the vertical and the
     progression (:func:`gaitlab.gait.frames.find_local_frame`); check that the subject walks;
     detect the events; cut them into cycles; spatial parameters (steps, strides, speed); joint
-    angles and their per-cycle curves and parameters; flag each cycle's validity; average the
-    valid cycles' curves; summarise; require ``min_cycles`` valid cycles.
+    angles and their per-cycle curves and parameters; leave out each angle a cycle does not
+    observe; flag each cycle's validity (its timing and steps); average the valid cycles'
+    curves; summarise; require ``min_cycles`` valid cycles.
     """
     options = event_options or EventOptions(method=event_method)
     warnings: list[str] = []
@@ -312,12 +329,16 @@ def compute_gait(
     given = _given_angles(angles, n_frames=len(time_s))
     every_angle = {**joint_angles(kp, frame), **given}
     cycle_curves, kin_cols = _cycle_kinematics(time_s, every_angle, timing)
+    unmeasured = _unmeasured_angles(
+        time_s, kp_raw, conf, timing, cycle_curves, kin_cols, given=given, validity=validity
+    )
     mean_conf, valid, reasons = _validate_cycles(
         timing, time_s, kp_raw, conf, kp, frame, spatial, odometry=odom, validity=validity,
         core_idx=core_idx,
     )
     cycles = _cycles_table(
-        timing, {**spatial, **kin_cols, "mean_conf": mean_conf}, valid=valid, reasons=reasons
+        timing, {**spatial, **kin_cols, "mean_conf": mean_conf}, valid=valid, reasons=reasons,
+        unmeasured=unmeasured,
     )
     sides = _cycle_sides(timing)
     curves = mean_curves(cycle_curves, {s: valid[sides == s] for s in skeleton.SIDES})
@@ -432,8 +453,8 @@ def _stand_in_for_an_unseen_pelvis(
     When the pelvis and both hips are never seen but the knees are, the pelvis is replaced by
     the knees' midpoint averaged over :data:`LEGS_ONLY_PELVIS_WINDOW_S` (in a frame that moves
     with the subject, such as the walker's, it stays where the body is, as the pelvis does):
-    the vertical, the heading and the events then come from the legs, and the hips leave the
-    keypoints a valid cycle needs. Hip angles and the trunk stay unavailable.
+    the vertical, the heading and the events then come from the legs. The angles of the hips and
+    the trunk stay unavailable.
     """
     core = _core_indices(kp_raw)
     unseen = [k for k in ("pelvis", "l_hip", "r_hip") if np.isnan(kp_raw[:, KP[k]]).all()]
@@ -451,7 +472,7 @@ def _stand_in_for_an_unseen_pelvis(
         f"midpoint averaged over {LEGS_ONLY_PELVIS_WINDOW_S:g} s (events, heading and speed "
         "from the legs; hip angles and trunk not available)"
     )
-    return out, [k for k in core if k not in (KP["l_hip"], KP["r_hip"])]
+    return out, core
 
 
 def _core_indices(kp: np.ndarray, /) -> list[int]:
@@ -480,7 +501,7 @@ def _fill_short_gaps(
         frac = core_long.mean()
         warnings.append(
             f"{100 * frac:.0f} % of frames lie in gaps longer than {max_gap_s:g} s of the "
-            "pelvis, hips, knees, ankles, heels or toes; cycles there are not measured"
+            "pelvis or the feet; cycles there are not measured"
         )
     return kp, long_gaps
 
@@ -565,11 +586,71 @@ def _cycle_kinematics(
             kin_cols[col][sel] = _angle_summaries(fine)[0]
         for variable in ("trunk_inclination_sagittal_deg", "trunk_inclination_frontal_deg"):
             curves_v = cycle_curves[variable][side][:, :-1]
-            enough = np.isnan(curves_v).mean(axis=1) <= 0.1
+            enough = np.isnan(curves_v).mean(axis=1) <= MAX_CURVE_GAP_FRACTION
             with pywarnings.catch_warnings():
                 pywarnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows
                 kin_cols[variable][sel] = np.where(enough, np.nanmean(curves_v, axis=1), np.nan)
     return cycle_curves, kin_cols
+
+
+def _unmeasured_angles(
+    time_s: np.ndarray,
+    kp_raw: np.ndarray,
+    conf: np.ndarray,
+    timing: pd.DataFrame,
+    cycle_curves: dict[str, dict[str, np.ndarray]],
+    kin_cols: dict[str, np.ndarray],
+    /,
+    *,
+    given: Mapping[str, Any],
+    validity: ValidityOptions | None,
+) -> list[str]:
+    """Per cycle, the angles it does not measure and why; those angles are blanked in place.
+
+    Each angle of each cycle is judged on its own keypoints
+    (:func:`gaitlab.gait.kinematics.angle_keypoints`; a variable in ``given`` on its own
+    curve) by :func:`gaitlab.gait.cycles.unmeasured_reason`. Where it is not measured, its row
+    of ``cycle_curves`` and the parameters taken from it
+    (:data:`gaitlab.skeleton.ANGLE_PARAMETER_CURVES`) become NaN, so that the mean curves and
+    the summary rest on the cycles that measured it and a cycle keeps every other measure. A
+    curve with no keypoints that is missing throughout (a marker-model angle of a keypoint
+    session) gets no reason: the session has none of it.
+
+    Returns
+    -------
+    list of str, one per cycle
+        ``"variable: reason"`` for each angle left out, joined by ``"; "`` (``""``: all
+        measured).
+    """
+    sides = _cycle_sides(timing)
+    reasons: list[list[str]] = [[] for _ in range(len(timing))]
+    for side in skeleton.SIDES:
+        rows = np.flatnonzero(sides == side)
+        if not len(rows):
+            continue
+        for variable in ANGLE_VARIABLES:
+            curves = cycle_curves[variable][side]
+            names = () if variable in given else angle_keypoints(variable, side)
+            if not names and np.isnan(curves).all():
+                continue
+            missing, mean_conf = _cycle_data_quality(
+                time_s, kp_raw, conf, timing.iloc[rows], core_idx=[KP[n] for n in names]
+            ) if names else (np.zeros(len(rows)), np.full(len(rows), np.nan))
+            gaps = np.isnan(curves).mean(axis=1)
+            left_out = np.zeros(len(rows), dtype=bool)
+            for j, row in enumerate(rows.tolist()):
+                why = unmeasured_reason(
+                    missing_fraction=float(missing[j]), mean_conf=float(mean_conf[j]),
+                    gap_fraction=float(gaps[j]), options=validity,
+                )
+                if why:
+                    reasons[row].append(f"{variable}: {why}")
+                    left_out[j] = True
+            curves[left_out] = np.nan
+            for parameter, curve in skeleton.ANGLE_PARAMETER_CURVES.items():
+                if curve == variable:
+                    kin_cols[parameter][rows[left_out]] = np.nan
+    return ["; ".join(r) for r in reasons]
 
 
 def _cycle_frames(time_s: np.ndarray, timing: pd.DataFrame, /) -> tuple[np.ndarray, np.ndarray]:
@@ -689,13 +770,15 @@ def _cycles_table(
     *,
     valid: np.ndarray,
     reasons: list[str],
+    unmeasured: list[str],
 ) -> pd.DataFrame:
-    """The cycles table: timing, the computed columns and the validity, in :data:`CYCLE_COLUMNS`."""
+    """The cycles table (:data:`CYCLE_COLUMNS`): timing, values, validity, angles left out."""
     cycles = timing.copy()
     for name, values in columns.items():
         cycles[name] = values
     cycles["valid"] = valid
     cycles["invalid_reason"] = reasons
+    cycles["unmeasured"] = unmeasured
     return cycles[list(CYCLE_COLUMNS)]
 
 
@@ -746,7 +829,24 @@ def _summary(
         warnings.append(
             f"{int(invalid.sum())} of {len(cycles)} cycles invalid: " + " | ".join(reasons_seen[:5])
         )
+    left_out = _unmeasured_counts(cycles[valid])
+    if left_out:
+        warnings.append(
+            f"angles not measured in some of the {int(valid.sum())} valid cycles: "
+            + ", ".join(f"{variable} {n}" for variable, n in left_out.items())
+        )
     return summary
+
+
+def _unmeasured_counts(cycles: pd.DataFrame, /) -> dict[str, int]:
+    """How many of ``cycles`` leave out each angle (``unmeasured``), in curve order."""
+    seen: dict[str, int] = {}
+    for text in cycles["unmeasured"].to_numpy(object).tolist():
+        for part in str(text).split("; "):
+            variable = part.split(":", 1)[0]
+            if part:
+                seen[variable] = seen.get(variable, 0) + 1
+    return {v: seen[v] for v in ANGLE_VARIABLES if v in seen}
 
 
 def flag_single_cycles(summary: dict[str, Any], /, *, warnings: list[str]) -> None:

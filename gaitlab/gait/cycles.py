@@ -24,7 +24,14 @@ import pandas as pd
 
 from gaitlab import skeleton
 
-__all__ = ["CYCLE_COLUMNS", "ValidityOptions", "cycle_timing", "flag_validity"]
+__all__ = [
+    "CYCLE_COLUMNS",
+    "MAX_CURVE_GAP_FRACTION",
+    "ValidityOptions",
+    "cycle_timing",
+    "flag_validity",
+    "unmeasured_reason",
+]
 
 CYCLE_COLUMNS: Final[tuple[str, ...]] = skeleton.CYCLE_COLUMNS
 """Columns of the cycles table (:mod:`gaitlab.skeleton`; the truth uses the same names)."""
@@ -40,10 +47,12 @@ class ValidityOptions:
         A cycle is too long / too short when its stride time is more than this fraction away
         from the session's median stride time.
     max_missing_fraction : float
-        Largest fraction of a cycle's frames with a core keypoint missing in the input (before
-        short gaps are interpolated).
+        Largest fraction of a cycle's frames with a keypoint of a measure missing in the input
+        (before short gaps are interpolated): of the pelvis and feet for the cycle's timing and
+        steps, of an angle's own keypoints for that angle (:func:`unmeasured_reason`).
     min_mean_conf : float
-        Lowest mean confidence of the core keypoints over the cycle.
+        Lowest mean confidence over the cycle of the keypoints a measure rests on (the same
+        two kinds).
     max_heading_change_deg : float
         Largest change of the local heading over the cycle (a turn).
     max_stride_time_s : float
@@ -55,6 +64,11 @@ class ValidityOptions:
     min_mean_conf: float = 0.5
     max_heading_change_deg: float = 25.0
     max_stride_time_s: float = 4.0
+
+
+MAX_CURVE_GAP_FRACTION: Final[float] = 0.1
+"""Largest fraction of a cycle's angle curve that may stay missing after short gaps are filled
+for the cycle to measure that angle (its range, peak and mean)."""
 
 
 def _other(side: str) -> str:
@@ -230,3 +244,37 @@ def flag_validity(
         reasons.append("; ".join(why))
     valid = np.array([r == "" for r in reasons], dtype=bool)
     return valid, reasons
+
+
+def unmeasured_reason(
+    *,
+    missing_fraction: float,
+    mean_conf: float,
+    gap_fraction: float,
+    options: ValidityOptions | None = None,
+) -> str:
+    """Why one cycle does not measure one angle; ``""`` when it does.
+
+    A cycle keeps every measure its data allow: an angle whose keypoints are unobserved leaves
+    the cycle's timing, steps and other angles as they are (``cycles.csv``'s ``unmeasured``).
+
+    Parameters
+    ----------
+    missing_fraction : float
+        Fraction of the cycle's frames with one of the angle's keypoints missing in the input.
+    mean_conf : float
+        Mean confidence of those keypoints over the cycle (NaN: not known, not judged).
+    gap_fraction : float
+        Fraction of the cycle's angle curve still missing after short gaps are filled.
+    options : ValidityOptions, optional
+        ``max_missing_fraction`` and ``min_mean_conf`` (the thresholds a cycle's timing meets).
+    """
+    options = options or ValidityOptions()
+    why = []
+    if missing_fraction > options.max_missing_fraction:
+        why.append(f"missing data ({100 * missing_fraction:.0f} % of frames)")
+    elif gap_fraction > MAX_CURVE_GAP_FRACTION:
+        why.append(f"gaps over {100 * gap_fraction:.0f} % of the cycle")
+    if mean_conf < options.min_mean_conf:
+        why.append(f"low confidence ({mean_conf:.2f})")
+    return ", ".join(why)

@@ -59,7 +59,15 @@ from scipy.interpolate import CubicSpline
 from gaitlab import skeleton
 from gaitlab.gait.frames import LocalFrame
 
-__all__ = ["ANGLE_VARIABLES", "N_PCT", "joint_angles", "normalise_cycle", "resample_cycles"]
+__all__ = [
+    "ANGLE_KEYPOINTS",
+    "ANGLE_VARIABLES",
+    "N_PCT",
+    "angle_keypoints",
+    "joint_angles",
+    "normalise_cycle",
+    "resample_cycles",
+]
 
 ANGLE_VARIABLES: Final[tuple[str, ...]] = skeleton.CURVE_VARIABLES
 """Variables of the curves table, in report order."""
@@ -69,6 +77,26 @@ N_PCT: Final[int] = 101
 
 
 KP = skeleton.KEYPOINT_INDEX
+
+ANGLE_KEYPOINTS: Final[dict[str, tuple[str, ...]]] = {
+    "thigh_inclination_deg": ("{s}hip", "{s}knee"),
+    "knee_flexion_deg": ("{s}hip", "{s}knee", "{s}ankle"),
+    "ankle_dorsiflexion_deg": ("{s}knee", "{s}ankle", "{s}toe"),
+    "pelvic_obliquity_deg": ("l_hip", "r_hip"),
+    "trunk_inclination_sagittal_deg": ("pelvis", "neck"),
+    "trunk_inclination_frontal_deg": ("pelvis", "neck"),
+    "shoulder_flexion_deg": ("pelvis", "neck", "{s}shoulder", "{s}elbow"),
+    "elbow_flexion_deg": ("{s}shoulder", "{s}elbow", "{s}wrist"),
+}
+"""The keypoints :func:`joint_angles` computes each angle from (``{s}`` = the side's prefix,
+``l_`` or ``r_``). The marker-model curves (:data:`gaitlab.skeleton.MARKER_MODEL_CURVES`) rest on
+no keypoint: they come from a file's markers or not at all."""
+
+
+def angle_keypoints(variable: str, side: str, /) -> tuple[str, ...]:
+    """The keypoints ``variable`` of ``side`` is computed from (:data:`ANGLE_KEYPOINTS`)."""
+    prefix = skeleton.SIDE_PREFIX[side]
+    return tuple(name.format(s=prefix) for name in ANGLE_KEYPOINTS.get(variable, ()))
 
 
 def _dot(v: np.ndarray, axis: np.ndarray) -> np.ndarray:

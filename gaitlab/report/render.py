@@ -47,7 +47,7 @@ from gaitlab.report.i18n import (
     resolve_language,
     use_language,
 )
-from gaitlab.report.keytable import KEY_PARAMETERS, SIDE_LETTERS, fmt, key_rows, stat
+from gaitlab.report.keytable import KEY_PARAMETERS, SIDE_LETTERS, SIDE_NAMES, fmt, key_rows, stat
 from gaitlab.report.norms import (
     CURVE_VARIABLES,
     PARAMETER_UNITS,
@@ -62,7 +62,13 @@ from gaitlab.report.quality import (
     low_confidence_groups,
     missing_reason,
 )
-from gaitlab.report.recorded import reason_text, speed_source_text, warning_text
+from gaitlab.report.recorded import (
+    curve_title,
+    reason_text,
+    speed_source_text,
+    unmeasured_by_variable,
+    warning_text,
+)
 from gaitlab.report.session import Session, load_session
 from gaitlab.report.uncertainty import measurement_error_of_run
 from gaitlab.skeleton import MARKER_MODEL_CURVES
@@ -242,9 +248,80 @@ def _quality(session: Session) -> dict[str, Any]:
         "n_valid": int(cycles["valid"].sum()),
         "n_total": len(cycles),
         "reasons": _rejection_reasons(cycles),
+        "measures": _measure_cycles(session),
+        "knee_sources": _knee_sources(session.run),
         "warnings": _warnings(session),
         "poor": _poor_data(session, counts, per_side, conf=conf, min_conf=min_conf),
     }
+
+
+def _measure_cycles(session: Session, /) -> list[dict[str, Any]]:
+    """How many valid cycles each measure rests on, per side, and why the others leave it out.
+
+    The first row is the cycles' timing and steps (every valid cycle); then each angle the
+    session measures or names in ``cycles.csv``'s ``unmeasured``. [] for a ``cycles.csv``
+    written before it had that column.
+    """
+    cycles = session.valid_cycles
+    if "unmeasured" not in cycles:
+        return []
+    left_out = [unmeasured_by_variable(text) for text in cycles["unmeasured"].tolist()]
+    sides = cycles["side"].to_numpy(str)
+    measured: set[str] = set()
+    if session.curves is not None:
+        curves = session.curves[np.isfinite(session.curves["mean"].to_numpy(np.float64))]
+        measured = set(curves["variable"].astype(str))
+    rows: list[dict[str, Any]] = [{
+        "name": _("Events, timing and steps"),
+        **{str(side): int(np.sum(sides == side)) for side in skeleton.SIDES},
+        "why": "",
+    }]
+    for variable in CURVE_VARIABLES:
+        reasons: Counter[str] = Counter(r[variable] for r in left_out if variable in r)
+        if variable not in measured and not reasons:
+            continue
+        counts: dict[str, Any] = {
+            side: int(sum(1 for r, s in zip(left_out, sides, strict=True)
+                          if s == side and variable not in r))
+            for side in skeleton.SIDES
+        }
+        why = "; ".join(
+            _("{reason}: {n} cycle(s)").format(reason=reason, n=n)
+            for reason, n in reasons.most_common(2)
+        )
+        rows.append({"name": curve_title(variable), **counts, "why": why})
+    return rows
+
+
+def _knee_sources(run: dict[str, Any], /) -> list[str]:
+    """Per side, where the knees came from (``run.json``'s ``knees``); [] when unrecorded."""
+    knees = run.get("knees")
+    fractions = knees.get("source_fraction") if isinstance(knees, dict) else None
+    if not isinstance(fractions, dict):
+        return []
+    lines = []
+    for side in skeleton.SIDES:
+        by_source = fractions.get(side)
+        if not isinstance(by_source, dict):
+            continue
+        parts = [
+            _(message).format(pct=fmt(100 * value, 0))
+            for source, message in KNEE_SOURCE_NAMES.items()
+            if (value := finite_number(by_source.get(source))) is not None and value > 0
+        ]
+        if parts:
+            lines.append(_("Knee, {side}: {sources}.").format(
+                side=_(SIDE_NAMES[side]), sources=", ".join(parts)
+            ))
+    return lines
+
+
+KNEE_SOURCE_NAMES: dict[str, str] = {
+    "shank_depth": N_("from the shank in the gait camera's depth in {pct} % of frame sets"),
+    "lifted": N_("from the 3D-Stage in {pct} % of frame sets"),
+    "none": N_("not found in {pct} % of frame sets"),
+}
+"""``run.json``'s knee sources (:data:`gaitlab.pose.shank.KNEE_SOURCES`) as the report says them."""
 
 
 def _count_text(value: float | None, /) -> str:
@@ -347,21 +424,34 @@ def _poor_data(
 
 
 def _group_rows(session: Session, /, *, threshold: float) -> list[dict[str, Any]]:
-    """The data-quality table by body part (:mod:`gaitlab.report.quality`); [] when unrecorded."""
-    return [
-        {
-            "label": g.group,
-            "name": group_name(g.group),
-            "keypoints": ", ".join(skeleton.KEYPOINT_GROUPS[g.group]),
-            "mean_conf": fmt(g.mean_conf, 2) if g.mean_conf is not None else _("not available"),
-            "found": (
-                f"{fmt(100 * g.found_fraction, 0)} %" if g.found_fraction is not None
-                else _("not available")
-            ),
-            "low": g.low,
-        }
-        for g in group_quality(session.run, threshold=threshold).values()
-    ]
+    """The data-quality table by body part (:mod:`gaitlab.report.quality`); [] when unrecorded.
+
+    A left/right pair gets a row per side where ``run.json`` records the sides (one side's weak
+    knee is not hidden in the pair's mean), else one row.
+    """
+    def conf_text(value: float | None) -> str:
+        return fmt(value, 2) if value is not None else _("not available")
+
+    def found_text(value: float | None) -> str:
+        return f"{fmt(100 * value, 0)} %" if value is not None else _("not available")
+
+    rows = []
+    for g in group_quality(session.run, threshold=threshold).values():
+        names = skeleton.KEYPOINT_GROUPS[g.group]
+        row = {"label": g.group, "name": group_name(g.group), "side": "", "side_name": ""}
+        if len(g.by_side) < len(skeleton.SIDES):
+            rows.append({**row, "keypoints": ", ".join(names), "mean_conf": conf_text(g.mean_conf),
+                         "found": found_text(g.found_fraction), "low": g.low})
+            continue
+        for side, (conf, found) in g.by_side.items():
+            rows.append({
+                **row, "side": side, "side_name": _(SIDE_NAMES[side]),
+                "keypoints": ", ".join(n for n in names
+                                       if n.startswith(skeleton.SIDE_PREFIX[side])),
+                "mean_conf": conf_text(conf), "found": found_text(found),
+                "low": side in g.low_sides,
+            })
+    return rows
 
 
 def _conf_threshold(session: Session, /) -> float:

@@ -154,10 +154,11 @@ def load_session(folder: Path | str, /, *, trajectories: bool = False) -> Sessio
     cycles = _read_csv(cycles_path, REQUIRED_CYCLE_COLUMNS)
     cycles["valid"] = _as_bool(cycles["valid"], cycles_path)
     cycles["side"] = cycles["side"].astype(str)
-    if "invalid_reason" in cycles:
-        cycles["invalid_reason"] = [
-            "" if pd.isna(v) else str(v) for v in cycles["invalid_reason"].to_numpy(dtype=object)
-        ]
+    for text_column in ("invalid_reason", "unmeasured"):
+        if text_column in cycles:
+            cycles[text_column] = [
+                "" if pd.isna(v) else str(v) for v in cycles[text_column].to_numpy(dtype=object)
+            ]
     bad_side = sorted(set(cycles["side"]) - {"left", "right"})
     if bad_side:
         raise ReportError(f"{cycles_path}: side must be left or right, got {bad_side[0]!r}")
