@@ -6,8 +6,11 @@ knees, ankles (the simulator's and the paper's ankle joint) and toes are compare
 skeleton projected into the image (its ``*_lower_leg``, ``*_foot`` and ``*_toe`` segment
 origins; pixel convention u = 626 − x, v = 480 − y, see the folder's README), in pixels at
 640×480, and drawn: circles the model, crosses the Xsens projection (left blue, right
-vermillion as in the report). One frame is a development check, not an evaluation: report it,
-do not tune to it.
+vermillion as in the report). The shanks the knees are placed on
+(:func:`gaitlab.pose.shank.observe_shanks`, the ASBGo mounting measured on this recording) are
+fitted in the frame's depth, drawn as lines along their axes (thin white: the Xsens ankle →
+knee), and compared with the Xsens shank's direction in the image. One frame is a development
+check, not an evaluation: report it, do not tune to it.
 
 Run: ``.venv/bin/python examples/real_frame_check.py [MODELS] [OUT.png] [REAL_FOLDER]``
 (defaults: the shipped models, real_frame_check.png, tests/data/real-asbgo).
@@ -16,6 +19,7 @@ Run: ``.venv/bin/python examples/real_frame_check.py [MODELS] [OUT.png] [REAL_FO
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -24,11 +28,13 @@ import numpy as np
 import pandas as pd
 
 from gaitlab.analyze.overlay import bgr
+from gaitlab.calibration import apply_transform, default_rig, invert_transform
 from gaitlab.errors import GaitlabError
 from gaitlab.io.swdb import XSENS_TO_GAITLAB
 from gaitlab.pose.onnx import DEFAULT_MODEL_DIR, PoseEstimator
 from gaitlab.pose.preprocess import model_to_camera_px, preprocess_frame_set
-from gaitlab.skeleton import KEYPOINT_INDEX, SIDE_COLOURS
+from gaitlab.pose.shank import observe_shanks
+from gaitlab.skeleton import KEYPOINT_INDEX, SIDE_COLOURS, SIDE_PREFIX, SIDES
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL = ROOT / "tests" / "data" / "real-asbgo"
@@ -56,8 +62,66 @@ def _read_real(real: Path) -> tuple[np.ndarray, np.ndarray]:
     return cv2.cvtColor(colour, cv2.COLOR_BGR2RGB), depth
 
 
+def _image_angle_deg(low: np.ndarray, high: np.ndarray) -> float:
+    """Direction of an image line from ``low`` up to ``high``, deg from the image's vertical."""
+    return float(np.degrees(np.arctan2(high[0] - low[0], low[1] - high[1])))
+
+
+def shanks(
+    depth: np.ndarray, uv_cam: np.ndarray, cam: np.ndarray, truth: dict[str, tuple[float, float]],
+    picture: np.ndarray,
+) -> dict[str, dict[str, float]]:
+    """Each shank fitted in the real depth, against the Xsens shank in the image; drawn.
+
+    Per side: ``support`` (share of the samples on the line), ``rms_mm``, ``tilt_deg`` (3D, from
+    the vertical), ``image_angle_error_deg`` (the fitted axis projected into the image against
+    the Xsens ankle → knee line) and ``xsens_knee_off_axis_px``; NaN where not measured.
+    """
+    rig = default_rig()
+    obs = observe_shanks(depth[None], uv_cam, cam, rig)
+    camera_from_walker = invert_transform(rig.gait.walker_from_camera)
+    intrinsics = rig.gait.intrinsics
+
+    def project(point_walker: np.ndarray) -> np.ndarray:
+        x, y, z = apply_transform(camera_from_walker, point_walker[None])[0]
+        return np.array([intrinsics.fx * x / z + intrinsics.cx,
+                         intrinsics.fy * y / z + intrinsics.cy])
+
+    out = {}
+    for s, side in enumerate(SIDES):
+        p = SIDE_PREFIX[side]
+        ankle, knee = np.array(truth[p + "ankle"]), np.array(truth[p + "knee"])
+        direction, point = obs.direction_walker[0, s], obs.axis_point_walker[0, s]
+        row = {"support": float(obs.support[0, s]), "rms_mm": 1e3 * float(obs.rms_m[0, s]),
+               "tilt_deg": math.nan, "image_angle_error_deg": math.nan,
+               "xsens_knee_off_axis_px": math.nan}
+        cv2.line(picture, (int(ankle[0]), int(ankle[1])), (int(knee[0]), int(knee[1])),
+                 (255, 255, 255), 1, cv2.LINE_AA)
+        if np.isfinite(direction).all():
+            low, high = project(point - 0.1 * direction), project(point + 0.6 * direction)
+            along = (high - low) / np.linalg.norm(high - low)
+            off = knee - low
+            row.update(
+                tilt_deg=float(np.degrees(np.arccos(np.clip(direction[2], -1.0, 1.0)))),
+                image_angle_error_deg=_image_angle_deg(low, high) - _image_angle_deg(ankle, knee),
+                xsens_knee_off_axis_px=float(abs(off[0] * along[1] - off[1] * along[0])),
+            )
+            cv2.line(picture, (int(low[0]), int(low[1])), (int(high[0]), int(high[1])),
+                     bgr(SIDE_COLOURS[side]), 2, cv2.LINE_AA)
+        out[side] = row
+    return out
+
+
 def check(models: Path, real: Path) -> tuple[dict[str, float], np.ndarray]:
-    """Per-keypoint pixel errors and the overlay picture (BGR)."""
+    """Per-keypoint pixel errors and the overlay picture (BGR); the shanks: :func:`check_all`."""
+    errors, _shanks, picture = check_all(models, real)
+    return errors, picture
+
+
+def check_all(
+    models: Path, real: Path
+) -> tuple[dict[str, float], dict[str, dict[str, float]], np.ndarray]:
+    """Per-keypoint pixel errors, the shanks (:func:`shanks`) and the overlay picture (BGR)."""
     colour, depth = _read_real(real)
     blank_depth = np.zeros_like(depth)
     x = preprocess_frame_set(np.zeros_like(colour), blank_depth, colour, depth)[None]
@@ -75,7 +139,7 @@ def check(models: Path, real: Path) -> tuple[dict[str, float], np.ndarray]:
         cv2.circle(picture, (int(u), int(v)), 7, colour_bgr, 2)
         cv2.putText(picture, f"{name} {errors[name]:.0f}px c{conf[0, j]:.2f}", (int(u) + 9,
                     int(v) + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, colour_bgr, 1, cv2.LINE_AA)
-    return errors, picture
+    return errors, shanks(depth, uv_cam, cam, truth, picture), picture
 
 
 def main(argv: list[str]) -> int:
@@ -83,13 +147,14 @@ def main(argv: list[str]) -> int:
     out = Path(argv[2]) if len(argv) > 2 else Path("real_frame_check.png")
     real = Path(argv[3]) if len(argv) > 3 else REAL
     try:
-        errors, picture = check(models, real)
+        errors, fitted, picture = check_all(models, real)
     except GaitlabError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     cv2.imwrite(str(out), picture)
     finite = [e for e in errors.values() if np.isfinite(e)]
-    summary = {"errors_px": errors, "median_px": float(np.median(finite)) if finite else None}
+    summary = {"errors_px": errors, "median_px": float(np.median(finite)) if finite else None,
+               "shanks": fitted}
     print(json.dumps(summary, indent=1))
     return 0
 

@@ -39,3 +39,17 @@ def test_a_missing_real_frame_is_a_one_line_error(tmp_path: Path, capsys) -> Non
     err = capsys.readouterr().err
     assert err.startswith("error: ") and str(tmp_path) in err and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_both_shanks_are_fitted_in_the_real_depth() -> None:
+    # The knees are placed along these axes (--knees shank_depth). Measured on this frame: left
+    # support 0.33, right 0.63, RMS 1.8–1.9 mm, tilts 40° (left, behind) and 7°; the axes lie
+    # 6–8° from the Xsens shanks in the image, the Xsens knees 10–23 px from them.
+    module = _example()
+    _errors, shanks, _picture = module.check_all(module.DEFAULT_MODEL_DIR, module.REAL)
+    for side in ("left", "right"):
+        fit = shanks[side]
+        assert fit["support"] >= 0.25 and fit["rms_mm"] < 3.0, (side, fit)
+        assert abs(fit["image_angle_error_deg"]) < 12.0, (side, fit)
+        assert fit["xsens_knee_off_axis_px"] < 30.0, (side, fit)
+    assert shanks["left"]["tilt_deg"] > shanks["right"]["tilt_deg"] + 20  # the left leg behind
