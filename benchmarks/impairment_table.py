@@ -15,16 +15,18 @@ each with ``gaitlab analyze`` (cached: the bags and the session folders stay in 
 and compares it with its truth, per side.
 
 Prints one row per session and side: the knee range of motion's median absolute error over
-the matched valid cycles and the error of the session mean (°), the knee-ROM and step-length
+the matched valid cycles and the error of the session mean (°), the same of the ankle's ROM
+(the simulated foot against the shank, :func:`gaitlab.simulate.truth.ankle_dorsiflexion_deg`),
+the knee-ROM and step-length
 symmetry indices' errors (pp; estimate and truth, signed L − R as
 :func:`gaitlab.analyze.accuracy.symmetry_index_pct`), the share of the true cycles matched by a
 valid cycle (timing and steps) and by one that measured the knee; then the same grouped by
 impairment, side, mounting and height. ``--json`` stores every figure.
 
-The targets it checks (issue "the pipeline must show the impairment"): knee ROM ≤ 3° per side;
-knee-ROM SI within 3 pp and of the right sign where the true asymmetry is ≥ 10 %; step-length SI
-within 3 pp; ≥ 95 % of the true cycles valid, ≥ 90 % with the knee. The ankle's ROM has no
-simulated truth yet and is not checked.
+The targets it checks (issue "the pipeline must show the impairment"): knee ROM ≤ 3° and ankle
+ROM ≤ 4° per side; knee-ROM SI within 3 pp and of the right sign where the true asymmetry is
+≥ 10 %; step-length SI within 3 pp; ≥ 95 % of the true cycles valid, ≥ 90 % with the knee. A
+truth written before it had the ankle's ROM is rewritten from the regenerated motion.
 """
 
 from __future__ import annotations
@@ -44,8 +46,10 @@ import pandas as pd
 from gaitlab.analyze import AnalyzeConfig, analyze_session, model_hashes
 from gaitlab.analyze.accuracy import compare_to_truth
 from gaitlab.io.atomic import write_text_atomic
+from gaitlab.simulate.motion import generate_motion
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.session import simulate_session
+from gaitlab.simulate.truth import write_truth_tables
 
 # seed, height m, speed m/s, path, impairments, impaired side, mounting at the edges
 SESSIONS: tuple[tuple[int, float, float, str, dict[str, float], str, bool], ...] = (
@@ -68,6 +72,7 @@ SESSIONS: tuple[tuple[int, float, float, str, dict[str, float], str, bool], ...]
 )
 
 KNEE_ROM_MAX_DEG = 3.0
+ANKLE_ROM_MAX_DEG = 4.0
 SI_MAX_PP = 3.0
 SI_SIGN_FROM_PCT = 10.0
 VALID_MIN = 0.95
@@ -98,6 +103,17 @@ def simulate_all(cache: Path, duration_s: float, workers: int) -> None:
             print(f"simulated {name}", flush=True)
 
 
+def refresh_truth(truth: Path, scenario: Scenario) -> None:
+    """Rewrite a truth written before it had the ankle's ROM from the regenerated motion.
+
+    The regenerated motion is the simulated one to the CSV's precision.
+    """
+    if "ankle_rom_deg" in pd.read_csv(truth / "cycles.csv", nrows=1).columns:
+        return
+    motion = generate_motion(scenario)
+    write_truth_tables(truth, events=motion.events, cycles=motion.cycles)
+
+
 def gait_camera_pitch_deg(truth: Path) -> float:
     scenario = json.loads((truth / "scenario.json").read_text("utf-8"))
     return float(scenario["rig_mounting"]["cameras"]["gait_camera"]["pitch_deg"])
@@ -109,6 +125,7 @@ def session_rows(sc: Scenario, folder: Path, truth: Path) -> list[dict[str, Any]
     cycles = pd.read_csv(folder / "cycles.csv") if (folder / "cycles.csv").is_file() else None
     true_cycles = pd.read_csv(truth / "cycles.csv")
     knee = gait.get("knee_rom_deg", {}).get("by_side", {})
+    ankle = gait.get("ankle_rom_deg", {}).get("by_side", {})
     si_knee = gait.get("symmetry_index_knee_rom_deg", {})
     si_step = gait.get("symmetry_index_step_length_m", {})
     rows = []
@@ -128,6 +145,9 @@ def session_rows(sc: Scenario, folder: Path, truth: Path) -> list[dict[str, Any]
             "knee_rom_mean_error_deg": kept.get("estimate_mean", math.nan)
                                        - kept.get("truth_mean", math.nan),
             "knee_rom_truth_deg": kept.get("truth_mean", math.nan),
+            "ankle_rom_median_abs_deg": ankle.get(side, {}).get("median_abs_error", math.nan),
+            "ankle_rom_mean_error_deg": ankle.get(side, {}).get("estimate_mean", math.nan)
+                                        - ankle.get(side, {}).get("truth_mean", math.nan),
             "knee_si_estimate_pp": si_knee.get("estimate", math.nan),
             "knee_si_truth_pp": si_knee.get("truth", math.nan),
             "step_si_estimate_pp": si_step.get("estimate", math.nan),
@@ -150,13 +170,15 @@ def _fmt(v: float, spec: str) -> str:
 
 def print_rows(rows: list[dict[str, Any]]) -> None:
     print("seed  height impairment                      side  imp mount pitch | knee med  "
-          "mean | kneeSI est/true | stepSI est/true | valid knee")
+          "mean | ankle med mean | kneeSI est/true | stepSI est/true | valid knee")
     for r in rows:
         cells = [
             f"{r['seed']} {r['height_m']:.2f}  {r['impairment']:32s} {r['side']:5s} "
             f"{'*' if r['impaired'] else ' ':3s} {r['mounting']:6s}{r['gait_pitch_deg']:5.1f}",
             f"{_fmt(r['knee_rom_median_abs_deg'], '5.1f')} "
             f"{_fmt(r['knee_rom_mean_error_deg'], '+5.1f')}",
+            f"{_fmt(r['ankle_rom_median_abs_deg'], '5.1f')} "
+            f"{_fmt(r['ankle_rom_mean_error_deg'], '+5.1f')}",
             f"{_fmt(r['knee_si_estimate_pp'], '+6.1f')}/{_fmt(r['knee_si_truth_pp'], '+6.1f')}",
             f"{_fmt(r['step_si_estimate_pp'], '+5.1f')}/{_fmt(r['step_si_truth_pp'], '+5.1f')}",
             f"{_fmt(100 * r['valid_fraction'], '4.0f')} % "
@@ -194,6 +216,8 @@ def groups(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
                 "knee_rom_worst_deg": max((m["knee_rom_median_abs_deg"] for m in members
                                            if math.isfinite(m["knee_rom_median_abs_deg"])),
                                           default=math.nan),
+                "ankle_rom_median_abs_deg": _median(
+                    [m["ankle_rom_median_abs_deg"] for m in members]),
                 "valid_fraction_min": min(m["valid_fraction"] for m in members),
                 "knee_fraction_min": min(m["knee_fraction"] for m in members),
             }
@@ -210,6 +234,7 @@ def targets(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Each of the issue's targets: met on how many sides / sessions."""
     sessions = {r["seed"]: r for r in rows if r["side"] == "left"}
     knee_ok = [r["knee_rom_median_abs_deg"] <= KNEE_ROM_MAX_DEG for r in rows]
+    ankle_ok = [r["ankle_rom_median_abs_deg"] <= ANKLE_ROM_MAX_DEG for r in rows]
     asym = [r for r in sessions.values() if abs(r["knee_si_truth_pp"]) >= SI_SIGN_FROM_PCT]
     si_ok = [abs(r["knee_si_estimate_pp"] - r["knee_si_truth_pp"]) <= SI_MAX_PP
              and r["knee_si_estimate_pp"] * r["knee_si_truth_pp"] > 0 for r in asym]
@@ -218,6 +243,7 @@ def targets(rows: list[dict[str, Any]]) -> dict[str, Any]:
                for r in sessions.values()]
     return {
         "knee_rom_le_3deg_sides": _share(knee_ok),
+        "ankle_rom_le_4deg_sides": _share(ankle_ok),
         "knee_si_within_3pp_right_sign_sessions": _share(si_ok),
         "knee_si_right_sign_sessions": _share(sign_ok),
         "step_si_within_3pp_sessions": _share(step_ok),
@@ -253,6 +279,7 @@ def main() -> None:
         out = args.cache / f"s{sc.seed}.{args.knees}.gaitlab"
         if not (out / "run.json").is_file():
             analyze_session(bag, out, config=config, overwrite=out.exists(), progress=False)
+        refresh_truth(bag.with_suffix(".truth"), sc)
         rows.extend(session_rows(sc, out, bag.with_suffix(".truth")))
     print_rows(rows)
     summary = {"groups": groups(rows), "targets": targets(rows)}

@@ -1,7 +1,7 @@
 """The metrics engine against the simulator's true per-cycle values (30 fps sampling).
 
 Tolerances are the issue's: cadence ±1 %, step length and width ±1 cm, stance ±2 pp,
-heel-strike timing within one frame, knee ROM ±2°, trunk inclination ±1°, on every cycle — with
+heel-strike timing within one frame, knee and ankle ROM ±2°, trunk inclination ±1°, on every cycle — with
 one stated exception, which is what the engine achieves, not what the issue asks: stance with
 strong hemiparetic asymmetry is tested at ±3 pp (the impaired foot's toe off is found ≈ 45 ms
 late by Zeni's method; elsewhere ≈ 15–40 ms late, within ±2 pp).
@@ -39,6 +39,7 @@ TOLERANCE = {
     "stance_pct": 2.0,
     "start_s": 1.0 / FPS,
     "knee_rom_deg": 2.0,
+    "ankle_rom_deg": 2.0,
     "trunk_inclination_sagittal_deg": 1.0,
     "trunk_inclination_frontal_deg": 1.0,
 }
@@ -87,6 +88,7 @@ def test_cycles_match_truth(name: str, seed: int) -> None:
     ):
         assert err(col).max() <= tol(col), col
     assert err("knee_rom_deg").max() <= tol("knee_rom_deg")
+    assert err("ankle_rom_deg").max() <= tol("ankle_rom_deg")
     # Speed and stride agree too (stride: sum of steps in the walker frame; 3 cm on a curve).
     assert err("stride_length_m").max() <= (0.03 if name == "cornering" else 0.015)
     assert err("double_support_pct").max() <= 4.0

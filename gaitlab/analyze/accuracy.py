@@ -150,6 +150,7 @@ _GAIT_PARAMETERS = (
     ("step_width_m", 100.0, "cm"),
     ("stance_pct", 1.0, "%"),
     ("knee_rom_deg", 1.0, "°"),
+    ("ankle_rom_deg", 1.0, "°"),
     ("trunk_inclination_sagittal_deg", 1.0, "°"),
 )
 

@@ -34,6 +34,10 @@ each side from 0 in time order; only cycles with both heel strikes inside the re
   (hip→knee) from the downward vertical, forward positive (x–z plane of the walker frame): a
   thigh angle, independent of the trunk (not the hip angle, which is against the pelvis).
   ``thigh_rom_deg`` = max − min over the cycle.
+- Ankle dorsiflexion (:func:`ankle_dorsiflexion_deg`): the foot (ankle→toe) against the shank
+  (knee→ankle) in the sagittal plane (x–z of the walker frame), 0° = foot perpendicular to the
+  shank, dorsiflexion positive, as :mod:`gaitlab.gait.kinematics` defines it;
+  ``ankle_rom_deg`` = max − min over the cycle.
 - Trunk inclination (:func:`trunk_inclination_deg`): the pelvis→neck line's angle to the vertical,
   projected on the sagittal plane (x–z; **forward positive**) and on the frontal plane (y–z;
   **positive towards the subject's left, +y**); ``trunk_inclination_*_deg`` = its mean over the
@@ -68,7 +72,6 @@ _NOT_TRUE_VALUES = frozenset(
         "single_support_pct",
         "knee_flexion_max_timing_pct",
         "hip_rom_deg",  # the hip against the pelvis: the parametric body has no pelvis frame
-        "ankle_rom_deg",
         "pelvic_obliquity_rom_deg",
         "shoulder_flexion_rom_deg",
         "elbow_flexion_rom_deg",
@@ -106,6 +109,15 @@ def thigh_inclination_deg(keypoints_m: np.ndarray, side: str, /) -> np.ndarray:
     kp = np.asarray(keypoints_m, dtype=np.float64)
     d = kp[:, _kp(pre + "knee")] - kp[:, _kp(pre + "hip")]
     return np.degrees(np.arctan2(d[:, 0], -d[:, 2]))
+
+
+def ankle_dorsiflexion_deg(keypoints_m: np.ndarray, side: str, /) -> np.ndarray:
+    """Sagittal foot-against-shank angle, dorsiflexion positive, degrees, shape (n,)."""
+    pre = _prefix(side)
+    kp = np.asarray(keypoints_m, dtype=np.float64)
+    shank = kp[:, _kp(pre + "ankle")] - kp[:, _kp(pre + "knee")]
+    foot = kp[:, _kp(pre + "toe")] - kp[:, _kp(pre + "ankle")]
+    return np.degrees(np.arctan2(foot[:, 2], foot[:, 0]) - np.arctan2(shank[:, 0], -shank[:, 2]))
 
 
 def trunk_inclination_deg(keypoints_m: np.ndarray, /) -> np.ndarray:
@@ -171,6 +183,7 @@ def cycles_table(
     }
     knee: dict[str, np.ndarray] = {s: knee_flexion_deg(keypoints_walker_m, s) for s in SIDES}
     hip: dict[str, np.ndarray] = {s: thigh_inclination_deg(keypoints_walker_m, s) for s in SIDES}
+    ankle: dict[str, np.ndarray] = {s: ankle_dorsiflexion_deg(keypoints_walker_m, s) for s in SIDES}
     trunk = trunk_inclination_deg(keypoints_walker_m)
 
     found: list[tuple[str, float, float, float, float, float]] = []
@@ -213,6 +226,7 @@ def cycles_table(
     knee_max = np.empty(n)
     knee_min = np.empty(n)
     hip_rom = np.empty(n)
+    ankle_rom = np.empty(n)
     trunk_mean = np.empty((n, 2))
     for i in range(n):
         sl = slice(int(lo[i]), int(hi[i]))
@@ -220,6 +234,8 @@ def cycles_table(
         hp = hip[str(side_arr[i])][sl]
         knee_max[i], knee_min[i] = kn.max(), kn.min()
         hip_rom[i] = hp.max() - hp.min()
+        an = ankle[str(side_arr[i])][sl]
+        ankle_rom[i] = an.max() - an.min()
         trunk_mean[i] = trunk[sl].mean(axis=0)
     table = pd.DataFrame(
         {
@@ -241,6 +257,7 @@ def cycles_table(
             "knee_rom_deg": knee_max - knee_min,
             "knee_flexion_max_deg": knee_max,
             "thigh_rom_deg": hip_rom,
+            "ankle_rom_deg": ankle_rom,
             "trunk_inclination_sagittal_deg": trunk_mean[:, 0],
             "trunk_inclination_frontal_deg": trunk_mean[:, 1],
         }
@@ -347,6 +364,8 @@ def _read_csv(path: Path | str, columns: tuple[str, ...]) -> pd.DataFrame:
     if "thigh_rom_deg" in columns and "thigh_rom_deg" not in table and "hip_rom_deg" in table:
         # a truth written before the thigh angle had its own name called it the hip's
         table = table.rename(columns={"hip_rom_deg": "thigh_rom_deg"})
+    if "ankle_rom_deg" in columns and "ankle_rom_deg" not in table:
+        table["ankle_rom_deg"] = np.nan  # a truth written before the ankle had one
     missing = [c for c in columns if c not in table]
     if missing:
         raise InputError(
