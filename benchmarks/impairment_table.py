@@ -93,10 +93,14 @@ def _simulate(bag: Path, scenario: Scenario) -> str:
     return bag.name
 
 
-def simulate_all(cache: Path, duration_s: float, workers: int) -> None:
-    """Every session's bag and truth in ``cache`` (the missing ones, ``workers`` at a time)."""
+def simulate_all(cache: Path, duration_s: float, workers: int, *, reverse: bool = False) -> None:
+    """Every session's bag and truth in ``cache``: the missing ones, ``workers`` at a time.
+
+    ``reverse``: the last first, for a second process filling the same cache.
+    """
     cache.mkdir(parents=True, exist_ok=True)
     todo = [(cache / f"s{sc.seed}.bag", sc) for sc in scenarios(duration_s)]
+    todo = todo[::-1] if reverse else todo
     todo = [(b, sc) for b, sc in todo if not b.exists()]
     with ProcessPoolExecutor(max_workers=workers) as pool:
         for name in pool.map(_simulate, *zip(*todo, strict=True)) if todo else ():
@@ -264,10 +268,12 @@ def main() -> None:
     ap.add_argument("--models", type=Path, default=None)
     ap.add_argument("--knees", default=AnalyzeConfig.knees)
     ap.add_argument("--simulate-only", action="store_true")
+    ap.add_argument("--reverse", action="store_true",
+                    help="simulate the last sessions first (a second process on one cache)")
     ap.add_argument("--json", type=Path, default=None, help="store every figure here")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    simulate_all(args.cache, args.duration_s, args.workers)
+    simulate_all(args.cache, args.duration_s, args.workers, reverse=args.reverse)
     print(f"bags ready in {time.perf_counter() - t0:.0f} s", flush=True)
     if args.simulate_only:
         return

@@ -116,6 +116,13 @@ def test_long_gaps_invalidate_their_cycles(walk: tuple) -> None:
     assert spans_gap.any()
     assert not c[spans_gap].valid.any()
     assert c[spans_gap].invalid_reason.str.contains("missing data|near a gap|no left").all()
+    assert not c.invalid_reason.str.contains("gap or the recording", regex=False).any()
+    # Said apart: an event beside the gap, and one at the recording's first or last instants.
+    at_edge = (c.start_s - time_s[0] < 0.1) | (time_s[-1] - c.end_s < 0.1)
+    beside = c.invalid_reason.str.contains("event near a gap in the keypoints", regex=False)
+    assert not (beside & at_edge).any() and not (beside & ~spans_gap).any()
+    edge = c.invalid_reason.str.contains("event at the recording's start or end", regex=False)
+    assert (edge == (at_edge & c.invalid_reason.str.contains("event "))).all()
     assert c[~spans_gap].valid.sum() >= 4
     assert any("gaps longer than" in w for w in result.warnings)
 

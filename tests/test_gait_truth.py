@@ -1,10 +1,10 @@
 """The metrics engine against the simulator's true per-cycle values (30 fps sampling).
 
 Tolerances are the issue's: cadence ±1 %, step length and width ±1 cm, stance ±2 pp,
-heel-strike timing within one frame, knee and ankle ROM ±2°, trunk inclination ±1°, on every cycle — with
-one stated exception, which is what the engine achieves, not what the issue asks: stance with
-strong hemiparetic asymmetry is tested at ±3 pp (the impaired foot's toe off is found ≈ 45 ms
-late by Zeni's method; elsewhere ≈ 15–40 ms late, within ±2 pp).
+heel-strike timing within one frame, knee and ankle ROM ±2°, trunk inclination ±1°, on every
+cycle — with one stated exception, which is what the engine achieves, not what the issue asks:
+stance with strong hemiparetic asymmetry is tested at ±3 pp (the impaired foot's toe off is
+found ≈ 45 ms late by Zeni's method; elsewhere ≈ 15–40 ms late, within ±2 pp).
 """
 
 from __future__ import annotations

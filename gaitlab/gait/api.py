@@ -334,7 +334,7 @@ def compute_gait(
     )
     mean_conf, valid, reasons = _validate_cycles(
         timing, time_s, kp_raw, conf, kp, frame, spatial, odometry=odom, validity=validity,
-        core_idx=core_idx,
+        core_idx=core_idx, edge_margin_s=options.gap_margin_s,
     )
     cycles = _cycles_table(
         timing, {**spatial, **kin_cols, "mean_conf": mean_conf}, valid=valid, reasons=reasons,
@@ -739,6 +739,7 @@ def _validate_cycles(
     odometry: Odometry | None,
     validity: ValidityOptions | None,
     core_idx: list[int],
+    edge_margin_s: float,
 ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Each cycle's mean confidence, validity flag and reason (:func:`flag_validity`).
 
@@ -755,6 +756,8 @@ def _validate_cycles(
         mean_conf=mean_conf,
         heading_change_deg=heading,
         options=validity,
+        recording_s=(float(time_s[0]), float(time_s[-1])),
+        edge_margin_s=edge_margin_s,
     )
     incomplete = ~np.isfinite(spatial["step_length_m"]) | ~np.isfinite(spatial["step_width_m"])
     for j in np.flatnonzero(incomplete & valid).tolist():

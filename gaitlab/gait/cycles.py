@@ -198,6 +198,8 @@ def flag_validity(
     mean_conf: np.ndarray,
     heading_change_deg: np.ndarray,
     options: ValidityOptions | None = None,
+    recording_s: tuple[float, float] | None = None,
+    edge_margin_s: float = 0.0,
 ) -> tuple[np.ndarray, list[str]]:
     """Decide each cycle's ``valid`` flag and ``invalid_reason``.
 
@@ -209,6 +211,11 @@ def flag_validity(
         Per cycle: fraction of frames with a core keypoint missing in the input, mean
         confidence of the core keypoints, change of the local heading.
     options : ValidityOptions, optional
+    recording_s, edge_margin_s : optional
+        The recording's first and last instants and how close to them an event is flagged
+        ``near_gap`` (:class:`gaitlab.gait.events.EventOptions`' ``gap_margin_s``): a flagged
+        cycle that starts or ends that close is said to be at the recording's start or end,
+        any other flagged cycle near a gap.
 
     Returns
     -------
@@ -236,7 +243,7 @@ def flag_validity(
         if missing_fraction[k] > options.max_missing_fraction:
             why.append(f"missing data ({100 * missing_fraction[k]:.0f} % of frames)")
         if near_gap[k]:
-            why.append("event near a gap or the recording's edge")
+            why.append(_near_gap_reason(cycles.iloc[k], recording_s, edge_margin_s))
         if mean_conf[k] < options.min_mean_conf:
             why.append(f"low confidence ({mean_conf[k]:.2f})")
         if heading_change_deg[k] > options.max_heading_change_deg:
@@ -244,6 +251,22 @@ def flag_validity(
         reasons.append("; ".join(why))
     valid = np.array([r == "" for r in reasons], dtype=bool)
     return valid, reasons
+
+
+def _near_gap_reason(
+    cycle: pd.Series, recording_s: tuple[float, float] | None, margin_s: float, /
+) -> str:
+    """Why a cycle's events are uncertain: the recording's start or end, else a gap.
+
+    Every event of a cycle lies between its heel strikes, so an event that close to the
+    recording's edge makes the cycle start or end that close.
+    """
+    if recording_s is None:
+        return "event near a gap or the recording's edge"
+    first, last = recording_s
+    if cycle["start_s"] - first < margin_s or last - cycle["end_s"] < margin_s:
+        return "event at the recording's start or end"
+    return "event near a gap in the keypoints"
 
 
 def unmeasured_reason(
