@@ -29,6 +29,7 @@ import pandas as pd
 
 from gaitlab import skeleton
 from gaitlab.errors import InputError
+from gaitlab.gait.summary import symmetry_index_pct as symmetry_index
 from gaitlab.pose.metrics import keypoint_errors_3d
 
 __all__ = [
@@ -233,18 +234,16 @@ def _side_means(rows: list[tuple[Any, Any]], name: str, scale: float, /) -> dict
 
 
 def symmetry_index_pct(cycles: pd.DataFrame, name: str, /) -> float:
-    """Left/right symmetry index of a per-cycle parameter, %.
+    """Left/right symmetry index of a per-cycle parameter's side means, %.
 
-    ``SI = 200 · (L − R) / (L + R)`` with L and R the side means (Robinson, Herzog & Nigg 1987,
-    J Manipulative Physiol Ther 10:172–176); 0 is symmetric, positive means the left is larger.
-    NaN when a side has no cycle.
+    :func:`gaitlab.gait.summary.symmetry_index_pct` of the two sides' means: 0 is symmetric,
+    positive means the left is larger. NaN when a side has no cycle.
     """
     if cycles.empty or name not in cycles:
         return float("nan")
     left = cycles.loc[cycles["side"] == "left", name].astype(float).mean()
     right = cycles.loc[cycles["side"] == "right", name].astype(float).mean()
-    total = left + right
-    return float(200.0 * (left - right) / total) if total else float("nan")
+    return symmetry_index(float(left), float(right))
 
 
 def compare_events(

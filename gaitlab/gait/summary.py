@@ -20,7 +20,14 @@ import pandas as pd
 from gaitlab import skeleton
 from gaitlab.gait.kinematics import ANGLE_VARIABLES, N_PCT
 
-__all__ = ["SUMMARY_PARAMETERS", "counts", "mean_curves", "parameter_stats", "symmetry"]
+__all__ = [
+    "SUMMARY_PARAMETERS",
+    "counts",
+    "mean_curves",
+    "parameter_stats",
+    "symmetry",
+    "symmetry_index_pct",
+]
 
 SUMMARY_PARAMETERS: Final[tuple[str, ...]] = skeleton.CYCLE_PARAMETERS
 """Cycle parameters summarised in ``summary.json``."""
@@ -81,6 +88,20 @@ def parameter_stats(cycles: pd.DataFrame, /) -> dict[str, dict[str, dict[str, An
     return out
 
 
+def symmetry_index_pct(left: float | None, right: float | None, /) -> float:
+    """Signed symmetry index, %: 200·(L − R) / |L + R| (Robinson, Herzog & Nigg 1987).
+
+    0 is symmetric, positive means the left is larger; ``summary.json``'s
+    ``symmetry_index_pct`` is its magnitude. NaN when a side is missing or L + R is zero. The
+    one definition every symmetry index of gaitlab uses (summary, report, its interval, the
+    comparison with a simulated truth).
+    """
+    if left is None or right is None or not (math.isfinite(left) and math.isfinite(right)):
+        return math.nan
+    denom = abs(left + right)
+    return 200.0 * (left - right) / denom if denom > 1e-12 else math.nan
+
+
 def symmetry(stats: dict[str, dict[str, dict[str, Any]]], /) -> dict[str, dict[str, Any]]:
     """Ratio L/R and symmetry index of each bilateral parameter, from the per-side means."""
     out: dict[str, dict[str, Any]] = {}
@@ -88,15 +109,12 @@ def symmetry(stats: dict[str, dict[str, dict[str, Any]]], /) -> dict[str, dict[s
         if name in MIDLINE_PARAMETERS:
             continue
         left, right = entry["left"]["mean"], entry["right"]["mean"]
-        ratio = si = None
-        if left is not None and right is not None:
-            if abs(right) > 1e-12:
-                ratio = left / right
-            if abs(left + right) > 1e-12:
-                si = 200.0 * abs(left - right) / abs(left + right)
+        ratio = None
+        if left is not None and right is not None and abs(right) > 1e-12:
+            ratio = left / right
         out[name] = {
             "ratio_left_right": _finite_or_none(ratio) if ratio is not None else None,
-            "symmetry_index_pct": _finite_or_none(si) if si is not None else None,
+            "symmetry_index_pct": _finite_or_none(abs(symmetry_index_pct(left, right))),
         }
     return out
 

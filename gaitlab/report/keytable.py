@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from gaitlab.gait.summary import symmetry_index_pct
 from gaitlab.report.i18n import N_, _, decimal_symbol
 from gaitlab.report.norms import Norms, ParameterNorm
 from gaitlab.report.uncertainty import (
@@ -95,18 +96,6 @@ def stat(valid: pd.DataFrame, column: str, side: str | None = None) -> Stat:
         return Stat(math.nan, math.nan, 0)
     sd = float(values.std(ddof=1)) if values.size > 1 else 0.0
     return Stat(float(values.mean()), sd, int(values.size))
-
-
-def symmetry_index_pct(left: float, right: float) -> float:
-    """Signed symmetry index, %: 200·(L − R) / |L + R| (Robinson et al. 1987); 0 = symmetric.
-
-    Its magnitude is ``summary.json``'s ``symmetry_index_pct``; the sign says which side is
-    larger (+ left). NaN when either side is missing or L + R is zero.
-    """
-    denom = abs(left + right)
-    if not (math.isfinite(left) and math.isfinite(right)) or denom < 1e-12:
-        return math.nan
-    return 200.0 * (left - right) / denom
 
 
 def symmetry_text(si: float) -> str:

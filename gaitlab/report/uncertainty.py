@@ -35,6 +35,8 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from gaitlab.gait.summary import symmetry_index_pct
+
 __all__ = [
     "MEASUREMENT_ERROR_FILE",
     "Interval",
@@ -186,7 +188,7 @@ def symmetry_interval(
     total = mean_l + mean_r
     if abs(total) < 1e-12:
         return None
-    si = 200.0 * (mean_l - mean_r) / abs(total)
+    si = symmetry_index_pct(mean_l, mean_r)
     grad_l = 400.0 * mean_r / total**2
     grad_r = -400.0 * mean_l / total**2
     se = math.sqrt(grad_l**2 * a.var(ddof=1) / a.size + grad_r**2 * b.var(ddof=1) / b.size)
