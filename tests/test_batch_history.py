@@ -87,7 +87,8 @@ def test_trend_and_minimal_detectable_change_known_answers(out: Path) -> None:
     assert points[2].change == pytest.approx(0.5, abs=1e-9)
     assert points[2].mdc95 == pytest.approx(1.96 * math.sqrt(sd2**2 / n2 + sd3**2 / n3))
     assert not points[2].beyond
-    assert points[1].ci95 == pytest.approx(1.96 * sd2 / math.sqrt(n2))
+    # the report's cycle interval: Student's t, not z (n2 cycles)
+    assert points[1].ci95 == pytest.approx(student_t.ppf(0.975, n2 - 1) * sd2 / math.sqrt(n2))
     assert points[1].cv_pct == pytest.approx(100 * sd2 / 110.0)
     assert math.isnan(mdc95(1.0, 1, 1.0, 5))  # one cycle: no variability to judge by
 

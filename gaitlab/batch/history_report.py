@@ -47,7 +47,6 @@ from gaitlab.report.compare import (
     MIN_CYCLES_TO_JUDGE,
     VERDICTS,
     WALKER_SPEED_TOLERANCE_M_S,
-    Z_95,
     judge_change,
     mdc95,
     measurement_sd,
@@ -63,7 +62,11 @@ from gaitlab.report.i18n import (
     use_language,
 )
 from gaitlab.report.keytable import SIDE_NAMES, fmt
-from gaitlab.report.uncertainty import MeasurementError, measurement_error_of_run
+from gaitlab.report.uncertainty import (
+    MeasurementError,
+    cycles_half_width,
+    measurement_error_of_run,
+)
 
 __all__ = ["TrendPoint", "history_context", "mdc95", "trend", "write_history_report"]
 
@@ -90,8 +93,12 @@ class TrendPoint:
 
     @property
     def ci95(self) -> float:
-        """Half-width of the 95 % confidence interval of the session mean (NaN for n < 2)."""
-        return Z_95 * self.sd / math.sqrt(self.n) if self.n >= 2 else math.nan
+        """Half-width of the 95 % interval of the session mean over its cycles (NaN for n < 2).
+
+        :func:`gaitlab.report.uncertainty.cycles_half_width`: the report's cycle interval.
+        """
+        half = cycles_half_width(self.sd, self.n)
+        return math.nan if half is None else half
 
     @property
     def cv_pct(self) -> float:

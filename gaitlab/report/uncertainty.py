@@ -41,6 +41,7 @@ __all__ = [
     "MEASUREMENT_ERROR_FILE",
     "Interval",
     "MeasurementError",
+    "cycles_half_width",
     "mean_interval",
     "measurement_error_for",
     "measurement_error_of_run",
@@ -155,19 +156,23 @@ def _measurement_error(
                             "sessions)", sd=tables["sd"])
 
 
-def _t_se(values: np.ndarray) -> float | None:
-    """Student's t (0.975, n − 1) × the standard error of the mean; None below 2 values."""
-    n = values.size
-    if n < 2:
+def cycles_half_width(sd: float, n: int, /) -> float | None:
+    """Half-width of the 95 % interval of a mean over ``n`` cycles of spread ``sd``.
+
+    Student's t (0.975, n − 1) × SD / √n; None below 2 cycles. The one cycle-to-cycle
+    interval of gaitlab: the report's (:func:`mean_interval`, with the measurement's u95 beside
+    it) and the history's error bars.
+    """
+    if n < 2 or not math.isfinite(sd):
         return None
-    return float(stats.t.ppf(0.975, n - 1) * values.std(ddof=1) / math.sqrt(n))
+    return float(stats.t.ppf(0.975, n - 1) * sd / math.sqrt(n))
 
 
 def mean_interval(values: np.ndarray, u95: float | None, /) -> Interval | None:
     """The 95 % interval of a side's mean over its cycles, with the measurement's u95."""
     values = np.asarray(values, dtype=np.float64)
     values = values[np.isfinite(values)]
-    cycles = _t_se(values)
+    cycles = cycles_half_width(float(values.std(ddof=1)), values.size) if values.size > 1 else None
     if cycles is None and u95 is None:
         return None
     half = math.hypot(cycles or 0.0, u95 or 0.0)
