@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 from _batch_support import cycles_table, write_session_folder
+from scipy.stats import t as student_t
 
 from gaitlab.batch.history import DB_NAME, HistoryIndex, rebuild_index
 from gaitlab.batch.history_report import mdc95, trend, write_history_report
