@@ -32,6 +32,7 @@ __all__ = [
     "choose_events",
     "events_check",
     "labelled_events_in_use",
+    "match_events",
     "usable_labelled_events",
 ]
 
@@ -221,6 +222,31 @@ def labelled_events_in_use(
     return ev
 
 
+def match_events(
+    labelled_s: np.ndarray, detected_s: np.ndarray, /, *, window_s: float
+) -> np.ndarray:
+    """Detected − labelled time of each labelled event that a detected one matches, s.
+
+    The labelled events, in time order, each take the nearest detected event not taken yet,
+    when it lies within ``window_s``: the one matching of gaitlab's event checks
+    (:func:`events_check`, :func:`gaitlab.gait.validation.compare_events`). Returns the
+    errors of the matched ones in the labelled events' order (missed = labelled − matched,
+    extra = detected − matched).
+    """
+    det = np.asarray(detected_s, dtype=np.float64)
+    used = np.zeros(len(det), dtype=bool)
+    errors: list[float] = []
+    for t in np.sort(np.asarray(labelled_s, dtype=np.float64)):
+        if used.all():
+            break
+        gap = np.where(used, np.inf, np.abs(det - t))
+        j = int(np.argmin(gap))
+        if gap[j] <= window_s:
+            used[j] = True
+            errors.append(float(det[j] - t))
+    return np.asarray(errors, dtype=np.float64)
+
+
 def events_check(
     detected: pd.DataFrame,
     labelled: pd.DataFrame,
@@ -254,17 +280,8 @@ def events_check(
                 (detected["side"] == side) & (detected["kind"] == kind), "time_s"
             ].to_numpy(np.float64)
             det = det[(det >= lo) & (det <= hi)]
-            used: set[int] = set()
-            errors: list[float] = []
-            for t in np.sort(lab):
-                free = [j for j in range(len(det)) if j not in used]
-                if not free:
-                    continue
-                j = min(free, key=lambda i: abs(det[i] - t))
-                if abs(det[j] - t) <= match_window_s:
-                    used.add(j)
-                    errors.append(float(det[j] - t))
-            e = 1e3 * np.asarray(errors)
+            errors = match_events(lab, det, window_s=match_window_s)
+            e = 1e3 * errors
             out[side][kind] = {
                 "n_labelled": len(lab),
                 "n_detected": len(det),

@@ -14,6 +14,7 @@ import pandas as pd
 from gaitlab import skeleton
 from gaitlab.gait.cycles import cycle_timing
 from gaitlab.gait.kinematics import normalise_cycle
+from gaitlab.gait.lab_events import match_events
 
 __all__ = ["PLUG_IN_GAIT_ANGLES", "compare_angles", "compare_events", "labelled_cadence"]
 
@@ -34,7 +35,7 @@ def compare_events(
     match_window_s: float = 0.15,
     span_margin_s: float = 0.05,
 ) -> dict[str, dict[str, Any]]:
-    """Match detected to labelled events of the same side and kind, nearest first.
+    """Match detected to labelled events of the same side and kind (:func:`match_events`).
 
     Only detected events inside the labelled span (first − margin, last + margin) count, so a
     detector is not blamed for events the lab did not label at the edges of a trial.
@@ -62,19 +63,10 @@ def compare_events(
             ].to_numpy(np.float64)
             det = det[(det >= lo) & (det <= hi)]
             n_lab += len(lab)
-            used: set[int] = set()
-            for t in lab:
-                free = [j for j in range(len(det)) if j not in used]
-                if not free:
-                    missed += 1
-                    continue
-                j = min(free, key=lambda i: abs(det[i] - t))
-                if abs(det[j] - t) <= match_window_s:
-                    used.add(j)
-                    errors.append(det[j] - t)
-                else:
-                    missed += 1
-            extra += len(det) - len(used)
+            matched = match_events(lab, det, window_s=match_window_s)
+            errors.extend(matched.tolist())
+            missed += len(lab) - len(matched)
+            extra += len(det) - len(matched)
         e = 1e3 * np.asarray(errors)
         out[kind] = {
             "n_labelled": n_lab,
