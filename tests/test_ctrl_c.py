@@ -117,5 +117,7 @@ def test_ctrl_c_while_the_pose_threads_finish_waits_for_them() -> None:
     threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT)).start()
     with pytest.raises(KeyboardInterrupt):
         stage.close()
-    assert not [t for t in threading.enumerate() if t.name.startswith("gaitlab-pose")]
+    # none still running (a thread that has just stopped may linger in enumerate() a moment)
+    assert not [t for t in threading.enumerate()
+                if t.name.startswith("gaitlab-pose") and t.is_alive()]
     assert stage.cancelled

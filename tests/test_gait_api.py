@@ -319,6 +319,38 @@ def test_legs_alone_give_the_same_gait(walk: tuple) -> None:
         compute_gait(skeleton.keypoints_to_table(time_s, nothing), source="feet")
 
 
+def test_a_pelvis_seen_in_part_of_the_walk_is_stood_in_for_the_events_only(walk: tuple) -> None:
+    """A short subject's pelvis and hips, between the two cameras' views, seen in 60 % of the
+    frames: the events rest on the legs for the whole walk and every cycle stays valid; the
+    trunk's angles come from the pelvis where it is seen, never from the stand-in."""
+    time_s, kp, _ = walk
+    full = compute_gait(skeleton.keypoints_to_table(time_s, kp), source="full")
+    part = kp.copy()
+    unseen = (np.arange(len(time_s)) % 50) >= 30  # 39 % of the frames, in stretches of 0.7 s
+    part[np.ix_(unseen, [KP["pelvis"], KP["l_hip"], KP["r_hip"]])] = np.nan
+    result = compute_gait(skeleton.keypoints_to_table(time_s, part), source="part")
+    assert any(w.startswith("legs only: the pelvis is missing from 39 % of the frames")
+               for w in result.warnings)
+    c, f = result.cycles, full.cycles
+    assert c["valid"].sum() >= f["valid"].sum() - 1
+    v = c[c["valid"]]
+    assert v["cadence_steps_per_min"].mean() == pytest.approx(
+        f.loc[f["valid"], "cadence_steps_per_min"].mean(), rel=0.01)
+    # every cycle spans an unseen stretch: no trunk angle, and the reason says so
+    trunk = "trunk_inclination_sagittal_deg"
+    assert v[trunk].isna().all()
+    assert v["unmeasured"].str.contains(f"{trunk}: missing data", regex=False).all()
+    # where the pelvis is seen throughout a cycle, its trunk angle is the true one
+    seen = kp.copy()
+    seen[:, [KP["l_hip"], KP["r_hip"]]] = np.nan
+    seen[: len(time_s) // 3, KP["pelvis"]] = np.nan  # 33 %: stood in for the events
+    third = compute_gait(skeleton.keypoints_to_table(time_s, seen), source="third")
+    late = third.cycles[third.cycles["valid"] & (third.cycles["start_s"] > time_s[-1] / 2)]
+    ref = f[f["valid"] & (f["start_s"] > time_s[-1] / 2)]
+    assert len(late) >= 3 and late[trunk].notna().all()
+    assert late[trunk].mean() == pytest.approx(ref[trunk].mean(), abs=0.5)
+
+
 def test_cli_metrics_of_a_session_use_its_heel_strike_correction(
     walk: tuple, tmp_path: Path
 ) -> None:

@@ -301,10 +301,15 @@ def compute_gait(
     """
     options = event_options or EventOptions(method=event_method)
     warnings: list[str] = []
-    time_s, kp_raw, conf, rate_hz = _read_table(table, source=source)
-    kp_raw, core_idx = _stand_in_for_an_unseen_pelvis(time_s, kp_raw, warnings=warnings)
+    time_s, kp_seen, conf, rate_hz = _read_table(table, source=source)
+    # the events' keypoints: a pelvis seen too little is stood in by the legs; the angles keep
+    # the keypoints as seen
+    kp_raw, core_idx = _stand_in_for_an_unseen_pelvis(time_s, kp_seen, warnings=warnings)
     kp, long_gaps = _fill_short_gaps(
         kp_raw, rate_hz=rate_hz, max_gap_s=max_gap_s, warnings=warnings, core_idx=core_idx
+    )
+    kp_angles = kp if kp_raw is kp_seen else fill_gaps(
+        kp_seen, max_gap_frames=_max_gap_frames(max_gap_s, rate_hz)
     )
     frame = find_local_frame(time_s, kp, source=source)
     _require_walking(kp, frame, source=source)
@@ -327,10 +332,10 @@ def compute_gait(
         timing, time_s, kp, frame, odometry=odom
     )
     given = _given_angles(angles, n_frames=len(time_s))
-    every_angle = {**joint_angles(kp, frame), **given}
+    every_angle = {**joint_angles(kp_angles, frame), **given}
     cycle_curves, kin_cols = _cycle_kinematics(time_s, every_angle, timing)
     unmeasured = _unmeasured_angles(
-        time_s, kp_raw, conf, timing, cycle_curves, kin_cols, given=given, validity=validity
+        time_s, kp_seen, conf, timing, cycle_curves, kin_cols, given=given, validity=validity
     )
     mean_conf, valid, reasons = _validate_cycles(
         timing, time_s, kp_raw, conf, kp, frame, spatial, odometry=odom, validity=validity,
@@ -444,22 +449,32 @@ LEGS_ONLY_PELVIS_WINDOW_S: float = 1.5
 """Moving-average window of the knees' midpoint that stands in for an unseen pelvis, s (longer
 than a stride at the walker's slowest cadences, so the legs' swing averages out)."""
 
+UNSEEN_PELVIS_FRACTION: Final[float] = ValidityOptions.max_missing_fraction
+"""A pelvis missing from more than this fraction of the frames is stood in by the legs for the
+events (:func:`_stand_in_for_an_unseen_pelvis`): more would leave most cycles "missing data"."""
+
 
 def _stand_in_for_an_unseen_pelvis(
     time_s: np.ndarray, kp_raw: np.ndarray, /, *, warnings: list[str]
 ) -> tuple[np.ndarray, list[int]]:
-    """Legs only (the gait camera alone): a pelvis stand-in, and the keypoints cycles need.
+    """The keypoints the events, heading and steps rest on, and those a valid cycle needs.
 
-    When the pelvis and both hips are never seen but the knees are, the pelvis is replaced by
-    the knees' midpoint averaged over :data:`LEGS_ONLY_PELVIS_WINDOW_S` (in a frame that moves
-    with the subject, such as the walker's, it stays where the body is, as the pelvis does):
-    the vertical, the heading and the events then come from the legs. The angles of the hips and
-    the trunk stay unavailable.
+    A walker's two cameras leave a band unseen between them: a short subject's pelvis and hips
+    fall in it (below the posture camera's image, above the gait camera's), and the gait camera
+    alone sees the legs only. When the pelvis is missing from more than
+    :data:`UNSEEN_PELVIS_FRACTION` of the frames but the knees are seen, the pelvis is replaced,
+    for the whole session (one reference, no jump where it reappears), by the knees' midpoint
+    averaged over :data:`LEGS_ONLY_PELVIS_WINDOW_S` (in a frame that moves with the subject,
+    such as the walker's, it stays where the body is, as the pelvis does): the vertical, the
+    heading and the events then come from the legs. The angles keep the pelvis as it was seen
+    (:func:`compute_gait` computes them from the input's own keypoints): the trunk's are
+    measured where the pelvis is, and never from the stand-in. Returns a copy, or ``kp_raw``
+    itself when the pelvis is seen enough.
     """
     core = _core_indices(kp_raw)
-    unseen = [k for k in ("pelvis", "l_hip", "r_hip") if np.isnan(kp_raw[:, KP[k]]).all()]
+    pelvis_missing = float(np.isnan(kp_raw[:, KP["pelvis"]]).any(axis=1).mean())
     knees = kp_raw[:, [KP["l_knee"], KP["r_knee"]]]
-    if len(unseen) < 3 or np.isnan(knees).all():
+    if pelvis_missing <= UNSEEN_PELVIS_FRACTION or np.isnan(knees).all():
         return kp_raw, core
     out = kp_raw.copy()
     dt = float(np.median(np.diff(time_s)))
@@ -467,10 +482,15 @@ def _stand_in_for_an_unseen_pelvis(
     with np.errstate(invalid="ignore"):
         midpoint = np.nanmean(knees, axis=1)
     out[:, KP["pelvis"]] = smooth_nan(midpoint, window)
+    unseen = [k for k in ("pelvis", "l_hip", "r_hip") if np.isnan(kp_raw[:, KP[k]]).all()]
+    seen_where = (
+        "the pelvis and hips are never seen" if len(unseen) == 3
+        else f"the pelvis is missing from {100 * pelvis_missing:.0f} % of the frames"
+    )
     warnings.append(
-        "legs only: the pelvis and hips are never seen; the pelvis is stood in by the knees' "
-        f"midpoint averaged over {LEGS_ONLY_PELVIS_WINDOW_S:g} s (events, heading and speed "
-        "from the legs; hip angles and trunk not available)"
+        f"legs only: {seen_where}; the events, heading and speed rest on the knees' midpoint "
+        f"averaged over {LEGS_ONLY_PELVIS_WINDOW_S:g} s instead (the trunk's angles only where "
+        "the pelvis is seen)"
     )
     return out, core
 
@@ -479,6 +499,11 @@ def _core_indices(kp: np.ndarray, /) -> list[int]:
     """:data:`CORE` and the rear point of each foot (the heels where they are the rear point)."""
     core = [KP[k] for k in CORE]
     return core + [i for i in (rear_foot_index(kp, s) for s in skeleton.SIDES) if i not in core]
+
+
+def _max_gap_frames(max_gap_s: float, rate_hz: float, /) -> int:
+    """The longest gap bridged by interpolation, in frames (at least one)."""
+    return max(1, round(max_gap_s * rate_hz))
 
 
 def _fill_short_gaps(
@@ -490,7 +515,7 @@ def _fill_short_gaps(
     Returns the filled keypoints (n, 19, 3) and the mask of frames in long gaps (n, 19); adds a
     warning when long gaps hit the pelvis or legs.
     """
-    max_gap = max(1, round(max_gap_s * rate_hz))
+    max_gap = _max_gap_frames(max_gap_s, rate_hz)
     long_gaps = np.stack(
         [gap_mask(kp_raw[:, j], max_gap_frames=max_gap) for j in range(skeleton.N_KEYPOINTS)],
         axis=1,
