@@ -15,7 +15,10 @@ from gaitlab.pose.preprocess import CAMERA_SIZE
 from gaitlab.pose.shank import (
     KNEE_SOURCES,
     ShankObservation,
+    ThighObservation,
+    _meet,
     observe_shanks,
+    observe_thighs,
     place_knees,
 )
 from gaitlab.skeleton import KEYPOINT_INDEX, N_KEYPOINTS, POSE_KEYPOINTS
@@ -25,9 +28,11 @@ SHANK_M = 0.42
 RADIUS_M = 0.055
 
 
-def _ray_cast(capsules: list[tuple[np.ndarray, np.ndarray, float]]) -> np.ndarray:
-    """Depth (mm, uint16) of the gait camera seeing cylinders (walker frame) over the floor."""
-    cam = RIG.gait
+def _ray_cast(capsules: list[tuple[np.ndarray, np.ndarray, float]], camera: str = "gait",
+              ) -> np.ndarray:
+    """Depth (mm, uint16) of a camera (the gait camera) seeing cylinders (walker frame) over the
+    floor."""
+    cam = RIG.gait if camera == "gait" else RIG.posture
     height, width = CAMERA_SIZE
     v, u = np.mgrid[0:height, 0:width].astype(np.float64)
     rays_c = cam.intrinsics.backproject(np.stack([u, v], -1), np.ones((height, width)))
@@ -168,3 +173,92 @@ def test_knees_are_placed_a_shank_length_up_the_measured_axis() -> None:
     assert sources[:n - 5] == ["shank_depth"] * (n - 5)
     assert sources[n - 5:] == ["lifted"] * 5
     assert (placed.source[:, 0] == KNEE_SOURCES.index("none")).all()
+
+
+THIGH_M = 0.42
+THIGH_RADIUS_M = 0.075
+
+
+def _thigh(flexion_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Hip and knee (walker frame), the thigh swung forward (toward the cameras) by the angle."""
+    hip = np.array([-1.25, -0.1, 0.92])
+    t = np.radians(flexion_deg)
+    return hip, hip + THIGH_M * np.array([np.sin(t), 0.0, -np.cos(t)])
+
+
+@pytest.mark.parametrize("flexion_deg", [-15.0, 0.0, 20.0, 30.0])
+def test_a_thigh_direction_comes_back_from_the_posture_depth(flexion_deg: float) -> None:
+    hip, knee = _thigh(flexion_deg)
+    depth = _ray_cast([(hip, knee, THIGH_RADIUS_M)], camera="posture")
+    uv = np.full((1, len(POSE_KEYPOINTS), 2), np.nan)
+    cam = np.full((1, len(POSE_KEYPOINTS)), 1, dtype=np.int8)
+    i = POSE_KEYPOINTS.index("r_hip")
+    uv[0, i], cam[0, i] = RIG.posture.project_walker(hip), 0
+    assert 480 - uv[0, i, 1] > 90  # enough thigh in the image
+    obs = observe_thighs(depth, uv, cam, RIG)
+    right = 1
+    assert obs.measured[0, right] and not obs.measured[0, 0]
+    assert _angle_deg(obs.direction_walker[0, right], knee - hip) < 1.5
+    assert obs.rms_m[0, right] < 0.002
+
+
+def test_no_thigh_from_too_little_of_it() -> None:
+    # the hip near the posture image's bottom edge: what is there is the groin, not a thigh
+    hip, knee = _thigh(0.0)
+    depth = _ray_cast([(hip, knee, THIGH_RADIUS_M)], camera="posture")
+    uv = np.full((1, len(POSE_KEYPOINTS), 2), np.nan)
+    cam = np.full((1, len(POSE_KEYPOINTS)), 1, dtype=np.int8)
+    i = POSE_KEYPOINTS.index("r_hip")
+    uv[0, i], cam[0, i] = np.array([320.0, 420.0]), 0
+    assert not observe_thighs(depth, uv, cam, RIG).measured.any()
+
+
+def test_the_knee_where_thigh_and_shank_meet() -> None:
+    hip, knee = _thigh(25.0)
+    ankle = knee + 0.42 * np.array([-np.sin(np.radians(15.0)), 0.0, -np.cos(np.radians(15.0))])
+    thigh = (knee - hip) / np.linalg.norm(knee - hip)
+    shank = (knee - ankle) / np.linalg.norm(knee - ankle)
+    # with the true lengths, the knee itself; with lengths 8 and 7 cm off, the knee slides along
+    # the two lines (a flexion of 40°: 2 cm) but the angle between them stays
+    met = _meet(hip[None], thigh[None], ankle[None], shank[None], 0.42, 0.42)
+    assert np.allclose(met[0], knee, atol=1e-9)
+    met = _meet(hip[None], thigh[None], ankle[None], shank[None], 0.50, 0.35)
+    assert np.linalg.norm(met[0] - knee) < 0.025
+    assert _angle_deg(met[0] - hip, ankle - met[0]) == pytest.approx(
+        _angle_deg(knee - hip, ankle - knee), abs=0.2)
+    # a straight leg: the two lines run together, the lengths hold the knee
+    straight_knee = hip + np.array([0.0, 0.0, -0.42])
+    low = straight_knee + np.array([0.0, 0.0, -0.42])
+    down = np.array([[0.0, 0.0, -1.0]])
+    met = _meet(hip[None], down, low[None], -down, 0.42, 0.42)
+    assert np.allclose(met[0], straight_knee, atol=1e-6)
+
+
+def test_place_knees_with_the_thighs_gives_the_true_flexion() -> None:
+    n = 40
+    hip, knee = _thigh(30.0)
+    ankle = knee + 0.40 * np.array([-np.sin(np.radians(20.0)), 0.0, -np.cos(np.radians(20.0))])
+    kp = np.full((n, N_KEYPOINTS, 3), np.nan)
+    names = {"r_hip": hip, "r_knee": knee + np.array([0.0, 0.0, 0.03]), "r_ankle": ankle}
+    for name, point in names.items():  # the 3D-Stage's knee 3 cm too high
+        kp[:, KEYPOINT_INDEX[name]] = point
+    shank_up = (knee - ankle) / np.linalg.norm(knee - ankle)
+    shanks = ShankObservation(
+        direction_walker=np.stack([np.full((n, 3), np.nan), np.tile(shank_up, (n, 1))], 1),
+        support=np.zeros((n, 2)), rms_m=np.zeros((n, 2)),
+        axis_point_walker=np.stack([np.full((n, 3), np.nan), np.tile(ankle, (n, 1))], 1),
+    )
+    thighs = ThighObservation(
+        direction_walker=np.stack([np.full((n, 3), np.nan),
+                                   np.tile((knee - hip) / np.linalg.norm(knee - hip), (n, 1))], 1),
+        support=np.ones((n, 2)), rms_m=np.zeros((n, 2)),
+    )
+    conf = np.ones((n, N_KEYPOINTS))
+    placed = place_knees(kp, conf, shanks, index=KEYPOINT_INDEX, thighs=thighs)
+    assert (placed.source[:, 1] == KNEE_SOURCES.index("leg_depth")).all()
+    got = placed.keypoints_m[0, KEYPOINT_INDEX["r_knee"]]
+    flexion = _angle_deg(got - hip, ankle - got)
+    assert flexion == pytest.approx(_angle_deg(knee - hip, ankle - knee), abs=0.3)
+    assert np.linalg.norm(got - knee) < 0.01
+    without = place_knees(kp, conf, shanks, index=KEYPOINT_INDEX)
+    assert (without.source[:, 1] == KNEE_SOURCES.index("shank_depth")).all()

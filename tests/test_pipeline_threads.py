@@ -59,11 +59,11 @@ def estimators() -> dict[int, Any]:
 
 
 def _track(bag: Path, estimator: Any, *, decode_threads: int, batch_size: int,
-           pose_workers: int, jpeg_half: bool = False) -> PoseTrack:
+           pose_workers: int, jpeg_half: bool = False, knees: str = "shank_depth") -> PoseTrack:
     with SessionReader(bag) as reader:
         stream = iter_frame_sets(reader, threads=decode_threads, gray=True, jpeg_half=jpeg_half)
         return estimate_track(stream, estimator, reader.rig, batch_size=batch_size,
-                              pose_workers=pose_workers)
+                              pose_workers=pose_workers, knees=knees)
 
 
 @pytest.mark.parametrize("kind", ["raw", "compressed"])
@@ -85,6 +85,36 @@ def test_threaded_pipeline_gives_the_trajectories_of_one_thread(
                 f"workers × {ort_threads} ONNX Runtime threads",
             )
         assert many.timings_s["pose_loop"] > 0 and many.timings_s["pose_loop_cpu"] > 0
+
+
+@pytest.fixture(scope="module")
+def tall_session(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 1.5 s ROS1 bag of a 1.95 m subject: the posture image holds much of the thighs."""
+    from gaitlab.simulate.scenario import Scenario
+    from gaitlab.simulate.session import simulate_session
+
+    out = tmp_path_factory.mktemp("tall") / "tall.bag"
+    simulate_session(out, Scenario(duration_s=1.5, seed=5, height_m=1.95), progress=False)
+    return out
+
+
+def test_knees_where_thigh_and_shank_meet_do_not_depend_on_the_threads(
+    tall_session: Path, estimators: dict[int, Any]
+) -> None:
+    """``knees="leg_depth"``: the thighs fitted in the posture depth on the pose threads, put
+    together in time order whatever the batches."""
+    from gaitlab.pose.shank import KNEE_SOURCES
+
+    one = _track(tall_session, estimators[1], decode_threads=1, batch_size=16, pose_workers=1,
+                 knees="leg_depth")
+    many = _track(tall_session, estimators[1], decode_threads=2, batch_size=5, pose_workers=2,
+                  knees="leg_depth")
+    for name in TRACK_FIELDS:
+        np.testing.assert_array_equal(getattr(many, name), getattr(one, name), err_msg=name)
+    assert one.knee_source is not None
+    np.testing.assert_array_equal(many.knee_source, one.knee_source)
+    # this subject's hips leave enough thigh in the posture image: knees meet the thighs
+    assert (one.knee_source == KNEE_SOURCES.index("leg_depth")).mean() > 0.5
 
 
 def _stacked_reference(pc: np.ndarray, pd: np.ndarray, gc: np.ndarray, gd: np.ndarray,

@@ -24,9 +24,11 @@ FILTERS: tuple[str, ...] = ("lowpass", "one_euro", "none")
 
 REPORT_FORMATS: tuple[str, ...] = ("html", "pdf")
 
-KNEE_METHODS: tuple[str, ...] = ("shank_depth", "lifted")
+KNEE_METHODS: tuple[str, ...] = ("shank_depth", "lifted", "leg_depth")
 """Where the knees (and the ankles across their shank) come from: the shank's axis measured in
-the gait camera's depth (:mod:`gaitlab.pose.shank`; default), or the 3D-Stage's own."""
+the gait camera's depth (:mod:`gaitlab.pose.shank`; default), the 3D-Stage's own, or where the
+thigh measured in the posture camera's depth from the 3D-Stage's hip meets that shank (where
+both are measured; else as ``shank_depth``)."""
 
 DEFAULT_CONF_THRESHOLD = 0.01
 """Confidence below which a keypoint is a gap when the model recommends none.

@@ -245,10 +245,14 @@ class _ModelStage:
     runs in flight; the queue holds at most ``2 * workers`` batches, which bounds memory.
     """
 
-    def __init__(self, estimator: Any, rig: Rig, *, workers: int, shanks: bool = False) -> None:
+    def __init__(
+        self, estimator: Any, rig: Rig, *, workers: int, shanks: bool = False,
+        thighs: bool = False,
+    ) -> None:
         self.estimator = estimator
         self.rig = rig
         self.shanks = shanks
+        self.thighs = thighs
         self.queue: queue.Queue[_Batch | None] = queue.Queue(maxsize=2 * workers)
         self.results: list[tuple[int, np.ndarray, Any]] = []
         self.failure: list[BaseException] = []
@@ -264,7 +268,7 @@ class _ModelStage:
             t.start()
 
     def _work(self) -> None:
-        from gaitlab.pose.shank import observe_shanks
+        from gaitlab.pose.shank import observe_shanks, observe_thighs
 
         while True:
             batch = self.queue.get()
@@ -282,6 +286,11 @@ class _ModelStage:
                         batch.gait_depth, obs.keypoints_2d_px, obs.camera_index, self.rig
                     ) if self.shanks else None
                 )
+                thighs = (
+                    observe_thighs(
+                        batch.posture_depth, obs.keypoints_2d_px, obs.camera_index, self.rig
+                    ) if self.thighs else None
+                )
             except BaseException as err:  # re-raised in the caller's thread
                 self.failure.append(err)
                 continue
@@ -290,7 +299,7 @@ class _ModelStage:
                 self.cpu_s += time.thread_time() - cpu0
                 # only what the track keeps: a long session holds these for every frame set
                 kept = (obs.features, obs.rejected, obs.conf, obs.keypoints_2d_px,
-                        obs.camera_index, shanks)
+                        obs.camera_index, shanks, thighs)
                 self.results.append((batch.seq, batch.time_ns, kept))
 
     def submit(self, batch: _Batch | None) -> None:
@@ -406,21 +415,30 @@ def _assemble_track(
     timings["to_walker"] = time.perf_counter() - t0
     if results[0][2][5] is not None:
         t0 = time.perf_counter()
-        _place_knees(track, [r[2][5] for r in results], order)
+        thighs = [r[2][6] for r in results] if results[0][2][6] is not None else None
+        _place_knees(track, [r[2][5] for r in results], thighs, order)
         timings["knees"] = time.perf_counter() - t0
     return track
 
 
-def _place_knees(track: PoseTrack, shanks: list[Any], order: np.ndarray, /) -> None:
-    """Put the track's knees along the shanks measured in the depth (in place)."""
-    from gaitlab.pose.shank import ShankObservation, place_knees
+def _place_knees(
+    track: PoseTrack, shanks: list[Any], thighs: list[Any] | None, order: np.ndarray, /
+) -> None:
+    """Put the track's knees along the shanks (and thighs) measured in the depth (in place)."""
+    from gaitlab.pose.shank import ShankObservation, ThighObservation, place_knees
+
+    def joined(parts: list[Any], field: str) -> np.ndarray:
+        return np.concatenate([getattr(o, field) for o in parts])[order]
 
     observed = ShankObservation(
-        *(np.concatenate([getattr(o, f) for o in shanks])[order]
-          for f in ("direction_walker", "support", "rms_m", "axis_point_walker"))
+        *(joined(shanks, f) for f in ("direction_walker", "support", "rms_m", "axis_point_walker"))
+    )
+    thigh = None if thighs is None else ThighObservation(
+        *(joined(thighs, f) for f in ("direction_walker", "support", "rms_m"))
     )
     placed = place_knees(
-        track.keypoints_walker_m, track.conf, observed, index=skeleton.KEYPOINT_INDEX
+        track.keypoints_walker_m, track.conf, observed, index=skeleton.KEYPOINT_INDEX,
+        thighs=thigh,
     )
     track.keypoints_walker_m = placed.keypoints_m
     track.conf = placed.conf
@@ -462,7 +480,8 @@ def estimate_track(
         One of :data:`~gaitlab.analyze.config.KNEE_METHODS`, as :attr:`AnalyzeConfig.knees`
         (its default): ``shank_depth`` puts each ankle on its shank's axis measured in the gait
         camera's depth and the knee a shank length up it (:mod:`gaitlab.pose.shank`);
-        ``lifted`` keeps the 3D-Stage's.
+        ``lifted`` keeps the 3D-Stage's; ``leg_depth`` also fits the thighs in the posture
+        camera's depth and puts each knee where its thigh and shank meet.
 
     Returns
     -------
@@ -488,7 +507,8 @@ def estimate_track(
     )
     timings = {"read_decode": 0.0, "preprocess": 0.0}
     t_loop, cpu_loop = time.perf_counter(), time.process_time()
-    models = _ModelStage(estimator, rig, workers=pose_workers, shanks=knees == "shank_depth")
+    models = _ModelStage(estimator, rig, workers=pose_workers,
+                         shanks=knees in ("shank_depth", "leg_depth"), thighs=knees == "leg_depth")
     try:
         _stream_through_models(frame_sets, filler, models, timings, progress)
     except BaseException:

@@ -58,8 +58,9 @@ ANALYSIS_OPTIONS: tuple[inspect.Parameter, ...] = (
     _option("cutoff_hz", float, 6.0, help="Butterworth cut-off, Hz."),
     _option("knees", str, "shank_depth", "--knees",
             help="Where the knees come from: shank_depth (each shank's axis measured in the gait "
-            "camera's depth; the ankle put on it, the knee a shank length up it) or lifted (the "
-            "3D-Stage's)."),
+            "camera's depth; the ankle put on it, the knee a shank length up it), lifted (the "
+            "3D-Stage's) or leg_depth (also the thigh in the posture camera's depth: the knee "
+            "where thigh and shank meet; experimental, docs/measurements.md)."),
     _option("segment_fit", bool, False, "--segment-fit/--no-segment-fit",
             help="Fit the knees to one thigh and one shank length per session (for models that "
             "pull the knee toward the mean pose)."),

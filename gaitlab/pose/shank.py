@@ -335,9 +335,154 @@ def observe_shanks(
     )
 
 
-KNEE_SOURCES: Final[tuple[str, ...]] = ("none", "shank_depth", "lifted")
-"""How each knee of each frame set was obtained (codes 0, 1, 2 of :class:`PlacedKnees`):
-not at all, from the ankle along the shank measured in the depth, or the 3D-Stage's own."""
+THIGH_FRACTIONS: Final[np.ndarray] = np.linspace(0.15, 0.95, 24)
+"""Where the posture camera's depth is read along the thigh, as fractions of the way from the
+2D-Stage's hip down to :data:`THIGH_LAST_ROW_PX` (the hip itself is the pelvis's surface)."""
+
+THIGH_LAST_ROW_PX: Final[float] = 470.0
+"""The lowest posture-image row the thigh is sampled at (the edge rows have no depth)."""
+
+MIN_THIGH_IMAGE_SPAN_PX: Final[float] = 90.0
+"""Fewest rows of thigh below the 2D hip for the thigh to be fitted: less is the groin and the
+pelvis's surface more than the thigh's (chosen on the validation sessions:
+docs/measurements.md, "The thigh from the posture depth")."""
+
+
+@dataclass(frozen=True)
+class ThighObservation:
+    """The thighs measured in the posture camera's depth, per frame set and side.
+
+    Attributes
+    ----------
+    direction_walker : ndarray, shape (N, 2, 3)
+        Unit vector from hip to knee in the walker frame; NaN where not measured.
+    support : ndarray, shape (N, 2)
+        Share of the thigh's samples the line rests on (0 where not measured).
+    rms_m : ndarray, shape (N, 2)
+        RMS distance of those samples from the line, m (NaN where not measured).
+    """
+
+    direction_walker: np.ndarray
+    support: np.ndarray
+    rms_m: np.ndarray
+
+    @property
+    def measured(self) -> np.ndarray:
+        """(N, 2) bool: the frame sets and sides with a thigh direction."""
+        return np.asarray(np.isfinite(self.direction_walker).all(axis=-1))
+
+
+def _image_lines(uv: np.ndarray, ok: np.ndarray, /) -> np.ndarray:
+    """Each row's samples moved onto the image line u = a·v + b fitted through its ``ok`` ones.
+
+    Rows with fewer than four usable samples keep their samples. Sums row by row.
+    """
+    w = ok.astype(np.float64)
+    n = w.sum(axis=1)
+    u, v = np.nan_to_num(uv[..., 0]), np.nan_to_num(uv[..., 1])
+    sv, su = (w * v).sum(axis=1), (w * u).sum(axis=1)
+    svv, svu = (w * v * v).sum(axis=1), (w * v * u).sum(axis=1)
+    det = n * svv - sv * sv
+    fit = (n >= 4) & (np.abs(det) > 1e-9)
+    safe = np.where(fit, det, 1.0)
+    a = np.where(fit, (n * svu - sv * su) / safe, 0.0)
+    b = np.where(fit, (su - a * sv) / np.maximum(n, 1.0), 0.0)
+    out = uv.copy()
+    out[..., 0] = np.where(fit[:, None], a[:, None] * uv[..., 1] + b[:, None], uv[..., 0])
+    return out
+
+
+def observe_thighs(
+    posture_depth_mm: np.ndarray,
+    uv_camera_px: np.ndarray,
+    camera_index: np.ndarray,
+    rig: Rig,
+    /,
+) -> ThighObservation:
+    """Measure each thigh's direction in the posture camera's depth, below the 2D-Stage's hip.
+
+    Parameters
+    ----------
+    posture_depth_mm : ndarray, shape (N, 480, 640), uint16
+        Posture camera depth frames, mm, 0 = no reading.
+    uv_camera_px, camera_index : ndarray
+        As :func:`observe_shanks`.
+    rig : Rig
+
+    Returns
+    -------
+    ThighObservation
+
+    Notes
+    -----
+    The posture camera sees the thighs from the hips down to its image's bottom edge, the
+    knees below it. A side is measured where its 2D hip is in the posture image at least
+    :data:`MIN_THIGH_IMAGE_SPAN_PX` above :data:`THIGH_LAST_ROW_PX`. The depth is read at
+    :data:`THIGH_FRACTIONS` of the way down, first straight below the hip, each sample centred
+    on the leg's run of depth on its row (:func:`_centre_on_leg`); then again along the image
+    line through those centres (the thigh leans in the image), centred again, back-projected and
+    fitted by the line through the most samples (:func:`_robust_lines`), with the shank's gates
+    (:data:`MIN_INLIERS` samples over :data:`MIN_SPAN_M`). The direction is the front surface
+    line's, as the shank's: a thigh narrows to the knee, so it may lean a little from the bone.
+    """
+    depth = np.asarray(posture_depth_mm)
+    uv = np.asarray(uv_camera_px, dtype=np.float64)
+    cam = np.asarray(camera_index)
+    n = uv.shape[0]
+    if depth.shape != (n, *CAMERA_SIZE) or uv.shape != (n, len(POSE_KEYPOINTS), 2):
+        raise InputError(
+            f"observe_thighs needs posture depth (N, {CAMERA_SIZE[0]}, {CAMERA_SIZE[1]}) and "
+            f"keypoints (N, {len(POSE_KEYPOINTS)}, 2) of the same N, got {depth.shape} and "
+            f"{uv.shape}"
+        )
+    directions = np.full((n, len(SIDES), 3), np.nan)
+    support = np.zeros((n, len(SIDES)))
+    rms = np.full((n, len(SIDES)), np.nan)
+    rotation = rig.posture.walker_from_camera[:3, :3]
+    for s, side in enumerate(SIDES):
+        hip = POSE_KEYPOINTS.index(SIDE_PREFIX[side] + "hip")
+        h = uv[:, hip]
+        span = THIGH_LAST_ROW_PX - h[:, 1]
+        seen = (cam[:, hip] == 0) & np.isfinite(h).all(-1)
+        seen &= np.nan_to_num(span, nan=0.0) >= MIN_THIGH_IMAGE_SPAN_PX
+        if not seen.any():
+            continue
+        rows = h[:, 1:2] + THIGH_FRACTIONS[None, :] * span[:, None]
+        samples_uv = np.stack([np.repeat(h[:, :1], len(THIGH_FRACTIONS), axis=1), rows], -1)
+        for first in (True, False):
+            z = _sample_depth_m(depth, samples_uv, SAMPLE_WINDOW_PX)
+            z[~seen] = np.nan
+            samples_uv, _ = _centre_on_leg(depth, samples_uv, z)
+            if first:
+                samples_uv = _image_lines(samples_uv, np.isfinite(z))
+        z = _sample_depth_m(depth, samples_uv, SAMPLE_WINDOW_PX)
+        z[~seen] = np.nan
+        points = rig.posture.intrinsics.backproject(samples_uv, z)
+        valid = np.isfinite(points).all(axis=-1)
+        direction, inliers, dist = _robust_lines(points, valid)
+        along = _dot(np.nan_to_num(points), np.nan_to_num(direction)[:, None, :])
+        extent = np.where(inliers, along, -np.inf).max(axis=1) + np.where(
+            inliers, -along, -np.inf
+        ).max(axis=1)
+        ok = seen & (inliers.sum(axis=1) >= MIN_INLIERS) & (np.nan_to_num(extent) >= MIN_SPAN_M)
+        walker = _dot(direction[:, None, :], rotation)
+        walker *= np.where(walker[:, 2] > 0, -1.0, 1.0)[:, None]  # from the hip down
+        directions[ok, s] = walker[ok]
+        support[ok, s] = inliers[ok].sum(axis=1) / len(THIGH_FRACTIONS)
+        sq = np.where(inliers, dist, 0.0) ** 2
+        rms[ok, s] = np.sqrt(sq[ok].sum(axis=1) / inliers[ok].sum(axis=1))
+    return ThighObservation(direction_walker=directions, support=support, rms_m=rms)
+
+
+KNEE_SOURCES: Final[tuple[str, ...]] = ("none", "shank_depth", "lifted", "leg_depth")
+"""How each knee of each frame set was obtained (codes 0–3 of :class:`PlacedKnees`): not at
+all, from the ankle along the shank measured in the depth, the 3D-Stage's own, or where the
+thigh measured in the posture depth from the hip meets that shank."""
+
+LEG_LENGTH_WEIGHT: Final[float] = 0.1
+"""Weight of the session's thigh and shank lengths against the two measured lines' meeting, in
+:func:`_meet`: enough to hold the knee where a nearly straight leg's two lines run together,
+too little to move it where they cross."""
 
 MIN_FRAMES_FOR_SHANK: Final[int] = 30
 """Fewest frame sets with a 3D-Stage knee and ankle that a side's shank length may rest on."""
@@ -367,6 +512,28 @@ class PlacedKnees:
     shank_m: dict[str, float]
 
 
+def _meet(
+    hip: np.ndarray, thigh: np.ndarray, ankle: np.ndarray, shank: np.ndarray,
+    thigh_m: float, shank_m: float, /,
+) -> np.ndarray:
+    """The knee where the thigh's line from the hip and the shank's line from the ankle meet.
+
+    The points ``hip + a·thigh`` and ``ankle + b·shank`` closest to each other, with the session's
+    lengths as a weak prior (:data:`LEG_LENGTH_WEIGHT`): ``a, b`` minimise
+    ``|hip + a·thigh − ankle − b·shank|² + w((a − thigh_m)² + (b − shank_m)²)``; the knee is their
+    midpoint. Rows of (M, 3) unit directions (thigh: hip → knee, shank: ankle → knee).
+    """
+    w = LEG_LENGTH_WEIGHT
+    c = _dot(thigh, shank)
+    gap = hip - ankle
+    r1 = w * thigh_m - _dot(thigh, gap)
+    r2 = w * shank_m + _dot(shank, gap)
+    det = (1.0 + w) ** 2 - c**2
+    a = ((1.0 + w) * r1 + c * r2) / det
+    b = (c * r1 + (1.0 + w) * r2) / det
+    return np.asarray(0.5 * (hip + a[:, None] * thigh + ankle + b[:, None] * shank))
+
+
 def place_knees(
     keypoints_m: np.ndarray,
     conf: np.ndarray,
@@ -374,6 +541,7 @@ def place_knees(
     /,
     *,
     index: dict[str, int],
+    thighs: ThighObservation | None = None,
 ) -> PlacedKnees:
     """Put each ankle on its measured shank axis and the knee a shank length up that axis.
 
@@ -386,7 +554,11 @@ def place_knees(
     shanks : ShankObservation
         From :func:`observe_shanks`, the same N frame sets.
     index : dict of str to int
-        Keypoint name → index in K (``{side}_knee``, ``{side}_ankle``).
+        Keypoint name → index in K (``{side}_hip``, ``{side}_knee``, ``{side}_ankle``).
+    thighs : ThighObservation, optional
+        From :func:`observe_thighs`, the same N frame sets: where a side's thigh and shank are
+        both measured and its hip has a position, the knee goes where the two lines meet
+        (:func:`_meet`, source ``leg_depth``).
 
     Returns
     -------
@@ -398,7 +570,9 @@ def place_knees(
     (a bone does not change length, and the median of a few hundred frames is steady where each
     frame's knee is not). The ankle keeps the 3D-Stage's position along the measured axis and
     loses what it had across it: it goes to the nearest point of the axis. The knee is then
-    ``ankle + length × direction``. Where the shank was not measured, or the ankle has no 3D
+    ``ankle + length × direction``, or, with the thigh measured too, where the thigh's line from
+    the 3D-Stage's hip meets the shank's (the hip's position is the 3D-Stage's strength, the
+    thigh's direction its weakness). Where the shank was not measured, or the ankle has no 3D
     position, the 3D-Stage's ankle and knee stay (or their gaps).
     """
     kp = np.array(keypoints_m, dtype=np.float64, copy=True)
@@ -425,4 +599,28 @@ def place_knees(
         kp[placed, knee] = on_axis + length * d
         cf[placed, knee] = cf[placed, ankle]
         source[placed, s] = KNEE_SOURCES.index("shank_depth")
+        if thighs is not None:
+            _meet_thighs(kp, source, placed, s, thighs, index=index, shank_m=length)
     return PlacedKnees(keypoints_m=kp, conf=cf, source=source, shank_m=lengths)
+
+
+def _meet_thighs(
+    kp: np.ndarray, source: np.ndarray, placed: np.ndarray, s: int, thighs: ThighObservation,
+    /, *, index: dict[str, int], shank_m: float,
+) -> None:
+    """Move side ``s``'s shank-placed knees to where the measured thigh meets the shank."""
+    side = SIDES[s]
+    hip = index[SIDE_PREFIX[side] + "hip"]
+    knee, ankle = index[SIDE_PREFIX[side] + "knee"], index[SIDE_PREFIX[side] + "ankle"]
+    bone = np.linalg.norm(kp[:, knee] - kp[:, hip], axis=-1)  # knees placed on the shank
+    bone = bone[np.isfinite(bone) & placed]
+    if bone.size < MIN_FRAMES_FOR_SHANK:
+        return
+    both = placed & thighs.measured[:, s] & np.isfinite(kp[:, hip]).all(axis=-1)
+    if not both.any():
+        return
+    up = kp[both, knee] - kp[both, ankle]
+    shank = up / np.linalg.norm(up, axis=-1, keepdims=True)
+    kp[both, knee] = _meet(kp[both, hip], thighs.direction_walker[both, s], kp[both, ankle],
+                           shank, float(np.median(bone)), shank_m)
+    source[both, s] = KNEE_SOURCES.index("leg_depth")

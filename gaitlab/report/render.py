@@ -317,6 +317,8 @@ def _knee_sources(run: dict[str, Any], /) -> list[str]:
 
 
 KNEE_SOURCE_NAMES: dict[str, str] = {
+    "leg_depth": N_("where the thigh in the posture camera's depth meets the shank in the gait "
+                    "camera's in {pct} % of frame sets"),
     "shank_depth": N_("from the shank in the gait camera's depth in {pct} % of frame sets"),
     "lifted": N_("from the 3D-Stage in {pct} % of frame sets"),
     "none": N_("not found in {pct} % of frame sets"),
