@@ -79,9 +79,14 @@ VALID_MIN = 0.95
 KNEE_VALID_MIN = 0.90
 
 
-def scenarios(duration_s: float) -> list[Scenario]:
+def scenarios(duration_s: float, seed_offset: int = 0) -> list[Scenario]:
+    """The design's sessions, their seeds moved by ``seed_offset``.
+
+    Another offset draws new subjects, rigs and walks of the same design: a validation split,
+    a fresh test split.
+    """
     return [
-        Scenario(seed=seed, height_m=h, speed_m_s=v, path=path, impairments=imp,
+        Scenario(seed=seed + seed_offset, height_m=h, speed_m_s=v, path=path, impairments=imp,
                  impaired_side=side, rig_at_edges=edges, duration_s=duration_s)
         for seed, h, v, path, imp, side, edges in SESSIONS
     ]
@@ -93,13 +98,15 @@ def _simulate(bag: Path, scenario: Scenario) -> str:
     return bag.name
 
 
-def simulate_all(cache: Path, duration_s: float, workers: int, *, reverse: bool = False) -> None:
+def simulate_all(
+    cache: Path, duration_s: float, workers: int, *, reverse: bool = False, seed_offset: int = 0
+) -> None:
     """Every session's bag and truth in ``cache``: the missing ones, ``workers`` at a time.
 
     ``reverse``: the last first, for a second process filling the same cache.
     """
     cache.mkdir(parents=True, exist_ok=True)
-    todo = [(cache / f"s{sc.seed}.bag", sc) for sc in scenarios(duration_s)]
+    todo = [(cache / f"s{sc.seed}.bag", sc) for sc in scenarios(duration_s, seed_offset)]
     todo = todo[::-1] if reverse else todo
     todo = [(b, sc) for b, sc in todo if not b.exists()]
     with ProcessPoolExecutor(max_workers=workers) as pool:
@@ -268,19 +275,23 @@ def main() -> None:
     ap.add_argument("--models", type=Path, default=None)
     ap.add_argument("--knees", default=AnalyzeConfig.knees)
     ap.add_argument("--simulate-only", action="store_true")
+    ap.add_argument("--seed-offset", type=int, default=0,
+                    help="new subjects of the same design: 100 for the validation split 9900-, "
+                         "200 for a fresh test split 10000-")
     ap.add_argument("--reverse", action="store_true",
                     help="simulate the last sessions first (a second process on one cache)")
     ap.add_argument("--json", type=Path, default=None, help="store every figure here")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    simulate_all(args.cache, args.duration_s, args.workers, reverse=args.reverse)
+    simulate_all(args.cache, args.duration_s, args.workers, reverse=args.reverse,
+                 seed_offset=args.seed_offset)
     print(f"bags ready in {time.perf_counter() - t0:.0f} s", flush=True)
     if args.simulate_only:
         return
     config = AnalyzeConfig(model_dir=str(args.models) if args.models else None,
                            knees=args.knees, report_formats=())
     rows: list[dict[str, Any]] = []
-    for sc in scenarios(args.duration_s):
+    for sc in scenarios(args.duration_s, args.seed_offset):
         bag = args.cache / f"s{sc.seed}.bag"
         out = args.cache / f"s{sc.seed}.{args.knees}.gaitlab"
         if not (out / "run.json").is_file():

@@ -243,6 +243,63 @@ def _robust_lines(
     return direction, keep, dist1
 
 
+def _checked_inputs(
+    what: str, camera: str, depth_mm: np.ndarray, uv_camera_px: np.ndarray,
+    camera_index: np.ndarray, /,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The depth frames, 2D keypoints and camera indices as arrays.
+
+    A one-line error unless they are (N, 480, 640) and (N, 17, 2) of the same N.
+    """
+    depth = np.asarray(depth_mm)
+    uv = np.asarray(uv_camera_px, dtype=np.float64)
+    n = uv.shape[0]
+    if depth.shape != (n, *CAMERA_SIZE) or uv.shape != (n, len(POSE_KEYPOINTS), 2):
+        raise InputError(
+            f"{what} needs {camera} depth (N, {CAMERA_SIZE[0]}, {CAMERA_SIZE[1]}) and "
+            f"keypoints (N, {len(POSE_KEYPOINTS)}, 2) of the same N, got {depth.shape} and "
+            f"{uv.shape}"
+        )
+    return depth, uv, np.asarray(camera_index)
+
+
+@dataclass(frozen=True)
+class _Line:
+    """A leg segment's fitted line per frame set (:func:`_fitted_line`)."""
+
+    ok: np.ndarray  # (N,) bool: passed the gates
+    direction: np.ndarray  # (N, 3) in the camera frame
+    walker: np.ndarray  # (N, 3) in the walker frame, oriented
+    inliers: np.ndarray  # (N, S) bool
+    support: np.ndarray  # (N,) share of the samples on the line
+    rms_m: np.ndarray  # (N,) their RMS distance from it
+
+
+def _fitted_line(points: np.ndarray, seen: np.ndarray, rotation: np.ndarray, /, *, up: bool,
+                 ) -> _Line:
+    """The robust line through each frame set's samples (camera frame), with the gates.
+
+    :func:`_robust_lines`, then :data:`MIN_INLIERS` samples over :data:`MIN_SPAN_M` of the
+    segment; the direction turned into the walker frame (``rotation``) and pointed up (``up``)
+    or down.
+    """
+    direction, inliers, dist = _robust_lines(points, np.isfinite(points).all(axis=-1))
+    along = _dot(np.nan_to_num(points), np.nan_to_num(direction)[:, None, :])
+    extent = np.where(inliers, along, -np.inf).max(axis=1) + np.where(
+        inliers, -along, -np.inf
+    ).max(axis=1)  # max − min over the inliers; -inf where there are none
+    ok = seen & (inliers.sum(axis=1) >= MIN_INLIERS) & (np.nan_to_num(extent) >= MIN_SPAN_M)
+    walker = _dot(direction[:, None, :], rotation)  # rotation @ d, row by row
+    wrong_way = walker[:, 2] < 0 if up else walker[:, 2] > 0
+    walker *= np.where(wrong_way, -1.0, 1.0)[:, None]
+    count = inliers.sum(axis=1)
+    sq = np.where(inliers, dist, 0.0) ** 2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rms = np.sqrt(sq.sum(axis=1) / count)
+    return _Line(ok=ok, direction=direction, walker=walker, inliers=inliers,
+                 support=count / points.shape[1], rms_m=rms)
+
+
 def observe_shanks(
     gait_depth_mm: np.ndarray,
     uv_camera_px: np.ndarray,
@@ -279,16 +336,10 @@ def observe_shanks(
     or behind its edge (the floor) is left out. A line needs :data:`MIN_INLIERS` samples over
     :data:`MIN_SPAN_M` of shank.
     """
-    depth = np.asarray(gait_depth_mm)
-    uv = np.asarray(uv_camera_px, dtype=np.float64)
-    cam = np.asarray(camera_index)
+    depth, uv, cam = _checked_inputs(
+        "observe_shanks", "gait", gait_depth_mm, uv_camera_px, camera_index
+    )
     n = uv.shape[0]
-    if depth.shape != (n, *CAMERA_SIZE) or uv.shape != (n, len(POSE_KEYPOINTS), 2):
-        raise InputError(
-            f"observe_shanks needs gait depth (N, {CAMERA_SIZE[0]}, {CAMERA_SIZE[1]}) and "
-            f"keypoints (N, {len(POSE_KEYPOINTS)}, 2) of the same N, got {depth.shape} and "
-            f"{uv.shape}"
-        )
     directions = np.full((n, len(SIDES), 3), np.nan)
     support = np.zeros((n, len(SIDES)))
     rms = np.full((n, len(SIDES)), np.nan)
@@ -314,22 +365,13 @@ def observe_shanks(
         z = _sample_depth_m(depth, samples_uv, SAMPLE_WINDOW_PX)
         z[~seen] = np.nan
         points = rig.gait.intrinsics.backproject(samples_uv, z)
-        valid = np.isfinite(points).all(axis=-1)
-        direction, inliers, dist = _robust_lines(points, valid)
-        axis_point = _axis_points(points, inliers, direction, half_width_px * z / fx)
-        along = _dot(np.nan_to_num(points), np.nan_to_num(direction)[:, None, :])
-        extent = np.where(inliers, along, -np.inf).max(axis=1) + np.where(
-            inliers, -along, -np.inf
-        ).max(axis=1)  # max − min over the inliers; -inf where there are none
-        ok = seen & (inliers.sum(axis=1) >= MIN_INLIERS) & (np.nan_to_num(extent) >= MIN_SPAN_M)
         # from the ankle up to the knee: a standing or walking shank never points down
-        walker = _dot(direction[:, None, :], rotation)  # rotation @ d, row by row
-        walker *= np.where(walker[:, 2] < 0, -1.0, 1.0)[:, None]
-        directions[ok, s] = walker[ok]
+        line = _fitted_line(points, seen, rotation, up=True)
+        ok = line.ok
+        axis_point = _axis_points(points, line.inliers, line.direction, half_width_px * z / fx)
+        directions[ok, s] = line.walker[ok]
         axis_points[ok, s] = _dot(axis_point[ok][:, None, :], rotation) + translation
-        support[ok, s] = inliers[ok].sum(axis=1) / len(SAMPLE_FRACTIONS)
-        sq = np.where(inliers, dist, 0.0) ** 2
-        rms[ok, s] = np.sqrt(sq[ok].sum(axis=1) / inliers[ok].sum(axis=1))
+        support[ok, s], rms[ok, s] = line.support[ok], line.rms_m[ok]
     return ShankObservation(
         direction_walker=directions, support=support, rms_m=rms, axis_point_walker=axis_points
     )
@@ -425,16 +467,10 @@ def observe_thighs(
     (:data:`MIN_INLIERS` samples over :data:`MIN_SPAN_M`). The direction is the front surface
     line's, as the shank's: a thigh narrows to the knee, so it may lean a little from the bone.
     """
-    depth = np.asarray(posture_depth_mm)
-    uv = np.asarray(uv_camera_px, dtype=np.float64)
-    cam = np.asarray(camera_index)
+    depth, uv, cam = _checked_inputs(
+        "observe_thighs", "posture", posture_depth_mm, uv_camera_px, camera_index
+    )
     n = uv.shape[0]
-    if depth.shape != (n, *CAMERA_SIZE) or uv.shape != (n, len(POSE_KEYPOINTS), 2):
-        raise InputError(
-            f"observe_thighs needs posture depth (N, {CAMERA_SIZE[0]}, {CAMERA_SIZE[1]}) and "
-            f"keypoints (N, {len(POSE_KEYPOINTS)}, 2) of the same N, got {depth.shape} and "
-            f"{uv.shape}"
-        )
     directions = np.full((n, len(SIDES), 3), np.nan)
     support = np.zeros((n, len(SIDES)))
     rms = np.full((n, len(SIDES)), np.nan)
@@ -458,19 +494,10 @@ def observe_thighs(
         z = _sample_depth_m(depth, samples_uv, SAMPLE_WINDOW_PX)
         z[~seen] = np.nan
         points = rig.posture.intrinsics.backproject(samples_uv, z)
-        valid = np.isfinite(points).all(axis=-1)
-        direction, inliers, dist = _robust_lines(points, valid)
-        along = _dot(np.nan_to_num(points), np.nan_to_num(direction)[:, None, :])
-        extent = np.where(inliers, along, -np.inf).max(axis=1) + np.where(
-            inliers, -along, -np.inf
-        ).max(axis=1)
-        ok = seen & (inliers.sum(axis=1) >= MIN_INLIERS) & (np.nan_to_num(extent) >= MIN_SPAN_M)
-        walker = _dot(direction[:, None, :], rotation)
-        walker *= np.where(walker[:, 2] > 0, -1.0, 1.0)[:, None]  # from the hip down
-        directions[ok, s] = walker[ok]
-        support[ok, s] = inliers[ok].sum(axis=1) / len(THIGH_FRACTIONS)
-        sq = np.where(inliers, dist, 0.0) ** 2
-        rms[ok, s] = np.sqrt(sq[ok].sum(axis=1) / inliers[ok].sum(axis=1))
+        line = _fitted_line(points, seen, rotation, up=False)  # from the hip down to the knee
+        ok = line.ok
+        directions[ok, s] = line.walker[ok]
+        support[ok, s], rms[ok, s] = line.support[ok], line.rms_m[ok]
     return ThighObservation(direction_walker=directions, support=support, rms_m=rms)
 
 
@@ -478,6 +505,10 @@ KNEE_SOURCES: Final[tuple[str, ...]] = ("none", "shank_depth", "lifted", "leg_de
 """How each knee of each frame set was obtained (codes 0–3 of :class:`PlacedKnees`): not at
 all, from the ankle along the shank measured in the depth, the 3D-Stage's own, or where the
 thigh measured in the posture depth from the hip meets that shank."""
+
+MAX_THIGH_DISAGREEMENT_DEG: Final[float] = 180.0
+"""Largest angle between the thigh measured in the depth and the 3D-Stage's for the knee to be
+placed on it (:func:`_meet_thighs`)."""
 
 LEG_LENGTH_WEIGHT: Final[float] = 0.1
 """Weight of the session's thigh and shank lengths against the two measured lines' meeting, in
@@ -600,15 +631,21 @@ def place_knees(
         cf[placed, knee] = cf[placed, ankle]
         source[placed, s] = KNEE_SOURCES.index("shank_depth")
         if thighs is not None:
-            _meet_thighs(kp, source, placed, s, thighs, index=index, shank_m=length)
+            _meet_thighs(kp, source, placed, s, thighs, index=index, shank_m=length,
+                         lifted=np.asarray(keypoints_m, dtype=np.float64))
     return PlacedKnees(keypoints_m=kp, conf=cf, source=source, shank_m=lengths)
 
 
 def _meet_thighs(
     kp: np.ndarray, source: np.ndarray, placed: np.ndarray, s: int, thighs: ThighObservation,
-    /, *, index: dict[str, int], shank_m: float,
+    /, *, index: dict[str, int], shank_m: float, lifted: np.ndarray,
 ) -> None:
-    """Move side ``s``'s shank-placed knees to where the measured thigh meets the shank."""
+    """Move side ``s``'s shank-placed knees to where the measured thigh meets the shank.
+
+    Not where the measured thigh lies further than :data:`MAX_THIGH_DISAGREEMENT_DEG` from the
+    3D-Stage's (``lifted``: its hip → knee, where it has one): such a fit is taken for a hand,
+    the other thigh or the groin.
+    """
     side = SIDES[s]
     hip = index[SIDE_PREFIX[side] + "hip"]
     knee, ankle = index[SIDE_PREFIX[side] + "knee"], index[SIDE_PREFIX[side] + "ankle"]
@@ -617,6 +654,11 @@ def _meet_thighs(
     if bone.size < MIN_FRAMES_FOR_SHANK:
         return
     both = placed & thighs.measured[:, s] & np.isfinite(kp[:, hip]).all(axis=-1)
+    theirs = lifted[:, knee] - lifted[:, hip]
+    theirs /= np.maximum(np.linalg.norm(theirs, axis=-1, keepdims=True), 1e-9)
+    cos = _dot(np.nan_to_num(thighs.direction_walker[:, s]), np.nan_to_num(theirs))
+    known = np.isfinite(theirs).all(axis=-1)  # no 3D-Stage knee: nothing to disagree with
+    both &= ~known | (cos >= np.cos(np.radians(MAX_THIGH_DISAGREEMENT_DEG)))
     if not both.any():
         return
     up = kp[both, knee] - kp[both, ankle]
