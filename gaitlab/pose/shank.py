@@ -384,6 +384,10 @@ THIGH_FRACTIONS: Final[np.ndarray] = np.linspace(0.15, 0.95, 24)
 THIGH_LAST_ROW_PX: Final[float] = 470.0
 """The lowest posture-image row the thigh is sampled at (the edge rows have no depth)."""
 
+MIN_THIGH_SUPPORT: Final[float] = 0.3
+"""Least share of the thigh's samples its line must rest on (a hand or the other thigh across
+the samples leaves fewer)."""
+
 MIN_THIGH_IMAGE_SPAN_PX: Final[float] = 90.0
 """Fewest rows of thigh below the 2D hip for the thigh to be fitted: less is the groin and the
 pelvis's surface more than the thigh's (chosen on the validation sessions:
@@ -464,8 +468,9 @@ def observe_thighs(
     on the leg's run of depth on its row (:func:`_centre_on_leg`); then again along the image
     line through those centres (the thigh leans in the image), centred again, back-projected and
     fitted by the line through the most samples (:func:`_robust_lines`), with the shank's gates
-    (:data:`MIN_INLIERS` samples over :data:`MIN_SPAN_M`). The direction is the front surface
-    line's, as the shank's: a thigh narrows to the knee, so it may lean a little from the bone.
+    (:data:`MIN_INLIERS` samples over :data:`MIN_SPAN_M`) and :data:`MIN_THIGH_SUPPORT`. The
+    direction is the front surface line's, as the shank's: a thigh narrows to the knee, so it
+    may lean a little from the bone.
     """
     depth, uv, cam = _checked_inputs(
         "observe_thighs", "posture", posture_depth_mm, uv_camera_px, camera_index
@@ -495,7 +500,7 @@ def observe_thighs(
         z[~seen] = np.nan
         points = rig.posture.intrinsics.backproject(samples_uv, z)
         line = _fitted_line(points, seen, rotation, up=False)  # from the hip down to the knee
-        ok = line.ok
+        ok = line.ok & (line.support >= MIN_THIGH_SUPPORT)
         directions[ok, s] = line.walker[ok]
         support[ok, s], rms[ok, s] = line.support[ok], line.rms_m[ok]
     return ThighObservation(direction_walker=directions, support=support, rms_m=rms)
@@ -506,9 +511,11 @@ KNEE_SOURCES: Final[tuple[str, ...]] = ("none", "shank_depth", "lifted", "leg_de
 all, from the ankle along the shank measured in the depth, the 3D-Stage's own, or where the
 thigh measured in the posture depth from the hip meets that shank."""
 
-MAX_THIGH_DISAGREEMENT_DEG: Final[float] = 180.0
+MAX_THIGH_DISAGREEMENT_DEG: Final[float] = 5.0
 """Largest angle between the thigh measured in the depth and the 3D-Stage's for the knee to be
-placed on it (:func:`_meet_thighs`)."""
+placed on it (:func:`_meet_thighs`). Chosen with :data:`MIN_THIGH_SUPPORT` on the validation
+split (docs/measurements.md): the fits it keeps err by 1.1° median against the 3D-Stage's 2.0°
+on the same frame sets; it also caps what the thigh can correct at 5°."""
 
 LEG_LENGTH_WEIGHT: Final[float] = 0.1
 """Weight of the session's thigh and shank lengths against the two measured lines' meeting, in
