@@ -462,7 +462,7 @@ def _stand_in_for_an_unseen_pelvis(
     A walker's two cameras leave a band unseen between them: a short subject's pelvis and hips
     fall in it (below the posture camera's image, above the gait camera's), and the gait camera
     alone sees the legs only. When the pelvis is missing from more than
-    :data:`UNSEEN_PELVIS_FRACTION` of the frames but the knees are seen, the pelvis is replaced,
+    :data:`UNSEEN_PELVIS_FRACTION` of the frames that show both knees, the pelvis is replaced,
     for the whole session (one reference, no jump where it reappears), by the knees' midpoint
     averaged over :data:`LEGS_ONLY_PELVIS_WINDOW_S` (in a frame that moves with the subject,
     such as the walker's, it stays where the body is, as the pelvis does): the vertical, the
@@ -472,20 +472,26 @@ def _stand_in_for_an_unseen_pelvis(
     itself when the pelvis is seen enough.
     """
     core = _core_indices(kp_raw)
-    pelvis_missing = float(np.isnan(kp_raw[:, KP["pelvis"]]).any(axis=1).mean())
     knees = kp_raw[:, [KP["l_knee"], KP["r_knee"]]]
-    if pelvis_missing <= UNSEEN_PELVIS_FRACTION or np.isnan(knees).all():
+    legs_seen = np.isfinite(knees).all(axis=(1, 2))
+    # the frames the legs are seen in: a lab trial's subject out of the volume is no gap
+    pelvis_missing = float(
+        np.isnan(kp_raw[legs_seen, KP["pelvis"]]).any(axis=1).mean() if legs_seen.any() else 0.0
+    )
+    if pelvis_missing <= UNSEEN_PELVIS_FRACTION:
         return kp_raw, core
     out = kp_raw.copy()
     dt = float(np.median(np.diff(time_s)))
     window = max(3, round(LEGS_ONLY_PELVIS_WINDOW_S / dt) | 1)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore"), pywarnings.catch_warnings():
+        pywarnings.simplefilter("ignore", RuntimeWarning)  # frames without a knee
         midpoint = np.nanmean(knees, axis=1)
     out[:, KP["pelvis"]] = smooth_nan(midpoint, window)
     unseen = [k for k in ("pelvis", "l_hip", "r_hip") if np.isnan(kp_raw[:, KP[k]]).all()]
     seen_where = (
         "the pelvis and hips are never seen" if len(unseen) == 3
-        else f"the pelvis is missing from {100 * pelvis_missing:.0f} % of the frames"
+        else f"the pelvis is missing from {100 * pelvis_missing:.0f} % of the frames that show "
+        "the knees"
     )
     warnings.append(
         f"legs only: {seen_where}; the events, heading and speed rest on the knees' midpoint "
