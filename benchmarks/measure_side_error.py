@@ -4,6 +4,7 @@ Usage::
 
     .venv/bin/python benchmarks/measure_side_error.py [--cache data-cache/side-error]
         [--duration-s 20] [--models DIR] [--knees shank_depth|lifted] [--write]
+        [--with-caches data-cache/impairment …]
 
 Simulates a fixed set of held-out sessions (seeds 9600…, subjects never trained on, validated
 on or tested) that carry one-sided impairments on each side in equal shares (stiff knee,
@@ -18,6 +19,8 @@ measurement uncertainty ``u95 = 1.96 × RMS`` (bias included: a coverage interva
 session's error, assuming normal errors). ``--write`` stores them, with the models' hashes, the
 scenarios and this command, in ``gaitlab/data/models/measurement_error.json``: the report
 combines them with each session's own cycle-to-cycle spread (:mod:`gaitlab.report.uncertainty`).
+``--with-caches`` adds the held-out sessions ``benchmarks/impairment_table.py`` analysed with
+the same knees (its design, 20–30 s; listed in the record's ``also_sessions``).
 """
 
 from __future__ import annotations
@@ -82,6 +85,21 @@ def session_errors(gait: dict[str, Any]) -> dict[str, dict[str, float]]:
     return out
 
 
+def cached_errors(cache: Path, knees: str) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+    """Each session analysed in an ``impairment_table.py`` cache: its scenario and its errors.
+
+    A session whose metrics failed (no cycles) is left out, as it would be here.
+    """
+    out = []
+    for folder in sorted(cache.glob(f"s*.{knees}.gaitlab")):
+        truth = cache / f"{folder.name.split('.')[0]}.truth"
+        gait = compare_to_truth(folder, truth).get("gait")
+        if gait:
+            scenario = json.loads((truth / "scenario.json").read_text("utf-8"))["scenario"]
+            out.append((scenario, session_errors(gait)))
+    return out
+
+
 def summarise(errors: list[dict[str, dict[str, float]]]) -> dict[str, Any]:
     """Bias, SD, RMS and u95 per parameter and side (and symmetry index) over the sessions."""
     out: dict[str, Any] = {}
@@ -112,6 +130,9 @@ def main() -> None:
                     help="shank_depth (default) or lifted: compare the two knee methods")
     ap.add_argument("--write", action="store_true",
                     help=f"store the figures in {OUT.relative_to(OUT.parents[3])}")
+    ap.add_argument("--with-caches", type=Path, nargs="*", default=[],
+                    help="also the held-out sessions benchmarks/impairment_table.py simulated "
+                         "and analysed with the same --knees in these caches")
     args = ap.parse_args()
     config = AnalyzeConfig(model_dir=str(args.models) if args.models else None,
                            knees=args.knees, report_formats=())
@@ -135,6 +156,12 @@ def main() -> None:
                 for k, v in e[name].items())
             for name, _ in PARAMETERS
         ) + " (report units)", flush=True)
+    also = []
+    for cache in args.with_caches:
+        cached = cached_errors(cache, args.knees)
+        errors.extend(e for _, e in cached)
+        also.append({"cache": str(cache), "sessions": [sc for sc, _ in cached]})
+        print(f"{cache}: {len(cached)} sessions", flush=True)
     table = summarise(errors)
     print(f"\n{len(errors)} sessions in {time.perf_counter() - t0:.0f} s")
     for name, entry in table.items():
@@ -156,6 +183,7 @@ def main() -> None:
             "knees": args.knees,
             "duration_s": args.duration_s,
             "sessions": [sc.to_dict() for sc in scenarios(args.duration_s)],
+            "also_sessions": also,
             "command": " ".join(["benchmarks/measure_side_error.py", *sys.argv[1:]]),
             "parameters": table,
         }
