@@ -370,8 +370,10 @@ def test_one_side_only_and_missing_columns(tmp_path: Path) -> None:
             f / "cycles.csv", index=False), "lacks the columns start_s"),
         (lambda f: pd.read_csv(f / "cycles.csv").assign(side="middle").to_csv(
             f / "cycles.csv", index=False), "side must be left or right"),
+        (lambda f: pd.read_csv(f / "curves.csv").assign(mean="abc").to_csv(
+            f / "curves.csv", index=False), r"curves\.csv: column 'mean' must hold numbers"),
     ],
-    ids=["run-json", "valid", "columns", "side"],
+    ids=["run-json", "valid", "columns", "side", "curve-numbers"],
 )
 def test_malformed_session_tables(tmp_path: Path, edit, match: str) -> None:  # type: ignore[no-untyped-def]
     folder = write_session(tmp_path / "s", n_cycles=3)

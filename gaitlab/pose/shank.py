@@ -513,9 +513,9 @@ thigh measured in the posture depth from the hip meets that shank."""
 
 MAX_THIGH_DISAGREEMENT_DEG: Final[float] = 5.0
 """Largest angle between the thigh measured in the depth and the 3D-Stage's for the knee to be
-placed on it (:func:`_meet_thighs`). Chosen with :data:`MIN_THIGH_SUPPORT` on the validation
-split (docs/measurements.md): the fits it keeps err by 1.1° median against the 3D-Stage's 2.0°
-on the same frame sets; it also caps what the thigh can correct at 5°."""
+placed on it (:func:`_meet_thighs`); it also caps what the thigh can correct. Chosen with
+:data:`MIN_THIGH_SUPPORT` on the validation split (docs/measurements.md, "The thigh from the
+posture depth")."""
 
 LEG_LENGTH_WEIGHT: Final[float] = 0.1
 """Weight of the session's thigh and shank lengths against the two measured lines' meeting, in

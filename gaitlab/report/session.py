@@ -117,6 +117,20 @@ def _read_json(path: Path) -> dict[str, Any]:
     return doc
 
 
+def _numbers(table: pd.DataFrame, columns: tuple[str, ...], path: Path, /) -> None:
+    """Raise :class:`ReportError` naming the first column that holds text, not numbers."""
+    for column in columns:
+        if column not in table:
+            continue
+        values = pd.to_numeric(table[column], errors="coerce")
+        bad = values.isna() & table[column].notna()
+        if bad.any():
+            raise ReportError(
+                f"{path}: column {column!r} must hold numbers, got {table[column][bad].iloc[0]!r}"
+            )
+        table[column] = values.astype(np.float64)
+
+
 def _as_bool(series: pd.Series, path: Path) -> pd.Series:
     if series.dtype == bool:
         return series
@@ -166,6 +180,7 @@ def load_session(folder: Path | str, /, *, trajectories: bool = False) -> Sessio
     if (folder / "curves.csv").is_file():
         curves = _read_csv(folder / "curves.csv", CURVE_COLUMNS)
         curves["side"] = curves["side"].astype(str)
+        _numbers(curves, ("pct", "mean", "sd", "n_cycles"), folder / "curves.csv")
     events = None
     if (folder / "events.csv").is_file():
         events = _read_csv(folder / "events.csv", ("time_s", "side", "kind"))
