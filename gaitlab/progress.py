@@ -110,6 +110,14 @@ class Progress:
             self.note = note
             self._redraw(time.perf_counter())
 
+    def print(self, line: str, /) -> None:
+        """Write ``line`` above the bar (an event worth a line of its own: a failure)."""
+        with self._lock:
+            if not self.enabled:
+                return
+            self.stream.write(f"\r\x1b[K{line}\n")
+            self._draw(final=False)
+
     def _redraw(self, now: float) -> None:
         if self.enabled and now - self._last_draw >= 0.25:
             self._last_draw = now
@@ -117,6 +125,8 @@ class Progress:
 
     def _draw(self, *, final: bool) -> None:
         rate = self.rate
+        # a slow count (sessions) reads better per minute than as 0.0/s
+        rate_text = f"{rate:.1f}/s" if rate >= 1 or rate == 0 else f"{60 * rate:.1f}/min"
         if self.total:
             frac = min(1.0, self.done / self.total)
             bar = "#" * int(frac * 24)
@@ -124,10 +134,10 @@ class Progress:
             eta_text = _clock(eta) if eta == eta else "--:--"
             text = (
                 f"\r{self.label} [{bar:<24}] {self.done}/{self.total} {self.unit} "
-                f"{rate:.1f}/s ETA {eta_text}"
+                f"{rate_text} ETA {eta_text}"
             )
         else:
-            text = f"\r{self.label} {self.done} {self.unit} {rate:.1f}/s"
+            text = f"\r{self.label} {self.done} {self.unit} {rate_text}"
         if self.note and not final:
             text += f" | {self.note}"
             self._noted = True

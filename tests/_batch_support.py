@@ -4,8 +4,8 @@ pose models.
 
 The double reads a *fake bag*: a ``.bag`` file whose text is a JSON object with the per-cycle
 values to write (``{"cadence": 100, "speed": 0.5, ...}``), and optionally ``"fail"`` (a
-one-line error, like a corrupt bag), ``"sleep_s"`` (to be killed mid-session) or ``"crash"``
-(the worker process dies). The real analyze is exercised in ``test_batch_analyze.py``.
+one-line error, like a corrupt bag), ``"sleep_s"`` (to be killed mid-session), ``"crash"``
+(the worker process dies) or ``"padding_kb"`` (a file that size, to fill a small disk). The real analyze is exercised in ``test_batch_analyze.py``.
 """
 
 from __future__ import annotations
@@ -25,7 +25,8 @@ import numpy as np
 import pandas as pd
 
 from gaitlab.batch.resume import SESSION_OUTPUTS, input_checksum
-from gaitlab.batch.task import SessionTask, TaskResult
+from gaitlab.batch.task import SessionTask, TaskResult, session_result
+from gaitlab.errors import GaitlabError
 from gaitlab.io.atomic import atomic_path
 
 
@@ -75,14 +76,22 @@ def cycles_table(
 
 
 def write_session_folder(
-    folder: Path, *, cycles: pd.DataFrame, run: dict[str, Any], pause_s: float = 0.0
+    folder: Path, *, cycles: pd.DataFrame, run: dict[str, Any], pause_s: float = 0.0,
+    padding_kb: int = 0, failed_to: str | None = None,
 ) -> None:
     """Write a complete session folder (every SESSION_OUTPUTS file) atomically; ``pause_s``
-    waits half-way, to be killed with a half-written temporary folder."""
+    waits half-way, to be killed with a half-written temporary folder; ``padding_kb`` adds a
+    file of that size after the cycles (to fill a small disk); ``failed_to`` is where the
+    partial folder goes when writing fails (``atomic_path``)."""
     folder.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(folder, directory=True) as tmp:
+    with atomic_path(folder, directory=True, failed_to=failed_to) as tmp:
         cycles.to_csv(tmp / "cycles.csv", index=False)
         time.sleep(pause_s)
+        if padding_kb:
+            with (tmp / "padding.bin").open("wb") as f:
+                for _ in range(padding_kb):
+                    f.write(b"\0" * 1024)
+                    f.flush()
         (tmp / "summary.json").write_text(json.dumps({"n_cycles": len(cycles)}))
         (tmp / "run.json").write_text(json.dumps(run))
         (tmp / "curves.csv").write_text("variable,side,pct,mean,sd,n_cycles\n")
@@ -99,12 +108,16 @@ def write_fake_bag(path: Path, **spec: Any) -> Path:
 
 
 def fake_analyze(task: SessionTask) -> TaskResult:
-    """Test double of run_session_task: 'analyses' a fake bag into a session folder."""
-    start = time.perf_counter()
+    """Test double of run_session_task: 'analyses' a fake bag into a session folder, through
+    the batch's own attempt wrapper (lock, errors as reasons: ``session_result``)."""
+    return session_result(task, _fake_work)
+
+
+def _fake_work(task: SessionTask) -> None:
     try:
         spec = json.loads(Path(task.input_path).read_text())
-    except (OSError, ValueError):
-        return TaskResult(task.key, False, f"{task.input_path} is not a bag (test double)")
+    except (OSError, ValueError) as err:
+        raise GaitlabError(f"{task.input_path} is not a bag (test double)") from err
     if "pid_dir" in spec:
         pid = os.getpid()
         (Path(spec["pid_dir"]) / f"{Path(task.input_path).stem}.{pid}.pid").write_text(str(pid))
@@ -113,7 +126,7 @@ def fake_analyze(task: SessionTask) -> TaskResult:
     if "sleep_s" in spec:
         time.sleep(float(spec["sleep_s"]))
     if "fail" in spec:
-        return TaskResult(task.key, False, str(spec["fail"]))
+        raise GaitlabError(str(spec["fail"]))
     cfg = task.config
     cycles = cycles_table(
         speed=spec.get("speed", 0.5),
@@ -128,12 +141,12 @@ def fake_analyze(task: SessionTask) -> TaskResult:
         "models": [{"sha256": h} for h in cfg.model_sha256],
         "threads": task.threads,
         "session": dict(task.metadata),
+        "created_utc": time.time(),
     }
     write_session_folder(
-        Path(task.out_dir), cycles=cycles, run=run, pause_s=float(spec.get("pause_s", 0.0))
+        Path(task.out_dir), cycles=cycles, run=run, pause_s=float(spec.get("pause_s", 0.0)),
+        padding_kb=int(spec.get("padding_kb", 0)), failed_to=task.failed_dir,
     )
-    return TaskResult(task.key, True, elapsed_s=time.perf_counter() - start,
-                      worker=f"pid:{os.getpid()}")
 
 
 def echo_task(task: Any) -> TaskResult:

@@ -719,6 +719,7 @@ def analyze_session(
     progress: bool = True,
     metadata: dict[str, Any] | None = None,
     on_frames: Callable[[int, int | None], None] | None = None,
+    keep_partial: Path | str | None = None,
 ) -> AnalyzeResult:
     """Analyse one recorded session and write its session folder.
 
@@ -742,6 +743,10 @@ def analyze_session(
         Called as ``on_frames(done, expected)`` with the frame sets read so far and the number
         expected (None when unknown), every half second and once at the end of the pose
         stages: how ``gaitlab batch`` follows a session run in another process.
+    keep_partial : Path, optional
+        Where the session folder's tables go when writing it fails part-way (a full disk, a
+        report that cannot be rendered): how ``gaitlab batch`` keeps a failed session's
+        outputs apart. By default they are removed.
 
     Returns
     -------
@@ -789,7 +794,7 @@ def analyze_session(
     )
     _write_session_folder(
         out, run, config, models, reading, traj, metrics, timings=timings, t_start=t_start,
-        progress=progress,
+        progress=progress, keep_partial=keep_partial,
     )
     for w in warnings:
         if w not in metrics.warnings:  # the metrics engine logged its own
@@ -1236,14 +1241,15 @@ def _write_session_folder(
     timings: dict[str, float],
     t_start: float,
     progress: bool = False,
+    keep_partial: Path | str | None = None,
 ) -> None:
     """Write the tables, overlay, run.json and report into a temporary folder, then rename it.
 
     ``run.json`` is written twice: first without the report's timing (the report reads it),
-    then complete.
+    then complete. When writing fails, what was written goes to ``keep_partial`` (if given).
     """
     gait = metrics.gait
-    with atomic_path(out, directory=True) as tmp:
+    with atomic_path(out, directory=True, failed_to=keep_partial) as tmp:
         t0 = time.perf_counter()
         traj.table.to_csv(tmp / TRAJECTORIES_FILE, index=False, float_format="%.6f")
         traj.raw_table.to_csv(tmp / RAW_TRAJECTORIES_FILE, index=False, float_format="%.6f")

@@ -9,6 +9,8 @@ Output folder layout::
       sessions.csv                        one row per session, the summary columns
       batch.json                          the last batch: every session's outcome and reason
       logs/<key>.log                      tracebacks of unexpected errors
+      failed/<patient>/<date>_<name>/     a failed session's failure.json and what it wrote
+                                          before it failed (removed once the session is done)
       .gaitlab-output.json                gaitlab's marker: what the batch wrote here
 
 ``OUT`` must be empty or a batch's own folder: one holding any file gaitlab did not write (a
@@ -39,6 +41,7 @@ import hashlib
 import json
 import logging
 import os
+import shutil
 import tempfile
 import threading
 import time
@@ -52,6 +55,8 @@ from gaitlab.batch.discover import METADATA_FIELDS, SessionSpec, discover, safe_
 from gaitlab.batch.history import DB_NAME, SESSIONS_FOLDER, HistoryIndex, record_from_folder
 from gaitlab.batch.resume import input_checksum, read_run_json, resume_decision, stat_key
 from gaitlab.batch.task import (
+    LOCK_SUFFIX,
+    Expected,
     FrameProgress,
     SessionTask,
     TaskResult,
@@ -62,6 +67,7 @@ from gaitlab.batch.task import (
 from gaitlab.errors import GaitlabError, InputError, OutputError
 from gaitlab.io.atomic import (
     OUTPUT_MARKER,
+    atomic_path,
     foreign_files,
     listed_outputs,
     note_outputs,
@@ -221,16 +227,22 @@ BATCH_FILES: Final[frozenset[str]] = frozenset(
 """The files a batch writes directly in its output folder (listed in its marker from the start)."""
 
 LOGS_FOLDER: Final[str] = "logs"
+FAILED_FOLDER: Final[str] = "failed"
+FAILURE_FILE: Final[str] = "failure.json"
 _PROBE_PREFIX: Final[str] = ".gaitlab-write-test-"
 _marker_lock = threading.Lock()
 
 
 def _is_temporary(name: str, /) -> bool:
-    """Whether ``name`` is a temporary of :mod:`gaitlab.io.atomic` that a killed run left.
+    """Whether ``name`` is a temporary a killed run left or a session's lock.
 
-    Those are ``.<name>.partial-*`` and ``.<name>.old-*``: the batch's leftovers, not the user's.
+    The temporaries of :mod:`gaitlab.io.atomic` (``.<name>.partial-*``, ``.<name>.old-*``) and
+    :func:`~gaitlab.batch.task.session_lock`'s ``.<name>.lock``: the batch's leftovers, not the
+    user's.
     """
-    return name.startswith(".") and (".partial-" in name or ".old-" in name)
+    return name.startswith(".") and (
+        ".partial-" in name or ".old-" in name or name.endswith(LOCK_SUFFIX)
+    )
 
 
 def _has_marker(out: Path, /) -> bool:
@@ -262,7 +274,7 @@ class _Layout:
     def session_folder(self, rel: str, /) -> str | None:
         """``sessions/<patient>/<session>`` of a path inside one (``None`` for any other)."""
         parts = rel.split("/")
-        if len(parts) < 4 or parts[0] != SESSIONS_FOLDER:
+        if len(parts) < 4 or parts[0] not in (SESSIONS_FOLDER, FAILED_FOLDER):
             return None
         return "/".join(parts[:3])
 
@@ -274,6 +286,8 @@ class _Layout:
             return name == LOCK_NAME or name.startswith(_PROBE_PREFIX) or _is_temporary(name)
         if parts[0] == LOGS_FOLDER and len(parts) == 2:
             return _is_temporary(parts[1])
+        if len(parts) == 3 and parts[0] in (SESSIONS_FOLDER, FAILED_FOLDER):
+            return _is_temporary(parts[2])  # a session's lock, a temporary file
         folder = self.session_folder(rel)
         return folder is not None and _is_temporary(folder.rsplit("/", 1)[1])
 
@@ -686,17 +700,59 @@ def run_batch(
 
 
 def _remove_empty_patient_folders(out: Path, /) -> None:
-    """Remove the patient folders that hold no session (a batch stopped before it wrote one).
+    """Remove patient folders without a session (a batch stopped early), an empty ``failed/``.
 
     Only empty folders are removed (``rmdir`` refuses any other), never a file.
     """
-    sessions = out / SESSIONS_FOLDER
-    if not sessions.is_dir():
-        return
-    for folder in sessions.iterdir():
-        if folder.is_dir() and not folder.is_symlink():
-            with contextlib.suppress(OSError):
-                folder.rmdir()
+    for name in (SESSIONS_FOLDER, FAILED_FOLDER):
+        root = out / name
+        if not root.is_dir():
+            continue
+        for folder in root.iterdir():
+            if folder.is_dir() and not folder.is_symlink():
+                with contextlib.suppress(OSError):
+                    folder.rmdir()
+    with contextlib.suppress(OSError):
+        (out / FAILED_FOLDER).rmdir()
+
+
+def _record_failure(out: Path, task: SessionTask, outcome: SessionOutcome) -> None:
+    """Write ``failed/<key>/failure.json`` beside what the failed attempt wrote (if anything).
+
+    A full disk can make this fail too: the failure is then only in ``batch.json`` (a warning
+    says so).
+    """
+    folder = out / FAILED_FOLDER / task.key
+    record = {
+        "session": outcome.name,
+        "input": task.input_path,
+        "reason": outcome.reason,
+        "attempts": outcome.attempts,
+        "worker": outcome.worker,
+        "failed_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "partial_outputs": sorted(
+            p.relative_to(folder).as_posix() for p in folder.rglob("*")
+            if p.is_file() and p.name not in (OUTPUT_MARKER, FAILURE_FILE)
+        ) if folder.is_dir() else [],
+    }
+    text = json.dumps(record, indent=2) + "\n"
+    try:
+        if folder.is_dir():
+            write_text_atomic(folder / FAILURE_FILE, text)
+        else:
+            folder.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_path(folder, directory=True) as tmp:
+                (tmp / FAILURE_FILE).write_text(text, "utf-8")
+        note_batch_outputs(out, [folder.relative_to(out).as_posix()])
+    except (OSError, OutputError) as err:
+        log.warning("failure of session %s not recorded in %s: %s", outcome.name, folder, err)
+
+
+def _forget_failure(out: Path, key: str, /) -> None:
+    """Remove an earlier failure's ``failed/<key>`` once the session is done (gaitlab's own)."""
+    folder = out / FAILED_FOLDER / key
+    if written_by_gaitlab(folder):
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _fingerprints(config: Any, task_fn: Callable[..., Any]) -> tuple[str, list[str]]:
@@ -755,6 +811,8 @@ def _resume(
                 config=config,
                 metadata=item.metadata,
                 threads=threads,
+                failed_dir=str(out / FAILED_FOLDER / item.outcome.key),
+                expected=Expected(item.sha256, fingerprint, tuple(model_sha)),
             )
         )
     return tasks
@@ -828,6 +886,7 @@ def _execute(
     progress: bool,
 ) -> None:
     by_key = {p.outcome.key: p for p in planned if p.outcome.key is not None}
+    by_task = {t.key: t for t in tasks}
     if not tasks:
         return
     import sys
@@ -864,12 +923,20 @@ def _execute(
         if res.ok and error is not None:
             o.status, o.reason = "failed", f"no gait metrics: {error}"
         elif res.ok:
-            o.status, o.reason = "done", "analysed"
+            o.status, o.reason = ("skipped", res.reason) if res.reason else ("done", "analysed")
             _index_folder(index, out, item)
+            _forget_failure(out, res.key)
         else:
             o.status, o.reason = "failed", res.reason or "failed"
             if res.detail:
                 _write_log(out, res.key, res.detail)
+            _record_failure(out, by_task[res.key], o)
+        if o.status == "failed":
+            line = f"failed: {item.spec.name}: {o.reason}"
+            if bar.enabled:
+                bar.print(line)
+            else:
+                log.warning("%s", line)
         if res.ok and item.folder is not None and item.folder.is_dir():
             _note_session_folder(out, item.folder)
         frames.finished(res.key)
@@ -898,7 +965,8 @@ def _execute(
                 task_fn, tasks, jobs=jobs, on_result=on_result, on_start=on_start,
                 on_progress=frames.update if progress else None,
             )
-    # What killed attempts left behind (their retries wrote the session atomically).
+    # What killed attempts left behind (their retries wrote the session atomically), and the
+    # sessions' locks (kept while an orphaned attempt of an earlier batch holds one).
     for task in tasks:
         clean_partials(Path(task.out_dir))
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import fcntl
 import logging
 import os
 import resource
@@ -16,7 +17,7 @@ import shutil
 import socket
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -59,6 +60,11 @@ class SessionTask:
         events of ``progress_topic``.
     progress_topic : str or None
         The Dask event topic the parent subscribes to (``Worker.log_event``).
+    failed_dir : str or None
+        Where a failed attempt's partial outputs go (``OUT/failed/<key>``).
+    expected : Expected or None
+        What an up-to-date result of this session records: an attempt that finds one in
+        place (an earlier batch's attempt finished it meanwhile) does not analyse it again.
     """
 
     key: str
@@ -70,6 +76,80 @@ class SessionTask:
     progress: bool = False
     report_frames: bool = False
     progress_topic: str | None = None
+    failed_dir: str | None = None
+    expected: Expected | None = None
+
+
+@dataclass(frozen=True)
+class Expected:
+    """What the batch's resume check asks of a session's result.
+
+    See :func:`gaitlab.batch.resume.resume_decision`.
+    """
+
+    input_sha256: str
+    config_fingerprint: str
+    model_sha256: tuple[str, ...]
+
+
+FINISHED_MEANWHILE = "finished meanwhile by an earlier batch's attempt (not analysed again)"
+"""The reason of an ``ok`` result whose session this attempt found already done."""
+
+LOCK_SUFFIX = ".lock"
+_LOCK_POLL_S = 0.25
+
+
+def session_lock_path(out_dir: Path, /) -> Path:
+    """The lock file beside a session folder: ``.<name>.lock``."""
+    return out_dir.parent / f".{out_dir.name}{LOCK_SUFFIX}"
+
+
+@contextlib.contextmanager
+def session_lock(out_dir: Path, /, *, wait: bool = True) -> Iterator[bool]:
+    """Hold the session's lock while its folder and temporaries are worked on.
+
+    Every attempt at a session holds it (``flock`` on :func:`session_lock_path`), so an
+    attempt of an earlier batch whose client was killed (it runs on, orphaned, in its worker)
+    and the new batch's attempt never write the session at once, and the new batch never
+    removes the temporaries of an attempt that is still writing them. ``flock`` is not
+    reliable on every network filesystem: a Dask cluster's shared folder should be one where
+    it is (NFSv4, CephFS, Lustre with ``flock``).
+
+    Parameters
+    ----------
+    wait : bool
+        Wait for the lock; otherwise yield False at once when another holds it.
+
+    Yields
+    ------
+    bool
+        Whether the lock is held.
+    """
+    path = session_lock_path(Path(out_dir))
+    while True:
+        with path.open("a") as handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                if not wait:
+                    yield False
+                    return
+                time.sleep(_LOCK_POLL_S)
+                continue
+            try:
+                if not _same_file(handle, path):
+                    continue  # removed (clean_partials) while this one waited: again
+                yield True
+                return
+            finally:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _same_file(handle: Any, path: Path, /) -> bool:
+    try:
+        return os.fstat(handle.fileno()).st_ino == path.stat().st_ino
+    except FileNotFoundError:
+        return False
 
 
 @dataclass(frozen=True)
@@ -183,8 +263,10 @@ def clean_partials(out_dir: Path, /) -> list[Path]:
 
     ``gaitlab.io.atomic`` names its temporaries ``.<name>.partial-*`` and ``.<name>.old-*``;
     a process killed with SIGKILL cannot remove them. Only the session's own leftovers are
-    touched, and only while no attempt at it runs: the batch's parent process calls this before
-    it starts a session and after all its attempts have ended.
+    touched, and only while no attempt at it runs (its :func:`session_lock` is free): the
+    batch's parent process calls this before it starts a session and after all its attempts
+    have ended; an orphaned attempt of an earlier batch still writing keeps its temporaries.
+    The lock file goes too (when free).
 
     Returns
     -------
@@ -192,9 +274,21 @@ def clean_partials(out_dir: Path, /) -> list[Path]:
         What was removed.
     """
     out_dir = Path(out_dir)
-    removed: list[Path] = []
     if not out_dir.parent.is_dir():
-        return removed
+        return []
+    try:
+        with session_lock(out_dir, wait=False) as held:
+            if not held:
+                return []
+            session_lock_path(out_dir).unlink()  # a waiter sees it gone and takes a new one
+            return _remove_partials(out_dir)
+    except OSError:  # a read-only or full folder: nothing can be removed, nor was written
+        return []
+
+
+def _remove_partials(out_dir: Path, /) -> list[Path]:
+    """:func:`clean_partials` for the holder of the session's lock."""
+    removed: list[Path] = []
     for pattern in (f".{out_dir.name}.partial-*", f".{out_dir.name}.old-*"):
         for leftover in out_dir.parent.glob(pattern):
             if leftover.is_dir() and not leftover.is_symlink():
@@ -238,56 +332,82 @@ def run_session_task(task: SessionTask, /) -> TaskResult:
     Returns
     -------
     TaskResult
-        ``ok`` with the folder written, or the one-line reason (a ``GaitlabError``'s message,
-        or ``internal error: Type: message`` with the traceback in ``detail``).
+        See :func:`session_result`.
+    """
+    return session_result(task, _analyze)
+
+
+def _analyze(task: SessionTask, /) -> None:
+    from gaitlab.analyze import analyze_session
+
+    analyze_session(
+        Path(task.input_path),
+        Path(task.out_dir),
+        config=with_threads(task.config, task.threads),
+        overwrite=True,
+        progress=task.progress,
+        metadata=task.metadata,
+        on_frames=_frame_reporter(task),
+        keep_partial=task.failed_dir,
+    )
+
+
+def finished_meanwhile(task: SessionTask, /) -> bool:
+    """Whether the session's folder is complete and up to date (``task.expected``)."""
+    if task.expected is None:
+        return False
+    from gaitlab.batch.resume import resume_decision
+
+    e = task.expected
+    return not resume_decision(
+        Path(task.out_dir), input_sha256=e.input_sha256, config_fingerprint=e.config_fingerprint,
+        model_sha256=e.model_sha256, metadata=task.metadata,
+    ).run
+
+
+def session_result(task: SessionTask, work: Callable[[SessionTask], None], /) -> TaskResult:
+    """Run ``work(task)`` (write the session folder) as one attempt; never raise for its failure.
+
+    The steps: limit the threads; take the session's lock (:func:`session_lock`, waiting for
+    an orphaned earlier attempt); stop when that attempt finished the session
+    (:data:`FINISHED_MEANWHILE`); remove what killed attempts left; do the work.
+
+    Returns
+    -------
+    TaskResult
+        ``ok`` with the folder written (or found finished meanwhile: ``reason`` says so), or
+        the one-line reason (a ``GaitlabError``'s message, ``cannot read or write …`` for an
+        ``OSError``, or ``internal error: Type: message`` with the traceback in ``detail``).
     """
     start, cpu_start = time.perf_counter(), _cpu_s()
     worker = f"{socket.gethostname()}:{os.getpid()}"
+
+    def result(ok: bool, reason: str | None = None, detail: str | None = None) -> TaskResult:
+        return TaskResult(task.key, ok, reason, detail, time.perf_counter() - start,
+                          peak_rss_mb(), worker, _cpu_s() - cpu_start)
+
     set_thread_budget(task.threads)
     out_dir = Path(task.out_dir)
     try:
-        from gaitlab.analyze import analyze_session
-
-        analyze_session(
-            Path(task.input_path),
-            out_dir,
-            config=with_threads(task.config, task.threads),
-            overwrite=True,
-            progress=task.progress,
-            metadata=task.metadata,
-            on_frames=_frame_reporter(task),
-        )
+        with session_lock(out_dir):
+            if finished_meanwhile(task):
+                return result(True, FINISHED_MEANWHILE)
+            _remove_partials(out_dir)
+            work(task)
     except GaitlabError as err:
-        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
-        return TaskResult(
-            task.key, False, reason, None, time.perf_counter() - start, peak_rss_mb(), worker,
-            _cpu_s() - cpu_start,
-        )
+        return result(False, str(err).splitlines()[0] if str(err) else type(err).__name__)
     except OSError as err:  # a full or read-only disk, a vanished input: not a bug
-        where = f" {err.filename}" if err.filename else ""
-        return TaskResult(
-            task.key,
-            False,
-            f"cannot read or write{where}: {err.strerror or err}",
-            None,
-            time.perf_counter() - start,
-            peak_rss_mb(),
-            worker,
-            _cpu_s() - cpu_start,
-        )
+        return result(False, _os_reason(err, out_dir))
     except Exception as err:  # one session's bug must not stop the batch; logged in full
         first = str(err).splitlines()[0] if str(err) else ""
-        return TaskResult(
-            task.key,
-            False,
-            f"internal error: {type(err).__name__}: {first}",
-            traceback.format_exc(),
-            time.perf_counter() - start,
-            peak_rss_mb(),
-            worker,
-            _cpu_s() - cpu_start,
-        )
-    return TaskResult(
-        task.key, True, None, None, time.perf_counter() - start, peak_rss_mb(), worker,
-        _cpu_s() - cpu_start,
-    )
+        return result(False, f"internal error: {type(err).__name__}: {first}",
+                      traceback.format_exc())
+    return result(True)
+
+
+def _os_reason(err: OSError, out_dir: Path, /) -> str:
+    """One line for an attempt's ``OSError``, naming the file (for the lock: the folder)."""
+    if err.filename is not None and Path(err.filename) == session_lock_path(out_dir):
+        return f"cannot write session folder {out_dir}: {err.strerror or err}"
+    where = f" {err.filename}" if err.filename else ""
+    return f"cannot read or write{where}: {err.strerror or err}"

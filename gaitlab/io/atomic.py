@@ -277,7 +277,9 @@ def _replace(tmp: Path, path: Path) -> None:
 
 
 @contextlib.contextmanager
-def atomic_path(path: Path | str, /, *, directory: bool = False) -> Iterator[Path]:
+def atomic_path(
+    path: Path | str, /, *, directory: bool = False, failed_to: Path | str | None = None
+) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success rename it to ``path``.
 
     Parameters
@@ -286,10 +288,15 @@ def atomic_path(path: Path | str, /, *, directory: bool = False) -> Iterator[Pat
         Final location (file or folder).
     directory : bool
         Yield an empty temporary folder instead of a file name.
+    failed_to : Path, optional
+        With ``directory``: where the temporary folder goes when the block fails (what was
+        written before the error, for whoever looks into the failure), replacing a folder
+        gaitlab wrote there; it is removed as usual when it cannot be moved there.
 
     Notes
     -----
-    On any exception the temporary file or folder is removed and ``path`` is left as it was.
+    On any exception the temporary file or folder is removed (or moved to ``failed_to``) and
+    ``path`` is left as it was.
     On success the file or folder gets the mode the umask allows (0644 / 0755 under the usual
     umask 022), not the private mode of its temporary name. A folder gets its
     :data:`OUTPUT_MARKER` listing everything in it; an output written into a marked folder is
@@ -308,11 +315,32 @@ def atomic_path(path: Path | str, /, *, directory: bool = False) -> Iterator[Pat
             note_outputs(parent, [path.name])
     except BaseException:
         if tmp.is_dir():
-            shutil.rmtree(tmp, ignore_errors=True)
+            if failed_to is None or not _set_aside(tmp, Path(failed_to)):
+                shutil.rmtree(tmp, ignore_errors=True)
         else:
             with contextlib.suppress(FileNotFoundError):
                 tmp.unlink()
         raise
+
+
+def _set_aside(tmp: Path, failed_to: Path, /) -> bool:
+    """Move a failed run's temporary folder to ``failed_to``; whether it could be.
+
+    An earlier failure's folder there is replaced only when gaitlab wrote it; nothing is
+    raised (the run's own error is the one to report).
+    """
+    try:
+        _mark_new_folder(tmp)
+        _publish_mode(tmp)
+        failed_to.parent.mkdir(parents=True, exist_ok=True)
+        if failed_to.exists() or failed_to.is_symlink():
+            if not written_by_gaitlab(failed_to):
+                return False
+            shutil.rmtree(failed_to)
+        os.replace(tmp, failed_to)
+    except OSError:
+        return False
+    return True
 
 
 def write_text_atomic(path: Path | str, text: str, /) -> None:
