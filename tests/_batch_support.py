@@ -5,7 +5,9 @@ pose models.
 The double reads a *fake bag*: a ``.bag`` file whose text is a JSON object with the per-cycle
 values to write (``{"cadence": 100, "speed": 0.5, ...}``), and optionally ``"fail"`` (a
 one-line error, like a corrupt bag), ``"sleep_s"`` (to be killed mid-session), ``"crash"``
-(the worker process dies) or ``"padding_kb"`` (a file that size, to fill a small disk). The real analyze is exercised in ``test_batch_analyze.py``.
+(the worker process dies), ``"padding_kb"`` (a file that size, to fill a small disk),
+``"fail_midway"`` (fails after writing the cycles) or ``"done_dir"`` (a file there per
+finished analysis). The real analyze is exercised in ``test_batch_analyze.py``.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import hashlib
 import json
 import os
 import socket
+import subprocess
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -77,15 +80,18 @@ def cycles_table(
 
 def write_session_folder(
     folder: Path, *, cycles: pd.DataFrame, run: dict[str, Any], pause_s: float = 0.0,
-    padding_kb: int = 0, failed_to: str | None = None,
+    padding_kb: int = 0, failed_to: str | None = None, fail_midway: str | None = None,
 ) -> None:
     """Write a complete session folder (every SESSION_OUTPUTS file) atomically; ``pause_s``
     waits half-way, to be killed with a half-written temporary folder; ``padding_kb`` adds a
     file of that size after the cycles (to fill a small disk); ``failed_to`` is where the
-    partial folder goes when writing fails (``atomic_path``)."""
+    partial folder goes when writing fails (``atomic_path``); ``fail_midway`` fails with that
+    reason after the cycles (a report that cannot be rendered)."""
     folder.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(folder, directory=True, failed_to=failed_to) as tmp:
         cycles.to_csv(tmp / "cycles.csv", index=False)
+        if fail_midway:
+            raise GaitlabError(fail_midway)
         time.sleep(pause_s)
         if padding_kb:
             with (tmp / "padding.bin").open("wb") as f:
@@ -146,7 +152,11 @@ def _fake_work(task: SessionTask) -> None:
     write_session_folder(
         Path(task.out_dir), cycles=cycles, run=run, pause_s=float(spec.get("pause_s", 0.0)),
         padding_kb=int(spec.get("padding_kb", 0)), failed_to=task.failed_dir,
+        fail_midway=spec.get("fail_midway"),
     )
+    if "done_dir" in spec:  # one file per finished analysis: a session analysed twice shows
+        name = f"{Path(task.input_path).stem}.{os.getpid()}.{time.time_ns()}.done"
+        (Path(spec["done_dir"]) / name).write_text("")
 
 
 def echo_task(task: Any) -> TaskResult:
@@ -182,13 +192,23 @@ def wait_for(predicate: Any, *, timeout_s: float, what: str) -> Any:
 
 
 @contextlib.contextmanager
-def local_dask_cluster(tmp: Path, *, n_workers: int = 2) -> Iterator[str]:
+def local_dask_cluster(
+    tmp: Path, *, n_workers: int = 2, env: dict[str, str] | None = None
+) -> Iterator[str]:
     """gaitlab's local_cluster (real scheduler and worker subprocesses on loopback) whose
-    workers can import this module (PYTHONPATH=tests)."""
+    workers can import this module (PYTHONPATH=tests); ``env`` adds to their environment."""
     from gaitlab.batch.cluster import local_cluster
 
     path = os.pathsep.join(p for p in (str(Path(__file__).parent),
                                        os.environ.get("PYTHONPATH", "")) if p)
-    with local_cluster(n_workers=n_workers, env={**os.environ, "PYTHONPATH": path},
+    with local_cluster(n_workers=n_workers, env={**os.environ, "PYTHONPATH": path, **(env or {})},
                        log_dir=tmp / "dask-logs") as address:
         yield address
+
+
+def mount_tmpfs(path: Path, *, size: str) -> bool:
+    """Mount a tmpfs of ``size`` (``"1m"``) on ``path`` (root only); whether it worked."""
+    path.mkdir(parents=True, exist_ok=True)
+    res = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+                         capture_output=True)
+    return res.returncode == 0

@@ -233,8 +233,9 @@ def test_full_disk_mid_session_is_a_one_line_failure(
                            out_dir=str(disk / "P" / "old"), config=_config(tiny_models))
         result = run_session_task(task)
         assert not result.ok
-        assert result.reason is not None and "No space left on device" in result.reason
-        assert result.reason.startswith("cannot read or write") and "\n" not in result.reason
+        assert result.reason == (
+            f"cannot write session folder {disk / 'P' / 'old'}: No space left on device"
+        )
         assert sorted(p.name for p in (disk / "P").iterdir()) == ["old"]  # nothing half-written
         assert (disk / "P" / "old" / "run.json").read_text() == "{}"  # the old result stands
     finally:

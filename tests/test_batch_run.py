@@ -15,7 +15,7 @@ import threading
 from pathlib import Path
 
 import pytest
-from _batch_support import FakeConfig, fake_analyze, wait_for, write_fake_bag
+from _batch_support import FakeConfig, fake_analyze, mount_tmpfs, wait_for, write_fake_bag
 
 from gaitlab.batch.history import DB_NAME, HistoryIndex, rebuild_index
 from gaitlab.batch.run import BatchResult, output_lock, run_batch
@@ -336,19 +336,12 @@ def test_second_batch_on_the_same_output_is_refused(sessions: Path, tmp_path: Pa
         _run(sessions, out)
 
 
-def _mount_tmpfs(path: Path, *, size: str) -> bool:
-    path.mkdir(parents=True, exist_ok=True)
-    res = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
-                         capture_output=True)
-    return res.returncode == 0
-
-
 def test_read_only_output_is_a_clear_error_and_nothing_changes(
     sessions: Path, tmp_path: Path
 ) -> None:
     out = tmp_path / "ro"
     if os.geteuid() == 0:
-        if not _mount_tmpfs(out, size="8m"):
+        if not mount_tmpfs(out, size="8m"):
             pytest.skip("cannot mount a tmpfs here (needs root and CAP_SYS_ADMIN)")
     try:
         _run(sessions, out)
@@ -375,7 +368,7 @@ def test_full_output_disk_fails_sessions_cleanly(tmp_path: Path) -> None:
     if os.geteuid() != 0:
         pytest.skip("needs root to mount a small tmpfs")
     out = tmp_path / "full"
-    if not _mount_tmpfs(out, size="256k"):
+    if not mount_tmpfs(out, size="256k"):
         pytest.skip("cannot mount a tmpfs here")
     try:
         src = tmp_path / "in"

@@ -693,7 +693,7 @@ def run_batch(
                     clean_partials(Path(task.out_dir))
             _remove_empty_patient_folders(out)
         result.elapsed_s = time.perf_counter() - start
-        write_batch_outputs(out, result, language=getattr(config, "language", None))
+        _write_summary(out, result, language=getattr(config, "language", None))
     for line in result.summary_lines():
         log.info("%s", line)
     return result
@@ -795,6 +795,7 @@ def _resume(
                 item.outcome.reason = f"no gait metrics (unchanged, not redone): {error}"
                 continue
             item.outcome.status, item.outcome.reason = "skipped", decision.reason
+            clean_partials(item.folder)  # what a killed batch's attempts left, unless running
             if item.outcome.key not in indexed:
                 _index_folder(index, out, item)
             continue
@@ -923,7 +924,7 @@ def _execute(
         if res.ok and error is not None:
             o.status, o.reason = "failed", f"no gait metrics: {error}"
         elif res.ok:
-            o.status, o.reason = ("skipped", res.reason) if res.reason else ("done", "analysed")
+            o.status, o.reason = "done", res.reason or "analysed"
             _index_folder(index, out, item)
             _forget_failure(out, res.key)
         else:
@@ -1007,6 +1008,21 @@ class _FrameNotes:
         if more > 0:
             parts.append(f"+{more} more")
         self.bar.set_note(f"frame sets: {', '.join(parts)}" if parts else "")
+
+
+def _write_summary(out: Path, result: BatchResult, /, *, language: str | None) -> None:
+    """:func:`write_batch_outputs`, or a warning in the result when the disk cannot take them.
+
+    The sessions are finished and indexed by then; the previous summary files stay as they
+    were (each is written atomically) and the next batch writes them again.
+    """
+    try:
+        write_batch_outputs(out, result, language=language)
+    except (OSError, OutputError) as err:
+        why = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        result.warnings.append(
+            f"batch summary in {out} not updated ({SUMMARY_NAME}, index.html, sessions.csv): {why}"
+        )
 
 
 def write_batch_outputs(out: Path, result: BatchResult, /, *, language: str | None = None) -> None:

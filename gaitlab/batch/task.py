@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import errno
 import fcntl
 import logging
 import os
@@ -92,7 +93,10 @@ class Expected:
     model_sha256: tuple[str, ...]
 
 
-FINISHED_MEANWHILE = "finished meanwhile by an earlier batch's attempt (not analysed again)"
+FINISHED_MEANWHILE = (
+    "finished by an earlier attempt whose worker or client died before it reported "
+    "(not analysed again)"
+)
 """The reason of an ``ok`` result whose session this attempt found already done."""
 
 LOCK_SUFFIX = ".lock"
@@ -113,7 +117,7 @@ def session_lock(out_dir: Path, /, *, wait: bool = True) -> Iterator[bool]:
     and the new batch's attempt never write the session at once, and the new batch never
     removes the temporaries of an attempt that is still writing them. ``flock`` is not
     reliable on every network filesystem: a Dask cluster's shared folder should be one where
-    it is (NFSv4, CephFS, Lustre with ``flock``).
+    it is (NFSv4, CephFS, Lustre with ``flock``). The holder removes the file when it lets go.
 
     Parameters
     ----------
@@ -138,8 +142,12 @@ def session_lock(out_dir: Path, /, *, wait: bool = True) -> Iterator[bool]:
                 continue
             try:
                 if not _same_file(handle, path):
-                    continue  # removed (clean_partials) while this one waited: again
-                yield True
+                    continue  # removed by its holder while this one waited: again
+                try:
+                    yield True
+                finally:
+                    with contextlib.suppress(OSError):
+                        path.unlink()  # a waiter sees it gone and takes a new one
                 return
             finally:
                 fcntl.flock(handle, fcntl.LOCK_UN)
@@ -266,7 +274,6 @@ def clean_partials(out_dir: Path, /) -> list[Path]:
     touched, and only while no attempt at it runs (its :func:`session_lock` is free): the
     batch's parent process calls this before it starts a session and after all its attempts
     have ended; an orphaned attempt of an earlier batch still writing keeps its temporaries.
-    The lock file goes too (when free).
 
     Returns
     -------
@@ -278,10 +285,7 @@ def clean_partials(out_dir: Path, /) -> list[Path]:
         return []
     try:
         with session_lock(out_dir, wait=False) as held:
-            if not held:
-                return []
-            session_lock_path(out_dir).unlink()  # a waiter sees it gone and takes a new one
-            return _remove_partials(out_dir)
+            return _remove_partials(out_dir) if held else []
     except OSError:  # a read-only or full folder: nothing can be removed, nor was written
         return []
 
@@ -397,7 +401,7 @@ def session_result(task: SessionTask, work: Callable[[SessionTask], None], /) ->
     except GaitlabError as err:
         return result(False, str(err).splitlines()[0] if str(err) else type(err).__name__)
     except OSError as err:  # a full or read-only disk, a vanished input: not a bug
-        return result(False, _os_reason(err, out_dir))
+        return result(False, _os_reason(err, out_dir, task.input_path))
     except Exception as err:  # one session's bug must not stop the batch; logged in full
         first = str(err).splitlines()[0] if str(err) else ""
         return result(False, f"internal error: {type(err).__name__}: {first}",
@@ -405,9 +409,19 @@ def session_result(task: SessionTask, work: Callable[[SessionTask], None], /) ->
     return result(True)
 
 
-def _os_reason(err: OSError, out_dir: Path, /) -> str:
-    """One line for an attempt's ``OSError``, naming the file (for the lock: the folder)."""
-    if err.filename is not None and Path(err.filename) == session_lock_path(out_dir):
-        return f"cannot write session folder {out_dir}: {err.strerror or err}"
-    where = f" {err.filename}" if err.filename else ""
-    return f"cannot read or write{where}: {err.strerror or err}"
+_WRITE_ERRORS = frozenset({errno.ENOSPC, errno.EROFS, errno.EDQUOT, errno.EACCES, errno.EPERM})
+
+
+def _os_reason(err: OSError, out_dir: Path, input_path: str, /) -> str:
+    """One line for an attempt's ``OSError``, naming the file it concerns.
+
+    A full, read-only or forbidden disk without a file name (a write to an open file) and the
+    session's lock name the session folder.
+    """
+    why = err.strerror or str(err)
+    lock = err.filename is not None and Path(err.filename) == session_lock_path(out_dir)
+    if lock or (err.filename is None and err.errno in _WRITE_ERRORS):
+        return f"cannot write session folder {out_dir}: {why}"
+    if err.filename is None:
+        return f"cannot read {input_path} or write {out_dir}: {why}"
+    return f"cannot read or write {err.filename}: {why}"
