@@ -34,7 +34,6 @@ import datetime
 import json
 import os
 import shutil
-import signal
 import sqlite3
 import subprocess
 import sys
@@ -53,12 +52,15 @@ BROKEN = {"cut_short": 5, "destroyed_header": 14}
 (analysed as far as it goes), or its first 4 KiB overwritten (a one-line failure)."""
 
 FAULTS = (
-    ("kill_worker", 4),
-    ("fill_disk", 10),
-    ("read_only_patient", 16),
-    ("kill_client", 22),
+    ("kill_worker", 0.1),
+    ("read_only_patient", 0.25),
+    ("kill_client", 0.45),
+    ("fill_disk", 0.75),
 )
-"""Each fault and the number of finished sessions (in the disturbed output) that triggers it."""
+"""Each fault and the fraction of the sessions finished (in the disturbed output) that
+triggers it. The full disk comes last: every session that starts while it lasts fails at
+once (its lock cannot be created), so it ends the disturbed run; the operator's rerun does
+them."""
 
 
 # --- the clinic ---------------------------------------------------------------------------
@@ -114,24 +116,23 @@ def simulate_clinic(pristine: Path, *, patients: int, visits: int, seconds: floa
         return [Path(f.result()) for f in futures]
 
 
-def build_clinic(pristine: Path, clinic: Path) -> dict[str, str]:
-    """``clinic`` as hard links of ``pristine``, the :data:`BROKEN` visits damaged copies.
+def build_clinic(bags: list[Path], pristine: Path, clinic: Path) -> dict[str, str]:
+    """``clinic`` as hard links of ``bags`` and their sidecars; the :data:`BROKEN` damaged.
 
     Returns each damaged recording's relative path and how it was damaged.
     """
     shutil.rmtree(clinic, ignore_errors=True)
     damaged: dict[str, str] = {}
     broken = {f"visit{v + 1:02d}.bag": how for how, v in BROKEN.items()}
-    for src in sorted(pristine.rglob("*")):
-        if src.is_dir() or ".truth" in src.parts[-2:] or any(".truth" in p for p in src.parts):
-            continue
-        dst = clinic / src.relative_to(pristine)
+    for bag in bags:
+        dst = clinic / bag.relative_to(pristine)
         dst.parent.mkdir(parents=True, exist_ok=True)
-        how = broken.get(src.name) if src.parent.name == "PAT-A" else None
+        os.link(f"{bag}.json", f"{dst}.json")
+        how = broken.get(bag.name) if bag.parent.name == "PAT-A" else None
         if how is None:
-            os.link(src, dst)
+            os.link(bag, dst)
             continue
-        data = bytearray(src.read_bytes())
+        data = bytearray(bag.read_bytes())
         if how == "cut_short":
             data = data[: int(len(data) * 0.6)]
         else:
@@ -155,9 +156,10 @@ class MemorySampler:
 
     @staticmethod
     def role(proc: Any) -> str | None:
+        """The soak's name for a process (None: not one of the batch's)."""
         try:
             cmd = " ".join(proc.cmdline())
-        except Exception:  # noqa: BLE001 - a process that just ended
+        except Exception:  # a process that just ended
             return None
         if "gaitlab" in cmd and " batch " in f" {cmd} ":
             return "client"
@@ -165,6 +167,8 @@ class MemorySampler:
             return "scheduler"
         if "dask" in cmd and "worker" in cmd:
             return "nanny"
+        if "resource_tracker" in cmd:
+            return None
         if "distributed" in cmd or "multiprocessing" in cmd or "spawn_main" in cmd:
             return f"worker-{proc.pid}"
         return None
@@ -180,7 +184,7 @@ class MemorySampler:
                     continue
                 try:
                     rss = proc.memory_info().rss / 2**20
-                except Exception:  # noqa: BLE001
+                except Exception:
                     continue
                 self.peaks_mb[role] = max(self.peaks_mb.get(role, 0.0), rss)
             self._stop.wait(self.interval_s)
@@ -197,19 +201,23 @@ class MemorySampler:
 
 
 def dask_workers() -> list[Any]:
-    """The `dask worker` processes' worker children (what a nanny restarts)."""
+    """The worker processes the `dask worker` nannies run (what a nanny restarts).
+
+    Largest first; not multiprocessing's resource tracker beside them.
+    """
     import psutil
 
     found = []
     for proc in psutil.Process().children(recursive=True):
         try:
             parent = proc.parent()
-            if parent is not None and "worker" in " ".join(parent.cmdline()) and \
-                    "dask" in " ".join(parent.cmdline()):
-                found.append(proc)
-        except Exception:  # noqa: BLE001
+            command = " ".join(parent.cmdline()) if parent is not None else ""
+            if "dask" in command and "worker" in command and \
+                    "resource_tracker" not in " ".join(proc.cmdline()):
+                found.append((proc.memory_info().rss, proc))
+        except Exception:
             continue
-    return found
+    return [proc for _, proc in sorted(found, key=lambda f: -f[0])]
 
 
 def batch_command(clinic: Path, out: Path, address: str) -> list[str]:
@@ -260,13 +268,16 @@ def finished_sessions(out: Path) -> dict[str, str]:
 
 @dataclass
 class Watcher:
-    """Polls the output: every distinct finished analysis of every session (to count sessions
-    analysed twice), and the count that triggers the faults."""
+    """Polls the output for every distinct finished analysis of every session.
+
+    What counts the sessions analysed twice, and the finished count that triggers the faults.
+    """
 
     out: Path
     seen: dict[str, set[str]] = field(default_factory=dict)
 
     def poll(self) -> int:
+        """Note what is finished now; return how many sessions are."""
         now = finished_sessions(self.out)
         for key, created in now.items():
             self.seen.setdefault(key, set()).add(created)
@@ -284,8 +295,18 @@ def bind_read_only(path: Path) -> None:
     subprocess.run(["mount", "-o", "remount,bind,ro", str(path)], check=True)
 
 
+def glob_mounts(below: Path) -> list[Path]:
+    """Mount points below ``below`` (deepest first), from /proc/mounts."""
+    found = []
+    for line in Path("/proc/mounts").read_text().splitlines():
+        point = Path(line.split()[1])
+        if point != below and point.is_relative_to(below):
+            found.append(point)
+    return sorted(found, key=lambda p: -len(p.parts))
+
+
 def unmount(path: Path) -> None:
-    subprocess.run(["umount", "-l", str(path)], check=False)
+    subprocess.run(["umount", "-l", str(path)], check=False, capture_output=True)
 
 
 def fill(path: Path) -> Path:
@@ -318,11 +339,261 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{len(bags)} recordings in {pristine} ({time.perf_counter() - start:.0f} s)")
     if args.simulate_only:
         return 0
-    return soak(args.work, pristine, json_out=args.json)
+    return soak(args.work, bags, pristine, json_out=args.json)
 
 
-def soak(work: Path, pristine: Path, *, json_out: Path | None) -> int:
-    raise NotImplementedError
+def soak(work: Path, bags: list[Path], pristine: Path, *, json_out: Path | None) -> int:
+    """Run the undisturbed and the disturbed batch; print and write the figures."""
+    from gaitlab.batch.cluster import local_cluster
+
+    damaged = build_clinic(bags, pristine, work / "clinic")
+    clinic = work / "clinic"
+    calm_out, disk = work / "calm", work / "faulty"
+    for folder in (calm_out, work / "logs"):
+        shutil.rmtree(folder, ignore_errors=True)
+    (work / "logs").mkdir()
+    unmount(disk)
+    shutil.rmtree(disk, ignore_errors=True)
+    with local_cluster(n_workers=2, log_dir=work / "logs" / "dask") as address, \
+            MemorySampler() as memory:
+        calm = run_batch_process(batch_command(clinic, calm_out, address), label="undisturbed",
+                                 log=work / "logs" / "undisturbed.log")
+        calm_peaks = dict(memory.peaks_mb)
+        size_mb = int(sum(p.stat().st_size for p in calm_out.rglob("*") if p.is_file()) / 2**20)
+        mount_tmpfs(disk, 2 * size_mb + 64)
+        try:
+            disturbed, faults, watcher = disturbed_run(clinic, disk / "out", address,
+                                                       work / "logs", sessions=len(bags))
+            report = figures(calm, calm_out, disturbed, disk / "out", faults, watcher, damaged,
+                             work / "logs")
+        finally:
+            for mounted in glob_mounts(disk):
+                unmount(mounted)
+            unmount(disk)
+        report["memory_peak_mb"] = {"undisturbed": calm_peaks, "whole_soak": memory.peaks_mb}
+    report["tmpfs_mb"] = 2 * size_mb + 64
+    text = json.dumps(report, indent=2, sort_keys=True)
+    print(text)
+    if json_out is not None:
+        json_out.write_text(text + "\n")
+    return 0
+
+
+class FaultInjector:
+    """Injects :data:`FAULTS` into a running batch as its finished count reaches each one's.
+
+    The full disk and the read-only folder are undone :data:`HOLD_S` later.
+    """
+
+    def __init__(self, out: Path, command: list[str], log: Any, *, sessions: int) -> None:
+        self.out, self.command, self.log = out, command, log
+        self.pending = [(name, max(1, round(f * sessions))) for name, f in FAULTS]
+        self.undo: list[tuple[float, Callable[[], None]]] = []
+        self.injected: list[dict[str, Any]] = []
+        self.mounted: list[Path] = []
+
+    def tick(self, done: int, proc: subprocess.Popen[bytes]) -> subprocess.Popen[bytes]:
+        """Inject what is due; returns the batch process (a new one after ``kill_client``)."""
+        while self.pending and done >= self.pending[0][1]:
+            name, _ = self.pending.pop(0)
+            proc = getattr(self, name)(proc)
+        for when, action in list(self.undo):
+            if time.perf_counter() >= when:
+                action()
+                self.undo.remove((when, action))
+        return proc
+
+    def finish(self) -> None:
+        """Undo what is still in force (the batch ended before its time was up)."""
+        for _, action in self.undo:
+            action()
+        self.undo.clear()
+
+    def kill_worker(self, proc: subprocess.Popen[bytes]) -> subprocess.Popen[bytes]:
+        """SIGKILL a Dask worker process (its nanny starts another)."""
+        writing = sorted(p.name for p in self.out.glob("sessions/*/.*.partial-*"))
+        victims = dask_workers()
+        if victims:
+            victims[0].kill()
+        self.injected.append({"fault": "kill_worker", "pid": victims[0].pid if victims else None,
+                              "sessions_being_written": writing})
+        return proc
+
+    def fill_disk(self, proc: subprocess.Popen[bytes]) -> subprocess.Popen[bytes]:
+        """Fill the output's filesystem to the last byte."""
+        filler = fill(self.out)
+        self.injected.append({"fault": "fill_disk",
+                              "free_bytes_left": shutil.disk_usage(self.out).free})
+        self.undo.append((time.perf_counter() + HOLD_S, filler.unlink))
+        return proc
+
+    def read_only_patient(self, proc: subprocess.Popen[bytes]) -> subprocess.Popen[bytes]:
+        """Make the patient folder being written read-only (a bind mount)."""
+        writing = sorted(self.out.glob("sessions/*/.*.partial-*"))
+        patient = writing[0].parent if writing else sorted(self.out.glob("sessions/*"))[-1]
+        bind_read_only(patient)
+        self.mounted.append(patient)
+        self.injected.append({"fault": "read_only_patient",
+                              "folder": str(patient.relative_to(self.out))})
+
+        def writable() -> None:
+            unmount(patient)
+            self.mounted.remove(patient)
+
+        self.undo.append((time.perf_counter() + HOLD_S, writable))
+        return proc
+
+    def kill_client(self, proc: subprocess.Popen[bytes]) -> subprocess.Popen[bytes]:
+        """SIGKILL the `gaitlab batch` process and start it again."""
+        proc.kill()
+        proc.wait()
+        self.injected.append({"fault": "kill_client", "pid": proc.pid,
+                              "restarted_after_s": 2.0})
+        time.sleep(2.0)
+        return subprocess.Popen(self.command, stdout=self.log, stderr=subprocess.STDOUT)
+
+
+def disturbed_run(clinic: Path, out: Path, address: str, logs: Path, *, sessions: int
+                  ) -> tuple[list[Run], FaultInjector, Watcher]:
+    """The batch with :data:`FAULTS` injected, then the operator's rerun.
+
+    The client is restarted after its kill; the rerun comes once the disk and the folder are
+    back. Each run's batch.json is kept in ``logs``.
+    """
+    watcher = Watcher(out)
+    command = batch_command(clinic, out, address)
+    runs = []
+    for label in ("disturbed", "operator_rerun"):
+        log = logs / f"{label}.log"
+        start = time.perf_counter()
+        with log.open("wb") as handle:
+            faults = FaultInjector(out, command, handle, sessions=sessions)
+            if label != "disturbed":
+                faults.pending = []
+            proc = subprocess.Popen(command, stdout=handle, stderr=subprocess.STDOUT)
+            while proc.poll() is None:
+                proc = faults.tick(watcher.poll(), proc)
+                time.sleep(0.2)
+            faults.finish()
+        watcher.poll()
+        runs.append(Run(label, proc.returncode, time.perf_counter() - start,
+                        log.read_text(errors="replace")))
+        if (out / "batch.json").is_file():  # (not written while the disk was full)
+            shutil.copy(out / "batch.json", logs / f"{label}.batch.json")
+        if label == "disturbed":
+            injector = faults
+    return runs, injector, watcher
+
+
+HOLD_S = 25.0
+"""How long the full disk and the read-only folder last, s (about two sessions per worker)."""
+
+
+def _outcomes(out: Path) -> list[dict[str, Any]]:
+    return list(json.loads((out / "batch.json").read_text())["sessions"])
+
+
+def figures(calm: Run, calm_out: Path, runs: list[Run], out: Path, faults: FaultInjector,
+            watcher: Watcher, damaged: dict[str, str], logs: Path) -> dict[str, Any]:
+    """The soak's figures.
+
+    Done, failed with reasons, redone, analysed twice, lost, tracebacks, the database, wall
+    times and each worker's memory over the batch.
+    """
+    final = _outcomes(out)
+    calm_outcomes = _outcomes(calm_out)
+    names = {o["name"] for o in calm_outcomes}
+    finished = finished_sessions(out)
+    by_name = {o["name"]: o for o in final}
+    lost = sorted(
+        n for n in names
+        if n not in by_name or (by_name[n]["status"] in ("done", "skipped")
+                                and by_name[n]["key"] not in finished)
+    )
+    twice = sorted(k for k, created in watcher.seen.items() if len(created) > 1)
+    with sqlite3.connect(out / "gaitlab-history.sqlite") as db:
+        integrity = db.execute("PRAGMA integrity_check").fetchone()[0]
+        rows = [r[0] for r in db.execute("SELECT session_key FROM sessions")]
+    disturbed_wall = sum(r.wall_s for r in runs)
+    tracebacks = {r.label: r.stderr.count("Traceback") for r in [calm, *runs]}
+    worker_logs = {p.name: p.read_text(errors="replace").count("Traceback")
+                   for p in (logs / "dask").glob("*.log")}
+    return {
+        "sessions": len(names),
+        "damaged_recordings": damaged,
+        "faults": {"injected": faults.injected, "not_injected": [n for n, _ in faults.pending]},
+        "runs": [{"label": r.label, "returncode": r.returncode, "wall_s": round(r.wall_s, 1),
+                  "summary": [line for line in r.stderr.splitlines() if " done, " in line][-1:]}
+                 for r in [calm, *runs]],
+        "final": {
+            "done_or_skipped": sum(o["status"] in ("done", "skipped") for o in final),
+            "failed": {o["name"]: o["reason"] for o in final if o["status"] == "failed"},
+        },
+        "undisturbed_failed": {o["name"]: o["reason"] for o in calm_outcomes
+                               if o["status"] == "failed"},
+        "failed_along_the_way": _failures_seen(logs),
+        "redone": _redone(logs),
+        "lost": lost,
+        "analysed_twice": twice,
+        "tracebacks_client": tracebacks,
+        "tracebacks_dask_logs": worker_logs,
+        "database": {"integrity_check": integrity, "rows": len(rows),
+                     "finished_session_folders": len(finished),
+                     "rows_match_folders": sorted(rows) == sorted(finished)},
+        "wall_s": {"undisturbed": round(calm.wall_s, 1), "disturbed": round(disturbed_wall, 1),
+                   "ratio": round(disturbed_wall / calm.wall_s, 2)},
+        "worker_rss_per_session_mb": _rss_trend(calm_outcomes),
+    }
+
+
+def _redone(logs: Path) -> dict[str, Any]:
+    """Sessions attempted more than once.
+
+    Within a run (a killed worker), finished by an orphaned attempt, or failed by the
+    disturbed run and done by the operator's rerun.
+    """
+    rerun = json.loads((logs / "operator_rerun.batch.json").read_text())["sessions"]
+    summary = (logs / "disturbed.log").read_text(errors="replace").splitlines()
+    failed_first = {line.split()[1].rstrip(":") for line in summary if line.startswith("failed ")}
+    record = logs / "disturbed.batch.json"
+    disturbed = json.loads(record.read_text())["sessions"] if record.is_file() else []
+    return {
+        "retried_within_a_run": sorted(o["name"] for o in disturbed + rerun
+                                       if o.get("attempts", 1) > 1),
+        "finished_by_an_orphaned_attempt": sorted(
+            o["name"] for o in disturbed + rerun if "earlier attempt" in (o["reason"] or "")),
+        "failed_then_done_by_the_rerun": sorted(
+            o["name"] for o in rerun if o["name"] in failed_first and o["status"] == "done"),
+    }
+
+
+def _failures_seen(logs: Path) -> dict[str, list[str]]:
+    """Each run's "failed: …" lines, as the batch printed them when they happened."""
+    seen = {}
+    for log in sorted(logs.glob("*.log")):
+        lines = [line.split("failed: ", 1)[1] for line in log.read_text(errors="replace")
+                 .splitlines() if "failed: " in line and not line.startswith("failed ")]
+        if lines:
+            seen[log.stem] = lines
+    return seen
+
+
+def _rss_trend(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
+    """Each worker's per-session peak RSS in batch order, and first-third vs last-third medians."""
+    by_worker: dict[str, list[float]] = {}
+    for o in outcomes:
+        if o.get("worker") and o.get("peak_rss_mb"):
+            by_worker.setdefault(o["worker"], []).append(float(o["peak_rss_mb"]))
+    trend = {}
+    for worker, values in by_worker.items():
+        third = max(1, len(values) // 3)
+        trend[worker] = {
+            "sessions": len(values),
+            "first_third_median": round(float(np.median(values[:third])), 1),
+            "last_third_median": round(float(np.median(values[-third:])), 1),
+            "max": round(max(values), 1),
+        }
+    return trend
 
 
 if __name__ == "__main__":
