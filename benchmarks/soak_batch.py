@@ -372,7 +372,8 @@ def soak(work: Path, bags: list[Path], pristine: Path, *, json_out: Path | None)
             unmount(disk)
         report["memory_peak_mb"] = {"undisturbed": calm_peaks, "whole_soak": memory.peaks_mb}
     report["tmpfs_mb"] = 2 * size_mb + 64
-    text = json.dumps(report, indent=2, sort_keys=True)
+    # paths relative to WORK: the figures read the same wherever the soak ran
+    text = json.dumps(report, indent=2, sort_keys=True).replace(str(work.resolve()), "WORK")
     print(text)
     if json_out is not None:
         json_out.write_text(text + "\n")
@@ -411,12 +412,24 @@ class FaultInjector:
 
     def kill_worker(self, proc: subprocess.Popen[bytes]) -> subprocess.Popen[bytes]:
         """SIGKILL a Dask worker process (its nanny starts another)."""
-        writing = sorted(p.name for p in self.out.glob("sessions/*/.*.partial-*"))
-        victims = dask_workers()
-        if victims:
-            victims[0].kill()
-        self.injected.append({"fault": "kill_worker", "pid": victims[0].pid if victims else None,
-                              "sessions_being_written": writing})
+        running = {}
+        for worker in dask_workers():  # the session each holds the lock of (see session_lock)
+            try:
+                locks = [f.path for f in worker.open_files() if f.path.endswith(".lock")]
+            except Exception:
+                continue
+            if locks:
+                running[worker] = locks[0]
+        victim = next(iter(running), None)
+        if victim is not None:
+            victim.kill()
+        session = running.get(victim, "")
+        self.injected.append({
+            "fault": "kill_worker", "pid": victim.pid if victim is not None else None,
+            # sessions/<patient>/.<date>_<name>.lock → <patient>/<date>_<name>
+            "session": f"{Path(session).parent.name}/{Path(session).name[1:-5]}" if session
+            else None,
+        })
         return proc
 
     def fill_disk(self, proc: subprocess.Popen[bytes]) -> subprocess.Popen[bytes]:
@@ -535,6 +548,10 @@ def figures(calm: Run, calm_out: Path, runs: list[Run], out: Path, faults: Fault
         "redone": _redone(logs),
         "lost": lost,
         "analysed_twice": twice,
+        "killed_workers_session_finished": {
+            f["session"]: f["session"] in finished
+            for f in faults.injected if f["fault"] == "kill_worker" and f.get("session")
+        },
         "tracebacks_client": tracebacks,
         "tracebacks_dask_logs": worker_logs,
         "database": {"integrity_check": integrity, "rows": len(rows),
@@ -559,7 +576,7 @@ def _redone(logs: Path) -> dict[str, Any]:
     disturbed = json.loads(record.read_text())["sessions"] if record.is_file() else []
     return {
         "retried_within_a_run": sorted(o["name"] for o in disturbed + rerun
-                                       if o.get("attempts", 1) > 1),
+                                       if o.get("attempts", 1) > 1),  # (local pool only)
         "finished_by_an_orphaned_attempt": sorted(
             o["name"] for o in disturbed + rerun if "earlier attempt" in (o["reason"] or "")),
         "failed_then_done_by_the_rerun": sorted(
@@ -579,19 +596,27 @@ def _failures_seen(logs: Path) -> dict[str, list[str]]:
 
 
 def _rss_trend(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
-    """Each worker's per-session peak RSS in batch order, and first-third vs last-third medians."""
-    by_worker: dict[str, list[float]] = {}
+    """Each worker's memory over the batch, as first-third vs last-third medians.
+
+    Its resident memory after each session (``rss_after_mb``: what sessions leave behind) and
+    its peak so far (the high-water mark, which only rises).
+    """
+    by_worker: dict[str, list[tuple[float, float]]] = {}
     for o in outcomes:
         if o.get("worker") and o.get("peak_rss_mb"):
-            by_worker.setdefault(o["worker"], []).append(float(o["peak_rss_mb"]))
+            by_worker.setdefault(o["worker"], []).append(
+                (float(o.get("rss_after_mb", 0.0)), float(o["peak_rss_mb"])))
     trend = {}
     for worker, values in by_worker.items():
         third = max(1, len(values) // 3)
+        after, peak = np.array(values).T
         trend[worker] = {
             "sessions": len(values),
-            "first_third_median": round(float(np.median(values[:third])), 1),
-            "last_third_median": round(float(np.median(values[-third:])), 1),
-            "max": round(max(values), 1),
+            "rss_after_mb_first_third": round(float(np.median(after[:third])), 1),
+            "rss_after_mb_last_third": round(float(np.median(after[-third:])), 1),
+            "peak_mb_first_third": round(float(np.median(peak[:third])), 1),
+            "peak_mb_last_third": round(float(np.median(peak[-third:])), 1),
+            "peak_mb_max": round(float(peak.max()), 1),
         }
     return trend
 

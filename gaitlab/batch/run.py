@@ -115,6 +115,9 @@ class SessionOutcome:
         ``host:pid`` of that process.
     cpu_s : float
         CPU time of its analysis (all threads), s.
+    rss_after_mb : float
+        Resident memory of that process after it, MiB (a Dask worker's stays flat over a batch
+        unless sessions leave something behind).
     analysed : bool
         Whether its session folder exists after the batch (done, skipped, or analysed without
         gait metrics).
@@ -132,6 +135,7 @@ class SessionOutcome:
     peak_rss_mb: float = 0.0
     worker: str = ""
     cpu_s: float = 0.0
+    rss_after_mb: float = 0.0
     analysed: bool = False
 
 
@@ -919,7 +923,7 @@ def _execute(
         o = item.outcome
         o.attempts = max(o.attempts, 1)
         o.elapsed_s, o.peak_rss_mb, o.worker = res.elapsed_s, res.peak_rss_mb, res.worker
-        o.cpu_s = res.cpu_s
+        o.cpu_s, o.rss_after_mb = res.cpu_s, res.rss_after_mb
         error = _metrics_error(item.folder) if res.ok and item.folder is not None else None
         if res.ok and error is not None:
             o.status, o.reason = "failed", f"no gait metrics: {error}"

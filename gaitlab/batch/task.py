@@ -8,9 +8,11 @@ others. The same function runs under both executors, so their results are the sa
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import dataclasses
 import errno
 import fcntl
+import gc
 import logging
 import os
 import resource
@@ -240,6 +242,9 @@ class TaskResult:
         ``host:pid`` of the process that ran it.
     cpu_s : float
         CPU time (user + system, all threads) of the attempt, s.
+    rss_after_mb : float
+        Resident memory of the worker process after the attempt (:func:`rss_after_session_mb`),
+        MiB: flat over a batch unless sessions leave something behind.
     """
 
     key: str
@@ -250,6 +255,7 @@ class TaskResult:
     peak_rss_mb: float = 0.0
     worker: str = ""
     cpu_s: float = 0.0
+    rss_after_mb: float = 0.0
 
 
 def with_threads(config: Any, threads: int, /) -> Any:
@@ -321,6 +327,23 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def rss_after_session_mb() -> float:
+    """Resident set size of this process now, MiB, once what a finished session left is freed.
+
+    A Dask worker lives for the whole batch: the garbage is collected and glibc's allocator is
+    asked to return free memory to the system (``malloc_trim``), so the figure shows what a
+    session keeps, not what the allocator holds on to. ``0.0`` where ``/proc`` is missing.
+    """
+    gc.collect()
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    try:
+        pages = int(Path("/proc/self/statm").read_text().split()[1])
+    except (OSError, ValueError, IndexError):
+        return 0.0
+    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
 def _cpu_s() -> float:
     usage = resource.getrusage(resource.RUSAGE_SELF)
     return usage.ru_utime + usage.ru_stime
@@ -387,8 +410,9 @@ def session_result(task: SessionTask, work: Callable[[SessionTask], None], /) ->
     worker = f"{socket.gethostname()}:{os.getpid()}"
 
     def result(ok: bool, reason: str | None = None, detail: str | None = None) -> TaskResult:
-        return TaskResult(task.key, ok, reason, detail, time.perf_counter() - start,
-                          peak_rss_mb(), worker, _cpu_s() - cpu_start)
+        elapsed_s, cpu_s = time.perf_counter() - start, _cpu_s() - cpu_start
+        return TaskResult(task.key, ok, reason, detail, elapsed_s, peak_rss_mb(), worker, cpu_s,
+                          rss_after_session_mb())
 
     set_thread_budget(task.threads)
     out_dir = Path(task.out_dir)
@@ -399,6 +423,9 @@ def session_result(task: SessionTask, work: Callable[[SessionTask], None], /) ->
             _remove_partials(out_dir)
             work(task)
     except GaitlabError as err:
+        cause = err.__cause__
+        if isinstance(cause, OSError) and cause.errno in _WRITE_ERRORS:  # one wording for all
+            return result(False, _os_reason(cause, out_dir, task.input_path))
         return result(False, str(err).splitlines()[0] if str(err) else type(err).__name__)
     except OSError as err:  # a full or read-only disk, a vanished input: not a bug
         return result(False, _os_reason(err, out_dir, task.input_path))
@@ -409,18 +436,19 @@ def session_result(task: SessionTask, work: Callable[[SessionTask], None], /) ->
     return result(True)
 
 
-_WRITE_ERRORS = frozenset({errno.ENOSPC, errno.EROFS, errno.EDQUOT, errno.EACCES, errno.EPERM})
+_WRITE_ERRORS = frozenset({errno.ENOSPC, errno.EROFS, errno.EDQUOT})
+"""The errors only a write can meet: they name the session folder, not the file (a temporary
+one, or none when an open file is written)."""
 
 
 def _os_reason(err: OSError, out_dir: Path, input_path: str, /) -> str:
     """One line for an attempt's ``OSError``, naming the file it concerns.
 
-    A full, read-only or forbidden disk without a file name (a write to an open file) and the
-    session's lock name the session folder.
+    A full, read-only or over-quota disk and the session's lock name the session folder.
     """
     why = err.strerror or str(err)
     lock = err.filename is not None and Path(err.filename) == session_lock_path(out_dir)
-    if lock or (err.filename is None and err.errno in _WRITE_ERRORS):
+    if lock or err.errno in _WRITE_ERRORS:
         return f"cannot write session folder {out_dir}: {why}"
     if err.filename is None:
         return f"cannot read {input_path} or write {out_dir}: {why}"

@@ -423,7 +423,8 @@ class SessionReader:
             return f"cannot read ROS1 bag {self.path}: {text}"
         if self.path.suffix != ".bag":
             return f"{self.path} is not a ROS bag (expected a ROS1 .bag file or a ROS2 bag folder)"
-        return f"{self.path} is not a ROS1 bag (its first bytes are not '#ROSBAG V2.0'): {text}"
+        # the magic says it all; the reader's own complaint about the bytes would only confuse
+        return f"{self.path} is not a ROS1 bag (its first bytes are not '#ROSBAG V2.0')"
 
     def close(self) -> None:
         """Close the bag (idempotent)."""
