@@ -30,8 +30,15 @@ from _batch_support import (
     write_fake_bag,
 )
 
-from gaitlab.batch.history import DB_NAME, HistoryIndex, MeasureValue, SessionRecord
-from gaitlab.batch.run import FAILED_FOLDER, FAILURE_FILE, BatchResult, run_batch
+from gaitlab.batch.history import (
+    DB_NAME,
+    FAILED_FOLDER,
+    FAILURE_FILE,
+    HistoryIndex,
+    MeasureValue,
+    SessionRecord,
+)
+from gaitlab.batch.run import BatchResult, run_batch
 from gaitlab.batch.task import FINISHED_MEANWHILE
 
 ROOT = os.geteuid() == 0
@@ -172,6 +179,7 @@ def test_a_session_failing_while_it_writes_keeps_what_it_wrote_apart(tmp_path: P
     record = json.loads((kept / FAILURE_FILE).read_text())
     assert record["partial_outputs"] == ["cycles.csv"] and record["attempts"] == 1
     assert (kept / "cycles.csv").read_text().startswith("side,cycle,")
+    assert 'href="failed/P/2026-02-02_P__v01/failure.json"' in (out / "index.html").read_text()
     # fixed: the session is done and its failure record goes
     write_fake_bag(bag, recording="P/1")
     again = _run(src, out)

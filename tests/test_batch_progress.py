@@ -106,7 +106,8 @@ def test_batch_with_two_jobs_shows_each_sessions_frame_sets(
         n = runs[folder]["frame_sets"]["analysed"]
         counts = [int(c) for note in notes for c in re.findall(rf"{name} (\d+)/", note)]
         assert counts and counts == sorted(counts) and counts[-1] == n, (name, n, notes)
-    assert notes[-1] == ""  # nothing left running
+    total = sum(r["frame_sets"]["analysed"] for r in runs.values())
+    assert notes[-1] == f"frame sets: {total} done"  # nothing left running
 
 
 def test_frame_notes_name_the_running_sessions_and_drop_finished_ones() -> None:
@@ -120,7 +121,7 @@ def test_frame_notes_name_the_running_sessions_and_drop_finished_ones() -> None:
     notes = _FrameNotes(bar, {f"k{i}": f"session{i}" for i in range(5)})
     notes.update(FrameProgress("k0", 10, 600))
     notes.update(FrameProgress("k1", 5, None))
-    assert bar.note == "frame sets: session0 10/600, session1 5"
+    assert bar.note == "frame sets: 15 done; session0 10/600, session1 5"
     for i in range(2, 5):
         notes.update(FrameProgress(f"k{i}", 1, 60))
     assert bar.note.endswith("session2 1/60, +2 more")
@@ -128,9 +129,9 @@ def test_frame_notes_name_the_running_sessions_and_drop_finished_ones() -> None:
     notes.finished("k1")
     notes.finished("k2")
     notes.finished("k3")
-    assert bar.note == "frame sets: session4 1/60"
+    assert bar.note == "frame sets: 18 done; session4 1/60"  # 10 + 5 + 1 + 1 ended, 1 running
     notes.finished("k4")
-    assert bar.note == ""
+    assert bar.note == "frame sets: 18 done"
 
 
 def test_frame_progress_survives_the_dask_event_format() -> None:
@@ -138,3 +139,19 @@ def test_frame_progress_survives_the_dask_event_format() -> None:
     assert FrameProgress.from_event(json.loads(json.dumps(m.to_event()))) == m
     assert FrameProgress.from_event({"key": "k", "done": 3, "total": None}).total is None
     assert dataclasses.replace(m, total=None).to_event()["total"] is None
+
+
+def test_the_bar_prints_a_failure_above_itself_and_counts_slow_items_per_minute() -> None:
+    import io
+
+    from gaitlab.progress import Progress
+
+    stream = io.StringIO()
+    with Progress(40, label="sessions", unit="sessions", force=True, stream=stream) as bar:
+        bar._start -= 60.0  # a minute has passed
+        bar.update(3)
+        bar.print("failed: PAT-B/visit03: cannot write session folder x: Read-only file system")
+    text = stream.getvalue()
+    assert "\r\x1b[Kfailed: PAT-B/visit03: cannot write session folder x" in text
+    last = text.rsplit("\r", 1)[-1]
+    assert "3/40 sessions 3.0/min ETA 12:20" in last and last.endswith("\n")

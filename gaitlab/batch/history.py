@@ -37,6 +37,9 @@ log = logging.getLogger(__name__)
 
 DB_NAME: Final[str] = "gaitlab-history.sqlite"
 SESSIONS_FOLDER: Final[str] = "sessions"
+FAILED_FOLDER: Final[str] = "failed"
+"""Where a failed session's ``failure.json`` and partial outputs go: ``failed/<key>/``."""
+FAILURE_FILE: Final[str] = "failure.json"
 SCHEMA_VERSION: Final[int] = 1
 
 _SCHEMA = """

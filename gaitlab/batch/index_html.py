@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import jinja2
 
-from gaitlab.batch.history import SESSIONS_FOLDER, SessionRecord
+from gaitlab.batch.history import FAILED_FOLDER, FAILURE_FILE, SESSIONS_FOLDER, SessionRecord
 from gaitlab.errors import ReportError
 from gaitlab.io.atomic import write_text_atomic
 from gaitlab.report.i18n import N_, _, active_language, format_date, format_datetime, use_language
@@ -101,17 +101,26 @@ def session_href(record: SessionRecord, /) -> str:
 
 def render_index_html(
     records: Sequence[SessionRecord], /, *, result: BatchResult | None = None,
-    language: str | None = None,
+    language: str | None = None, out: Path | None = None,
 ) -> str:
     """The index page as HTML text (see the module notes).
 
     In ``language`` (``en``, ``pt``, ``es``; default the environment's locale, else English).
+    With the batch folder ``out``, each failed session links to its ``failed/<key>/`` record.
     """
     with use_language(language):
-        return _render_index_html(records, result=result)
+        return _render_index_html(records, result=result, out=out)
 
 
-def _render_index_html(records: Sequence[SessionRecord], /, *, result: BatchResult | None) -> str:
+def _failure_href(out: Path | None, key: str | None, /) -> str | None:
+    if out is None or key is None or not (out / FAILED_FOLDER / key / FAILURE_FILE).is_file():
+        return None
+    return urllib.parse.quote(f"{FAILED_FOLDER}/{key}/{FAILURE_FILE}")
+
+
+def _render_index_html(
+    records: Sequence[SessionRecord], /, *, result: BatchResult | None, out: Path | None
+) -> str:
     from gaitlab import __version__
 
     params = key_parameters()
@@ -140,7 +149,8 @@ def _render_index_html(records: Sequence[SessionRecord], /, *, result: BatchResu
     failures, missing, batch = [], [], None
     if result is not None:
         failures = [
-            {"name": o.name, "origin": o.origin, "reason": o.reason}
+            {"name": o.name, "origin": o.origin, "reason": o.reason,
+             "kept": _failure_href(out, o.key)}
             for o in result.with_status("failed")
         ]
         missing = [
@@ -178,4 +188,7 @@ def write_index_html(
     language: str | None = None,
 ) -> None:
     """Write the index page atomically (in ``language``, see :func:`render_index_html`)."""
-    write_text_atomic(Path(path), render_index_html(records, result=result, language=language))
+    write_text_atomic(
+        Path(path),
+        render_index_html(records, result=result, language=language, out=Path(path).parent),
+    )

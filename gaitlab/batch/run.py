@@ -52,7 +52,14 @@ from pathlib import Path
 from typing import Any, Final, Literal
 
 from gaitlab.batch.discover import METADATA_FIELDS, SessionSpec, discover, safe_name
-from gaitlab.batch.history import DB_NAME, SESSIONS_FOLDER, HistoryIndex, record_from_folder
+from gaitlab.batch.history import (
+    DB_NAME,
+    FAILED_FOLDER,
+    FAILURE_FILE,
+    SESSIONS_FOLDER,
+    HistoryIndex,
+    record_from_folder,
+)
 from gaitlab.batch.resume import input_checksum, read_run_json, resume_decision, stat_key
 from gaitlab.batch.task import (
     LOCK_SUFFIX,
@@ -231,8 +238,6 @@ BATCH_FILES: Final[frozenset[str]] = frozenset(
 """The files a batch writes directly in its output folder (listed in its marker from the start)."""
 
 LOGS_FOLDER: Final[str] = "logs"
-FAILED_FOLDER: Final[str] = "failed"
-FAILURE_FILE: Final[str] = "failure.json"
 _PROBE_PREFIX: Final[str] = ".gaitlab-write-test-"
 _marker_lock = threading.Lock()
 
@@ -583,13 +588,17 @@ def default_config() -> Any:
     return AnalyzeConfig()
 
 
-def _write_log(out: Path, key: str, text: str) -> None:
+def _write_log(out: Path, key: str, text: str) -> str | None:
+    """Write a session's traceback to ``logs/``; its path in ``out`` (None: not written)."""
     logs = out / LOGS_FOLDER
     name = f"{safe_name(key.replace('/', '__'))}.log"
-    with contextlib.suppress(OSError, OutputError):
+    try:
         logs.mkdir(exist_ok=True)
         write_text_atomic(logs / name, text)
         note_batch_outputs(out, [f"{LOGS_FOLDER}/{name}"])
+    except (OSError, OutputError):
+        return None
+    return f"{LOGS_FOLDER}/{name}"
 
 
 def run_batch(
@@ -720,8 +729,12 @@ def _remove_empty_patient_folders(out: Path, /) -> None:
         (out / FAILED_FOLDER).rmdir()
 
 
-def _record_failure(out: Path, task: SessionTask, outcome: SessionOutcome) -> None:
+def _record_failure(
+    out: Path, task: SessionTask, outcome: SessionOutcome, *, log_file: str | None
+) -> None:
     """Write ``failed/<key>/failure.json`` beside what the failed attempt wrote (if anything).
+
+    It names the traceback's ``log_file`` (relative to ``out``) of an unexpected error.
 
     A full disk can make this fail too: the failure is then only in ``batch.json`` (a warning
     says so).
@@ -734,6 +747,7 @@ def _record_failure(out: Path, task: SessionTask, outcome: SessionOutcome) -> No
         "attempts": outcome.attempts,
         "worker": outcome.worker,
         "failed_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "log": log_file,
         "partial_outputs": sorted(
             p.relative_to(folder).as_posix() for p in folder.rglob("*")
             if p.is_file() and p.name not in (OUTPUT_MARKER, FAILURE_FILE)
@@ -933,9 +947,8 @@ def _execute(
             _forget_failure(out, res.key)
         else:
             o.status, o.reason = "failed", res.reason or "failed"
-            if res.detail:
-                _write_log(out, res.key, res.detail)
-            _record_failure(out, by_task[res.key], o)
+            log_file = _write_log(out, res.key, res.detail) if res.detail else None
+            _record_failure(out, by_task[res.key], o, log_file=log_file)
         if o.status == "failed":
             line = f"failed: {item.spec.name}: {o.reason}"
             if bar.enabled:
@@ -989,6 +1002,7 @@ class _FrameNotes:
         self.bar = bar
         self.names = names
         self.running: dict[str, FrameProgress] = {}
+        self.frames_done = 0  # of the sessions that ended
         self._lock = threading.Lock()
 
     def update(self, message: FrameProgress) -> None:
@@ -1000,7 +1014,9 @@ class _FrameNotes:
     def finished(self, key: str) -> None:
         """The session ended (its result came)."""
         with self._lock:
-            if self.running.pop(key, None) is not None:
+            ended = self.running.pop(key, None)
+            if ended is not None:
+                self.frames_done += ended.done
                 self._show()
 
     def _show(self) -> None:
@@ -1011,7 +1027,9 @@ class _FrameNotes:
         more = len(self.running) - self.MAX_SHOWN
         if more > 0:
             parts.append(f"+{more} more")
-        self.bar.set_note(f"frame sets: {', '.join(parts)}" if parts else "")
+        total = self.frames_done + sum(m.done for m in self.running.values())
+        running = f"; {', '.join(parts)}" if parts else ""
+        self.bar.set_note(f"frame sets: {total} done{running}" if total or parts else "")
 
 
 def _write_summary(out: Path, result: BatchResult, /, *, language: str | None) -> None:
