@@ -110,6 +110,24 @@ def test_exception_leaves_nothing(tmp_path: Path) -> None:
     assert list(tmp_path.iterdir()) == []
 
 
+def test_ctrl_c_while_the_bag_is_finished_stays_ctrl_c(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Ctrl-C (exit 130) is not "cannot finish bag" (exit 2); the temporary bag goes either way.
+    path = tmp_path / "s.bag"
+    bag = SessionBagWriter(path, rig=small_rig())
+    bag.open()
+    bag.write_image("gait_camera", "depth", STAMP0, np.zeros((48, 64), np.uint16))
+
+    def interrupted() -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(bag, "_flush_queue", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        bag.close()
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_ros2_exception_leaves_nothing(tmp_path: Path) -> None:
     path = tmp_path / "s_mcap"
     with pytest.raises(InputError), SessionBagWriter(path, fmt="mcap", rig=small_rig()) as bag:

@@ -22,8 +22,10 @@ from typing import Any, Literal
 
 import numpy as np
 from rosbags.rosbag1 import Writer as Writer1
+from rosbags.rosbag1 import WriterError as Writer1Error
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
+from rosbags.rosbag2 import WriterError as Writer2Error
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 from scipy.spatial.transform import Rotation
@@ -244,9 +246,12 @@ class SessionBagWriter:
             self._writer.close()
             if self._ros2:
                 self._rename_storage_file()
-        except BaseException as err:
+        except (OSError, Writer1Error, Writer2Error) as err:
             self._abort(type(err), err, err.__traceback__)
             raise OutputError(f"cannot finish bag {self.path}: {err}") from err
+        except BaseException as err:  # Ctrl-C (exit 130) or a bug: not the bag's fault
+            self._abort(type(err), err, err.__traceback__)
+            raise
         self._writer = None
         self._closed = True
         try:
