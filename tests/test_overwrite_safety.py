@@ -289,3 +289,36 @@ def test_the_demo_folder_lists_its_outputs(tmp_path: Path) -> None:
     os.remove(out / "session.bag")
     (out / "session.bag").symlink_to(tmp_path / "nowhere")
     assert owned_outputs(out) == set()
+
+
+# --- one writer per output ------------------------------------------------------------------
+
+
+def test_a_second_run_on_an_output_being_written_is_refused(
+    short_session: Path, tiny_models: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import subprocess
+    import sys
+
+    out = tmp_path / "visit.gaitlab"
+    # another process writing `out`: it holds the claim until told to stop
+    holder = subprocess.Popen(
+        [sys.executable, "-c",
+         "import sys; from gaitlab.io.atomic import output_claim\n"
+         f"with output_claim({str(out)!r}, wait=False) as held:\n"
+         "    print(held, flush=True); sys.stdin.readline()"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+    )
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "True"
+        code = main(["analyze", str(short_session), "--out", str(out), "--no-report",
+                     "--model-dir", str(tiny_models), "--conf-threshold", "0", "--quiet"])
+        assert code == 2
+        assert f"another gaitlab run is writing {out}" in _one_line_error(capsys)
+        assert not out.exists()
+    finally:
+        holder.communicate("\n", timeout=30)
+    # once it has ended, the output is free (and its claim file gone)
+    analyze_session(short_session, out, config=_config(tiny_models), progress=False)
+    assert (out / "run.json").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["visit.gaitlab"]

@@ -15,6 +15,7 @@ interrupted run leaves the previous result (or nothing) in place, never half a s
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -46,8 +47,9 @@ from gaitlab.errors import (
     InputError,
     MetricsError,
     ModelError,
+    OutputError,
 )
-from gaitlab.io.atomic import atomic_path, check_output_path
+from gaitlab.io.atomic import atomic_path, check_output_path, output_claim
 from gaitlab.progress import Progress
 
 __all__ = [
@@ -761,7 +763,8 @@ def analyze_session(
     Notes
     -----
     The steps, each a function below: check the input and the output folder
-    (:func:`_check_paths`); load the models and resolve the thresholds (:func:`_load_models`);
+    (:func:`_check_paths`); claim the output folder, refusing a second run writing it
+    (:func:`_one_writer`); load the models and resolve the thresholds (:func:`_load_models`);
     stream the session through the pose stages (:func:`_read_session`); check that somebody was
     seen and filter the trajectories (:func:`_trajectories`); the gait metrics
     (:func:`_gait_metrics`); the run record (:func:`_run_record`); write the session folder with
@@ -770,6 +773,46 @@ def analyze_session(
     config = config or AnalyzeConfig()
     session = Path(session)
     out = _check_paths(session, out_dir, config, overwrite=overwrite)
+    with _one_writer(out):
+        return _analyze(session, out, config, progress=progress, metadata=metadata,
+                        on_frames=on_frames, keep_partial=keep_partial)
+
+
+@contextlib.contextmanager
+def _one_writer(out: Path, /) -> Iterator[None]:
+    """Be the only run writing ``out`` (:func:`~gaitlab.io.atomic.output_claim`), or refuse.
+
+    Raises
+    ------
+    OutputError
+        When another run (another process) writes it, or the claim cannot be created.
+    """
+    stack = contextlib.ExitStack()
+    try:
+        held = stack.enter_context(output_claim(out, wait=False))
+    except OSError as err:
+        raise OutputError(f"cannot write output {out}: {err.strerror or err}") from err
+    with stack:
+        if not held:
+            raise OutputError(
+                f"another gaitlab run is writing {out}: wait for it to end, or choose another "
+                "--out"
+            )
+        yield
+
+
+def _analyze(
+    session: Path,
+    out: Path,
+    config: AnalyzeConfig,
+    /,
+    *,
+    progress: bool,
+    metadata: dict[str, Any] | None,
+    on_frames: Callable[[int, int | None], None] | None,
+    keep_partial: Path | str | None,
+) -> AnalyzeResult:
+    """:func:`analyze_session`'s steps, once ``out`` is checked and claimed."""
     if config.video:  # say so now, not after the whole analysis
         from gaitlab.analyze.video import require_av
 

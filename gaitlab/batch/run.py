@@ -62,7 +62,6 @@ from gaitlab.batch.history import (
 )
 from gaitlab.batch.resume import input_checksum, read_run_json, resume_decision, stat_key
 from gaitlab.batch.task import (
-    LOCK_SUFFIX,
     Expected,
     FrameProgress,
     SessionTask,
@@ -73,6 +72,7 @@ from gaitlab.batch.task import (
 )
 from gaitlab.errors import GaitlabError, InputError, OutputError
 from gaitlab.io.atomic import (
+    CLAIM_SUFFIX,
     OUTPUT_MARKER,
     atomic_path,
     foreign_files,
@@ -246,11 +246,11 @@ def _is_temporary(name: str, /) -> bool:
     """Whether ``name`` is a temporary a killed run left or a session's lock.
 
     The temporaries of :mod:`gaitlab.io.atomic` (``.<name>.partial-*``, ``.<name>.old-*``) and
-    :func:`~gaitlab.batch.task.session_lock`'s ``.<name>.lock``: the batch's leftovers, not the
+    :func:`~gaitlab.io.atomic.output_claim`'s ``.<name>.lock``: the batch's leftovers, not the
     user's.
     """
     return name.startswith(".") and (
-        ".partial-" in name or ".old-" in name or name.endswith(LOCK_SUFFIX)
+        ".partial-" in name or ".old-" in name or name.endswith(CLAIM_SUFFIX)
     )
 
 

@@ -11,7 +11,6 @@ import contextlib
 import ctypes
 import dataclasses
 import errno
-import fcntl
 import gc
 import logging
 import os
@@ -20,12 +19,13 @@ import shutil
 import socket
 import time
 import traceback
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from gaitlab.errors import GaitlabError
+from gaitlab.io.atomic import claim_path, output_claim
 
 log = logging.getLogger(__name__)
 
@@ -101,65 +101,22 @@ FINISHED_MEANWHILE = (
 )
 """The reason of an ``ok`` result whose session this attempt found already done."""
 
-LOCK_SUFFIX = ".lock"
-_LOCK_POLL_S = 0.25
-
-
 def session_lock_path(out_dir: Path, /) -> Path:
-    """The lock file beside a session folder: ``.<name>.lock``."""
-    return out_dir.parent / f".{out_dir.name}{LOCK_SUFFIX}"
+    """The lock file beside a session folder (:func:`~gaitlab.io.atomic.claim_path`)."""
+    return claim_path(out_dir)
 
 
-@contextlib.contextmanager
-def session_lock(out_dir: Path, /, *, wait: bool = True) -> Iterator[bool]:
+def session_lock(out_dir: Path, /, *, wait: bool = True) -> contextlib.AbstractContextManager[bool]:
     """Hold the session's lock while its folder and temporaries are worked on.
 
-    Every attempt at a session holds it (``flock`` on :func:`session_lock_path`), so an
-    attempt of an earlier batch whose client was killed (it runs on, orphaned, in its worker)
-    and the new batch's attempt never write the session at once, and the new batch never
-    removes the temporaries of an attempt that is still writing them. ``flock`` is not
-    reliable on every network filesystem: a Dask cluster's shared folder should be one where
-    it is (NFSv4, CephFS, Lustre with ``flock``). The holder removes the file when it lets go.
-
-    Parameters
-    ----------
-    wait : bool
-        Wait for the lock; otherwise yield False at once when another holds it.
-
-    Yields
-    ------
-    bool
-        Whether the lock is held.
+    Every attempt at a session holds it (:func:`~gaitlab.io.atomic.output_claim` on the
+    session folder), so an attempt of an earlier batch whose client was killed (it runs on,
+    orphaned, in its worker) and the new batch's attempt never write the session at once, and
+    the new batch never removes the temporaries of an attempt that is still writing them.
+    ``analyze_session``, called under it, claims the same folder again (the claim is
+    re-entrant within a process).
     """
-    path = session_lock_path(Path(out_dir))
-    while True:
-        with path.open("a") as handle:
-            try:
-                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                if not wait:
-                    yield False
-                    return
-                time.sleep(_LOCK_POLL_S)
-                continue
-            try:
-                if not _same_file(handle, path):
-                    continue  # removed by its holder while this one waited: again
-                try:
-                    yield True
-                finally:
-                    with contextlib.suppress(OSError):
-                        path.unlink()  # a waiter sees it gone and takes a new one
-                return
-            finally:
-                fcntl.flock(handle, fcntl.LOCK_UN)
-
-
-def _same_file(handle: Any, path: Path, /) -> bool:
-    try:
-        return os.fstat(handle.fileno()).st_ino == path.stat().st_ino
-    except FileNotFoundError:
-        return False
+    return output_claim(Path(out_dir), wait=wait)
 
 
 @dataclass(frozen=True)

@@ -15,12 +15,16 @@ output may be, hold or lie inside one of the run's inputs.
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import json
 import os
 import shutil
 import tempfile
+import threading
+import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
+from typing import Any
 
 from gaitlab.errors import OutputError
 
@@ -347,3 +351,100 @@ def write_text_atomic(path: Path | str, text: str, /) -> None:
     """Write a text file atomically (UTF-8)."""
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
+
+
+# --- one writer per output ---------------------------------------------------------------
+
+CLAIM_SUFFIX = ".lock"
+"""The suffix of an output's claim file, ``.<name>.lock`` beside it."""
+
+_CLAIM_POLL_S = 0.25
+_held_claims: dict[Path, int] = {}
+_held_lock = threading.Lock()
+
+
+def claim_path(path: Path | str, /) -> Path:
+    """The claim file of an output: ``.<name>.lock`` beside it."""
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    return parent / f".{path.name}{CLAIM_SUFFIX}"
+
+
+@contextlib.contextmanager
+def output_claim(path: Path | str, /, *, wait: bool) -> Iterator[bool]:
+    """Be the one writer of an output while the block runs (``flock`` on :func:`claim_path`).
+
+    Two processes writing one output folder would each replace the other's result; the
+    second to come waits (``wait``) or is told at once (the block gets ``False``). Within one
+    process the claim is re-entrant: the batch's attempt claims its session folder, and
+    ``analyze_session`` under it claims it again. The holder removes the claim file when it
+    lets go; one left by a killed process is taken over (``flock`` ends with its holder).
+    ``flock`` is not reliable on every network filesystem: a shared folder written from
+    several hosts should be one where it is (NFSv4, CephFS, Lustre with ``flock``).
+
+    Yields
+    ------
+    bool
+        Whether the claim is held.
+
+    Raises
+    ------
+    OSError
+        When the claim file cannot be created (a read-only or full folder).
+    """
+    lock = claim_path(path).absolute()
+    with _held_lock:
+        if lock in _held_claims:
+            _held_claims[lock] += 1
+            mine = True
+        else:
+            mine = False
+    if mine:
+        try:
+            yield True
+        finally:
+            with _held_lock:
+                _held_claims[lock] -= 1
+        return
+    with _flock(lock, wait=wait) as held:
+        if held:
+            with _held_lock:
+                _held_claims[lock] = 1
+        try:
+            yield held
+        finally:
+            if held:
+                with _held_lock:
+                    del _held_claims[lock]
+
+
+@contextlib.contextmanager
+def _flock(lock: Path, /, *, wait: bool) -> Iterator[bool]:
+    while True:
+        with lock.open("a") as handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                if not wait:
+                    yield False
+                    return
+                time.sleep(_CLAIM_POLL_S)
+                continue
+            try:
+                if not _same_file(handle, lock):
+                    continue  # removed by its holder while this one waited: again
+                try:
+                    yield True
+                finally:
+                    with contextlib.suppress(OSError):
+                        lock.unlink()  # a waiter sees it gone and takes a new one
+                return
+            finally:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _same_file(handle: Any, path: Path, /) -> bool:
+    try:
+        return os.fstat(handle.fileno()).st_ino == path.stat().st_ino
+    except FileNotFoundError:
+        return False
