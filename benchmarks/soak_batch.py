@@ -147,20 +147,32 @@ def build_clinic(bags: list[Path], pristine: Path, clinic: Path) -> dict[str, st
 
 @dataclass
 class MemorySampler:
-    """Peak RSS of the soak's processes (by role), sampled every ``interval_s``."""
+    """RSS of the soak's processes by role, sampled every ``interval_s``.
+
+    The peak of each, and each Dask worker process's samples over time (is it flat?).
+    """
 
     interval_s: float = 0.5
     peaks_mb: dict[str, float] = field(default_factory=dict)
+    series_mb: dict[str, list[float]] = field(default_factory=dict)
     _stop: threading.Event = field(default_factory=threading.Event)
     _thread: threading.Thread | None = None
 
     @staticmethod
     def role(proc: Any) -> str | None:
-        """The soak's name for a process (None: not one of the batch's)."""
+        """The soak's name for a process (None: not one of the batch's).
+
+        ``worker-<pid>``: a Dask worker process; ``forkserver``: the one each worker starts
+        its sessions from; ``session``: a session's child process (all of them, one peak).
+        """
         try:
             cmd = " ".join(proc.cmdline())
+            parent = proc.parent()
+            parent_cmd = " ".join(parent.cmdline()) if parent is not None else ""
         except Exception:  # a process that just ended
             return None
+        if "forkserver" in cmd:  # (its command line lists the modules it preloads)
+            return "session" if "forkserver" in parent_cmd else "forkserver"
         if "gaitlab" in cmd and " batch " in f" {cmd} ":
             return "client"
         if "dask" in cmd and "scheduler" in cmd:
@@ -169,7 +181,7 @@ class MemorySampler:
             return "nanny"
         if "resource_tracker" in cmd:
             return None
-        if "distributed" in cmd or "multiprocessing" in cmd or "spawn_main" in cmd:
+        if "spawn_main" in cmd:
             return f"worker-{proc.pid}"
         return None
 
@@ -187,6 +199,8 @@ class MemorySampler:
                 except Exception:
                     continue
                 self.peaks_mb[role] = max(self.peaks_mb.get(role, 0.0), rss)
+                if role.startswith("worker-"):
+                    self.series_mb.setdefault(role, []).append(rss)
             self._stop.wait(self.interval_s)
 
     def __enter__(self) -> MemorySampler:
@@ -359,6 +373,7 @@ def soak(work: Path, bags: list[Path], pristine: Path, *, json_out: Path | None)
         calm = run_batch_process(batch_command(clinic, calm_out, address), label="undisturbed",
                                  log=work / "logs" / "undisturbed.log")
         calm_peaks = dict(memory.peaks_mb)
+        calm_series = {k: list(v) for k, v in memory.series_mb.items()}
         size_mb = int(sum(p.stat().st_size for p in calm_out.rglob("*") if p.is_file()) / 2**20)
         mount_tmpfs(disk, 2 * size_mb + 64)
         try:
@@ -371,6 +386,9 @@ def soak(work: Path, bags: list[Path], pristine: Path, *, json_out: Path | None)
                 unmount(mounted)
             unmount(disk)
         report["memory_peak_mb"] = {"undisturbed": calm_peaks, "whole_soak": memory.peaks_mb}
+        report["dask_worker_rss_over_the_undisturbed_batch_mb"] = {
+            k: _thirds(v) for k, v in calm_series.items()
+        }
     report["tmpfs_mb"] = 2 * size_mb + 64
     # paths relative to WORK: the figures read the same wherever the soak ran
     text = json.dumps(report, indent=2, sort_keys=True).replace(str(work.resolve()), "WORK")
@@ -411,18 +429,23 @@ class FaultInjector:
         self.undo.clear()
 
     def kill_worker(self, proc: subprocess.Popen[bytes]) -> subprocess.Popen[bytes]:
-        """SIGKILL a Dask worker process (its nanny starts another)."""
+        """SIGKILL a Dask worker process running a session (its nanny starts another)."""
+        import psutil
+
         running = {}
-        for worker in dask_workers():  # the session each holds the lock of (see session_lock)
+        workers = {w.pid: w for w in dask_workers()}
+        for child in psutil.Process().children(recursive=True):
+            # a session's process (forked by its worker's forkserver) holds the session's lock
             try:
-                locks = [f.path for f in worker.open_files() if f.path.endswith(".lock")]
+                locks = [f.path for f in child.open_files() if f.path.endswith(".lock")]
+                grandparent = child.parent().parent()
             except Exception:
                 continue
-            if locks:
-                running[worker] = locks[0]
+            if locks and grandparent is not None and grandparent.pid in workers:
+                running[workers[grandparent.pid]] = locks[0]
         victim = next(iter(running), None)
         if victim is not None:
-            victim.kill()
+            victim.kill()  # its session's process runs on, orphaned
         session = running.get(victim, "")
         self.injected.append({
             "fault": "kill_worker", "pid": victim.pid if victim is not None else None,
@@ -559,7 +582,7 @@ def figures(calm: Run, calm_out: Path, runs: list[Run], out: Path, faults: Fault
                      "rows_match_folders": sorted(rows) == sorted(finished)},
         "wall_s": {"undisturbed": round(calm.wall_s, 1), "disturbed": round(disturbed_wall, 1),
                    "ratio": round(disturbed_wall / calm.wall_s, 2)},
-        "worker_rss_per_session_mb": _rss_trend(calm_outcomes),
+        "sessions_memory_undisturbed": _rss_trend(calm_outcomes),
     }
 
 
@@ -595,30 +618,21 @@ def _failures_seen(logs: Path) -> dict[str, list[str]]:
     return seen
 
 
-def _rss_trend(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
-    """Each worker's memory over the batch, as first-third vs last-third medians.
+def _thirds(values: list[float]) -> dict[str, float]:
+    """Median of the first and the last third of ``values``, and their maximum."""
+    third = max(1, len(values) // 3)
+    return {"first_third_median": round(float(np.median(values[:third])), 1),
+            "last_third_median": round(float(np.median(values[-third:])), 1),
+            "max": round(float(max(values)), 1), "n": len(values)}
 
-    Its resident memory after each session (``rss_after_mb``: what sessions leave behind) and
-    its peak so far (the high-water mark, which only rises).
+
+def _rss_trend(outcomes: list[dict[str, Any]]) -> dict[str, Any]:
+    """The sessions' memory over the batch, in batch order.
+
+    Each session's process is its own: ``peak_rss_mb`` is that session's peak.
     """
-    by_worker: dict[str, list[tuple[float, float]]] = {}
-    for o in outcomes:
-        if o.get("worker") and o.get("peak_rss_mb"):
-            by_worker.setdefault(o["worker"], []).append(
-                (float(o.get("rss_after_mb", 0.0)), float(o["peak_rss_mb"])))
-    trend = {}
-    for worker, values in by_worker.items():
-        third = max(1, len(values) // 3)
-        after, peak = np.array(values).T
-        trend[worker] = {
-            "sessions": len(values),
-            "rss_after_mb_first_third": round(float(np.median(after[:third])), 1),
-            "rss_after_mb_last_third": round(float(np.median(after[-third:])), 1),
-            "peak_mb_first_third": round(float(np.median(peak[:third])), 1),
-            "peak_mb_last_third": round(float(np.median(peak[-third:])), 1),
-            "peak_mb_max": round(float(peak.max()), 1),
-        }
-    return trend
+    peaks = [float(o["peak_rss_mb"]) for o in outcomes if o.get("peak_rss_mb")]
+    return {"session_peak_mb": _thirds(peaks)} if peaks else {}
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """A batch under faults, on small batches with the test double of analyze (_batch_support):
 the disk filling up half-way, a patient's folder made read-only, a session failing while it
 writes, two writers on one history database, the client killed while a Dask cluster runs on,
-a session that kills every worker it is given. What must hold each time: every session ends
+a session that crashes its process every time. What must hold each time: every session ends
 done or failed with a one-line reason, exactly once; nothing half-written in place; the
 history database intact; a rerun redoes only what was not finished.
 
@@ -221,20 +221,30 @@ def impatient_dask(tmp_path_factory: pytest.TempPathFactory) -> object:
         yield address
 
 
-def test_a_session_that_kills_every_worker_fails_with_the_reason(
+def test_a_session_that_crashes_its_process_every_time_fails_with_the_reason(
     impatient_dask: str, tmp_path: Path
 ) -> None:
+    # Each session runs in a child process of its Dask worker: the crash takes only the child,
+    # which is started once more, then the session is failed; the workers live on.
+    from gaitlab.batch.cluster import connect
+
     src = tmp_path / "in"
     _visits(src, "P", 2)
     write_fake_bag(src / "P" / "v01.bag", crash=True)
     out = tmp_path / "out"
-    result = _run(src, out, scheduler=impatient_dask)
+    client = connect(impatient_dask)
+    try:
+        workers_before = set(client.scheduler_info()["workers"])
+        result = _run(src, out, scheduler=impatient_dask)
+        assert set(client.scheduler_info()["workers"]) == workers_before
+    finally:
+        client.close()
     by_name = {o.name: o for o in result.outcomes}
-    # (analysed, or finished by an attempt whose worker the crashing session took down with it)
     assert by_name["P/v00"].status == "done"
     crashed = by_name["P/v01"]
-    assert crashed.status == "failed"
-    assert crashed.reason.startswith("every Dask worker that ran it died"), crashed.reason
+    assert (crashed.status, crashed.reason) == (
+        "failed", "worker process exited with code 3 (attempt 2 of 2)"
+    )
     assert (out / FAILED_FOLDER / crashed.key / FAILURE_FILE).is_file()
 
 

@@ -10,6 +10,13 @@ A session whose worker dies is rescheduled by Dask's scheduler on another worker
 Dask's ``KilledWorker``). Start workers with one thread each (``dask worker tcp://… --nthreads
 1 --nworkers N``): a session is one task, and its onnxruntime thread budget is the host's cores
 divided by the worker threads on that host.
+
+Each session runs in a fresh child process of its worker (:func:`in_a_child_process`, the
+local pool's machinery), so nothing a session leaves in native memory accumulates in the
+long-lived worker and a native crash takes only the child (started again once, as locally).
+That needs workers that are not daemonic processes, which multiprocessing refuses children:
+start them with ``DASK_DISTRIBUTED__WORKER__DAEMON=False`` in their environment (as
+:func:`local_cluster` does). In a daemonic worker a session runs in the worker itself.
 """
 
 from __future__ import annotations
@@ -144,7 +151,8 @@ def run_dask(
         return
     token = uuid.uuid4().hex[:8]
     futures = [
-        client.submit(fn, task, key=f"gaitlab-session-{token}-{i}", pure=False)
+        client.submit(in_a_child_process, fn, task, key=f"gaitlab-session-{token}-{i}",
+                      pure=False)
         for i, task in enumerate(tasks)
     ]
     by_key = {f.key: t for f, t in zip(futures, tasks, strict=True)}
@@ -176,6 +184,35 @@ def run_dask(
         client.cancel(futures)
         if subscribed:
             client.unsubscribe_topic(progress_topic)
+
+
+def in_a_child_process(fn: Callable[[Any], TaskResult], task: Any, /) -> TaskResult:
+    """Run ``fn(task)`` in a fresh child process of this Dask worker; its result.
+
+    The child comes from the local pool (:func:`gaitlab.batch.pool.run_local`: forkserver,
+    one attempt more when it dies); its frame progress is published as the worker's events of
+    ``task.progress_topic``. In a daemonic worker process (Dask's default) ``fn`` runs here.
+    """
+    import multiprocessing
+
+    if multiprocessing.current_process().daemon:
+        return fn(task)
+    from gaitlab.batch.pool import run_local
+
+    results: list[TaskResult] = []
+    run_local(fn, [task], jobs=1, on_result=results.append, on_progress=_publisher(task))
+    return results[0]
+
+
+def _publisher(task: Any, /) -> Callable[[FrameProgress], None] | None:
+    """Publish a child's frame progress as this worker's events (what the client follows)."""
+    topic = getattr(task, "progress_topic", None)
+    if topic is None:
+        return None
+    from distributed import get_worker
+
+    worker = get_worker()
+    return lambda message: worker.log_event(topic, message.to_event())
 
 
 def _dask_command() -> list[str]:
@@ -240,6 +277,8 @@ def local_cluster(
     scheduler_file = logs / "scheduler.json"
     scheduler_file.unlink(missing_ok=True)
     environment = dict(os.environ if env is None else env)
+    # sessions in child processes of the workers (in_a_child_process)
+    environment.setdefault("DASK_DISTRIBUTED__WORKER__DAEMON", "False")
     procs: list[subprocess.Popen[bytes]] = []
     handles = []
     try:
