@@ -63,3 +63,27 @@ def test_analyze_outputs_are_readable_as_the_umask_allows(
         if (out / name).exists():
             assert _mode(out / name) == 0o644, name
     assert json.loads((out / "run.json").read_text())["frame_sets"]["analysed"] > 0
+
+
+def test_an_output_claim_is_reentrant_by_any_path_and_leaves_no_file(tmp_path: Path) -> None:
+    from gaitlab.io.atomic import claim_path, output_claim
+
+    (tmp_path / "real").mkdir()
+    (tmp_path / "link").symlink_to(tmp_path / "real")
+    out = tmp_path / "real" / "visit.gaitlab"
+    with output_claim(out, wait=False) as held:
+        assert held and claim_path(out).is_file()
+        with output_claim(tmp_path / "link" / "visit.gaitlab", wait=False) as again:
+            assert again  # the same folder through a link: the same claim
+    assert not claim_path(out).exists()
+
+
+def test_an_output_claim_never_removes_a_file_it_did_not_create(tmp_path: Path) -> None:
+    from gaitlab.io.atomic import claim_path, output_claim
+
+    out = tmp_path / "visit.gaitlab"
+    for text in ("the user's own notes\n", ""):
+        claim_path(out).write_text(text)
+        with output_claim(out, wait=False) as held:
+            assert held
+        assert claim_path(out).read_text() == text

@@ -377,8 +377,10 @@ def output_claim(path: Path | str, /, *, wait: bool) -> Iterator[bool]:
     Two processes writing one output folder would each replace the other's result; the
     second to come waits (``wait``) or is told at once (the block gets ``False``). Within one
     process the claim is re-entrant: the batch's attempt claims its session folder, and
-    ``analyze_session`` under it claims it again. The holder removes the claim file when it
-    lets go; one left by a killed process is taken over (``flock`` ends with its holder).
+    ``analyze_session`` under it claims it again, by whatever path (links are resolved). The
+    holder removes the claim file it created when it lets go (a file of that name that was
+    there before and is not gaitlab's stays); one left by a killed process is taken over
+    (``flock`` ends with its holder) and removed.
     ``flock`` is not reliable on every network filesystem: a shared folder written from
     several hosts should be one where it is (NFSv4, CephFS, Lustre with ``flock``).
 
@@ -392,7 +394,9 @@ def output_claim(path: Path | str, /, *, wait: bool) -> Iterator[bool]:
     OSError
         When the claim file cannot be created (a read-only or full folder).
     """
-    lock = claim_path(path).absolute()
+    # one key for one folder however it is named (relative, through a symbolic link)
+    given = claim_path(path)
+    lock = Path(os.path.realpath(given.parent)) / given.name
     with _held_lock:
         if lock in _held_claims:
             _held_claims[lock] += 1
@@ -418,9 +422,14 @@ def output_claim(path: Path | str, /, *, wait: bool) -> Iterator[bool]:
                     del _held_claims[lock]
 
 
+_CLAIM_SIGNATURE = "gaitlab output claim\n"
+"""What a claim file gaitlab created holds: only such a file is ever removed."""
+
+
 @contextlib.contextmanager
 def _flock(lock: Path, /, *, wait: bool) -> Iterator[bool]:
     while True:
+        created = not lock.exists()
         with lock.open("a") as handle:
             try:
                 fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -433,14 +442,23 @@ def _flock(lock: Path, /, *, wait: bool) -> Iterator[bool]:
             try:
                 if not _same_file(handle, lock):
                     continue  # removed by its holder while this one waited: again
+                if created and os.fstat(handle.fileno()).st_size == 0:
+                    handle.write(_CLAIM_SIGNATURE)
+                    handle.flush()
                 try:
                     yield True
                 finally:
-                    with contextlib.suppress(OSError):
-                        lock.unlink()  # a waiter sees it gone and takes a new one
+                    _remove_claim_file(lock)  # a waiter sees it gone and takes a new one
                 return
             finally:
                 fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _remove_claim_file(lock: Path, /) -> None:
+    """Remove a claim file gaitlab created (signed); someone else's file of that name stays."""
+    with contextlib.suppress(OSError):
+        if lock.read_text("utf-8", errors="replace") == _CLAIM_SIGNATURE:
+            lock.unlink()
 
 
 def _same_file(handle: Any, path: Path, /) -> bool:
