@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import sys
 
+from gaitlab.cli import agreement as _agreement  # noqa: F401
 from gaitlab.cli import analyze as _analyze  # noqa: F401
 from gaitlab.cli import batch as _batch  # noqa: F401
 from gaitlab.cli import calibrate as _calibrate  # noqa: F401

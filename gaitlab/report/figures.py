@@ -430,3 +430,49 @@ def map_figure(scores: Any, /) -> str | None:
         ax.set_ylim(0, max(1.0, 1.25 * float(np.nanmax(
             [*scores.gvs.values(), *scores.gps_side.values()]))))
         return svg_markup(fig)
+
+
+def bland_altman_figure(
+    points: dict[str, tuple[np.ndarray, np.ndarray]],
+    /,
+    *,
+    title: str,
+    unit: str,
+    bias: float,
+    loa: tuple[float, float],
+) -> str:
+    """A Bland–Altman plot: each pair's difference against its mean, per side (the side
+    colours), with the bias (solid) and the 95 % limits of agreement (dashed); the legend is
+    the page's, once for all plots.
+
+    Parameters
+    ----------
+    points : dict of side to (means, differences)
+        In the display unit; differences are gaitlab − reference.
+    title, unit : str
+        The parameter's name and display unit (already translated).
+    bias, loa : float
+        The bias and the two limits, display unit (drawn where finite).
+
+    Returns
+    -------
+    str
+        SVG markup.
+    """
+    with plt.rc_context(_RC):  # type: ignore[arg-type]
+        fig, ax = plt.subplots(figsize=(3.55, 2.3), layout="constrained")
+        for side in ("left", "right"):
+            if side in points and len(points[side][0]):
+                means, diffs = points[side]
+                ax.scatter(means, diffs, s=9, color=SIDE_COLOURS[side], alpha=0.75, lw=0)
+        ax.axhline(0.0, color="#444444", lw=0.4)
+        if np.isfinite(bias):
+            ax.axhline(bias, color="#1d1d1d", lw=1.0)
+        for limit in loa:
+            if np.isfinite(limit):
+                ax.axhline(limit, color="#1d1d1d", lw=0.8, ls=(0, (4, 2)))
+        ax.set_xlabel(_("mean of the two systems ({unit})").format(unit=unit))
+        ax.set_ylabel(_("gaitlab − reference ({unit})").format(unit=unit))
+        ax.set_title(title, loc="left")
+        ax.grid(True, color="#e6e6e6", lw=0.5)
+        return svg_markup(fig)
