@@ -32,6 +32,8 @@ SOURCES: tuple[str, ...] = (
     "report/compare.py",
     "report/gps.py",
     "report/recorded.py",
+    "report/agreement.py",
+    "report/templates/agreement.html.j2",
     "report/templates/report.html.j2",
     "report/templates/report.css",
     "batch/index_html.py",
