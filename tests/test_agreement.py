@@ -229,7 +229,8 @@ def test_a_smart_walker_database_trial_as_reference(tmp_path: Path) -> None:
     walker = motion.sample(t)[:, : skeleton.N_POSE_KEYPOINTS]
     posture = rig.posture.from_walker(walker)
     blank = np.zeros((480, 640), np.uint16)
-    raw = write_swdb_trial(tmp_path / "swdb", rig=rig, time_ns=ORIGIN_NS + (t * 1e9).astype(np.int64),
+    stamps = ORIGIN_NS + (t * 1e9).astype(np.int64)
+    raw = write_swdb_trial(tmp_path / "swdb", rig=rig, time_ns=stamps,
                            posture_depth_mm=[blank] * len(t), gait_depth_mm=[blank] * len(t),
                            skeleton_posture_m=posture)
     session = tmp_path / "session"
@@ -253,7 +254,7 @@ def test_a_study_from_a_pairs_file_with_a_broken_pair(
     session, truth = walk
     second_truth = _truth(tmp_path / "b.truth", seed=9, duration_s=16.0,
                           impairments={"stiff_knee": 0.6})
-    second = _session(second_truth, tmp_path / "b.gaitlab", seed=2)
+    _session(second_truth, tmp_path / "b.gaitlab", seed=2)
     pairs = tmp_path / "pairs.csv"
     pairs.write_text(
         "name,session,reference,offset_s\n"

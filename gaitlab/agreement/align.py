@@ -220,8 +220,11 @@ def _ankle_distance(time_s: np.ndarray, kp: np.ndarray, /) -> tuple[np.ndarray, 
 def _xcorr_offset(
     ses: tuple[np.ndarray, np.ndarray], ref: tuple[np.ndarray, np.ndarray], around_s: float, /
 ) -> float:
-    """The offset within ±:data:`REFINE_WINDOW_S` of ``around_s`` that best correlates the two
-    signals (Pearson r on the session's samples, reference interpolated), 1 ms steps."""
+    """The offset near ``around_s`` that best correlates the two signals.
+
+    Within ±:data:`REFINE_WINDOW_S`, 1 ms steps; Pearson r on the session's samples, the
+    reference interpolated.
+    """
     ts, ys = ses
     tr, yr = ref
     best, best_r = math.nan, -math.inf
@@ -307,8 +310,10 @@ def find_offset(
 
 
 def _search(session: Any, reference: Any, /) -> tuple[float, float, str, float, float]:
-    """The events' offset, refined by the keypoints where both have them: offset, 95 %
-    half-width, method, runner-up and its score ratio."""
+    """The events' offset, refined by the keypoints where both have them.
+
+    Returns offset, 95 % half-width, method, runner-up and its score ratio.
+    """
     offset, half, runner, ratio, _ = _event_offset(session.events, reference.events)
     if session.keypoints is not None and reference.keypoints is not None:
         refined = _keypoint_offset(session.keypoints, reference.keypoints, offset)
@@ -320,8 +325,11 @@ def _search(session: Any, reference: Any, /) -> tuple[float, float, str, float, 
 def resample_keypoints(
     time_s: np.ndarray, keypoints: np.ndarray, at_s: np.ndarray, /, *, max_gap_s: float = 0.05
 ) -> np.ndarray:
-    """Keypoints linearly interpolated at ``at_s``; NaN outside the data or further than
-    ``max_gap_s`` from a sample (no keypoint is invented across a gap)."""
+    """Keypoints linearly interpolated at ``at_s``.
+
+    NaN outside the data or further than ``max_gap_s`` from a sample (no keypoint is invented
+    across a gap).
+    """
     out = np.full((at_s.size, *keypoints.shape[1:]), np.nan)
     for k in range(keypoints.shape[1]):
         ok = np.isfinite(keypoints[:, k]).all(axis=1)

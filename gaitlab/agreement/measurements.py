@@ -208,7 +208,9 @@ def _read_session(folder: Path, /) -> Measurement:
     cycles = _valid_cycles(_csv(folder / "cycles.csv"), folder / "cycles.csv")
     run = folder / "run.json"
     origin = _read_json(run).get("time_origin_ns") if run.is_file() else None
-    keypoints, curves, notes = None, {}, []
+    keypoints = None
+    curves: dict[str, dict[str, np.ndarray]] = {}
+    notes: list[str] = []
     trajectories = folder / "trajectories.csv"
     if trajectories.is_file():
         table = _csv(trajectories)

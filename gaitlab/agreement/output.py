@@ -53,7 +53,7 @@ def check_study_output(out: Path, inputs: Iterable[Path], /, *, overwrite: bool)
 
 
 def _sha256(path: Path, /) -> str | None:
-    """SHA-256 of a file, or of a folder's sorted relative names and contents; None if unreadable."""
+    """SHA-256 of a file, or of a folder's sorted names and contents; None if unreadable."""
     digest = hashlib.sha256()
     try:
         files = [path] if path.is_file() else sorted(p for p in path.rglob("*") if p.is_file())
@@ -61,7 +61,7 @@ def _sha256(path: Path, /) -> str | None:
             if f != path:
                 digest.update(f.relative_to(path).as_posix().encode())
             with f.open("rb") as fh:
-                for block in iter(lambda fh=fh: fh.read(1 << 20), b""):
+                while block := fh.read(1 << 20):
                     digest.update(block)
     except OSError:
         return None

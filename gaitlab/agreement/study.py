@@ -140,8 +140,7 @@ def match_cycles(
 
 
 def _compared_parameters(session: pd.DataFrame, reference: pd.DataFrame, /) -> list[str]:
-    """The cycle parameters both systems' tables have, in :data:`skeleton.CYCLE_PARAMETERS`
-    order."""
+    """The cycle parameters both systems' tables have (:data:`skeleton.CYCLE_PARAMETERS`)."""
     return [p for p in skeleton.CYCLE_PARAMETERS if p in session and p in reference]
 
 
@@ -178,7 +177,7 @@ def _matched_curves(
         a, b = session.cycle_curves.get(variable), reference.cycle_curves.get(variable)
         if a is None or b is None:
             continue
-        by_side = {}
+        by_side: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for side in skeleton.SIDES:
             mine = [(i, j) for i, j in rows if session.cycles.at[i, "side"] == side]
             if side not in a or side not in b or not mine:
@@ -282,10 +281,13 @@ def agreement_table(pairs: Sequence[Pair], /) -> pd.DataFrame:
 
 
 def curve_table(pairs: Sequence[Pair], /) -> pd.DataFrame:
-    """Per curve and side over every pair's matched cycles: ``variable, side, n_cycles,
-    rmse_deg_median`` (per cycle), ``cmc_mean, cmc_undefined`` (cycles whose CMC is not real),
+    """Per curve and side, over every pair's matched cycles.
+
+    Columns ``variable, side, n_cycles, rmse_deg_median`` (per cycle), ``cmc_mean,
+    cmc_undefined`` (cycles whose CMC is not real),
     and of the mean curves ``mean_rmse_deg, mean_offset_deg`` (session − reference),
-    ``mean_cmc``."""
+    ``mean_cmc``.
+    """
     rows = []
     for variable in skeleton.CURVE_VARIABLES:
         for side in skeleton.SIDES:
@@ -312,16 +314,20 @@ def curve_table(pairs: Sequence[Pair], /) -> pd.DataFrame:
 
 
 def keypoint_table(pairs: Sequence[Pair], /) -> pd.DataFrame:
-    """Per keypoint over every pair with keypoints: ``keypoint, n_frames, mean_mm,
-    median_mm, pck75_pct`` (after the frame fit) and ``root_relative_mean_mm``,
-    ``root_relative_pck75_pct`` (pelvis on pelvis in every frame)."""
+    """Per keypoint, over every pair with keypoints.
+
+    Columns ``keypoint, n_frames, mean_mm, median_mm, pck75_pct`` (after the frame fit) and
+    ``root_relative_mean_mm``,
+    ``root_relative_pck75_pct`` (pelvis on pelvis in every frame).
+    """
     columns = ["keypoint", "n_frames", "mean_mm", "median_mm", "pck75_pct",
                "root_relative_mean_mm", "root_relative_pck75_pct"]
     found = [p for p in pairs if p.keypoint_errors_m is not None]
     if not found:
         return pd.DataFrame(columns=columns)
-    e = np.concatenate([p.keypoint_errors_m for p in found])  # type: ignore[misc]
-    rel = np.concatenate([p.root_relative_errors_m for p in found])  # type: ignore[misc]
+    e = np.concatenate([p.keypoint_errors_m for p in found if p.keypoint_errors_m is not None])
+    rel = np.concatenate([p.root_relative_errors_m for p in found
+                          if p.root_relative_errors_m is not None])
     rows = []
     for k, name in enumerate(skeleton.KEYPOINTS):
         ok = np.isfinite(e[:, k])
@@ -347,8 +353,9 @@ class Study:
 
 
 def run_study(specs: Sequence[PairSpec], /) -> Study:
-    """Analyse each pair (a pair that cannot be read or lined up is listed with its reason),
-    then pool.
+    """Analyse each pair, then pool.
+
+    A pair that cannot be read or lined up is listed with its reason.
 
     Raises
     ------
@@ -376,8 +383,10 @@ PAIRS_COLUMNS: Final[dict[str, bool]] = {
 
 
 def read_pairs(path: Path | str, /) -> list[PairSpec]:
-    """A study's pairs file: CSV with ``session, reference[, offset_s][, name]
-    [, walkway_columns]``; relative paths are taken from the file's folder.
+    """A study's pairs file, read.
+
+    CSV with ``session, reference[, offset_s][, name][, walkway_columns]``; relative paths are
+    taken from the file's folder.
 
     Raises
     ------
@@ -400,7 +409,7 @@ def read_pairs(path: Path | str, /) -> list[PairSpec]:
     base = path.parent
     specs = []
     for k, row in table.iterrows():
-        line = int(k) + 2  # type: ignore[call-overload]
+        line = int(str(k)) + 2
         offset = row.get("offset_s", "").strip()
         try:
             offset_s = float(offset) if offset else None

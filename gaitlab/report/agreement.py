@@ -1,5 +1,7 @@
-"""The agreement study's report: alignment, agreement per parameter and side, Bland–Altman plots,
-curve overlays and keypoint errors, in HTML and PDF, in the report's languages.
+"""The agreement study's report, in HTML and PDF, in the report's languages.
+
+Alignment, agreement per parameter and side, Bland–Altman plots, curve overlays and keypoint
+errors.
 
 Every number shown is a number of ``agreement.json`` (the same :class:`~gaitlab.agreement.study.
 Study`), converted to the display unit of :data:`DISPLAY` at the very end.
@@ -90,7 +92,26 @@ def _num(value: Any, decimals: int, scale: float = 1.0, *, signed: bool = False)
 def _interval(low: Any, high: Any, decimals: int, scale: float = 1.0) -> str:
     if low is None or high is None or not (math.isfinite(low) and math.isfinite(high)):
         return ""
-    return f"[{fmt(low * scale, decimals, signed=True)}, {fmt(high * scale, decimals, signed=True)}]"
+    lo, hi = (fmt(v * scale, decimals, signed=True) for v in (low, high))
+    return f"[{lo}, {hi}]"
+
+
+def _band_range(low: float, high: float, /) -> str:
+    """Koo & Li's words for an ICC's whole 95 % interval: ``good–excellent``, or one word."""
+    from gaitlab.agreement.stats import koo_li_band
+
+    words = [koo_li_band(max(v, -1.0)) for v in (low, high)]
+    if words[0] is None or words[1] is None:
+        return ""
+    shown = [_(BAND_NAMES[w]) for w in words if w is not None]
+    return shown[0] if words[0] == words[1] else f"{shown[0]}–{shown[1]}"
+
+
+def _p_value(p: float, /) -> str:
+    """A p-value with 3 decimals, ``< 0.001`` below that."""
+    if p is None or not math.isfinite(p):
+        return _("n/a")
+    return f"< {fmt(0.001, 3)}" if p < 0.001 else fmt(p, 3)
 
 
 def _parameter_rows(table: pd.DataFrame, level: str, /) -> list[dict[str, Any]]:
@@ -104,7 +125,7 @@ def _parameter_rows(table: pd.DataFrame, level: str, /) -> list[dict[str, Any]]:
                 continue
             r = hit.iloc[0]
             d, s = shown.decimals, shown.scale
-            band = r["icc2_1_band"]
+            band = _band_range(r["icc2_1_ci_low"], r["icc2_1_ci_high"])
             rows.append({
                 "label": _(shown.label), "unit": _(shown.unit), "side": _(SIDE_NAMES[side]),
                 "n": int(r["n"]),
@@ -114,13 +135,13 @@ def _parameter_rows(table: pd.DataFrame, level: str, /) -> list[dict[str, Any]]:
                 "loa_ci": _num(r["loa_ci_half_width"], d, s),
                 "icc2": _num(r["icc2_1"], 2),
                 "icc2_ci": _interval(r["icc2_1_ci_low"], r["icc2_1_ci_high"], 2),
-                "band": _(BAND_NAMES[band]) if isinstance(band, str) else "",
+                "band": band,
                 "icc3": _num(r["icc3_1"], 2),
                 "mae": _num(r["mae"], d + 1, s),
                 "pct": _num(r["percent_error"], 1),
                 "proportional": bool(r["proportional_bias"]),
                 "slope": _num(r["slope"], 2, signed=True),
-                "slope_p": _num(r["slope_p"], 3),
+                "slope_p": _p_value(r["slope_p"]),
                 "first": len(rows) == first, "span": 1,
             })
         if len(rows) > first:
@@ -133,7 +154,7 @@ def _bland_altman_figures(study: Any, table: pd.DataFrame, /) -> list[str]:
 
     figures = []
     for name, shown in DISPLAY.items():
-        points = {}
+        points: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for side in skeleton.SIDES:
             parts = [
                 p.matched.loc[p.matched["side"] == side, [f"{name}.session", f"{name}.reference"]]
@@ -168,7 +189,8 @@ def _curve_items(study: Any, /) -> list[dict[str, Any]]:
         }
         if not any(found.values()):
             continue
-        mine, theirs = {}, {}
+        mine: dict[str, SideCurve] = {}
+        theirs: dict[str, SideCurve] = {}
         pct = np.arange(101, dtype=np.float64)
         for side, parts in found.items():
             if not parts:
@@ -221,7 +243,8 @@ def _keypoint_rows(table: pd.DataFrame, /) -> list[dict[str, Any]]:
     return [{
         "name": r["keypoint"], "n": int(r["n_frames"]), "mean": _num(r["mean_mm"], 0),
         "median": _num(r["median_mm"], 0), "pck": _num(r["pck75_pct"], 0),
-        "rel": _num(r["root_relative_mean_mm"], 0), "rel_pck": _num(r["root_relative_pck75_pct"], 0),
+        "rel": _num(r["root_relative_mean_mm"], 0),
+        "rel_pck": _num(r["root_relative_pck75_pct"], 0),
     } for _k, r in table.iterrows()]
 
 

@@ -441,9 +441,10 @@ def bland_altman_figure(
     bias: float,
     loa: tuple[float, float],
 ) -> str:
-    """A Bland–Altman plot: each pair's difference against its mean, per side (the side
-    colours), with the bias (solid) and the 95 % limits of agreement (dashed); the legend is
-    the page's, once for all plots.
+    """A Bland–Altman plot: each pair's difference against its mean.
+
+    Per side (the side colours), with the bias (solid) and the 95 % limits of agreement
+    (dashed); the legend is the page's, once for all plots.
 
     Parameters
     ----------
