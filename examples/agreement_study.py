@@ -5,6 +5,9 @@ Usage::
     .venv/bin/python examples/agreement_study.py OUT [--sessions 6] [--seconds 20]
         [--seed 9800] [--language en] [--model-dir DIR] [--no-pdf]
 
+Without trained models (``--model-dir``, or the shipped ones) the sessions have no gait cycles
+and no pair can be compared; the example says so.
+
 1. Simulates ``--sessions`` walks into ``OUT/recordings`` (each a ROS1 bag with the simulator's
    truth beside it): healthy walks and stiff knees (0.3–0.8) taking turns on the left and the
    right, subjects 1.55–1.90 m tall.
@@ -31,6 +34,7 @@ from pathlib import Path
 from gaitlab.agreement import read_pairs, run_study
 from gaitlab.agreement.output import write_study
 from gaitlab.analyze import AnalyzeConfig, analyze_session
+from gaitlab.errors import GaitlabError
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.session import simulate_session
 
@@ -60,7 +64,10 @@ def build(out: Path, *, sessions: int, seconds: float, seed: int,
             simulate_session(bag, design(k, seed=seed, seconds=seconds), compressed=True,
                              progress=False)
         if not (folder / "run.json").exists():
-            analyze_session(bag, folder, config=config, progress=False, overwrite=True)
+            try:
+                analyze_session(bag, folder, config=config, progress=False, overwrite=True)
+            except GaitlabError as err:  # its pair is then listed as not compared, with why
+                print(f"{name}: not analysed: {err}")
         rows.append(f"{name},sessions/{name},recordings/{name}.truth")
     pairs = out / "pairs.csv"
     pairs.write_text("\n".join(rows) + "\n", encoding="utf-8")
@@ -81,7 +88,11 @@ def main(argv: list[str] | None = None) -> int:
     config = AnalyzeConfig(model_dir=str(args.model_dir) if args.model_dir else None)
     pairs = build(args.out, sessions=args.sessions, seconds=args.seconds, seed=args.seed,
                   config=config)
-    study = run_study(read_pairs(pairs))
+    try:
+        study = run_study(read_pairs(pairs))
+    except GaitlabError as err:
+        print(f"no pair could be compared (are the models trained?): {err}")
+        return 0
     write_study(study, args.out / "study", overwrite=True, language=args.language,
                 pdf=not args.no_pdf)
     table = study.parameters

@@ -149,12 +149,33 @@ def test_keypoint_errors_are_the_accuracy_modules(walk: tuple[Path, Path]) -> No
         assert ours[name] == pytest.approx(theirs[name], rel=1e-6)
 
 
+def test_the_truths_own_events_give_perfect_timing_agreement(
+    walk: tuple[Path, Path], tmp_path: Path
+) -> None:
+    """The metrics engine on the true keypoints with the true events, against the truth: the
+    same strides, so every timing figure agrees exactly and the steps within millimetres."""
+    _, truth = walk
+    session = tmp_path / "engine-on-truth"
+    table = pd.read_csv(truth / "trajectories_walker.csv")
+    compute_gait(table, labelled_events=pd.read_csv(truth / "events.csv")).write(session)
+    (session / "run.json").write_text(json.dumps({"time_origin_ns": ORIGIN_NS}))
+    study = run_study([PairSpec("engine", session, truth)])
+    assert study.pairs[0].offset.offset_s == 0.0
+    for name in ("stride_time_s", "step_time_s", "cadence_steps_per_min", "stance_pct"):
+        r = _row(study, name)
+        assert abs(r.bias) < 1e-4 and r.sd < 1e-4, name  # the CSVs' 6 digits
+    assert abs(_row(study, "step_length_m").bias) < 0.005
+    assert _row(study, "knee_rom_deg").mae < 0.5
+
+
+@pytest.mark.parametrize("name", ["gaitalytics_test_small", "btkdata_FunctionalWalk",
+                                  "kineticstoolkit_walk"])
 def test_a_labs_c3d_against_its_own_labelled_events_and_plugin_gait_angles(
-    test_data: Path, tmp_path: Path
+    test_data: Path, tmp_path: Path, name: str
 ) -> None:
     """`gaitlab metrics` with the detector's events against the file's labelled events and
     Vicon's own Plug-in Gait angles (real data)."""
-    c3d = test_data / "c3d" / "gaitalytics_test_small.c3d"
+    c3d = test_data / "c3d" / f"{name}.c3d"
     measured = tmp_path / "detected.metrics"
     assert main(["metrics", str(c3d), "--events", "detect", "--min-cycles", "1",
                  "--out", str(measured)]) == 0
@@ -309,3 +330,21 @@ def test_bad_input_is_one_line_naming_what_was_expected(
         assert err.startswith("error:") and words in err and "\n" not in err, err
         assert "Traceback" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_the_study_example_runs(tmp_path: Path, tiny_models: Path) -> None:
+    """examples/agreement_study.py end to end; tiny untrained models give no gait cycles, so
+    every pair is refused with its reason (the study itself is tested above)."""
+    import subprocess
+    import sys
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "agreement_study.py"
+    proc = subprocess.run(
+        [sys.executable, str(example), str(tmp_path), "--sessions", "1", "--seconds", "1.5",
+         "--model-dir", str(tiny_models), "--no-pdf"],
+        check=True, capture_output=True, text=True, timeout=600,
+    )
+    assert "no pair could be compared" in proc.stdout
+    assert (tmp_path / "pairs.csv").read_text().splitlines() == [
+        "name,session,reference", "s9800,sessions/s9800,recordings/s9800.truth"]
+    assert (tmp_path / "recordings" / "s9800.truth" / "scenario.json").is_file()

@@ -49,6 +49,7 @@ __all__ = [
     "agreement_table",
     "analyse_pair",
     "match_cycles",
+    "paired_values",
     "read_pairs",
     "run_study",
 ]
@@ -233,8 +234,11 @@ def analyse_pair(spec: PairSpec, /) -> Pair:
     return pair
 
 
-def _values(pairs: Sequence[Pair], name: str, side: str, level: str, /) -> np.ndarray:
-    """(n, 2) session and reference values of one parameter: per cycle or per session mean."""
+def paired_values(pairs: Sequence[Pair], name: str, side: str, level: str, /) -> np.ndarray:
+    """(n, 2) session and reference values of one parameter, per cycle or per session mean.
+
+    ``side`` is ``left``, ``right`` or ``both``; ``level`` one of :data:`LEVELS`.
+    """
     parts = []
     for pair in pairs:
         m = pair.matched
@@ -262,7 +266,7 @@ def agreement_table(pairs: Sequence[Pair], /) -> pd.DataFrame:
     for name in names:
         for side in SIDES_AND_BOTH:
             for level in LEVELS:
-                values = _values(pairs, name, side, level)
+                values = paired_values(pairs, name, side, level)
                 if not len(values):
                     continue
                 ba = bland_altman(values[:, 0], values[:, 1]).to_dict()
@@ -318,7 +322,8 @@ def keypoint_table(pairs: Sequence[Pair], /) -> pd.DataFrame:
 
     Columns ``keypoint, n_frames, mean_mm, median_mm, pck75_pct`` (after the frame fit) and
     ``root_relative_mean_mm``,
-    ``root_relative_pck75_pct`` (pelvis on pelvis in every frame).
+    ``root_relative_pck75_pct`` (pelvis on pelvis in every frame, over the frames where both
+    systems have the pelvis too).
     """
     columns = ["keypoint", "n_frames", "mean_mm", "median_mm", "pck75_pct",
                "root_relative_mean_mm", "root_relative_pck75_pct"]
@@ -332,12 +337,14 @@ def keypoint_table(pairs: Sequence[Pair], /) -> pd.DataFrame:
     for k, name in enumerate(skeleton.KEYPOINTS):
         ok = np.isfinite(e[:, k])
         if ok.any():
-            col, col_rel = e[ok, k], rel[ok, k]
+            col = e[ok, k]
+            col_rel = rel[np.isfinite(rel[:, k]), k]  # frames with both pelvises too
             rows.append([name, int(ok.sum()), float(col.mean() * 1e3),
                          float(np.median(col) * 1e3),
                          float(100 * np.mean(col < PCK_THRESHOLD_M)),
-                         float(np.nanmean(col_rel) * 1e3),
-                         float(100 * np.mean(col_rel < PCK_THRESHOLD_M))])
+                         float(col_rel.mean() * 1e3) if col_rel.size else math.nan,
+                         float(100 * np.mean(col_rel < PCK_THRESHOLD_M)) if col_rel.size
+                         else math.nan])
     return pd.DataFrame(rows, columns=columns)
 
 

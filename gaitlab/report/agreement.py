@@ -149,24 +149,30 @@ def _parameter_rows(table: pd.DataFrame, level: str, /) -> list[dict[str, Any]]:
     return rows
 
 
+SESSION_PLOTS_FROM: Final[int] = 5
+"""From this many pairs the Bland–Altman plots show one point per session and side (a
+validation study's figure), below it one per matched cycle."""
+
+
+def bland_altman_level(n_pairs: int, /) -> str:
+    """The level the Bland–Altman plots are drawn at (:data:`SESSION_PLOTS_FROM`)."""
+    return "session" if n_pairs >= SESSION_PLOTS_FROM else "cycle"
+
+
 def _bland_altman_figures(study: Any, table: pd.DataFrame, /) -> list[str]:
+    from gaitlab.agreement.study import paired_values
     from gaitlab.report.figures import bland_altman_figure
 
+    level = bland_altman_level(len(study.pairs))
     figures = []
     for name, shown in DISPLAY.items():
         points: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for side in skeleton.SIDES:
-            parts = [
-                p.matched.loc[p.matched["side"] == side, [f"{name}.session", f"{name}.reference"]]
-                .to_numpy(dtype=float)
-                for p in study.pairs if f"{name}.session" in p.matched
-            ]
-            values = np.concatenate(parts) if parts else np.empty((0, 2))
-            values = values[np.isfinite(values).all(axis=1)] * shown.scale
+            values = paired_values(study.pairs, name, side, level) * shown.scale
             if len(values):
                 points[side] = (values.mean(axis=1), values[:, 0] - values[:, 1])
         both = table[(table["parameter"] == name) & (table["side"] == "both")
-                     & (table["level"] == "cycle")]
+                     & (table["level"] == level)]
         if not points or both.empty:
             continue
         r = both.iloc[0]
@@ -266,6 +272,7 @@ def study_context(study: Any, record: dict[str, Any], /) -> dict[str, Any]:
         "session_rows": _parameter_rows(table, "session"),
         "cycle_rows": _parameter_rows(table, "cycle"),
         "ba_figures": _bland_altman_figures(study, table),
+        "ba_level": bland_altman_level(len(record["pairs"])),
         "curves": _curve_items(study),
         "keypoints": _keypoint_rows(study.keypoints),
         "window_ms": f"{record['event_window_s'] * 1e3:.0f}",
