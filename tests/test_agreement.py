@@ -132,8 +132,18 @@ def test_a_clock_offset_is_found_from_the_events_and_the_ankles(
     # the session is the truth's keypoints with 5 mm noise: every keypoint within ~9 mm
     assert study.keypoints.set_index("keypoint").loc["l_ankle", "mean_mm"] < 10
     # a wrong given offset matches no event and says so
-    wrong = run_study([PairSpec("wrong", session, shifted, offset_s=0.5)])
-    assert wrong.pairs[0].offset.method == "given"
+    # a given offset a whole number of strides off matches events too: only the search tells
+    stride = float(pd.read_csv(truth / "cycles.csv")["stride_time_s"].median())
+    wrong = run_study([PairSpec("wrong", session, shifted, offset_s=offset - 2 * stride)])
+    given = wrong.pairs[0].offset
+    assert given.method == "given" and given.offset_s == pytest.approx(offset - 2 * stride)
+    assert given.disagrees and given.found_offset_s == pytest.approx(offset, abs=0.01)
+    assert given.n_events_matched > 20  # the events alone would not have said it
+    from gaitlab.agreement.output import write_study
+
+    write_study(wrong, tmp_path / "wrong", language="es", pdf=False)
+    html = (tmp_path / "wrong" / "report.html").read_text()
+    assert "Los eventos de la marcha dan un desfase de +2345 ms" in html
 
 
 def test_keypoint_errors_are_the_accuracy_modules(walk: tuple[Path, Path]) -> None:

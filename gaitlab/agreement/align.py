@@ -5,7 +5,9 @@ The clock offset (``reference time = session time + offset_s``) is, in order of 
 1. **given** (``--offset``, or the pairs file's ``offset_s``): used as it is;
 2. **the clocks**, where both systems stamp on one clock and say where their time 0 is (a
    simulated session and its truth: ``run.json["time_origin_ns"]`` and
-   ``scenario.json["start_stamp_ns"]``): exact; the search below still runs, as a check;
+   ``scenario.json["start_stamp_ns"]``): exact;
+   (for 1 and 2 the search below still runs, as a check: a given offset a whole stride off
+   matches the events too, and only the search tells);
 3. **found from the events**: every pairing of a session heel strike with a reference heel
    strike of the same side proposes an offset; at each, the session's events (heel strikes and
    toe offs, each side) take their nearest reference event of the same side and kind within
@@ -95,8 +97,15 @@ class ClockOffset:
     clock_offset_s : float or None
         The offset the two systems' clock origins give, where both know theirs.
     found_offset_s : float or None
-        The search's offset where the offset used is the clocks' (a check of both).
+        The search's offset where the offset used is given or the clocks' (the check of it).
+    ambiguous : bool
+        The search's offset was used and its runner-up scores at least
+        :data:`AMBIGUOUS_SCORE_RATIO` of the best.
+    disagrees : bool
+        The search's offset is further from the given or the clocks' one than 20 ms and three
+        times its uncertainty.
     warnings : list of str
+        The two above, and an offset at which no event matches, in words.
     """
 
     offset_s: float
@@ -108,6 +117,8 @@ class ClockOffset:
     runner_up_score_ratio: float = math.nan
     clock_offset_s: float | None = None
     found_offset_s: float | None = None
+    ambiguous: bool = False
+    disagrees: bool = False
     warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
@@ -278,35 +289,40 @@ def find_offset(
         clock = (session.clock_origin_ns - reference.clock_origin_ns) * 1e-9
     warnings: list[str] = []
     ses, ref = _by_side_kind(session.events), _by_side_kind(reference.events)
-    if given_s is not None:
-        residuals = _residuals(ses, ref, given_s)
-        n = sum(r.size for r in residuals.values())
-        if n == 0:
+    used = given_s if given_s is not None else clock
+    try:
+        offset, half, method, runner, ratio = _search(session, reference)
+    except InputError:
+        if used is None:
+            raise
+        offset, half, method, runner, ratio = used, math.nan, "", math.nan, math.nan
+    ambiguous = math.isfinite(ratio) and ratio >= AMBIGUOUS_SCORE_RATIO
+    found, disagree = None, False
+    if used is not None:  # the search is the check of a given offset or of the clocks'
+        disagree = abs(used - offset) > max(0.02, 3 * half if math.isfinite(half) else 0.02)
+        if disagree:
+            whose = "the given one" if given_s is not None else "the clocks'"
             warnings.append(
-                f"no event of the session lies within {EVENT_WINDOW_S * 1e3:.0f} ms of the "
-                f"reference's at the given offset {given_s:+.3f} s"
+                f"the offset the events give ({offset:+.3f} s) differs from {whose} "
+                f"({used:+.3f} s), which is used"
             )
-        return ClockOffset(given_s, math.nan, "given", n, _event_summary(residuals),
-                           clock_offset_s=clock, warnings=warnings)
-    offset, half, method, runner, ratio = _search(session, reference)
-    if math.isfinite(ratio) and ratio >= AMBIGUOUS_SCORE_RATIO and clock is None:
+        found, half = offset, (math.nan if given_s is not None else 0.0)
+        offset, method, ambiguous = used, ("given" if given_s is not None else "clocks"), False
+    elif ambiguous:
         warnings.append(
             f"the clock offset is ambiguous: {runner:+.3f} s fits the events almost as well "
             f"({100 * ratio:.0f} % of the best's score) as {offset:+.3f} s; check it or give it "
             "(--offset)"
         )
-    found = None
-    if clock is not None:
-        if abs(clock - offset) > max(0.02, 3 * half if math.isfinite(half) else 0.02):
-            warnings.append(
-                f"the offset the events give ({offset:+.3f} s) differs from the clocks' "
-                f"({clock:+.3f} s); the clocks' is used"
-            )
-        offset, half, method, found = clock, 0.0, "clocks", offset
     residuals = _residuals(ses, ref, offset)
     n = sum(r.size for r in residuals.values())
+    if n == 0:
+        warnings.append(
+            f"no event of the session lies within {EVENT_WINDOW_S * 1e3:.0f} ms of the "
+            f"reference's at the offset {offset:+.3f} s"
+        )
     return ClockOffset(offset, half, method, n, _event_summary(residuals), runner, ratio,
-                       clock, found, warnings)
+                       clock, found, ambiguous, disagree, warnings)
 
 
 def _search(session: Any, reference: Any, /) -> tuple[float, float, str, float, float]:

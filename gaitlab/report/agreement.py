@@ -240,9 +240,41 @@ def _pair_rows(record: dict[str, Any], /) -> list[dict[str, Any]]:
             "fit_detail": "" if fit is None or fit["model"] == "same frame" else
             _("%(angle)s° rotation, %(rms)s mm RMS") % {
                 "angle": _num(fit["rotation_deg"], 1), "rms": _num(fit["rms_residual_mm"], 0)},
-            "warnings": p["warnings"],
+            "warnings": _pair_warnings(p),
         })
     return rows
+
+
+def _pair_warnings(pair: dict[str, Any], /) -> list[str]:
+    """The pair's warnings in the report's language, from the record's figures.
+
+    The same conditions as :func:`gaitlab.agreement.align.find_offset`'s and
+    :func:`gaitlab.agreement.study.analyse_pair`'s English warnings (agreement.json, the CLI).
+    """
+    from gaitlab.agreement.align import EVENT_WINDOW_S
+
+    off = pair["clock_offset"]
+    out = []
+    ratio = off["runner_up_score_ratio"]
+    if off["ambiguous"]:
+        out.append(_("The clock offset is ambiguous: %(other)s ms fits the events almost as well "
+                     "(%(pct)s %% of the best's score); check it or give it.") % {
+            "other": _num(off["runner_up_s"], 0, 1e3, signed=True),
+            "pct": _num(100 * ratio, 0)})
+    found = off["found_offset_s"]
+    if off["disagrees"]:
+        out.append(_("The gait events give an offset of %(found)s ms, not the %(used)s ms used "
+                     "(%(whose)s).") % {
+            "found": _num(found, 0, 1e3, signed=True),
+            "used": _num(off["offset_s"], 0, 1e3, signed=True),
+            "whose": _(METHOD_NAMES[off["method"]])})
+    if off["n_events_matched"] == 0:
+        out.append(_("No gait event lies within %(window)s ms of the reference's at this "
+                     "offset.") % {"window": f"{EVENT_WINDOW_S * 1e3:.0f}"})
+    if pair["session"]["keypoints_3d"] and pair["reference"]["keypoints_3d"] \
+            and pair["frame_fit"] is None:
+        out.append(_("No keypoint comparison: the two share too few frames with keypoints."))
+    return out
 
 
 def _keypoint_rows(table: pd.DataFrame, /) -> list[dict[str, Any]]:
