@@ -273,6 +273,8 @@ def test_a_smart_walker_database_trial_as_reference(tmp_path: Path) -> None:
     study = run_study([PairSpec("swdb", session, raw)])
     pair = study.pairs[0]
     assert pair.reference.kind == "smart_walker_database"
+    assert pair.reference.events_source == "detected"  # Xsens files carry no events: said
+    assert any("detected by gaitlab" in w for w in pair.warnings)
     assert abs(pair.offset.offset_s) < 0.005
     assert pair.frame_fit is not None and pair.frame_fit.model == "same frame"
     assert study.keypoints.mean_mm.max() < 1.0  # the same skeleton, through the camera frame
@@ -358,3 +360,87 @@ def test_the_study_example_runs(tmp_path: Path, tiny_models: Path) -> None:
     assert (tmp_path / "pairs.csv").read_text().splitlines() == [
         "name,session,reference", "s9800,sessions/s9800,recordings/s9800.truth"]
     assert (tmp_path / "recordings" / "s9800.truth" / "scenario.json").is_file()
+
+
+def test_more_bad_input_is_one_line(
+    walk: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    session, truth = walk
+    broken_events = tmp_path / "events"
+    shutil.copytree(session, broken_events)
+    events = pd.read_csv(broken_events / "events.csv").astype({"time_s": object})
+    events.loc[3, "time_s"] = "soon"
+    events.to_csv(broken_events / "events.csv", index=False)
+    letters = tmp_path / "letters"
+    shutil.copytree(session, letters)
+    cycles = pd.read_csv(letters / "cycles.csv")
+    cycles["side"] = cycles["side"].str[0].str.upper()
+    cycles.to_csv(letters / "cycles.csv", index=False)
+    export = tmp_path / "walkway_cm.csv"
+    _walkway_export(truth, export)
+    unscaled = tmp_path / "unscaled.toml"
+    unscaled.write_text('[columns]\nside = "Foot"\nheel_strike_s = "First Contact (sec.)"\n'
+                        'toe_off_s = "Last Contact (sec.)"\nstep_length_m = "Step Length (cm.)"\n'
+                        '[sides]\nleft = "L"\nright = "R"\n')
+    listed = tmp_path / "list.json"
+    listed.write_text("[1, 2]")
+    restarting = tmp_path / "passes.csv"
+    table = pd.read_csv(export)
+    half = len(table) // 2
+    table.loc[half:, ["First Contact (sec.)", "Last Contact (sec.)"]] -= 10.0
+    table.to_csv(restarting, index=False)
+    scaled = tmp_path / "scaled.toml"
+    scaled.write_text(unscaled.read_text() + "[scale]\nstep_length_m = 0.01\n")
+    cases = [
+        (broken_events, truth, None, "time_s 'soon' in row 4 is not a number"),
+        (letters, truth, None, "side 'R' in row 1 is not one of left, right"),
+        (session, export, unscaled, "is no step_length_m in metres"),
+        (session, export, listed, "expected the tables columns, scale and sides"),
+        (session, restarting, scaled, "goes back in time"),
+    ]
+    for ses, ref, columns, words in cases:
+        capsys.readouterr()
+        args = ["agreement", str(ses), "--reference", str(ref), "--out", str(tmp_path / "o"),
+                "--no-pdf"]
+        if columns is not None:
+            args += ["--walkway-columns", str(columns)]
+        assert main(args) == 2, words
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error:") and words in err and "\n" not in err, err
+
+
+def test_mirrored_side_labels_and_self_detected_events_are_warned_about(
+    walk: tuple[Path, Path], tmp_path: Path
+) -> None:
+    session, truth = walk
+    mirrored = tmp_path / "mirrored.truth"
+    shutil.copytree(truth, mirrored)
+    for name in ("events.csv", "cycles.csv"):
+        table = pd.read_csv(mirrored / name)
+        table["side"] = table["side"].map({"left": "right", "right": "left"})
+        table.to_csv(mirrored / name, index=False)
+    (mirrored / "scenario.json").write_text("{}")
+    offset = run_study([PairSpec("mirrored", session, mirrored)]).pairs[0].offset
+    assert offset.sides_swapped
+    assert any("left and right look exchanged" in w for w in offset.warnings)
+    plain = run_study([PairSpec("plain", session, truth)]).pairs[0].offset
+    assert not plain.sides_swapped
+
+
+def test_a_sessions_unmeasured_angles_stay_out_of_the_curves(
+    walk: tuple[Path, Path], tmp_path: Path
+) -> None:
+    session, truth = walk
+    partly = tmp_path / "partly"
+    shutil.copytree(session, partly)
+    cycles = pd.read_csv(partly / "cycles.csv")
+    left = cycles.index[cycles["side"] == "left"][:4]
+    cycles["unmeasured"] = cycles["unmeasured"].astype(object)
+    cycles.loc[left, "unmeasured"] = "knee_flexion_deg: missing data (60 % of frames)"
+    cycles.to_csv(partly / "cycles.csv", index=False)
+    full = run_study([PairSpec("full", session, truth)]).curves.set_index(["variable", "side"])
+    part = run_study([PairSpec("part", partly, truth)]).curves.set_index(["variable", "side"])
+    knee = ("knee_flexion_deg", "left")
+    assert part.loc[knee, "n_cycles"] == full.loc[knee, "n_cycles"] - 4
+    thigh = ("thigh_inclination_deg", "left")
+    assert part.loc[thigh, "n_cycles"] == full.loc[thigh, "n_cycles"]

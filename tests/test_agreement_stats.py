@@ -106,3 +106,33 @@ def test_the_bias_interval_covers_the_true_bias_95_times_in_100() -> None:
         r = bland_altman(b + 1.5 + rng.normal(0, 2, 25), b)
         hits += r.bias_ci_low < 1.5 < r.bias_ci_high
     assert 0.935 < hits / 2000 < 0.965
+
+
+def test_repeated_pairs_per_subject_widen_the_bias_interval_to_its_true_coverage() -> None:
+    """Cycles nested in walks: a per-walk bias makes the cycles' differences correlated. The
+    nested limits keep their 95 % coverage of the bias where the naive ones lose it."""
+    from gaitlab.agreement.stats import bland_altman_repeated
+
+    rng = np.random.default_rng(5)
+    hits_nested = hits_naive = 0
+    for _ in range(400):
+        walk_bias = rng.normal(0, 2.0, 12)  # 12 walks, 15 cycles each
+        subjects = np.repeat(np.arange(12), 15)
+        b = rng.normal(50, 5, subjects.size)
+        a = b + 1.0 + walk_bias[subjects] + rng.normal(0, 1.0, subjects.size)
+        nested, naive = bland_altman_repeated(a, b, subjects), bland_altman(a, b)
+        hits_nested += nested.bias_ci_low < 1.0 < nested.bias_ci_high
+        hits_naive += naive.bias_ci_low < 1.0 < naive.bias_ci_high
+        assert nested.sd == pytest.approx(math.sqrt(4 + 1), rel=0.6)
+    assert 0.9 < hits_nested / 400 < 0.99
+    assert hits_naive / 400 < 0.7
+
+
+def test_one_pair_per_subject_is_the_plain_bland_altman() -> None:
+    from gaitlab.agreement.stats import bland_altman_repeated
+
+    rng = np.random.default_rng(2)
+    b = rng.normal(10, 2, 20)
+    a = b + rng.normal(0.3, 0.5, 20)
+    assert bland_altman_repeated(a, b, np.arange(20)) == bland_altman(a, b)
+    assert bland_altman_repeated(a, b, np.zeros(20)) == bland_altman(a, b)

@@ -54,6 +54,7 @@ __all__ = [
     "find_offset",
     "fit_frame",
     "resample_keypoints",
+    "sides_look_swapped",
 ]
 
 EVENT_WINDOW_S: Final[float] = 0.15
@@ -66,6 +67,9 @@ REFINE_WINDOW_S: Final[float] = 0.1
 """How far the keypoints may move the events' offset, s (less than half a step)."""
 AMBIGUOUS_SCORE_RATIO: Final[float] = 0.9
 """A runner-up offset scoring at least this share of the best makes the offset ambiguous."""
+SWAPPED_SCORE_RATIO: Final[float] = 1.2
+"""The reference's left and right look exchanged when its events score this many times better
+so."""
 TRAVEL_WINDOW_S: Final[float] = 1.0
 """The moving average of the pelvis a travelling reference is made relative to, s."""
 TRAVELLING_M: Final[float] = 1.0
@@ -104,6 +108,9 @@ class ClockOffset:
     disagrees : bool
         The search's offset is further from the given or the clocks' one than 20 ms and three
         times its uncertainty.
+    sides_swapped : bool
+        The reference's events fit much better with its left and right exchanged
+        (:func:`sides_look_swapped`): its side labels are probably mirrored.
     warnings : list of str
         The two above, and an offset at which no event matches, in words.
     """
@@ -119,6 +126,7 @@ class ClockOffset:
     found_offset_s: float | None = None
     ambiguous: bool = False
     disagrees: bool = False
+    sides_swapped: bool = False
     warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
@@ -149,13 +157,83 @@ def _residuals(
     }
 
 
-def _score(residuals: dict[tuple[str, str], np.ndarray], /) -> float:
-    """Σ exp(−½ ((r − median r) / :data:`EVENT_SCORE_SD_S`)²) over the matched events."""
-    pooled = np.concatenate([r for r in residuals.values()])
-    if not pooled.size:
-        return 0.0
-    centred = (pooled - np.median(pooled)) / EVENT_SCORE_SD_S
-    return float(np.sum(np.exp(-0.5 * centred**2)))
+_CHUNK = 256  # candidate offsets scored at once (memory: chunk × events floats)
+CANDIDATE_STRIKES: Final[int] = 30
+"""Session heel strikes per side that propose offsets (:func:`_candidates`)."""
+
+
+def _scores(
+    ses: dict[tuple[str, str], np.ndarray], ref: dict[tuple[str, str], np.ndarray],
+    candidates: np.ndarray, /,
+) -> np.ndarray:
+    """Each candidate offset's score.
+
+    Σ exp(−½ ((r − median r) / :data:`EVENT_SCORE_SD_S`)²) over the session's events whose
+    nearest reference event of the same side and kind lies within :data:`EVENT_WINDOW_S` (r:
+    reference − shifted session time).
+    """
+    out = np.zeros(candidates.size)
+    keys = [k for k in ses if ses[k].size and ref[k].size]
+    for lo in range(0, candidates.size, _CHUNK):
+        c = candidates[lo : lo + _CHUNK, None]
+        parts = []
+        for key in keys:
+            r = ref[key]
+            t = ses[key][None, :] + c
+            idx = np.clip(np.searchsorted(r, t), 1, max(r.size - 1, 1))
+            before, after = r[idx - 1], r[np.minimum(idx, r.size - 1)]
+            res = np.where(np.abs(before - t) <= np.abs(after - t), before, after) - t
+            parts.append(np.where(np.abs(res) <= EVENT_WINDOW_S, res, np.nan))
+        if not parts:
+            break
+        res = np.concatenate(parts, axis=1)
+        matched = np.isfinite(res).any(axis=1)
+        centre = np.zeros(len(c))
+        if matched.any():
+            centre[matched] = np.nanmedian(res[matched], axis=1)
+        weights = np.exp(-0.5 * ((res - centre[:, None]) / EVENT_SCORE_SD_S) ** 2)
+        out[lo : lo + len(c)] = np.nansum(weights, axis=1)
+    return out
+
+
+def _candidates(
+    ses: dict[tuple[str, str], np.ndarray], ref: dict[tuple[str, str], np.ndarray], /
+) -> np.ndarray:
+    """The offsets that put a session heel strike on a reference one of the same side (1 ms).
+
+    When both recordings are long (more than :data:`CANDIDATE_STRIKES` heel strikes a side),
+    only that many of the session's, spread evenly over the walk, propose offsets: one of them
+    lies where the two overlap unless the overlap is shorter than 1/30 of the session, and a
+    long walk costs seconds, not minutes. A short recording (a lab's few strides) is tried
+    against every heel strike of the other.
+    """
+    parts = []
+    for side in skeleton.SIDES:
+        strikes, theirs = ses[(side, "heel_strike")], ref[(side, "heel_strike")]
+        if min(strikes.size, theirs.size) > CANDIDATE_STRIKES:
+            strikes = strikes[np.linspace(0, strikes.size - 1, CANDIDATE_STRIKES).astype(int)]
+        parts.append((ref[(side, "heel_strike")][None, :] - strikes[:, None]).ravel())
+    return np.unique(np.round(np.concatenate(parts), 3))
+
+
+def _swapped(events: dict[tuple[str, str], np.ndarray], /) -> dict[tuple[str, str], np.ndarray]:
+    """The same events with left and right exchanged."""
+    other = {"left": "right", "right": "left"}
+    return {(other[side], kind): times for (side, kind), times in events.items()}
+
+
+def sides_look_swapped(session: pd.DataFrame, reference: pd.DataFrame, /) -> bool:
+    """Whether the reference's events fit much better with left and right exchanged.
+
+    Its best score so at least :data:`SWAPPED_SCORE_RATIO` times the labels' own.
+    """
+    ses, ref = _by_side_kind(session), _by_side_kind(reference)
+    as_labelled, swapped = _candidates(ses, ref), _candidates(ses, _swapped(ref))
+    if not as_labelled.size or not swapped.size:
+        return False
+    best = float(_scores(ses, ref, as_labelled).max())
+    best_swapped = float(_scores(ses, _swapped(ref), swapped).max())
+    return best_swapped > SWAPPED_SCORE_RATIO * best
 
 
 def _event_offset(
@@ -163,16 +241,13 @@ def _event_offset(
 ) -> tuple[float, float, float, float, dict[tuple[str, str], np.ndarray]]:
     """Best event offset, its uncertainty, runner-up and its score ratio, and the residuals."""
     ses, ref = _by_side_kind(session), _by_side_kind(reference)
-    candidates = np.unique(np.concatenate([
-        (ref[(side, "heel_strike")][None, :] - ses[(side, "heel_strike")][:, None]).ravel()
-        for side in skeleton.SIDES
-    ]))
+    candidates = _candidates(ses, ref)
     if candidates.size == 0:
         raise InputError(
-            "cannot line the two clocks up: one system has no heel strike on either side "
-            "(give the offset: --offset SECONDS)"
+            "cannot line the two clocks up: a side has heel strikes in one system and not in "
+            "the other (give the offset: --offset SECONDS)"
         )
-    scores = np.array([_score(_residuals(ses, ref, float(c))) for c in candidates])
+    scores = _scores(ses, ref, candidates)
     best = int(np.argmax(scores))
     coarse = float(candidates[best])
     residuals = _residuals(ses, ref, coarse)
@@ -295,24 +370,32 @@ def find_offset(
     except InputError:
         if used is None:
             raise
-        offset, half, method, runner, ratio = used, math.nan, "", math.nan, math.nan
+        offset, half, method, runner, ratio = math.nan, math.nan, "", math.nan, math.nan
     ambiguous = math.isfinite(ratio) and ratio >= AMBIGUOUS_SCORE_RATIO
     found, disagree = None, False
     if used is not None:  # the search is the check of a given offset or of the clocks'
-        disagree = abs(used - offset) > max(0.02, 3 * half if math.isfinite(half) else 0.02)
+        disagree = math.isfinite(offset) and abs(used - offset) > max(
+            0.02, 3 * half if math.isfinite(half) else 0.02)
         if disagree:
             whose = "the given one" if given_s is not None else "the clocks'"
             warnings.append(
                 f"the offset the events give ({offset:+.3f} s) differs from {whose} "
                 f"({used:+.3f} s), which is used"
             )
-        found, half = offset, (math.nan if given_s is not None else 0.0)
+        found = offset if math.isfinite(offset) else None
+        half = math.nan if given_s is not None else 0.0
         offset, method, ambiguous = used, ("given" if given_s is not None else "clocks"), False
     elif ambiguous:
         warnings.append(
             f"the clock offset is ambiguous: {runner:+.3f} s fits the events almost as well "
             f"({100 * ratio:.0f} % of the best's score) as {offset:+.3f} s; check it or give it "
             "(--offset)"
+        )
+    swapped = sides_look_swapped(session.events, reference.events)
+    if swapped:
+        warnings.append(
+            "the reference's left and right look exchanged: its events fit gaitlab's much "
+            "better with the sides swapped; check its side labels"
         )
     residuals = _residuals(ses, ref, offset)
     n = sum(r.size for r in residuals.values())
@@ -322,7 +405,7 @@ def find_offset(
             f"reference's at the offset {offset:+.3f} s"
         )
     return ClockOffset(offset, half, method, n, _event_summary(residuals), runner, ratio,
-                       clock, found, ambiguous, disagree, warnings)
+                       clock, found, ambiguous, disagree, swapped, warnings)
 
 
 def _search(session: Any, reference: Any, /) -> tuple[float, float, str, float, float]:

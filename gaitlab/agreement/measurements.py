@@ -77,6 +77,11 @@ class Measurement:
         The absolute stamp of time 0 where the system knows it (a session's
         ``run.json["time_origin_ns"]``, a truth's ``start_stamp_ns``): two of these give the
         clock offset directly.
+    events_source : str
+        Where the events come from: ``measured`` (the system's own: a gaitlab session's, a
+        walkway's footfalls, a truth's), ``file`` (a motion file's labelled events) or
+        ``detected`` (gaitlab's detector on the reference's keypoints: then a timing
+        comparison is gaitlab's detector against itself).
     notes : list of str
         What was assumed in reading it (the metrics engine's warnings of a reference).
     """
@@ -89,6 +94,7 @@ class Measurement:
     keypoints: tuple[np.ndarray, np.ndarray] | None = None
     frame: str = "unknown"
     clock_origin_ns: int | None = None
+    events_source: str = "measured"
     notes: list[str] = field(default_factory=list)
 
     def describe(self) -> dict[str, Any]:
@@ -102,6 +108,7 @@ class Measurement:
             "keypoints_3d": self.keypoints is not None,
             "frame": self.frame,
             "clock_origin_ns": self.clock_origin_ns,
+            "events_source": self.events_source,
             "notes": list(self.notes),
         }
 
@@ -169,6 +176,43 @@ def _csv(path: Path, /) -> pd.DataFrame:
         raise InputError(f"cannot read {path}: {err}") from err
 
 
+_KINDS = ("heel_strike", "toe_off")
+
+
+def _checked_words(table: pd.DataFrame, column: str, allowed: tuple[str, ...], path: Path,
+                   /) -> None:
+    """Refuse a value of ``column`` outside ``allowed``, naming the file, column and row."""
+    bad = ~table[column].astype(str).isin(allowed)
+    if bad.any():
+        row = int(np.flatnonzero(bad.to_numpy())[0])
+        raise InputError(
+            f"{path}: {column} {table[column].iloc[row]!r} in row {row + 1} is not one of "
+            f"{', '.join(allowed)}"
+        )
+
+
+def _checked_numbers(table: pd.DataFrame, columns: tuple[str, ...], path: Path, /,
+                     *, integer: tuple[str, ...] = ()) -> pd.DataFrame:
+    """``columns`` as numbers, else one line naming the file, column and row.
+
+    Every value must be finite; the ``integer`` ones whole.
+    """
+    table = table.copy()
+    for column in columns:
+        values = pd.to_numeric(table[column], errors="coerce")
+        bad = ~np.isfinite(values.to_numpy(dtype=float))
+        if column in integer:
+            bad |= ~bad & (values.fillna(0) % 1 != 0).to_numpy()
+        if bad.any():
+            row = int(np.flatnonzero(bad)[0])
+            what = "a whole number" if column in integer else "a number"
+            raise InputError(
+                f"{path}: {column} {table[column].iloc[row]!r} in row {row + 1} is not {what}"
+            )
+        table[column] = values.astype(int) if column in integer else values.astype(float)
+    return table
+
+
 def _valid_cycles(cycles: pd.DataFrame, path: Path, /) -> pd.DataFrame:
     """The valid cycles of a cycles table, with its identity columns checked."""
     missing = [c for c in ("side", "cycle", "start_s", "end_s") if c not in cycles]
@@ -177,14 +221,29 @@ def _valid_cycles(cycles: pd.DataFrame, path: Path, /) -> pd.DataFrame:
     if "valid" in cycles:
         valid = cycles["valid"].astype(str).str.strip().str.lower().isin(["true", "1"])
         cycles = cycles[valid]
-    return cycles.reset_index(drop=True)
+    cycles = cycles.reset_index(drop=True)
+    _checked_words(cycles, "side", skeleton.SIDES, path)
+    cycles = _checked_numbers(cycles, ("cycle", "start_s", "end_s"), path, integer=("cycle",))
+    for name in skeleton.CYCLE_PARAMETERS:
+        if name in cycles:  # a parameter may be empty (unmeasured), never text
+            values = pd.to_numeric(cycles[name], errors="coerce")
+            text = values.isna() & cycles[name].notna()
+            if text.any():
+                row = int(np.flatnonzero(text.to_numpy())[0])
+                raise InputError(f"{path}: {name} {cycles[name].iloc[row]!r} in row {row + 1} "
+                                 "is not a number")
+            cycles[name] = values.astype(float)
+    return cycles
 
 
 def _events(events: pd.DataFrame, path: Path, /) -> pd.DataFrame:
     missing = [c for c in ("time_s", "side", "kind") if c not in events]
     if missing:
         raise InputError(f"{path} lacks the event columns {', '.join(missing)}")
-    return events[["time_s", "side", "kind"]].reset_index(drop=True)
+    events = events[["time_s", "side", "kind"]].reset_index(drop=True)
+    _checked_words(events, "side", skeleton.SIDES, path)
+    _checked_words(events, "kind", _KINDS, path)
+    return _checked_numbers(events, ("time_s",), path)
 
 
 def _table_keypoints(table: pd.DataFrame, source: str) -> tuple[np.ndarray, np.ndarray]:
@@ -206,8 +265,9 @@ def _read_session(folder: Path, /) -> Measurement:
     """A gaitlab output folder: its own tables, and curves per cycle from its trajectories."""
     events = _events(_csv(folder / "events.csv"), folder / "events.csv")
     cycles = _valid_cycles(_csv(folder / "cycles.csv"), folder / "cycles.csv")
-    run = folder / "run.json"
-    origin = _read_json(run).get("time_origin_ns") if run.is_file() else None
+    run_path = folder / "run.json"
+    run = _read_json(run_path) if run_path.is_file() else {}
+    origin = _clock_origin(run, "time_origin_ns", run_path)
     keypoints = None
     curves: dict[str, dict[str, np.ndarray]] = {}
     notes: list[str] = []
@@ -215,12 +275,23 @@ def _read_session(folder: Path, /) -> Measurement:
     if trajectories.is_file():
         table = _csv(trajectories)
         keypoints = _table_keypoints(table, str(trajectories))
-        curves, notes = _curves_on_cycles(table, events, cycles, source=str(trajectories))
+        curves, notes = _curves_on_cycles(table, events, cycles, source=str(trajectories),
+                                          options=_engine_options(run))
     return Measurement(
         "session", folder, events, cycles, curves, keypoints,
-        frame="walker" if run.is_file() else "as in trajectories.csv",
-        clock_origin_ns=int(origin) if isinstance(origin, int | float) else None, notes=notes,
+        frame="walker" if run_path.is_file() else "as in trajectories.csv",
+        clock_origin_ns=origin, notes=notes,
     )
+
+
+def _clock_origin(record: dict[str, Any], key: str, path: Path, /) -> int | None:
+    """A record's clock origin, ns (an integer stamp), or None when it has none."""
+    value = record.get(key)
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+        raise InputError(f"{path}: {key} {value!r} is not a time stamp in ns")
+    return int(value)
 
 
 def _read_truth(folder: Path, /) -> Measurement:
@@ -230,11 +301,11 @@ def _read_truth(folder: Path, /) -> Measurement:
     scenario = _read_json(folder / _TRUTH_MARKER)
     table = _csv(folder / _TRUTH_TRAJECTORIES)
     curves, notes = _curves_on_cycles(table, events, cycles, source=str(folder))
-    origin = scenario.get("start_stamp_ns")
     return Measurement(
         "simulator_truth", folder, events, cycles, curves,
         _table_keypoints(table, str(folder / _TRUTH_TRAJECTORIES)), frame="walker",
-        clock_origin_ns=int(origin) if isinstance(origin, int | float) else None, notes=notes,
+        clock_origin_ns=_clock_origin(scenario, "start_stamp_ns", folder / _TRUTH_MARKER),
+        notes=notes,
     )
 
 
@@ -310,37 +381,76 @@ def _from_result(
         }
         for variable, by_side in result.cycle_curves.items()
     }
+    source = "file" if result.summary.get("events_source") == "file" else "detected"
     return Measurement(
         kind, path, _events(result.events, path), cycles, curves, keypoints, frame=frame,
-        notes=list(result.warnings),
+        events_source=source, notes=list(result.warnings),
     )
 
 
+def _engine_options(run: dict[str, Any], /) -> dict[str, Any]:
+    """The metrics engine's options an analyze run used (``run.json``).
+
+    The cycle confidence its angles were judged by and its largest interpolated gap; the
+    engine's defaults where the record does not say.
+    """
+    from gaitlab.gait.api import METRICS_MAX_GAP_S
+    from gaitlab.gait.cycles import ValidityOptions
+
+    options: dict[str, Any] = {}
+    conf = run.get("min_cycle_conf")
+    if isinstance(conf, int | float) and np.isfinite(conf):
+        options["validity"] = ValidityOptions(min_mean_conf=float(conf))
+    gap = (run.get("config") or {}).get("max_gap_s")
+    if isinstance(gap, int | float) and np.isfinite(gap):
+        options["max_gap_s"] = max(float(gap), METRICS_MAX_GAP_S)
+    return options
+
+
+def _unmeasured_variables(cycles: pd.DataFrame, /) -> list[set[str]]:
+    """Per row of a cycles table, the curves its ``unmeasured`` column names."""
+    if "unmeasured" not in cycles:
+        return [set() for _ in range(len(cycles))]
+    return [
+        {part.split(":")[0].strip() for part in str(text).split(";") if ":" in part}
+        if isinstance(text, str) else set()
+        for text in cycles["unmeasured"]
+    ]
+
+
 def _curves_on_cycles(
-    table: pd.DataFrame, events: pd.DataFrame, cycles: pd.DataFrame, /, *, source: str
+    table: pd.DataFrame, events: pd.DataFrame, cycles: pd.DataFrame, /, *, source: str,
+    options: dict[str, Any] | None = None,
 ) -> tuple[dict[str, dict[str, np.ndarray]], list[str]]:
     """Per-cycle curves of ``cycles``, from the keypoints of ``table`` on the given events.
 
-    The metrics engine is run on the table with ``events`` as the cycles' events, so its cycles
-    are those of the table's own cycles.csv; each of ``cycles``' rows takes the curve of the
-    engine's cycle that starts at the same heel strike (within 1 ms), NaN where none does.
+    The metrics engine is run on the table with ``events`` as the cycles' events (and
+    ``options``, the run's own), so its cycles are those of the table's own cycles.csv; each of
+    ``cycles``' rows takes the curve of the engine's cycle that starts at the same heel strike
+    (within 1 ms), NaN where none does and where the row's ``unmeasured`` names the curve: a
+    curve is compared exactly where the session measured it.
     """
     from gaitlab.gait.api import compute_gait
 
     try:
         with _quiet_engine():
-            result = compute_gait(table, labelled_events=events, min_cycles=0, source=source)
+            result = compute_gait(table, labelled_events=events, min_cycles=0, source=source,
+                                  **(options or {}))
     except (GaitlabError, ValueError) as err:
         return {}, [f"no per-cycle curves from {source}: {err}"]
+    unmeasured = _unmeasured_variables(cycles)
     out: dict[str, dict[str, np.ndarray]] = {}
     for variable, by_side in result.cycle_curves.items():
         out[variable] = {}
         for side in skeleton.SIDES:
             starts = result.cycles.loc[result.cycles["side"] == side, "start_s"].to_numpy()
             theirs = by_side.get(side, np.empty((0, 101)))
-            wanted = cycles.loc[cycles["side"] == side, "start_s"].to_numpy(dtype=np.float64)
+            mine = np.flatnonzero((cycles["side"] == side).to_numpy())
+            wanted = cycles["start_s"].to_numpy(dtype=np.float64)[mine]
             rows = np.full((len(wanted), theirs.shape[1] if theirs.ndim == 2 else 101), np.nan)
             for k, t0 in enumerate(wanted):
+                if variable in unmeasured[mine[k]]:
+                    continue
                 if starts.size:
                     j = int(np.argmin(np.abs(starts - t0)))
                     if abs(starts[j] - t0) <= 1e-3 and j < len(theirs):

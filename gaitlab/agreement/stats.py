@@ -5,7 +5,9 @@ reference, and returns plain floats (NaN where a figure is not defined for the d
 
 * Bland–Altman agreement (Bland & Altman 1986, Lancet 327:307–310; the confidence intervals
   of the limits from Bland & Altman 1999, Stat Methods Med Res 8:135–160):
-  :func:`bland_altman`.
+  :func:`bland_altman`; with several pairs per subject, the limits from the variance
+  components of the differences (Bland & Altman 2007, J Biopharm Stat 17:571–582, the true
+  value varying within a subject): :func:`bland_altman_repeated`.
 * The intraclass correlation of two raters, ICC(2,1) (two-way random, absolute agreement) and
   ICC(3,1) (two-way mixed, consistency), with their 95 % confidence intervals (Shrout & Fleiss
   1979, Psychol Bull 86:420–428; the intervals of McGraw & Wong 1996, Psychol Methods
@@ -35,6 +37,7 @@ __all__ = [
     "BlandAltman",
     "Icc",
     "bland_altman",
+    "bland_altman_repeated",
     "cmc",
     "icc",
     "koo_li_band",
@@ -157,6 +160,59 @@ def bland_altman(a: Any, b: Any, /) -> BlandAltman:
         mae=mae, percent_error=pct, reference_mean=float(y.mean()),
         slope=slope, slope_ci_low=lo, slope_ci_high=hi, slope_p=p,
         proportional_bias=bool(math.isfinite(p) and p < PROPORTIONAL_BIAS_ALPHA),
+    )
+
+
+def bland_altman_repeated(a: Any, b: Any, subjects: Any, /) -> BlandAltman:
+    """Bland–Altman agreement of pairs nested in subjects (several cycles of each walk).
+
+    Parameters
+    ----------
+    a, b : array_like
+        The instrument's and the reference's values, pair by pair.
+    subjects : array_like
+        Each pair's subject (any hashable labels); pairs with a NaN are left out.
+
+    Notes
+    -----
+    Bland & Altman 2007, section 3 (the true value varies within a subject): a one-way analysis
+    of variance of the differences d by subject (n subjects, m_i pairs each, N in all) gives
+    σ²_w = MSW and σ²_b = (MSB − MSW) / ((N² − Σ m_i²) / ((n − 1) N)), 0 when negative; the
+    limits are the mean difference ± 1.96 √(σ²_b + σ²_w). The bias's interval uses
+    Var(d̄) = σ²_b Σ m_i² / N² + σ²_w / N with n − 1 dof. The limits' own interval has no simple
+    form here and is NaN. The slope of the differences on the means is fitted over all pairs
+    (its p-value ignores the nesting, so it is optimistic). With one subject this is
+    :func:`bland_altman`.
+    """
+    x = np.asarray(a, dtype=np.float64).ravel()
+    y = np.asarray(b, dtype=np.float64).ravel()
+    g = np.asarray(subjects).ravel()
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y, g = x[ok], y[ok], g[ok]
+    labels, group = np.unique(g, return_inverse=True)
+    n_subjects = labels.size
+    if n_subjects < 2 or n_subjects == x.size:  # one subject, or one pair each: independent
+        return bland_altman(x, y)
+    simple = bland_altman(x, y)
+    d = x - y
+    big_n = d.size
+    m = np.bincount(group).astype(np.float64)
+    means = np.bincount(group, weights=d) / m
+    msb = float(np.sum(m * (means - d.mean()) ** 2) / (n_subjects - 1))
+    msw = float(np.sum((d - means[group]) ** 2) / (big_n - n_subjects)) if big_n > n_subjects \
+        else 0.0
+    divisor = (big_n**2 - np.sum(m**2)) / ((n_subjects - 1) * big_n)
+    var_b = max((msb - msw) / divisor, 0.0)
+    sd = math.sqrt(var_b + msw)
+    se_bias = math.sqrt(var_b * np.sum(m**2) / big_n**2 + msw / big_n)
+    t = float(sps.t.ppf(0.975, n_subjects - 1))
+    bias = float(d.mean())
+    return BlandAltman(
+        n=big_n, bias=bias, bias_ci_low=bias - t * se_bias, bias_ci_high=bias + t * se_bias,
+        sd=sd, loa_low=bias - Z95 * sd, loa_high=bias + Z95 * sd, loa_ci_half_width=math.nan,
+        mae=simple.mae, percent_error=simple.percent_error, reference_mean=simple.reference_mean,
+        slope=simple.slope, slope_ci_low=simple.slope_ci_low, slope_ci_high=simple.slope_ci_high,
+        slope_p=simple.slope_p, proportional_bias=simple.proportional_bias,
     )
 
 

@@ -5,10 +5,14 @@ both systems give is compared per matched cycle; a study pools its pairs. The fi
 parameter and side (``left``, ``right`` and ``both``) and at two levels:
 
 * ``cycle``: every matched cycle of every pair is one observation. The most data, but cycles of
-  one walk are not independent: read its ICC as within-subject agreement;
+  one walk are not independent: the limits of agreement and the bias's interval come from the
+  differences' variance within and between pairs
+  (:func:`gaitlab.agreement.stats.bland_altman_repeated`); read the ICC as agreement on
+  stride-to-stride changes;
 * ``session``: one observation per pair and side, each system's mean over the pair's matched
-  cycles (both systems' means rest on the same strides). What a clinic compares report to
-  report; the ICC across sessions is the between-subject agreement a validation study reports.
+  cycles (both systems' means rest on the same strides; ``both`` holds each pair's left and
+  right means, nested in the pair as above). What a clinic compares report to report; the ICC
+  across sessions is the between-subject agreement a validation study reports.
 
 **Cycle matching rule.** After the clock offset, a session cycle and a reference cycle of the
 same side match when both their heel strikes (start and end) are within
@@ -37,7 +41,7 @@ import pandas as pd
 from gaitlab import skeleton
 from gaitlab.agreement.align import EVENT_WINDOW_S, ClockOffset, RigidFit, find_offset, fit_frame
 from gaitlab.agreement.measurements import Measurement, read_measurement
-from gaitlab.agreement.stats import bland_altman, cmc, icc, koo_li_band, rmse
+from gaitlab.agreement.stats import bland_altman_repeated, cmc, icc, koo_li_band, rmse
 from gaitlab.errors import GaitlabError, InputError
 
 __all__ = [
@@ -217,6 +221,11 @@ def analyse_pair(spec: PairSpec, /) -> Pair:
         )
     pair = Pair(spec, session, reference, offset, _matched_table(session, reference, rows),
                 _matched_curves(session, reference, rows), warnings=list(offset.warnings))
+    if reference.events_source == "detected":
+        pair.warnings.append(
+            "the reference's gait events were detected by gaitlab on its keypoints (it has no "
+            "usable labelled events): its timing figures are gaitlab's detector against itself"
+        )
     if session.keypoints is not None and reference.keypoints is not None:
         try:
             pair.frame_fit, ses_kp, ref_kp = fit_frame(
@@ -234,23 +243,38 @@ def analyse_pair(spec: PairSpec, /) -> Pair:
     return pair
 
 
-def paired_values(pairs: Sequence[Pair], name: str, side: str, level: str, /) -> np.ndarray:
-    """(n, 2) session and reference values of one parameter, per cycle or per session mean.
+def paired_values(
+    pairs: Sequence[Pair], name: str, side: str, level: str, /
+) -> tuple[np.ndarray, np.ndarray]:
+    """One parameter's (n, 2) session and reference values, and each row's pair.
 
-    ``side`` is ``left``, ``right`` or ``both``; ``level`` one of :data:`LEVELS`.
+    ``side`` is ``left``, ``right`` or ``both``; ``level`` one of :data:`LEVELS`: every matched
+    cycle, or each pair's mean per side over its matched cycles (``both``: the left and the
+    right means of each pair, two observations of one subject).
+
+    Returns
+    -------
+    (values, pair_index)
+        ``values`` (n, 2); ``pair_index`` (n,): the position in ``pairs`` each row came from.
     """
-    parts = []
-    for pair in pairs:
+    parts, owners = [], []
+    for k, pair in enumerate(pairs):
         m = pair.matched
         if f"{name}.session" not in m:
             continue
-        rows = m if side == "both" else m[m["side"] == side]
-        values = rows[[f"{name}.session", f"{name}.reference"]].to_numpy(dtype=float)
-        values = values[np.isfinite(values).all(axis=1)]
-        if not len(values):
-            continue
-        parts.append(values if level == "cycle" else values.mean(axis=0, keepdims=True))
-    return np.concatenate(parts) if parts else np.empty((0, 2))
+        for one in (skeleton.SIDES if side == "both" else (side,)):
+            rows = m[m["side"] == one]
+            values = rows[[f"{name}.session", f"{name}.reference"]].to_numpy(dtype=float)
+            values = values[np.isfinite(values).all(axis=1)]
+            if not len(values):
+                continue
+            if level == "session":
+                values = values.mean(axis=0, keepdims=True)
+            parts.append(values)
+            owners.append(np.full(len(values), k))
+    if not parts:
+        return np.empty((0, 2)), np.empty(0, dtype=int)
+    return np.concatenate(parts), np.concatenate(owners)
 
 
 def agreement_table(pairs: Sequence[Pair], /) -> pd.DataFrame:
@@ -266,10 +290,10 @@ def agreement_table(pairs: Sequence[Pair], /) -> pd.DataFrame:
     for name in names:
         for side in SIDES_AND_BOTH:
             for level in LEVELS:
-                values = paired_values(pairs, name, side, level)
+                values, owner = paired_values(pairs, name, side, level)
                 if not len(values):
                     continue
-                ba = bland_altman(values[:, 0], values[:, 1]).to_dict()
+                ba = bland_altman_repeated(values[:, 0], values[:, 1], owner).to_dict()
                 rel = icc(values) if len(values) >= MIN_PAIRS_FOR_ICC else None
                 rows.append({
                     "parameter": name, "side": side, "level": level, **ba,

@@ -63,6 +63,15 @@ WALKWAY_COLUMNS: Final[dict[str, bool]] = {
 
 _SIDE_WORDS: Final[dict[str, str]] = {"left": "left", "l": "left", "right": "right", "r": "right"}
 
+PLAUSIBLE: Final[dict[str, tuple[float, float]]] = {
+    "step_length_m": (-0.5, 2.0),
+    "stride_length_m": (0.05, 4.0),
+    "step_width_m": (-0.3, 0.8),
+}
+"""The range of each length a walking adult's or child's footfalls can have, m (a backward or
+crossed-over step is negative): a value outside it is a unit the mapping did not scale
+(centimetres read as metres) and is refused, not compared."""
+
 
 def _read_mapping(path: Path, /) -> dict[str, Any]:
     try:
@@ -70,6 +79,19 @@ def _read_mapping(path: Path, /) -> dict[str, Any]:
         mapping = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
     except (OSError, ValueError) as err:  # tomllib.TOMLDecodeError is a ValueError
         raise InputError(f"cannot read walkway column mapping {path}: {err}") from err
+    if not isinstance(mapping, dict) or not all(
+        isinstance(mapping.get(s, {}), dict) for s in ("columns", "scale", "sides")
+    ):
+        raise InputError(
+            f"walkway column mapping {path}: expected the tables columns, scale and sides "
+            "(names to names, names to numbers)"
+        )
+    for name, factor in mapping.get("scale", {}).items():
+        if isinstance(factor, bool) or not isinstance(factor, int | float) or factor <= 0:
+            raise InputError(
+                f"walkway column mapping {path}: [scale] {name} = {factor!r} is not a positive "
+                "number"
+            )
     unknown = sorted(set(mapping) - {"columns", "scale", "sides"})
     if unknown:
         raise InputError(
@@ -119,6 +141,8 @@ def _footfalls(raw: pd.DataFrame, mapping: dict[str, Any], path: Path, /) -> pd.
                 f"walkway export {path}: column {columns[name]!r} row {row + 1} is not a number"
             )
         out[name] = values.astype(float) * float(mapping.get("scale", {}).get(name, 1.0))
+    _check_time_order(out, path)
+    _check_lengths(out, columns, path)
     if (out["toe_off_s"] <= out["heel_strike_s"]).any():
         row = int(np.flatnonzero((out["toe_off_s"] <= out["heel_strike_s"]).to_numpy())[0])
         raise InputError(
@@ -126,6 +150,31 @@ def _footfalls(raw: pd.DataFrame, mapping: dict[str, Any], path: Path, /) -> pd.
             "(toe_off_s ≤ heel_strike_s)"
         )
     return out.sort_values("heel_strike_s", kind="stable").reset_index(drop=True)
+
+
+def _check_time_order(footfalls: pd.DataFrame, path: Path, /) -> None:
+    """Refuse an export whose heel strikes go back in time (passes on restarting clocks)."""
+    back = np.flatnonzero(np.diff(footfalls["heel_strike_s"].to_numpy()) < 0)
+    if back.size:
+        raise InputError(
+            f"walkway export {path}: heel_strike_s goes back in time at row {back[0] + 2} (each "
+            "pass on its own clock?): give one pass per file, each on the recording's clock"
+        )
+
+
+def _check_lengths(footfalls: pd.DataFrame, columns: dict[str, str], path: Path, /) -> None:
+    """Refuse a length outside :data:`PLAUSIBLE` (a unit left unscaled)."""
+    for name, (lo, hi) in PLAUSIBLE.items():
+        if name not in footfalls:
+            continue
+        values = footfalls[name].to_numpy(dtype=float)
+        bad = np.isfinite(values) & ((values < lo) | (values > hi))
+        if bad.any():
+            row = int(np.flatnonzero(bad)[0])
+            raise InputError(
+                f"walkway export {path}: {columns[name]!r} {values[row]:g} in row {row + 1} is "
+                f"no {name} in metres ({lo:g} to {hi:g}); scale it in the mapping's [scale]"
+            )
 
 
 def walkway_cycles(footfalls: pd.DataFrame, /) -> tuple[pd.DataFrame, pd.DataFrame]:

@@ -168,7 +168,7 @@ def _bland_altman_figures(study: Any, table: pd.DataFrame, /) -> list[str]:
     for name, shown in DISPLAY.items():
         points: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for side in skeleton.SIDES:
-            values = paired_values(study.pairs, name, side, level) * shown.scale
+            values = paired_values(study.pairs, name, side, level)[0] * shown.scale
             if len(values):
                 points[side] = (values.mean(axis=1), values[:, 0] - values[:, 1])
         both = table[(table["parameter"] == name) & (table["side"] == "both")
@@ -271,6 +271,13 @@ def _pair_warnings(pair: dict[str, Any], /) -> list[str]:
     if off["n_events_matched"] == 0:
         out.append(_("No gait event lies within %(window)s ms of the reference's at this "
                      "offset.") % {"window": f"{EVENT_WINDOW_S * 1e3:.0f}"})
+    if off["sides_swapped"]:
+        out.append(_("The reference's left and right look exchanged: its events fit gaitlab's "
+                     "much better with the sides swapped; check its side labels."))
+    if pair["reference"]["events_source"] == "detected":
+        out.append(_("The reference's gait events were detected by gaitlab on its keypoints "
+                     "(it has no usable labelled events): its timing figures are gaitlab's "
+                     "detector against itself."))
     if pair["session"]["keypoints_3d"] and pair["reference"]["keypoints_3d"] \
             and pair["frame_fit"] is None:
         out.append(_("No keypoint comparison: the two share too few frames with keypoints."))
