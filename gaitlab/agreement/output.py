@@ -24,7 +24,6 @@ from __future__ import annotations
 import datetime as dt
 import hashlib
 import json
-import math
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, Final
@@ -36,7 +35,7 @@ from gaitlab.agreement import align, stats
 from gaitlab.agreement import study as study_module
 from gaitlab.agreement.study import Pair, Study
 from gaitlab.errors import OutputError
-from gaitlab.io.atomic import atomic_path, check_output_path
+from gaitlab.io.atomic import atomic_path, check_output_path, json_ready
 
 __all__ = ["OUTPUT_FILES", "check_study_output", "study_record", "write_study"]
 
@@ -68,21 +67,9 @@ def _sha256(path: Path, /) -> str | None:
     return digest.hexdigest()
 
 
-def _finite(value: Any) -> Any:
-    """JSON-ready: NaN and inf as null, numpy scalars as Python's."""
-    if isinstance(value, dict):
-        return {str(k): _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
 
 def _records(table: pd.DataFrame, /) -> list[dict[str, Any]]:
-    return [_finite(r) for r in table.to_dict(orient="records")]
+    return [json_ready(r) for r in table.to_dict(orient="records")]
 
 
 def _pair_record(pair: Pair, /) -> dict[str, Any]:
@@ -102,7 +89,7 @@ def study_record(study: Study, /) -> dict[str, Any]:
     """``agreement.json``'s content (JSON-ready)."""
     from gaitlab import __version__
 
-    return _finite({
+    return json_ready({
         "gaitlab_version": __version__,
         "created_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "difference": "session − reference",

@@ -49,7 +49,7 @@ from gaitlab.errors import (
     ModelError,
     OutputError,
 )
-from gaitlab.io.atomic import atomic_path, check_output_path, output_claim
+from gaitlab.io.atomic import atomic_path, check_output_path, json_ready, output_claim
 from gaitlab.progress import Progress
 
 __all__ = [
@@ -1312,7 +1312,7 @@ def _write_session_folder(
             )
         timings["write_tables"] = time.perf_counter() - t0
         run["timings_s"] = {k: round(v, 4) for k, v in timings.items()}
-        (tmp / RUN_FILE).write_text(json.dumps(_json_ready(run), indent=2) + "\n", "utf-8")
+        (tmp / RUN_FILE).write_text(json.dumps(json_ready(run), indent=2) + "\n", "utf-8")
         if config.video:  # re-reads the recording, drawing what was just written (and run.json)
             from gaitlab.analyze.video import write_overlay_video
 
@@ -1335,22 +1335,8 @@ def _write_session_folder(
         run["timings_s"] = {k: round(v, 4) for k, v in timings.items()}
         n = run["frame_sets"]["analysed"]
         run["throughput_frame_sets_s"] = n / timings["total"] if timings["total"] > 0 else None
-        (tmp / RUN_FILE).write_text(json.dumps(_json_ready(run), indent=2) + "\n", "utf-8")
+        (tmp / RUN_FILE).write_text(json.dumps(json_ready(run), indent=2) + "\n", "utf-8")
 
-
-def _json_ready(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _json_ready(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_ready(v) for v in value]
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.floating | float):
-        f = float(value)
-        return f if np.isfinite(f) else None
-    if isinstance(value, np.ndarray):
-        return _json_ready(value.tolist())
-    return value
 
 
 def _models_record(estimator: Any, model_dir: Path, hashes: list[str]) -> list[dict[str, Any]]:

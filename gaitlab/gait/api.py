@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
-import math
 import warnings as pywarnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -38,7 +37,13 @@ from gaitlab.gait.kinematics import (
 from gaitlab.gait.signals import fill_gaps, gap_mask
 from gaitlab.gait.spatiotemporal import Odometry, spatial_parameters
 from gaitlab.gait.summary import counts, mean_curves, parameter_stats, symmetry
-from gaitlab.io.atomic import check_output_path, foreign_files, note_outputs, write_text_atomic
+from gaitlab.io.atomic import (
+    check_output_path,
+    foreign_files,
+    json_ready,
+    note_outputs,
+    write_text_atomic,
+)
 
 if TYPE_CHECKING:
     from gaitlab.io.mocap import RecordedMotion
@@ -154,24 +159,13 @@ class GaitResult:
             self.events.to_csv(index=False, float_format="%.6f"),
             self.cycles.to_csv(index=False, float_format="%.6g"),
             self.curves.to_csv(index=False, float_format="%.6g"),
-            json.dumps(_json_ready(self.summary), indent=2, allow_nan=False) + "\n",
+            json.dumps(json_ready(self.summary), indent=2, allow_nan=False) + "\n",
         ]
         for path, text in zip(paths, texts, strict=True):
             write_text_atomic(path, text)
         note_outputs(folder, OUTPUT_FILES)
         return paths
 
-
-def _json_ready(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _json_ready(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_ready(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def read_trajectories(path: Path | str, /) -> pd.DataFrame:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -25,6 +26,8 @@ import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from gaitlab.errors import OutputError
 
@@ -345,6 +348,25 @@ def _set_aside(tmp: Path, failed_to: Path, /) -> bool:
     except OSError:
         return False
     return True
+
+
+def json_ready(value: Any, /) -> Any:
+    """``value`` as JSON can hold it: the one conversion of every record gaitlab writes.
+
+    Numpy scalars and arrays as Python's, a non-finite number as null (so ``allow_nan=False``
+    holds), mapping keys as strings (run.json, summary.json, agreement.json).
+    """
+    if isinstance(value, dict):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_ready(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_ready(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def write_text_atomic(path: Path | str, text: str, /) -> None:
