@@ -21,7 +21,7 @@ from typer.core import TyperGroup
 
 from gaitlab.errors import GaitlabError
 
-__all__ = ["OneLineError", "app", "command_group"]
+__all__ = ["OneLineError", "app", "command_group", "language_option"]
 
 # Click's usage-error class, whichever click typer runs on (typer ≥ 0.26 carries its own copy,
 # whose classes are not the click package's): the base of typer's public BadParameter.
@@ -103,3 +103,15 @@ app = command_group(
 @app.callback()
 def _root() -> None:
     """Clinical gait analysis from smart-walker RGB-D recordings."""
+
+
+def language_option(what: str, /) -> Any:
+    """The ``--language`` option of a command that writes for a reader (``what``: "the report").
+
+    One spelling, metavar and default for every command (the languages are
+    :data:`gaitlab.report.i18n.LANGUAGES`, not imported here to keep ``--help`` fast).
+    """
+    return typer.Option(
+        "--language", metavar="<pt|es|en>",
+        help=f"Language of {what} (default: the environment's locale, else English).",
+    )

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from gaitlab.cli._app import app
+from gaitlab.cli._app import app, language_option
 
 
 @app.command()
@@ -45,12 +45,7 @@ def agreement(
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Replace an agreement folder gaitlab wrote.")
     ] = False,
-    language: Annotated[
-        str | None,
-        typer.Option("--language", metavar="<pt|es|en>",
-                     help="Language of the report (default: the environment's locale, else "
-                     "English)."),
-    ] = None,
+    language: Annotated[str | None, language_option("the report")] = None,
 ) -> None:
     """Agreement of gaitlab with a reference system: bias, limits of agreement, ICC, curves."""
     from gaitlab.agreement.output import check_study_output, write_study

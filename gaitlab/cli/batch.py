@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from gaitlab.cli._analysis import analysis_options
-from gaitlab.cli._app import app
+from gaitlab.cli._app import app, language_option
 
 if TYPE_CHECKING:
     from gaitlab.analyze import AnalyzeConfig
@@ -91,11 +91,7 @@ def history(
         bool,
         typer.Option("--rebuild", help="Rebuild the database from the session folders first."),
     ] = False,
-    language: Annotated[
-        str | None,
-        typer.Option("--language", metavar="<pt|es|en>",
-                     help="Language of the page (default: the environment's locale, else English)."),
-    ] = None,
+    language: Annotated[str | None, language_option("the page")] = None,
 ) -> None:
     """Render PATIENT's gait history (trends with their variability) from a batch's output."""
     from gaitlab.batch.history_report import write_history_report

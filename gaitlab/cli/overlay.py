@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from gaitlab.cli._app import app
+from gaitlab.cli._app import app, language_option
 
 
 @app.command()
@@ -18,7 +18,7 @@ def overlay(
     rate: Annotated[float | None, typer.Option("--rate", help="Reduced frame rate, Hz (every k-th frame set; default: the recording's rate).")] = None,
     crf: Annotated[int, typer.Option("--crf", min=0, max=51, help="H.264 quality: lower is better and bigger (default 28).")] = 28,
     truth: Annotated[bool | None, typer.Option("--truth/--no-truth", help="Draw the simulator's true skeleton (default: when the bag has a .truth folder beside it).")] = None,
-    language: Annotated[str | None, typer.Option("--language", metavar="<pt|es|en>", help="Language of the labels (default: the environment's locale, else English).")] = None,
+    language: Annotated[str | None, language_option("the labels")] = None,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing video.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
 ) -> None:

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from gaitlab.cli._app import app, command_group
+from gaitlab.cli._app import app, command_group, language_option
 
 norms_app = command_group(
     name="norms",
@@ -53,11 +53,7 @@ def report(
     overwrite: Annotated[
         bool, typer.Option("--overwrite", help="Replace existing report files.")
     ] = False,
-    language: Annotated[
-        str | None,
-        typer.Option("--language", metavar="<pt|es|en>",
-                     help="Language of the report (default: the environment's locale, else English)."),
-    ] = None,
+    language: Annotated[str | None, language_option("the report")] = None,
 ) -> None:
     """Write report.html and report.pdf for an analysed session."""
     from gaitlab.report import write_report
