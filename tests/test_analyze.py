@@ -105,7 +105,9 @@ def test_overlay_strip_is_written(short_session, tiny_models, tmp_path):
 
     strip = cv2.imread(str(out / "overlay.png"))
     assert strip is not None and strip.shape[1] == 3 * 320  # three frame sets side by side
-    legend_px = draw_legend(3 * 320, conf_threshold=0.0).shape[0]
+    from gaitlab.pose.thresholds import ConfidenceThresholds
+
+    legend_px = draw_legend(3 * 320, thresholds=ConfidenceThresholds.uniform(0.0, "user")).shape[0]
     # posture above gait, each 640×480 scaled to 320 wide, then the legend along the bottom
     assert strip.shape[0] == 480 + legend_px
 

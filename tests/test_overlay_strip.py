@@ -17,9 +17,10 @@ from gaitlab.analyze.overlay import (
     draw_legend,
     write_strip,
 )
+from gaitlab.pose.thresholds import ConfidenceThresholds
 from gaitlab.report import figures
 
-THRESHOLD = 0.1
+THRESHOLD = ConfidenceThresholds.uniform(0.1, "user")
 
 
 def _frame() -> tuple[dict[str, np.ndarray | None], np.ndarray, np.ndarray, np.ndarray]:
@@ -50,7 +51,7 @@ def test_bgr_is_the_hex_colour_reversed() -> None:
 
 def test_keypoints_drawn_in_the_report_side_colours() -> None:
     images, uv, camera, conf = _frame()
-    img = draw_frame_set(images, uv, camera, conf, conf_threshold=THRESHOLD)
+    img = draw_frame_set(images, uv, camera, conf, thresholds=THRESHOLD)
     assert img.shape == (960, 640, 3)  # posture above gait
     # the report's figures and the strip take their colours from one table
     assert figures.SIDE_COLOURS is skeleton.SIDE_COLOURS
@@ -78,7 +79,7 @@ def test_strip_has_a_legend_with_every_colour(tmp_path: Path) -> None:
         conf=np.repeat(conf[None], n, axis=0),
     )
     kept = [(i, images) for i in range(n)]
-    path = write_strip(tmp_path / "overlay.png", kept, track, conf_threshold=THRESHOLD,
+    path = write_strip(tmp_path / "overlay.png", kept, track, thresholds=THRESHOLD,
                        width_px=320)
     assert path is not None
     strip = cv2.imread(str(path))
@@ -94,10 +95,46 @@ def test_strip_has_a_legend_with_every_colour(tmp_path: Path) -> None:
 
 
 def test_legend_wraps_on_a_narrow_strip() -> None:
-    wide = draw_legend(960, conf_threshold=THRESHOLD)
-    narrow = draw_legend(200, conf_threshold=THRESHOLD)
+    wide = draw_legend(960, thresholds=THRESHOLD)
+    narrow = draw_legend(200, thresholds=THRESHOLD)
     assert wide.shape == (LEGEND_ROW_PX, 960, 3)
     assert narrow.shape[0] > LEGEND_ROW_PX and narrow.shape[1] == 200
     left = bgr(skeleton.SIDE_COLOURS["left"])
     low = LOW_CONF_BGR
     assert _count(narrow, left) == _count(wide, left) and _count(narrow, low) == _count(wide, low)
+
+
+def test_each_keypoint_is_drawn_by_its_own_threshold() -> None:
+    """With a contract's per-keypoint thresholds the strip (and the video, which draws through
+    the same function) shows exactly the keypoints the analysis kept: a keypoint at 0.05 is
+    kept where its threshold is 0.01 and dropped where it is 0.1."""
+    images, uv, camera, conf = _frame()
+    per = np.full(skeleton.N_POSE_KEYPOINTS, 0.01)
+    per[skeleton.KEYPOINT_INDEX["l_knee"]] = 0.1
+    thresholds = ConfidenceThresholds(tuple(per), "contract per keypoint")
+    conf[skeleton.KEYPOINT_INDEX["l_knee"]] = 0.05
+    conf[skeleton.KEYPOINT_INDEX["r_knee"]] = 0.05
+    img = draw_frame_set(images, uv, camera, conf, thresholds=thresholds)
+    assert _pixel(img, uv, "l_knee") == LOW_CONF_BGR
+    assert _pixel(img, uv, "r_knee") == bgr(skeleton.SIDE_COLOURS["right"])
+    # the single threshold a contract also carries would have hidden the right knee too
+    assert _pixel(draw_frame_set(images, uv, camera, conf, thresholds=THRESHOLD), uv,
+                  "r_knee") == LOW_CONF_BGR
+
+
+def test_thresholds_round_trip_through_run_json() -> None:
+    import json
+
+    per = tuple(float(v) for v in np.linspace(0.001, 0.13, skeleton.N_POSE_KEYPOINTS))
+    contract = {"conf_threshold_per_keypoint": ",".join(map(str, per)), "conf_threshold": "0.105"}
+    resolved = ConfidenceThresholds.resolve(None, contract)
+    assert resolved.per_keypoint == per and resolved.source == "contract per keypoint"
+    record = json.loads(json.dumps(resolved.record()))
+    assert ConfidenceThresholds.from_run(record) == resolved
+    assert resolved.text() == "0.001–0.13"
+    user = ConfidenceThresholds.resolve(0.2, contract)
+    assert user.single == 0.2 and user.source == "user"
+    assert ConfidenceThresholds.from_run(json.loads(json.dumps(user.record()))) == user
+    assert ConfidenceThresholds.resolve(None, {"conf_threshold": "0.105"}).single == 0.105
+    assert ConfidenceThresholds.resolve(None, {}).source == "default"
+    assert ConfidenceThresholds.from_run({}).source == "unrecorded"

@@ -59,7 +59,10 @@ def test_video_has_a_frame_per_frame_set_at_the_recording_rate(analysed: Path) -
 
 
 def test_a_frame_shows_the_skeleton_at_the_keypoints(analysed: Path) -> None:
+    from gaitlab.pose.thresholds import ConfidenceThresholds
+
     run = json.loads((analysed / "run.json").read_text())
+    drawn = ConfidenceThresholds.from_run(run).for_all_keypoints()  # the analysis's, per keypoint
     kp2d = pd.read_csv(analysed / "keypoints_2d.csv")
     raw = pd.read_csv(analysed / "trajectories_raw.csv")
     _, frames = _decode(analysed / VIDEO_FILE)
@@ -71,7 +74,7 @@ def test_a_frame_shows_the_skeleton_at_the_keypoints(analysed: Path) -> None:
             side = skeleton.keypoint_side(name)
             if side is None or name.endswith(("ankle", "toe")):  # the event rings draw there
                 continue
-            confident = raw[f"{name}_conf"][i] >= run["conf_threshold"]
+            confident = raw[f"{name}_conf"][i] >= drawn[skeleton.KEYPOINT_INDEX[name]]
             if not (kp2d[f"{cam}_{name}_visible"][i] and confident):
                 continue
             u = kp2d[f"{cam}_{name}_u"][i]

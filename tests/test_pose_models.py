@@ -87,7 +87,7 @@ def test_shipped_models_on_an_unseen_simulated_subject(unseen_session):
 def test_shipped_thresholds_keep_seen_keypoints_and_drop_an_empty_view():
     """The shipped contract's per-keypoint thresholds: a black input yields no 3D keypoint."""
     est = load_default_models()
-    assert est.keypoint_thresholds is not None
+    assert est.thresholds.source == "contract per keypoint"
     black = np.zeros((1, 2, 224, 128), dtype=np.float32)
     depth = np.zeros((1, 480, 640), dtype=np.uint16)
     e = est.estimate(black, (depth, depth), default_rig())

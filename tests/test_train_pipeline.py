@@ -185,8 +185,6 @@ def test_confidence_threshold_is_fitted_and_read_from_the_contract(sim_cache, ti
                                                                    tmp_path):
     import shutil
 
-    from gaitlab.analyze.config import AnalyzeConfig
-    from gaitlab.analyze.pipeline import resolve_threshold
     from gaitlab.errors import DatasetError
     from gaitlab.train.calibrate import fit_conf_threshold, write_conf_threshold
 
@@ -205,17 +203,16 @@ def test_confidence_threshold_is_fitted_and_read_from_the_contract(sim_cache, ti
     est = PoseEstimator(models)
     assert float(est.contract.pose2d.extra["conf_threshold"]) == fit["conf_threshold"]
     assert "empty views" in est.contract.pose2d.extra["conf_threshold_fit"]
-    assert resolve_threshold(AnalyzeConfig(), est, "conf_threshold") == fit["conf_threshold"]
-    assert resolve_threshold(AnalyzeConfig(conf_threshold=0.3), est, "conf_threshold") == 0.3
     # Per-keypoint thresholds: in the contract, used unless a threshold is asked for.
     from gaitlab.skeleton import POSE_KEYPOINTS as NAMES
 
     assert sorted(fit["per_keypoint"]) == sorted(NAMES)
     assert set(fit["uninformative"]) <= set(NAMES)
-    assert est.keypoint_thresholds is not None and est.keypoint_thresholds.shape == (17,)
-    np.testing.assert_allclose(est.keypoint_thresholds,
+    assert est.thresholds.source == "contract per keypoint"
+    np.testing.assert_allclose(est.thresholds.array,
                                [fit["per_keypoint"][k] for k in NAMES], atol=1e-4)
-    assert PoseEstimator(models, conf_threshold=0.3).keypoint_thresholds is None
+    asked = PoseEstimator(models, conf_threshold=0.3).thresholds
+    assert asked.single == 0.3 and asked.source == "user"
 
 
 def test_fit_conf_threshold_example_runs(sim_cache, tiny_models, capsys):

@@ -212,6 +212,9 @@ def analyse_pair(spec: PairSpec, /) -> Pair:
             "is a gaitlab output folder (analyze or metrics)"
         )
     reference = read_measurement(spec.reference, walkway_columns=spec.walkway_columns)
+    for role, measured in (("session", session), ("reference", reference)):
+        if measured.cycles.empty:
+            raise InputError(f"{role} {measured.path} has no valid gait cycle to compare")
     offset = find_offset(session, reference, given_s=spec.offset_s)
     rows = match_cycles(session.cycles, reference.cycles, offset.offset_s)
     if not rows:

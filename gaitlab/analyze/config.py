@@ -30,13 +30,6 @@ the gait camera's depth (:mod:`gaitlab.pose.shank`; default), the 3D-Stage's own
 thigh measured in the posture camera's depth from the 3D-Stage's hip meets that shank (where
 both are measured; else as ``shank_depth``)."""
 
-DEFAULT_CONF_THRESHOLD = 0.01
-"""Confidence below which a keypoint is a gap when the model recommends none.
-
-The 2D-Stage's confidence is the peak of a keypoint's heatmap; a self-occluded keypoint (a heel
-behind its shin) still gets a useful 3D estimate from the lifter at peaks of 0.05–0.2, so only
-keypoints the model essentially did not find (the wrists on the handles, out of both views) are
-dropped."""
 
 DEFAULT_MIN_CYCLE_CONF = 0.1
 """Mean core-keypoint confidence below which a cycle is invalid, when the model recommends none.
@@ -86,9 +79,9 @@ class AnalyzeConfig:
     sync_tolerance_s : float or None
         Largest stamp difference inside a frame set; half a frame period when ``None``.
     conf_threshold : float or None
-        Keypoints whose 2D confidence is below this become NaN. ``None`` takes the value the
-        model recommends in its contract (metadata ``conf_threshold``), else
-        :data:`DEFAULT_CONF_THRESHOLD`.
+        Keypoints whose 2D confidence is below this become NaN. ``None``: the model contract's
+        thresholds, per keypoint where it has them
+        (:class:`gaitlab.pose.thresholds.ConfidenceThresholds`, the policy's owner).
     min_cycle_conf : float or None
         Lowest mean confidence of the core keypoints over a gait cycle for it to be valid;
         ``None`` takes the model's recommendation (metadata ``min_cycle_conf``), else

@@ -19,6 +19,7 @@ import numpy as np
 
 from gaitlab import skeleton
 from gaitlab.errors import OutputError
+from gaitlab.pose.thresholds import ConfidenceThresholds
 
 __all__ = ["FrameKeeper", "bgr", "draw_frame_set", "draw_legend", "write_strip"]
 
@@ -91,14 +92,16 @@ def draw_frame_set(
     conf: np.ndarray,
     /,
     *,
-    conf_threshold: float,
+    thresholds: ConfidenceThresholds,
     hide_below: bool = False,
 ) -> np.ndarray:
     """Draw one frame set's keypoints on its two images, stacked posture above gait (BGR).
 
-    Keypoints and connections below ``conf_threshold`` are dark grey, or not drawn at all with
-    ``hide_below`` (the overlay video's choice: a hidden keypoint is one the analysis dropped).
+    Keypoints and connections below their threshold (the analysis's, per keypoint) are dark
+    grey, or not drawn at all with ``hide_below`` (the overlay video's choice: a hidden
+    keypoint is one the analysis dropped).
     """
+    floor = thresholds.for_all_keypoints()
     panels = [
         _as_bgr(images["posture_color"], images["posture_depth"]),
         _as_bgr(images["gait_color"], images["gait_depth"]),
@@ -109,7 +112,7 @@ def draw_frame_set(
         pa, pb = uv_px[a], uv_px[b]
         if not (np.isfinite(pa).all() and np.isfinite(pb).all()):
             continue
-        good = min(conf[a], conf[b]) >= conf_threshold
+        good = conf[a] >= floor[a] and conf[b] >= floor[b]
         if hide_below and not good:
             continue
         colour = _COLOURS[skeleton.keypoint_side(skeleton.KEYPOINTS[b])]
@@ -125,7 +128,7 @@ def draw_frame_set(
         p = uv_px[k]
         if not np.isfinite(p).all():
             continue
-        good = conf[k] >= conf_threshold
+        good = conf[k] >= floor[k]
         if hide_below and not good:
             continue
         colour = _COLOURS[skeleton.keypoint_side(name)] if good else LOW_CONF_BGR
@@ -145,7 +148,7 @@ def write_strip(
     track: Any,
     /,
     *,
-    conf_threshold: float,
+    thresholds: ConfidenceThresholds,
     width_px: int = 320,
 ) -> Path | None:
     """Write the kept frame sets side by side as one PNG (each panel ``width_px`` wide)."""
@@ -155,7 +158,7 @@ def write_strip(
             continue
         tile = draw_frame_set(
             images, track.uv_px[i], track.camera_index[i], track.conf[i],
-            conf_threshold=conf_threshold,
+            thresholds=thresholds,
         )
         scale = width_px / tile.shape[1]
         size = (width_px, round(tile.shape[0] * scale))
@@ -168,13 +171,13 @@ def write_strip(
     if not tiles:
         return None
     strip = np.hstack(tiles)
-    strip = np.vstack([strip, draw_legend(strip.shape[1], conf_threshold=conf_threshold)])
+    strip = np.vstack([strip, draw_legend(strip.shape[1], thresholds=thresholds)])
     if not cv2.imwrite(str(path), strip):
         raise OutputError(f"cannot write the frame strip {path}")
     return path
 
 
-def draw_legend(width_px: int, /, *, conf_threshold: float) -> np.ndarray:
+def draw_legend(width_px: int, /, *, thresholds: ConfidenceThresholds) -> np.ndarray:
     """The strip's legend: a dot of each colour followed by what it means, left to right.
 
     Entries that do not fit in ``width_px`` go on to a new row.
@@ -188,7 +191,7 @@ def draw_legend(width_px: int, /, *, conf_threshold: float) -> np.ndarray:
         (_COLOURS["left"], "left"),
         (_COLOURS["right"], "right"),
         (_COLOURS[None], "midline"),
-        (LOW_CONF_BGR, f"conf < {conf_threshold:g}"),
+        (LOW_CONF_BGR, f"conf < {thresholds.text()}"),
     ]
     placed: list[tuple[int, int, tuple[int, int, int], str]] = []  # row, x, colour, label
     row, x = 0, _LEGEND_MARGIN_PX

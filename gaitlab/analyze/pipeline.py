@@ -34,7 +34,6 @@ import pandas as pd
 from gaitlab import __version__, skeleton
 from gaitlab.analyze.accuracy import jitter_m_s2
 from gaitlab.analyze.config import (
-    DEFAULT_CONF_THRESHOLD,
     DEFAULT_MIN_CYCLE_CONF,
     KNEE_METHODS,
     AnalyzeConfig,
@@ -50,6 +49,7 @@ from gaitlab.errors import (
     OutputError,
 )
 from gaitlab.io.atomic import atomic_path, check_output_path, json_ready, output_claim
+from gaitlab.pose.thresholds import ConfidenceThresholds
 from gaitlab.progress import Progress
 
 __all__ = [
@@ -670,26 +670,28 @@ class AnalyzeResult:
         return int(self.run["frame_sets"]["analysed"])
 
 
-def resolve_threshold(config: AnalyzeConfig, estimator: Any, name: str, /) -> float:
-    """A confidence threshold in use: the user's, else the model's recommendation, else ours.
+def resolve_min_cycle_conf(config: AnalyzeConfig, estimator: Any, /) -> float:
+    """The mean confidence a cycle's keypoints must reach.
 
-    ``name`` is ``conf_threshold`` or ``min_cycle_conf`` (an :class:`AnalyzeConfig` field and a
-    key of the 2D model's contract metadata).
+    The user's, else the 2D model's contract's ``min_cycle_conf``, else
+    :data:`DEFAULT_MIN_CYCLE_CONF`.
+
+    (The keypoints' own thresholds are :class:`gaitlab.pose.thresholds.ConfidenceThresholds`,
+    resolved by the estimator.)
     """
-    chosen = getattr(config, name)
-    if chosen is not None:
-        return float(chosen)
-    recommended = estimator.contract.pose2d.extra.get(name)
+    if config.min_cycle_conf is not None:
+        return float(config.min_cycle_conf)
+    recommended = estimator.contract.pose2d.extra.get("min_cycle_conf")
     if recommended is None:
-        return DEFAULT_CONF_THRESHOLD if name == "conf_threshold" else DEFAULT_MIN_CYCLE_CONF
+        return DEFAULT_MIN_CYCLE_CONF
     try:
         value = float(recommended)
     except ValueError as err:
         raise ModelError(
-            f"model contract has a {name} that is not a number: {recommended!r}"
+            f"model contract has a min_cycle_conf that is not a number: {recommended!r}"
         ) from err
     if not 0.0 <= value <= 1.0:
-        raise ModelError(f"model contract's {name} {value} is outside [0, 1]")
+        raise ModelError(f"model contract's min_cycle_conf {value} is outside [0, 1]")
     return value
 
 
@@ -873,7 +875,7 @@ class _Models:
     estimator: Any
     folder: Path
     sha256: list[str]
-    conf_threshold: float
+    thresholds: ConfidenceThresholds
     min_cycle_conf: float
     inference_threads: int
     decode_threads: int
@@ -886,17 +888,14 @@ def _load_models(config: AnalyzeConfig, /) -> _Models:
 
     infer_threads, decode_threads, pose_workers = _default_threads(config)
     folder = _model_dir(config)
-    estimator = PoseEstimator(folder, threads=infer_threads, batch_size=config.batch_size)
-    conf_threshold = resolve_threshold(config, estimator, "conf_threshold")
-    min_cycle_conf = resolve_threshold(config, estimator, "min_cycle_conf")
-    estimator.conf_threshold = conf_threshold
-    if config.conf_threshold is not None:
-        estimator.keypoint_thresholds = None  # the user's one threshold for every keypoint
+    estimator = PoseEstimator(folder, threads=infer_threads, batch_size=config.batch_size,
+                              conf_threshold=config.conf_threshold)
+    min_cycle_conf = resolve_min_cycle_conf(config, estimator)
     return _Models(
         estimator=estimator,
         folder=folder,
         sha256=model_hashes(config),
-        conf_threshold=conf_threshold,
+        thresholds=estimator.thresholds,
         min_cycle_conf=min_cycle_conf,
         inference_threads=infer_threads,
         decode_threads=decode_threads,
@@ -1031,7 +1030,7 @@ def _trajectories(
     if not found.any():
         raise BagError(
             f"{name}: nobody was detected in any of its {n} frame sets "
-            f"(confidence below {models.conf_threshold})"
+            f"(confidence below {models.thresholds.text()})"
         )
     empty_frames = int((~found.any(axis=1)).sum())
     if empty_frames:
@@ -1215,12 +1214,7 @@ def _run_record(
         "knees": _knees_record(config, track),
         "event_method": config.event_method,
         "hs_correction": config.hs_correction,
-        "conf_threshold": models.conf_threshold,
-        "conf_threshold_per_keypoint": (
-            None if models.estimator.keypoint_thresholds is None
-            else dict(zip(skeleton.POSE_KEYPOINTS, models.estimator.keypoint_thresholds.tolist(),
-                          strict=True))
-        ),
+        **models.thresholds.record(),
         "min_cycle_conf": models.min_cycle_conf,
         "frame_sets": {
             "analysed": n,
@@ -1308,7 +1302,7 @@ def _write_session_folder(
         if reading.kept:
             write_strip(
                 tmp / OVERLAY_FILE, reading.kept, reading.track,
-                conf_threshold=models.conf_threshold,
+                thresholds=models.thresholds,
             )
         timings["write_tables"] = time.perf_counter() - t0
         run["timings_s"] = {k: round(v, 4) for k, v in timings.items()}

@@ -45,6 +45,7 @@ from gaitlab import skeleton
 from gaitlab.analyze.overlay import bgr, draw_frame_set
 from gaitlab.errors import GaitlabError, InputError, OutputError
 from gaitlab.io.atomic import atomic_path, check_output_path
+from gaitlab.pose.thresholds import ConfidenceThresholds
 from gaitlab.progress import Progress
 from gaitlab.report.i18n import _, decimal_symbol, resolve_language, use_language
 
@@ -124,8 +125,9 @@ class Annotations:
         0 posture camera, 1 gait camera, -1 none.
     conf : ndarray, shape (n, 19)
         2D confidence.
-    conf_threshold : float
-        Below it a keypoint is hidden (the analysis dropped it).
+    thresholds : ConfidenceThresholds
+        The analysis's (``run.json``): below its threshold a keypoint is hidden (the analysis
+        dropped it).
     events : DataFrame
         ``time_s, side, kind`` (empty without ``events.csv``).
     cycles : DataFrame
@@ -139,7 +141,7 @@ class Annotations:
     uv_px: np.ndarray
     camera_index: np.ndarray
     conf: np.ndarray
-    conf_threshold: float
+    thresholds: ConfidenceThresholds
     events: pd.DataFrame
     cycles: pd.DataFrame
     truth: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -271,7 +273,7 @@ def load_annotations(
         conf=skeleton.pad_pose_keypoints(raw[conf_cols].to_numpy(np.float64)[..., None], fill=0.0)[
             ..., 0
         ],
-        conf_threshold=float(_run_number(run, "conf_threshold", folder)),
+        thresholds=ConfidenceThresholds.from_run(run, source=str(folder / "run.json")),
         events=events,
         cycles=cycles,
         truth=_read_truth(Path(truth_folder)) if truth_folder is not None else None,
@@ -466,9 +468,11 @@ def _info_band(width_px: int, ann: Annotations, t_s: float, text: _Text) -> np.n
     return band
 
 
-def _legend_band(width_px: int, conf_threshold: float, text: _Text, *, truth: bool) -> np.ndarray:
+def _legend_band(
+    width_px: int, thresholds: ConfidenceThresholds, text: _Text, *, truth: bool
+) -> np.ndarray:
     """The video's legend: the side colours, the event rings, the truth, what is hidden."""
-    threshold = f"{conf_threshold:g}".replace(".", decimal_symbol())
+    threshold = thresholds.text(decimal_symbol())
     entries: list[tuple[tuple[int, int, int] | None, str]] = [
         (_SIDE_BGR["left"], _("left")),
         (_SIDE_BGR["right"], _("right")),
@@ -521,7 +525,7 @@ def compose_frame(
         images = _with_truth(images, truth[0], truth[1])
     panels = draw_frame_set(
         images, np.where(camera[:, None] >= 0, uv, np.nan), np.maximum(camera, 0), conf,
-        conf_threshold=ann.conf_threshold, hide_below=True,
+        thresholds=ann.thresholds, hide_below=True,
     )
     height_px = panels.shape[0] // 2
     t_s = 0.0
@@ -803,7 +807,7 @@ def _encode(
                           ("posture_color", "posture_depth", "gait_color", "gait_depth")}
                 if legend is None:
                     width = max(_width(images, "posture"), _width(images, "gait"))
-                    legend = _legend_band(width, ann.conf_threshold, text, truth=truth)
+                    legend = _legend_band(width, ann.thresholds, text, truth=truth)
                 frame = compose_frame(images, ann, row, int(fs.time_ns), text=text, legend=legend)
                 if encoder is None:
                     encoder = VideoEncoder(tmp, width_px=frame.shape[1], height_px=frame.shape[0],

@@ -65,8 +65,8 @@ ANALYSIS_OPTIONS: tuple[inspect.Parameter, ...] = (
             help="Fit the knees to one thigh and one shank length per session (for models that "
             "pull the knee toward the mean pose)."),
     _option("conf_threshold", float | None, None,
-            help="Keypoints below this 2D confidence become gaps (default: the model's "
-            "recommendation, else 0.01)."),
+            help="One 2D confidence threshold for every keypoint: below it a keypoint is a gap "
+            "(default: the model's, per keypoint where its contract has them)."),
     _option("event_method", str, "zeni",
             help="Gait event method: zeni, velocity or zeni+velocity."),
     _option("hs_correction", str, "zeni_lead",

@@ -36,6 +36,7 @@ from gaitlab.pose.keypoints import (
 )
 from gaitlab.pose.preprocess import N_CHANNELS, model_to_camera_px
 from gaitlab.pose.temporal import window_indices
+from gaitlab.pose.thresholds import ConfidenceThresholds
 from gaitlab.skeleton import LEGACY_POSE_KEYPOINTS, POSE_CONNECTIONS, POSE_KEYPOINTS
 from gaitlab.skeleton import N_POSE_KEYPOINTS as N_KEYPOINTS
 
@@ -333,11 +334,10 @@ class PoseEstimator:
     threads : int
         ONNX Runtime intra-op threads.
     conf_threshold : float or None
-        3D keypoints whose 2D confidence is below this are NaN (a lost keypoint is a gap,
-        never a guess). ``None``: the thresholds the 2D model's contract recommends — one per
-        keypoint (``conf_threshold_per_keypoint``, fitted on held-out data by
-        :mod:`gaitlab.train.calibrate`) where it has them, else its ``conf_threshold``, else
-        0.05.
+        3D keypoints whose 2D confidence is below their threshold are NaN (a lost keypoint is
+        a gap, never a guess): this one for every keypoint, or ``None`` for the contract's
+        (:class:`gaitlab.pose.thresholds.ConfidenceThresholds`, the policy's one owner; the
+        result is :attr:`thresholds`).
     batch_size : int
         Frame sets per ONNX Runtime call in :meth:`estimate`.
     """
@@ -360,8 +360,6 @@ class PoseEstimator:
             p2d, p3d = folder / POSE2D_FILE, folder / LIFT3D_FILE
         if threads < 1:
             raise InputError(f"threads must be at least 1, got {threads!r}")
-        if conf_threshold is not None and not 0.0 <= conf_threshold <= 1.0:
-            raise InputError(f"conf_threshold must be in [0, 1], got {conf_threshold!r}")
         self._s2d = _session(p2d, threads=threads)
         self._s3d = _session(p3d, threads=threads)
         self.contract = PoseContracts(
@@ -373,14 +371,10 @@ class PoseEstimator:
                 f"models {p2d} and {p3d} disagree on depth_range_m "
                 f"({self.contract.pose2d.depth_range_m} vs {self.contract.lift3d.depth_range_m})"
             )
-        recommended = _keypoint_thresholds(self.contract.pose2d.extra, p2d)
-        self.keypoint_thresholds: np.ndarray | None = (
-            recommended if conf_threshold is None else None
+        self.thresholds = ConfidenceThresholds.resolve(
+            conf_threshold, self.contract.pose2d.extra, model=p2d
         )
-        """Per-keypoint thresholds in use, shape (17,); None when one threshold applies."""
-        if conf_threshold is None:
-            conf_threshold = float(self.contract.pose2d.extra.get("conf_threshold", 0.05))
-        self.conf_threshold = float(conf_threshold)
+        """The confidence thresholds in use (the user's, else the contract's)."""
         self.batch_size = int(batch_size)
         # The 3D-Stage places a keypoint without depth from the others only as far as its
         # training showed it such keypoints (its contract's limit; none given: no limit).
@@ -514,11 +508,7 @@ class PoseEstimator:
             ),
             rig,
         )
-        thresholds = (
-            self.keypoint_thresholds if self.keypoint_thresholds is not None
-            else self.conf_threshold
-        )
-        rejected = (conf < thresholds) | _placed_without_enough_depth(
+        rejected = (conf < self.thresholds.array) | _placed_without_enough_depth(
             depth_m, self.max_missing_depth_fraction
         )
         return PoseObservation(
@@ -660,22 +650,6 @@ def _takes_rig(extra: dict[str, str], path: Path, /) -> bool:
         )
     return True
 
-
-def _keypoint_thresholds(extra: dict[str, str], path: Path, /) -> np.ndarray | None:
-    """The contract's ``conf_threshold_per_keypoint`` (17 numbers in keypoint order), if any."""
-    text = extra.get("conf_threshold_per_keypoint")
-    if text is None:
-        return None
-    try:
-        values = np.array([float(v) for v in text.split(",")], dtype=np.float64)
-    except ValueError as err:
-        raise ModelError(f"model {path}: conf_threshold_per_keypoint is not numbers") from err
-    if values.shape != (N_KEYPOINTS,) or not np.all((values >= 0) & (values <= 1)):
-        raise ModelError(
-            f"model {path}: conf_threshold_per_keypoint must be {N_KEYPOINTS} numbers in "
-            f"[0, 1], got {text!r}"
-        )
-    return values
 
 
 def load_default_models(*, threads: int = 1, conf_threshold: float | None = None
