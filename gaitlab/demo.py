@@ -28,6 +28,7 @@ from gaitlab.analyze.accuracy import compare_to_truth
 from gaitlab.errors import GaitlabError
 from gaitlab.io.atomic import check_output_path, note_outputs, owned_outputs
 from gaitlab.simulate.scenario import Scenario
+from gaitlab.simulate.truth import truth_path
 
 __all__ = [
     "DEMO_SCENARIO",
@@ -40,7 +41,8 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-BAG, TRUTH, SESSION = "session.bag", "session.truth", "session.gaitlab"
+BAG, SESSION = "session.bag", "session.gaitlab"
+TRUTH = truth_path(Path(BAG)).name  # the simulator's name for the bag's truth folder
 
 DEMO_SCENARIO = Scenario(duration_s=20.0, speed_m_s=0.5, height_m=1.72, path="straight", seed=0)
 """The embedded demo session: what ``gaitlab demo`` simulates (change duration with --duration)."""

@@ -282,3 +282,12 @@ def test_a_motion_with_missing_keypoints_is_refused_by_name(tmp_path):
     )
     with pytest.raises(InputError, match="no position for l_elbow"):
         plan_session(scenario, motion=broken, render_size=SIZE)
+
+
+def test_the_truth_folder_has_one_name_for_every_reader(tmp_path: Path) -> None:
+    """A dotted ROS2 bag folder keeps its dots in its truth's name (only ``.bag`` is taken off):
+    the rule simulate writes by and the video reads by (it took off the last dotted part)."""
+    from gaitlab.simulate.truth import TRUTH_SUFFIX
+
+    assert truth_path(tmp_path / "visit.v2") == tmp_path / f"visit.v2{TRUTH_SUFFIX}"
+    assert truth_path(tmp_path / "visit.2026.bag") == tmp_path / "visit.2026.truth"

@@ -46,8 +46,6 @@ MEASUREMENT_KINDS: Final[tuple[str, ...]] = (
 )
 """What a side of a pair can be (the module's table)."""
 
-_TRUTH_MARKER = "scenario.json"
-_TRUTH_TRAJECTORIES = "trajectories_walker.csv"
 _SESSION_TABLES = ("events.csv", "cycles.csv")
 
 
@@ -155,8 +153,9 @@ def read_measurement(
 
 def _read_folder(folder: Path, /, *, role: str) -> Measurement:
     from gaitlab.io.swdb import is_swdb_trial
+    from gaitlab.simulate.truth import is_truth_folder
 
-    if (folder / _TRUTH_MARKER).is_file() and (folder / _TRUTH_TRAJECTORIES).is_file():
+    if is_truth_folder(folder):
         return _read_truth(folder)
     if all((folder / name).is_file() for name in _SESSION_TABLES):
         return _read_session(folder)
@@ -164,7 +163,7 @@ def _read_folder(folder: Path, /, *, role: str) -> Measurement:
         return _read_swdb(folder)
     raise InputError(
         f"{role} folder {folder} holds no events.csv and cycles.csv (a gaitlab output folder), "
-        f"no {_TRUTH_MARKER} and {_TRUTH_TRAJECTORIES} (a simulator truth) and is no Smart "
+        "no scenario.json and trajectories_walker.csv (a simulator truth) and is no Smart "
         "Walker Database trial"
     )
 
@@ -296,16 +295,16 @@ def _clock_origin(record: dict[str, Any], key: str, path: Path, /) -> int | None
 
 def _read_truth(folder: Path, /) -> Measurement:
     """A simulator truth: the true events and cycles; curves from the true keypoints."""
-    events = _events(_csv(folder / "events.csv"), folder / "events.csv")
-    cycles = _valid_cycles(_csv(folder / "cycles.csv"), folder / "cycles.csv")
-    scenario = _read_json(folder / _TRUTH_MARKER)
-    table = _csv(folder / _TRUTH_TRAJECTORIES)
+    from gaitlab.simulate.truth import CYCLES_FILE, EVENTS_FILE, TRAJECTORIES_FILE, start_stamp_ns
+
+    events = _events(_csv(folder / EVENTS_FILE), folder / EVENTS_FILE)
+    cycles = _valid_cycles(_csv(folder / CYCLES_FILE), folder / CYCLES_FILE)
+    table = _csv(folder / TRAJECTORIES_FILE)
     curves, notes = _curves_on_cycles(table, events, cycles, source=str(folder))
     return Measurement(
         "simulator_truth", folder, events, cycles, curves,
-        _table_keypoints(table, str(folder / _TRUTH_TRAJECTORIES)), frame="walker",
-        clock_origin_ns=_clock_origin(scenario, "start_stamp_ns", folder / _TRUTH_MARKER),
-        notes=notes,
+        _table_keypoints(table, str(folder / TRAJECTORIES_FILE)), frame="walker",
+        clock_origin_ns=start_stamp_ns(folder), notes=notes,
     )
 
 

@@ -42,8 +42,6 @@ __all__ = [
     "track_errors",
 ]
 
-_TRUTH_TRAJECTORIES = "trajectories_walker.csv"
-
 
 def jitter_m_s2(time_s: np.ndarray, keypoints_m: np.ndarray, /) -> float:
     """Mean frame-to-frame acceleration magnitude over all keypoints and frames, m/s².
@@ -305,27 +303,38 @@ def compare_to_truth(session_folder: Path | str, truth_folder: Path | str, /) ->
         both have cycles); ``events``: :func:`compare_events` (when both have events);
         ``shift_s``: the time-base shift applied.
     """
+    from gaitlab.simulate.truth import (
+        CYCLES_FILE,
+        EVENTS_FILE,
+        SCENARIO_FILE,
+        TRAJECTORIES_FILE,
+        start_stamp_ns,
+    )
+
     folder, truth_dir = Path(session_folder), Path(truth_folder)
-    for path in (folder / "run.json", folder / "trajectories.csv", truth_dir / "scenario.json"):
+    for path in (folder / "run.json", folder / "trajectories.csv", truth_dir / SCENARIO_FILE):
         if not path.is_file():
             raise InputError(f"cannot compare to truth: {path} is missing")
     run = json.loads((folder / "run.json").read_text("utf-8"))
-    scenario = json.loads((truth_dir / "scenario.json").read_text("utf-8"))
-    shift_s = (int(run["time_origin_ns"]) - int(scenario["start_stamp_ns"])) * 1e-9
-    truth = pd.read_csv(truth_dir / _TRUTH_TRAJECTORIES)
+    start_ns = start_stamp_ns(truth_dir)
+    if start_ns is None:
+        raise InputError(f"cannot compare to truth: {truth_dir / SCENARIO_FILE} has no "
+                         "start_stamp_ns")
+    shift_s = (int(run["time_origin_ns"]) - start_ns) * 1e-9
+    truth = pd.read_csv(truth_dir / TRAJECTORIES_FILE)
     out: dict[str, Any] = {"shift_s": shift_s}
     for key, name in (("filtered", "trajectories.csv"), ("raw", "trajectories_raw.csv")):
         path = folder / name
         if path.is_file():
             est, gt = align_to_truth(pd.read_csv(path), truth, shift_s=shift_s)
             out[key] = track_errors(est, gt)
-    if (folder / "cycles.csv").is_file() and (truth_dir / "cycles.csv").is_file():
+    if (folder / "cycles.csv").is_file() and (truth_dir / CYCLES_FILE).is_file():
         cycles = pd.read_csv(folder / "cycles.csv")
         valid = cycles[cycles["valid"].astype(str).str.lower().isin(["true", "1"])]
-        out["gait"] = compare_gait(valid, pd.read_csv(truth_dir / "cycles.csv"), shift_s=shift_s)
-    if (folder / "events.csv").is_file() and (truth_dir / "events.csv").is_file():
+        out["gait"] = compare_gait(valid, pd.read_csv(truth_dir / CYCLES_FILE), shift_s=shift_s)
+    if (folder / "events.csv").is_file() and (truth_dir / EVENTS_FILE).is_file():
         out["events"] = compare_events(
-            pd.read_csv(folder / "events.csv"), pd.read_csv(truth_dir / "events.csv"),
+            pd.read_csv(folder / "events.csv"), pd.read_csv(truth_dir / EVENTS_FILE),
             shift_s=shift_s,
         )
     return out

@@ -310,12 +310,12 @@ def _run_number(run: dict[str, Any], key: str, folder: Path, /) -> int | float:
 
 def _read_truth(truth_dir: Path, /) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The simulator's 2D truth, each keypoint in the camera it is meant to be seen by."""
-    scenario_path = truth_dir / "scenario.json"
-    try:
-        start_ns = int(json.loads(scenario_path.read_text("utf-8"))["start_stamp_ns"])
-    except (OSError, ValueError, KeyError) as err:
-        raise InputError(f"truth folder {truth_dir}: no start_stamp_ns in scenario.json") from err
-    table = _read_table(truth_dir / "keypoints_2d.csv", ["time_s", *_pixel_columns()])
+    from gaitlab.simulate.truth import KEYPOINTS_2D_FILE, SCENARIO_FILE, start_stamp_ns
+
+    start_ns = start_stamp_ns(truth_dir)
+    if start_ns is None:
+        raise InputError(f"truth folder {truth_dir}: no start_stamp_ns in {SCENARIO_FILE}")
+    table = _read_table(truth_dir / KEYPOINTS_2D_FILE, ["time_s", *_pixel_columns()])
     n = len(table)
     uv = np.full((n, skeleton.N_KEYPOINTS, 2), np.nan)
     camera = np.full((n, skeleton.N_KEYPOINTS), -1, np.int8)
@@ -753,7 +753,9 @@ def write_overlay_video(
     folder = Path(session_folder)
     run = _read_run(folder)
     path_in, config = _recording_and_config(folder, run, recording)
-    truth_dir = path_in.with_name(path_in.name.rsplit(".", 1)[0] + ".truth")
+    from gaitlab.simulate.truth import truth_path
+
+    truth_dir = truth_path(path_in)
     if truth is None:
         truth = truth_dir.is_dir()
     elif truth and not truth_dir.is_dir():

@@ -63,7 +63,16 @@ from gaitlab.simulate.sensor import (
     color_image,
     depth_image,
 )
-from gaitlab.simulate.truth import write_truth_tables
+from gaitlab.simulate.truth import (
+    KEYPOINTS_2D_FILE,
+    POSTURE_TRAJECTORIES_FILE,
+    SCENARIO_FILE,
+    TRAJECTORIES_FILE,
+    TRUTH_FILES,
+    TRUTH_SUFFIX,
+    truth_path,
+    write_truth_tables,
+)
 from gaitlab.skeleton import (
     CAMERA_KEYPOINTS,
     CAMERAS,
@@ -95,14 +104,6 @@ START_STAMP_NS = 1_700_000_000 * 1_000_000_000
 """Header stamp of the motion's time 0 (1 700 000 000 s since the epoch)."""
 
 
-TRUTH_FILES = (
-    "scenario.json",
-    "trajectories_walker.csv",
-    "trajectories_posture_camera.csv",
-    "keypoints_2d.csv",
-    "events.csv",
-    "cycles.csv",
-)
 
 # Independent random streams of one session, all derived from the scenario's seed.
 _STREAM_APPEARANCE, _STREAM_SCENE, _STREAM_TIMING, _STREAM_SENSOR = 201, 202, 203, 204
@@ -481,13 +482,6 @@ def _frames(
 # --- the truth -------------------------------------------------------------------------------
 
 
-def truth_path(bag_path: Path | str, /) -> Path:
-    """The ground-truth folder of a simulated bag: ``x.bag`` or ``x/`` → ``x.truth/``."""
-    p = Path(bag_path)
-    name = p.name[: -len(".bag")] if p.name.endswith(".bag") else p.name
-    return p.with_name(name + ".truth")
-
-
 @dataclass(frozen=True)
 class SessionTruth:
     """The ground truth of a simulated session, as written beside its bag.
@@ -545,16 +539,16 @@ def load_truth(bag_path: Path | str, /) -> SessionTruth:
     from gaitlab.calibration import Rig as _Rig
 
     p = Path(bag_path)
-    folder = p if p.name.endswith(".truth") else truth_path(p)
+    folder = p if p.name.endswith(TRUTH_SUFFIX) else truth_path(p)
     if not folder.is_dir():
         raise InputError(f"no ground truth folder {folder} beside {p} (simulate writes one)")
     missing = [f for f in TRUTH_FILES if not (folder / f).is_file()]
     if missing:
         raise InputError(f"ground truth folder {folder} lacks {', '.join(missing)}")
     try:
-        meta = json.loads((folder / "scenario.json").read_text(encoding="utf-8"))
+        meta = json.loads((folder / SCENARIO_FILE).read_text(encoding="utf-8"))
         scenario = Scenario.from_dict(meta["scenario"])
-        rig = _Rig.from_dict(meta["rig"], source=str(folder / "scenario.json"))
+        rig = _Rig.from_dict(meta["rig"], source=str(folder / SCENARIO_FILE))
         # upgraded: a truth simulated before the ankle had its own name calls it the heel
         tables = {
             name: upgrade_legacy_columns(pd.read_csv(folder / f"{name}.csv"))
@@ -607,11 +601,11 @@ def _write_truth(
     t_post = timing.capture_s[POSTURE_CAMERA]
     kp_w = plan.keypoints_walker_m[POSTURE_CAMERA]
     kp_c = plan.rig.posture.from_walker(kp_w)
-    keypoints_to_table(t_post, kp_w).to_csv(folder / "trajectories_walker.csv", index=False)
-    keypoints_to_table(t_post, kp_c).to_csv(folder / "trajectories_posture_camera.csv", index=False)
-    _keypoints_2d_table(t_post, uv, vis).to_csv(folder / "keypoints_2d.csv", index=False)
+    keypoints_to_table(t_post, kp_w).to_csv(folder / TRAJECTORIES_FILE, index=False)
+    keypoints_to_table(t_post, kp_c).to_csv(folder / POSTURE_TRAJECTORIES_FILE, index=False)
+    _keypoints_2d_table(t_post, uv, vis).to_csv(folder / KEYPOINTS_2D_FILE, index=False)
     write_truth_tables(folder, events=motion.events, cycles=motion.cycles)
-    (folder / "scenario.json").write_text(
+    (folder / SCENARIO_FILE).write_text(
         json.dumps(meta, indent=2, default=_json_default), encoding="utf-8"
     )
 

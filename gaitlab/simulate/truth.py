@@ -85,6 +85,61 @@ CYCLE_COLUMNS: Final[tuple[str, ...]] = tuple(
 
 EVENTS_FILE: Final[str] = "events.csv"
 CYCLES_FILE: Final[str] = "cycles.csv"
+SCENARIO_FILE: Final[str] = "scenario.json"
+TRAJECTORIES_FILE: Final[str] = "trajectories_walker.csv"
+POSTURE_TRAJECTORIES_FILE: Final[str] = "trajectories_posture_camera.csv"
+KEYPOINTS_2D_FILE: Final[str] = "keypoints_2d.csv"
+TRUTH_FILES: Final[tuple[str, ...]] = (
+    SCENARIO_FILE, TRAJECTORIES_FILE, POSTURE_TRAJECTORIES_FILE, KEYPOINTS_2D_FILE,
+    EVENTS_FILE, CYCLES_FILE,
+)
+"""The files of a truth folder (docs/contracts.md, "Simulated session on disk"): this module
+owns the truth's layout, and every reader (the accuracy figures, the video, the agreement
+study) takes the names from here."""
+TRUTH_SUFFIX: Final[str] = ".truth"
+
+
+def truth_path(bag_path: Path | str, /) -> Path:
+    """The ground-truth folder of a simulated bag: ``x.bag`` or ``x/`` → ``x.truth/``.
+
+    Only a ``.bag`` suffix is taken off: a ROS2 bag folder ``visit.v2`` has ``visit.v2.truth``.
+    """
+    p = Path(bag_path)
+    name = p.name[: -len(".bag")] if p.name.endswith(".bag") else p.name
+    return p.with_name(name + TRUTH_SUFFIX)
+
+
+def is_truth_folder(path: Path | str, /) -> bool:
+    """Whether ``path`` is a truth folder (its scenario and walker trajectories are there)."""
+    p = Path(path)
+    return (p / SCENARIO_FILE).is_file() and (p / TRAJECTORIES_FILE).is_file()
+
+
+def start_stamp_ns(folder: Path | str, /) -> int | None:
+    """The header stamp of a truth's time 0 (``scenario.json``'s ``start_stamp_ns``).
+
+    None when the scenario does not record it.
+
+    Raises
+    ------
+    InputError
+        ``scenario.json`` unreadable, not an object, or the stamp not an integer.
+    """
+    import json
+
+    path = Path(folder) / SCENARIO_FILE
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise InputError(f"cannot read {path}: {err}") from err
+    if not isinstance(meta, dict):
+        raise InputError(f"{path} is not a JSON object")
+    value = meta.get("start_stamp_ns")
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+        raise InputError(f"{path}: start_stamp_ns {value!r} is not a time stamp in ns")
+    return int(value)
 
 
 def _kp(name: str) -> int:
