@@ -235,7 +235,9 @@ class AnalyzeConfig:
                 "rig check tolerances must be in (0, 0.5] m and (0, 30] degrees, got "
                 f"{self.rig_check_height_m!r} m, {self.rig_check_angle_deg!r}°"
             )
-        known = {"posture_color", "posture_depth", "gait_color", "gait_depth", "odom"}
+        from gaitlab.io.topics import STREAMS
+
+        known = {*STREAMS, "odom"}
         for key in self.topics:
             if key not in known:
                 raise InputError(

@@ -19,6 +19,7 @@ import numpy as np
 
 from gaitlab import skeleton
 from gaitlab.errors import OutputError
+from gaitlab.io.topics import STREAMS
 from gaitlab.pose.thresholds import ConfidenceThresholds
 
 __all__ = ["FrameKeeper", "bgr", "draw_frame_set", "draw_legend", "write_strip"]
@@ -66,7 +67,7 @@ class FrameKeeper:
 def _copy(fs: Any) -> dict[str, np.ndarray | None]:
     return {
         s: None if getattr(fs, s) is None else np.array(getattr(fs, s))
-        for s in ("posture_color", "posture_depth", "gait_color", "gait_depth")
+        for s in STREAMS
     }
 
 

@@ -45,6 +45,7 @@ from gaitlab import skeleton
 from gaitlab.analyze.overlay import bgr, draw_frame_set
 from gaitlab.errors import GaitlabError, InputError, OutputError
 from gaitlab.io.atomic import atomic_path, check_output_path
+from gaitlab.io.topics import STREAMS
 from gaitlab.pose.thresholds import ConfidenceThresholds
 from gaitlab.progress import Progress
 from gaitlab.report.i18n import _, decimal_symbol, resolve_language, use_language
@@ -805,8 +806,7 @@ def _encode(
                 index = row if row is not None else i
                 if index % step:
                     continue
-                images = {s: getattr(fs, s) for s in
-                          ("posture_color", "posture_depth", "gait_color", "gait_depth")}
+                images = {s: getattr(fs, s) for s in STREAMS}
                 if legend is None:
                     width = max(_width(images, "posture"), _width(images, "gait"))
                     legend = _legend_band(width, ann.thresholds, text, truth=truth)

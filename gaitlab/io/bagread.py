@@ -46,7 +46,7 @@ from gaitlab.calibration import CameraCalibration, Intrinsics, Rig, default_rig
 from gaitlab.errors import BagError, CalibrationError
 from gaitlab.io import images
 from gaitlab.io.calibration_files import load_calibration
-from gaitlab.io.topics import TF_STATIC_TOPIC, CameraTopics, TopicNames
+from gaitlab.io.topics import STREAMS, TF_STATIC_TOPIC, CameraTopics, TopicNames
 from gaitlab.skeleton import CAMERAS, GAIT_CAMERA, POSTURE_CAMERA
 
 __all__ = [
@@ -67,7 +67,7 @@ TF_TOPIC = "/tf"
 TF_SCAN_MESSAGES = 300
 """Messages of ``/tf`` read for camera mounts missing from ``/tf_static``."""
 
-STREAMS: tuple[str, ...] = ("posture_color", "posture_depth", "gait_color", "gait_depth")
+
 """Stream keys, in FrameSet order: ``{posture|gait}_{color|depth}``."""
 
 BASE_FRAMES: tuple[str, ...] = ("walker", "base_link", "base_footprint")

@@ -23,6 +23,7 @@ import numpy as np
 
 from gaitlab.calibration import Rig
 from gaitlab.errors import BagError, GaitlabError
+from gaitlab.io.topics import STREAMS
 
 __all__ = ["SessionInfo", "StreamInfo", "inspect_session"]
 
@@ -362,12 +363,7 @@ def inspect_session(
                 _stamps_info(wanted[topic], topic, types[topic], st, t0)
                 for topic, st in stamps.items()
             ]
-            order = {
-                s: i
-                for i, s in enumerate(
-                    ("posture_color", "posture_depth", "gait_color", "gait_depth")
-                )
-            }
+            order = {s: i for i, s in enumerate(STREAMS)}
             streams.sort(key=lambda s: (order.get(s.stream, 9), s.topic))
     except READ_ERRORS as err:
         raise BagError(f"{p} is truncated or damaged: {err}") from err

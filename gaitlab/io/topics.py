@@ -11,6 +11,11 @@ from dataclasses import asdict, dataclass, replace
 
 from gaitlab.skeleton import CAMERAS, GAIT_CAMERA, POSTURE_CAMERA
 
+STREAMS: tuple[str, ...] = ("posture_color", "posture_depth", "gait_color", "gait_depth")
+"""The four image streams of a session, in their order everywhere: the keys of a frame set
+(:class:`gaitlab.io.sync.FrameSet`'s attributes), of ``--topic`` overrides and of the
+readers' stream tables."""
+
 TF_STATIC_TOPIC = "/tf_static"
 ODOM_TOPIC = "/odom"
 ODOM_FRAME = "odom"
