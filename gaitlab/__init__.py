@@ -2,7 +2,7 @@
 
 From a recorded ASBGo-walker session (a ROS bag from two RGB-D cameras) to filtered 3D keypoint
 trajectories in the walker frame, gait events and cycles, per-cycle gait and posture metrics and
-a physician's report. See DESIGN.md in the project's documentation for the stages and contracts.
+a physician's report. See docs/design.md for the stages and docs/contracts.md for the contracts.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Camera calibration of the walker rig: pinhole intrinsics and walker←camera extrinsics.
 
-Frames (DESIGN.md): each camera's optical frame is x right, y down, z forward (ROS); the walker
+Frames (docs/design.md): each camera's optical frame is x right, y down, z forward (ROS); the walker
 frame has its origin on the floor below the posture camera, x forward, y left, z up. Both cameras
 face the user, who walks behind the walker, so their optical z axes point towards walker −x.
 

@@ -2,7 +2,7 @@
 
 This is the one place where the 19 keypoints, their 18 connections, the left/right pairs, the
 coordinate-frame names and the column layout of the trajectory and event tables are defined
-(see DESIGN.md, "Skeleton", "Frames and units" and "Data between stages"). Every other module
+(see docs/design.md, "Skeleton", "Frames and units" and "Data between stages"). Every other module
 imports them from here; none redefines them.
 
 Keypoint order is the order of arrays and CSV columns everywhere::

@@ -1,6 +1,6 @@
 """``analyze``: a recorded walker session in, the session folder out.
 
-The chain (DESIGN.md, "The stages"): read + synchronise the four streams → pre-process →
+The chain (docs/design.md, "The stages"): read + synchronise the four streams → pre-process →
 2D-Stage → depth at the keypoints → 3D-Stage → walker frame → temporal filter → gait events,
 cycles and metrics → report. Frame sets stream through with bounded memory: images are decoded,
 pre-processed and handed to the models in small batches, and only the keypoints (a few hundred

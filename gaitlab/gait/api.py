@@ -169,7 +169,7 @@ class GaitResult:
 
 
 def read_trajectories(path: Path | str, /) -> pd.DataFrame:
-    """Read a trajectory table (CSV, DESIGN.md layout) and check its columns.
+    """Read a trajectory table (CSV, the trajectory layout of docs/design.md) and check its columns.
 
     Raises
     ------

@@ -1,12 +1,12 @@
 """ONNX Runtime wrapper of the two pose models, with the metadata contract they carry.
 
-Each model file states in its ONNX metadata what it expects and what it returns (DESIGN.md,
+Each model file states in its ONNX metadata what it expects and what it returns (docs/design.md,
 "Models"): the stage, input size and channels, depth range, keypoint order, output frame,
 training data, version and git hash. :func:`read_contract` checks it against gaitlab's skeleton
 and pre-processing, so a clinic can drop in a model trained on its own data without a code
 change, and a wrong file is refused with a one-line :class:`~gaitlab.errors.ModelError`.
 
-Three separate steps, as STYLE.md asks: pre-processing (:func:`gaitlab.pose.preprocess.
+Three separate steps, as docs/style.md asks: pre-processing (:func:`gaitlab.pose.preprocess.
 preprocess_frame_set`), inference (:meth:`PoseEstimator.infer_2d`, :meth:`PoseEstimator.lift`)
 and post-processing (:mod:`gaitlab.pose.keypoints`); :meth:`PoseEstimator.estimate` chains the
 last two for a batch of frame sets. A temporal 3D-Stage lifts each frame set from a window of

@@ -2,7 +2,7 @@
 
 This is the one pre-processing function of gaitlab: training (``gaitlab.train.dataset``) and
 ``gaitlab analyze`` both call :func:`preprocess_frame_set`, so a model sees at run time exactly
-what it saw in training (DESIGN.md, "Model input"; Palermo et al., "Input Frames").
+what it saw in training (docs/design.md, "Model input"; Palermo et al., "Input Frames").
 
 The model image is the posture frame stacked above the gait frame (640×960 px), resized to
 W × H = 128 × 224. Keypoint coordinates of the 2D-Stage are pixels (u, v) of that stacked model

@@ -2,7 +2,7 @@
 
 The subject walks behind the walker with both hands on its handles. The gait is built where it
 happens — footprints planted in the world, the walker moving along a straight line or a circle —
-and expressed in the walker frame (DESIGN.md: origin on the floor below the posture camera,
+and expressed in the walker frame (docs/design.md: origin on the floor below the posture camera,
 x forward, y left, z up; the user stands at negative x). The path (line or circle of
 ``turn_radius_m``) is that of the subject's mean pelvis position, which moves at ``speed_m_s``
 (drifting slowly by ``speed_drift``) along the walker's heading: when cornering, the walker turns

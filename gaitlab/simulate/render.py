@@ -1,6 +1,6 @@
 """Ray casting of one RGB-D camera's view: depth, colour and a label buffer.
 
-The scene is made of few, simple solids (DESIGN.md: capsules for the body and the walker's
+The scene is made of few, simple solids (capsules for the body and the walker's
 tubes, planes or vertical cylinders for floor, walls and ceiling), so each camera ray is
 intersected analytically with numpy rather than rasterised by a graphics library: OpenGL needs
 a display or EGL driver that these machines lack, and the analytic intersection gives exact
