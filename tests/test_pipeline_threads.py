@@ -119,7 +119,7 @@ def test_knees_where_thigh_and_shank_meet_do_not_depend_on_the_threads(
 
 def _stacked_reference(pc: np.ndarray, pd: np.ndarray, gc: np.ndarray, gd: np.ndarray,
                        size: tuple[int, int]) -> np.ndarray:
-    """docs/design.md's definition, literally: stack, then resize (area for gray, nearest for depth)."""
+    """docs/design.md's definition, literally: stack, resize (area for gray, nearest: depth)."""
     h, w = size
     gray = np.concatenate([cv2.cvtColor(pc, cv2.COLOR_RGB2GRAY), gc]).astype(np.float32) / 255
     depth = np.concatenate([pd, gd])
