@@ -211,3 +211,19 @@ def test_encoder_options_out_of_range_are_one_line_before_encoding(
     with pytest.raises(InputError, match=expected):
         write_overlay_video(analysed, out=tmp_path / "x.mp4", progress=False, **options)
     assert not list(tmp_path.iterdir())
+
+
+def test_a_bug_in_the_drawing_surfaces_as_itself_and_leaves_nothing(
+    analysed: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Only PyAV's errors become "cannot write the video": a fault in gaitlab's own drawing is
+    a bug and must say so (it was reported as a write failure)."""
+    from gaitlab.analyze import video
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise KeyError("planted in compose_frame")
+
+    monkeypatch.setattr(video, "compose_frame", broken)
+    with pytest.raises(KeyError, match="planted"):
+        write_overlay_video(analysed, out=tmp_path / "x.mp4", progress=False, truth=False)
+    assert not list(tmp_path.iterdir())

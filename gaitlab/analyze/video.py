@@ -43,7 +43,7 @@ import pandas as pd
 
 from gaitlab import skeleton
 from gaitlab.analyze.overlay import bgr, draw_frame_set
-from gaitlab.errors import GaitlabError, InputError, OutputError
+from gaitlab.errors import InputError, OutputError
 from gaitlab.io.atomic import atomic_path, check_output_path
 from gaitlab.io.topics import STREAMS
 from gaitlab.pose.thresholds import ConfidenceThresholds
@@ -593,15 +593,21 @@ class VideoEncoder:
         frame.pts = max(self._last_pts + 1, pts if pts is not None else self._last_pts + 1)
         frame.time_base = 1 / self.rate
         self._last_pts = frame.pts
-        for packet in self.stream.encode(frame):
-            self.container.mux(packet)
+        try:
+            for packet in self.stream.encode(frame):
+                self.container.mux(packet)
+        except (self._av.FFmpegError, OSError) as err:
+            raise OutputError(f"cannot write the video {self.path}: {err}") from err
         self.frames += 1
 
     def close(self) -> None:
         """Flush the encoder and finish the file."""
-        for packet in self.stream.encode():
-            self.container.mux(packet)
-        self.container.close()
+        try:
+            for packet in self.stream.encode():
+                self.container.mux(packet)
+            self.container.close()
+        except (self._av.FFmpegError, OSError) as err:
+            raise OutputError(f"cannot finish the video {self.path}: {err}") from err
 
 
 # --- the whole pass --------------------------------------------------------------------------
@@ -818,11 +824,7 @@ def _encode(
                 if row in still_rows:
                     stills.append(frame)
                 bar.update()
-    except GaitlabError:
-        raise
-    except Exception as err:  # PyAV's and the reader's own errors, at the boundary
-        raise OutputError(f"cannot write the video {tmp.name}: {err}") from err
-    finally:
+    finally:  # PyAV's errors are translated where PyAV is called (VideoEncoder)
         if encoder is not None:
             encoder.close()
     return (encoder.frames if encoder is not None else 0), stills
