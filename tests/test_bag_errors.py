@@ -368,3 +368,25 @@ def test_damage_found_while_streaming_is_a_one_line_bag_error(tmp_path: Path) ->
         with pytest.raises(BagError) as err:
             list(iter_frame_sets(reader))
     assert "s.bag is truncated or damaged: reading failed after its start" in one_line(err)
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "mcap"])
+def test_a_bug_in_the_inspectors_own_code_surfaces_as_itself(
+    tmp_path: Path, fmt: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The inspector reads stamps through rosbags inside a ``try`` that makes its errors "damaged
+    bag": a KeyError of gaitlab's own stamp table is a bug and surfaces as itself (the ``try``
+    held gaitlab's code too)."""
+    from gaitlab.io import session_info
+
+    p = tmp_path / ("s.bag" if fmt == "ros1" else "s_mcap")
+    write_session(p, fmt=fmt, n=4)
+
+    def planted(*args: object, **kwargs: object) -> None:
+        raise KeyError("planted in gaitlab's reading code")
+
+    with monkeypatch.context() as m:
+        m.setattr(session_info, "_stamps_info", planted)
+        with pytest.raises(KeyError, match="planted"):
+            session_info.inspect_session(p)
+    assert session_info.inspect_session(p).streams  # and unplanted, it reads

@@ -54,6 +54,7 @@ __all__ = [
     "SessionReader",
     "TopicSummary",
     "open_session",
+    "raw_records",
     "read_profile",
     "stream_name",
 ]
@@ -106,6 +107,38 @@ UnicodeDecodeError (a ValueError). Because these are also what a
 bug raises, they are caught only around the calls into rosbags (:meth:`SessionReader._read` and
 the opening of the bag), never around gaitlab's own code: a bug in gaitlab surfaces as itself,
 not as a damaged bag."""
+
+def raw_records(
+    reader: Any,
+    connections: Sequence[Any],
+    /,
+    *,
+    failure: Callable[[BaseException], str],
+    start_ns: int | None = None,
+) -> Iterator[tuple[Any, int, bytes]]:
+    """A rosbags reader's raw records of ``connections``, in bag order.
+
+    Yields ``(connection, record_ns, raw bytes)``. Only rosbags and its storage back-ends run
+    inside the ``try``: what they raise on a damaged file (:data:`READ_ERRORS`) becomes a
+    :class:`BagError` with the message ``failure(error)``; whatever the caller does with a
+    record is outside it (a bug there surfaces as itself).
+    """
+    try:
+        records = reader.messages(connections=list(connections), start=start_ns)
+    except READ_ERRORS as err:
+        raise BagError(failure(err)) from err
+    try:
+        while True:
+            try:
+                record = next(records)
+            except StopIteration:
+                return
+            except READ_ERRORS as err:
+                raise BagError(failure(err)) from err
+            yield record
+    finally:
+        records.close()
+
 
 _POSTURE_WORDS = ("posture", "upper", "top")
 _GAIT_WORDS = ("gait", "lower", "bottom")
@@ -652,22 +685,13 @@ class SessionReader:
         message is outside it.
         """
         reader = self.reader
-        try:
-            records = reader.messages(connections=list(connections), start=start_ns)
-        except READ_ERRORS as err:
-            raise BagError(failure(err)) from err
-        try:
-            while True:
-                try:
-                    conn, record_ns, raw = next(records)
-                    msg = reader.deserialize(raw, conn.msgtype)
-                except StopIteration:
-                    return
-                except READ_ERRORS as err:
-                    raise BagError(failure(err)) from err
-                yield conn, record_ns, msg
-        finally:
-            records.close()
+        for conn, record_ns, raw in raw_records(reader, connections, failure=failure,
+                                                start_ns=start_ns):
+            try:
+                msg = reader.deserialize(raw, conn.msgtype)
+            except READ_ERRORS as err:
+                raise BagError(failure(err)) from err
+            yield conn, record_ns, msg
 
     def _cannot_read(self, topic: str) -> Callable[[BaseException], str]:
         return lambda err: f"{self.name}: cannot read {topic}: {err}"

@@ -295,7 +295,7 @@ def inspect_session(
         Only when the file cannot be opened as a bag at all (not a bag, truncated). Missing
         topics or calibration are listed in ``problems``.
     """
-    from gaitlab.io.bagread import IMAGE_TYPES, READ_ERRORS, SessionReader
+    from gaitlab.io.bagread import IMAGE_TYPES, READ_ERRORS, SessionReader, raw_records
     from gaitlab.io.swdb import is_swdb_trial
 
     p = Path(path)
@@ -329,11 +329,19 @@ def inspect_session(
         from gaitlab.io.recover import open_recovered
 
         raw = open_recovered(p)[0]  # a recording cut short, as the session reader read it
+    def damaged(err: BaseException) -> str:
+        return f"{p} is truncated or damaged: {err}"
+
     try:
-        start = raw.start_time if raw.connections else None
-        duration = raw.duration / 1e9 if raw.connections else 0.0
-        kind = "ros2" if raw.is2 else "ros1"
-        if raw.is2:
+        try:  # rosbags' own calls only: what they raise on a damaged file is a BagError
+            connections = list(raw.connections)
+            start = raw.start_time if connections else None
+            duration = raw.duration / 1e9 if connections else 0.0
+            is2 = bool(raw.is2)
+        except READ_ERRORS as err:
+            raise BagError(damaged(err)) from err
+        kind = "ros2" if is2 else "ros1"
+        if is2:
             kind += f" ({_storage_id(p)})"
         topics = [
             {
@@ -342,7 +350,7 @@ def inspect_session(
                 "count": c.msgcount,
                 "rate_hz": (c.msgcount - 1) / duration if duration > 0 and c.msgcount > 1 else None,
             }
-            for c in raw.connections
+            for c in connections
         ]
         ok = not problems
         streams: list[StreamInfo] = []
@@ -350,11 +358,14 @@ def inspect_session(
             if ok:
                 wanted = {reader.stream_topic(s): s for s in reader.streams}
             else:  # without a discovery, scan every image topic
-                wanted = {c.topic: c.topic for c in raw.connections if c.msgtype in IMAGE_TYPES}
-            conns = [c for c in raw.connections if c.topic in wanted]
-            parse = _CDR_STAMP if raw.is2 else _ROS1_STAMP
+                wanted = {c.topic: c.topic for c in connections if c.msgtype in IMAGE_TYPES}
+            conns = [c for c in connections if c.topic in wanted]
+            parse = _CDR_STAMP if is2 else _ROS1_STAMP
             stamps: dict[str, list[int]] = {c.topic: [] for c in conns}
-            for conn, _, data in raw.messages(connections=conns):
+            for conn, _, data in raw_records(raw, conns, failure=damaged):
+                if len(data) < parse.size:
+                    raise BagError(damaged(ValueError(
+                        f"a {conn.topic} message of {len(data)} bytes has no header stamp")))
                 sec, nsec = parse.unpack_from(data, 0)
                 stamps[conn.topic].append(sec * 1_000_000_000 + nsec)
             t0 = min((v[0] for v in stamps.values() if v), default=start or 0)
@@ -365,8 +376,6 @@ def inspect_session(
             ]
             order = {s: i for i, s in enumerate(STREAMS)}
             streams.sort(key=lambda s: (order.get(s.stream, 9), s.topic))
-    except READ_ERRORS as err:
-        raise BagError(f"{p} is truncated or damaged: {err}") from err
     finally:
         raw.close()
 
