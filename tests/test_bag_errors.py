@@ -390,3 +390,19 @@ def test_a_bug_in_the_inspectors_own_code_surfaces_as_itself(
         with pytest.raises(KeyError, match="planted"):
             session_info.inspect_session(p)
     assert session_info.inspect_session(p).streams  # and unplanted, it reads
+
+
+def test_an_odometry_topic_of_another_type_is_one_line(tmp_path: Path) -> None:
+    import dataclasses
+
+    from gaitlab.io.odometry import read_odometry
+
+    p = tmp_path / "s.bag"
+    write_session(p, n=3)
+    with SessionReader(p) as reader:
+        image_topic = reader.topics.posture.color
+        reader.topics = dataclasses.replace(reader.topics, odom=image_topic)
+        with pytest.raises(BagError) as err:
+            read_odometry(reader)
+    assert f"odometry topic {image_topic} in s.bag is sensor_msgs/msg/Image, expected " \
+           "nav_msgs/msg/Odometry" in one_line(err)

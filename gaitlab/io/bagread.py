@@ -103,9 +103,9 @@ Measured on truncated and overwritten ROS1 (raw, bz2, lz4), mcap and sqlite3 bag
 rosbags' own errors, the chunk decompressors raise OSError (bz2) or RuntimeError (lz4, a
 chunk overwritten in the middle of an indexed bag), the readers AssertionError, TypeError (the
 mcap reader on a file that ends after its magic), OverflowError, struct.error or
-UnicodeDecodeError (a ValueError). Because these are also what a
-bug raises, they are caught only around the calls into rosbags (:meth:`SessionReader._read` and
-the opening of the bag), never around gaitlab's own code: a bug in gaitlab surfaces as itself,
+UnicodeDecodeError (a ValueError). Because these are also what a bug raises, they are caught
+only around the calls into rosbags (:func:`raw_records`, :meth:`SessionReader.read_messages`
+and the opening of the bag), never around gaitlab's own code: a bug in gaitlab surfaces as itself,
 not as a damaged bag."""
 
 def raw_records(
@@ -668,7 +668,7 @@ class SessionReader:
 
     # --- calibration ---------------------------------------------------------------------------
 
-    def _read(
+    def read_messages(
         self,
         connections: Sequence[Any],
         /,
@@ -697,7 +697,7 @@ class SessionReader:
         return lambda err: f"{self.name}: cannot read {topic}: {err}"
 
     def _first(self, topic: str) -> Any | None:
-        for _, _, msg in self._read([self._conns[topic]], failure=self._cannot_read(topic)):
+        for _, _, msg in self.read_messages([self._conns[topic]], failure=self._cannot_read(topic)):
             return msg
         return None
 
@@ -724,7 +724,8 @@ class SessionReader:
             ]
             if not conns:
                 continue
-            for n, (_, _, msg) in enumerate(self._read(conns, failure=self._cannot_read(topic))):
+            messages = self.read_messages(conns, failure=self._cannot_read(topic))
+            for n, (_, _, msg) in enumerate(messages):
                 if limit is not None and n >= limit:
                     break
                 for t in getattr(msg, "transforms", []):
@@ -915,7 +916,7 @@ class SessionReader:
         stream = stream or self.streams[0]
         conn = self._conns[self.stream_topic(stream)]
         stamps: list[int] = []
-        for _, record_ns, msg in self._read([conn], failure=self._cannot_read(conn.topic)):
+        for _, record_ns, msg in self.read_messages([conn], failure=self._cannot_read(conn.topic)):
             st = msg.header.stamp
             stamp = int(st.sec) * 1_000_000_000 + int(st.nanosec)
             stamps.append(stamp if stamp > 0 else int(record_ns))
@@ -948,7 +949,7 @@ class SessionReader:
         """
         wanted = set(streams or self.streams)
         conns = [c for c in self.reader.connections if self._stream_of_conn.get(c.id) in wanted]
-        messages = self._read(
+        messages = self.read_messages(
             conns,
             failure=lambda err: (
                 f"{self.name} is truncated or damaged: reading failed after its start ({err})"
@@ -997,7 +998,8 @@ class SessionReader:
         if self.recovery is not None and self.recovery["format"] != "ros1":
             # no index to seek with: one pass, taking the first message after each time
             targets = [start + (span * k) // max(1, count) for k in range(max(1, count))]
-            for _, record_ns, msg in self._read([conn], failure=self._cannot_read(conn.topic)):
+            failure = self._cannot_read(conn.topic)
+            for _, record_ns, msg in self.read_messages([conn], failure=failure):
                 if targets and record_ns >= targets[0]:
                     out.append(self.decode(stream, msg))
                     while targets and record_ns >= targets[0]:
@@ -1007,7 +1009,7 @@ class SessionReader:
             return out
         for k in range(max(1, count)):
             at = start + (span * k) // max(1, count)
-            for _, record_ns, msg in self._read(
+            for _, record_ns, msg in self.read_messages(
                 [conn], failure=self._cannot_read(conn.topic), start_ns=at
             ):
                 if record_ns not in seen:

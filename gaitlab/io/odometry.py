@@ -19,6 +19,8 @@ __all__ = ["ODOMETRY_COLUMNS", "read_odometry"]
 
 log = logging.getLogger(__name__)
 
+ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
+"""The message type of the odometry topic (rosbags' name; ROS1's ``nav_msgs/Odometry``)."""
 ODOMETRY_COLUMNS = ("stamp_ns", "linear_x_m_s", "linear_y_m_s", "angular_z_rad_s")
 """Columns of the odometry table: header stamp (ns) and the twist in the walker frame."""
 
@@ -39,28 +41,26 @@ def read_odometry(reader: SessionReader, /) -> pd.DataFrame | None:
     topic = reader.topics.odom
     if not topic:
         return None
-    bag = reader.reader
-    conns = [c for c in bag.connections if c.topic == topic]
+    conns = [c for c in reader.reader.connections if c.topic == topic]
     if not conns:
         return None
-    rows: list[tuple[int, float, float, float]] = []
-    try:
-        for conn, _, raw in bag.messages(connections=conns):
-            msg: Any = bag.deserialize(raw, conn.msgtype)
-            st = msg.header.stamp
-            tw = msg.twist.twist
-            rows.append(
-                (
-                    int(st.sec) * 1_000_000_000 + int(st.nanosec),
-                    float(tw.linear.x),
-                    float(tw.linear.y),
-                    float(tw.angular.z),
-                )
-            )
-    except (AttributeError, ValueError, KeyError, AssertionError) as err:
+    wrong = [c.msgtype for c in conns if c.msgtype != ODOMETRY_TYPE]
+    if wrong:
         raise BagError(
-            f"odometry topic {topic} in {reader.name} is not nav_msgs/Odometry as expected ({err})"
-        ) from err
+            f"odometry topic {topic} in {reader.name} is {wrong[0]}, expected {ODOMETRY_TYPE}"
+        )
+    rows: list[tuple[int, float, float, float]] = []
+
+    def failure(err: BaseException) -> str:
+        return f"{reader.name}: cannot read odometry topic {topic}: {err}"
+
+    for _, _, msg in reader.read_messages(conns, failure=failure):
+        odom: Any = msg
+        stamp, twist = odom.header.stamp, odom.twist.twist
+        rows.append((
+            int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec),
+            float(twist.linear.x), float(twist.linear.y), float(twist.angular.z),
+        ))
     if len(rows) < 2:
         log.warning(
             "%s: odometry topic %s has %d message(s); not used", reader.name, topic, len(rows)
