@@ -251,8 +251,8 @@ def child_analyze(
     from gaitlab.analyze import AnalyzeConfig, analyze_session, pipeline
 
     if loops > 1:
-        open_source = pipeline._open_source
-        pipeline._open_source = lambda s, c: _LoopedSource(open_source(s, c), loops)  # type: ignore[assignment]
+        open_source = pipeline.open_source
+        pipeline.open_source = lambda s, c: _LoopedSource(open_source(s, c), loops)  # type: ignore[assignment]
     formats = ("html",) if report else ()  # the whole command's HTML report, as users run it
     config = AnalyzeConfig(report_formats=formats, **threads)
     result = analyze_session(bag, out, config=config, overwrite=True, progress=False)

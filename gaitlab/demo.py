@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gaitlab import __version__
+from gaitlab import __version__, layout
 from gaitlab.analyze import AnalyzeConfig, analyze_session
 from gaitlab.analyze.accuracy import compare_to_truth
 from gaitlab.errors import GaitlabError
@@ -237,7 +237,7 @@ def demo_lines(result: DemoResult, /) -> list[str]:
             f"  heel strikes: {hs['matched']} of {hs['true']} found, median error "
             f"{hs['median_abs_ms']:.0f} ms (95th percentile {hs['p95_abs_ms']:.0f} ms)"
         )
-    for name in ("report.html", "report.pdf"):
+    for name in (layout.REPORT_HTML, layout.REPORT_PDF):
         path = result.session / name
         if path.is_file():
             lines.append(f"report: {path}")

@@ -34,7 +34,7 @@ from typing import Any, Final
 import numpy as np
 import pandas as pd
 
-from gaitlab import skeleton
+from gaitlab import layout, skeleton
 from gaitlab.errors import GaitlabError, InputError, MetricsError
 
 __all__ = ["MEASUREMENT_KINDS", "Measurement", "read_measurement"]
@@ -46,7 +46,7 @@ MEASUREMENT_KINDS: Final[tuple[str, ...]] = (
 )
 """What a side of a pair can be (the module's table)."""
 
-_SESSION_TABLES = ("events.csv", "cycles.csv")
+_SESSION_TABLES = (layout.EVENTS, layout.CYCLES)
 
 
 @dataclass
@@ -262,15 +262,15 @@ def _read_json(path: Path, /) -> dict[str, Any]:
 
 def _read_session(folder: Path, /) -> Measurement:
     """A gaitlab output folder: its own tables, and curves per cycle from its trajectories."""
-    events = _events(_csv(folder / "events.csv"), folder / "events.csv")
-    cycles = _valid_cycles(_csv(folder / "cycles.csv"), folder / "cycles.csv")
-    run_path = folder / "run.json"
+    events = _events(_csv(folder / layout.EVENTS), folder / layout.EVENTS)
+    cycles = _valid_cycles(_csv(folder / layout.CYCLES), folder / layout.CYCLES)
+    run_path = folder / layout.RUN
     run = _read_json(run_path) if run_path.is_file() else {}
     origin = _clock_origin(run, "time_origin_ns", run_path)
     keypoints = None
     curves: dict[str, dict[str, np.ndarray]] = {}
     notes: list[str] = []
-    trajectories = folder / "trajectories.csv"
+    trajectories = folder / layout.TRAJECTORIES
     if trajectories.is_file():
         table = _csv(trajectories)
         keypoints = _table_keypoints(table, str(trajectories))

@@ -27,8 +27,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from gaitlab import skeleton
+from gaitlab import layout, skeleton
 from gaitlab.errors import InputError
+from gaitlab.filters.smoothness import jitter_m_s2
 from gaitlab.gait.summary import symmetry_index_pct as symmetry_index
 from gaitlab.pose.metrics import keypoint_errors_3d
 
@@ -43,26 +44,6 @@ __all__ = [
 ]
 
 
-def jitter_m_s2(time_s: np.ndarray, keypoints_m: np.ndarray, /) -> float:
-    """Mean frame-to-frame acceleration magnitude over all keypoints and frames, m/s².
-
-    Parameters
-    ----------
-    time_s : ndarray, shape (n,)
-    keypoints_m : ndarray, shape (n, 19, 3)
-
-    Notes
-    -----
-    Second differences over non-uniform steps: ``a_i = (v_{i+1/2} − v_{i−1/2}) / Δt_i``. A frame
-    missing a keypoint drops the two accelerations that need it (NaN-aware mean).
-    """
-    if len(time_s) < 3:
-        return float("nan")
-    dt = np.diff(time_s)
-    vel = np.diff(keypoints_m, axis=0) / dt[:, None, None]
-    acc = np.diff(vel, axis=0) / (0.5 * (dt[1:] + dt[:-1]))[:, None, None]
-    mag = np.linalg.norm(acc, axis=2)
-    return float(np.nanmean(mag)) if np.isfinite(mag).any() else float("nan")
 
 
 def align_to_truth(
@@ -312,10 +293,10 @@ def compare_to_truth(session_folder: Path | str, truth_folder: Path | str, /) ->
     )
 
     folder, truth_dir = Path(session_folder), Path(truth_folder)
-    for path in (folder / "run.json", folder / "trajectories.csv", truth_dir / SCENARIO_FILE):
+    for path in (folder / layout.RUN, folder / layout.TRAJECTORIES, truth_dir / SCENARIO_FILE):
         if not path.is_file():
             raise InputError(f"cannot compare to truth: {path} is missing")
-    run = json.loads((folder / "run.json").read_text("utf-8"))
+    run = json.loads((folder / layout.RUN).read_text("utf-8"))
     start_ns = start_stamp_ns(truth_dir)
     if start_ns is None:
         raise InputError(f"cannot compare to truth: {truth_dir / SCENARIO_FILE} has no "
@@ -323,18 +304,18 @@ def compare_to_truth(session_folder: Path | str, truth_folder: Path | str, /) ->
     shift_s = (int(run["time_origin_ns"]) - start_ns) * 1e-9
     truth = pd.read_csv(truth_dir / TRAJECTORIES_FILE)
     out: dict[str, Any] = {"shift_s": shift_s}
-    for key, name in (("filtered", "trajectories.csv"), ("raw", "trajectories_raw.csv")):
+    for key, name in (("filtered", layout.TRAJECTORIES), ("raw", layout.RAW_TRAJECTORIES)):
         path = folder / name
         if path.is_file():
             est, gt = align_to_truth(pd.read_csv(path), truth, shift_s=shift_s)
             out[key] = track_errors(est, gt)
-    if (folder / "cycles.csv").is_file() and (truth_dir / CYCLES_FILE).is_file():
-        cycles = pd.read_csv(folder / "cycles.csv")
+    if (folder / layout.CYCLES).is_file() and (truth_dir / CYCLES_FILE).is_file():
+        cycles = pd.read_csv(folder / layout.CYCLES)
         valid = cycles[cycles["valid"].astype(str).str.lower().isin(["true", "1"])]
         out["gait"] = compare_gait(valid, pd.read_csv(truth_dir / CYCLES_FILE), shift_s=shift_s)
-    if (folder / "events.csv").is_file() and (truth_dir / EVENTS_FILE).is_file():
+    if (folder / layout.EVENTS).is_file() and (truth_dir / EVENTS_FILE).is_file():
         out["events"] = compare_events(
-            pd.read_csv(folder / "events.csv"), pd.read_csv(truth_dir / EVENTS_FILE),
+            pd.read_csv(folder / layout.EVENTS), pd.read_csv(truth_dir / EVENTS_FILE),
             shift_s=shift_s,
         )
     return out

@@ -31,8 +31,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from gaitlab import __version__, skeleton
-from gaitlab.analyze.accuracy import jitter_m_s2
+from gaitlab import __version__, layout, skeleton
 from gaitlab.analyze.config import (
     DEFAULT_MIN_CYCLE_CONF,
     KNEE_METHODS,
@@ -48,6 +47,7 @@ from gaitlab.errors import (
     ModelError,
     OutputError,
 )
+from gaitlab.filters.smoothness import jitter_m_s2
 from gaitlab.io.atomic import atomic_path, check_output_path, json_ready, output_claim
 from gaitlab.pose.thresholds import ConfidenceThresholds
 from gaitlab.progress import Progress
@@ -57,18 +57,21 @@ __all__ = [
     "PoseTrack",
     "analyze_session",
     "default_output_dir",
+    "default_threads",
     "leave_out_missing_cameras",
     "model_hashes",
+    "open_source",
 ]
 
 log = logging.getLogger(__name__)
 
-TRAJECTORIES_FILE = "trajectories.csv"
-RAW_TRAJECTORIES_FILE = "trajectories_raw.csv"
-KEYPOINTS_2D_FILE = "keypoints_2d.csv"
-RUN_FILE = "run.json"
-OVERLAY_FILE = "overlay.png"
-TRC_FILE = "keypoints.trc"
+# the session folder's file names (their owner: gaitlab.layout)
+TRAJECTORIES_FILE = layout.TRAJECTORIES
+RAW_TRAJECTORIES_FILE = layout.RAW_TRAJECTORIES
+KEYPOINTS_2D_FILE = layout.KEYPOINTS_2D
+RUN_FILE = layout.RUN
+OVERLAY_FILE = layout.OVERLAY
+TRC_FILE = layout.TRC
 
 
 # --- inputs ---------------------------------------------------------------------------------
@@ -695,7 +698,7 @@ def resolve_min_cycle_conf(config: AnalyzeConfig, estimator: Any, /) -> float:
     return value
 
 
-def _default_threads(config: AnalyzeConfig) -> tuple[int, int, int]:
+def default_threads(config: AnalyzeConfig) -> tuple[int, int, int]:
     """(ONNX Runtime threads per run, decode threads, pose workers).
 
     Measured on 2 cores (benchmarks/bench_analyze.py, docs/measurements.md): one intra-op
@@ -886,7 +889,7 @@ def _load_models(config: AnalyzeConfig, /) -> _Models:
     """Open both models; the thresholds are the user's, else the models' recommendation."""
     from gaitlab.pose.onnx import PoseEstimator
 
-    infer_threads, decode_threads, pose_workers = _default_threads(config)
+    infer_threads, decode_threads, pose_workers = default_threads(config)
     folder = _model_dir(config)
     estimator = PoseEstimator(folder, threads=infer_threads, batch_size=config.batch_size,
                               conf_threshold=config.conf_threshold)
@@ -945,7 +948,7 @@ def _read_session(
 ) -> _Reading:
     """Open the session, run the pose stages over its frame sets, and close it."""
     t0 = time.perf_counter()
-    source = _open_source(session, config)
+    source = open_source(session, config)
     timings: dict[str, float] = {"open": time.perf_counter() - t0}
     try:
         t0 = time.perf_counter()
@@ -1472,7 +1475,12 @@ class _BagSource:
         self.reader.close()
 
 
-def _open_source(session: Path, config: AnalyzeConfig) -> Any:
+def open_source(session: Path, config: AnalyzeConfig) -> Any:
+    """The recording opened as the pipeline reads it: a bag, or a Smart Walker Database trial.
+
+    The source has ``rig``, ``frame_sets(…)`` and ``close()`` (a bag's also its ``reader``); the
+    video re-reads a session through it with the analysis's own options.
+    """
     from gaitlab.io.swdb import is_swdb_trial
 
     if is_swdb_trial(session):

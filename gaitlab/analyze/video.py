@@ -41,7 +41,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from gaitlab import skeleton
+from gaitlab import layout, skeleton
 from gaitlab.analyze.overlay import bgr, draw_frame_set
 from gaitlab.errors import InputError, OutputError
 from gaitlab.io.atomic import atomic_path, check_output_path
@@ -67,8 +67,8 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-VIDEO_FILE: Final[str] = "overlay.mp4"
-STILLS_FILE: Final[str] = "overlay_stills.jpg"
+VIDEO_FILE: Final[str] = layout.VIDEO
+STILLS_FILE: Final[str] = layout.STILLS
 CODEC: Final[str] = "libx264"
 DEFAULT_CRF: Final[int] = 28
 """x264's constant rate factor (0–51, lower is better and bigger); with :data:`DEFAULT_PRESET`
@@ -241,9 +241,9 @@ def load_annotations(
     """
     folder = Path(folder)
     run = _read_run(folder)
-    pixels = _read_table(folder / "keypoints_2d.csv", ["time_s", *_pixel_columns()])
+    pixels = _read_table(folder / layout.KEYPOINTS_2D, ["time_s", *_pixel_columns()])
     conf_cols = [f"{k}_conf" for k in skeleton.POSE_KEYPOINTS]
-    raw = _read_table(folder / "trajectories_raw.csv", ["time_s", *conf_cols])
+    raw = _read_table(folder / layout.RAW_TRAJECTORIES, ["time_s", *conf_cols])
     if len(raw) != len(pixels):
         raise InputError(
             f"{folder}: keypoints_2d.csv and trajectories_raw.csv differ in length "
@@ -257,13 +257,13 @@ def load_annotations(
     origin_ns = int(_run_number(run, "time_origin_ns", folder))
     uv, camera = _pixels(pixels)
     events = (
-        _read_table(folder / "events.csv", ["time_s", "side", "kind"])
-        if (folder / "events.csv").is_file() else pd.DataFrame(columns=["time_s", "side", "kind"])
+        _read_table(folder / layout.EVENTS, ["time_s", "side", "kind"])
+        if (folder / layout.EVENTS).is_file() else pd.DataFrame(columns=["time_s", "side", "kind"])
     )
     cycle_cols = ["side", "cycle", "start_s", "end_s", "valid"]
     cycles = (
-        _read_table(folder / "cycles.csv", cycle_cols)
-        if (folder / "cycles.csv").is_file() else pd.DataFrame(columns=cycle_cols)
+        _read_table(folder / layout.CYCLES, cycle_cols)
+        if (folder / layout.CYCLES).is_file() else pd.DataFrame(columns=cycle_cols)
     )
     cycles["valid"] = cycles["valid"].astype(str).str.lower().isin(("true", "1"))
     return Annotations(
@@ -274,7 +274,7 @@ def load_annotations(
         conf=skeleton.pad_pose_keypoints(raw[conf_cols].to_numpy(np.float64)[..., None], fill=0.0)[
             ..., 0
         ],
-        thresholds=ConfidenceThresholds.from_run(run, source=str(folder / "run.json")),
+        thresholds=ConfidenceThresholds.from_run(run, source=str(folder / layout.RUN)),
         events=events,
         cycles=cycles,
         truth=_read_truth(Path(truth_folder)) if truth_folder is not None else None,
@@ -282,7 +282,7 @@ def load_annotations(
 
 
 def _read_run(folder: Path, /) -> dict[str, Any]:
-    path = folder / "run.json"
+    path = folder / layout.RUN
     if not folder.is_dir():
         raise InputError(f"session folder {folder} not found")
     try:
@@ -639,16 +639,16 @@ def _frame_sets(recording: Path, config: Any) -> Iterator[Iterator[Any]]:
     a bag's frame sets are then re-read in colour at full size, where ``analyze`` decodes gray
     for the models. A Smart Walker Database trial has depth only.
     """
-    from gaitlab.analyze.pipeline import _default_threads, _open_source
+    from gaitlab.analyze.pipeline import default_threads, open_source
     from gaitlab.io.sync import iter_frame_sets
 
-    source = _open_source(recording, config)
+    source = open_source(recording, config)
     try:
         reader = getattr(source, "reader", None)
         if reader is None:
             yield source.frame_sets(decode_threads=1)
         else:  # JPEG colour in threads, as analyze decodes it; raw images need no decoding
-            decode = _default_threads(config)[1]  # the analysis' own decode threads
+            decode = default_threads(config)[1]  # the analysis' own decode threads
             threads = decode if getattr(source, "compressed", False) else 1
             yield iter_frame_sets(
                 reader, tolerance_s=config.sync_tolerance_s, gray=False, threads=threads

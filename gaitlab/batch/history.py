@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
+from gaitlab import layout
 from gaitlab.batch.discover import protocol_text
 from gaitlab.batch.resume import read_run_json
 from gaitlab.errors import GaitlabError, OutputError, ReportError
@@ -177,7 +178,7 @@ def record_from_folder(out: Path, session_dir: Path, /) -> SessionRecord:
         raise ReportError(f"session folder {session_dir} has no readable run.json")
     info = run.get("session") if isinstance(run.get("session"), dict) else {}
     assert isinstance(info, dict)
-    summary_path = session_dir / "summary.json"
+    summary_path = session_dir / layout.SUMMARY
     summary: dict[str, Any] = {}
     if summary_path.is_file():
         with contextlib.suppress(OSError, UnicodeDecodeError, json.JSONDecodeError):
@@ -401,7 +402,7 @@ def session_folders(out: Path, /) -> list[Path]:
     found = []
     for here, dirs, files in os.walk(root):
         dirs[:] = sorted(d for d in dirs if not d.startswith("."))
-        if "run.json" in files:
+        if layout.RUN in files:
             found.append(Path(here))
             dirs[:] = []
     return sorted(found)

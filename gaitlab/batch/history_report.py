@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from gaitlab import layout
 from gaitlab.batch.history import SESSIONS_FOLDER, HistoryIndex, SessionRecord, rebuild_index
 from gaitlab.batch.index_html import render_template
 from gaitlab.errors import InputError, OutputError, ReportError
@@ -300,7 +301,7 @@ def history_context(
     for r in sorted(records, key=lambda r: (r.session_date or "\uffff", r.session_key)):
         href = None
         if link_base is not None and out is not None:
-            target = Path(out) / SESSIONS_FOLDER / r.session_key / "report.html"
+            target = Path(out) / SESSIONS_FOLDER / r.session_key / layout.REPORT_HTML
             href = urllib.parse.quote(os.path.relpath(target, link_base))
         speed = walker_speed_m_s(r.run)
         sessions.append(

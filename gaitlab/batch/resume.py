@@ -23,23 +23,21 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final, Protocol
 
+from gaitlab import layout
 from gaitlab.batch.discover import METADATA_FIELDS
 from gaitlab.errors import InputError
 
 BASE_OUTPUTS: Final[tuple[str, ...]] = (
-    "trajectories.csv",
-    "trajectories_raw.csv",
-    "keypoints_2d.csv",
-    "run.json",
+    layout.TRAJECTORIES, layout.RAW_TRAJECTORIES, layout.KEYPOINTS_2D, layout.RUN,
 )
 """Files of every analysed session folder (docs/contracts.md, "Session folder")."""
-METRICS_OUTPUTS: Final[tuple[str, ...]] = ("events.csv", "cycles.csv", "curves.csv", "summary.json")
+METRICS_OUTPUTS: Final[tuple[str, ...]] = layout.METRICS_FILES
 """Files written when the gait metrics could be computed (``run.json["metrics_error"]`` null)."""
 SESSION_OUTPUTS: Final[tuple[str, ...]] = (
     *BASE_OUTPUTS,
     *METRICS_OUTPUTS,
-    "report.html",
-    "report.pdf",
+    layout.REPORT_HTML,
+    layout.REPORT_PDF,
 )
 """Every file of a complete session folder analysed with the default configuration."""
 
@@ -166,7 +164,7 @@ class ResumeDecision:
 def read_run_json(session_dir: Path, /) -> dict[str, Any] | None:
     """The ``run.json`` of a session folder, or ``None`` when absent or unreadable."""
     try:
-        data = json.loads((Path(session_dir) / "run.json").read_text(encoding="utf-8"))
+        data = json.loads((Path(session_dir) / layout.RUN).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return None
     return data if isinstance(data, dict) else None

@@ -51,6 +51,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final, Literal
 
+from gaitlab import layout
 from gaitlab.batch.discover import METADATA_FIELDS, SessionSpec, discover, safe_name
 from gaitlab.batch.history import (
     DB_NAME,
@@ -696,7 +697,7 @@ def run_batch(
                 )
                 result.warnings.extend(_provenance_mismatch(planned, tasks, fingerprint, model_sha))
             for p in planned:
-                p.outcome.analysed = p.folder is not None and (p.folder / "run.json").is_file()
+                p.outcome.analysed = p.folder is not None and (p.folder / layout.RUN).is_file()
             result.outcomes = [p.outcome for p in planned]
         finally:
             if client is not None:

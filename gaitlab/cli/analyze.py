@@ -6,6 +6,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from gaitlab import layout
 from gaitlab.cli._analysis import analysis_options
 from gaitlab.cli._app import app
 
@@ -41,10 +42,11 @@ def _echo_results(folder: Path) -> None:
 
     from gaitlab.cli._lines import key_numbers
 
-    summary = folder / "summary.json"
+    summary = folder / layout.SUMMARY
     if summary.is_file():
         typer.echo(key_numbers(json.loads(summary.read_text("utf-8"))))
-    reports = [folder / name for name in ("report.html", "report.pdf") if (folder / name).is_file()]
+    reports = [folder / name for name in (layout.REPORT_HTML, layout.REPORT_PDF)
+               if (folder / name).is_file()]
     if reports:
         typer.echo("report: " + ", ".join(str(p) for p in reports))
 

@@ -18,7 +18,10 @@ def _find_input(path: Path) -> Path:
     from gaitlab.errors import InputError
 
     if path.is_dir():
-        for name in ("trajectories.csv", "trajectories_walker.csv"):
+        from gaitlab import layout
+        from gaitlab.simulate.truth import TRAJECTORIES_FILE
+
+        for name in (layout.TRAJECTORIES, TRAJECTORIES_FILE):
             if (path / name).is_file():
                 return path / name
         raise InputError(
@@ -66,8 +69,10 @@ def _session_hs_correction(source: Path) -> str | None:
     """The heel-strike correction an analyze session was measured with (its run.json), if any."""
     import json
 
-    run_json = source.parent / "run.json"
-    if source.name != "trajectories.csv" or not run_json.is_file():
+    from gaitlab import layout
+
+    run_json = source.parent / layout.RUN
+    if source.name != layout.TRAJECTORIES or not run_json.is_file():
         return None
     try:
         value = json.loads(run_json.read_text(encoding="utf-8")).get("hs_correction")

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, Final
 import numpy as np
 import pandas as pd
 
-from gaitlab import skeleton
+from gaitlab import layout, skeleton
 from gaitlab.errors import InputError, MetricsError, OutputError
 from gaitlab.gait.cycles import (
     CYCLE_COLUMNS,
@@ -67,7 +67,7 @@ keypoints (:data:`gaitlab.gait.kinematics.ANGLE_KEYPOINTS`), judged on its own
 _STILL_M = 0.05
 _FINE = 401  # samples per cycle for ROM and peaks (≈ 8 per frame at 30 fps)
 
-OUTPUT_FILES = ("events.csv", "cycles.csv", "curves.csv", "summary.json")
+OUTPUT_FILES = layout.METRICS_FILES
 
 
 @dataclass

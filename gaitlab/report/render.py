@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 from markupsafe import Markup
 
-from gaitlab import skeleton
+from gaitlab import layout, skeleton
 from gaitlab.errors import OutputError, ReportError
 from gaitlab.io.atomic import atomic_path, check_output_path
 from gaitlab.report import anonymize as anon
@@ -1339,9 +1339,8 @@ def _video_display(folder: Path, out: Path, /, *, anonymize: bool) -> dict[str, 
     import base64
     import urllib.parse
 
-    from gaitlab.analyze.video import STILLS_FILE, VIDEO_FILE
 
-    video, stills = folder / VIDEO_FILE, folder / STILLS_FILE
+    video, stills = folder / layout.VIDEO, folder / layout.STILLS
     if anonymize or not (video.is_file() or stills.is_file()):
         return None
     href = None
@@ -1350,7 +1349,7 @@ def _video_display(folder: Path, out: Path, /, *, anonymize: bool) -> dict[str, 
     data = None
     if stills.is_file():
         data = "data:image/jpeg;base64," + base64.b64encode(stills.read_bytes()).decode("ascii")
-    return {"href": href, "name": VIDEO_FILE, "stills": data}
+    return {"href": href, "name": layout.VIDEO, "stills": data}
 
 
 def _trunk_signal(folder: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -1361,7 +1360,7 @@ def _trunk_signal(folder: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray] | N
     engine computes, and shows the per-cycle values of ``cycles.csv`` alone when the
     trajectories are missing or unusable.
     """
-    path = folder / "trajectories.csv"
+    path = folder / layout.TRAJECTORIES
     if not path.is_file():
         return None
     try:

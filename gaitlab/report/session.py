@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from gaitlab import layout
 from gaitlab.errors import ReportError
 from gaitlab.skeleton import MARKER_MODEL_CURVES
 
@@ -160,7 +161,7 @@ def load_session(folder: Path | str, /, *, trajectories: bool = False) -> Sessio
     folder = Path(folder)
     if not folder.is_dir():
         raise ReportError(f"session folder {folder} not found")
-    cycles_path = folder / "cycles.csv"
+    cycles_path = folder / layout.CYCLES
     if not cycles_path.is_file():
         raise ReportError(
             f"session folder {folder} has no cycles.csv (run `gaitlab analyze` first)"
@@ -177,17 +178,17 @@ def load_session(folder: Path | str, /, *, trajectories: bool = False) -> Sessio
     if bad_side:
         raise ReportError(f"{cycles_path}: side must be left or right, got {bad_side[0]!r}")
     curves = None
-    if (folder / "curves.csv").is_file():
-        curves = _read_csv(folder / "curves.csv", CURVE_COLUMNS)
+    if (folder / layout.CURVES).is_file():
+        curves = _read_csv(folder / layout.CURVES, CURVE_COLUMNS)
         curves["side"] = curves["side"].astype(str)
-        _numbers(curves, ("pct", "mean", "sd", "n_cycles"), folder / "curves.csv")
+        _numbers(curves, ("pct", "mean", "sd", "n_cycles"), folder / layout.CURVES)
     events = None
-    if (folder / "events.csv").is_file():
-        events = _read_csv(folder / "events.csv", ("time_s", "side", "kind"))
+    if (folder / layout.EVENTS).is_file():
+        events = _read_csv(folder / layout.EVENTS, ("time_s", "side", "kind"))
     traj = None
-    if trajectories and (folder / "trajectories.csv").is_file():
-        traj = _read_csv(folder / "trajectories.csv", ("time_s",))
-    summary = _read_json(folder / "summary.json")
+    if trajectories and (folder / layout.TRAJECTORIES).is_file():
+        traj = _read_csv(folder / layout.TRAJECTORIES, ("time_s",))
+    summary = _read_json(folder / layout.SUMMARY)
     cycles, curves = _keypoint_angles_only(*_thigh_named(cycles, curves, summary), summary)
     return Session(
         folder=folder,
@@ -195,7 +196,7 @@ def load_session(folder: Path | str, /, *, trajectories: bool = False) -> Sessio
         curves=curves,
         events=events,
         summary=summary,
-        run=_read_json(folder / "run.json"),
+        run=_read_json(folder / layout.RUN),
         trajectories=traj,
     )
 
