@@ -329,7 +329,8 @@ def test_a_pelvis_seen_in_part_of_the_walk_is_stood_in_for_the_events_only(walk:
     unseen = (np.arange(len(time_s)) % 50) >= 30  # 39 % of the frames, in stretches of 0.7 s
     part[np.ix_(unseen, [KP["pelvis"], KP["l_hip"], KP["r_hip"]])] = np.nan
     result = compute_gait(skeleton.keypoints_to_table(time_s, part), source="part")
-    assert any(w.startswith("legs only: the pelvis is missing from 39 % of the frames")
+    assert any(w.startswith("legs only: the pelvis is missing, or more than 20 cm off its place "
+                            "over the knees, in 39 % of the frames")
                for w in result.warnings)
     c, f = result.cycles, full.cycles
     assert c["valid"].sum() >= f["valid"].sum() - 1
@@ -372,3 +373,28 @@ def test_cli_metrics_of_a_session_use_its_heel_strike_correction(
     assert not np.array_equal(strikes["default"], strikes["heel_landing"])
     res = runner.invoke(app, ["metrics", str(session), "--hs-correction", "late"])
     assert res.exit_code != 0 and "hs_correction must be one of" in res.output
+
+
+def test_a_pelvis_estimate_that_jumps_off_its_knees_counts_as_unseen(walk: tuple) -> None:
+    """A pose estimate of a pelvis the cameras barely see (a short subject's, between the views)
+    jumps by decimetres: a pelvis 20–50 cm off its place over the knees in 40 % of the frames
+    turned every cycle into "turning" and the whole walk into "lab data" (0 valid cycles of a
+    healthy 1.55 m subject). It now counts as unseen: the legs stand in for the events, the
+    cycles are valid, and no trunk angle rests on the jumping pelvis."""
+    time_s, kp, _ = walk
+    full = compute_gait(skeleton.keypoints_to_table(time_s, kp), source="full")
+    jumpy = kp.copy()
+    rng = np.random.default_rng(3)
+    off = rng.random(len(time_s)) < 0.4
+    jump = rng.choice([-1, 1], off.sum()) * rng.uniform(0.25, 0.5, off.sum())
+    jumpy[off, KP["pelvis"], 0] += jump
+    result = compute_gait(skeleton.keypoints_to_table(time_s, jumpy), source="jumpy")
+    assert any("more than 20 cm off its place over the knees" in w for w in result.warnings)
+    c, f = result.cycles, full.cycles
+    assert c["valid"].sum() >= f["valid"].sum() - 1
+    assert c.loc[c["valid"], "stride_time_s"].mean() == pytest.approx(
+        f.loc[f["valid"], "stride_time_s"].mean(), rel=0.01)
+    assert c.loc[c["valid"], "trunk_inclination_sagittal_deg"].isna().all()
+    # a pelvis in its place, as a walk moves it, changes nothing
+    assert not any(w.startswith("legs only") for w in full.warnings)
+

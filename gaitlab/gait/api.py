@@ -299,6 +299,10 @@ def compute_gait(
     # the events' keypoints: a pelvis seen too little is stood in by the legs; the angles keep
     # the keypoints as seen
     kp_raw, core_idx = _stand_in_for_an_unseen_pelvis(time_s, kp_seen, warnings=warnings)
+    if kp_raw is not kp_seen:  # a pelvis off its place over the knees is no pelvis for angles
+        kp_seen = kp_seen.copy()
+        kp_seen[_pelvis_unseen(kp_seen, kp_seen[:, [KP["l_knee"], KP["r_knee"]]]), KP["pelvis"]] \
+            = np.nan
     kp, long_gaps = _fill_short_gaps(
         kp_raw, rate_hz=rate_hz, max_gap_s=max_gap_s, warnings=warnings, core_idx=core_idx
     )
@@ -446,6 +450,16 @@ than a stride at the walker's slowest cadences, so the legs' swing averages out)
 UNSEEN_PELVIS_FRACTION: Final[float] = ValidityOptions.max_missing_fraction
 """A pelvis missing from more than this fraction of the frames is stood in by the legs for the
 events (:func:`_stand_in_for_an_unseen_pelvis`): more would leave most cycles "missing data"."""
+PELVIS_OFF_ITS_KNEES_M: Final[float] = 0.2
+"""A pelvis further than this from where it sits over the knees in the rest of the session is
+not where a pelvis can be: it counts as unseen. Measured as the pelvis − knees' midpoint
+vector's height along its session-median direction and its distance across it, each against
+its session median (a turn rotates the vector about that direction and changes neither).
+Walking moves it by 1–3 cm (99th percentile ≤ 4 cm in nine real lab trials of
+tests/data), a recorded start and stop by up to 37 cm in a few frames; a pose estimate of a
+pelvis the cameras barely see (a short subject's, between the two views) jumps by 20–50 cm in
+a third of them, and only a share of frames above :data:`UNSEEN_PELVIS_FRACTION` switches the
+events to the legs."""
 
 
 def _stand_in_for_an_unseen_pelvis(
@@ -461,17 +475,17 @@ def _stand_in_for_an_unseen_pelvis(
     averaged over :data:`LEGS_ONLY_PELVIS_WINDOW_S` (in a frame that moves with the subject,
     such as the walker's, it stays where the body is, as the pelvis does): the vertical, the
     heading and the events then come from the legs. The angles keep the pelvis as it was seen
-    (:func:`compute_gait` computes them from the input's own keypoints): the trunk's are
-    measured where the pelvis is, and never from the stand-in. Returns a copy, or ``kp_raw``
-    itself when the pelvis is seen enough.
+    (:func:`compute_gait` computes them from the input's own keypoints, less a pelvis off its
+    place over the knees): the trunk's are measured where the pelvis is, and never from the
+    stand-in. A pelvis off its place over the knees (:data:`PELVIS_OFF_ITS_KNEES_M`) counts as
+    unseen. Returns a copy, or ``kp_raw`` itself when the pelvis is seen enough.
     """
     core = _core_indices(kp_raw)
     knees = kp_raw[:, [KP["l_knee"], KP["r_knee"]]]
     legs_seen = np.isfinite(knees).all(axis=(1, 2))
     # the frames the legs are seen in: a lab trial's subject out of the volume is no gap
-    pelvis_missing = float(
-        np.isnan(kp_raw[legs_seen, KP["pelvis"]]).any(axis=1).mean() if legs_seen.any() else 0.0
-    )
+    unseen = _pelvis_unseen(kp_raw, knees)
+    pelvis_missing = float(unseen[legs_seen].mean() if legs_seen.any() else 0.0)
     if pelvis_missing <= UNSEEN_PELVIS_FRACTION:
         return kp_raw, core
     out = kp_raw.copy()
@@ -481,10 +495,11 @@ def _stand_in_for_an_unseen_pelvis(
         pywarnings.simplefilter("ignore", RuntimeWarning)  # frames without a knee
         midpoint = np.nanmean(knees, axis=1)
     out[:, KP["pelvis"]] = smooth_nan(midpoint, window)
-    unseen = [k for k in ("pelvis", "l_hip", "r_hip") if np.isnan(kp_raw[:, KP[k]]).all()]
+    never = [k for k in ("pelvis", "l_hip", "r_hip") if np.isnan(kp_raw[:, KP[k]]).all()]
     seen_where = (
-        "the pelvis and hips are never seen" if len(unseen) == 3
-        else f"the pelvis is missing from {100 * pelvis_missing:.0f} % of the frames that show "
+        "the pelvis and hips are never seen" if len(never) == 3
+        else f"the pelvis is missing, or more than {100 * PELVIS_OFF_ITS_KNEES_M:.0f} cm off "
+        f"its place over the knees, in {100 * pelvis_missing:.0f} % of the frames that show "
         "the knees"
     )
     warnings.append(
@@ -493,6 +508,28 @@ def _stand_in_for_an_unseen_pelvis(
         "the pelvis is seen)"
     )
     return out, core
+
+
+def _pelvis_unseen(kp: np.ndarray, knees: np.ndarray, /) -> np.ndarray:
+    """Per frame: the pelvis missing, or off its place over the knees.
+
+    Off: further than :data:`PELVIS_OFF_ITS_KNEES_M` from the session's median offset over the
+    knees' midpoint.
+    """
+    pelvis = kp[:, KP["pelvis"]]
+    missing = np.isnan(pelvis).any(axis=1)
+    with np.errstate(invalid="ignore"), pywarnings.catch_warnings():
+        pywarnings.simplefilter("ignore", RuntimeWarning)  # frames without a knee
+        offset = pelvis - np.nanmean(knees, axis=1)
+        axis = np.nanmedian(offset, axis=0)
+        length = float(np.linalg.norm(axis))
+        if not np.isfinite(length) or length == 0:
+            return missing
+        axis = axis / length
+        along = offset @ axis
+        across = np.linalg.norm(offset - along[:, None] * axis, axis=1)
+        moved = np.hypot(along - np.nanmedian(along), across - np.nanmedian(across))
+    return missing | (moved > PELVIS_OFF_ITS_KNEES_M)
 
 
 def _core_indices(kp: np.ndarray, /) -> list[int]:
