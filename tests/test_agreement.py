@@ -198,9 +198,10 @@ def test_a_labs_c3d_against_its_own_labelled_events_and_plugin_gait_angles(
     assert abs(pair["clock_offset"]["offset_s"]) < 0.02  # one file, one clock
     assert pair["matched_cycles"]["left"] >= 1 and pair["matched_cycles"]["right"] >= 1
     table = pd.read_csv(out / "agreement.csv")
+    assert pair["reference"]["angles_source"] == "stored outputs"  # Vicon's own, not gaitlab's
     knee = table[(table.parameter == "knee_rom_deg") & (table.side == "both")
                  & (table.level == "cycle")].iloc[0]
-    assert abs(knee.bias) < 2.0  # the same Plug-in Gait angles, cycles cut by other events
+    assert abs(knee.bias) < 2.0  # gaitlab's Plug-in Gait against Vicon's, cycles cut by others
     stance = table[(table.parameter == "stance_pct") & (table.side == "both")
                    & (table.level == "cycle")].iloc[0]
     assert abs(stance.bias) < 3.0
@@ -444,3 +445,26 @@ def test_a_sessions_unmeasured_angles_stay_out_of_the_curves(
     assert part.loc[knee, "n_cycles"] == full.loc[knee, "n_cycles"] - 4
     thigh = ("thigh_inclination_deg", "left")
     assert part.loc[thigh, "n_cycles"] == full.loc[thigh, "n_cycles"]
+
+
+def test_a_c3ds_stored_plugin_gait_outputs_are_the_references_angles(test_data: Path) -> None:
+    """Each reference cycle's knee curve and range are the file's own LKneeAngles / RKneeAngles
+    over the cycle, time-normalised (not gaitlab's model of the same markers)."""
+    from gaitlab.agreement.measurements import read_measurement
+    from gaitlab.io.c3d import read_c3d
+
+    path = test_data / "c3d" / "btkdata_FunctionalWalk.c3d"
+    ref = read_measurement(path)
+    trial = read_c3d(path)
+    assert ref.angles_source == "stored outputs"
+    for side, letter in (("left", "L"), ("right", "R")):
+        stored = trial.angles[f"{letter}KneeAngles"][:, 0]
+        cycles = ref.cycles[ref.cycles["side"] == side]
+        curves = ref.cycle_curves["knee_flexion_deg"][side]
+        assert len(curves) == len(cycles) >= 1
+        for k, (_, c) in enumerate(cycles.iterrows()):
+            inside = (trial.time_s >= c.start_s) & (trial.time_s <= c.end_s)
+            assert curves[k][0] == pytest.approx(np.interp(c.start_s, trial.time_s, stored),
+                                                 abs=1e-9)
+            assert c.knee_rom_deg == pytest.approx(np.ptp(stored[inside]), abs=0.5)
+

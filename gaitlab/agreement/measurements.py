@@ -80,6 +80,9 @@ class Measurement:
         walkway's footfalls, a truth's), ``file`` (a motion file's labelled events) or
         ``detected`` (gaitlab's detector on the reference's keypoints: then a timing
         comparison is gaitlab's detector against itself).
+    angles_source : str
+        ``gaitlab`` (the metrics engine's angles) or ``stored outputs`` (a C3D's own Plug-in
+        Gait angle outputs, :func:`_use_stored_angles`).
     notes : list of str
         What was assumed in reading it (the metrics engine's warnings of a reference).
     """
@@ -93,6 +96,7 @@ class Measurement:
     frame: str = "unknown"
     clock_origin_ns: int | None = None
     events_source: str = "measured"
+    angles_source: str = "gaitlab"
     notes: list[str] = field(default_factory=list)
 
     def describe(self) -> dict[str, Any]:
@@ -107,6 +111,7 @@ class Measurement:
             "frame": self.frame,
             "clock_origin_ns": self.clock_origin_ns,
             "events_source": self.events_source,
+            "angles_source": self.angles_source,
             "notes": list(self.notes),
         }
 
@@ -318,7 +323,76 @@ def _read_motion_file(path: Path, /) -> Measurement:
     kp = motion.keypoints_m
     if kp.shape[1] == skeleton.N_POSE_KEYPOINTS:
         kp = skeleton.pad_pose_keypoints(kp)
-    return _from_result("motion_capture", path, result, (motion.time_s, kp), frame="lab (Z up)")
+    measurement = _from_result("motion_capture", path, result, (motion.time_s, kp),
+                               frame="lab (Z up)")
+    _use_stored_angles(measurement, motion)
+    return measurement
+
+
+STORED_RANGES: Final[dict[str, tuple[str, str]]] = {
+    "hip_rom_deg": ("hip_flexion_deg", "range"),
+    "knee_rom_deg": ("knee_flexion_deg", "range"),
+    "knee_flexion_max_deg": ("knee_flexion_deg", "max"),
+    "ankle_rom_deg": ("ankle_dorsiflexion_deg", "range"),
+    "pelvic_obliquity_rom_deg": ("pelvic_obliquity_deg", "range"),
+}
+"""The cycle parameters taken from a file's stored angle curves, and how."""
+_FINE_SAMPLES = 401  # per cycle, for ranges and peaks (as the metrics engine)
+
+
+def _use_stored_angles(measurement: Measurement, motion: Any, /) -> None:
+    """A C3D's own Plug-in Gait outputs (``LKneeAngles`` …) as the reference's angles.
+
+    Where the file stores the lab software's angle outputs, those — not gaitlab's Plug-in Gait
+    model of the same markers — are the reference: each valid cycle's curve (101 samples) and
+    its ranges of motion and peak (:data:`STORED_RANGES`, over 401 samples) are the stored
+    curve's, time-normalised between the cycle's heel strikes; a cycle where the stored curve
+    has a gap keeps none. The conventions are gaitlab's (:data:`gaitlab.gait.plugin_gait.
+    PIG_OUTPUT`; the engine reproduces these outputs within 0.15° RMSE, docs/metrics-validation.md).
+    """
+    from gaitlab.gait.plugin_gait import PIG_OUTPUT
+
+    stored = getattr(motion.trial, "angles", None) or {}
+    time_s = np.asarray(motion.time_s, dtype=np.float64)
+    used: list[str] = []
+    for variable, (point, component) in PIG_OUTPUT.items():
+        if variable not in skeleton.CURVE_VARIABLES:
+            continue
+        for side, letter in (("left", "L"), ("right", "R")):
+            values = stored.get(f"{letter}{point}")
+            if values is None or len(values) != len(time_s):
+                continue
+            rows = measurement.cycles.index[measurement.cycles["side"] == side]
+            fine = np.array([_cycle_samples(time_s, values[:, component],
+                                            measurement.cycles.at[i, "start_s"],
+                                            measurement.cycles.at[i, "end_s"], _FINE_SAMPLES)
+                             for i in rows]).reshape(len(rows), _FINE_SAMPLES)
+            measurement.cycle_curves.setdefault(variable, {})[side] = fine[:, ::4]
+            for column, (source, how) in STORED_RANGES.items():
+                if source == variable:
+                    figure = np.ptp(fine, axis=1) if how == "range" else fine.max(axis=1)
+                    measurement.cycles.loc[rows, column] = figure
+            used.append(f"{letter}{point}[{component}]")
+    if used:
+        measurement.notes.append(
+            "angles: the file's own Plug-in Gait outputs (" + ", ".join(sorted(used)) + ")"
+        )
+        measurement.angles_source = "stored outputs"
+
+
+def _cycle_samples(
+    time_s: np.ndarray, values: np.ndarray, start_s: float, end_s: float, n: int, /
+) -> np.ndarray:
+    """``values`` resampled at ``n`` even times from ``start_s`` to ``end_s``.
+
+    NaN if any of the cycle's own frames is missing.
+    """
+    first = max(int(np.searchsorted(time_s, start_s, side="right")) - 1, 0)
+    last = min(int(np.searchsorted(time_s, end_s, side="left")), len(time_s) - 1)
+    t, v = time_s[first : last + 1], values[first : last + 1]  # the frames bracketing the cycle
+    if t.size < 2 or t[0] > start_s + 1e-9 or t[-1] < end_s - 1e-9 or not np.isfinite(v).all():
+        return np.full(n, np.nan)
+    return np.interp(np.linspace(start_s, end_s, n), t, v)
 
 
 def _read_swdb(folder: Path, /) -> Measurement:

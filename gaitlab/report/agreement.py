@@ -228,7 +228,9 @@ def _pair_rows(record: dict[str, Any], /) -> list[dict[str, Any]]:
         unc = off["uncertainty_s"]
         rows.append({
             "name": p["name"],
-            "reference": _(KIND_NAMES[p["reference"]["kind"]]),
+            "reference": _(KIND_NAMES[p["reference"]["kind"]]) + (
+                "; " + _("angles: its own stored Plug-in Gait outputs")
+                if p["reference"].get("angles_source") == "stored outputs" else ""),
             "offset": _num(off["offset_s"], 1, 1e3, signed=True)
             + (f" ± {_num(unc, 1, 1e3)}" if unc else ""),
             "method": _(METHOD_NAMES[off["method"]]),
