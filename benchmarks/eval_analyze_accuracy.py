@@ -44,6 +44,7 @@ from gaitlab.analyze.pipeline import (
 from gaitlab.batch.resume import input_checksum, read_run_json, resume_decision
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.session import simulate_session
+from gaitlab.simulate.truth import SCENARIO_FILE, TRAJECTORIES_FILE, truth_path
 
 FILTERS = {
     "raw (none)": AnalyzeConfig(filter="none"),
@@ -144,7 +145,7 @@ def _earlier_run(out: Path, bag: Path, cfg: AnalyzeConfig) -> dict[str, Any] | N
 def _check_cached_bag(bag: Path, sc: Scenario) -> None:
     """Refuse a cached bag simulated from another scenario (cache named by seed only)."""
     try:
-        cached = json.loads((bag.with_suffix(".truth") / "scenario.json").read_text())["scenario"]
+        cached = json.loads((truth_path(bag) / SCENARIO_FILE).read_text())["scenario"]
     except (OSError, ValueError, KeyError) as err:
         raise SystemExit(f"error: cached {bag} has no readable truth scenario.json: {err}") from err
     want = sc.to_dict()
@@ -192,9 +193,9 @@ def main() -> None:
             result = SimpleNamespace(run=earlier)
         else:
             result = analyze_session(bag, out, config=cfg, overwrite=True, progress=False)
-        truth_dir = bag.with_suffix(".truth")
-        truth = pd.read_csv(truth_dir / "trajectories_walker.csv")
-        start_ns = json.loads((truth_dir / "scenario.json").read_text())["start_stamp_ns"]
+        truth_dir = truth_path(bag)
+        truth = pd.read_csv(truth_dir / TRAJECTORIES_FILE)
+        start_ns = json.loads((truth_dir / SCENARIO_FILE).read_text())["start_stamp_ns"]
         shift = (result.run["time_origin_ns"] - start_ns) * 1e-9
         raw = pd.read_csv(out / "trajectories_raw.csv")
         t, kp, conf = skeleton.table_to_keypoints(raw)

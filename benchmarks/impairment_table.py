@@ -49,7 +49,7 @@ from gaitlab.io.atomic import write_text_atomic
 from gaitlab.simulate.motion import generate_motion
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.session import simulate_session
-from gaitlab.simulate.truth import write_truth_tables
+from gaitlab.simulate.truth import truth_path, write_truth_tables
 
 # seed, height m, speed m/s, path, impairments, impaired side, mounting at the edges
 SESSIONS: tuple[tuple[int, float, float, str, dict[str, float], str, bool], ...] = (
@@ -296,8 +296,8 @@ def main() -> None:
         out = args.cache / f"s{sc.seed}.{args.knees}.gaitlab"
         if not (out / "run.json").is_file():
             analyze_session(bag, out, config=config, overwrite=out.exists(), progress=False)
-        refresh_truth(bag.with_suffix(".truth"), sc)
-        rows.extend(session_rows(sc, out, bag.with_suffix(".truth")))
+        refresh_truth(truth_path(bag), sc)
+        rows.extend(session_rows(sc, out, truth_path(bag)))
     print_rows(rows)
     summary = {"groups": groups(rows), "targets": targets(rows)}
     print(json.dumps(summary, indent=1))

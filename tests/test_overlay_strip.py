@@ -138,3 +138,13 @@ def test_thresholds_round_trip_through_run_json() -> None:
     assert ConfidenceThresholds.resolve(None, {"conf_threshold": "0.105"}).single == 0.105
     assert ConfidenceThresholds.resolve(None, {}).source == "default"
     assert ConfidenceThresholds.from_run({}).source == "unrecorded"
+
+
+def test_a_record_from_before_the_ankle_had_its_name_is_read() -> None:
+    """Sessions analysed 12-18 to 12-23 recorded per-keypoint thresholds under the old names
+    (the ankle called ``*_heel``): the video of such a folder still draws them."""
+    per = {name: 0.01 * (k + 1) for k, name in enumerate(skeleton.LEGACY_POSE_KEYPOINTS)}
+    got = ConfidenceThresholds.from_run({"conf_threshold": 0.105,
+                                         "conf_threshold_per_keypoint": per})
+    assert got.per_keypoint == tuple(0.01 * (k + 1) for k in range(skeleton.N_POSE_KEYPOINTS))
+    assert got.array[skeleton.KEYPOINT_INDEX["r_ankle"]] == per["r_heel"]

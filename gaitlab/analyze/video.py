@@ -6,7 +6,9 @@ camera's image above the gait camera's, with
 
 * the detected 2D skeleton in the report's side colours (:data:`gaitlab.skeleton.SIDE_COLOURS`),
   each keypoint and connection hidden when its confidence is below the threshold the analysis
-  used (``run.json``'s ``conf_threshold``): what is drawn is what the numbers rest on;
+  used for it (``run.json``'s, per keypoint where recorded,
+  :class:`gaitlab.pose.thresholds.ConfidenceThresholds`): what is drawn is what the numbers
+  rest on;
 * each heel strike and toe off flashed for :data:`FLASH_S` as a ring on the heel or toe of its
   side and named beside it (``events.csv``);
 * a band on top with the time (s, on the session folder's time base), and each side's current

@@ -16,7 +16,7 @@ def demo(
     duration: Annotated[float | None, typer.Option(help="Length of the simulated session, s (default 20).")] = None,
     seed: Annotated[int | None, typer.Option(help="Seed of the simulated session (default 0).")] = None,
     model_dir: Annotated[Path | None, typer.Option(help="Pose models to use (default: the shipped ones).")] = None,
-    conf_threshold: Annotated[float | None, typer.Option(help="Keypoints below this 2D confidence become gaps (default: the model's recommendation, else 0.01).")] = None,
+    conf_threshold: Annotated[float | None, typer.Option(help="One 2D confidence threshold for every keypoint: below it a keypoint is a gap (default: the model's, per keypoint where its contract has them).")] = None,
     overwrite: Annotated[bool, typer.Option(help="Also replace session.* files in OUT that the demo did not write, and simulate afresh (a rerun replaces the demo's own outputs anyway).")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars.")] = False,
 ) -> None:

@@ -452,14 +452,17 @@ UNSEEN_PELVIS_FRACTION: Final[float] = ValidityOptions.max_missing_fraction
 events (:func:`_stand_in_for_an_unseen_pelvis`): more would leave most cycles "missing data"."""
 PELVIS_OFF_ITS_KNEES_M: Final[float] = 0.2
 """A pelvis further than this from where it sits over the knees in the rest of the session is
-not where a pelvis can be: it counts as unseen. Measured as the pelvis − knees' midpoint
+not where a pelvis can be: it counts as unseen for the stand-in rule (with the missing frames,
+above :data:`UNSEEN_PELVIS_FRACTION` of the frames the legs stand in for the events, and the
+off frames' pelvis is then left out of the angles too; below it the pelvis is used as seen).
+Measured as the pelvis − knees' midpoint
 vector's height along its session-median direction and its distance across it, each against
 its session median (a turn rotates the vector about that direction and changes neither).
 Walking moves it by 1–3 cm (99th percentile ≤ 4 cm in nine real lab trials of
 tests/data), a recorded start and stop by up to 37 cm in a few frames; a pose estimate of a
 pelvis the cameras barely see (a short subject's, between the two views) jumps by 20–50 cm in
-a third of them, and only a share of frames above :data:`UNSEEN_PELVIS_FRACTION` switches the
-events to the legs."""
+a third of them. A recording that sits (a sit-to-stand) has its sitting frames about 40 cm off:
+above that share of the frames, its events come from the legs."""
 
 
 def _stand_in_for_an_unseen_pelvis(

@@ -69,8 +69,6 @@ TF_SCAN_MESSAGES = 300
 """Messages of ``/tf`` read for camera mounts missing from ``/tf_static``."""
 
 
-"""Stream keys, in FrameSet order: ``{posture|gait}_{color|depth}``."""
-
 BASE_FRAMES: tuple[str, ...] = ("walker", "base_link", "base_footprint")
 """Frames tried, in order, as the walker frame of ``/tf_static`` when none is given."""
 

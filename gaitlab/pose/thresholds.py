@@ -155,7 +155,7 @@ class ConfidenceThresholds:
         return first if all(v == first for v in self.per_keypoint) else None
 
     def text(self, decimal: str = ".", /) -> str:
-        """``0.05``, or ``0.0014–0.129 (per keypoint)`` (``decimal``: the separator shown)."""
+        """``0.05``, or the per-keypoint range ``0.0014–0.129`` (``decimal``: the separator)."""
         one = self.single
         if one is not None:
             return f"{one:g}".replace(".", decimal)
@@ -194,11 +194,16 @@ class ConfidenceThresholds:
         per = run.get("conf_threshold_per_keypoint")
         origin = run.get("conf_threshold_source")
         if isinstance(per, Mapping):
-            missing = [k for k in skeleton.POSE_KEYPOINTS if k not in per]
+            names = skeleton.POSE_KEYPOINTS
+            if not all(k in per for k in names) and all(
+                k in per for k in skeleton.LEGACY_POSE_KEYPOINTS
+            ):  # a record written before the ankle had its own name
+                names = skeleton.LEGACY_POSE_KEYPOINTS
+            missing = [k for k in names if k not in per]
             if missing:
                 raise InputError(f"{source}: conf_threshold_per_keypoint lacks {missing[0]}")
             try:
-                values = tuple(float(per[k]) for k in skeleton.POSE_KEYPOINTS)
+                values = tuple(float(per[k]) for k in names)
             except (TypeError, ValueError):
                 raise InputError(f"{source}: conf_threshold_per_keypoint holds a value that is "
                                  "not a number") from None

@@ -123,7 +123,7 @@ def start_stamp_ns(folder: Path | str, /) -> int | None:
     Raises
     ------
     InputError
-        ``scenario.json`` unreadable, not an object, or the stamp not an integer.
+        ``scenario.json`` unreadable, not an object, or the stamp not a finite number.
     """
     import json
 
