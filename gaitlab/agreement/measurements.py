@@ -24,7 +24,6 @@ that the statistics never see where a number came from:
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -36,6 +35,7 @@ import pandas as pd
 
 from gaitlab import layout, skeleton
 from gaitlab.errors import GaitlabError, InputError, MetricsError
+from gaitlab.io.atomic import read_json_object
 
 __all__ = ["MEASUREMENT_KINDS", "Measurement", "read_measurement"]
 
@@ -255,22 +255,12 @@ def _table_keypoints(table: pd.DataFrame, source: str) -> tuple[np.ndarray, np.n
     return t, kp
 
 
-def _read_json(path: Path, /) -> dict[str, Any]:
-    try:
-        value = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as err:
-        raise InputError(f"cannot read {path}: {err}") from err
-    if not isinstance(value, dict):
-        raise InputError(f"{path} is not a JSON object")
-    return value
-
-
 def _read_session(folder: Path, /) -> Measurement:
     """A gaitlab output folder: its own tables, and curves per cycle from its trajectories."""
     events = _events(_csv(folder / layout.EVENTS), folder / layout.EVENTS)
     cycles = _valid_cycles(_csv(folder / layout.CYCLES), folder / layout.CYCLES)
     run_path = folder / layout.RUN
-    run = _read_json(run_path) if run_path.is_file() else {}
+    run = read_json_object(run_path) if run_path.is_file() else {}
     origin = _clock_origin(run, "time_origin_ns", run_path)
     keypoints = None
     curves: dict[str, dict[str, np.ndarray]] = {}

@@ -125,6 +125,26 @@ def read_json_record(path: Path, /) -> dict[str, object] | None:
     return record if isinstance(record, dict) else None
 
 
+def read_json_object(path: Path | str, /) -> dict[str, Any]:
+    """A JSON object the user's input must hold (a record read as input, not looked for).
+
+    Raises
+    ------
+    InputError
+        The file unreadable, not JSON, or not an object (one line naming it).
+    """
+    from gaitlab.errors import InputError
+
+    path = Path(path)
+    try:
+        value = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise InputError(f"cannot read {path}: {err}") from err
+    if not isinstance(value, dict):
+        raise InputError(f"{path} is not a JSON object")
+    return value
+
+
 def listed_outputs(folder: Path, /) -> set[str] | None:
     """The relative paths a folder's marker lists; None without a readable gaitlab marker."""
     record = read_json_record(folder / OUTPUT_MARKER)

@@ -125,16 +125,10 @@ def start_stamp_ns(folder: Path | str, /) -> int | None:
     InputError
         ``scenario.json`` unreadable, not an object, or the stamp not a finite number.
     """
-    import json
+    from gaitlab.io.atomic import read_json_object
 
     path = Path(folder) / SCENARIO_FILE
-    try:
-        meta = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as err:
-        raise InputError(f"cannot read {path}: {err}") from err
-    if not isinstance(meta, dict):
-        raise InputError(f"{path} is not a JSON object")
-    value = meta.get("start_stamp_ns")
+    value = read_json_object(path).get("start_stamp_ns")
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
