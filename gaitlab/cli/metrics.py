@@ -185,16 +185,8 @@ def metrics(
     than --min-cycles the partial tables are still written, with summary.json saying so, and the
     command fails.
     """
-    import pandas as pd
-
-    from gaitlab import skeleton
-    from gaitlab.errors import InputError, MetricsError
-    from gaitlab.gait import compute_gait, read_trajectories
-    from gaitlab.gait.api import metrics_from_motion
-    from gaitlab.gait.events import event_options_for
+    from gaitlab.errors import InputError
     from gaitlab.gait.lab_events import EVENTS_MODES
-    from gaitlab.io.mapping import read_mapping_file
-    from gaitlab.io.mocap import MOTION_SUFFIXES, describe, read_motion
 
     if events not in EVENTS_MODES:
         raise InputError(f"--events must be one of {', '.join(EVENTS_MODES)}, got {events!r}")
@@ -219,11 +211,42 @@ def metrics(
         )
         return
     source = _find_input(sources[0])
+    _check_single_options(source, markers=markers, show_markers=show_markers,
+                          bvh_scale=bvh_scale, bvh_up=bvh_up, events=events)
+    if show_markers:
+        _show_markers(source, markers=markers, bvh_scale=bvh_scale, bvh_up=bvh_up)
+        return
     out_dir = out if out is not None else source.with_name(source.stem + ".metrics")
-    correction = hs_correction or _session_hs_correction(source) or "heel_landing"
-    options = event_options_for(event_method, hs_correction=correction)
+    _refuse_outputs(source, out_dir, markers=markers, odometry=odometry,
+                    exports=((export_c3d, "C3D file"), (export_trc, "TRC file")),
+                    overwrite=overwrite)
+    result, time_s, keypoints = _measure(
+        source, out_dir, markers=markers, bvh_scale=bvh_scale, bvh_up=bvh_up,
+        odometry=odometry, event_method=event_method, hs_correction=hs_correction,
+        events=events, min_cycles=min_cycles,
+        keep_keypoints=export_c3d is not None or export_trc is not None,
+    )
+    if export_c3d is not None and time_s is not None:
+        from gaitlab.io.c3d import even_rate_hz
+
+        even_rate_hz(time_s, what=f"C3D ({export_c3d}; a C3D holds evenly spaced frames)")
+    _write_folder(result, out_dir)
+    if time_s is not None and keypoints is not None:
+        _write_exports(result, time_s, keypoints, export_c3d=export_c3d, export_trc=export_trc,
+                       overwrite=overwrite)
+    _echo_summary(result.summary, out_dir)
+    # result.warnings were logged as they arose (WARNING level, on stderr).
+
+
+def _check_single_options(
+    source: Path, /, *, markers: Path | None, show_markers: bool, bvh_scale: float | None,
+    bvh_up: str | None, events: str,
+) -> None:
+    """Refuse options that do not apply to this one input (one line naming them)."""
+    from gaitlab.errors import InputError
+    from gaitlab.io.mocap import MOTION_SUFFIXES
+
     is_mocap = source.suffix.lower() in MOTION_SUFFIXES
-    mapping = read_mapping_file(markers) if markers is not None else None
     if (markers is not None or show_markers) and not is_mocap:
         raise InputError(
             f"--markers / --show-markers apply to a motion-capture file "
@@ -236,24 +259,63 @@ def metrics(
             f"--events file uses a motion-capture file's labelled events "
             f"({', '.join(MOTION_SUFFIXES)}); {source} has none (use --events detect)"
         )
-    if show_markers:
-        shown = read_motion(source, mapping=mapping, bvh_scale_m=bvh_scale, bvh_up_axis=bvh_up)
-        for line in describe(shown):
-            typer.echo(line)
-        return
+
+
+def _show_markers(
+    source: Path, /, *, markers: Path | None, bvh_scale: float | None, bvh_up: str | None
+) -> None:
+    """``--show-markers``: what was recognised in a motion file, and what is missing."""
+    from gaitlab.io.mapping import read_mapping_file
+    from gaitlab.io.mocap import describe, read_motion
+
+    mapping = read_mapping_file(markers) if markers is not None else None
+    shown = read_motion(source, mapping=mapping, bvh_scale_m=bvh_scale, bvh_up_axis=bvh_up)
+    for line in describe(shown):
+        typer.echo(line)
+
+
+def _refuse_outputs(
+    source: Path, out_dir: Path, /, *, markers: Path | None, odometry: Path | None,
+    exports: tuple[tuple[Path | None, str], ...], overwrite: bool,
+) -> None:
+    """Refuse every output that would lose something, before any table is computed."""
     from gaitlab.io.atomic import check_output_path
 
     inputs = [p for p in (source, markers, odometry) if p is not None]
-    # Refused before any table is computed, not after.
     check_output_path(
         out_dir, overwrite=overwrite, what="metrics folder", folder=True, inputs=inputs
     )
-    for export, what in ((export_c3d, "C3D file"), (export_trc, "TRC file")):
+    for export, what in exports:
         if export is not None:
             check_output_path(export, overwrite=overwrite, what=what, file=True, inputs=inputs)
+
+
+def _measure(
+    source: Path, out_dir: Path, /, *, markers: Path | None, bvh_scale: float | None,
+    bvh_up: str | None, odometry: Path | None, event_method: str, hs_correction: str | None,
+    events: str, min_cycles: int, keep_keypoints: bool,
+) -> tuple[Any, Any, Any]:
+    """The metrics of one input; the partial tables written (and said) when too few cycles.
+
+    Returns ``(result, time_s, keypoints)``: the keypoints for the exports (a motion file's
+    always, a table's with ``keep_keypoints``), else None.
+    """
+    import pandas as pd
+
+    from gaitlab import skeleton
+    from gaitlab.errors import InputError, MetricsError
+    from gaitlab.gait import compute_gait, read_trajectories
+    from gaitlab.gait.api import metrics_from_motion
+    from gaitlab.gait.events import event_options_for
+    from gaitlab.io.mapping import read_mapping_file
+    from gaitlab.io.mocap import MOTION_SUFFIXES, read_motion
+
+    correction = hs_correction or _session_hs_correction(source) or "heel_landing"
+    options = event_options_for(event_method, hs_correction=correction)
+    mapping = read_mapping_file(markers) if markers is not None else None
     time_s = keypoints = None
     try:
-        if is_mocap:
+        if source.suffix.lower() in MOTION_SUFFIXES:
             motion = read_motion(source, mapping=mapping, bvh_scale_m=bvh_scale, bvh_up_axis=bvh_up)
             time_s, keypoints = motion.time_s, motion.keypoints_m
             result = metrics_from_motion(
@@ -274,17 +336,20 @@ def metrics(
                 min_cycles=min_cycles,
                 source=str(source),
             )
-            if export_c3d is not None or export_trc is not None:
+            if keep_keypoints:
                 time_s, keypoints, _ = skeleton.table_to_keypoints(table, source=str(source))
     except MetricsError as err:
         _write_partial(err, out_dir)
         raise
-    if export_c3d is not None and time_s is not None:
-        from gaitlab.io.c3d import even_rate_hz
+    return result, time_s, keypoints
 
-        even_rate_hz(time_s, what=f"C3D ({export_c3d}; a C3D holds evenly spaced frames)")
-    _write_folder(result, out_dir)
-    if export_c3d is not None and time_s is not None and keypoints is not None:
+
+def _write_exports(
+    result: Any, time_s: Any, keypoints: Any, /, *, export_c3d: Path | None,
+    export_trc: Path | None, overwrite: bool,
+) -> None:
+    """``--export-c3d`` (with the cycles' events) and ``--export-trc`` (on even times)."""
+    if export_c3d is not None:
         from gaitlab.io.c3d import write_c3d
 
         labelled = result.summary.get("events_source") == "file"
@@ -292,14 +357,17 @@ def metrics(
             export_c3d, time_s, keypoints, result.events, overwrite=overwrite,
             events_description="the file's own labels" if labelled else "detected by gaitlab",
         )
-    if export_trc is not None and time_s is not None and keypoints is not None:
+    if export_trc is not None:
         from gaitlab.io.trc import write_trc
 
         # Camera stamps jitter and frames drop: onto even times, as analyze --export-trc does.
         write_trc(export_trc, time_s, keypoints, resample=True, overwrite=overwrite)
+
+
+def _echo_summary(s: dict[str, Any], out_dir: Path, /) -> None:
+    """The command's result lines: key numbers, the frame, the events' source, the labels."""
     from gaitlab.cli._lines import key_numbers
 
-    s = result.summary
     typer.echo(
         f"{key_numbers(s)}, progression {s['frame']['progression']}, "
         f"vertical {s['frame']['vertical']} → {out_dir}"
@@ -314,7 +382,6 @@ def metrics(
                 f"{e['max_abs_ms']:.1f} ms, missed {e['missed']}, extra {e['extra']}"
             )
         typer.echo(f"vs the file's labels: cadence {cmp['cadence_error_pct']:+.2f} %")
-    # result.warnings were logged as they arose (WARNING level, on stderr).
 
 
 def _metrics_of_trials(
