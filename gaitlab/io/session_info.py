@@ -295,12 +295,48 @@ def inspect_session(
         Only when the file cannot be opened as a bag at all (not a bag, truncated). Missing
         topics or calibration are listed in ``problems``.
     """
-    from gaitlab.io.bagread import IMAGE_TYPES, READ_ERRORS, SessionReader, raw_records
     from gaitlab.io.swdb import is_swdb_trial
 
     p = Path(path)
     if is_swdb_trial(p):
         return _inspect_swdb(p, calibration)
+    reader, problems = _open_reader(p, profile=profile, calibration=calibration,
+                                    single_camera=single_camera, depth_only=depth_only)
+    ok = not problems
+    try:
+        listing = _listing(p, reader, discovered=ok, scan=scan)
+        used, calib = _used_and_calibration(reader, start_ns=listing.start_ns) if ok else ({}, {})
+    finally:
+        reader.close()
+    return SessionInfo(
+        path=str(p),
+        kind=listing.kind,
+        size_bytes=_size(p),
+        duration_s=float(listing.duration_s),
+        start_ns=listing.start_ns,
+        topics=listing.topics,
+        streams=listing.streams,
+        cameras=list(reader.cameras) if ok else [],
+        missing_cameras=list(reader.missing) if ok else [],
+        used=used,
+        calibration=calib,
+        problems=problems,
+    )
+
+
+def _open_reader(
+    p: Path, /, *, profile: Path | str | None, calibration: Any, single_camera: bool,
+    depth_only: bool,
+) -> tuple[Any, list[str]]:
+    """The session reader, opened as analyze opens it, and the problems it found.
+
+    Raises
+    ------
+    BagError
+        Only when the file cannot be opened as a bag at all.
+    """
+    from gaitlab.io.bagread import SessionReader
+
     reader = SessionReader(
         p,
         profile=profile,
@@ -316,9 +352,19 @@ def inspect_session(
         if not reader.bag_opened:
             raise
         problems.append(str(err))
-    # On a problem after opening, the reader closed itself: reopen the raw bag for the listing.
+    return reader, problems
+
+
+def _open_raw(p: Path, reader: Any, /) -> Any:
+    """The bag opened by rosbags for the listing.
+
+    The session reader closes itself on a problem, so the listing opens the bag again; a
+    recording cut short is read front to back, as the session reader read it.
+    """
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
+
+    from gaitlab.io.bagread import READ_ERRORS
 
     try:
         raw = AnyReader([p], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
@@ -328,10 +374,32 @@ def inspect_session(
             raise BagError(f"cannot open {p}: {err}") from err
         from gaitlab.io.recover import open_recovered
 
-        raw = open_recovered(p)[0]  # a recording cut short, as the session reader read it
+        raw = open_recovered(p)[0]
+    return raw
+
+
+@dataclass
+class _Listing:
+    """What the raw bag holds: its kind, span, topics and (scanned) image streams."""
+
+    kind: str
+    start_ns: int | None
+    duration_s: float
+    topics: list[dict[str, Any]]
+    streams: list[StreamInfo]
+
+
+def _listing(p: Path, reader: Any, /, *, discovered: bool, scan: bool) -> _Listing:
+    """The bag's topics and, with ``scan``, each image stream's stamps (rates and gaps).
+
+    ``discovered``: the session reader found the streams (scan those), else every image topic.
+    """
+    from gaitlab.io.bagread import IMAGE_TYPES, READ_ERRORS, raw_records
+
     def damaged(err: BaseException) -> str:
         return f"{p} is truncated or damaged: {err}"
 
+    raw = _open_raw(p, reader)
     try:
         try:  # rosbags' own calls only: what they raise on a damaged file is a BagError
             connections = list(raw.connections)
@@ -352,10 +420,9 @@ def inspect_session(
             }
             for c in connections
         ]
-        ok = not problems
         streams: list[StreamInfo] = []
         if scan:
-            if ok:
+            if discovered:
                 wanted = {reader.stream_topic(s): s for s in reader.streams}
             else:  # without a discovery, scan every image topic
                 wanted = {c.topic: c.topic for c in connections if c.msgtype in IMAGE_TYPES}
@@ -378,52 +445,43 @@ def inspect_session(
             streams.sort(key=lambda s: (order.get(s.stream, 9), s.topic))
     finally:
         raw.close()
+    return _Listing(kind, start, duration, topics, streams)
 
-    try:
-        used: dict[str, Any] = {}
-        calib: dict[str, Any] = {}
-        if ok:
-            for s in reader.streams:
-                used[s] = f"{reader.stream_topic(s)} [{reader._kinds[s].rsplit('/', 1)[-1]}]"
-            ref = "posture_depth" if "posture_depth" in reader.streams else "gait_depth"
-            period = reader.nominal_period_ns(ref)
-            used["frame-set time"] = f"{ref} stamps"
-            if period:
-                used["sync tolerance"] = f"{period / 2e6:.1f} ms (half the {ref} period)"
-            if reader.missing:
-                used["missing"] = ", ".join(reader.missing) + " (analysed without it)"
-            from gaitlab.floor import rig_self_check
 
-            check, _ = rig_self_check(reader)
-            calib = {
-                "source": reader.calibration_source,
-                "base_frame": reader.base_frame,
-                "frame_ids": reader.frame_ids,
-                "cameras": _mounting(reader.rig, defaults=reader.missing),
-                "floor": check["cameras"],
-            }
-            if reader.recovery is not None:
-                used["recording"] = (
-                    "read front to back (complete file): "
-                    if reader.recovery.get("file_complete") else "cut short: "
-                ) + (
-                    f"{reader.recovery['messages_recovered']} messages recovered, "
-                    f"ending {(reader.recovery['last_record_ns'] - (start or 0)) * 1e-9:.2f} s "
-                    "after the start"
-                )
-    finally:
-        reader.close()
-    return SessionInfo(
-        path=str(p),
-        kind=kind,
-        size_bytes=_size(p),
-        duration_s=float(duration),
-        start_ns=start,
-        topics=topics,
-        streams=streams,
-        cameras=list(reader.cameras) if ok else [],
-        missing_cameras=list(reader.missing) if ok else [],
-        used=used,
-        calibration=calib,
-        problems=problems,
-    )
+def _used_and_calibration(
+    reader: Any, /, *, start_ns: int | None
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """What analyze would use, and the calibration with its floor check.
+
+    The streams, the frame-set time, the sync tolerance and how a recovered recording was read.
+    """
+    from gaitlab.floor import rig_self_check
+
+    used: dict[str, Any] = {}
+    for s in reader.streams:
+        used[s] = f"{reader.stream_topic(s)} [{reader._kinds[s].rsplit('/', 1)[-1]}]"
+    ref = "posture_depth" if "posture_depth" in reader.streams else "gait_depth"
+    period = reader.nominal_period_ns(ref)
+    used["frame-set time"] = f"{ref} stamps"
+    if period:
+        used["sync tolerance"] = f"{period / 2e6:.1f} ms (half the {ref} period)"
+    if reader.missing:
+        used["missing"] = ", ".join(reader.missing) + " (analysed without it)"
+    check, _ = rig_self_check(reader)
+    calib = {
+        "source": reader.calibration_source,
+        "base_frame": reader.base_frame,
+        "frame_ids": reader.frame_ids,
+        "cameras": _mounting(reader.rig, defaults=reader.missing),
+        "floor": check["cameras"],
+    }
+    if reader.recovery is not None:
+        used["recording"] = (
+            "read front to back (complete file): "
+            if reader.recovery.get("file_complete") else "cut short: "
+        ) + (
+            f"{reader.recovery['messages_recovered']} messages recovered, "
+            f"ending {(reader.recovery['last_record_ns'] - (start_ns or 0)) * 1e-9:.2f} s "
+            "after the start"
+        )
+    return used, calib
