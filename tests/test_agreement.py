@@ -468,3 +468,29 @@ def test_a_c3ds_stored_plugin_gait_outputs_are_the_references_angles(test_data: 
                                                  abs=1e-9)
             assert c.knee_rom_deg == pytest.approx(np.ptp(stored[inside]), abs=0.5)
 
+
+def test_writing_a_study_never_replaces_a_folder_gaitlab_did_not_write(
+    walk: tuple[Path, Path], tmp_path: Path
+) -> None:
+    """The library call refuses as the command does: a folder of the user's, even with
+    ``overwrite``, an existing output without it, and an input's own folder."""
+    from gaitlab.agreement.output import write_study
+    from gaitlab.errors import OutputError
+
+    session, truth = walk
+    study = run_study([PairSpec("walk", session, truth)])
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("the patient's notes")
+    with pytest.raises(OutputError):
+        write_study(study, mine, overwrite=True, pdf=False)
+    assert (mine / "notes.txt").read_text() == "the patient's notes"
+    out = tmp_path / "study"
+    write_study(study, out, pdf=False)
+    with pytest.raises(OutputError, match="exists"):
+        write_study(study, out, pdf=False)
+    write_study(study, out, overwrite=True, pdf=False)  # its own output: replaced
+    with pytest.raises(OutputError):
+        write_study(study, session, overwrite=True, pdf=False)
+    assert (session / "cycles.csv").is_file()
+

@@ -138,13 +138,18 @@ def write_study(
     Raises
     ------
     OutputError
-        When the folder cannot be written (or exists, without ``overwrite``).
+        When the folder cannot be written, exists without ``overwrite``, holds anything
+        gaitlab did not write, or is or holds one of the study's inputs
+        (:func:`check_study_output`, before anything is written).
     ReportError
         When the report cannot be rendered (nothing is left behind).
     """
     from gaitlab.report.agreement import render_study_report
 
     out = Path(out)
+    inputs = [p for pair in study.pairs
+              for p in (pair.spec.session, pair.spec.reference, pair.spec.walkway_columns) if p]
+    check_study_output(out, inputs, overwrite=overwrite)  # never a folder gaitlab did not write
     record = study_record(study)
     html, pdf_bytes = render_study_report(study, record, language=language, pdf=pdf)
     tables = {
