@@ -99,7 +99,7 @@ class _SerialStages:
         self._pending: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
 
     def _decode(self, stream: str, msg: Any) -> np.ndarray:
-        from gaitlab.io import images
+        from gaitlab.bags import images
 
         if stream.endswith("_depth"):
             return images.decode_depth(msg)
@@ -150,12 +150,12 @@ class _SerialStages:
 def stage_costs(bag: Path, *, batch: int, limit: int) -> dict[str, Any]:
     """CPU seconds per frame set of each stage alone on one thread, decoded as analyze does.
 
-    Messages are read and synchronised (:class:`gaitlab.io.sync.Synchronizer`, the stream's
+    Messages are read and synchronised (:class:`gaitlab.bags.sync.Synchronizer`, the stream's
     own settings), then each matched frame set goes through the stages in this thread.
     """
     from gaitlab.analyze.config import AnalyzeConfig
     from gaitlab.analyze.pipeline import _BagSource
-    from gaitlab.io.sync import Synchronizer
+    from gaitlab.bags.sync import Synchronizer
     from gaitlab.pose.onnx import load_default_models
 
     estimator = load_default_models(threads=1)
@@ -310,10 +310,11 @@ def half_size_agreement(bag: Path, *, limit: int) -> dict[str, float]:
     import itertools
 
     from gaitlab.analyze.config import AnalyzeConfig
-    from gaitlab.analyze.pipeline import estimate_track, filter_track
-    from gaitlab.io.bagread import SessionReader
-    from gaitlab.io.sync import iter_frame_sets
+    from gaitlab.analyze.pipeline import filter_track
+    from gaitlab.bags.read import SessionReader
+    from gaitlab.bags.sync import iter_frame_sets
     from gaitlab.pose.onnx import load_default_models
+    from gaitlab.pose.stream import estimate_track
 
     estimator = load_default_models(threads=1)
     tracks = []

@@ -19,8 +19,8 @@ HERE = Path(__file__).resolve().parent
 
 
 def _read(path: Path) -> None:
-    from gaitlab.io.bagread import SessionReader
-    from gaitlab.io.sync import iter_frame_sets
+    from gaitlab.bags.read import SessionReader
+    from gaitlab.bags.sync import iter_frame_sets
 
     with SessionReader(path) as reader:
         n = sum(1 for _ in iter_frame_sets(reader, threads=2))

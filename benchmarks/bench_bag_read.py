@@ -1,8 +1,8 @@
 """Benchmark: read + decode of session bags, frame sets/s (ROS1 raw and compressed; ROS2 too).
 
-Writes its own test bags with :class:`gaitlab.io.bagwrite.SessionBagWriter` (full 640×480
+Writes its own test bags with :class:`gaitlab.bags.write.SessionBagWriter` (full 640×480
 frames that compress like a recording: a smooth scene with sensor noise and holes, not random
-pixels), then times :func:`gaitlab.io.sync.iter_frame_sets` over them with 1 and 2 decode
+pixels), then times :func:`gaitlab.bags.sync.iter_frame_sets` over them with 1 and 2 decode
 threads. Run from a checkout::
 
     python benchmarks/bench_bag_read.py [--frames 150] [--formats ros1 mcap] [--keep DIR]
@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
+from gaitlab.bags.read import SessionReader
+from gaitlab.bags.sync import iter_frame_sets
+from gaitlab.bags.write import SessionBagWriter
 from gaitlab.calibration import default_rig
-from gaitlab.io.bagread import SessionReader
-from gaitlab.io.bagwrite import SessionBagWriter
-from gaitlab.io.sync import iter_frame_sets
 
 PERIOD_NS = 33_333_333
 STAMP0 = 1_700_000_000_000_000_000

@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from gaitlab.io import images
-from gaitlab.io.bagwrite import SessionBagWriter
+from gaitlab.bags import images
+from gaitlab.bags.write import SessionBagWriter
 from gaitlab.simulate.anthropometry import Anthropometry
 from gaitlab.simulate.rig import walker_distance_range_m
 from gaitlab.simulate.scenario import Scenario

@@ -34,10 +34,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from gaitlab.analyze.accuracy import align_to_truth
+from gaitlab.bags.read import open_session
+from gaitlab.bags.sync import iter_frame_sets
 from gaitlab.calibration import Rig
-from gaitlab.io.bagread import open_session
-from gaitlab.io.sync import iter_frame_sets
+from gaitlab.evaluation.accuracy import align_to_truth
 from gaitlab.pose import shank
 
 SIDES = (("left", "l_"), ("right", "r_"))

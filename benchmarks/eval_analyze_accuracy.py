@@ -33,7 +33,6 @@ import pandas as pd
 
 from gaitlab import skeleton
 from gaitlab.analyze import AnalyzeConfig, analyze_session
-from gaitlab.analyze.accuracy import align_to_truth, compare_events, compare_gait, track_errors
 from gaitlab.analyze.pipeline import (
     filter_track,
     fit_segments,
@@ -42,6 +41,7 @@ from gaitlab.analyze.pipeline import (
     session_gait,
 )
 from gaitlab.batch.resume import input_checksum, read_run_json, resume_decision
+from gaitlab.evaluation.accuracy import align_to_truth, compare_events, compare_gait, track_errors
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.session import simulate_session
 from gaitlab.simulate.truth import SCENARIO_FILE, TRAJECTORIES_FILE, truth_path
@@ -79,8 +79,8 @@ TARGET_COLUMNS = (
 
 def bag_odometry(bag: Path, origin_ns: int) -> pd.DataFrame | None:
     """The bag's odometry on the analysis' time base, as analyze hands it to the metrics."""
-    from gaitlab.io.bagread import SessionReader
-    from gaitlab.io.odometry import read_odometry
+    from gaitlab.bags.odometry import read_odometry
+    from gaitlab.bags.read import SessionReader
 
     reader = SessionReader(bag)
     reader.open()

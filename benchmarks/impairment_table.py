@@ -19,7 +19,7 @@ the matched valid cycles and the error of the session mean (°), the same of the
 (the simulated foot against the shank, :func:`gaitlab.simulate.truth.ankle_dorsiflexion_deg`),
 the knee-ROM and step-length
 symmetry indices' errors (pp; estimate and truth, signed L − R as
-:func:`gaitlab.analyze.accuracy.symmetry_index_pct`), the share of the true cycles matched by a
+:func:`gaitlab.evaluation.accuracy.symmetry_index_pct`), the share of the true cycles matched by a
 valid cycle (timing and steps) and by one that measured the knee; then the same grouped by
 impairment, side, mounting and height. ``--json`` stores every figure.
 
@@ -44,7 +44,7 @@ from typing import Any
 import pandas as pd
 
 from gaitlab.analyze import AnalyzeConfig, analyze_session, model_hashes
-from gaitlab.analyze.accuracy import compare_to_truth
+from gaitlab.evaluation.accuracy import compare_to_truth
 from gaitlab.io.atomic import write_text_atomic
 from gaitlab.simulate.motion import generate_motion
 from gaitlab.simulate.scenario import Scenario

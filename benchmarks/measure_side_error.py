@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from gaitlab.analyze import AnalyzeConfig, analyze_session, model_hashes
-from gaitlab.analyze.accuracy import compare_to_truth
+from gaitlab.evaluation.accuracy import compare_to_truth
 from gaitlab.io.atomic import write_text_atomic
 from gaitlab.report.keytable import KEY_PARAMETERS
 from gaitlab.simulate.scenario import Scenario

@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
+from gaitlab.bags.inspect import inspect_session
+from gaitlab.bags.read import SessionReader
+from gaitlab.bags.sync import iter_frame_sets
+from gaitlab.bags.write import SessionBagWriter
 from gaitlab.calibration import CameraCalibration, Rig, default_rig
 from gaitlab.filters import lowpass, one_euro
-from gaitlab.io.bagread import SessionReader
-from gaitlab.io.bagwrite import SessionBagWriter
-from gaitlab.io.session_info import inspect_session
-from gaitlab.io.sync import iter_frame_sets
 
 
 def small_session(path: Path) -> None:

@@ -23,9 +23,9 @@ import pandas as pd
 
 from gaitlab.gait import EventOptions, metrics_from_c3d
 from gaitlab.gait.api import metrics_from_motion
+from gaitlab.gait.motion import RecordedMotion, mocap_to_keypoints
 from gaitlab.gait.validation import labelled_cadence
-from gaitlab.io.c3d import mocap_to_keypoints, read_c3d
-from gaitlab.io.mocap import RecordedMotion
+from gaitlab.mocap.c3d import read_c3d
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = (ROOT / "tests" / "data" / "mocap", ROOT / "tests" / "data" / "c3d")

@@ -26,7 +26,7 @@ from gaitlab.gait.plugin_gait import (
     markers_only,
     plugin_gait_angles,
 )
-from gaitlab.io.c3d import read_c3d
+from gaitlab.mocap.c3d import read_c3d
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_FILES: tuple[Path, ...] = (

@@ -28,9 +28,9 @@ import numpy as np
 import pandas as pd
 
 from gaitlab.analyze.overlay import bgr
+from gaitlab.bags.swdb import XSENS_TO_GAITLAB
 from gaitlab.calibration import apply_transform, default_rig, invert_transform
 from gaitlab.errors import GaitlabError
-from gaitlab.io.swdb import XSENS_TO_GAITLAB
 from gaitlab.pose.onnx import DEFAULT_MODEL_DIR, PoseEstimator
 from gaitlab.pose.preprocess import model_to_camera_px, preprocess_frame_set
 from gaitlab.pose.shank import observe_shanks

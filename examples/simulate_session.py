@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from rosbags.highlevel import AnyReader
 
-from gaitlab.io.images import decode_color, decode_depth
+from gaitlab.bags.images import decode_color, decode_depth
 from gaitlab.simulate import CAMERA_KEYPOINTS, Scenario, simulate_session
 from gaitlab.skeleton import CAMERAS, KEYPOINTS
 

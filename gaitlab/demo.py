@@ -24,8 +24,8 @@ from typing import Any
 
 from gaitlab import __version__, layout
 from gaitlab.analyze import AnalyzeConfig, analyze_session
-from gaitlab.analyze.accuracy import compare_to_truth
 from gaitlab.errors import GaitlabError
+from gaitlab.evaluation.accuracy import compare_to_truth
 from gaitlab.io.atomic import check_output_path, note_outputs, owned_outputs
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.truth import truth_path

@@ -27,6 +27,7 @@ floor points satisfy ``n · p = −height``.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -46,16 +47,20 @@ from gaitlab.calibration import (
 from gaitlab.errors import CalibrationError, InputError
 from gaitlab.skeleton import GAIT_CAMERA, POSTURE_CAMERA
 
+log = logging.getLogger(__name__)
+
 __all__ = [
     "DEFAULT_TOLERANCE",
     "FloorCheck",
     "FloorNotFoundError",
     "FloorPose",
     "PlaneFit",
+    "calibrate_from_floor",
     "calibrate_session",
     "check_against_floor",
     "fit_floor",
     "fit_plane",
+    "floor_check_entries",
     "floor_points",
     "mounting_of",
     "rig_from_floor",
@@ -557,7 +562,7 @@ def session_floor(
     Parameters
     ----------
     reader : SessionReader
-        An open session (:meth:`gaitlab.io.bagread.SessionReader.sample_depth` gives the frames).
+        An open session (:meth:`gaitlab.bags.read.SessionReader.sample_depth` gives the frames).
     cameras : iterable of str
     expected : Rig
         The mounting each camera is expected at (its calibration, or the documented one).
@@ -707,6 +712,75 @@ def rig_from_floor(
     return rig, floors, documented, notes
 
 
+def calibrate_from_floor(reader: Any, /, *, posture_from_gait: Path | str | None = None) -> None:
+    """Mount a session's uncalibrated cameras by their floor (:func:`rig_from_floor`).
+
+    The cameras an open reader (``SessionReader(..., allow_uncalibrated=True)``) lists as
+    ``uncalibrated`` get their height, pitch and roll from the floor in their depth images and
+    the rest from the walker's documented mounting; a camera that sees no floor (usually the
+    posture camera) keeps the documented mounting, with a warning, and a gait camera that sees
+    none is a :class:`CalibrationError`. The reader's ``rig``, ``floor``, ``floor_mounted``,
+    ``warnings`` and ``calibration_source`` (``floor``, or ``bag + floor (camera)``) are
+    updated. Nothing is done when every camera is calibrated.
+
+    Parameters
+    ----------
+    reader : SessionReader
+        An open session.
+    posture_from_gait : Path, optional
+        A file with the measured transform between the cameras
+        (:func:`gaitlab.bags.calibration_files.load_posture_from_gait`); the posture camera then
+        follows the gait camera's floor pose through it.
+    """
+    from gaitlab.bags.calibration_files import load_posture_from_gait
+
+    cameras = list(reader.uncalibrated)
+    if not cameras:
+        return
+    reader.rig, reader.floor, reader.floor_mounted, notes = rig_from_floor(
+        reader, cameras, where=f"{reader.name} (no {reader.tf_topic} mounting)",
+        posture_from_gait=(
+            load_posture_from_gait(posture_from_gait) if posture_from_gait is not None else None
+        ),
+    )
+    for note in notes:
+        log.info("%s: %s", reader.name, note)  # analyze logs run.json's warnings at the end
+    reader.warnings.extend(notes)
+    reader.calibration_source = "floor" if len(cameras) == len(reader.cameras) else (
+        f"bag + floor ({', '.join(cameras)})"
+    )
+
+
+def floor_check_entries(reader: Any, /) -> dict[str, dict[str, Any]]:
+    """Per camera, :func:`rig_self_check`'s entry with its ``text`` (``gaitlab inspect``).
+
+    The uncalibrated cameras are mounted by their floor first (:func:`calibrate_from_floor`),
+    as analyze mounts them.
+    """
+    calibrate_from_floor(reader)
+    check, _ = rig_self_check(reader)
+    return {cam: {**entry, "text": _floor_text(entry)} for cam, entry in check["cameras"].items()}
+
+
+def _floor_text(entry: Mapping[str, Any], /) -> str:
+    """One camera's floor fit beside its calibration, as one line."""
+    fit, status = entry.get("floor"), entry.get("status")
+    if not fit:
+        return f"{status} ({entry.get('reason') or 'no floor in view'})"
+    text = FloorPose.from_dict(fit).text()
+    check = entry.get("check")
+    if check:
+        d = check["difference"]
+        text += (
+            f"; vs calibration {d['height_m'] * 100:+.1f} cm, pitch {d['pitch_deg']:+.1f}°, "
+            f"roll {d['roll_deg']:+.1f}° — "
+            + ("agrees" if check["ok"] else f"FLAGGED ({', '.join(check['exceeded'])})")
+        )
+    elif status == "from floor":
+        text += " (the calibration comes from it: no tf)"
+    return text
+
+
 def rig_self_check(
     reader: Any,
     /,
@@ -812,13 +886,13 @@ def calibrate_session(
         no floor. Missing figures are the walker's documented mounting.
     posture_from_gait : Path, optional
         The measured gait → posture transform
-        (:func:`gaitlab.io.calibration_files.load_posture_from_gait`).
+        (:func:`gaitlab.bags.calibration_files.load_posture_from_gait`).
     frames : int
         Depth frames per camera.
     overwrite : bool
         Replace an existing file.
     **reader_options
-        Passed to :class:`gaitlab.io.bagread.SessionReader` (``profile``, ``topics``,
+        Passed to :class:`gaitlab.bags.read.SessionReader` (``profile``, ``topics``,
         ``single_camera``, ``depth_only``).
 
     Returns
@@ -838,9 +912,9 @@ def calibrate_session(
     """
     import json
 
+    from gaitlab.bags.calibration_files import load_posture_from_gait
+    from gaitlab.bags.read import SessionReader
     from gaitlab.io.atomic import check_output_path, write_text_atomic
-    from gaitlab.io.bagread import SessionReader
-    from gaitlab.io.calibration_files import load_posture_from_gait
 
     if not 1 <= frames <= MAX_SESSION_FRAMES:
         raise InputError(
@@ -854,7 +928,7 @@ def calibrate_session(
     )
     mount = _read_mounting(Path(mounting)) if mounting is not None else dict(ASBGO_MOUNTING)
     transform = load_posture_from_gait(posture_from_gait) if posture_from_gait else None
-    with SessionReader(session, floor_calibration=True, **reader_options) as reader:
+    with SessionReader(session, allow_uncalibrated=True, **reader_options) as reader:
         rig, floors, documented, notes = rig_from_floor(
             reader, reader.cameras, where=reader.name, mounting=mount,
             posture_from_gait=transform, frames=frames,
@@ -880,7 +954,7 @@ def calibrate_session(
 
 def _read_mounting(path: Path) -> dict[str, dict[str, float]]:
     """A mounting file: per camera the figures of :func:`camera_mount` (the rest documented)."""
-    from gaitlab.io.calibration_files import read_json
+    from gaitlab.bags.calibration_files import read_json
 
     data = read_json(path, what="mounting file")
     keys = set(ASBGO_MOUNTING[GAIT_CAMERA])

@@ -3,8 +3,8 @@ import pandas as pd
 import pytest
 
 from gaitlab import skeleton
-from gaitlab.analyze.accuracy import align_to_truth, compare_gait, jitter_m_s2, track_errors
 from gaitlab.errors import InputError
+from gaitlab.evaluation.accuracy import align_to_truth, compare_gait, jitter_m_s2, track_errors
 
 
 def _truth(n=60):
@@ -69,7 +69,7 @@ def test_gait_comparison_matches_cycles_by_side_and_start():
 
 
 def test_symmetry_index_is_zero_when_symmetric_and_nan_with_one_side():
-    from gaitlab.analyze.accuracy import symmetry_index_pct
+    from gaitlab.evaluation.accuracy import symmetry_index_pct
 
     both = pd.DataFrame({"side": ["left", "right", "left"], "stance_pct": [60.0, 60.0, 60.0]})
     assert symmetry_index_pct(both, "stance_pct") == pytest.approx(0.0)
@@ -77,7 +77,7 @@ def test_symmetry_index_is_zero_when_symmetric_and_nan_with_one_side():
 
 
 def test_event_comparison_pairs_nearest_same_side_and_kind():
-    from gaitlab.analyze.accuracy import compare_events
+    from gaitlab.evaluation.accuracy import compare_events
 
     truth = pd.DataFrame({
         "time_s": [1.0, 2.0, 1.5, 1.2],

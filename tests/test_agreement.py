@@ -147,7 +147,7 @@ def test_a_clock_offset_is_found_from_the_events_and_the_ankles(
 
 
 def test_keypoint_errors_are_the_accuracy_modules(walk: tuple[Path, Path]) -> None:
-    from gaitlab.analyze.accuracy import align_to_truth, track_errors
+    from gaitlab.evaluation.accuracy import align_to_truth, track_errors
 
     session, truth = walk
     study = run_study([PairSpec("walk", session, truth)])
@@ -252,8 +252,8 @@ def test_a_walkway_export_in_its_own_layout(walk: tuple[Path, Path], tmp_path: P
 
 
 def test_a_smart_walker_database_trial_as_reference(tmp_path: Path) -> None:
+    from gaitlab.bags.swdb import write_swdb_trial
     from gaitlab.calibration import default_rig
-    from gaitlab.io.swdb import write_swdb_trial
 
     rig = default_rig()
     motion = generate_motion(Scenario(seed=5, duration_s=12.0))
@@ -451,7 +451,7 @@ def test_a_c3ds_stored_plugin_gait_outputs_are_the_references_angles(test_data: 
     """Each reference cycle's knee curve and range are the file's own LKneeAngles / RKneeAngles
     over the cycle, time-normalised (not gaitlab's model of the same markers)."""
     from gaitlab.agreement.measurements import read_measurement
-    from gaitlab.io.c3d import read_c3d
+    from gaitlab.mocap.c3d import read_c3d
 
     path = test_data / "c3d" / "btkdata_FunctionalWalk.c3d"
     ref = read_measurement(path)

@@ -163,9 +163,9 @@ def test_missing_session_and_unwritable_output(tmp_path, tiny_models, short_sess
 
 
 def test_analyze_reads_a_smart_walker_database_trial(short_session, tiny_models, tmp_path):
-    from gaitlab.io.bagread import SessionReader
-    from gaitlab.io.swdb import write_swdb_trial
-    from gaitlab.io.sync import iter_frame_sets
+    from gaitlab.bags.read import SessionReader
+    from gaitlab.bags.swdb import write_swdb_trial
+    from gaitlab.bags.sync import iter_frame_sets
 
     with SessionReader(short_session) as reader:
         rig = reader.rig
@@ -195,7 +195,7 @@ def test_shipped_models_filtered_trajectories_are_accurate_and_smooth(short_sess
     of the model card it reads 29.7 mm where the zero-phase low-pass reads 18.2 and the raw
     output 18.9, so it is allowed 60 % over the card.
     """
-    from gaitlab.analyze.accuracy import compare_to_truth
+    from gaitlab.evaluation.accuracy import compare_to_truth
     from gaitlab.pose.onnx import DEFAULT_MODEL_DIR
 
     card = json.loads((DEFAULT_MODEL_DIR / "evaluation.json").read_text())

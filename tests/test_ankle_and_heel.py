@@ -148,7 +148,7 @@ def _untracked_copy(tmp_path: Path, *labels: str) -> Path:
     import ezc3d
 
     from gaitlab.gait.plugin_gait import file_model_labels
-    from gaitlab.io.c3d import read_c3d
+    from gaitlab.mocap.c3d import read_c3d
 
     src = DATA / "c3d" / "gaitalytics_test_small.c3d"
     drop = set(file_model_labels(read_c3d(src))) | set(labels)

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from test_bag_read import PERIOD, STAMP0, H, RawBag, W, frames, small_rig, write_session
 
+from gaitlab.bags import images
+from gaitlab.bags.calibration_files import load_calibration
+from gaitlab.bags.read import SessionReader
+from gaitlab.bags.sync import iter_frame_sets
 from gaitlab.errors import BagError, CalibrationError
-from gaitlab.io import images
-from gaitlab.io.bagread import SessionReader
-from gaitlab.io.calibration_files import load_calibration
-from gaitlab.io.sync import iter_frame_sets
 
 
 def one_line(err: pytest.ExceptionInfo[BaseException]) -> str:
@@ -182,7 +182,7 @@ def test_unknown_encoding(tmp_path: Path) -> None:
     with SessionReader(p, topics=None, profile=None) as reader:
         msgs = [m for s, _, m in reader.messages() if s == "posture_depth"]
         assert len(msgs) == 1  # the raw depth is preferred over the RVL topic
-    from gaitlab.io.images import decode_compressed_depth
+    from gaitlab.bags.images import decode_compressed_depth
 
     class Msg:
         format = "16UC1; compressedDepth rvl"
@@ -377,7 +377,7 @@ def test_a_bug_in_the_inspectors_own_code_surfaces_as_itself(
     """The inspector reads stamps through rosbags inside a ``try`` that makes its errors "damaged
     bag": a KeyError of gaitlab's own stamp table is a bug and surfaces as itself (the ``try``
     held gaitlab's code too)."""
-    from gaitlab.io import session_info
+    from gaitlab.bags import inspect as session_info
 
     p = tmp_path / ("s.bag" if fmt == "ros1" else "s_mcap")
     write_session(p, fmt=fmt, n=4)
@@ -395,7 +395,7 @@ def test_a_bug_in_the_inspectors_own_code_surfaces_as_itself(
 def test_an_odometry_topic_of_another_type_is_one_line(tmp_path: Path) -> None:
     import dataclasses
 
-    from gaitlab.io.odometry import read_odometry
+    from gaitlab.bags.odometry import read_odometry
 
     p = tmp_path / "s.bag"
     write_session(p, n=3)

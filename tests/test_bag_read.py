@@ -12,12 +12,12 @@ import pytest
 from rosbags.rosbag1 import Writer as Writer1
 from scipy.spatial.transform import Rotation
 
+from gaitlab.bags.read import SessionReader, open_session
+from gaitlab.bags.sync import iter_frame_sets
+from gaitlab.bags.topics import CameraTopics, TopicNames
+from gaitlab.bags.write import SessionBagWriter, make_typestore
 from gaitlab.calibration import CameraCalibration, Rig, camera_mount, default_rig
 from gaitlab.errors import BagError
-from gaitlab.io.bagread import SessionReader, open_session
-from gaitlab.io.bagwrite import SessionBagWriter, make_typestore
-from gaitlab.io.sync import iter_frame_sets
-from gaitlab.io.topics import CameraTopics, TopicNames
 
 STAMP0 = 1_700_000_000_000_000_000
 PERIOD = 33_333_333
@@ -406,7 +406,7 @@ class _Msg:
 
 
 def test_decode_edge_cases() -> None:
-    from gaitlab.io import images
+    from gaitlab.bags import images
 
     rng = np.random.default_rng(7)
     depth = rng.integers(0, 60000, (6, 5)).astype(np.uint16)

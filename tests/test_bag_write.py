@@ -9,11 +9,11 @@ import pytest
 from rosbags.highlevel import AnyReader
 from scipy.spatial.transform import Rotation
 
+from gaitlab.bags.topics import TopicNames
+from gaitlab.bags.write import SessionBagWriter
 from gaitlab.calibration import CameraCalibration, Rig, default_rig
 from gaitlab.errors import InputError, OutputError
 from gaitlab.io.atomic import OUTPUT_MARKER
-from gaitlab.io.bagwrite import SessionBagWriter
-from gaitlab.io.topics import TopicNames
 
 STAMP0 = 1_700_000_000_123_456_789
 PERIOD = 33_333_333

@@ -247,8 +247,8 @@ def test_smart_walker_trial_in_a_batch(tiny_models: Path, tmp_path: Path) -> Non
     processed twin), named after its participant, and analysed (depth only)."""
     import numpy as np
 
+    from gaitlab.bags.swdb import write_swdb_trial
     from gaitlab.calibration import default_rig
-    from gaitlab.io.swdb import write_swdb_trial
 
     n = 40
     rng = np.random.default_rng(0)

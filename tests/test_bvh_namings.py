@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from gaitlab.gait.motion import read_motion
 from gaitlab.gait.validation import cycle_timing
-from gaitlab.io.bvh import BvhJoint, write_bvh
-from gaitlab.io.mocap import read_motion, turn_z_up
+from gaitlab.mocap.axes import turn_z_up
+from gaitlab.mocap.bvh import BvhJoint, write_bvh
 from gaitlab.simulate import Scenario, generate_motion
 from gaitlab.simulate.recorded import detect_events, recorded_motion
 from gaitlab.skeleton import KEYPOINT_INDEX, SIDES
@@ -294,7 +295,7 @@ def test_rest_pose_lying_down_is_stood_up_by_its_root_rotation(
     _, world, cadence = walk
     path = tmp_path / "unity_rest_along_minus_x.bvh"
     write_rotated_root_bvh(path, world, 0.01, (90.0, 0.0, 0.0))
-    from gaitlab.io.bvh import read_bvh, rest_up_axis
+    from gaitlab.mocap.bvh import read_bvh, rest_up_axis
 
     bvh = read_bvh(path)
     names = bvh.names

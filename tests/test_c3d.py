@@ -12,12 +12,9 @@ import pytest
 
 from gaitlab import skeleton
 from gaitlab.errors import MotionFileError
-from gaitlab.io.c3d import (
-    harrington_hip_centres,
-    mocap_to_keypoints,
-    read_c3d,
-    write_c3d,
-)
+from gaitlab.gait.joint_centres import harrington_hip_centres
+from gaitlab.gait.motion import mocap_to_keypoints
+from gaitlab.mocap.c3d import read_c3d, write_c3d
 
 DATA = Path(__file__).resolve().parent / "data" / "c3d"
 FILES = {

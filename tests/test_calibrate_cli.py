@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from gaitlab.analyze import AnalyzeConfig, analyze_session
+from gaitlab.bags.calibration_files import load_calibration
 from gaitlab.calibration import camera_mount
 from gaitlab.cli import main
 from gaitlab.floor import mounting_of
-from gaitlab.io.calibration_files import load_calibration
 from gaitlab.simulate.session import load_truth
 from gaitlab.skeleton import GAIT_CAMERA, POSTURE_CAMERA
 
@@ -133,7 +133,7 @@ def test_without_tf_the_trajectories_stay_within_1_5_times_the_true_calibrations
     """Issue 15's target, with the shipped models; the posture camera sees no floor, so its pose
     relative to the gait camera is given (the recorder's measured transform; here the truth's).
     Without it the documented mounting stands in (measured: docs/floor-calibration.md)."""
-    from gaitlab.analyze.accuracy import compare_to_truth
+    from gaitlab.evaluation.accuracy import compare_to_truth
 
     truth_dir = short_session.with_suffix(".truth")
     figures = {}

@@ -107,7 +107,7 @@ class _SlowEstimator:
 def test_ctrl_c_while_the_pose_threads_finish_waits_for_them() -> None:
     # The pose threads left inside ONNX Runtime at interpreter exit aborted analyze ("terminate
     # called without an active exception", rc 134) when Ctrl-C came while they were joined.
-    from gaitlab.analyze.pipeline import _Batch, _ModelStage
+    from gaitlab.pose.stream import _Batch, _ModelStage
 
     stage = _ModelStage(_SlowEstimator(), rig=None, workers=2)
     for k in range(4):

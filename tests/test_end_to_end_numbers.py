@@ -24,7 +24,7 @@ import pandas as pd
 import pytest
 
 from gaitlab.analyze import AnalyzeConfig, analyze_session
-from gaitlab.analyze.accuracy import compare_to_truth
+from gaitlab.evaluation.accuracy import compare_to_truth
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.session import simulate_session
 
@@ -135,7 +135,7 @@ def test_the_gait_camera_alone_gives_the_cadence(recordings: Path, tmp_path: Pat
     """A recording of the gait camera only, analysed with --single-camera: the legs alone."""
     from test_analyze import _gait_camera_only
 
-    from gaitlab.analyze.accuracy import compare_to_truth
+    from gaitlab.evaluation.accuracy import compare_to_truth
 
     legs = tmp_path / "legs.bag"
     _gait_camera_only(recordings / "visit1.bag", legs)

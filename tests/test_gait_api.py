@@ -17,7 +17,7 @@ from gaitlab.cli import app
 from gaitlab.errors import InputError, MetricsError, MotionFileError, OutputError
 from gaitlab.gait import CYCLE_COLUMNS, compute_gait, metrics_from_c3d
 from gaitlab.io.atomic import OUTPUT_MARKER
-from gaitlab.io.c3d import write_c3d
+from gaitlab.mocap.c3d import write_c3d
 from gaitlab.simulate import Scenario, generate_motion
 
 DATA = Path(__file__).resolve().parent / "data" / "c3d"
@@ -260,7 +260,7 @@ def test_cli_on_truth_folder_and_c3d(walk: tuple, tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     events = pd.read_csv(out / "events.csv")
     assert events.time_s.min() > 2.4  # the file's own time base (starts at 2.48 s)
-    from gaitlab.io.c3d import read_c3d
+    from gaitlab.mocap.c3d import read_c3d
 
     back = read_c3d(tmp_path / "back.c3d")
     assert len(back.events) == len(events)

@@ -10,11 +10,11 @@ import pytest
 from test_bag_errors import one_camera_bag
 from test_bag_read import PERIOD, STAMP0, frames, small_rig
 
+from gaitlab.bags.inspect import inspect_session
+from gaitlab.bags.swdb import write_swdb_trial
+from gaitlab.bags.write import SessionBagWriter
 from gaitlab.cli import main
 from gaitlab.errors import BagError
-from gaitlab.io.bagwrite import SessionBagWriter
-from gaitlab.io.session_info import inspect_session
-from gaitlab.io.swdb import write_swdb_trial
 
 
 def gappy_bag(path: Path, *, fmt: str = "ros1") -> None:

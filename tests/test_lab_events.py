@@ -18,9 +18,9 @@ from gaitlab.cli import app, main
 from gaitlab.errors import InputError
 from gaitlab.gait import metrics_from_c3d
 from gaitlab.gait.lab_events import choose_events, events_check
+from gaitlab.gait.motion import read_motion
 from gaitlab.gait.trials import metrics_from_trials
-from gaitlab.io.c3d import read_c3d, write_c3d
-from gaitlab.io.mocap import read_motion
+from gaitlab.mocap.c3d import read_c3d, write_c3d
 
 HERE = Path(__file__).resolve().parent
 C3D = HERE / "data" / "c3d"

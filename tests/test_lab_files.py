@@ -18,8 +18,8 @@ import pytest
 
 from gaitlab.gait import metrics_from_c3d
 from gaitlab.gait.api import metrics_from_motion
-from gaitlab.io.c3d import MocapTrial, mocap_to_keypoints, read_c3d
-from gaitlab.io.mocap import RecordedMotion, read_motion
+from gaitlab.gait.motion import RecordedMotion, mocap_to_keypoints, read_motion
+from gaitlab.mocap.c3d import MocapTrial, read_c3d
 
 DATA = Path(__file__).resolve().parent / "data"
 HELEN_HAYES = DATA / "mocap" / "c3d_helenhayes_btk_gait.c3d"

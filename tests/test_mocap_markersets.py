@@ -13,15 +13,10 @@ from typer.testing import CliRunner
 
 from gaitlab.cli import app
 from gaitlab.errors import InputError, MotionFileError
-from gaitlab.io.mapping import parse_expression, parse_mapping, read_mapping_file
-from gaitlab.io.markersets import (
-    davis_hip_centres,
-    marker_sets,
-    normalise_label,
-    recognise,
-    virtual_heel,
-)
-from gaitlab.io.mocap import read_motion
+from gaitlab.gait.joint_centres import davis_hip_centres, virtual_heel
+from gaitlab.gait.motion import read_motion
+from gaitlab.mocap.mapping import parse_expression, parse_mapping, read_mapping_file
+from gaitlab.mocap.markersets import marker_sets, normalise_label, recognise
 from gaitlab.skeleton import KEYPOINT_INDEX
 
 K = KEYPOINT_INDEX

@@ -14,7 +14,7 @@ import pytest
 from examples_loader import load_example
 
 from gaitlab.gait import metrics_from_c3d
-from gaitlab.io.mocap import read_motion
+from gaitlab.gait.motion import read_motion
 from gaitlab.skeleton import KEYPOINT_INDEX
 
 DATA = Path(__file__).resolve().parent / "data"

@@ -17,11 +17,11 @@ import cv2
 import numpy as np
 import pytest
 
-from gaitlab.analyze.pipeline import PoseTrack, estimate_track
+from gaitlab.pose.stream import PoseTrack, estimate_track
+from gaitlab.bags import images
+from gaitlab.bags.read import SessionReader
+from gaitlab.bags.sync import iter_frame_sets
 from gaitlab.errors import BagError, GaitlabError
-from gaitlab.io import images
-from gaitlab.io.bagread import SessionReader
-from gaitlab.io.sync import iter_frame_sets
 from gaitlab.pose.onnx import load_default_models
 from gaitlab.pose.preprocess import preprocess_frame_set
 from gaitlab.progress import Progress

@@ -24,7 +24,7 @@ from gaitlab.gait.plugin_gait import (
     plugin_gait_angles,
     subject_parameters,
 )
-from gaitlab.io.c3d import MocapTrial, read_c3d
+from gaitlab.mocap.c3d import MocapTrial, read_c3d
 
 DATA = Path(__file__).parent / "data"
 N = 5

@@ -8,9 +8,9 @@ import json
 import numpy as np
 import pytest
 
+from gaitlab.bags.read import open_session
+from gaitlab.bags.sync import iter_frame_sets
 from gaitlab.calibration import default_rig
-from gaitlab.io.bagread import open_session
-from gaitlab.io.sync import iter_frame_sets
 from gaitlab.pose import metrics
 from gaitlab.pose.onnx import DEFAULT_MODEL_DIR, load_default_models
 from gaitlab.pose.preprocess import preprocess_frame_set

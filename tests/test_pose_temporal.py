@@ -161,9 +161,9 @@ def test_a_temporal_stage_trains_on_windows_that_stay_in_their_recording(tmp_pat
 def test_the_pose_loop_lifts_across_batches_as_one_recording(
     temporal_models: Path, short_session: Path
 ) -> None:
-    from gaitlab.analyze.pipeline import estimate_track
-    from gaitlab.io.bagread import SessionReader
-    from gaitlab.io.sync import iter_frame_sets
+    from gaitlab.pose.stream import estimate_track
+    from gaitlab.bags.read import SessionReader
+    from gaitlab.bags.sync import iter_frame_sets
 
     est = PoseEstimator(temporal_models)
     tracks = []

@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from gaitlab.errors import InputError, MotionFileError
-from gaitlab.io.bvh import BvhJoint, read_bvh, write_bvh
+from gaitlab.mocap.bvh import BvhJoint, read_bvh, write_bvh
 from gaitlab.simulate import Scenario, generate_motion
 from gaitlab.simulate.recorded import bvh_keypoints, detect_events, recorded_motion
 from gaitlab.skeleton import KEYPOINT_INDEX, SIDES
@@ -310,7 +310,7 @@ def test_bad_recorded_motion_input(tmp_path, walking):
 
 @pytest.mark.parametrize("path", C3D_FILES, ids=lambda p: p.stem)
 def test_c3d_drives_the_subject_with_its_own_events(path):
-    from gaitlab.io.c3d import read_c3d
+    from gaitlab.mocap.c3d import read_c3d
 
     trial = read_c3d(path)
     labelled = trial.events
@@ -348,7 +348,7 @@ def test_c3d_clipped_when_long_enough():
     path = C3D_DIR / "gaitalytics_test_small.c3d"
     m = generate_motion(Scenario(seed=2, duration_s=2.0, motion_file=str(path)))
     assert np.allclose(np.diff(m.source_time_s), np.diff(m.time_s))  # no loop
-    from gaitlab.io.c3d import read_c3d
+    from gaitlab.mocap.c3d import read_c3d
 
     trial = read_c3d(path)
     lab = trial.events

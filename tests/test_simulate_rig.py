@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gaitlab.bags.read import SessionReader
 from gaitlab.calibration import (
     ASBGO_MOUNTING,
     DEFAULT_INTRINSICS,
@@ -19,7 +20,6 @@ from gaitlab.calibration import (
 )
 from gaitlab.cli import main
 from gaitlab.errors import InputError
-from gaitlab.io.bagread import SessionReader
 from gaitlab.simulate.rig import RIG_VARIATION, check_rig, draw_rig
 from gaitlab.simulate.scenario import Scenario
 from gaitlab.simulate.session import plan_session, simulate_session

@@ -13,8 +13,8 @@ import pytest
 from rosbags.highlevel import AnyReader
 from scipy.spatial.transform import Rotation
 
+from gaitlab.bags import images
 from gaitlab.errors import InputError, OutputError
-from gaitlab.io import images
 from gaitlab.io.atomic import OUTPUT_MARKER
 from gaitlab.simulate import motion as motion_mod
 from gaitlab.simulate.scenario import Scenario
@@ -207,7 +207,7 @@ def test_overwrite_replaces_both(tmp_path):
 
 
 def test_a_failure_midway_leaves_neither_bag_nor_truth(tmp_path, monkeypatch):
-    from gaitlab.io import bagwrite
+    from gaitlab.bags import write as bagwrite
 
     calls = {"n": 0}
     original = bagwrite.SessionBagWriter.write_image

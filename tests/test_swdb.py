@@ -10,15 +10,15 @@ import cv2
 import numpy as np
 import pytest
 
-from gaitlab.calibration import camera_mount, default_rig
-from gaitlab.errors import CalibrationError, DatasetError
-from gaitlab.io.calibration_files import SWDB_POSTURE_MOUNT, load_calibration
-from gaitlab.io.swdb import (
+from gaitlab.bags.calibration_files import SWDB_POSTURE_MOUNT, load_calibration
+from gaitlab.bags.swdb import (
     XSENS_SEGMENTS,
     SwdbTrial,
     is_swdb_trial,
     write_swdb_trial,
 )
+from gaitlab.calibration import camera_mount, default_rig
+from gaitlab.errors import CalibrationError, DatasetError
 from gaitlab.skeleton import KEYPOINT_INDEX
 
 SEC = 1589712345

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from test_bag_read import STAMP0, frames, small_rig
 
+from gaitlab.bags.read import STREAMS, SessionReader
+from gaitlab.bags.sync import Synchronizer, iter_frame_sets
+from gaitlab.bags.write import SessionBagWriter
 from gaitlab.errors import InputError
-from gaitlab.io.bagread import STREAMS, SessionReader
-from gaitlab.io.bagwrite import SessionBagWriter
-from gaitlab.io.sync import Synchronizer, iter_frame_sets
 
 P = 33_333_333  # ns, 30 fps
 TOL = P // 2

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gaitlab.bags.swdb import write_swdb_trial
 from gaitlab.calibration import default_rig
 from gaitlab.cli import main
 from gaitlab.errors import DatasetError
-from gaitlab.io.swdb import write_swdb_trial
 from gaitlab.train.dataset import build_session_cache, load_session_cache
 
 

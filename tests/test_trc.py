@@ -12,8 +12,8 @@ from typer.testing import CliRunner
 from gaitlab import skeleton
 from gaitlab.cli import app
 from gaitlab.errors import InputError, MotionFileError, OutputError
-from gaitlab.io.mocap import read_motion
-from gaitlab.io.trc import TRC_HEADER_FIELDS, even_times, read_trc, write_trc, z_up_to_y_up
+from gaitlab.gait.motion import read_motion
+from gaitlab.mocap.trc import TRC_HEADER_FIELDS, even_times, read_trc, write_trc, z_up_to_y_up
 
 DATA = Path(__file__).resolve().parent / "data" / "mocap"
 REAL = DATA / "trc_btk_gait.trc"
@@ -244,7 +244,7 @@ def test_pose2sim_names_recognised(tmp_path: Path) -> None:
 def test_an_export_onto_a_folder_is_refused_even_with_overwrite(tmp_path: Path) -> None:
     """--overwrite would otherwise replace the folder and all it holds with the one file."""
     from gaitlab.errors import OutputError
-    from gaitlab.io.c3d import write_c3d
+    from gaitlab.mocap.c3d import write_c3d
 
     folder = tmp_path / "exports"
     folder.mkdir()

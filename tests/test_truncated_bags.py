@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitlab.io.bagread import SessionReader
-from gaitlab.io.sync import iter_frame_sets
+from gaitlab.bags.read import SessionReader
+from gaitlab.bags.sync import iter_frame_sets
 
 CUTS = (0.10, 0.50, 0.90, 0.99)
 FORMATS = ("ros1", "mcap", "sqlite3")
@@ -78,7 +78,7 @@ def _written_before_cut(bag: Path, cut_file: Path, full: dict, fmt: str) -> set[
     """
     from rosbags.highlevel import AnyReader
 
-    from gaitlab.io.bagread import stream_name
+    from gaitlab.bags.read import stream_name
 
     kept = cut_file.read_bytes()
     written: set[tuple[str, int]] = set()

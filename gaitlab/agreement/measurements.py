@@ -16,7 +16,7 @@ that the statistics never see where a number came from:
 ``walkway``              an instrumented walkway's per-footfall CSV export
                          (:mod:`gaitlab.agreement.walkway`)
 ``smart_walker_database`` a Smart Walker Database trial folder: its Xsens skeleton aligned to
-                         the cameras (:class:`gaitlab.io.swdb.SwdbTrial`), through the metrics
+                         the cameras (:class:`gaitlab.bags.swdb.SwdbTrial`), through the metrics
                          engine
 =======================  ======================================================================
 """
@@ -142,7 +142,7 @@ def read_measurement(
     if p.is_dir():
         return _read_folder(p, role=role)
     suffix = p.suffix.lower()
-    from gaitlab.io.mocap import MOTION_SUFFIXES
+    from gaitlab.gait.motion import MOTION_SUFFIXES
 
     if suffix in MOTION_SUFFIXES:
         return _read_motion_file(p)
@@ -157,7 +157,7 @@ def read_measurement(
 
 
 def _read_folder(folder: Path, /, *, role: str) -> Measurement:
-    from gaitlab.io.swdb import is_swdb_trial
+    from gaitlab.bags.swdb import is_swdb_trial
     from gaitlab.simulate.truth import is_truth_folder
 
     if is_truth_folder(folder):
@@ -306,7 +306,7 @@ def _read_truth(folder: Path, /) -> Measurement:
 def _read_motion_file(path: Path, /) -> Measurement:
     """A motion-capture file through the metrics engine (its labelled events where usable)."""
     from gaitlab.gait.api import metrics_from_motion
-    from gaitlab.io.mocap import read_motion
+    from gaitlab.gait.motion import read_motion
 
     motion = read_motion(path)
     result = _engine(lambda: metrics_from_motion(motion, min_cycles=1), path)
@@ -387,8 +387,8 @@ def _cycle_samples(
 
 def _read_swdb(folder: Path, /) -> Measurement:
     """A Smart Walker Database trial: the Xsens skeleton in the walker frame, through the engine."""
+    from gaitlab.bags.swdb import open_swdb_trial
     from gaitlab.gait.api import compute_gait
-    from gaitlab.io.swdb import open_swdb_trial
 
     trial = open_swdb_trial(folder)
     table = trial.skeleton_table(frame="walker")

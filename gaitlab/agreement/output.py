@@ -11,7 +11,7 @@
 ``agreement.json``         all of the above, each pair's inputs (with SHA-256), clock offset,
                            frame fit and warnings, the pairs that failed and why, the cycle
                            matching rule and the statistics' definitions
-``report.html``,           the study report (:mod:`gaitlab.report.agreement`), in the
+``report.html``,           the study report (:mod:`gaitlab.agreement.report`), in the
 ``report.pdf``             report's languages
 =========================  ====================================================================
 
@@ -144,7 +144,7 @@ def write_study(
     ReportError
         When the report cannot be rendered (nothing is left behind).
     """
-    from gaitlab.report.agreement import render_study_report
+    from gaitlab.agreement.report import render_study_report
 
     out = Path(out)
     inputs = [p for pair in study.pairs

@@ -18,18 +18,12 @@ from typing import Any
 
 from gaitlab.errors import InputError
 from gaitlab.gait.events import EVENT_METHODS, HS_CORRECTIONS
+from gaitlab.pose.stream import DEFAULT_KNEE_METHOD, KNEE_METHODS
 
 FILTERS: tuple[str, ...] = ("lowpass", "one_euro", "none")
 """Temporal filters: zero-phase Butterworth (offline default), the paper's One-Euro, none."""
 
 REPORT_FORMATS: tuple[str, ...] = ("html", "pdf")
-
-KNEE_METHODS: tuple[str, ...] = ("shank_depth", "lifted", "leg_depth")
-"""Where the knees (and the ankles across their shank) come from: the shank's axis measured in
-the gait camera's depth (:mod:`gaitlab.pose.shank`; default), the 3D-Stage's own, or where the
-thigh measured in the posture camera's depth from the 3D-Stage's hip meets that shank (where
-both are measured; else as ``shank_depth``)."""
-
 
 DEFAULT_MIN_CYCLE_CONF = 0.1
 """Mean core-keypoint confidence below which a cycle is invalid, when the model recommends none.
@@ -62,12 +56,12 @@ class AnalyzeConfig:
         the Smart Walker Database's intrinsic + extrinsic JSON files).
     posture_from_gait : str or None
         A file with the measured transform from the gait camera to the posture camera
-        (:func:`gaitlab.io.calibration_files.load_posture_from_gait`), used when the bag has no
+        (:func:`gaitlab.bags.calibration_files.load_posture_from_gait`), used when the bag has no
         ``/tf_static`` and no calibration file is given: the gait camera's pose then comes from
         its floor and the posture camera's through this transform (without it, from the
         walker's documented mounting).
     profile : str or None
-        A topic profile file (see :func:`gaitlab.io.bagread.read_profile`).
+        A topic profile file (see :func:`gaitlab.bags.read.read_profile`).
     topics : dict of str to str
         Topic overrides by stream key (``posture_color``, ``posture_depth``, ``gait_color``,
         ``gait_depth``, ``odom``).
@@ -136,7 +130,7 @@ class AnalyzeConfig:
         takes the environment's locale, else English.
     export_trc : bool
         Also write ``keypoints.trc``: the filtered keypoints as an OpenSim TRC file (m, Y up;
-        :func:`gaitlab.io.trc.write_trc`), for OpenSim's scaling and inverse kinematics.
+        :func:`gaitlab.mocap.trc.write_trc`), for OpenSim's scaling and inverse kinematics.
     rig_check : bool
         Compare the calibration with the floor each camera sees (:mod:`gaitlab.floor`) and warn
         when they disagree by more than the tolerances below.
@@ -161,7 +155,7 @@ class AnalyzeConfig:
     one_euro_min_cutoff_hz: float = 1.5
     one_euro_beta: float = 0.15
     one_euro_d_cutoff_hz: float = 1.0
-    knees: str = "shank_depth"
+    knees: str = DEFAULT_KNEE_METHOD
     segment_fit: bool = False
     event_method: str = "zeni"
     hs_correction: str = "zeni_lead"
@@ -235,7 +229,7 @@ class AnalyzeConfig:
                 "rig check tolerances must be in (0, 0.5] m and (0, 30] degrees, got "
                 f"{self.rig_check_height_m!r} m, {self.rig_check_angle_deg!r}°"
             )
-        from gaitlab.io.topics import STREAMS
+        from gaitlab.bags.topics import STREAMS
 
         known = {*STREAMS, "odom"}
         for key in self.topics:

@@ -18,8 +18,8 @@ import cv2
 import numpy as np
 
 from gaitlab import skeleton
+from gaitlab.bags.topics import STREAMS
 from gaitlab.errors import OutputError
-from gaitlab.io.topics import STREAMS
 from gaitlab.pose.thresholds import ConfidenceThresholds
 
 __all__ = ["FrameKeeper", "bgr", "draw_frame_set", "draw_legend", "write_strip"]

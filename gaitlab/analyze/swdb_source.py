@@ -8,7 +8,7 @@ from typing import Any
 import pandas as pd
 
 from gaitlab.analyze.config import AnalyzeConfig
-from gaitlab.io.swdb import SwdbTrial
+from gaitlab.bags.swdb import SwdbTrial
 from gaitlab.skeleton import CAMERAS
 
 

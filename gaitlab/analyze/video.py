@@ -45,9 +45,9 @@ import pandas as pd
 
 from gaitlab import layout, skeleton
 from gaitlab.analyze.overlay import bgr, draw_frame_set
+from gaitlab.bags.topics import STREAMS
 from gaitlab.errors import InputError, OutputError
 from gaitlab.io.atomic import atomic_path, check_output_path
-from gaitlab.io.topics import STREAMS
 from gaitlab.pose.thresholds import ConfidenceThresholds
 from gaitlab.progress import Progress
 from gaitlab.report.i18n import _, decimal_symbol, resolve_language, use_language
@@ -642,7 +642,7 @@ def _frame_sets(recording: Path, config: Any) -> Iterator[Iterator[Any]]:
     for the models. A Smart Walker Database trial has depth only.
     """
     from gaitlab.analyze.pipeline import default_threads, open_source
-    from gaitlab.io.sync import iter_frame_sets
+    from gaitlab.bags.sync import iter_frame_sets
 
     source = open_source(recording, config)
     try:

@@ -34,8 +34,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Final, Literal
 
+from gaitlab.bags.swdb import DEPTH_FOLDERS
 from gaitlab.errors import InputError
-from gaitlab.io.swdb import DEPTH_FOLDERS
 from gaitlab.metadata import clean_patient_id, clean_text, parse_session_date
 
 log = logging.getLogger(__name__)

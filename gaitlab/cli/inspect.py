@@ -34,7 +34,8 @@ def inspect(
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON instead of text.")] = False,
 ) -> None:
     """Show topics, counts, rates, gaps, calibration and the streams analyze would use."""
-    from gaitlab.io.session_info import inspect_session
+    from gaitlab.bags.inspect import inspect_session
+    from gaitlab.floor import floor_check_entries
 
     info = inspect_session(
         session,
@@ -43,6 +44,7 @@ def inspect(
         single_camera=single_camera,
         depth_only=depth_only,
         scan=not no_scan,
+        floor=floor_check_entries,
     )
     typer.echo(info.to_json() if as_json else info.to_text())
     if info.problems:

@@ -84,7 +84,7 @@ def _session_hs_correction(source: Path) -> str | None:
 def _check_trials(sources: list[Path], *, out: Path | None, options: dict[str, Any]) -> None:
     """Several inputs are the motion-capture trials of one visit: refuse what does not fit."""
     from gaitlab.errors import InputError
-    from gaitlab.io.mocap import MOTION_SUFFIXES
+    from gaitlab.gait.motion import MOTION_SUFFIXES
 
     for path in sources:
         if path.suffix.lower() not in MOTION_SUFFIXES:
@@ -227,7 +227,7 @@ def metrics(
         keep_keypoints=export_c3d is not None or export_trc is not None,
     )
     if export_c3d is not None and time_s is not None:
-        from gaitlab.io.c3d import even_rate_hz
+        from gaitlab.mocap.c3d import even_rate_hz
 
         even_rate_hz(time_s, what=f"C3D ({export_c3d}; a C3D holds evenly spaced frames)")
     _write_folder(result, out_dir)
@@ -244,7 +244,7 @@ def _check_single_options(
 ) -> None:
     """Refuse options that do not apply to this one input (one line naming them)."""
     from gaitlab.errors import InputError
-    from gaitlab.io.mocap import MOTION_SUFFIXES
+    from gaitlab.gait.motion import MOTION_SUFFIXES
 
     is_mocap = source.suffix.lower() in MOTION_SUFFIXES
     if (markers is not None or show_markers) and not is_mocap:
@@ -265,8 +265,8 @@ def _show_markers(
     source: Path, /, *, markers: Path | None, bvh_scale: float | None, bvh_up: str | None
 ) -> None:
     """``--show-markers``: what was recognised in a motion file, and what is missing."""
-    from gaitlab.io.mapping import read_mapping_file
-    from gaitlab.io.mocap import describe, read_motion
+    from gaitlab.gait.motion import describe, read_motion
+    from gaitlab.mocap.mapping import read_mapping_file
 
     mapping = read_mapping_file(markers) if markers is not None else None
     shown = read_motion(source, mapping=mapping, bvh_scale_m=bvh_scale, bvh_up_axis=bvh_up)
@@ -307,8 +307,8 @@ def _measure(
     from gaitlab.gait import compute_gait, read_trajectories
     from gaitlab.gait.api import metrics_from_motion
     from gaitlab.gait.events import event_options_for
-    from gaitlab.io.mapping import read_mapping_file
-    from gaitlab.io.mocap import MOTION_SUFFIXES, read_motion
+    from gaitlab.gait.motion import MOTION_SUFFIXES, read_motion
+    from gaitlab.mocap.mapping import read_mapping_file
 
     correction = hs_correction or _session_hs_correction(source) or "heel_landing"
     options = event_options_for(event_method, hs_correction=correction)
@@ -350,7 +350,7 @@ def _write_exports(
 ) -> None:
     """``--export-c3d`` (with the cycles' events) and ``--export-trc`` (on even times)."""
     if export_c3d is not None:
-        from gaitlab.io.c3d import write_c3d
+        from gaitlab.mocap.c3d import write_c3d
 
         labelled = result.summary.get("events_source") == "file"
         write_c3d(
@@ -358,7 +358,7 @@ def _write_exports(
             events_description="the file's own labels" if labelled else "detected by gaitlab",
         )
     if export_trc is not None:
-        from gaitlab.io.trc import write_trc
+        from gaitlab.mocap.trc import write_trc
 
         # Camera stamps jitter and frames drop: onto even times, as analyze --export-trc does.
         write_trc(export_trc, time_s, keypoints, resample=True, overwrite=overwrite)
@@ -401,10 +401,10 @@ def _metrics_of_trials(
     from gaitlab.cli._lines import key_numbers
     from gaitlab.errors import MetricsError
     from gaitlab.gait.events import event_options_for
+    from gaitlab.gait.motion import describe, read_motion
     from gaitlab.gait.trials import metrics_from_trials
     from gaitlab.io.atomic import check_output_path
-    from gaitlab.io.mapping import read_mapping_file
-    from gaitlab.io.mocap import describe, read_motion
+    from gaitlab.mocap.mapping import read_mapping_file
 
     mapping = read_mapping_file(markers) if markers is not None else None
     if show_markers:

@@ -1,7 +1,7 @@
 """How smooth a keypoint track is: the figure run.json records of every analysis.
 
 A property of a track alone, without any truth (the accuracy figures against the simulator's
-truth, :mod:`gaitlab.analyze.accuracy`, use it on both sides).
+truth, :mod:`gaitlab.evaluation.accuracy`, use it on both sides).
 """
 
 from __future__ import annotations

@@ -46,7 +46,7 @@ from gaitlab.io.atomic import (
 )
 
 if TYPE_CHECKING:
-    from gaitlab.io.mocap import RecordedMotion
+    from gaitlab.gait.motion import RecordedMotion
 
 __all__ = [
     "GaitResult",
@@ -962,11 +962,11 @@ def _virtual_heel_options(
 ) -> EventOptions | None:
     """The landing fraction for virtual heels, unless the caller chose one.
 
-    A virtual heel (:func:`gaitlab.io.markersets.virtual_heel`) levels off later than a heel
-    marker does; :data:`gaitlab.io.markersets.VIRTUAL_HEEL_LANDING_FRACTION` was chosen for it
+    A virtual heel (:func:`gaitlab.gait.joint_centres.virtual_heel`) levels off later than a heel
+    marker does; :data:`gaitlab.gait.joint_centres.VIRTUAL_HEEL_LANDING_FRACTION` was chosen for it
     from a sweep on the real files (docs/metrics-validation.md). Said in the warnings.
     """
-    from gaitlab.io.markersets import VIRTUAL_HEEL_LANDING_FRACTION
+    from gaitlab.gait.joint_centres import VIRTUAL_HEEL_LANDING_FRACTION
 
     fallbacks = info.get("heel_fallback") or {}
     if not any(str(v).startswith("virtual heel") for v in fallbacks.values()):
@@ -999,10 +999,10 @@ def metrics_from_c3d(
     ----------
     path : Path or str
         A C3D, TRC or BVH file of a recognised marker set or joint naming
-        (:func:`gaitlab.io.mocap.read_motion`), or any with ``mapping``.
+        (:func:`gaitlab.gait.motion.read_motion`), or any with ``mapping``.
     mapping : mapping, optional
         A user's mapping, keypoint → marker name or expression
-        (:func:`gaitlab.io.mapping.parse_mapping`); overrides the recognised set.
+        (:func:`gaitlab.mocap.mapping.parse_mapping`); overrides the recognised set.
     event_method, event_options, validity, min_cycles
         As :func:`compute_gait`.
     events : str
@@ -1026,7 +1026,7 @@ def metrics_from_c3d(
     trial : MocapTrial
         The trial as read (labelled events, Plug-in Gait angles) for comparisons.
     """
-    from gaitlab.io.mocap import read_motion
+    from gaitlab.gait.motion import read_motion
 
     motion = read_motion(path, mapping=mapping)
     result = metrics_from_motion(
@@ -1067,10 +1067,10 @@ def _with_plugin_gait_centres(kp: np.ndarray, pig: Any, info: Mapping[str, Any],
 
     The centres are in the file's lab axes; the keypoints were turned Z up where the file's
     vertical is another axis (``info["z_up_turn"]``), and so are they. The hips stay those of
-    :mod:`gaitlab.io.markersets` (the pelvis, and so the events, do not move).
+    :mod:`gaitlab.mocap.markersets` (the pelvis, and so the events, do not move).
     """
     from gaitlab.gait.plugin_gait import fallback_reason
-    from gaitlab.io.mocap import turn_z_up
+    from gaitlab.mocap.axes import turn_z_up
 
     out = np.array(kp, copy=True)
     turn = info.get("z_up_turn")
@@ -1101,7 +1101,7 @@ def metrics_from_motion(
     min_cycles: int = 2,
     events: str = "auto",
 ) -> GaitResult:
-    """:func:`metrics_from_c3d` of a motion already read (:func:`gaitlab.io.mocap.read_motion`).
+    """:func:`metrics_from_c3d` of a motion already read (:func:`gaitlab.gait.motion.read_motion`).
 
     Returns
     -------

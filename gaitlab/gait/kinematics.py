@@ -43,7 +43,7 @@ forward–up plane.
     Angle between upper arm and forearm (elbow → wrist) in 3D; 0° = straight, flexion +.
 
 Against Plug-in Gait on real C3D files (gaitlab's angles from the markers mapped by
-:func:`gaitlab.io.c3d.mocap_to_keypoints`; ``examples/metrics_c3d_validation.py``) the thigh
+:func:`gaitlab.gait.motion.mocap_to_keypoints`; ``examples/metrics_c3d_validation.py``) the thigh
 inclination reads lower than the hip angle by the pelvic tilt, and the knee and ankle depend
 on how the file's ankle joint centre was built (the file's own, the malleoli's midpoint, or the
 lateral marker); the offsets, RMSE and ROM differences: docs/metrics-validation.md.

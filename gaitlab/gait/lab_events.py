@@ -1,7 +1,7 @@
 """A lab file's own gait events: which are usable, which source to use, how the detector agrees.
 
 A C3D often carries the lab's events (force plates, or marked by hand in Vicon Nexus, Mokka or
-QTM): ``Left Foot Strike``, ``Right Foot Off`` … (read by :func:`gaitlab.io.c3d.read_c3d`, which
+QTM): ``Left Foot Strike``, ``Right Foot Off`` … (read by :func:`gaitlab.mocap.c3d.read_c3d`, which
 already drops events outside the trial's time span). Clinics form their cycles from them, so the
 metrics do too by default (``events="auto"``); the detector still runs and its agreement with
 the labels is recorded (``summary["events_check"]``), so a report says which events it rests on

@@ -21,7 +21,7 @@ Subject parameters (``PROCESSING``, mm and radians as Vicon writes them)
 
 Lab frame
     The vertical is the lab axis along which the body spreads most
-    (:func:`gaitlab.io.markersets.vertical_axis`), up where the ASIS lie above the malleoli.
+    (:func:`gaitlab.gait.joint_centres.vertical_axis`), up where the ASIS lie above the malleoli.
     The progression frame (PiG's "lab frame aligned with the walk") has its x axis along the
     horizontal lab axis closest to the pelvis's displacement over the trial (signed), z up,
     y = z × x (to the walker's left).
@@ -117,8 +117,8 @@ from typing import Final
 import numpy as np
 
 from gaitlab.errors import InputError
-from gaitlab.io.c3d import MocapTrial
-from gaitlab.io.markersets import vertical_axis
+from gaitlab.gait.joint_centres import vertical_axis
+from gaitlab.mocap.c3d import MocapTrial
 from gaitlab.skeleton import SIDES
 
 __all__ = [
@@ -417,7 +417,7 @@ def davis_hip_centres_pig(
 
     Notes
     -----
-    Unlike :func:`gaitlab.io.markersets.davis_hip_centres` this takes the inter-ASIS and
+    Unlike :func:`gaitlab.gait.joint_centres.davis_hip_centres` this takes the inter-ASIS and
     ASIS–trochanter distances from the subject parameters where measured, and PiG's θ = 0.5 rad
     and β = 0.314 rad (Davis' 28.4° and 18°); the formula is in the module's docstring.
     """
@@ -466,7 +466,7 @@ def subject_parameters(
     Parameters
     ----------
     processing : mapping of str to float
-        :attr:`gaitlab.io.c3d.MocapTrial.processing` (mm and radians as Vicon writes them).
+        :attr:`gaitlab.mocap.c3d.MocapTrial.processing` (mm and radians as Vicon writes them).
     leg_length_from_markers_mm : float, optional
         Leg length to use where the file has none (e.g. ASIS → lateral malleolus), mm.
 
@@ -681,7 +681,7 @@ def file_model_labels(trial: MocapTrial, /) -> list[str]:
     Parameters
     ----------
     trial : MocapTrial
-        A trial from :func:`gaitlab.io.c3d.read_c3d`.
+        A trial from :func:`gaitlab.mocap.c3d.read_c3d`.
 
     Returns
     -------
@@ -768,7 +768,7 @@ def plugin_gait_angles(
     Parameters
     ----------
     trial : MocapTrial
-        From :func:`gaitlab.io.c3d.read_c3d`, with PiG's lower-body markers.
+        From :func:`gaitlab.mocap.c3d.read_c3d`, with PiG's lower-body markers.
     subject : PluginGaitSubject, optional
         Subject parameters; by default :func:`subject_parameters` of the trial's
         ``PROCESSING`` group.

@@ -31,7 +31,7 @@ from gaitlab.gait.kinematics import ANGLE_VARIABLES, N_PCT
 from gaitlab.gait.summary import counts, mean_curves, parameter_stats, symmetry
 
 if TYPE_CHECKING:
-    from gaitlab.io.mocap import RecordedMotion
+    from gaitlab.gait.motion import RecordedMotion
 
 __all__ = ["ANTHROPOMETRY_TOLERANCE_MM", "combine_trials", "metrics_from_trials"]
 
@@ -266,7 +266,7 @@ def metrics_from_trials(
     Parameters
     ----------
     sources : sequence
-        C3D, TRC or BVH files (or motions already read, :func:`gaitlab.io.mocap.read_motion`),
+        C3D, TRC or BVH files (or motions already read, :func:`gaitlab.gait.motion.read_motion`),
         at least one.
     mapping, event_method, event_options, validity, events
         As :func:`gaitlab.gait.metrics_from_c3d`, for every trial.
@@ -288,7 +288,7 @@ def metrics_from_trials(
     MetricsError
         A trial without walking, or fewer than ``min_cycles`` valid cycles over all trials.
     """
-    from gaitlab.io.mocap import RecordedMotion, read_motion
+    from gaitlab.gait.motion import RecordedMotion, read_motion
 
     if not sources:
         raise InputError("metrics_from_trials needs at least one motion file")

@@ -1,1 +1,1 @@
-"""Reading and writing: bags, motion-capture files, tables and atomic outputs."""
+"""Outputs written whole: atomic files and folders, their markers, claims and JSON records."""

@@ -89,7 +89,7 @@ def preprocess_frame_set(
     ----------
     posture_color, gait_color : ndarray, shape (480, 640, 3) or (480, 640) or (240, 320), or None
         Colour images, uint8 RGB or gray; (240, 320) is gray decoded at half size
-        (:func:`gaitlab.io.images.decode_compressed_color` with ``jpeg_half``). ``None``
+        (:func:`gaitlab.bags.images.decode_compressed_color` with ``jpeg_half``). ``None``
         (depth-only data such as the Smart Walker Database) gives a zero image channel, which
         the models are trained to cope with.
     posture_depth_mm, gait_depth_mm : ndarray, shape (480, 640), uint16

@@ -32,7 +32,7 @@ SOURCES: tuple[str, ...] = (
     "report/compare.py",
     "report/gps.py",
     "report/recorded.py",
-    "report/agreement.py",
+    "agreement/report.py",
     "report/templates/agreement.html.j2",
     "report/templates/report.html.j2",
     "report/templates/report.css",

@@ -2,15 +2,15 @@
 
 Pipeline (:func:`recorded_motion`)
 ----------------------------------
-1. **Read and map.** C3D, OpenSim TRC or BVH through :func:`gaitlab.io.mocap.read_motion`: the
+1. **Read and map.** C3D, OpenSim TRC or BVH through :func:`gaitlab.gait.motion.read_motion`: the
    marker set or BVH joint naming is recognised from the labels (``gaitlab/data/markersets.toml``)
    and the joint centres built by its method; ``c3d_mapping`` (marker files) or ``bvh_mapping``
-   overrides it keypoint by keypoint (:mod:`gaitlab.io.mapping`). A foot without a heel marker
+   overrides it keypoint by keypoint (:mod:`gaitlab.mocap.mapping`). A foot without a heel marker
    (every BVH) has no heel keypoint; the simulated body's heel is the calcaneus of its shoe,
    placed from the ankle, toe and knee. BVH units and vertical come from the file's rest-pose
    leg unless ``bvh_scale_m`` / ``bvh_up_axis`` are given; a BVH whose rest pose lies down and
    whose root's rotation stands it up is turned by its posed body
-   (:func:`gaitlab.io.mocap.bvh_trial`). Short gaps (NaN) are interpolated linearly. A body that
+   (:func:`gaitlab.gait.motion.bvh_trial`). Short gaps (NaN) are interpolated linearly. A body that
    is not upright after that (its pelvis above its ankles by less than 0.6 leg lengths: lying,
    crawling, or a wrong ``--bvh-up``) is refused rather than replayed lying on the floor.
 2. **Events.** The file's own labelled events when it has heel strikes on both sides (C3D);
@@ -93,7 +93,7 @@ def bvh_keypoints(
         The BVH file, of a joint naming of ``gaitlab/data/markersets.toml`` (CMU MotionBuilder
         and 3ds Max, Mixamo, Xsens MVN, Unity humanoid, Rokoko / Blender) or any with ``mapping``.
     mapping : mapping, optional
-        Keypoint → a joint name, an expression or alternatives (:mod:`gaitlab.io.mapping`).
+        Keypoint → a joint name, an expression or alternatives (:mod:`gaitlab.mocap.mapping`).
     scale_m : float, optional
         Metres per file unit; from the rest-pose leg when not given.
     up_axis : str, optional
@@ -107,7 +107,7 @@ def bvh_keypoints(
     sources : dict
         Keypoint → the joint(s) it was taken from.
     """
-    from gaitlab.io.mocap import read_motion
+    from gaitlab.gait.motion import read_motion
 
     try:
         motion = read_motion(path, mapping=mapping, bvh_scale_m=scale_m, bvh_up_axis=up_axis)
@@ -260,7 +260,7 @@ def recorded_motion(
         Dense output rate, Hz.
     c3d_mapping, bvh_mapping : mapping, optional
         A user's mapping for a marker file (C3D, TRC) / a BVH file: keypoint → marker or joint
-        name, expression or alternatives (:mod:`gaitlab.io.mapping`); by default the file
+        name, expression or alternatives (:mod:`gaitlab.mocap.mapping`); by default the file
         ``scenario.motion_markers`` names.
     bvh_scale_m : float, optional
         Metres per BVH unit (from the file's rest-pose leg when not given).
@@ -284,7 +284,7 @@ def recorded_motion(
         raise InputError("recorded_motion needs scenario.motion_file (a .c3d, .trc or .bvh file)")
     path = Path(scenario.motion_file)
     if scenario.motion_markers is not None and c3d_mapping is None and bvh_mapping is None:
-        from gaitlab.io.mapping import read_mapping_file
+        from gaitlab.mocap.mapping import read_mapping_file
 
         c3d_mapping = bvh_mapping = read_mapping_file(scenario.motion_markers)
     if scenario.path != "straight":
@@ -367,7 +367,7 @@ def _read_motion_file(
     Returns the frame times (n,), the gap-filled keypoints (n, 19, 3) in the lab frame (m) and
     the file's labelled events (C3D) or ``None`` (TRC, BVH).
     """
-    from gaitlab.io.mocap import read_motion
+    from gaitlab.gait.motion import read_motion
 
     suffix = path.suffix.lower()
     mapping = bvh_mapping if suffix == ".bvh" else c3d_mapping
@@ -386,7 +386,7 @@ def _require_upright(kp: np.ndarray, /, *, source: Path, given_up: str | None) -
 
     The simulator keeps the recorded heights, so a body lying along the floor would be replayed
     lying (its pelvis a few cm up) without a word; a walk has its pelvis above its ankles by most
-    of a leg (:data:`gaitlab.io.mocap.UPRIGHT_LEG_FRACTION` of hip-to-knee plus knee-to-ankle).
+    of a leg (:data:`gaitlab.gait.motion.UPRIGHT_LEG_FRACTION` of hip-to-knee plus knee-to-ankle).
 
     Raises
     ------
@@ -394,7 +394,7 @@ def _require_upright(kp: np.ndarray, /, *, source: Path, given_up: str | None) -
         One line: the file, the pelvis height above the ankles against the leg length, what is
         expected.
     """
-    from gaitlab.io.mocap import UPRIGHT_LEG_FRACTION
+    from gaitlab.gait.motion import UPRIGHT_LEG_FRACTION
 
     legs = []
     for p in ("l_", "r_"):

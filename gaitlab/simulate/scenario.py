@@ -102,7 +102,7 @@ class Scenario:
         A recorded motion (C3D, TRC or BVH) to drive the body instead of the parametric
         generator.
     motion_markers : str or None
-        A marker mapping file (TOML / JSON, :mod:`gaitlab.io.mapping`) for ``motion_file``.
+        A marker mapping file (TOML / JSON, :mod:`gaitlab.mocap.mapping`) for ``motion_file``.
     rig_variation : float
         Scale in [0, 1] of the per-session variation of the camera mounting around the ASBGo
         walker's (:data:`gaitlab.simulate.rig.RIG_VARIATION`); 0 keeps the nominal mounting.

@@ -9,7 +9,7 @@
 3. renders every image from the motion sampled at *its own* capture time, in worker processes
    over chunks of frames (each frame's random numbers are seeded by its index, so the bytes do
    not depend on the number of workers),
-4. writes the bag with :class:`gaitlab.io.bagwrite.SessionBagWriter` and the ground-truth folder
+4. writes the bag with :class:`gaitlab.bags.write.SessionBagWriter` and the ground-truth folder
    ``<out>.truth/`` beside it (docs/contracts.md, "Simulated session on disk"); both go to
    temporary names first, so a failure leaves neither.
 
@@ -680,8 +680,8 @@ def simulate_session(
         unreadable motion file. Nothing is left behind.
     """
     from gaitlab import __version__
-    from gaitlab.io.bagwrite import BAG_FORMATS, SessionBagWriter
-    from gaitlab.io.topics import TopicNames
+    from gaitlab.bags.topics import TopicNames
+    from gaitlab.bags.write import BAG_FORMATS, SessionBagWriter
 
     if not isinstance(scenario, Scenario):
         raise InputError(f"scenario must be a gaitlab Scenario, got {type(scenario).__name__}")

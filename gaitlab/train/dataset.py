@@ -3,7 +3,7 @@
 A dataset is a folder of *session caches*, one sub-folder per session, each built once from
 
 - a simulated bag and its ground truth (``<bag>.truth/``, :func:`cache_simulated_session`), or
-- a trial folder of the Smart Walker Database, read by :mod:`gaitlab.io.swdb`
+- a trial folder of the Smart Walker Database, read by :mod:`gaitlab.bags.swdb`
   (:func:`cache_swdb_trial`),
 
 so training never re-renders or re-decodes. Frame sets are sub-sampled to 10 Hz as the paper
@@ -368,9 +368,9 @@ def cache_simulated_session(
     DatasetError
         No truth beside the bag, images not 640×480, or no frame set matched to the truth.
     """
+    from gaitlab.bags.read import open_session
+    from gaitlab.bags.sync import iter_frame_sets
     from gaitlab.errors import GaitlabError
-    from gaitlab.io.bagread import open_session
-    from gaitlab.io.sync import iter_frame_sets
     from gaitlab.pose.preprocess import preprocess_frame_set
     from gaitlab.simulate.session import load_truth
     from gaitlab.skeleton import pixel_columns, table_to_keypoints, upgrade_legacy_columns
@@ -476,14 +476,14 @@ def build_session_cache(
 ) -> Path:
     """Cache one source: a simulated bag (with its truth) or a Smart Walker Database trial.
 
-    A Smart Walker Database trial folder (:func:`gaitlab.io.swdb.is_swdb_trial`) is read as such
+    A Smart Walker Database trial folder (:func:`gaitlab.bags.swdb.is_swdb_trial`) is read as such
     (:func:`cache_swdb_trial`); anything else as a simulated bag
     (:func:`cache_simulated_session`).
     """
     src = Path(source)
     if not src.exists():
         raise DatasetError(f"dataset source {src} does not exist")
-    from gaitlab.io.swdb import is_swdb_trial
+    from gaitlab.bags.swdb import is_swdb_trial
 
     if is_swdb_trial(src):
         return cache_swdb_trial(src, out, rate_hz=rate_hz, overwrite=overwrite)
@@ -500,7 +500,7 @@ def cache_swdb_trial(
 ) -> Path:
     """Build the session cache of a Smart Walker Database trial (depth only, Xsens skeleton).
 
-    The trial is read by :class:`gaitlab.io.swdb.SwdbTrial` (strict about the layout). The
+    The trial is read by :class:`gaitlab.bags.swdb.SwdbTrial` (strict about the layout). The
     image channel is zero (the database publishes depth only). A keypoint's 2D target is its
     projection in the camera whose image it falls in (both: the camera of its body part, as
     :func:`choose_target_camera`); the 3D target is the aligned skeleton in the posture frame.
@@ -510,7 +510,7 @@ def cache_swdb_trial(
     DatasetError
         The folder is not a trial, lacks the aligned skeleton, or its files disagree.
     """
-    from gaitlab.io.swdb import open_swdb_trial
+    from gaitlab.bags.swdb import open_swdb_trial
     from gaitlab.pose.preprocess import preprocess_frame_set
     from gaitlab.skeleton import GAIT_CAMERA, POSTURE_CAMERA
 

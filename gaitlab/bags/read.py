@@ -17,7 +17,7 @@ names do not tell, two namespaces are told apart by their mounting height in ``/
 (the higher camera is the posture camera). Inside a namespace, an image topic whose name contains
 ``depth`` is the depth stream, the others colour; with several candidates, registered/aligned
 depth, then raw over compressed, then the one with most messages is used. Everything can be
-overridden by a :class:`~gaitlab.io.topics.TopicNames` or a profile file (:func:`read_profile`).
+overridden by a :class:`~gaitlab.bags.topics.TopicNames` or a profile file (:func:`read_profile`).
 """
 
 from __future__ import annotations
@@ -42,11 +42,11 @@ from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
 from scipy.spatial.transform import Rotation
 
+from gaitlab.bags import images
+from gaitlab.bags.calibration_files import load_calibration
+from gaitlab.bags.topics import STREAMS, TF_STATIC_TOPIC, CameraTopics, TopicNames
 from gaitlab.calibration import CameraCalibration, Intrinsics, Rig, default_rig
 from gaitlab.errors import BagError, CalibrationError
-from gaitlab.io import images
-from gaitlab.io.calibration_files import load_calibration
-from gaitlab.io.topics import STREAMS, TF_STATIC_TOPIC, CameraTopics, TopicNames
 from gaitlab.skeleton import CAMERAS, GAIT_CAMERA, POSTURE_CAMERA
 
 __all__ = [
@@ -245,7 +245,7 @@ class SessionReader:
         A profile file (:func:`read_profile`) with topic names, base frame, calibration file.
     calibration : Path or sequence of Path, optional
         Calibration file(s) that override the bag's camera_info and ``/tf_static``
-        (:func:`gaitlab.io.calibration_files.load_calibration`).
+        (:func:`gaitlab.bags.calibration_files.load_calibration`).
     single_camera : bool
         Accept a bag with one camera only and analyse that half; otherwise such a bag is an
         error naming what is missing.
@@ -253,16 +253,11 @@ class SessionReader:
         Read only the depth streams (no colour topic needed; FrameSet colours are ``None``).
     base_frame : str, optional
         Walker frame in ``/tf_static``; :data:`BASE_FRAMES` are tried when not given.
-    floor_calibration : bool
-        When a camera has no ``/tf_static`` mounting and no calibration file is given, take its
-        height, pitch and roll from the floor in its depth images (:mod:`gaitlab.floor`) and the
-        rest from the walker's documented mounting, instead of refusing the bag. A camera that
-        sees no floor (usually the posture camera) keeps the documented mounting, with a
-        warning; a gait camera that sees none is a :class:`CalibrationError`.
-    posture_from_gait : Path, optional
-        With ``floor_calibration``: a file with the measured transform between the cameras
-        (:func:`gaitlab.io.calibration_files.load_posture_from_gait`); the posture camera then
-        follows the gait camera's floor pose through it.
+    allow_uncalibrated : bool
+        When a camera has no ``/tf_static`` mounting and no calibration file is given, open the
+        bag anyway instead of refusing it: the camera is listed in :attr:`uncalibrated` and holds
+        the walker's documented mounting until its pose is measured
+        (:func:`gaitlab.floor.calibrate_from_floor`, which analyze and calibrate call).
 
     Attributes
     ----------
@@ -273,12 +268,16 @@ class SessionReader:
     rig : Rig
         Calibration. With one camera only, the missing camera's entry is the default rig's.
     calibration_source : str
-        Where the calibration came from (``bag``, the file name, or ``floor``).
+        Where the calibration came from (``bag``, the file name, ``uncalibrated`` or, after
+        :func:`gaitlab.floor.calibrate_from_floor`, ``floor``).
+    uncalibrated : list of str
+        With ``allow_uncalibrated``: the cameras without a mounting in the bag or a file.
     floor : dict of str to FloorPose
-        With ``floor_calibration``: the floor fit of each camera whose pose came from it.
+        Set by :func:`gaitlab.floor.calibrate_from_floor`: the floor fit of each camera whose
+        pose came from it.
     floor_mounted : list of str
-        With ``floor_calibration``: the cameras without tf whose pose is the documented
-        mounting because they see no floor.
+        Set by :func:`gaitlab.floor.calibrate_from_floor`: the uncalibrated cameras whose pose
+        is the documented mounting because they see no floor.
     found : list of TopicSummary
         Every topic of the bag.
     warnings : list of str
@@ -297,8 +296,7 @@ class SessionReader:
         single_camera: bool = False,
         depth_only: bool = False,
         base_frame: str | None = None,
-        floor_calibration: bool = False,
-        posture_from_gait: Path | str | None = None,
+        allow_uncalibrated: bool = False,
     ) -> None:
         self.path = Path(path)
         self.name = self.path.name
@@ -330,9 +328,8 @@ class SessionReader:
         self._kinds: dict[str, str] = {}
         self.warnings: list[str] = []
         self.unstamped: dict[str, int] = {}
-        self.floor_calibration = floor_calibration
-        self.posture_from_gait_arg = posture_from_gait
-        self._uncalibrated: list[str] = []  # cameras with intrinsics but no mounting
+        self.allow_uncalibrated = allow_uncalibrated
+        self.uncalibrated: list[str] = []  # cameras with intrinsics but no mounting
         self.floor: dict[str, Any] = {}
         self.floor_mounted: list[str] = []
         self.recovery: dict[str, Any] | None = None  # set when the bag was cut short
@@ -367,19 +364,17 @@ class SessionReader:
             self._discover()
             self._calibrate()
             self._check_image_sizes()
-            if self._uncalibrated:
-                self._calibrate_from_floor()
         except BaseException:
             self.close()
             raise
 
     def _recover(self, err: BaseException) -> AnyReader:
-        """Open a bag cut short (no index, no summary, torn pages) with :mod:`gaitlab.io.recover`.
+        """Open a bag cut short (no index, no summary, torn pages) with :mod:`gaitlab.bags.recover`.
 
         Raises the :class:`BagError` of the original failure when the file is not a bag cut
         short, or when nothing could be recovered from it.
         """
-        from gaitlab.io.recover import open_recovered
+        from gaitlab.bags.recover import open_recovered
 
         looks_cut = self._looks_like_a_bag()
         if not looks_cut:
@@ -801,8 +796,8 @@ class SessionReader:
             frame = str(msg.header.frame_id).lstrip("/")
             self.frame_ids[cam] = frame
             chain = _compose(tf, base, frame) if base is not None else None
-            if chain is None and self.floor_calibration:
-                self._uncalibrated.append(cam)  # its mounting comes from the floor, after open
+            if chain is None and self.allow_uncalibrated:
+                self.uncalibrated.append(cam)  # its mounting is measured after open
                 chain = default_rig().camera(cam).walker_from_camera
             if base is None and chain is None:
                 raise CalibrationError(
@@ -826,23 +821,9 @@ class SessionReader:
             posture=cams.get(POSTURE_CAMERA, fallback.posture),
             gait=cams.get(GAIT_CAMERA, fallback.gait),
         )
-        self.calibration_source = "bag"
-
-    def _calibrate_from_floor(self) -> None:
-        """Mount the cameras without tf by their floor (:func:`gaitlab.floor.rig_from_floor`)."""
-        from gaitlab.floor import rig_from_floor
-        from gaitlab.io.calibration_files import load_posture_from_gait
-
-        arg = self.posture_from_gait_arg
-        self.rig, self.floor, self.floor_mounted, notes = rig_from_floor(
-            self, self._uncalibrated, where=f"{self.name} (no {self.tf_topic} mounting)",
-            posture_from_gait=load_posture_from_gait(arg) if arg is not None else None,
-        )
-        for note in notes:
-            log.info("%s: %s", self.name, note)  # analyze logs run.json's warnings at the end
-        self.warnings.extend(notes)
-        self.calibration_source = "floor" if len(self._uncalibrated) == len(self.cameras) else (
-            f"bag + floor ({', '.join(self._uncalibrated)})"
+        self.calibration_source = "bag" if not self.uncalibrated else (
+            "uncalibrated" if len(self.uncalibrated) == len(self.cameras)
+            else f"bag + uncalibrated ({', '.join(self.uncalibrated)})"
         )
 
     def _check_image_sizes(self) -> None:
@@ -1038,7 +1019,7 @@ class SessionReader:
             "floor_calibration": {
                 "cameras": {cam: fit.to_dict() for cam, fit in self.floor.items()},
                 "documented_mounting": list(self.floor_mounted),
-            } if self._uncalibrated else None,
+            } if self.uncalibrated else None,
             "base_frame": self.base_frame,
             "frame_ids": dict(self.frame_ids),
             "rig": self.rig.to_dict(),

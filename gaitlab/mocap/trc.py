@@ -27,7 +27,7 @@ import numpy as np
 from gaitlab import skeleton
 from gaitlab.errors import InputError, MotionFileError
 from gaitlab.io.atomic import check_output_path, write_text_atomic
-from gaitlab.io.c3d import (
+from gaitlab.mocap.c3d import (
     _UNIT_SCALE_TO_M,
     MocapTrial,
     checked_keypoints,
@@ -53,10 +53,10 @@ TRC_HEADER_FIELDS: tuple[str, ...] = (
 def z_up_to_y_up(points: np.ndarray, /) -> np.ndarray:
     """Points (..., 3) from a Z-up frame to OpenSim's Y-up frame (a rotation, det +1).
 
-    x forward is kept, y ← z, z ← −y: the inverse of :func:`gaitlab.io.mocap.turn_z_up` of a
+    x forward is kept, y ← z, z ← −y: the inverse of :func:`gaitlab.mocap.axes.turn_z_up` of a
     Y-up file, so a TRC written here is read back onto the same keypoints.
     """
-    from gaitlab.io.mocap import rotation_to_z_up
+    from gaitlab.mocap.axes import rotation_to_z_up
 
     return np.asarray(points, dtype=np.float64) @ rotation_to_z_up(1, 1.0)
 

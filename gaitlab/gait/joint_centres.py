@@ -1,36 +1,29 @@
-"""Marker sets: recognise a lab's labels and build gaitlab's 17 keypoints from them.
+"""Joint centres from a lab's markers: gaitlab's 19 keypoints built by the marker set's method.
 
-The sets (Plug-in Gait, CGM 2.x, Helen Hayes, CAST / IOR, Codamotion, Xsens MVN, Theia3D,
-Pose2Sim, OpenCap, the BVH joint namings) are data: ``gaitlab/data/markersets.toml`` names, per
-anatomical *role* (ASIS, lateral knee, heel …), the labels each set uses. This module
+Given the set a file's labels belong to (:func:`gaitlab.mocap.markersets.recognise`), this
+module
 
-1. normalises labels (:func:`normalise_label`: ``Subject:`` prefixes, ``L_`` / ``L.`` / ``l``
-   separators, a side written last),
-2. recognises the set (:func:`recognise`: every ``detect`` label present, the most roles mapped),
-3. builds joint centres by the set's own method (:func:`build_keypoints`): hips from a joint
+1. builds joint centres by the set's own method (:func:`build_keypoints`): hips from a joint
    centre the file carries, else Harrington et al. 2007 or Davis et al. 1991 from the pelvis
    markers; knees from the lateral and medial epicondyle markers, else from the lateral marker
    and half the knee width; ankles from the malleoli,
-4. puts the ankle joint centre in the ``*_ankle`` keypoint (the file's, else the malleoli's
+2. puts the ankle joint centre in the ``*_ankle`` keypoint (the file's, else the malleoli's
    midpoint, else the ankle marker) and the heel marker in ``*_heel``; a foot without a heel
    marker gets a virtual heel from the ankle and toe markers (:func:`virtual_heel`), and a
    joint-centre export or a BVH none (the gait engine then takes the ankle as the foot's rear
    point); the fallback is recorded (``info["heel_fallback"]``) and the metrics summary and
    report repeat it.
 
-A user's mapping (:mod:`gaitlab.io.mapping`) overrides the set keypoint by keypoint, or replaces
-it when no set is recognised.
+A user's mapping (:mod:`gaitlab.mocap.mapping`) overrides the set keypoint by keypoint, or
+replaces it when no set is recognised (:func:`map_points`). Plug-in Gait's own joint-centre
+model (chord function, segment frames) is :mod:`gaitlab.gait.plugin_gait`.
 """
 
 from __future__ import annotations
 
-import functools
 import math
-import re
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -38,18 +31,24 @@ import numpy as np
 
 from gaitlab import skeleton
 from gaitlab.errors import MotionFileError
+from gaitlab.mocap.markersets import (
+    SIDED_ROLES,
+    MarkerSet,
+    expand_label,
+    normalise_label,
+    recognise,
+)
 
 __all__ = [
     "CORE_KEYPOINTS",
     "REAR_FOOT_KEYPOINTS",
-    "MarkerSet",
+    "VIRTUAL_HEEL_LANDING_FRACTION",
     "build_keypoints",
     "davis_hip_centres",
     "harrington_hip_centres",
     "map_points",
-    "marker_sets",
-    "normalise_label",
-    "recognise",
+    "missing_core_message",
+    "vertical_axis",
     "virtual_heel",
 ]
 
@@ -70,15 +69,6 @@ REAR_FOOT_KEYPOINTS: dict[str, tuple[str, str]] = {"left": ("l_heel", "l_ankle")
 """Per side, the keypoints either of which can be the foot's rear point
 (:func:`gaitlab.gait.feet.rear_foot`)."""
 
-SIDED_ROLES: tuple[str, ...] = (
-    "asis", "psis", "hjc", "knee_lat", "knee_med", "kjc", "ankle_lat", "ankle_med", "ajc",
-    "heel", "toe", "mt1", "mt5", "shoulder", "elbow", "wrist",
-)  # fmt: skip
-CENTRAL_ROLES: tuple[str, ...] = (
-    "sacrum", "pelvis_centre", "c7", "clav", "t10", "strn", "neck_jc", "spine_jc",
-)  # fmt: skip
-
-_SIDE_LETTER = {"left": "L", "right": "R"}
 _DEFAULT_KNEE_WIDTH_M = 0.100
 _DEFAULT_ANKLE_WIDTH_M = 0.070
 _MARKER_RADIUS_M = 0.007  # a 14 mm marker, the usual for gait
@@ -96,145 +86,6 @@ _WIDTH_KEYS: dict[str, dict[str, tuple[str, ...]]] = {
     "leg": {"left": ("LLegLength", "Leg length left"), "right": ("RLegLength", "Leg length right")},
 }
 
-
-def normalise_label(label: str, /) -> str:
-    """The comparable form of a marker or joint label.
-
-    ``"Bob:L_IAS"`` → ``"lias"``, ``"L.Knee.Medial"`` → ``"lkneemedial"``, ``"thigh.L"`` →
-    ``"lthigh"``, ``"mixamorig:LeftUpLeg"`` → ``"leftupleg"``: the part after the last ``:``,
-    lower case, without ``.``, ``_``, ``-`` or spaces, a trailing single-letter side moved first.
-    """
-    name = label.rsplit(":", 1)[-1].strip()
-    trailing = re.match(r"^(.+?)[._\- ]([LRlr])$", name)
-    if trailing:
-        name = trailing.group(2) + trailing.group(1)
-    return re.sub(r"[._\-\s]", "", name).lower()
-
-
-@dataclass(frozen=True)
-class MarkerSet:
-    """One marker set or joint naming of ``gaitlab/data/markersets.toml``.
-
-    Attributes
-    ----------
-    key : str
-        Its key in the table (``plugin_gait``).
-    label, family : str
-        What the summary and ``--show-markers`` call it.
-    detect, detect_any : tuple of str
-        Labels (templates) that must all be present / of which one must be.
-    detect_prefix : str
-        A raw-label prefix that must be present (``mixamorig``), or ``""``.
-    hip_method : str
-        ``harrington``, ``davis`` or ``""`` (joint centres given).
-    roles : dict
-        Role → alternatives, each a tuple of templates averaged.
-    """
-
-    key: str
-    label: str
-    family: str
-    detect: tuple[str, ...]
-    detect_any: tuple[str, ...]
-    detect_prefix: str
-    hip_method: str
-    roles: dict[str, tuple[tuple[str, ...], ...]] = field(default_factory=dict)
-
-    @property
-    def is_bvh(self) -> bool:
-        """Whether this is a BVH joint naming."""
-        return self.family == "BVH"
-
-
-def _as_alternatives(value: Any) -> tuple[tuple[str, ...], ...]:
-    return tuple((v,) if isinstance(v, str) else tuple(v) for v in value)
-
-
-@functools.cache
-def marker_sets() -> tuple[MarkerSet, ...]:
-    """The marker sets of ``gaitlab/data/markersets.toml``, in recognition order."""
-    text = resources.files("gaitlab").joinpath("data/markersets.toml").read_text("utf-8")
-    raw = tomllib.loads(text)["sets"]
-
-    def roles_of(key: str) -> dict[str, tuple[tuple[str, ...], ...]]:
-        entry = raw[key]
-        base = roles_of(entry["extends"]) if "extends" in entry else {}
-        own = {role: _as_alternatives(alts) for role, alts in entry.get("roles", {}).items()}
-        return {**base, **own}
-
-    return tuple(
-        MarkerSet(
-            key=key,
-            label=entry["label"],
-            family=entry["family"],
-            detect=tuple(entry.get("detect", ())),
-            detect_any=tuple(entry.get("detect_any", ())),
-            detect_prefix=entry.get("detect_prefix", ""),
-            hip_method=entry.get("hip_method", ""),
-            roles=roles_of(key),
-        )
-        for key, entry in raw.items()
-    )
-
-
-def _expand(template: str, side: str | None) -> str:
-    if side is None:
-        return template
-    return (
-        template.replace("{S}", _SIDE_LETTER[side])
-        .replace("{s}", _SIDE_LETTER[side].lower())
-        .replace("{Side}", side.capitalize())
-        .replace("{side}", side)
-    )
-
-
-def _present(template: str, names: Mapping[str, str]) -> bool:
-    """A template found for at least one side (or without a side)."""
-    if "{" not in template:
-        return normalise_label(template) in names
-    return any(normalise_label(_expand(template, s)) in names for s in skeleton.SIDES)
-
-
-def _role_sides(role: str) -> tuple[str | None, ...]:
-    return tuple(skeleton.SIDES) if role in SIDED_ROLES else (None,)
-
-
-def _count_roles(mset: MarkerSet, names: Mapping[str, str]) -> int:
-    return sum(
-        any(all(normalise_label(_expand(t, side)) in names for t in alt) for alt in alts)
-        for role, alts in mset.roles.items()
-        for side in _role_sides(role)
-    )
-
-
-def recognise(labels: Sequence[str], /, *, bvh: bool = False) -> MarkerSet | None:
-    """The marker set (or BVH naming) a file's labels belong to, or ``None``.
-
-    Parameters
-    ----------
-    labels : sequence of str
-        The file's raw labels (tracked ones only).
-    bvh : bool
-        Consider the BVH joint namings (``True``) or the marker sets (``False``).
-    """
-    names = {normalise_label(n): n for n in labels}
-    best: tuple[tuple[int, int], MarkerSet] | None = None
-    for mset in marker_sets():
-        if mset.is_bvh != bvh:
-            continue
-        if not all(_present(t, names) for t in mset.detect):
-            continue
-        if mset.detect_any and not any(_present(t, names) for t in mset.detect_any):
-            continue
-        if mset.detect_prefix and not any(
-            n.lower().startswith(mset.detect_prefix.lower()) for n in labels
-        ):
-            continue
-        # ties go to the more specific set (a prefix or a distinguishing label to detect)
-        score = (_count_roles(mset, names), bool(mset.detect_prefix) + bool(mset.detect_any))
-        if best is None or score > best[0]:
-            best = (score, mset)
-    return None if best is None else best[1]
 
 
 # --- joint centres ---------------------------------------------------------------------------
@@ -378,7 +229,7 @@ def _role(
     out: np.ndarray | None = None
     names: list[str] = []
     for alt in mset.roles.get(role, ()):
-        keys = [normalise_label(_expand(t, side)) for t in alt]
+        keys = [normalise_label(expand_label(t, side)) for t in alt]
         if not all(k in ctx.points for k in keys):
             continue
         value = np.mean(np.stack([ctx.points[k] for k in keys]), axis=0)
@@ -622,7 +473,7 @@ def virtual_heel(ankle: np.ndarray, toe: np.ndarray, /, *, vertical_axis: int = 
 def _end_site_of(ctx: _Context, mset: MarkerSet | None, side: str) -> str | None:
     """The normalised label of the End Site of the set's ankle joint, when the file has one."""
     for alt in mset.roles.get("ajc", ()) if mset is not None else ():
-        key = normalise_label(_expand(alt[0], side)) + "end"
+        key = normalise_label(expand_label(alt[0], side)) + "end"
         if key in ctx.points:
             return key
     return None
@@ -748,7 +599,7 @@ def _needs(mset: MarkerSet, keypoint: str) -> str:
             if not alts:
                 break
             for s in sides if role in SIDED_ROLES else (None,):
-                names.append("+".join(_expand(t, s) for t in alts[0]))
+                names.append("+".join(expand_label(t, s) for t in alts[0]))
         else:
             options.append(" and ".join(names))
     return " or ".join(options) or "a mapping"
@@ -849,7 +700,7 @@ def map_points(
     source : str
         The file, for messages.
     mapping : mapping, optional
-        A user's mapping (:func:`gaitlab.io.mapping.parse_mapping`), applied last.
+        A user's mapping (:func:`gaitlab.mocap.mapping.parse_mapping`), applied last.
     processing : mapping, optional
         Subject parameters (mm), as :func:`build_keypoints`.
     bvh : bool

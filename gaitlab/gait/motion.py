@@ -1,7 +1,7 @@
 """One entry for every recorded-motion file: C3D, OpenSim TRC and BVH → gaitlab's keypoints.
 
 :func:`read_motion` reads the file, recognises its marker set or joint naming
-(:mod:`gaitlab.io.markersets`), applies a user's mapping (:mod:`gaitlab.io.mapping`) and turns
+(:mod:`gaitlab.mocap.markersets`), applies a user's mapping (:mod:`gaitlab.mocap.mapping`) and turns
 the lab frame Z up. BVH units and up axis come from the file's own skeleton (its rest-pose leg),
 unless given.
 """
@@ -19,9 +19,11 @@ import pandas as pd
 
 from gaitlab import skeleton
 from gaitlab.errors import InputError, MotionFileError
-from gaitlab.io.c3d import MocapTrial, mocap_to_keypoints, read_c3d
-from gaitlab.io.mapping import parse_mapping
-from gaitlab.io.markersets import _expand, normalise_label, recognise
+from gaitlab.gait.joint_centres import map_points
+from gaitlab.mocap.axes import turn_z_up
+from gaitlab.mocap.c3d import MocapTrial, read_c3d
+from gaitlab.mocap.mapping import parse_mapping
+from gaitlab.mocap.markersets import expand_label, normalise_label, recognise
 
 logger = logging.getLogger(__name__)
 
@@ -31,9 +33,8 @@ __all__ = [
     "RecordedMotion",
     "bvh_trial",
     "describe",
+    "mocap_to_keypoints",
     "read_motion",
-    "rotation_to_z_up",
-    "turn_z_up",
 ]
 
 MOTION_SUFFIXES: tuple[str, ...] = (".c3d", ".trc", ".bvh")
@@ -52,7 +53,7 @@ class RecordedMotion:
     keypoints_m : ndarray, shape (n_frames, 17, 3)
         Lab frame turned Z up, m; NaN where absent.
     info : dict
-        :func:`gaitlab.io.c3d.mocap_to_keypoints`'s, plus ``format``, ``vertical`` (how the
+        :func:`mocap_to_keypoints`'s, plus ``format``, ``vertical`` (how the
         file's vertical was found) and, for BVH, ``units``.
     """
 
@@ -67,18 +68,62 @@ class RecordedMotion:
         return self.trial.events
 
 
-def rotation_to_z_up(axis: int, sign: float) -> np.ndarray:
-    """The right-handed rotation whose rows are the new x, y, z in file coordinates."""
-    z = np.zeros(3)
-    z[axis] = sign
-    x = np.zeros(3)
-    x[0 if axis != 0 else 1] = 1.0
-    return np.stack([x, np.cross(z, x), z])
+def mocap_to_keypoints(
+    trial: MocapTrial,
+    /,
+    *,
+    mapping: Mapping[str, Any] | None = None,
+    bvh: bool = False,
+) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """Map a trial's markers onto gaitlab's 17 keypoints (lab frame, m).
 
+    The marker set is recognised from the labels (:func:`gaitlab.mocap.markersets.recognise`:
+    Plug-in Gait, CGM 2.x, Helen Hayes, CAST / IOR, Codamotion, Xsens MVN, Theia3D, Pose2Sim,
+    OpenCap, gaitlab's own export) and the joint centres are built by its method
+    (:mod:`gaitlab.gait.joint_centres`); a user's mapping overrides it keypoint by keypoint.
 
-def turn_z_up(points: np.ndarray, /, *, axis: int, sign: float = 1.0) -> np.ndarray:
-    """Points (..., 3) rotated so that the file's vertical (``axis``, ``sign``) becomes +z."""
-    return np.asarray(points, dtype=np.float64) @ rotation_to_z_up(axis, sign).T
+    Parameters
+    ----------
+    trial : MocapTrial
+        From :func:`read_c3d` (or :func:`gaitlab.mocap.trc.read_trc`).
+    mapping : mapping, optional
+        Keypoint → marker name, expression (``"mid(A, B)"``) or alternatives
+        (:func:`gaitlab.mocap.mapping.parse_mapping`).
+    bvh : bool
+        The points are BVH joints (recognise the BVH joint namings).
+
+    Returns
+    -------
+    time_s : ndarray, shape (n_frames,)
+        On the trial's time base.
+    keypoints_m : ndarray, shape (n_frames, 17, 3)
+        In :data:`gaitlab.skeleton.KEYPOINTS` order, lab frame, m; NaN where absent.
+    info : dict
+        ``marker_set``, ``sources`` (keypoint → what it was built from), ``missing``
+        (keypoints left NaN), ``hip_centre_method``, ``pelvis_width_m``, ``heel_source`` and
+        ``heel_fallback`` (side → the distal point standing in for a missing heel marker),
+        ``unused_markers``, ``warnings``.
+
+    Raises
+    ------
+    MotionFileError
+        When a keypoint of :data:`CORE_KEYPOINTS` cannot be built; the one-line message lists
+        what is missing, the markers found and the ``--markers`` option.
+    InputError
+        A mapping key that is not a gaitlab keypoint.
+    """
+    parsed = parse_mapping(mapping, source="mapping") if mapping else None
+    kp, info = map_points(
+        trial.markers,
+        n_frames=trial.n_frames,
+        source=str(trial.path),
+        mapping=parsed,
+        processing=trial.processing,
+        bvh=bvh,
+    )
+    for line in info["warnings"]:
+        logger.warning(line)
+    return trial.time_s, kp, info
 
 
 def _vertical_of_keypoints(kp: np.ndarray) -> tuple[int, float]:
@@ -139,7 +184,7 @@ def _leg_joints(bvh: Any, mapping: Mapping[str, Any] | None) -> tuple[int, int] 
     if mset is not None:
         for role, slot in (("hjc", "hip"), ("ajc", "ankle")):
             for alt in mset.roles.get(role, ()):
-                idx = names.get(normalise_label(_expand(alt[0], "left")))
+                idx = names.get(normalise_label(expand_label(alt[0], "left")))
                 if idx is not None:
                     hip = idx if slot == "hip" else hip
                     ankle = idx if slot == "ankle" else ankle
@@ -185,7 +230,7 @@ def bvh_trial(
     info : dict
         ``units`` and ``vertical`` (how they were found).
     """
-    from gaitlab.io.bvh import infer_unit, read_bvh, rest_up_axis
+    from gaitlab.mocap.bvh import infer_unit, read_bvh, rest_up_axis
 
     path = Path(path)
     bvh = read_bvh(path)
@@ -273,8 +318,8 @@ def read_motion(
     path : Path or str
         ``.c3d``, ``.trc`` or ``.bvh``.
     mapping : mapping, optional
-        A user's mapping (:func:`gaitlab.io.mapping.parse_mapping` or
-        :func:`gaitlab.io.mapping.read_mapping_file`).
+        A user's mapping (:func:`gaitlab.mocap.mapping.parse_mapping` or
+        :func:`gaitlab.mocap.mapping.read_mapping_file`).
     bvh_scale_m, bvh_up_axis : optional
         BVH units and vertical, when the file's skeleton should not decide them.
 
@@ -298,7 +343,7 @@ def read_motion(
     if suffix == ".c3d":
         trial = read_c3d(path)
     elif suffix == ".trc":
-        from gaitlab.io.trc import read_trc
+        from gaitlab.mocap.trc import read_trc
 
         trial = read_trc(path)
     elif suffix == ".bvh":

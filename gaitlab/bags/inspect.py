@@ -14,16 +14,16 @@ import json
 import math
 import re
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from gaitlab.bags.topics import STREAMS
 from gaitlab.calibration import Rig
 from gaitlab.errors import BagError, GaitlabError
-from gaitlab.io.topics import STREAMS
 
 __all__ = ["SessionInfo", "StreamInfo", "inspect_session"]
 
@@ -113,8 +113,8 @@ class SessionInfo:
                     + (" (default, not from the session)" if c.get("default") else "")
                 )
                 floor = self.calibration.get("floor", {}).get(cam)
-                if floor:
-                    lines.append(f"    floor: {_floor_text(floor)}")
+                if floor and floor.get("text"):
+                    lines.append(f"    floor: {floor['text']}")
         if self.used:
             lines.append("would use:")
             for key, val in self.used.items():
@@ -122,27 +122,6 @@ class SessionInfo:
         for p in self.problems:
             lines.append(f"problem: {p}")
         return "\n".join(lines)
-
-
-def _floor_text(entry: dict[str, Any]) -> str:
-    """One camera's floor fit beside its calibration (:func:`gaitlab.floor.rig_self_check`)."""
-    fit, status = entry.get("floor"), entry.get("status")
-    if not fit:
-        return f"{status} ({entry.get('reason') or 'no floor in view'})"
-    from gaitlab.floor import FloorPose
-
-    text = FloorPose.from_dict(fit).text()
-    check = entry.get("check")
-    if check:
-        d = check["difference"]
-        text += (
-            f"; vs calibration {d['height_m'] * 100:+.1f} cm, pitch {d['pitch_deg']:+.1f}°, "
-            f"roll {d['roll_deg']:+.1f}° — "
-            + ("agrees" if check["ok"] else f"FLAGGED ({', '.join(check['exceeded'])})")
-        )
-    elif status == "from floor":
-        text += " (the calibration comes from it: no tf)"
-    return text
 
 
 def _storage_id(folder: Path) -> str:
@@ -206,7 +185,7 @@ def _stamps_info(stream: str, topic: str, msgtype: str, stamps: list[int], t0: i
 
 
 def _inspect_swdb(path: Path, calibration: Any) -> SessionInfo:
-    from gaitlab.io.swdb import SwdbTrial
+    from gaitlab.bags.swdb import SwdbTrial
 
     problems: list[str] = []
     try:
@@ -272,6 +251,7 @@ def inspect_session(
     single_camera: bool = False,
     depth_only: bool = False,
     scan: bool = True,
+    floor: Callable[[Any], dict[str, dict[str, Any]]] | None = None,
 ) -> SessionInfo:
     """Describe a session bag (or Smart Walker Database trial) without analysing it.
 
@@ -280,10 +260,16 @@ def inspect_session(
     path : Path
         ROS1 ``.bag``, ROS2 bag folder, or a Smart Walker Database trial folder.
     profile, calibration, single_camera, depth_only
-        As for :class:`gaitlab.io.bagread.SessionReader`.
+        As for :class:`gaitlab.bags.read.SessionReader`.
     scan : bool
         Read the header stamps of the image streams for rates and gaps (a pass over the image
         messages; False gives counts and the bag's own span only).
+    floor : callable, optional
+        The floor step analyze runs after opening (``gaitlab inspect`` passes
+        :func:`gaitlab.floor.floor_check_entries`): given the open reader, it mounts the cameras
+        without a mounting by their floor and returns per camera its floor check, each with a
+        ``text``. Without it, such cameras are listed as ``uncalibrated`` (the documented
+        mounting shown) and no floor is checked.
 
     Returns
     -------
@@ -295,17 +281,20 @@ def inspect_session(
         Only when the file cannot be opened as a bag at all (not a bag, truncated). Missing
         topics or calibration are listed in ``problems``.
     """
-    from gaitlab.io.swdb import is_swdb_trial
+    from gaitlab.bags.swdb import is_swdb_trial
 
     p = Path(path)
     if is_swdb_trial(p):
         return _inspect_swdb(p, calibration)
     reader, problems = _open_reader(p, profile=profile, calibration=calibration,
                                     single_camera=single_camera, depth_only=depth_only)
+    floors = _floor_step(reader, floor, problems) if floor is not None and not problems else {}
     ok = not problems
     try:
         listing = _listing(p, reader, discovered=ok, scan=scan)
-        used, calib = _used_and_calibration(reader, start_ns=listing.start_ns) if ok else ({}, {})
+        used, calib = (
+            _used_and_calibration(reader, floors, start_ns=listing.start_ns) if ok else ({}, {})
+        )
     finally:
         reader.close()
     return SessionInfo(
@@ -335,7 +324,7 @@ def _open_reader(
     BagError
         Only when the file cannot be opened as a bag at all.
     """
-    from gaitlab.io.bagread import SessionReader
+    from gaitlab.bags.read import SessionReader
 
     reader = SessionReader(
         p,
@@ -343,7 +332,7 @@ def _open_reader(
         calibration=calibration,
         single_camera=single_camera,
         depth_only=depth_only,
-        floor_calibration=True,  # as analyze: no tf, the cameras' pose from their floor
+        allow_uncalibrated=True,  # as analyze: no tf, the cameras' pose measured after open
     )
     problems: list[str] = []
     try:
@@ -355,6 +344,17 @@ def _open_reader(
     return reader, problems
 
 
+def _floor_step(
+    reader: Any, floor: Callable[[Any], dict[str, dict[str, Any]]], problems: list[str], /
+) -> dict[str, dict[str, Any]]:
+    """The floor step's entries per camera; a failure (no floor in view …) is a problem."""
+    try:
+        return floor(reader)
+    except GaitlabError as err:
+        problems.append(str(err))
+        return {}
+
+
 def _open_raw(p: Path, reader: Any, /) -> Any:
     """The bag opened by rosbags for the listing.
 
@@ -364,7 +364,7 @@ def _open_raw(p: Path, reader: Any, /) -> Any:
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    from gaitlab.io.bagread import READ_ERRORS
+    from gaitlab.bags.read import READ_ERRORS
 
     try:
         raw = AnyReader([p], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
@@ -372,7 +372,7 @@ def _open_raw(p: Path, reader: Any, /) -> Any:
     except READ_ERRORS as err:
         if reader.recovery is None:
             raise BagError(f"cannot open {p}: {err}") from err
-        from gaitlab.io.recover import open_recovered
+        from gaitlab.bags.recover import open_recovered
 
         raw = open_recovered(p)[0]
     return raw
@@ -394,7 +394,7 @@ def _listing(p: Path, reader: Any, /, *, discovered: bool, scan: bool) -> _Listi
 
     ``discovered``: the session reader found the streams (scan those), else every image topic.
     """
-    from gaitlab.io.bagread import IMAGE_TYPES, READ_ERRORS, raw_records
+    from gaitlab.bags.read import IMAGE_TYPES, READ_ERRORS, raw_records
 
     def damaged(err: BaseException) -> str:
         return f"{p} is truncated or damaged: {err}"
@@ -449,14 +449,12 @@ def _listing(p: Path, reader: Any, /, *, discovered: bool, scan: bool) -> _Listi
 
 
 def _used_and_calibration(
-    reader: Any, /, *, start_ns: int | None
+    reader: Any, floors: dict[str, dict[str, Any]], /, *, start_ns: int | None
 ) -> tuple[dict[str, Any], dict[str, Any]]:
-    """What analyze would use, and the calibration with its floor check.
+    """What analyze would use, and the calibration with its floor check (``floors``).
 
     The streams, the frame-set time, the sync tolerance and how a recovered recording was read.
     """
-    from gaitlab.floor import rig_self_check
-
     used: dict[str, Any] = {}
     for s in reader.streams:
         used[s] = f"{reader.stream_topic(s)} [{reader._kinds[s].rsplit('/', 1)[-1]}]"
@@ -467,13 +465,12 @@ def _used_and_calibration(
         used["sync tolerance"] = f"{period / 2e6:.1f} ms (half the {ref} period)"
     if reader.missing:
         used["missing"] = ", ".join(reader.missing) + " (analysed without it)"
-    check, _ = rig_self_check(reader)
     calib = {
         "source": reader.calibration_source,
         "base_frame": reader.base_frame,
         "frame_ids": reader.frame_ids,
         "cameras": _mounting(reader.rig, defaults=reader.missing),
-        "floor": check["cameras"],
+        "floor": floors,
     }
     if reader.recovery is not None:
         used["recording"] = (

@@ -13,7 +13,7 @@ from gaitlab.skeleton import CAMERAS, GAIT_CAMERA, POSTURE_CAMERA
 
 STREAMS: tuple[str, ...] = ("posture_color", "posture_depth", "gait_color", "gait_depth")
 """The four image streams of a session, in their order everywhere: the keys of a frame set
-(:class:`gaitlab.io.sync.FrameSet`'s attributes), of ``--topic`` overrides and of the
+(:class:`gaitlab.bags.sync.FrameSet`'s attributes), of ``--topic`` overrides and of the
 readers' stream tables."""
 
 TF_STATIC_TOPIC = "/tf_static"

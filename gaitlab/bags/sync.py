@@ -34,12 +34,12 @@ from typing import TYPE_CHECKING, Any
 import cv2
 import numpy as np
 
+from gaitlab.bags import images
+from gaitlab.bags.read import STREAMS
 from gaitlab.errors import BagError, InputError
-from gaitlab.io import images
-from gaitlab.io.bagread import STREAMS
 
 if TYPE_CHECKING:
-    from gaitlab.io.bagread import SessionReader
+    from gaitlab.bags.read import SessionReader
 
 __all__ = [
     "FrameSet",
@@ -547,7 +547,7 @@ def iter_frame_sets(
         compressed images (docs/measurements.md).
     jpeg_half : bool
         With ``gray``, decode JPEG colour at half width and height
-        (:func:`gaitlab.io.images.decode_compressed_color`): enough for the pose models' input,
+        (:func:`gaitlab.bags.images.decode_compressed_color`): enough for the pose models' input,
         which is smaller still, and cheaper. Raw and PNG colour stay full size.
 
     Returns

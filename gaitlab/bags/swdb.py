@@ -26,7 +26,7 @@ each checked where the data allow:
   projecting it with the posture intrinsics gives the 2D posture file:
   :meth:`SwdbTrial.projection_error_px` measures that on a real folder;
 * without ``synchronized_data_idx.csv`` the two depth streams are paired by their stamps
-  (:class:`gaitlab.io.sync.Synchronizer`).
+  (:class:`gaitlab.bags.sync.Synchronizer`).
 
 Xsens segments map onto gaitlab's 17 pose keypoints as :data:`XSENS_TO_GAITLAB`: segment origins
 are joint centres (upper arm = shoulder, forearm = elbow, hand = wrist, upper leg = hip, lower
@@ -50,11 +50,11 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from gaitlab.bags.calibration_files import load_calibration, swdb_calibration_paths
+from gaitlab.bags.sync import FrameSet, Synchronizer
 from gaitlab.calibration import Rig
 from gaitlab.errors import CalibrationError, DatasetError, InputError
 from gaitlab.io.atomic import atomic_path
-from gaitlab.io.calibration_files import load_calibration, swdb_calibration_paths
-from gaitlab.io.sync import FrameSet, Synchronizer
 from gaitlab.skeleton import (
     CAMERAS,
     GAIT_CAMERA,
@@ -192,7 +192,7 @@ class SwdbTrial:
         The trial folder under ``raw_data`` (with the depth folders) or under
         ``processed_data`` (the other is found by swapping that path component).
     calibration : Path or sequence of Path, optional
-        Calibration file(s) (:func:`gaitlab.io.calibration_files.load_calibration`); the
+        Calibration file(s) (:func:`gaitlab.bags.calibration_files.load_calibration`); the
         participant's intrinsic/extrinsic files beside the trial when not given.
     processed : Path, optional
         The processed trial folder, when it is not at the mirrored place.
@@ -201,7 +201,7 @@ class SwdbTrial:
     ----------
     rig : Rig
         Calibration (posture camera at the documented default mounting, see
-        :data:`gaitlab.io.calibration_files.SWDB_POSTURE_MOUNT`).
+        :data:`gaitlab.bags.calibration_files.SWDB_POSTURE_MOUNT`).
     frames : dict of str to list
         The depth PNGs found per camera, by frame number.
     sync : DataFrame
@@ -473,7 +473,7 @@ class SwdbTrial:
         ----------
         frame : {"walker", "posture_camera"}
             The walker frame uses the rig's posture mounting (a documented default for this
-            database, see :mod:`gaitlab.io.calibration_files`).
+            database, see :mod:`gaitlab.bags.calibration_files`).
 
         Returns
         -------

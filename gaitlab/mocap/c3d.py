@@ -1,9 +1,9 @@
-"""C3D motion-capture files: read markers and labelled events, map them onto the 17 keypoints.
+"""C3D motion-capture files: read and write markers, labelled events and subject parameters.
 
 Reading and writing go through ezc3d (a maintained C3D library); this module adds what a gait
 lab's file needs on top of it: units (``POINT:UNITS``) converted to metres, the trial's own time
-base, the labelled events whichever way the vendor stored side and kind, and a documented,
-overridable mapping of Plug-in Gait-like markers onto gaitlab's skeleton.
+base, the labelled events whichever way the vendor stored side and kind.
+Mapping the markers onto gaitlab's keypoints is :func:`gaitlab.gait.motion.mocap_to_keypoints`.
 
 Time base
     Frame ``i`` of a trial lies at ``(first_frame - 1 + i) / rate`` seconds, ``first_frame``
@@ -34,16 +34,11 @@ import pandas as pd
 from gaitlab import skeleton
 from gaitlab.errors import InputError, MotionFileError
 from gaitlab.io.atomic import atomic_path, check_output_path
-from gaitlab.io.mapping import parse_mapping
-from gaitlab.io.markersets import CORE_KEYPOINTS, harrington_hip_centres, map_points
 
 logger = logging.getLogger(__name__)
 
 __all__ = [
-    "CORE_KEYPOINTS",
     "MocapTrial",
-    "harrington_hip_centres",
-    "mocap_to_keypoints",
     "read_c3d",
     "write_c3d",
 ]
@@ -368,64 +363,6 @@ def read_c3d(path: Path | str, /) -> MocapTrial:
 
 
 # --- mapping onto the 17 keypoints -----------------------------------------------------------
-
-
-def mocap_to_keypoints(
-    trial: MocapTrial,
-    /,
-    *,
-    mapping: Mapping[str, Any] | None = None,
-    bvh: bool = False,
-) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
-    """Map a trial's markers onto gaitlab's 17 keypoints (lab frame, m).
-
-    The marker set is recognised from the labels (:mod:`gaitlab.io.markersets`: Plug-in Gait,
-    CGM 2.x, Helen Hayes, CAST / IOR, Codamotion, Xsens MVN, Theia3D, Pose2Sim, OpenCap,
-    gaitlab's own export) and the joint centres are built by its method; a user's mapping
-    overrides it keypoint by keypoint.
-
-    Parameters
-    ----------
-    trial : MocapTrial
-        From :func:`read_c3d` (or :func:`gaitlab.io.trc.read_trc`).
-    mapping : mapping, optional
-        Keypoint → marker name, expression (``"mid(A, B)"``) or alternatives
-        (:func:`gaitlab.io.mapping.parse_mapping`).
-    bvh : bool
-        The points are BVH joints (recognise the BVH joint namings).
-
-    Returns
-    -------
-    time_s : ndarray, shape (n_frames,)
-        On the trial's time base.
-    keypoints_m : ndarray, shape (n_frames, 17, 3)
-        In :data:`gaitlab.skeleton.KEYPOINTS` order, lab frame, m; NaN where absent.
-    info : dict
-        ``marker_set``, ``sources`` (keypoint → what it was built from), ``missing``
-        (keypoints left NaN), ``hip_centre_method``, ``pelvis_width_m``, ``heel_source`` and
-        ``heel_fallback`` (side → the distal point standing in for a missing heel marker),
-        ``unused_markers``, ``warnings``.
-
-    Raises
-    ------
-    MotionFileError
-        When a keypoint of :data:`CORE_KEYPOINTS` cannot be built; the one-line message lists
-        what is missing, the markers found and the ``--markers`` option.
-    InputError
-        A mapping key that is not a gaitlab keypoint.
-    """
-    parsed = parse_mapping(mapping, source="mapping") if mapping else None
-    kp, info = map_points(
-        trial.markers,
-        n_frames=trial.n_frames,
-        source=str(trial.path),
-        mapping=parsed,
-        processing=trial.processing,
-        bvh=bvh,
-    )
-    for line in info["warnings"]:
-        logger.warning(line)
-    return trial.time_s, kp, info
 
 
 # --- export ----------------------------------------------------------------------------------

@@ -30,11 +30,11 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 from scipy.spatial.transform import Rotation
 
+from gaitlab.bags import images
+from gaitlab.bags.topics import ODOM_FRAME, CameraTopics, TopicNames
 from gaitlab.calibration import Intrinsics, Rig
 from gaitlab.errors import InputError, OutputError
-from gaitlab.io import images
 from gaitlab.io.atomic import atomic_path, check_output_path
-from gaitlab.io.topics import ODOM_FRAME, CameraTopics, TopicNames
 from gaitlab.skeleton import CAMERAS, WALKER_FRAME, optical_frame_id
 
 __all__ = ["BAG_FORMATS", "SessionBagWriter", "make_typestore"]

@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from gaitlab.bags.read import SessionReader
 from gaitlab.errors import BagError
-from gaitlab.io.bagread import SessionReader
 
 __all__ = ["ODOMETRY_COLUMNS", "read_odometry"]
 
