@@ -19,7 +19,7 @@ LAYERS: tuple[frozenset[str], ...] = tuple(
         "errors",
         "skeleton",
         "gaitlab calibration layout metadata progress timing",
-        "io",
+        "io run_record",
         "bags mocap",
         "filters floor gait pose",
         "report simulate",

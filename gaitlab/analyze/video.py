@@ -29,7 +29,6 @@ strip, ``overlay_stills.jpg``, that the report shows.
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
 import math
 import time
@@ -51,6 +50,7 @@ from gaitlab.io.atomic import atomic_path, check_output_path
 from gaitlab.pose.thresholds import ConfidenceThresholds
 from gaitlab.progress import Progress
 from gaitlab.report.i18n import _, decimal_symbol, resolve_language, use_language
+from gaitlab.run_record import RunRecord
 
 __all__ = [
     "DEFAULT_CRF",
@@ -283,24 +283,13 @@ def load_annotations(
     )
 
 
-def _read_run(folder: Path, /) -> dict[str, Any]:
-    path = folder / layout.RUN
+def _read_run(folder: Path, /) -> RunRecord:
     if not folder.is_dir():
         raise InputError(f"session folder {folder} not found")
-    try:
-        run = json.loads(path.read_text("utf-8"))
-    except OSError as err:
-        raise InputError(
-            f"{folder} has no readable run.json (run `gaitlab analyze` first)"
-        ) from err
-    except ValueError as err:
-        raise InputError(f"{path} is not JSON: {err}") from err
-    if not isinstance(run, dict):
-        raise InputError(f"{path} is not a JSON object")
-    return run
+    return RunRecord.read(folder, required=True)
 
 
-def _run_number(run: dict[str, Any], key: str, folder: Path, /) -> int | float:
+def _run_number(run: RunRecord, key: str, folder: Path, /) -> int | float:
     """``run.json``'s number ``key``, 0 when absent (an int stays exact: stamps are ns)."""
     value = run.get(key) or 0
     finite = (
@@ -660,13 +649,12 @@ def _frame_sets(recording: Path, config: Any) -> Iterator[Iterator[Any]]:
 
 
 def _recording_and_config(
-    folder: Path, run: dict[str, Any], recording: Path | str | None, /
+    folder: Path, run: RunRecord, recording: Path | str | None, /
 ) -> tuple[Path, Any]:
     """The recording the folder was analysed from, and the options it was read with."""
     from gaitlab.analyze.config import AnalyzeConfig
 
-    session_doc = run.get("session")
-    recorded = session_doc.get("path") if isinstance(session_doc, dict) else None
+    recorded = run.session.path
     if recording is None and not recorded:
         raise InputError(f"{folder}/run.json names no recording: pass it (--recording)")
     path = Path(recording if recording is not None else str(recorded))
@@ -678,8 +666,7 @@ def _recording_and_config(
         raise InputError(
             f"recording {path} (from {folder}/run.json) not found: pass it (--recording)"
         )
-    options = run.get("config") if isinstance(run.get("config"), dict) else {}
-    assert isinstance(options, dict)
+    options = run.config
     known = {f for f in AnalyzeConfig.__dataclass_fields__}
     kwargs = {k: v for k, v in options.items() if k in known}
     try:

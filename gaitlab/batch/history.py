@@ -24,7 +24,7 @@ import math
 import os
 import sqlite3
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
@@ -152,7 +152,7 @@ def _text(value: Any) -> str | None:
     return None if value is None or value == "" else str(value)
 
 
-def _input_path(run: dict[str, Any], /) -> str | None:
+def _input_path(run: Mapping[str, Any], /) -> str | None:
     """The analysed bag's path as ``run.json`` records it (``session.path``).
 
     ``run.json["input"]`` is not a path but what was read from the bag (topics, cameras,
@@ -176,8 +176,7 @@ def record_from_folder(out: Path, session_dir: Path, /) -> SessionRecord:
     run = read_run_json(session_dir)
     if run is None:
         raise ReportError(f"session folder {session_dir} has no readable run.json")
-    info = run.get("session") if isinstance(run.get("session"), dict) else {}
-    assert isinstance(info, dict)
+    info = run.section("session")
     summary_path = session_dir / layout.SUMMARY
     summary: dict[str, Any] = {}
     if summary_path.is_file():
@@ -192,9 +191,9 @@ def record_from_folder(out: Path, session_dir: Path, /) -> SessionRecord:
         protocol=protocol_text(info.get("protocol")),
         notes=_text(info.get("notes")),
         input_path=_input_path(run),
-        input_sha256=_text(run.get("input_sha256")),
-        config_fingerprint=_text(run.get("config_fingerprint")),
-        run=run,
+        input_sha256=run.input_sha256,
+        config_fingerprint=run.config_fingerprint,
+        run=run.raw,
         summary=summary,
         measures=session_measures(session_dir),
     )

@@ -16,7 +16,6 @@ while the input's size, modification time and inode are unchanged (as ``make``, 
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -26,6 +25,7 @@ from typing import Any, Final, Protocol
 from gaitlab import layout
 from gaitlab.batch.discover import METADATA_FIELDS
 from gaitlab.errors import InputError
+from gaitlab.run_record import RunRecord
 
 BASE_OUTPUTS: Final[tuple[str, ...]] = (
     layout.TRAJECTORIES, layout.RAW_TRAJECTORIES, layout.KEYPOINTS_2D, layout.RUN,
@@ -161,40 +161,23 @@ class ResumeDecision:
     reason: str
 
 
-def read_run_json(session_dir: Path, /) -> dict[str, Any] | None:
+def read_run_json(session_dir: Path, /) -> RunRecord | None:
     """The ``run.json`` of a session folder, or ``None`` when absent or unreadable."""
-    try:
-        data = json.loads((Path(session_dir) / layout.RUN).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-        return None
-    return data if isinstance(data, dict) else None
+    return RunRecord.try_read(session_dir)
 
 
-def recorded_model_hashes(run: Mapping[str, Any], /) -> list[str]:
-    """The model SHA-256s that a ``run.json`` records, sorted."""
-    models = run.get("models", [])
-    hashes = []
-    if isinstance(models, list):
-        for model in models:
-            if isinstance(model, dict) and isinstance(model.get("sha256"), str):
-                hashes.append(model["sha256"])
-            elif isinstance(model, str):
-                hashes.append(model)
-    return sorted(hashes)
-
-
-def expected_outputs(run: Mapping[str, Any], /) -> list[str]:
+def expected_outputs(run: RunRecord | Mapping[str, Any], /) -> list[str]:
     """The files a session folder must hold, given what its ``run.json`` says was done.
 
     The base tables always; the metrics tables unless ``metrics_error`` is set; one report per
     ``config.report_formats`` (both by default) when the metrics were computed.
     """
+    record = RunRecord.of(run)
     names = list(BASE_OUTPUTS)
-    if run.get("metrics_error"):
+    if record.metrics_error:
         return names
     names.extend(METRICS_OUTPUTS)
-    config = run.get("config") if isinstance(run.get("config"), dict) else None
-    formats = config.get("report_formats", ("html", "pdf")) if config else ("html", "pdf")
+    formats = record.config.get("report_formats", ("html", "pdf"))
     names.extend(f"report.{fmt}" for fmt in formats if fmt in ("html", "pdf"))
     return names
 
@@ -241,14 +224,13 @@ def resume_decision(
     ]
     if missing:
         return ResumeDecision(True, f"outputs incomplete (missing {', '.join(missing)})")
-    if run.get("input_sha256") != input_sha256:
+    if run.input_sha256 != input_sha256:
         return ResumeDecision(True, "input changed")
-    if run.get("config_fingerprint") != config_fingerprint:
+    if run.config_fingerprint != config_fingerprint:
         return ResumeDecision(True, "configuration changed")
-    if recorded_model_hashes(run) != sorted(model_sha256):
+    if run.model_sha256s != sorted(model_sha256):
         return ResumeDecision(True, "models changed")
-    recorded = run.get("session") if isinstance(run.get("session"), dict) else {}
-    assert isinstance(recorded, dict)
+    recorded = run.section("session")
     changed = [n for n in METADATA_FIELDS if recorded.get(n) != metadata.get(n)]
     if changed:
         return ResumeDecision(True, f"metadata changed ({', '.join(changed)})")

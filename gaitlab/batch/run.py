@@ -857,9 +857,7 @@ def _provenance_mismatch(
         run = read_run_json(item.folder)
         if run is None or (item.outcome.status == "failed" and not _metrics_error(item.folder)):
             continue
-        if run.get("config_fingerprint") != fingerprint or sorted(
-            m.get("sha256", "") for m in run.get("models", []) if isinstance(m, dict)
-        ) != sorted(model_sha):
+        if run.config_fingerprint != fingerprint or run.model_sha256s != sorted(model_sha):
             odd.append(item.spec.name)
     if not odd:
         return []
@@ -874,7 +872,7 @@ def _provenance_mismatch(
 def _metrics_error(folder: Path) -> str | None:
     """The ``metrics_error`` a session folder's ``run.json`` records (``None``: metrics fine)."""
     run = read_run_json(folder)
-    error = None if run is None else run.get("metrics_error")
+    error = None if run is None else run.metrics_error
     return str(error).splitlines()[0] if error else None
 
 

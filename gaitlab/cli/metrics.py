@@ -67,18 +67,13 @@ def _write_partial(err: Exception, out_dir: Path) -> None:
 
 def _session_hs_correction(source: Path) -> str | None:
     """The heel-strike correction an analyze session was measured with (its run.json), if any."""
-    import json
-
     from gaitlab import layout
+    from gaitlab.run_record import RunRecord
 
-    run_json = source.parent / layout.RUN
-    if source.name != layout.TRAJECTORIES or not run_json.is_file():
+    if source.name != layout.TRAJECTORIES:
         return None
-    try:
-        value = json.loads(run_json.read_text(encoding="utf-8")).get("hs_correction")
-    except (OSError, ValueError, AttributeError):
-        return None
-    return value if isinstance(value, str) else None
+    run = RunRecord.try_read(source.parent)
+    return None if run is None else run.hs_correction
 
 
 def _check_trials(sources: list[Path], *, out: Path | None, options: dict[str, Any]) -> None:

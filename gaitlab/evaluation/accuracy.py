@@ -20,7 +20,6 @@ Figures (all in the walker frame):
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +31,7 @@ from gaitlab.errors import InputError
 from gaitlab.filters.smoothness import jitter_m_s2
 from gaitlab.gait.summary import symmetry_index_pct as symmetry_index
 from gaitlab.pose.metrics import keypoint_errors_3d
+from gaitlab.run_record import RunRecord
 
 __all__ = [
     "align_to_truth",
@@ -296,12 +296,14 @@ def compare_to_truth(session_folder: Path | str, truth_folder: Path | str, /) ->
     for path in (folder / layout.RUN, folder / layout.TRAJECTORIES, truth_dir / SCENARIO_FILE):
         if not path.is_file():
             raise InputError(f"cannot compare to truth: {path} is missing")
-    run = json.loads((folder / layout.RUN).read_text("utf-8"))
+    origin_ns = RunRecord.read(folder, required=True).time_origin_ns
+    if origin_ns is None:
+        raise InputError(f"cannot compare to truth: {folder / layout.RUN} has no time_origin_ns")
     start_ns = start_stamp_ns(truth_dir)
     if start_ns is None:
         raise InputError(f"cannot compare to truth: {truth_dir / SCENARIO_FILE} has no "
                          "start_stamp_ns")
-    shift_s = (int(run["time_origin_ns"]) - start_ns) * 1e-9
+    shift_s = (origin_ns - start_ns) * 1e-9
     truth = pd.read_csv(truth_dir / TRAJECTORIES_FILE)
     out: dict[str, Any] = {"shift_s": shift_s}
     for key, name in (("filtered", layout.TRAJECTORIES), ("raw", layout.RAW_TRAJECTORIES)):

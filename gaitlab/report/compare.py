@@ -23,7 +23,7 @@ length, stance and double support all change with speed.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from datetime import date
 from typing import Any
@@ -136,7 +136,7 @@ def walker_speed_caveat(earlier_m_s: float | None, current_m_s: float | None, /)
     )
 
 
-def walker_speed_m_s(run: dict[str, Any], /) -> float | None:
+def walker_speed_m_s(run: Mapping[str, Any], /) -> float | None:
     """The walker's set speed from ``run.json`` (``session.protocol.speed_m_s``), if recorded."""
     info = run.get("session")
     protocol = info.get("protocol") if isinstance(info, dict) else None

@@ -14,7 +14,7 @@ import math
 import os
 import re
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -71,6 +71,7 @@ from gaitlab.report.recorded import (
 )
 from gaitlab.report.session import Session, load_session
 from gaitlab.report.uncertainty import measurement_error_of_run
+from gaitlab.run_record import RunRecord
 from gaitlab.skeleton import MARKER_MODEL_CURVES
 
 log = logging.getLogger(__name__)
@@ -160,14 +161,9 @@ def _duration(seconds: float | None) -> str:
     return f"{minutes} min {secs:02d} s" if minutes else f"{fmt(seconds, 1)} s"
 
 
-def _models(run: dict[str, Any]) -> list[dict[str, str]]:
-    models = run.get("models")
-    if not isinstance(models, list):
-        return []
+def _models(run: RunRecord) -> list[dict[str, str]]:
     out = []
-    for m in models:
-        if not isinstance(m, dict):
-            continue
+    for m in run.models:
         sha = str(m.get("sha256") or "")
         out.append({
             "name": str(m.get("name") or _("unnamed")),
@@ -178,7 +174,7 @@ def _models(run: dict[str, Any]) -> list[dict[str, str]]:
     return out
 
 
-def _walker(run: dict[str, Any]) -> str:
+def _walker(run: Mapping[str, Any]) -> str:
     """The walker as run.json describes it: its own entry, else the cameras and calibration."""
     if run.get("walker"):
         return str(run["walker"])
@@ -209,7 +205,7 @@ def _camera_names(cameras: Any, /) -> str:
 
 def _warnings(session: Session) -> list[str]:
     seen: dict[str, None] = {}
-    for src in (session.run.get("warnings"), session.summary.get("warnings")):
+    for src in (session.run.warnings, session.summary.get("warnings")):
         if isinstance(src, list):
             for w in src:
                 seen.setdefault(warning_text(str(w)), None)
@@ -224,7 +220,7 @@ def _quality(session: Session) -> dict[str, Any]:
     """
     cycles = session.cycles
     counts = _frame_counts(session.run)
-    conf = finite_number(session.run.get("mean_conf"))
+    conf = session.run.mean_conf
     conf_source = "run.json"
     if conf is None and "mean_conf" in cycles and cycles["mean_conf"].notna().any():
         conf = float(cycles["mean_conf"].mean())
@@ -293,7 +289,7 @@ def _measure_cycles(session: Session, /) -> list[dict[str, Any]]:
     return rows
 
 
-def _knee_sources(run: dict[str, Any], /) -> list[str]:
+def _knee_sources(run: Mapping[str, Any], /) -> list[str]:
     """Per side, where the knees came from (``run.json``'s ``knees``); [] when unrecorded."""
     knees = run.get("knees")
     fractions = knees.get("source_fraction") if isinstance(knees, dict) else None
@@ -330,7 +326,7 @@ def _count_text(value: float | None, /) -> str:
     return fmt(value, 0) if value is not None else _("not available")
 
 
-def _frame_counts(run: dict[str, Any], /) -> dict[str, Any]:
+def _frame_counts(run: Mapping[str, Any], /) -> dict[str, Any]:
     """Frame sets analysed, with nobody, dropped and unmatched, from ``run.json`` (None: absent).
 
     ``gaitlab analyze`` counts dropped images (4 streams per frame set); the contract's
@@ -415,7 +411,7 @@ def _poor_data(
         poor.append(_("Nobody was detected in {pct} % of the frame sets.").format(
             pct=f"{100 * nobody / analysed:.0f}"
         ))
-    metrics_error = session.run.get("metrics_error")
+    metrics_error = session.run.metrics_error
     if metrics_error:
         poor.append(_("The gait metrics failed: {error}").format(error=metrics_error))
     if conf is not None and conf < min_conf:
@@ -462,7 +458,7 @@ def _conf_threshold(session: Session, /) -> float:
     The confidence scale is the pose model's: analyze records the threshold it used for it;
     :data:`MIN_MEAN_CONF` for a session that does not say.
     """
-    recorded = finite_number(session.run.get("min_cycle_conf"))
+    recorded = session.run.min_cycle_conf
     return MIN_MEAN_CONF if recorded is None else recorded
 
 
@@ -810,7 +806,7 @@ def _header(
         "protocol_path": scrub(str(protocol.get("path") or _("not available"))),
         "walker": scrub(_walker(session.run)),
         "analysis_version": scrub(
-            str(session.run.get("gaitlab_version") or _("not available"))
+            str(session.run.gaitlab_version or _("not available"))
         ),
         "report_version": __version__,
         "models": [{k: scrub(v) for k, v in m.items()} for m in _models(session.run)],
@@ -1111,7 +1107,7 @@ def _event_method_text(session: Session, /) -> str:
     ``summary.json``'s ``events_source`` ``"file"`` (``gaitlab metrics --events``) adds how
     many labels the detector matched.
     """
-    method = session.run.get("event_method") or session.summary.get("event_method")
+    method = session.run.event_method or session.summary.get("event_method")
     if not method:
         return _("not available")
     check = session.summary.get("events_check")
@@ -1135,7 +1131,7 @@ def _event_method_text(session: Session, /) -> str:
     )
 
 
-def _calibration_text(run: dict[str, Any], /) -> str:
+def _calibration_text(run: Mapping[str, Any], /) -> str:
     """How the cameras' pose was found: from the floor (no tf), or checked against it.
 
     The figures are ``run.json``'s ``input.floor_calibration`` and ``rig_check``; "" when

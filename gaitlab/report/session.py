@@ -17,6 +17,7 @@ import pandas as pd
 
 from gaitlab import layout
 from gaitlab.errors import ReportError
+from gaitlab.run_record import RunRecord
 from gaitlab.skeleton import MARKER_MODEL_CURVES
 
 CYCLE_ID_COLUMNS: tuple[str, ...] = ("side", "cycle")
@@ -40,8 +41,8 @@ class Session:
         ``events.csv`` (time_s, side, kind).
     summary : dict
         ``summary.json`` ({} when missing).
-    run : dict
-        ``run.json`` ({} when missing).
+    run : RunRecord
+        ``run.json`` (empty when missing; a mapping given is taken as the record).
     trajectories : DataFrame or None
         ``trajectories.csv`` (trajectory layout), read only when asked for.
     """
@@ -51,8 +52,11 @@ class Session:
     curves: pd.DataFrame | None = None
     events: pd.DataFrame | None = None
     summary: dict[str, Any] = field(default_factory=dict)
-    run: dict[str, Any] = field(default_factory=dict)
+    run: RunRecord = field(default_factory=RunRecord)
     trajectories: pd.DataFrame | None = None
+
+    def __post_init__(self) -> None:
+        self.run = RunRecord.of(self.run)
 
     @property
     def valid_cycles(self) -> pd.DataFrame:
@@ -62,27 +66,24 @@ class Session:
     @property
     def session_info(self) -> dict[str, Any]:
         """``run.json["session"]`` ({} when missing)."""
-        info = self.run.get("session", {})
-        return info if isinstance(info, dict) else {}
+        return self.run.section("session")
 
     @property
     def patient_id(self) -> str | None:
         """The patient identifier from ``run.json``, if any."""
-        pid = self.session_info.get("patient_id")
-        return None if pid is None or str(pid) == "" else str(pid)
+        return self.run.session.patient_id
 
     @property
     def session_date(self) -> str | None:
         """The session date from ``run.json`` (ISO text), if any."""
-        date = self.session_info.get("session_date")
-        return None if date is None or str(date) == "" else str(date)
+        return self.run.session.session_date
 
     @property
     def duration_s(self) -> float | None:
         """Recording duration, s: ``run.json``, else the span of the cycles and events."""
-        value = self.session_info.get("duration_s")
-        if isinstance(value, int | float) and np.isfinite(value):
-            return float(value)
+        value = self.run.session.duration_s
+        if value is not None:
+            return value
         spans = []
         if not self.cycles.empty:
             spans.append(float(self.cycles["end_s"].max()))
@@ -196,7 +197,7 @@ def load_session(folder: Path | str, /, *, trajectories: bool = False) -> Sessio
         curves=curves,
         events=events,
         summary=summary,
-        run=_read_json(folder / layout.RUN),
+        run=RunRecord.read(folder, error=ReportError),
         trajectories=traj,
     )
 

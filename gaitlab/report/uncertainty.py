@@ -27,6 +27,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -88,7 +89,7 @@ class MeasurementError:
         return self.sd.get(column, {}).get(side)
 
 
-def measurement_error_of_run(run: dict[str, Any], /) -> MeasurementError | None:
+def measurement_error_of_run(run: Mapping[str, Any], /) -> MeasurementError | None:
     """The measured error of a run's pose models (``run.json``'s SHA-256s), if measured."""
     models = run.get("models")
     if not isinstance(models, list):

@@ -35,10 +35,10 @@ import os
 import shutil
 import signal
 import time
-from collections.abc import Generator
+from collections.abc import Generator, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -97,6 +97,10 @@ __all__ = [
     "simulate_session",
     "truth_path",
 ]
+
+
+if TYPE_CHECKING:
+    from gaitlab.bags.write import BagFormat
 
 log = logging.getLogger(__name__)
 
@@ -681,7 +685,59 @@ def simulate_session(
     """
     from gaitlab import __version__
     from gaitlab.bags.topics import TopicNames
-    from gaitlab.bags.write import BAG_FORMATS, SessionBagWriter
+    from gaitlab.bags.write import SessionBagWriter
+
+    out, truth_dir, bag_format, n_workers = _checked_request(
+        out_path, scenario, fmt=fmt, workers=workers, overwrite=overwrite
+    )
+    spent = {"motion": 0.0, "render": 0.0, "sensor": 0.0, "write": 0.0}
+    t_start = time.perf_counter()
+    plan, motion = plan_session(scenario, rig=rig, render_size=render_size)
+    spent["motion"] = time.perf_counter() - t_start
+    n = plan.timing.n_frames
+    uv = {cam: np.full((n, len(KEYPOINTS), 2), np.nan) for cam in CAMERAS}
+    vis = {cam: np.zeros((n, len(KEYPOINTS)), dtype=bool) for cam in CAMERAS}
+    bar = Progress(n, label="simulating", unit="frame sets", enabled=progress)
+    topics = TopicNames.default(compressed=compressed)
+    bag_published = truth_done = False
+    try:
+        with atomic_path(truth_dir, directory=True) as tmp_truth:
+            with SessionBagWriter(
+                out, fmt=bag_format, compressed=compressed, rig=plan.rig, odometry=odometry,
+                overwrite=overwrite,
+            ) as bag:
+                frames = _frames(plan, n_workers, max(1, int(chunk_frames)))
+                # closing(): on an error the worker pool is stopped at once, not when the
+                # generator happens to be collected.
+                with contextlib.closing(frames):
+                    _write_frames(bag, frames, plan, motion, uv, vis, spent, bar,
+                                  odometry=odometry)
+                meta = _meta(
+                    plan, out, fmt=fmt, compressed=compressed, odometry=odometry,
+                    counts=dict(bag.counts), topics=topics.to_dict(), version=__version__,
+                    both_cameras=_seen_by_both(vis, scenario),
+                )
+                _write_truth(tmp_truth, plan, motion, uv, vis, meta)
+            # The bag is in place; the truth folder is renamed when this block ends.
+            bag_published = True
+        truth_done = True
+    finally:
+        bar.close()
+        if bag_published and not truth_done and not truth_dir.exists():
+            _remove_bag_without_truth(out)
+    spent["total"] = time.perf_counter() - t_start
+    if timings is not None:
+        timings.update(spent)
+    log.info("simulated %d frame sets into %s in %.1f s", n, out, spent["total"])
+    return load_truth(out)
+
+
+def _checked_request(
+    out_path: Path | str, scenario: Scenario, /, *, fmt: str, workers: int | None,
+    overwrite: bool,
+) -> tuple[Path, Path, BagFormat, int]:
+    """The bag's path, its truth folder, its format and the worker count, each checked."""
+    from gaitlab.bags.write import BAG_FORMATS
 
     if not isinstance(scenario, Scenario):
         raise InputError(f"scenario must be a gaitlab Scenario, got {type(scenario).__name__}")
@@ -695,95 +751,59 @@ def simulate_session(
     n_workers = int(workers) if workers is not None else (os.cpu_count() or 1)
     if n_workers < 1:
         raise InputError(f"workers must be at least 1, got {workers}")
-    spent = {"motion": 0.0, "render": 0.0, "sensor": 0.0, "write": 0.0}
-    t_start = time.perf_counter()
-    plan, motion = plan_session(scenario, rig=rig, render_size=render_size)
-    spent["motion"] = time.perf_counter() - t_start
+    return out, truth_dir, fmt, n_workers
+
+
+def _write_frames(
+    bag: Any, frames: Iterator[Any], plan: Any, motion: Any,
+    uv: dict[str, np.ndarray], vis: dict[str, np.ndarray], spent: dict[str, float],
+    bar: Progress, /, *, odometry: bool,
+) -> None:
+    """Write each rendered frame set into the bag, keeping its true 2D keypoints (in place)."""
     timing = plan.timing
-    n = timing.n_frames
-    uv = {cam: np.full((n, len(KEYPOINTS), 2), np.nan) for cam in CAMERAS}
-    vis = {cam: np.zeros((n, len(KEYPOINTS)), dtype=bool) for cam in CAMERAS}
-    bar = Progress(n, label="simulating", unit="frame sets", enabled=progress)
-    topics = TopicNames.default(compressed=compressed)
-    bag_published = False
-    try:
-        with atomic_path(truth_dir, directory=True) as tmp_truth:
-            with SessionBagWriter(
-                out,
-                fmt=fmt,
-                compressed=compressed,
-                rig=plan.rig,
-                odometry=odometry,
-                overwrite=overwrite,
-            ) as bag:
-                frames = _frames(plan, n_workers, max(1, int(chunk_frames)))
-                # closing(): on an error the worker pool is stopped at once, not when the
-                # generator happens to be collected.
-                with contextlib.closing(frames):
-                    for frame in frames:
-                        t0 = time.process_time()
-                        i = frame.index
-                        for cam in CAMERAS:
-                            uv[cam][i], vis[cam][i] = frame.uv_px[cam], frame.visible[cam]
-                            stamp = int(timing.stamp_ns[cam][i])
-                            image = frame.color[cam]
-                            if image is not None:
-                                bag.write_image(cam, "color", stamp, image)
-                            depth = frame.depth[cam]
-                            if depth is not None:
-                                bag.write_image(cam, "depth", stamp, depth)
-                        if odometry:
-                            _write_odometry(
-                                bag,
-                                motion,
-                                timing.capture_s[POSTURE_CAMERA][i],
-                                int(timing.stamp_ns[POSTURE_CAMERA][i]),
-                            )
-                        spent["write"] += time.process_time() - t0
-                        spent["render"] += frame.seconds["render"]
-                        spent["sensor"] += frame.seconds["sensor"]
-                        bar.update(1)
-                both = vis[POSTURE_CAMERA] & vis[GAIT_CAMERA]
-                if both.any():
-                    names = [KEYPOINTS[j] for j in np.flatnonzero(both.any(axis=0))]
-                    log.warning(
-                        "%s seen by both cameras in %d of %d frames: the ASBGo mounting keeps "
-                        "the views apart where the hands reach the handles "
-                        "(walker_distance_m=%g)", ", ".join(names), int(both.any(axis=1).sum()),
-                        n, scenario.walker_distance_m,
-                    )
-                meta = _meta(
-                    plan,
-                    out,
-                    fmt=fmt,
-                    compressed=compressed,
-                    odometry=odometry,
-                    counts=dict(bag.counts),
-                    topics=topics.to_dict(),
-                    version=__version__,
-                    both_cameras=int(both.any(axis=1).sum()),
-                )
-                _write_truth(tmp_truth, plan, motion, uv, vis, meta)
-            # The bag is in place; the truth folder is renamed when this block ends.
-            bag_published = True
-        truth_done = True
-    except BaseException:
-        truth_done = False
-        raise
-    finally:
-        bar.close()
-        if bag_published and not truth_done and not truth_dir.exists():
-            # The bag was renamed but the truth could not be: leave neither (only what this run
-            # wrote: a ROS2 folder goes only when it holds nothing but gaitlab's files).
-            if out.is_dir() and written_by_gaitlab(out) and not foreign_files(out):
-                shutil.rmtree(out, ignore_errors=True)
-            elif out.is_file():
-                out.unlink(missing_ok=True)
-    spent["total"] = time.perf_counter() - t_start
-    if timings is not None:
-        timings.update(spent)
-    log.info("simulated %d frame sets into %s in %.1f s", n, out, spent["total"])
-    return load_truth(out)
+    for frame in frames:
+        t0 = time.process_time()
+        i = frame.index
+        for cam in CAMERAS:
+            uv[cam][i], vis[cam][i] = frame.uv_px[cam], frame.visible[cam]
+            stamp = int(timing.stamp_ns[cam][i])
+            for kind, image in (("color", frame.color[cam]), ("depth", frame.depth[cam])):
+                if image is not None:
+                    bag.write_image(cam, kind, stamp, image)
+        if odometry:
+            _write_odometry(
+                bag, motion, timing.capture_s[POSTURE_CAMERA][i],
+                int(timing.stamp_ns[POSTURE_CAMERA][i]),
+            )
+        spent["write"] += time.process_time() - t0
+        spent["render"] += frame.seconds["render"]
+        spent["sensor"] += frame.seconds["sensor"]
+        bar.update(1)
+
+
+def _seen_by_both(vis: dict[str, np.ndarray], scenario: Scenario, /) -> int:
+    """How many frames show a keypoint in both cameras (a warning names them)."""
+    both = vis[POSTURE_CAMERA] & vis[GAIT_CAMERA]
+    n_both = int(both.any(axis=1).sum())
+    if n_both:
+        names = [KEYPOINTS[j] for j in np.flatnonzero(both.any(axis=0))]
+        log.warning(
+            "%s seen by both cameras in %d of %d frames: the ASBGo mounting keeps the views "
+            "apart where the hands reach the handles (walker_distance_m=%g)", ", ".join(names),
+            n_both, len(both), scenario.walker_distance_m,
+        )
+    return n_both
+
+
+def _remove_bag_without_truth(out: Path, /) -> None:
+    """The bag was renamed but its truth could not be: leave neither.
+
+    Only what this run wrote: a ROS2 folder goes only when it holds nothing but gaitlab's files.
+    """
+    if out.is_dir() and written_by_gaitlab(out) and not foreign_files(out):
+        shutil.rmtree(out, ignore_errors=True)
+    elif out.is_file():
+        out.unlink(missing_ok=True)
 
 
 def _check_outputs(out: Path, truth_dir: Path, scenario: Scenario, /, *, overwrite: bool) -> None:
