@@ -3,7 +3,7 @@
 Each scenario walks 20 s per seed, sampled at 30 fps without noise; ``compute_gait``'s valid
 cycles are matched to the true ones (same side, start within 0.2 s) and the largest |error|
 over all matched cycles is printed as a row of the table in docs/metrics-validation.md
-("Simulator truth"). ``tests/test_gait_truth.py`` asserts the tolerances on two seeds.
+("Simulator truth"). ``tests/gait/test_gait_truth.py`` asserts the tolerances on two seeds.
 
 Run: ``.venv/bin/python benchmarks/metrics_truth_table.py [--seeds 0 1 2 7] [--only NAME ...]``
 """

@@ -24,7 +24,7 @@ Usage::
    batch (is it flat?).
 
 Needs root for the tmpfs and the read-only bind mount (the fault tests in
-``tests/test_batch_faults.py`` cover the same faults without root where they can).
+``tests/batch/test_batch_faults.py`` cover the same faults without root where they can).
 """
 
 from __future__ import annotations

@@ -19,8 +19,8 @@ reference, and returns plain floats (NaN where a figure is not defined for the d
 
 The statistics are written on numpy and scipy's distributions (t, F) rather than taken from
 pingouin or statsmodels: each is a few lines of a published formula, and the test suite checks
-them against the papers' worked examples (tests/test_agreement_stats.py); docs/agreement.md
-says which formula each figure is.
+them against the papers' worked examples (tests/agreement/test_agreement_stats.py);
+docs/agreement.md says which formula each figure is.
 """
 
 from __future__ import annotations

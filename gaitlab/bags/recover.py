@@ -21,7 +21,7 @@ front to back — and stop at the first record that is not complete:
 rosbags does the deserialisation as usual: these classes stand in for its storage readers
 (:func:`open_recovered`), which is why they subclass rosbags' own readers and fill the same
 attributes (rosbags ≥ 0.10, the version pinned in pyproject.toml; a change there is caught by
-tests/test_truncated_bags.py).
+tests/bags/test_truncated_bags.py).
 """
 
 from __future__ import annotations

@@ -33,7 +33,7 @@ def _option(
 
 
 # One entry per keyword of config_from_options, in the order --help lists them; the defaults are
-# config_from_options' own (tests/test_cli_options.py checks that they agree).
+# config_from_options' own (tests/cli/test_cli_options.py checks that they agree).
 ANALYSIS_OPTIONS: tuple[inspect.Parameter, ...] = (
     _option("model_dir", Path | None, None,
             help="Folder with pose2d.onnx and lift3d.onnx (default: the shipped models)."),

@@ -21,7 +21,7 @@ the stance foot:
     speed).
 
 Refinements, each checked on the real C3D files and the simulator's truth
-(``examples/metrics_c3d_validation.py``, ``tests/test_gait_truth.py``; measured accuracy:
+(``examples/metrics_c3d_validation.py``, ``tests/gait/test_gait_truth.py``; measured accuracy:
 docs/metrics-validation.md):
 
 * sub-frame timing: a parabola through the three samples around each Zeni extremum (a linear

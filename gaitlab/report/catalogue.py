@@ -6,7 +6,7 @@ modules, ``{{ _() }}`` and ``{% trans %}`` in their templates) and merges it int
 ``locale/{language}/LC_MESSAGES/gaitlab.po``: a new message comes in untranslated, a removed one
 becomes obsolete. Translate the empty ``msgstr`` entries, then ``… compile`` writes the ``.mo``
 files gaitlab reads at run time (committed, so an installed gaitlab needs no Babel step).
-``tests/test_report_i18n.py`` fails while a message has no translation or a ``.mo`` is stale.
+``tests/report/test_report_i18n.py`` fails while a message has no translation or a ``.mo`` is stale.
 """
 
 from __future__ import annotations

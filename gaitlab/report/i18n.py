@@ -9,7 +9,7 @@ both reading the same catalogue. Numbers keep the report's fixed decimals with t
 decimal separator, dates are written in the language's long form (Babel's CLDR data); units stay
 SI, and the column names of CSV files stay English.
 
-The catalogues are extracted and checked with Babel (``tests/test_report_i18n.py`` fails on a
+The catalogues are extracted and checked with Babel (``tests/report/test_report_i18n.py`` fails on a
 message without a translation, or on a ``.mo`` that is older than its ``.po``); the clinical
 terms are the physiotherapists' own (European Portuguese: cadência, comprimento do passo, fase de
 apoio; Spanish: cadencia, longitud del paso, fase de apoyo).

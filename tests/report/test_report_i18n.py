@@ -1,0 +1,207 @@
+"""The report, the history page and the batch index in Portuguese, Spanish and English."""
+
+from __future__ import annotations
+
+import gettext
+import io
+import re
+from pathlib import Path
+
+import pandas as pd
+import pypdfium2
+import pytest
+from support.report_fixtures import write_session
+
+from gaitlab.batch.index_html import render_index_html
+from gaitlab.cli import main
+from gaitlab.errors import InputError
+from gaitlab.report import write_report
+from gaitlab.report.catalogue import extract, po_path, read_po
+from gaitlab.report.i18n import (
+    LANGUAGES,
+    _,
+    default_language,
+    format_date,
+    resolve_language,
+    use_language,
+)
+from gaitlab.report.keytable import fmt
+
+TRANSLATED = [lang for lang in LANGUAGES if lang != "en"]
+_PLACEHOLDER = re.compile(r"%\([a-z_]+\)[sd]|\{[a-z_]+\}")
+
+
+@pytest.fixture(scope="module")
+def session_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_session(tmp_path_factory.mktemp("i18n") / "session", n_cycles=8, seed=4)
+
+
+@pytest.mark.parametrize("language", TRANSLATED)
+def test_every_message_has_a_translation(language: str) -> None:
+    catalog = read_po(language)
+    missing, bad_placeholders = [], []
+    for message in extract():
+        if not message.id:
+            continue
+        found = catalog.get(message.id)
+        strings = [] if found is None else (
+            list(found.string) if isinstance(found.string, tuple) else [found.string]
+        )
+        if found is None or found.fuzzy or not strings or not all(strings):
+            missing.append(message.id)
+            continue
+        ids = message.id if isinstance(message.id, tuple) else (message.id,)
+        wanted = sorted(set(_PLACEHOLDER.findall(ids[-1])))
+        if any(sorted(set(_PLACEHOLDER.findall(s))) != wanted for s in strings):
+            bad_placeholders.append(message.id)
+    assert not missing, f"{len(missing)} message(s) without a {language} translation: {missing}"
+    assert not bad_placeholders, f"placeholders differ in {language}: {bad_placeholders}"
+
+
+@pytest.mark.parametrize("language", TRANSLATED)
+def test_compiled_catalogue_matches_its_po(language: str) -> None:
+    from babel.messages.mofile import write_mo
+
+    buf = io.BytesIO()
+    write_mo(buf, read_po(language), use_fuzzy=False)
+    buf.seek(0)
+    fresh = gettext.GNUTranslations(buf)
+    with po_path(language).with_suffix(".mo").open("rb") as fh:
+        shipped = gettext.GNUTranslations(fh)
+    # python -m gaitlab.report.catalogue compile refreshes a stale .mo
+    assert shipped._catalog == fresh._catalog  # type: ignore[attr-defined]
+
+
+def test_language_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    for var in ("LANGUAGE", "LC_ALL", "LC_MESSAGES", "LANG"):
+        monkeypatch.delenv(var, raising=False)
+    assert default_language() == "en"
+    monkeypatch.setenv("LANG", "pt_PT.UTF-8")
+    assert default_language() == "pt" and resolve_language(None) == "pt"
+    monkeypatch.setenv("LC_ALL", "fr_FR.UTF-8")  # set, and not a language gaitlab speaks
+    assert default_language() == "en"
+    monkeypatch.setenv("LANGUAGE", "es:en")
+    assert default_language() == "es"
+    assert resolve_language("pt-BR") == "pt" and resolve_language("ES") == "es"
+    with pytest.raises(InputError, match=r"^--language must be one of en, pt, es, got 'fr'$"):
+        resolve_language("fr")
+
+
+def test_numbers_and_dates_by_language() -> None:
+    assert fmt(-1.25, 1) == "−1.2" and fmt(None, 1) == "n/a"
+    with use_language("pt"):
+        assert fmt(-1.25, 1) == "−1,2" and fmt(0.5, 2, signed=True) == "+0,50"
+        assert format_date("2026-03-04") == "4 de março de 2026"
+        assert _("Step length") == "Comprimento do passo" and _("Cadence") == "Cadência"
+    with use_language("es"):
+        assert fmt(12.345, 2) == "12,35" and fmt(None, 1) == "n/d"
+        assert format_date("2026-03-04") == "4 de marzo de 2026"
+        assert _("Step length") == "Longitud del paso" and _("Stance") == "Apoyo"
+    assert format_date("next Tuesday") == "next Tuesday"  # what the user typed, kept
+    assert _("Step length") == "Step length"  # back in English outside the block
+
+
+def _pdf_text(path: Path) -> str:
+    doc = pypdfium2.PdfDocument(path)
+    try:
+        return "\n".join(doc[i].get_textpage().get_text_range() for i in range(len(doc)))
+    finally:
+        doc.close()
+
+
+def test_portuguese_pdf_has_its_accents_and_decimal_commas(
+    session_dir: Path, tmp_path: Path
+) -> None:
+    result = write_report(session_dir, out_dir=tmp_path, language="pt", norms="schwartz2008-free")
+    assert result.pdf_path is not None and result.html_path is not None
+    text = _pdf_text(result.pdf_path)
+    flat = re.sub(r"\s+", " ", text)  # a table cell may break a label over lines
+    for phrase in ("Relatório de análise da marcha", "Cadência", "Comprimento do passo",
+                   "Largura do passo", "Amplitude de movimento do joelho",
+                   "Inclinação do tronco", "Qualidade dos dados", "página"):
+        assert phrase in flat, phrase
+    # the key table's cadence, as cycles.csv gives it, with a decimal comma
+    cycles = pd.read_csv(session_dir / "cycles.csv")
+    cadence = cycles.loc[cycles["valid"], "cadence_steps_per_min"].mean()
+    assert f"{cadence:.1f}".replace(".", ",") in text
+    html = result.html_path.read_text("utf-8")
+    assert '<html lang="pt">' in html and "30 de novembro de 2026" in html
+    assert "Step length" not in html and "Stance" not in html  # nothing left in English
+
+
+def test_spanish_report_and_one_line_error(session_dir: Path, tmp_path: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    result = write_report(session_dir, out_dir=tmp_path, language="es", formats=("html",))
+    assert result.html_path is not None
+    html = result.html_path.read_text("utf-8")
+    for phrase in ("Informe de análisis de la marcha", "Longitud del paso", "Fase de oscilación",
+                   "Anchura del paso", "Rango de movimiento de la rodilla"):
+        assert phrase in html, phrase
+    assert main(["report", str(session_dir), "--out", str(tmp_path / "x"), "--language", "fr"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "error: --language must be one of en, pt, es, got 'fr'"
+    )
+    assert not (tmp_path / "x").exists()
+
+
+def test_batch_index_speaks_the_language() -> None:
+    html = render_index_html([], language="pt")
+    assert '<html lang="pt">' in html and "Ainda não há sessões analisadas." in html
+    assert "0 sessões analisadas, 0 doentes" in html
+    html = render_index_html([], language="es")
+    assert "Aún no hay sesiones analizadas." in html and "0 sesiones analizadas" in html
+    assert "No analysed session yet." in render_index_html([], language="en")
+
+
+def test_history_trend_ticks_have_the_languages_decimals(tmp_path: Path) -> None:
+    from support.batch import cycles_table, write_session_folder
+
+    from gaitlab.batch.history import rebuild_index
+    from gaitlab.batch.history_report import write_history_report
+
+    out = tmp_path / "out"
+    for date, speed in (("2026-01-05", 0.50), ("2026-01-12", 0.62)):
+        write_session_folder(
+            out / "sessions" / f"P1/{date}",
+            cycles=cycles_table(speed=speed, seed=1),
+            run={"input_sha256": "0" * 64, "config_fingerprint": "f" * 64, "models": [],
+                 "session": {"patient_id": "P1", "session_date": date}},
+        )
+    assert rebuild_index(out) == (2, [])
+    ticks = {}
+    for language in ("pt", "en"):
+        html = write_history_report(out, "P1", tmp_path / f"{language}.html",
+                                    language=language).read_text("utf-8")
+        svgs = re.findall(r"<svg.*?</svg>", html, flags=re.DOTALL)
+        assert svgs
+        # the walking speed's axis (m/s, 0.50 to 0.62) is numbered in tenths or hundredths
+        ticks[language] = re.findall(r">\s*(\d[.,]\d+)\s*<", "".join(svgs))
+    assert ticks["pt"] and all("," in t and "." not in t for t in ticks["pt"])
+    assert ticks["en"] and all("." in t for t in ticks["en"])
+
+
+def test_recorded_reasons_and_sources_are_shown_in_the_reports_language() -> None:
+    # cycles.csv keeps the metrics engine's English; the report translates what it knows
+    from gaitlab.report.i18n import use_language
+    from gaitlab.report.recorded import reason_text, speed_source_text
+
+    recorded = "too long (1.42 s vs median 1.10 s); no left toe off; missing data (40 % of frames)"
+    with use_language("pt"):
+        assert reason_text(recorded) == (
+            "demasiado longo (1,42 s face à mediana de 1,10 s); sem saída dos dedos do lado "
+            "esquerdo; dados em falta (40 % das imagens)")
+        assert speed_source_text("odometry") == "odometria do andarilho"
+    with use_language("es"):
+        assert reason_text("right toe off before the left heel strike") == (
+            "despegue de dedos del lado derecho antes del contacto de talón del lado izquierdo")
+    with use_language("es"):
+        from gaitlab.report.recorded import warning_text
+
+        assert warning_text("1 of 33 cycles invalid: too short (0.80 s vs median 1.10 s) | "
+                            "no right heel strike") == (
+            "1 de 33 ciclos no válidos: demasiado corto (0,80 s frente a la mediana de 1,10 s)"
+            " | sin contacto de talón del lado derecho")
+        assert warning_text("odd warning") == "odd warning"
+    with use_language("en"):
+        assert reason_text(recorded) == recorded  # English as recorded
+        assert reason_text("a reason from elsewhere") == "a reason from elsewhere"

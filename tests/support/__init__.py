@@ -1,0 +1,1 @@
+"""What the tests share: sessions and batch folders written for them, the examples loaded."""
