@@ -88,6 +88,9 @@ FLASH_S: Final[float] = 0.3
 """How long a gait event stays marked on the foot after it, s."""
 N_STILLS: Final[int] = 4
 STILL_WIDTH_PX: Final[int] = 320
+STILL_TEXT_SCALE: Final[float] = 2.0
+"""The stills' words against the video's: a still is shown at half its width four to a page
+width (``STILL_WIDTH_PX``), so its text is drawn twice as large, about 7 pt on paper."""
 _INFO_BAND_PX = 30
 _LEGEND_BAND_PX = 28
 _TEXT_PX = 17
@@ -331,6 +334,8 @@ class _Text:
         from matplotlib import get_data_path
         from PIL import ImageFont
 
+        self.size_px = size_px
+
         font = Path(get_data_path()) / "fonts" / "ttf" / "DejaVuSans.ttf"
         self.font = ImageFont.truetype(str(font), size_px)
         self._masks: dict[str, np.ndarray] = {}
@@ -353,6 +358,10 @@ class _Text:
     def width(self, text: str, /) -> int:
         """Width of ``text`` in pixels."""
         return int(self.mask(text).shape[1])
+
+    def px(self, at_video_size: float, /) -> int:
+        """A length laid out beside this text: ``at_video_size`` px at the video's text size."""
+        return round(at_video_size * self.size_px / _TEXT_PX)
 
     def draw(
         self, img: np.ndarray, text: str, x: int, y: int, colour: tuple[int, ...], *,
@@ -432,10 +441,14 @@ def _draw_events(
             centre = (round(p[0]), round(p[1]) + cam * height_px)
             fade = 1.0 - (t_s - times[i]) / FLASH_S
             cv2.circle(panels, centre, round(12 + 10 * (1 - fade)), colour, 3, cv2.LINE_AA)
-            text.draw(panels, label, centre[0] + 24, centre[1] - 10, _WHITE, shadow=True)
+            x = centre[0] + text.px(24)
+            if x + text.width(label) > panels.shape[1] - 4:  # no room on the right: the left
+                x = max(4, centre[0] - text.px(24) - text.width(label))
+            text.draw(panels, label, x, centre[1] - text.px(10), _WHITE, shadow=True)
         else:  # the foot is not drawn: name the event in the gait image's corner
             x = 10 if side == "right" else panels.shape[1] // 2
-            text.draw(panels, label, x, panels.shape[0] - 28 - 22 * n, _WHITE, shadow=True)
+            text.draw(panels, label, x, panels.shape[0] - text.px(28 + 22 * n), _WHITE,
+                      shadow=True)
 
 
 def _cycle_text(ann: Annotations, side: str, t_s: float, /) -> str:
@@ -451,13 +464,41 @@ def _cycle_text(ann: Annotations, side: str, t_s: float, /) -> str:
 
 
 def _info_band(width_px: int, ann: Annotations, t_s: float, text: _Text) -> np.ndarray:
-    band = np.full((_INFO_BAND_PX, width_px, 3), _BAND_GREY, np.uint8)
-    clock = f"t = {t_s:.2f} s".replace(".", decimal_symbol())
-    x = text.draw(band, clock, 8, 6, _WHITE) + 24
-    for side in ("left", "right"):
-        cv2.circle(band, (x + 5, _INFO_BAND_PX // 2), 5, _SIDE_BGR[side], -1, cv2.LINE_AA)
-        x = text.draw(band, _cycle_text(ann, side, t_s), x + 16, 6, _WHITE) + 24
+    """The clock and each side's cycle, at the places :func:`_info_layout` gives them."""
+    texts = [f"t = {t_s:.2f} s".replace(".", decimal_symbol()),
+             *(_cycle_text(ann, side, t_s) for side in ("left", "right"))]
+    layout_, n_rows = _info_layout(width_px, text)
+    row_px = text.px(_INFO_BAND_PX)
+    band = np.full((row_px * n_rows, width_px, 3), _BAND_GREY, np.uint8)
+    for (r, x), label, side in zip(layout_, texts, (None, "left", "right"), strict=True):
+        if side is not None:
+            cv2.circle(band, (x + text.px(5), r * row_px + row_px // 2), text.px(5),
+                       _SIDE_BGR[side], -1, cv2.LINE_AA)
+            x += text.px(16)
+        text.draw(band, label, x, r * row_px + text.px(6), _WHITE)
     return band
+
+
+def _info_layout(width_px: int, text: _Text, /) -> tuple[list[tuple[int, int]], int]:
+    """(row, x) of the clock and the two sides' entries, and the rows: the same every frame.
+
+    Laid out for the widest each entry can be (the longest clock, a three-digit cycle number,
+    the longer of valid and invalid), so that no frame's band is taller than another's (the
+    encoder takes frames of one size) and nothing moves; an entry that does not fit the width
+    goes on to a new row (the stills' larger words).
+    """
+    state = max((_("valid"), _("invalid")), key=text.width)
+    widest = [f"t = {8888.88:.2f} s".replace(".", decimal_symbol()),
+              *(f"{_side_letter(s)}: {_('cycle')} 888 · {state}" for s in ("left", "right"))]
+    places: list[tuple[int, int]] = []
+    row, x = 0, 8
+    for i, label in enumerate(widest):
+        w = (text.px(16) if i else 0) + text.width(label)
+        if x > 8 and x + w > width_px - 8:
+            row, x = row + 1, 8
+        places.append((row, x))
+        x += w + text.px(24)
+    return places, row + 1
 
 
 def _legend_band(
@@ -475,22 +516,39 @@ def _legend_band(
     ]
     rows: list[list[tuple[int, tuple[int, int, int] | None, str]]] = [[]]
     x = 8
+    dot = text.px(16)
+    entries = [piece for colour, label in entries
+               for piece in _wrapped(colour, label, text, width_px - 16 - dot)]
     for colour, label in entries:
-        w = (16 if colour else 0) + text.width(label)
+        w = (dot if colour else 0) + text.width(label)
         if x > 8 and x + w > width_px - 8:
             rows.append([])
             x = 8
         rows[-1].append((x, colour, label))
-        x += w + 18
-    band = np.full((_LEGEND_BAND_PX * len(rows), width_px, 3), _BAND_GREY, np.uint8)
+        x += w + text.px(18)
+    row_px = text.px(_LEGEND_BAND_PX)
+    band = np.full((row_px * len(rows), width_px, 3), _BAND_GREY, np.uint8)
     for r, entries_in_row in enumerate(rows):
-        mid = r * _LEGEND_BAND_PX + _LEGEND_BAND_PX // 2
+        mid = r * row_px + row_px // 2
         for x, colour, label in entries_in_row:
             if colour is not None:
-                cv2.circle(band, (x + 5, mid), 5, colour, -1, cv2.LINE_AA)
-                x += 16
-            text.draw(band, label, x, mid - 9, _WHITE)
+                cv2.circle(band, (x + text.px(5), mid), text.px(5), colour, -1, cv2.LINE_AA)
+                x += dot
+            text.draw(band, label, x, mid - text.px(9), _WHITE)
     return band
+
+
+def _wrapped(
+    colour: tuple[int, int, int] | None, label: str, text: _Text, width_px: int, /
+) -> list[tuple[tuple[int, int, int] | None, str]]:
+    """A legend entry as lines that fit ``width_px`` (the dot on the first), split at spaces."""
+    lines: list[str] = []
+    for word in label.split(" "):
+        if lines and text.width(f"{lines[-1]} {word}") <= width_px:
+            lines[-1] = f"{lines[-1]} {word}"
+        else:
+            lines.append(word)
+    return [(colour if i == 0 else None, line) for i, line in enumerate(lines)]
 
 
 def compose_frame(
@@ -679,17 +737,26 @@ def _recording_and_config(
     return path, config
 
 
-def _still_rows(ann: Annotations, n_frames: int, /) -> list[int]:
-    """Rows for the stills: frames just after heel strikes spread over the session, else even."""
+def _still_rows(ann: Annotations, n_frames: int, /, *, step: int = 1) -> list[int]:
+    """Rows for the stills: frames just after heel strikes spread over the session, else even.
+
+    The heel strikes that start a valid cycle are taken first (a still shows what the numbers
+    rest on); the others only where too few cycles are valid. Each row is one the video draws
+    (a multiple of ``step``, the reduced rate's).
+    """
     if n_frames == 0:
         return []
-    strikes = ann.events[ann.events["kind"] == "heel_strike"]["time_s"].to_numpy(np.float64)
+    strikes = np.asarray(ann.cycle_start_s, np.float64)[np.asarray(ann.cycle_valid, bool)]
+    if len(strikes) < N_STILLS:
+        strikes = ann.events[ann.events["kind"] == "heel_strike"]["time_s"].to_numpy(np.float64)
+    strikes = np.unique(strikes)
     if len(strikes) >= N_STILLS:
         picks = strikes[np.linspace(0, len(strikes) - 1, N_STILLS).round().astype(int)]
         rows = np.searchsorted(ann.time_s, picks + 0.05)
     else:
         rows = np.linspace(0, n_frames - 1, N_STILLS + 2)[1:-1].round().astype(int)
-    return sorted({int(min(r, n_frames - 1)) for r in rows})
+    last = (n_frames - 1) // step * step
+    return sorted({min(-(-int(r) // step) * step, last) for r in rows})
 
 
 def write_overlay_video(
@@ -784,13 +851,14 @@ def _encode(
     preset: str, truth: bool, progress: bool,
 ) -> tuple[int, list[np.ndarray]]:
     """Stream the recording once: draw, encode; return the frame count and the stills."""
-    text = _Text(_TEXT_PX)
-    still_rows = set(_still_rows(ann, len(ann.stamp_ns)))
+    text, still_text = _Text(_TEXT_PX), _Text(round(_TEXT_PX * STILL_TEXT_SCALE))
+    still_rows = set(_still_rows(ann, len(ann.stamp_ns), step=step))
     stills: list[np.ndarray] = []
     encoder: VideoEncoder | None = None
     period_ns = 1e9 / ann.rate_hz * step
     first = int(ann.stamp_ns[0]) if len(ann.stamp_ns) else 0
     legend: np.ndarray | None = None
+    still_legend: np.ndarray | None = None
     try:
         with _frame_sets(recording, config) as frame_sets, Progress(
             math.ceil(len(ann.stamp_ns) / step), label=f"overlay video {recording.name}",
@@ -805,13 +873,16 @@ def _encode(
                 if legend is None:
                     width = max(_width(images, "posture"), _width(images, "gait"))
                     legend = _legend_band(width, ann.thresholds, text, truth=truth)
+                    still_legend = _legend_band(width, ann.thresholds, still_text, truth=truth)
                 frame = compose_frame(images, ann, row, int(fs.time_ns), text=text, legend=legend)
                 if encoder is None:
                     encoder = VideoEncoder(tmp, width_px=frame.shape[1], height_px=frame.shape[0],
                                            rate_hz=ann.rate_hz / step, crf=crf, preset=preset)
                 encoder.write(frame, pts=round((int(fs.time_ns) - first) / period_ns))
-                if row in still_rows:
-                    stills.append(frame)
+                if row in still_rows:  # drawn again, its words large enough to read on paper
+                    assert still_legend is not None
+                    stills.append(compose_frame(images, ann, row, int(fs.time_ns),
+                                                text=still_text, legend=still_legend))
                 bar.update()
     finally:  # PyAV's errors are translated where PyAV is called (VideoEncoder)
         if encoder is not None:

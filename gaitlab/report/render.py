@@ -63,9 +63,13 @@ from gaitlab.report.quality import (
     missing_reason,
 )
 from gaitlab.report.recorded import (
+    calibration_text,
+    camera_names,
     curve_title,
+    filter_text,
     reason_text,
     speed_source_text,
+    training_data_text,
     unmeasured_by_variable,
     warning_text,
 )
@@ -169,7 +173,10 @@ def _models(run: RunRecord) -> list[dict[str, str]]:
             "name": str(m.get("name") or _("unnamed")),
             "version": str(m.get("version") or _("not available")),
             "sha256": sha[:12] if sha else _("not available"),
-            "training_data": str(m.get("training_data") or _("not stated")),
+            "training_data": (
+                training_data_text(str(m["training_data"])) if m.get("training_data")
+                else _("not stated")
+            ),
         })
     return out
 
@@ -181,26 +188,14 @@ def _walker(run: Mapping[str, Any]) -> str:
     inp = run.get("input")
     if not isinstance(inp, dict) or not inp.get("cameras"):
         return _("not recorded")
-    text = _("cameras: {cameras}").format(cameras=_camera_names(inp["cameras"]))
+    text = _("cameras: {cameras}").format(cameras=camera_names(inp["cameras"]))
     if inp.get("missing_cameras"):
         text += " " + _("(missing: {cameras})").format(
-            cameras=_camera_names(inp["missing_cameras"])
+            cameras=camera_names(inp["missing_cameras"])
         )
     if inp.get("calibration_source"):
         text += "; " + _("calibration from {source}").format(source=inp["calibration_source"])
     return text
-
-
-CAMERA_NAMES: dict[str, str] = {
-    "posture_camera": N_("posture (upper)"), "gait_camera": N_("gait (lower)"),
-}
-"""The walker's cameras as the report names them (messages of the catalogue)."""
-
-
-def _camera_names(cameras: Any, /) -> str:
-    if not isinstance(cameras, (list, tuple)):
-        return str(cameras)  # not a list: shown as recorded
-    return ", ".join(_(CAMERA_NAMES.get(str(c), str(c))) for c in cameras)
 
 
 def _warnings(session: Session) -> list[str]:
@@ -1087,15 +1082,10 @@ def _method(session: Session, scrub: Scrub, /) -> dict[str, str]:
 
     The angle model is ``summary.json``'s ``angle_model`` (``keypoints`` when absent).
     """
-    filt = session.run.get("filter")
-    filter_text = (
-        ", ".join(f"{k} = {v}" for k, v in filt.items()) if isinstance(filt, dict) and filt
-        else str(filt) if filt else _("not available")
-    )
     return {
         "event_method": scrub(_event_method_text(session)),
-        "filter": scrub(filter_text),
-        "calibration": scrub(_calibration_text(session.run)),
+        "filter": scrub(filter_text(session.run.get("filter"))),
+        "calibration": scrub(calibration_text(session.run)),
         "angle_model": str(session.summary.get("angle_model") or "keypoints"),
     }
 
@@ -1128,36 +1118,6 @@ def _event_method_text(session: Session, /) -> str:
         matched=int(sum(matched)),  # type: ignore[arg-type]
         labelled=int(sum(labelled)),  # type: ignore[arg-type]
         window=f"{window:.0f}",
-    )
-
-
-def _calibration_text(run: Mapping[str, Any], /) -> str:
-    """How the cameras' pose was found: from the floor (no tf), or checked against it.
-
-    The figures are ``run.json``'s ``input.floor_calibration`` and ``rig_check``; "" when
-    neither is recorded.
-    """
-    inp = run.get("input") if isinstance(run.get("input"), dict) else {}
-    floor = inp.get("floor_calibration") if isinstance(inp, dict) else None
-    if isinstance(floor, dict):
-        parts = [
-            f"{cam}: height {f['height_m']:.3f} m, pitch {f['pitch_deg']:+.1f}°, roll "
-            f"{f['roll_deg']:+.1f}° from the floor in {f['frames_used']} of {f['frames_tried']} "
-            "depth frames (x, y, yaw: the walker's documented mounting)"
-            for cam, f in floor.get("cameras", {}).items()
-        ]
-        parts += [f"{cam}: no floor in view, the walker's documented mounting"
-                  for cam in floor.get("documented_mounting", [])]
-        return "no calibration in the recording; " + "; ".join(parts)
-    check = run.get("rig_check")
-    if not isinstance(check, dict):
-        return ""
-    tol = check.get("tolerance", {})
-    states = [f"{cam} {entry.get('status')}" for cam, entry in check.get("cameras", {}).items()]
-    return (
-        f"from {check.get('calibration_source')}; checked against the floor each camera sees "
-        f"(tolerance {100 * float(tol.get('height_m', 0)):g} cm / {tol.get('angle_deg')}°): "
-        + ", ".join(states)
     )
 
 

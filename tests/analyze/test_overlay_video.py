@@ -227,3 +227,40 @@ def test_a_bug_in_the_drawing_surfaces_as_itself_and_leaves_nothing(
     with pytest.raises(KeyError, match="planted"):
         write_overlay_video(analysed, out=tmp_path / "x.mp4", progress=False, truth=False)
     assert not list(tmp_path.iterdir())
+
+
+def test_stills_show_valid_cycles_in_words_readable_on_paper(analysed: Path) -> None:
+    import cv2
+
+    from gaitlab.analyze import video
+    from gaitlab.report.render import PRINT_TEXT_WIDTH_PT
+
+    ann = video.load_annotations(analysed)
+    n = len(ann.stamp_ns)
+    for step in (1, 3):
+        rows = video._still_rows(ann, n, step=step)
+        assert rows and all(r % step == 0 and 0 <= r < n for r in rows)  # frames it draws
+    valid_starts = ann.cycle_start_s[ann.cycle_valid]
+    if len(valid_starts) >= video.N_STILLS:  # each still just after a valid cycle's heel strike
+        times = ann.time_s[video._still_rows(ann, n)]
+        assert all(np.min(np.abs(t - valid_starts - 0.05)) < 0.15 for t in times)
+    stills = cv2.imread(str(analysed / STILLS_FILE))
+    assert stills.shape[1] == video.N_STILLS * video.STILL_WIDTH_PX
+    # the report prints the strip across the text width: the stills' words in points on paper
+    frame_w = 640
+    em_px = video._TEXT_PX * video.STILL_TEXT_SCALE * video.STILL_WIDTH_PX / frame_w
+    assert em_px * PRINT_TEXT_WIDTH_PT / stills.shape[1] >= 6.0
+
+
+def test_a_long_legend_entry_wraps_inside_the_band() -> None:
+    from gaitlab.analyze import video
+    from gaitlab.pose.thresholds import ConfidenceThresholds
+    from gaitlab.report.i18n import use_language
+
+    text = video._Text(round(video._TEXT_PX * video.STILL_TEXT_SCALE))
+    with use_language("pt"):
+        band = video._legend_band(640, ConfidenceThresholds.uniform(0.1, "user"), text, truth=True)
+        pieces = [p for c, label in [(None, "ring: heel strike (heel), toe off (toe) " * 3)]
+                  for p in video._wrapped(c, label, text, 600)]
+    assert band.shape[1] == 640 and band.shape[0] % text.px(video._LEGEND_BAND_PX) == 0
+    assert len(pieces) > 1 and all(text.width(p[1]) <= 600 for p in pieces)

@@ -205,3 +205,77 @@ def test_recorded_reasons_and_sources_are_shown_in_the_reports_language() -> Non
     with use_language("en"):
         assert reason_text(recorded) == recorded  # English as recorded
         assert reason_text("a reason from elsewhere") == "a reason from elsewhere"
+
+
+#: Warnings as analyze records them in run.json (copied from analysed sessions' records).
+RECORDED_WARNINGS = (
+    "12 % of frames lie in gaps longer than 0.25 s of the pelvis or the feet; cycles there are "
+    "not measured",
+    "gait metrics: s9800.bag: 0 valid gait cycles (15 found from 18 heel strikes); at least 2 "
+    "are needed for a summary",
+    "legs only: the pelvis and hips are never seen; the events, heading and speed rest on the "
+    "knees' midpoint averaged over 1.5 s instead (the trunk's angles only where the pelvis is "
+    "seen)",
+    "legs only: the pelvis is missing, or more than 20 cm off its place over the knees, in 31 % "
+    "of the frames that show the knees; the events, heading and speed rest on the knees' "
+    "midpoint averaged over 1.5 s instead (the trunk's angles only where the pelvis is seen)",
+    "rig self-check: the gait_camera is not where its calibration (bag) puts it — height "
+    "0.451 m vs floor 0.402 m (+4.9 cm); pitch -40.5° vs floor -44.0° (-3.5°) (tolerance 3 cm "
+    "/ 2°); the camera may have been knocked or re-mounted: recalibrate (gaitlab calibrate)",
+    "recording cut short: visit2.bag could not be read as written (Bag index looks damaged); "
+    "310 complete messages were recovered by reading it front to back, up to 7.75 s after its "
+    "first message — the session ends there",
+)
+
+
+@pytest.mark.parametrize("recorded", RECORDED_WARNINGS)
+def test_recorded_warnings_are_shown_in_the_reports_language(recorded: str) -> None:
+    from gaitlab.report.i18n import use_language
+    from gaitlab.report.recorded import warning_text
+
+    with use_language("en"):  # the message reproduces the engine's words (the camera named)
+        assert warning_text(recorded) == recorded.replace(
+            "the gait_camera is", "the gait (lower) camera is"
+        )
+    for language, words in (("pt", ("the ", " of ", "frames")), ("es", ("the ", " of ", "frames"))):
+        with use_language(language):
+            shown = warning_text(recorded)
+        assert shown != recorded
+        assert not any(w in shown for w in words), shown
+    with use_language("pt"):
+        assert "0,451 m" in warning_text(RECORDED_WARNINGS[4])  # the language's decimals
+
+
+def test_filter_calibration_and_training_records_are_shown_in_the_reports_language() -> None:
+    from gaitlab.report.i18n import use_language
+    from gaitlab.report.recorded import calibration_text, filter_text, training_data_text
+
+    lowpass = {"name": "butterworth_zero_phase", "cutoff_hz": 6.0, "order": 4, "max_gap_s": 0.25}
+    rig = {"rig_check": {"calibration_source": "bag", "tolerance": {"height_m": 0.03,
+                                                                   "angle_deg": 2.0},
+                         "cameras": {"posture_camera": {"status": "no floor"},
+                                     "gait_camera": {"status": "ok"}}}}
+    floor = {"input": {"floor_calibration": {
+        "cameras": {"gait_camera": {"height_m": 0.402, "pitch_deg": -44.0, "roll_deg": 0.4,
+                                    "frames_used": 28, "frames_tried": 30}},
+        "documented_mounting": ["posture_camera"]}}}
+    trained = ("131 sessions (simulated), 13760 frame sets at 10 Hz, 131 subjects (steps "
+               "2800-5200; the first 2800 on 101 of them)")
+    with use_language("pt"):
+        assert filter_text(lowpass) == (
+            "passa-baixo Butterworth de fase nula, ordem 4, corte 6 Hz; falhas até 0,25 s "
+            "preenchidas")
+        assert filter_text({"name": "none"}) == "nenhum"
+        assert calibration_text(rig) == (
+            "da gravação; verificada contra o chão que cada câmara vê (tolerância 3 cm / 2°): "
+            "postura (superior) sem chão à vista, marcha (inferior) concorda")
+        assert calibration_text(floor).startswith("sem calibração na gravação; marcha (inferior):"
+                                                  " altura 0,402 m, inclinação -44,0°")
+        assert training_data_text(trained) == (
+            "131 sessões (simuladas), 13760 conjuntos de imagens a 10 Hz, 131 sujeitos (passos de "
+            "treino 2800–5200; os primeiros 2800 em 101 delas)")
+    with use_language("es"):
+        assert filter_text({"name": "one_euro", "min_cutoff_hz": 1.0, "beta": 0.007,
+                            "d_cutoff_hz": 1.0}).startswith("One-Euro (Casiez")
+        assert training_data_text("a trainer's own words") == "a trainer's own words"
+    assert filter_text({"name": "other", "x": 1}) == "name = other, x = 1"  # as recorded
