@@ -77,7 +77,7 @@ class GaitResult:
     Attributes
     ----------
     events : DataFrame
-        ``time_s, side, kind, near_gap``, on the input's own time base.
+        ``time_s, side, kind, near_gap, near_edge``, on the input's own time base.
     cycles : DataFrame
         One row per cycle, columns :data:`gaitlab.gait.cycles.CYCLE_COLUMNS`.
     curves : DataFrame

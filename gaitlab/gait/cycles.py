@@ -33,6 +33,8 @@ __all__ = [
     "unmeasured_reason",
 ]
 
+_GAP, _EDGE = 1, 2  # an event's flags: near a long gap, near the recording's edge
+
 CYCLE_COLUMNS: Final[tuple[str, ...]] = skeleton.CYCLE_COLUMNS
 """Columns of the cycles table (:mod:`gaitlab.skeleton`; the truth uses the same names)."""
 
@@ -81,7 +83,7 @@ def cycle_timing(events: pd.DataFrame, /, *, max_stride_time_s: float = 4.0) -> 
     Parameters
     ----------
     events : DataFrame
-        ``time_s, side, kind`` (and optionally ``near_gap``), sorted or not.
+        ``time_s, side, kind`` (and optionally ``near_gap``, ``near_edge``), sorted or not.
     max_stride_time_s : float
         Consecutive same-side heel strikes further apart do not form a cycle.
 
@@ -91,10 +93,14 @@ def cycle_timing(events: pd.DataFrame, /, *, max_stride_time_s: float = 4.0) -> 
         One row per cycle, sorted by start time, with ``side, cycle, start_s, end_s,
         toe_off_s, contra_hs_s, contra_to_s`` and the timing columns of the module docstring;
         ``timing_problem`` holds a reason when an event of the cycle is missing, and
-        ``near_gap`` whether one of its events is flagged. NaN where an event is missing.
+        ``near_gap`` / ``near_edge`` whether one of its events is flagged so. NaN where an
+        event is missing.
     """
     ev = events.sort_values("time_s", kind="stable")
-    flagged = ev["near_gap"].to_numpy(bool) if "near_gap" in ev else np.zeros(len(ev), bool)
+    flagged = np.zeros(len(ev), np.int8)  # per event: 1 near a gap, 2 near the edge
+    for column, bit in (("near_gap", _GAP), ("near_edge", _EDGE)):
+        if column in ev:
+            flagged |= ev[column].to_numpy(bool).astype(np.int8) * np.int8(bit)
     times: dict[tuple[str, str], np.ndarray] = {}
     flags: dict[tuple[str, str], np.ndarray] = {}
     for side in skeleton.SIDES:
@@ -103,15 +109,15 @@ def cycle_timing(events: pd.DataFrame, /, *, max_stride_time_s: float = 4.0) -> 
             times[(side, kind)] = ev["time_s"].to_numpy(np.float64)[sel]
             flags[(side, kind)] = flagged[sel]
 
-    def first_in(key: tuple[str, str], a: float, b: float) -> tuple[float, bool]:
+    def first_in(key: tuple[str, str], a: float, b: float) -> tuple[float, int]:
         t = times[key]
         k = np.flatnonzero((t > a) & (t < b))
-        return (float(t[k[0]]), bool(flags[key][k[0]])) if len(k) else (np.nan, False)
+        return (float(t[k[0]]), int(flags[key][k[0]])) if len(k) else (np.nan, 0)
 
-    def last_in(key: tuple[str, str], a: float, b: float) -> tuple[float, bool]:
+    def last_in(key: tuple[str, str], a: float, b: float) -> tuple[float, int]:
         t = times[key]
         k = np.flatnonzero((t > a) & (t < b))
-        return (float(t[k[-1]]), bool(flags[key][k[-1]])) if len(k) else (np.nan, False)
+        return (float(t[k[-1]]), int(flags[key][k[-1]])) if len(k) else (np.nan, 0)
 
     rows = []
     for side in skeleton.SIDES:
@@ -163,7 +169,12 @@ def cycle_timing(events: pd.DataFrame, /, *, max_stride_time_s: float = 4.0) -> 
                     "double_support_pct": 100.0 * ((to_c - a) + (to_i - hs_c)) / stride,
                     "single_support_pct": 100.0 * (hs_c - to_c) / stride,
                     "timing_problem": "; ".join(problems),
-                    "near_gap": bool(hs_flag[k] or hs_flag[k + 1] or f_to_i or f_hs_c or f_to_c),
+                    "near_gap": bool(
+                        (hs_flag[k] | hs_flag[k + 1] | f_to_i | f_hs_c | f_to_c) & _GAP
+                    ),
+                    "near_edge": bool(
+                        (hs_flag[k] | hs_flag[k + 1] | f_to_i | f_hs_c | f_to_c) & _EDGE
+                    ),
                 }
             )
     table = pd.DataFrame(
@@ -185,6 +196,7 @@ def cycle_timing(events: pd.DataFrame, /, *, max_stride_time_s: float = 4.0) -> 
             "single_support_pct",
             "timing_problem",
             "near_gap",
+            "near_edge",
         ],
     )
     return table.sort_values(["start_s", "side"], kind="stable").reset_index(drop=True)
@@ -212,10 +224,11 @@ def flag_validity(
         confidence of the core keypoints, change of the local heading.
     options : ValidityOptions, optional
     recording_s, edge_margin_s : optional
-        The recording's first and last instants and how close to them an event is flagged
-        ``near_gap`` (:class:`gaitlab.gait.events.EventOptions`' ``gap_margin_s``): a flagged
-        cycle that starts or ends that close is said to be at the recording's start or end,
-        any other flagged cycle near a gap.
+        For cycles of events that carry ``near_gap`` alone (events.csv written before
+        ``near_edge``, where the flag meant either): the recording's first and last instants
+        and how close to them an event was flagged (:class:`gaitlab.gait.events.EventOptions`'
+        ``gap_margin_s``); a flagged cycle that starts or ends that close is said to be at the
+        recording's start or end, any other flagged cycle near a gap.
 
     Returns
     -------
@@ -231,6 +244,9 @@ def flag_validity(
     reasons: list[str] = []
     problems = cycles["timing_problem"].to_numpy(str) if n else np.array([], dtype=str)
     near_gap = cycles["near_gap"].to_numpy(bool) if n else np.array([], dtype=bool)
+    # events.csv written before the edge had its own flag: near_gap meant either
+    split = "near_edge" in cycles
+    near_edge = cycles["near_edge"].to_numpy(bool) if n and split else np.zeros(n, bool)
     for k in range(n):
         why = []
         problem = problems[k]
@@ -242,8 +258,11 @@ def flag_validity(
             why.append(f"too short ({stride[k]:.2f} s vs median {median:.2f} s)")
         if missing_fraction[k] > options.max_missing_fraction:
             why.append(f"missing data ({100 * missing_fraction[k]:.0f} % of frames)")
+        if near_edge[k]:
+            why.append("event at the recording's start or end")
         if near_gap[k]:
-            why.append(_near_gap_reason(cycles.iloc[k], recording_s, edge_margin_s))
+            why.append("event near a gap in the keypoints" if split
+                       else _near_gap_reason(cycles.iloc[k], recording_s, edge_margin_s))
         if mean_conf[k] < options.min_mean_conf:
             why.append(f"low confidence ({mean_conf[k]:.2f})")
         if heading_change_deg[k] > options.max_heading_change_deg:

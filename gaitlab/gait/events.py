@@ -44,8 +44,8 @@ single correction serves both.
 Clean-up: extrema closer than the minimum step time are merged (the stronger kept), heel
 strikes must alternate left/right (a same-side pair closer than 0.6 × the median same-side
 interval loses its weaker member), one toe off per foot between two of its heel strikes.
-Events within ``gap_margin_s`` of a long gap of the pelvis or a foot, or of the recording's
-edges, are flagged (``near_gap``).
+Events within ``gap_margin_s`` of a long gap of the pelvis or a foot are flagged ``near_gap``,
+those within it of the recording's start or end ``near_edge``.
 """
 
 from __future__ import annotations
@@ -106,7 +106,8 @@ class EventOptions:
     refine_window_s : float
         Search half-window of the ``zeni+velocity`` refinement.
     gap_margin_s : float
-        Events this close to a long gap are flagged ``near_gap``.
+        Events this close to a long gap are flagged ``near_gap``, this close to the
+        recording's start or end ``near_edge``.
     hs_bias_s, to_bias_s : float
         Constant corrections subtracted from detected heel-strike / toe-off times (0 unless
         the caller has a calibration for its own data).
@@ -482,7 +483,8 @@ def detect_events(
     Returns
     -------
     DataFrame
-        ``time_s, side, kind, near_gap``, sorted by time; times interpolated between frames.
+        ``time_s, side, kind, near_gap, near_edge``, sorted by time; times interpolated
+        between frames.
     """
     options = options or EventOptions()
     n = len(time_s)
@@ -548,7 +550,8 @@ def detect_events(
     events = skeleton.events_table(rows)
     # Events at the edges of the recording are as uncertain as events beside a gap.
     margin = options.gap_margin_s
-    events["near_gap"] = (events["time_s"] - time_s[0] < margin) | (
+    events["near_gap"] = False
+    events["near_edge"] = (events["time_s"] - time_s[0] < margin) | (
         time_s[-1] - events["time_s"] < margin
     )
     if long_gaps is not None and long_gaps.any() and len(events):
@@ -567,4 +570,5 @@ def detect_events(
 def _empty_events() -> pd.DataFrame:
     events = skeleton.events_table()
     events["near_gap"] = pd.Series(dtype=bool)
+    events["near_edge"] = pd.Series(dtype=bool)
     return events

@@ -202,7 +202,7 @@ def labelled_events_in_use(
     long_gaps: np.ndarray,
     keypoint_index: list[int],
 ) -> pd.DataFrame:
-    """Labelled events as the cycles use them: ``time_s, side, kind, near_gap``, by time.
+    """Labelled events as the cycles use them: ``time_s, side, kind, near_gap, near_edge``.
 
     ``near_gap`` marks an event whose nearest frame lies in a long gap of ``keypoint_index``
     (the pelvis, the toes and the feet's rear points, :func:`gaitlab.gait.events.event_keypoints`:
@@ -219,6 +219,7 @@ def labelled_events_in_use(
     closer = np.where(np.abs(time_s[before] - t) < np.abs(time_s[after] - t), before, after)
     gap_any = np.any(np.asarray(long_gaps, dtype=bool)[:, keypoint_index], axis=1).astype(bool)
     ev["near_gap"] = gap_any[closer] if len(ev) else pd.Series(dtype=bool)
+    ev["near_edge"] = False  # the lab placed it: the recording's edge does not make it uncertain
     return ev
 
 

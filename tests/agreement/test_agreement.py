@@ -282,6 +282,7 @@ def test_a_smart_walker_database_trial_as_reference(tmp_path: Path) -> None:
     assert abs(_row(study, "knee_rom_deg").bias) < 0.1
 
 
+@pytest.mark.slow
 def test_a_study_from_a_pairs_file_with_a_broken_pair(
     walk: tuple[Path, Path], tmp_path: Path
 ) -> None:
@@ -345,6 +346,7 @@ def test_bad_input_is_one_line_naming_what_was_expected(
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_the_study_example_runs(tmp_path: Path, tiny_models: Path) -> None:
     """examples/agreement_study.py end to end; tiny untrained models give no gait cycles, so
     every pair is refused with its reason (the study itself is tested above)."""
@@ -469,6 +471,7 @@ def test_a_c3ds_stored_plugin_gait_outputs_are_the_references_angles(test_data: 
             assert c.knee_rom_deg == pytest.approx(np.ptp(stored[inside]), abs=0.5)
 
 
+@pytest.mark.slow
 def test_writing_a_study_never_replaces_a_folder_gaitlab_did_not_write(
     walk: tuple[Path, Path], tmp_path: Path
 ) -> None:

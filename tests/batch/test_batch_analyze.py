@@ -84,6 +84,7 @@ def _by_name(result: BatchResult) -> dict[str, tuple[str, str]]:
     return {o.name: (o.status, o.reason) for o in result.outcomes}
 
 
+@pytest.mark.slow
 def test_batch_with_real_analyze_local_then_resume(
     batch_input: Path, tiny_models: Path, local_run: tuple[Path, BatchResult]
 ) -> None:
@@ -156,6 +157,7 @@ def test_worker_killed_mid_analysis_is_redone(
     assert not [p for p in out.rglob(".*partial*")]
 
 
+@pytest.mark.slow
 def test_dask_run_gives_the_same_results_as_the_local_run(
     batch_input: Path, tiny_models: Path, tmp_path: Path, local_run: tuple[Path, BatchResult]
 ) -> None:

@@ -6,9 +6,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
+@pytest.mark.slow
 def test_batch_example_runs(tmp_path: Path, tiny_models: Path) -> None:
     # Tiny untrained models: the batch, its rerun and the outputs are real; the metrics (and
     # so the history) need trained models, which the example says.

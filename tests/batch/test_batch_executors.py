@@ -74,6 +74,7 @@ def dask_address(tmp_path_factory: pytest.TempPathFactory) -> object:
         yield address
 
 
+@pytest.mark.slow
 def test_dask_runs_the_same_tasks_on_separate_worker_processes(
     dask_address: str, tmp_path: Path
 ) -> None:

@@ -221,6 +221,7 @@ def impatient_dask(tmp_path_factory: pytest.TempPathFactory) -> object:
         yield address
 
 
+@pytest.mark.slow
 def test_a_session_that_crashes_its_process_every_time_fails_with_the_reason(
     impatient_dask: str, tmp_path: Path
 ) -> None:
@@ -248,6 +249,7 @@ def test_a_session_that_crashes_its_process_every_time_fails_with_the_reason(
     assert (out / FAILED_FOLDER / crashed.key / FAILURE_FILE).is_file()
 
 
+@pytest.mark.slow
 def test_a_killed_client_restarted_on_a_running_cluster_does_nothing_twice(
     impatient_dask: str, tmp_path: Path
 ) -> None:

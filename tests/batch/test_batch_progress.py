@@ -47,6 +47,7 @@ def _check(messages: list[FrameProgress], results: list[TaskResult], tmp_path: P
         assert done == sorted(done)
 
 
+@pytest.mark.slow
 def test_dask_workers_send_frame_progress_to_the_client(
     short_session: Path, tiny_models: Path, tmp_path: Path
 ) -> None:

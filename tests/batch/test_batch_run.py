@@ -299,6 +299,7 @@ def _finished(out: Path) -> set[str]:
     return {p.parent.name for p in out.rglob("run.json") if not p.parent.name.startswith(".")}
 
 
+@pytest.mark.slow
 def test_interrupted_batch_resumes(tmp_path: Path) -> None:
     src = tmp_path / "in"
     for i in range(4):

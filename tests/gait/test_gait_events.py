@@ -103,7 +103,7 @@ def test_zeni_known_answer_constructed() -> None:
     ev = detect_events(t, kp, frame, options=EventOptions(hs_refine="none", lowpass_hz=0))
     for side in skeleton.SIDES:
         for kind, key in (("heel_strike", "hs"), ("toe_off", "to")):
-            got = ev[(ev.side == side) & (ev.kind == kind) & ~ev.near_gap].time_s.to_numpy()
+            got = ev[(ev.side == side) & (ev.kind == kind) & ~ev.near_edge].time_s.to_numpy()
             want = truth[f"{side}_{key}"]
             want = want[(want > t[0] + 0.1) & (want < t[-1] - 0.1)]
             assert len(got) == len(want)
@@ -122,20 +122,23 @@ def test_spurious_extremum_removed_and_gap_flagged() -> None:
     hs = ev[ev.kind == "heel_strike"].sort_values("time_s")
     sides = hs.side.to_numpy()
     assert all(a != b for a, b in itertools.pairwise(sides))
-    # A long gap in the right heel: the events next to it are flagged.
+    # A long gap in the right foot's rear point: the events next to it are flagged.
+    from gaitlab.gait.feet import rear_foot_index
+
+    rear = rear_foot_index(kp, "right")
     gap = (t > 4.0) & (t < 4.6)
     long_gaps = np.zeros((len(t), 19), dtype=bool)
-    long_gaps[gap, KP["r_ankle"]] = True
+    long_gaps[gap, rear] = True
     kp2 = kp.copy()
-    kp2[gap, KP["r_ankle"]] = np.nan
+    kp2[gap, rear] = np.nan
     ev2 = detect_events(t, kp2, frame, options=EventOptions(hs_refine="none"), long_gaps=long_gaps)
-    flagged = ev2[ev2.near_gap & (ev2.side == "right")]
+    flagged = ev2[ev2.near_gap]  # any event beside a gap of a keypoint events rest on
     assert len(flagged) >= 1
-    assert (
-        ((flagged.time_s > 3.8) & (flagged.time_s < 4.8)).all()
-        or (flagged.time_s < 0.2).any()
-        or (flagged.time_s > t[-1] - 0.2).any()
-    )
+    assert ((flagged.time_s > 3.8) & (flagged.time_s < 4.8)).all()  # beside the gap only
+    margin = EventOptions().gap_margin_s
+    at_edges = ev2[ev2.near_edge].time_s
+    assert ((at_edges < t[0] + margin) | (at_edges > t[-1] - margin)).all()
+    assert not (ev2.near_gap & ev2.near_edge).any()  # no edge here is beside the gap
 
 
 @pytest.mark.parametrize("method", ["velocity", "zeni+velocity"])

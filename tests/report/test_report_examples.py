@@ -8,10 +8,12 @@ import tomllib
 from pathlib import Path
 
 import pypdfium2
+import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
+@pytest.mark.slow
 def test_report_example_runs(tmp_path: Path) -> None:
     subprocess.run(
         [sys.executable, str(ROOT / "examples" / "report_from_simulated_sessions.py"),

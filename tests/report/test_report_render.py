@@ -432,6 +432,7 @@ def test_side_colours_distinct_for_colour_blind_readers(vision: str) -> None:
     assert delta_e > 40, (vision, labs)  # CIE76; ~2.3 is a just-noticeable difference
 
 
+@pytest.mark.slow
 def test_the_clinics_protocol_and_notes_are_shown_and_the_path_is_not(tmp_path: Path) -> None:
     # What a batch manifest carries into run.json: the clinic's own words.
     folder = write_session(tmp_path / "s", n_cycles=6)
