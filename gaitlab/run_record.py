@@ -14,7 +14,6 @@ check (the report).
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -23,6 +22,7 @@ from typing import Any
 
 from gaitlab import layout
 from gaitlab.errors import GaitlabError, InputError
+from gaitlab.io.atomic import read_json_object
 
 __all__ = ["RecordedSession", "RunRecord"]
 
@@ -111,13 +111,7 @@ class RunRecord(Mapping[str, Any]):
             if required:
                 raise error(f"{folder} has no run.json (run `gaitlab analyze` first)")
             return cls({}, None)
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-            raise error(f"cannot read {path}: not valid JSON ({err})") from err
-        if not isinstance(doc, dict):
-            raise error(f"{path} must hold a JSON object")
-        return cls(doc, path)
+        return cls(read_json_object(path, error=error), path)
 
     @classmethod
     def try_read(cls, folder: Path | str, /) -> RunRecord | None:

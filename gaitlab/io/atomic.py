@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.errors import OutputError
+from gaitlab.errors import GaitlabError, OutputError
 
 OUTPUT_MARKER = ".gaitlab-output.json"
 """The file in each folder gaitlab wrote that lists what it wrote there (relative paths)."""
@@ -125,23 +125,29 @@ def read_json_record(path: Path, /) -> dict[str, object] | None:
     return record if isinstance(record, dict) else None
 
 
-def read_json_object(path: Path | str, /) -> dict[str, Any]:
+def read_json_object(
+    path: Path | str, /, *, error: type[GaitlabError] | None = None
+) -> dict[str, Any]:
     """A JSON object the user's input must hold (a record read as input, not looked for).
 
     Raises
     ------
-    InputError
-        The file unreadable, not JSON, or not an object (one line naming it).
+    error
+        (:class:`InputError` unless given) The file unreadable, not JSON, or not an object: one
+        line naming it.
     """
     from gaitlab.errors import InputError
 
+    fail = error or InputError
     path = Path(path)
     try:
         value = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as err:
-        raise InputError(f"cannot read {path}: {err}") from err
+    except ValueError as err:  # not UTF-8, or not JSON
+        raise fail(f"cannot read {path}: not valid JSON ({err})") from err
+    except OSError as err:
+        raise fail(f"cannot read {path}: {err}") from err
     if not isinstance(value, dict):
-        raise InputError(f"{path} is not a JSON object")
+        raise fail(f"{path} must hold a JSON object")
     return value
 
 

@@ -7,7 +7,6 @@ available" where a file or a field is missing rather than inventing it.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,7 @@ import pandas as pd
 
 from gaitlab import layout
 from gaitlab.errors import ReportError
+from gaitlab.io.atomic import read_json_object
 from gaitlab.run_record import RunRecord
 from gaitlab.skeleton import MARKER_MODEL_CURVES
 
@@ -110,13 +110,7 @@ def _read_csv(path: Path, required: tuple[str, ...]) -> pd.DataFrame:
 def _read_json(path: Path) -> dict[str, Any]:
     if not path.is_file():
         return {}
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise ReportError(f"cannot read {path}: not valid JSON ({err})") from err
-    if not isinstance(doc, dict):
-        raise ReportError(f"{path} must hold a JSON object")
-    return doc
+    return read_json_object(path, error=ReportError)
 
 
 def _numbers(table: pd.DataFrame, columns: tuple[str, ...], path: Path, /) -> None:

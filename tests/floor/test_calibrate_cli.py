@@ -170,7 +170,7 @@ def test_the_report_shows_the_self_check_and_the_cut_in_its_data_quality_section
     method = html[html.index('<section id="method">'):]
     method = method[: method.index("</section>")]
     assert "Calibration:" in method and "height 0.902 m, pitch -40.4°" in method
-    assert "12 of 12 depth frames" in method and "posture_camera: no floor in view" in method
+    assert "12 of 12 depth frames" in method and "posture (upper): no floor in view" in method
 
 
 def test_no_floor_with_a_calibration_is_a_self_check_warning_and_calibrate_refuses(
