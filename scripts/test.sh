@@ -6,6 +6,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 python3 -m venv .venv
 .venv/bin/python -m pip install -q --disable-pip-version-check -e '.[dev]'
-.venv/bin/ruff check gaitlab tests examples benchmarks cli.py
+.venv/bin/ruff check gaitlab tests examples benchmarks scripts cli.py
 .venv/bin/mypy
 .venv/bin/python -m pytest -q "$@"
