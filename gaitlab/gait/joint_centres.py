@@ -41,6 +41,8 @@ from gaitlab.mocap.markersets import (
 
 __all__ = [
     "CORE_KEYPOINTS",
+    "DAVIS_BETA_RAD",
+    "DAVIS_THETA_RAD",
     "REAR_FOOT_KEYPOINTS",
     "VIRTUAL_HEEL_LANDING_FRACTION",
     "build_keypoints",
@@ -153,25 +155,47 @@ def harrington_hip_centres(
     return base - z * lateral, base + z * lateral, lateral
 
 
+DAVIS_THETA_RAD: float = math.radians(28.4)
+"""Davis et al. 1991's θ, the angle of the ASIS–trochanter line in the sagittal plane."""
+DAVIS_BETA_RAD: float = math.radians(18.0)
+"""Davis et al. 1991's β, the pelvis' angle in the sagittal plane."""
+
+
 def davis_hip_centres(
     lasi: np.ndarray,
     rasi: np.ndarray,
     sacrum: np.ndarray,
     /,
     *,
-    leg_length_m: float,
+    leg_length_m: float | Mapping[str, float],
     marker_radius_m: float = _MARKER_RADIUS_M,
+    asis_trochanter_m: Mapping[str, float | None] | None = None,
+    inter_asis_m: float | None = None,
+    theta_rad: float = DAVIS_THETA_RAD,
+    beta_rad: float = DAVIS_BETA_RAD,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Hip joint centres by the Davis et al. 1991 regression (the Helen Hayes model).
+
+    The one implementation of the regression: the marker sets' keypoints use Davis' published
+    angles and the markers' own inter-ASIS distance; Plug-in Gait
+    (:func:`gaitlab.gait.plugin_gait.davis_hip_centres_pig`) passes its rounded angles and the
+    subject's measured distances.
 
     Parameters
     ----------
     lasi, rasi, sacrum : ndarray, shape (n_frames, 3)
         ASIS markers and the sacral (or mid-PSIS) marker, m.
-    leg_length_m : float
-        Leg length (ASIS to medial malleolus), m.
+    leg_length_m : float or mapping of side to float
+        Leg length (ASIS to medial malleolus), m: one for both sides, or per side (C then rests
+        on their mean, and each side's ASIS–trochanter distance, when not given, on its own).
     marker_radius_m : float
         Radius of the markers, m.
+    asis_trochanter_m : mapping of side to float, optional
+        Measured ASIS–trochanter distances, m (``None`` or ≤ 0: from the leg length).
+    inter_asis_m : float, optional
+        Measured inter-ASIS distance, m (default: the markers' median distance).
+    theta_rad, beta_rad : float
+        The regression's angles (default Davis' 28.4° and 18°).
 
     Returns
     -------
@@ -182,24 +206,36 @@ def davis_hip_centres(
     -----
     Davis RB, Õunpuu S, Tyburski D, Gage JR (1991), "A gait analysis data collection and
     reduction technique", Hum Mov Sci 10:575–587. In the pelvis frame (origin mid-ASIS, x
-    anterior, z superior), with C = 0.115·L − 15.3 mm, the ASIS–trochanter distance
-    d = 0.1288·L − 48.56 mm, θ = 28.4°, β = 18°, r the marker radius and a half the inter-ASIS
-    distance:
+    anterior, z superior), with C = 0.115·L − 15.3 mm (L the mean leg length), the
+    ASIS–trochanter distance d = 0.1288·L − 48.56 mm (where not measured), r the marker radius
+    and a half the inter-ASIS distance:
 
         x = C·cosθ·sinβ − (d + r)·cosβ,  z = −C·cosθ·cosβ − (d + r)·sinβ,
         lateral distance from the midline = a − C·sinθ.
     """
     mid_asis, anterior, superior, lateral, pw_m, _ = _pelvis_frame(lasi, rasi, sacrum)
-    leg_mm = 1e3 * leg_length_m
-    c_mm = 0.115 * leg_mm - 15.3
-    d_mm = 0.1288 * leg_mm - 48.56
-    theta, beta = math.radians(28.4), math.radians(18.0)
+    legs_mm = (
+        {side: 1e3 * float(leg_length_m[side]) for side in skeleton.SIDES}
+        if isinstance(leg_length_m, Mapping)
+        else dict.fromkeys(skeleton.SIDES, 1e3 * float(leg_length_m))
+    )
+    c_mm = 0.115 * float(np.mean(list(legs_mm.values()))) - 15.3
     r_mm = 1e3 * marker_radius_m
-    x = (c_mm * math.cos(theta) * math.sin(beta) - (d_mm + r_mm) * math.cos(beta)) * 1e-3
-    z = (-c_mm * math.cos(theta) * math.cos(beta) - (d_mm + r_mm) * math.sin(beta)) * 1e-3
-    half = 0.5 * pw_m - c_mm * math.sin(theta) * 1e-3
-    base = mid_asis + x * anterior + z * superior
-    return base - half * lateral, base + half * lateral, lateral
+    half_m = 0.5 * (pw_m if inter_asis_m is None else inter_asis_m)
+    half = half_m - c_mm * math.sin(theta_rad) * 1e-3
+    out = {}
+    for side in skeleton.SIDES:
+        measured = (asis_trochanter_m or {}).get(side)
+        d_mm = 1e3 * measured if measured is not None and measured > 0 else (
+            0.1288 * legs_mm[side] - 48.56
+        )
+        x = (c_mm * math.cos(theta_rad) * math.sin(beta_rad)
+             - (d_mm + r_mm) * math.cos(beta_rad)) * 1e-3
+        z = (-c_mm * math.cos(theta_rad) * math.cos(beta_rad)
+             - (d_mm + r_mm) * math.sin(beta_rad)) * 1e-3
+        base = mid_asis + x * anterior + z * superior
+        out[side] = base - half * lateral if side == "left" else base + half * lateral
+    return out["left"], out["right"], lateral
 
 
 # --- building the keypoints ------------------------------------------------------------------

@@ -417,34 +417,23 @@ def davis_hip_centres_pig(
 
     Notes
     -----
-    Unlike :func:`gaitlab.gait.joint_centres.davis_hip_centres` this takes the inter-ASIS and
-    ASIS–trochanter distances from the subject parameters where measured, and PiG's θ = 0.5 rad
-    and β = 0.314 rad (Davis' 28.4° and 18°); the formula is in the module's docstring.
+    :func:`gaitlab.gait.joint_centres.davis_hip_centres` with the inter-ASIS and ASIS–trochanter
+    distances from the subject parameters where measured, the markers' diameter, and PiG's
+    θ = 0.5 rad and β = 0.314 rad (Davis' 28.4° and 18°); the formula is in the module's
+    docstring.
     """
-    pelvis = _pelvis_frame(lasi, rasi, posterior)
-    origin = 0.5 * (lasi + rasi)
-    mean_leg = 0.5 * (subject.leg_length_mm["left"] + subject.leg_length_mm["right"])
-    c = 0.115 * mean_leg - 15.3
-    if subject.inter_asis_mm is not None:
-        half_asis = 0.5 * subject.inter_asis_mm
-    else:
-        half_asis = 0.5e3 * float(np.nanmedian(np.linalg.norm(lasi - rasi, axis=1)))
-    r = 0.5 * subject.marker_diameter_mm
-    th, be = _DAVIS_THETA_RAD, _DAVIS_BETA_RAD
-    out: dict[str, np.ndarray] = {}
-    for side, sign in (("left", 1.0), ("right", -1.0)):
-        d = subject.asis_trochanter_mm[side]
-        if d <= 0:
-            d = 0.1288 * subject.leg_length_mm[side] - 48.56
-        local_mm = np.array(
-            [
-                c * math.cos(th) * math.sin(be) - (d + r) * math.cos(be),
-                sign * (half_asis - c * math.sin(th)),
-                -c * math.cos(th) * math.cos(be) - (d + r) * math.sin(be),
-            ]
-        )
-        out[side] = origin + np.einsum("nij,j->ni", pelvis, local_mm * 1e-3)
-    return out
+    from gaitlab.gait.joint_centres import davis_hip_centres
+
+    left, right, _lateral = davis_hip_centres(
+        lasi, rasi, posterior,
+        leg_length_m={side: 1e-3 * subject.leg_length_mm[side] for side in ("left", "right")},
+        marker_radius_m=0.5e-3 * subject.marker_diameter_mm,
+        asis_trochanter_m={side: 1e-3 * subject.asis_trochanter_mm[side]
+                           for side in ("left", "right")},
+        inter_asis_m=None if subject.inter_asis_mm is None else 1e-3 * subject.inter_asis_mm,
+        theta_rad=_DAVIS_THETA_RAD, beta_rad=_DAVIS_BETA_RAD,
+    )
+    return {"left": left, "right": right}
 
 
 # --- subject parameters -------------------------------------------------------------------------
