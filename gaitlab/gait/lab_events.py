@@ -33,6 +33,7 @@ __all__ = [
     "events_check",
     "labelled_events_in_use",
     "match_events",
+    "matched_events",
     "usable_labelled_events",
 ]
 
@@ -248,6 +249,34 @@ def match_events(
     return np.asarray(errors, dtype=np.float64)
 
 
+def matched_events(
+    detected: pd.DataFrame, labelled: pd.DataFrame, /, *, match_window_s: float,
+    span_margin_s: float,
+) -> dict[tuple[str, str], tuple[int, int, np.ndarray]]:
+    """Per side and kind: labelled events, detected events counted, their matched errors (s).
+
+    Each labelled event is matched to the nearest free detected event of its side and kind
+    within ``match_window_s`` (:func:`match_events`). Only detected events inside the labelled
+    span (first − ``span_margin_s``, last + ``span_margin_s``) count, so a detector is not
+    blamed for events the lab did not label at a trial's ends.
+    """
+    lo = float(labelled["time_s"].min()) - span_margin_s if len(labelled) else np.inf
+    hi = float(labelled["time_s"].max()) + span_margin_s if len(labelled) else -np.inf
+    out: dict[tuple[str, str], tuple[int, int, np.ndarray]] = {}
+    for side in skeleton.SIDES:
+        for kind in skeleton.EVENT_KINDS:
+            lab = labelled.loc[
+                (labelled["side"] == side) & (labelled["kind"] == kind), "time_s"
+            ].to_numpy(np.float64)
+            det = detected.loc[
+                (detected["side"] == side) & (detected["kind"] == kind), "time_s"
+            ].to_numpy(np.float64)
+            det = det[(det >= lo) & (det <= hi)]
+            errors = match_events(lab, det, window_s=match_window_s)
+            out[(side, kind)] = (len(lab), len(det), errors)
+    return out
+
+
 def events_check(
     detected: pd.DataFrame,
     labelled: pd.DataFrame,
@@ -269,23 +298,16 @@ def events_check(
         ``bias_ms`` (median detected − labelled).
     """
     out: dict[str, Any] = {"match_window_ms": 1e3 * match_window_s}
-    lo = float(labelled["time_s"].min()) - match_window_s if len(labelled) else np.inf
-    hi = float(labelled["time_s"].max()) + match_window_s if len(labelled) else -np.inf
+    found = matched_events(detected, labelled, match_window_s=match_window_s,
+                           span_margin_s=match_window_s)
     for side in skeleton.SIDES:
         out[side] = {}
         for kind in skeleton.EVENT_KINDS:
-            lab = labelled.loc[
-                (labelled["side"] == side) & (labelled["kind"] == kind), "time_s"
-            ].to_numpy(np.float64)
-            det = detected.loc[
-                (detected["side"] == side) & (detected["kind"] == kind), "time_s"
-            ].to_numpy(np.float64)
-            det = det[(det >= lo) & (det <= hi)]
-            errors = match_events(lab, det, window_s=match_window_s)
+            n_lab, n_det, errors = found[(side, kind)]
             e = 1e3 * errors
             out[side][kind] = {
-                "n_labelled": len(lab),
-                "n_detected": len(det),
+                "n_labelled": n_lab,
+                "n_detected": n_det,
                 "n_matched": len(errors),
                 "median_abs_ms": float(np.median(np.abs(e))) if len(e) else None,
                 "max_abs_ms": float(np.max(np.abs(e))) if len(e) else None,

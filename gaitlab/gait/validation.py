@@ -14,7 +14,7 @@ import pandas as pd
 from gaitlab import skeleton
 from gaitlab.gait.cycles import cycle_timing
 from gaitlab.gait.kinematics import normalise_cycle
-from gaitlab.gait.lab_events import match_events
+from gaitlab.gait.lab_events import matched_events
 
 __all__ = ["PLUG_IN_GAIT_ANGLES", "compare_angles", "compare_events", "labelled_cadence"]
 
@@ -35,10 +35,10 @@ def compare_events(
     match_window_s: float = 0.15,
     span_margin_s: float = 0.05,
 ) -> dict[str, dict[str, Any]]:
-    """Match detected to labelled events of the same side and kind (:func:`match_events`).
+    """Detected against labelled events, the sides pooled per kind.
 
-    Only detected events inside the labelled span (first − margin, last + margin) count, so a
-    detector is not blamed for events the lab did not label at the edges of a trial.
+    The matching is :func:`gaitlab.gait.lab_events.matched_events` (per side, with the
+    labelled span: :func:`gaitlab.gait.lab_events.events_check`).
 
     Returns
     -------
@@ -49,24 +49,17 @@ def compare_events(
     out: dict[str, dict[str, Any]] = {}
     if len(labelled) == 0:
         return out
-    lo = float(labelled["time_s"].min()) - span_margin_s
-    hi = float(labelled["time_s"].max()) + span_margin_s
+    found = matched_events(detected, labelled, match_window_s=match_window_s,
+                           span_margin_s=span_margin_s)
     for kind in skeleton.EVENT_KINDS:
         errors: list[float] = []
         missed = extra = n_lab = 0
         for side in skeleton.SIDES:
-            lab = labelled.loc[
-                (labelled.side == side) & (labelled.kind == kind), "time_s"
-            ].to_numpy(np.float64)
-            det = detected.loc[
-                (detected.side == side) & (detected.kind == kind), "time_s"
-            ].to_numpy(np.float64)
-            det = det[(det >= lo) & (det <= hi)]
-            n_lab += len(lab)
-            matched = match_events(lab, det, window_s=match_window_s)
+            n_side, n_det, matched = found[(side, kind)]
+            n_lab += n_side
             errors.extend(matched.tolist())
-            missed += len(lab) - len(matched)
-            extra += len(det) - len(matched)
+            missed += n_side - len(matched)
+            extra += n_det - len(matched)
         e = 1e3 * np.asarray(errors)
         out[kind] = {
             "n_labelled": n_lab,
