@@ -1,8 +1,7 @@
 """The packages are layers: no import runs up a layer, none goes round in a circle.
 
-The order is docs/design.md's "Layers". Every ``import`` the code runs is counted, at the top of a
-module or inside a function; imports for type annotations only (under ``if TYPE_CHECKING:``) are
-not, as they run nothing.
+The order is docs/design.md's "Layers". Every ``import`` is counted: at the top of a module,
+inside a function, and for type annotations only (under ``if TYPE_CHECKING:``).
 """
 
 from __future__ import annotations
@@ -55,15 +54,9 @@ def _module_name(path: Path, root: Path) -> str:
 
 
 def _imported(tree: ast.Module, module: str, is_package: bool) -> list[tuple[int, str]]:
-    """(line, module) of every import that runs, relative ones resolved."""
-    skip: set[int] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-            skip.update(id(n) for body in node.body for n in ast.walk(body))
+    """(line, module) of every import, relative ones resolved."""
     found: list[tuple[int, str]] = []
     for node in ast.walk(tree):
-        if id(node) in skip:
-            continue
         if isinstance(node, ast.Import):
             found += [(node.lineno, a.name) for a in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -139,9 +132,10 @@ def test_production_code_never_imports_the_evaluation() -> None:
 
 def test_the_check_sees_a_planted_upward_import(tmp_path: Path) -> None:
     root = tmp_path / "gaitlab"
-    (root / "bags").mkdir(parents=True)
+    for package in ("bags", "analyze"):
+        (root / package).mkdir(parents=True)
+        (root / package / "__init__.py").write_text("")
     (root / "__init__.py").write_text("")
-    (root / "bags" / "__init__.py").write_text("")
     (root / "bags" / "read.py").write_text(
         "from typing import TYPE_CHECKING\n"
         "if TYPE_CHECKING:\n    from gaitlab.analyze import AnalyzeConfig\n"
@@ -149,5 +143,8 @@ def test_the_check_sees_a_planted_upward_import(tmp_path: Path) -> None:
     )
     (root / "floor.py").write_text("from gaitlab.bags.read import open_session\n")
     edges = _edges(root)
-    assert set(edges) == {("bags", "floor"), ("floor", "bags")}  # annotations only: not counted
-    assert _upward(edges) == ["bags (layer 4) imports floor (layer 5) at gaitlab/bags/read.py:5"]
+    assert set(edges) == {("bags", "analyze"), ("bags", "floor"), ("floor", "bags")}
+    assert _upward(edges) == [
+        "bags (layer 4) imports analyze (layer 7) at gaitlab/bags/read.py:3",
+        "bags (layer 4) imports floor (layer 5) at gaitlab/bags/read.py:5",
+    ]
