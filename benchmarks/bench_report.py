@@ -21,7 +21,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from report_fixtures import write_real_session
+from support.report_fixtures import write_real_session
 
 from gaitlab.report import write_report
 

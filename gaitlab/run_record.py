@@ -73,7 +73,7 @@ class RecordedSession:
         )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # compared as the mapping it is
 class RunRecord(Mapping[str, Any]):
     """One session folder's ``run.json``: typed fields, and the record as a read-only mapping.
 
@@ -223,4 +223,8 @@ class RunRecord(Mapping[str, Any]):
     def time_origin_ns(self) -> int | None:
         """The recording stamp of the trajectories' time 0, ns."""
         value = self.raw.get("time_origin_ns")
-        return value if isinstance(value, int) and not isinstance(value, bool) else None
+        if isinstance(value, bool):
+            return None
+        if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+            return int(value)  # a record rewritten by a tool that reads JSON numbers as floats
+        return value if isinstance(value, int) else None

@@ -288,9 +288,9 @@ def inspect_session(
         return _inspect_swdb(p, calibration)
     reader, problems = _open_reader(p, profile=profile, calibration=calibration,
                                     single_camera=single_camera, depth_only=depth_only)
-    floors = _floor_step(reader, floor, problems) if floor is not None and not problems else {}
-    ok = not problems
     try:
+        floors = _floor_step(reader, floor, problems) if floor is not None and not problems else {}
+        ok = not problems
         listing = _listing(p, reader, discovered=ok, scan=scan)
         used, calib = (
             _used_and_calibration(reader, floors, start_ns=listing.start_ns) if ok else ({}, {})
@@ -469,7 +469,10 @@ def _used_and_calibration(
         "source": reader.calibration_source,
         "base_frame": reader.base_frame,
         "frame_ids": reader.frame_ids,
-        "cameras": _mounting(reader.rig, defaults=reader.missing),
+        # without the floor step, an uncalibrated camera shows the documented mounting
+        "cameras": _mounting(
+            reader.rig, defaults=[*reader.missing, *(reader.uncalibrated if not floors else ())]
+        ),
         "floor": floors,
     }
     if reader.recovery is not None:

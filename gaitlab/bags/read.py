@@ -257,7 +257,7 @@ class SessionReader:
         When a camera has no ``/tf_static`` mounting and no calibration file is given, open the
         bag anyway instead of refusing it: the camera is listed in :attr:`uncalibrated` and holds
         the walker's documented mounting until its pose is measured
-        (:func:`gaitlab.floor.calibrate_from_floor`, which analyze and calibrate call).
+        (:func:`gaitlab.floor.calibrate_from_floor`, which analyze and inspect call).
 
     Attributes
     ----------

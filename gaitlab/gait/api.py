@@ -1067,7 +1067,7 @@ def _with_plugin_gait_centres(kp: np.ndarray, pig: Any, info: Mapping[str, Any],
 
     The centres are in the file's lab axes; the keypoints were turned Z up where the file's
     vertical is another axis (``info["z_up_turn"]``), and so are they. The hips stay those of
-    :mod:`gaitlab.mocap.markersets` (the pelvis, and so the events, do not move).
+    :mod:`gaitlab.gait.joint_centres` (the pelvis, and so the events, do not move).
     """
     from gaitlab.gait.plugin_gait import fallback_reason
     from gaitlab.mocap.axes import turn_z_up

@@ -93,8 +93,8 @@ def cycle_timing(events: pd.DataFrame, /, *, max_stride_time_s: float = 4.0) -> 
         One row per cycle, sorted by start time, with ``side, cycle, start_s, end_s,
         toe_off_s, contra_hs_s, contra_to_s`` and the timing columns of the module docstring;
         ``timing_problem`` holds a reason when an event of the cycle is missing, and
-        ``near_gap`` / ``near_edge`` whether one of its events is flagged so. NaN where an
-        event is missing.
+        ``near_gap`` / ``near_edge`` whether one of its events is flagged so (``near_edge``
+        only when the events carry it). NaN where an event is missing.
     """
     ev = events.sort_values("time_s", kind="stable")
     flagged = np.zeros(len(ev), np.int8)  # per event: 1 near a gap, 2 near the edge
@@ -199,6 +199,8 @@ def cycle_timing(events: pd.DataFrame, /, *, max_stride_time_s: float = 4.0) -> 
             "near_edge",
         ],
     )
+    if "near_edge" not in ev:  # events of before the split: their near_gap meant either
+        table = table.drop(columns="near_edge")
     return table.sort_values(["start_s", "side"], kind="stable").reset_index(drop=True)
 
 

@@ -18,7 +18,8 @@ from gaitlab.report.i18n import N_, _, decimal_symbol, ngettext
 from gaitlab.report.keytable import SIDE_NAMES
 
 __all__ = [
-    "CAMERA_NAMES", "calibration_text", "camera_names", "curve_title", "filter_text",
+    "CAMERA_NAMES", "calibration_source_text", "calibration_text", "camera_names",
+    "curve_title", "filter_text",
     "reason_text", "speed_source_text", "training_data_text", "unmeasured_by_variable",
     "warning_text",
 ]
@@ -115,8 +116,10 @@ def camera_names(cameras: Any, /) -> str:
 _AXES: Final[dict[str, str]] = {"height": N_("height"), "pitch": N_("pitch"), "roll": N_("roll")}
 
 _RIG_PART: Final[re.Pattern[str]] = re.compile(
-    r"(height|pitch|roll) ([-+\d.]+) (m|°) vs floor ([-+\d.]+) (m|°) \(([-+\d.]+) (cm|°)\)"
+    r"(height|pitch|roll) ([-+\d.]+)( m|°) vs floor ([-+\d.]+)( m|°) \(([-+\d.]+)( cm|°)\)"
 )
+"""A difference of :meth:`gaitlab.floor.FloorCheck.warning` (``pitch -40.5° vs floor -44.0°
+(-3.5°)``, ``height 0.451 m vs floor 0.402 m (+4.9 cm)``)."""
 
 
 def _rig_parts(text: str) -> str:
@@ -125,7 +128,7 @@ def _rig_parts(text: str) -> str:
     for part in text.split("; "):
         m = _RIG_PART.fullmatch(part)
         parts.append(part if m is None else _(
-            "{what} {a} {unit} vs floor {b} {unit} ({d} {d_unit})"
+            "{what} {a}{unit} vs floor {b}{unit} ({d}{d_unit})"
         ).format(what=_(_AXES[m[1]]), a=_number(m[2]), unit=m[3], b=_number(m[4]),
                  d=_number(m[6]), d_unit=m[7]))
     return "; ".join(parts)
@@ -296,7 +299,7 @@ def _status(status: Any, /) -> str:
     return _(_STATUSES[str(status)]) if str(status) in _STATUSES else str(status)
 
 
-def _calibration_source(source: Any, /) -> str:
+def calibration_source_text(source: Any, /) -> str:
     """Where the calibration came from, as a phrase of the language.
 
     ``bag``, ``floor``, ``bag + floor (camera)`` or a calibration file's name.
@@ -306,6 +309,13 @@ def _calibration_source(source: Any, /) -> str:
         return _("from the recording")
     if text == "floor":
         return _("from the floor")
+    if text == "uncalibrated":
+        return _("none: the walker's documented mounting")
+    m = re.fullmatch(r"bag \+ uncalibrated \((.+)\)", text)
+    if m is not None:
+        return _("from the recording; the walker's documented mounting for {cameras}").format(
+            cameras=camera_names(m[1].split(", "))
+        )
     m = re.fullmatch(r"bag \+ floor \((.+)\)", text)
     if m is not None:
         return _("from the recording, and the floor for {cameras}").format(
@@ -345,7 +355,7 @@ def calibration_text(run: Mapping[str, Any], /) -> str:
     ]
     return _("{source}; checked against the floor each camera sees (tolerance {cm} cm / "
              "{deg}°): {states}").format(
-        source=_calibration_source(check.get("calibration_source")),
+        source=calibration_source_text(check.get("calibration_source")),
         cm=_number(f"{100 * float(tol.get('height_m', 0)):g}"),
         deg=_number(f"{float(tol.get('angle_deg', 0)):g}"), states=", ".join(states))
 

@@ -63,6 +63,7 @@ from gaitlab.report.quality import (
     missing_reason,
 )
 from gaitlab.report.recorded import (
+    calibration_source_text,
     calibration_text,
     camera_names,
     curve_title,
@@ -194,7 +195,9 @@ def _walker(run: Mapping[str, Any]) -> str:
             cameras=camera_names(inp["missing_cameras"])
         )
     if inp.get("calibration_source"):
-        text += "; " + _("calibration from {source}").format(source=inp["calibration_source"])
+        text += "; " + _("calibration {source}").format(
+            source=calibration_source_text(inp["calibration_source"])
+        )
     return text
 
 

@@ -185,3 +185,24 @@ def test_unmeasured_reason_names_what_is_missing() -> None:
         "missing data (100 % of frames), low confidence (0.10)"
     )
     assert unmeasured_reason(**{**ok, "mean_conf": float("nan")}) == ""  # no confidence known
+
+
+@pytest.mark.parametrize("split", [True, False])
+def test_edge_and_gap_flags_give_their_own_reasons(split: bool) -> None:
+    ev = _events()
+    ev["near_gap"] = ev["time_s"] == 1.6  # a left toe off beside a gap: left cycle 1
+    if split:  # today's events.csv: the recording's edge flagged apart
+        ev["near_edge"] = ev["time_s"] == 0.0  # left cycle 0 starts at the recording's start
+    else:  # older events.csv: near_gap meant either
+        ev.loc[ev["time_s"] == 0.0, "near_gap"] = True
+    cycles = cycle_timing(ev)
+    assert ("near_edge" in cycles) == split
+    n = len(cycles)
+    _, reasons = flag_validity(
+        cycles, missing_fraction=np.zeros(n), mean_conf=np.ones(n),
+        heading_change_deg=np.zeros(n), recording_s=(0.0, 2.2), edge_margin_s=0.1,
+    )
+    by_cycle = dict(zip(zip(cycles.side, cycles.cycle, strict=True), reasons, strict=True))
+    assert by_cycle[("left", 0)] == "event at the recording's start or end"
+    assert by_cycle[("left", 1)] == "event near a gap in the keypoints"
+    assert by_cycle[("right", 0)] == ""

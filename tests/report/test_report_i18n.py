@@ -237,7 +237,8 @@ def test_recorded_warnings_are_shown_in_the_reports_language(recorded: str) -> N
         assert warning_text(recorded) == recorded.replace(
             "the gait_camera is", "the gait (lower) camera is"
         )
-    for language, words in (("pt", ("the ", " of ", "frames")), ("es", ("the ", " of ", "frames"))):
+    for language, words in (("pt", ("the ", " of ", "frames", "vs floor")),
+                            ("es", ("the ", " of ", "frames", "vs floor"))):
         with use_language(language):
             shown = warning_text(recorded)
         assert shown != recorded
