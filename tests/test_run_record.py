@@ -36,7 +36,7 @@ def test_fields_are_typed_and_none_where_absent_or_malformed() -> None:
 def test_reading_a_folder(tmp_path: Path) -> None:
     assert not RunRecord.read(tmp_path)  # a folder without one: an empty record
     assert RunRecord.try_read(tmp_path) is None
-    with pytest.raises(InputError, match="has no run.json"):
+    with pytest.raises(InputError, match=r"has no run\.json"):
         RunRecord.read(tmp_path, required=True)
     (tmp_path / layout.RUN).write_text("{oops", encoding="utf-8")
     with pytest.raises(ReportError, match=r"run\.json: not valid JSON"):
