@@ -8,6 +8,7 @@ is made from one source:
 
 - ``pose-models``: ``gaitlab/data/models/evaluation.json`` (``gaitlab train evaluate`` on the
   held-out subjects, written with the shipped models);
+- ``analyze-speed``: ``docs/bench_analyze.json`` (``benchmarks/bench_analyze.py --json``);
 - ``soak-batch``: ``docs/soak_batch.json`` (``benchmarks/soak_batch.py --json``).
 
 A figure is never typed into a block by hand: rerun the evaluation or benchmark, then this
@@ -29,6 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 EVALUATION = ROOT / "gaitlab" / "data" / "models" / "evaluation.json"
 SOAK = ROOT / "docs" / "soak_batch.json"
+SPEED = ROOT / "docs" / "bench_analyze.json"
 
 #: evaluation.json's rows, as the README names them, in its order.
 POSE_ROWS: tuple[tuple[str, str], ...] = (
@@ -79,6 +81,39 @@ def pose_models(doc: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+_KIND_NAMES: dict[str, str] = {
+    "raw": "ROS1 raw", "compressed": "ROS1 compressed", "mcap": "ROS2 mcap compressed",
+}
+
+
+def analyze_speed(doc: dict[str, Any]) -> str:
+    """The stages alone, their bound, the pose loop and the whole command, from the benchmark."""
+    loads = [x for k in doc["kinds"].values()
+             for x in (*k["load_stage_runs"], *k["load_end_to_end_runs"])]
+    repeats = max(len(k["end_to_end_runs"]) for k in doc["kinds"].values())
+    lines = [
+        f"Measured {doc['started_utc'].replace('T', ' ').rstrip('Z')} UTC on {doc['machine']} "
+        f"(load {min(loads):.1f}–{max(loads):.1f}, the benchmark's own threads included; "
+        f"medians of {repeats} runs), {doc['duration_s']:g} s simulated sessions "
+        "(`docs/bench_analyze.json`):",
+        "",
+        "| bag | read | decode | pre-process | 2D-Stage | 3D-Stage | sum (CPU ms per frame set) "
+        "| bound | pose loop | share of the bound | whole command | its share | peak RSS |",
+        "|---" * 13 + "|",
+    ]
+    for kind, k in doc["kinds"].items():
+        stages = k["per_stage_cpu_ms"]
+        cells = [f"{stages[s]:.2f}" for s in ("read", "decode", "preprocess", "pose_2d",
+                                             "pose_3d")]
+        lines.append(
+            f"| {_KIND_NAMES.get(kind, kind)} | " + " | ".join(cells) + f" | {k['sum_cpu_ms']:.2f} "
+            f"| {k['bound_fs_per_s']:.0f} fs/s | {k['end_to_end_fs_per_s']:.0f} fs/s "
+            f"| **{k['share_of_bound']:.2f}** | {k['whole_fs_per_s']:.0f} fs/s "
+            f"| {k['whole_share_of_bound']:.2f} | {k['peak_rss_mb']:.0f} MB |"
+        )
+    return "\n".join(lines)
+
+
 def soak_batch(doc: dict[str, Any]) -> str:
     """The soak's outcome: what was lost, done twice or failed, and its cost, from its JSON."""
     tracebacks = sum(doc["tracebacks_client"].values()) + sum(doc["tracebacks_dask_logs"].values())
@@ -114,6 +149,7 @@ def _failures(failed: dict[str, str], damaged: dict[str, str], /) -> str:
 
 BLOCKS: dict[str, tuple[Path, Callable[[dict[str, Any]], str]]] = {
     "pose-models": (EVALUATION, pose_models),
+    "analyze-speed": (SPEED, analyze_speed),
     "soak-batch": (SOAK, soak_batch),
 }
 
