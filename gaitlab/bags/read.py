@@ -44,6 +44,7 @@ from scipy.spatial.transform import Rotation
 
 from gaitlab.bags import images
 from gaitlab.bags.calibration_files import load_calibration
+from gaitlab.bags.kinds import bags_in
 from gaitlab.bags.topics import STREAMS, TF_STATIC_TOPIC, CameraTopics, TopicNames
 from gaitlab.calibration import CameraCalibration, Intrinsics, Rig, default_rig
 from gaitlab.errors import BagError, CalibrationError
@@ -430,7 +431,7 @@ class SessionReader:
         text = str(err) or type(err).__name__
         if self.path.is_dir():
             if not (self.path / "metadata.yaml").exists():
-                held = _recordings_in(self.path)
+                held = bags_in(self.path)
                 if held:
                     return (
                         f"{self.path} is a folder of {held} recordings, not one: "
@@ -1025,18 +1026,6 @@ class SessionReader:
             "rig": self.rig.to_dict(),
             "warnings": list(self.warnings),
         }
-
-
-def _recordings_in(folder: Path, /) -> int:
-    """How many recordings a folder holds directly: ROS1 ``.bag`` files and ROS2 bag folders."""
-    try:
-        entries = list(folder.iterdir())
-    except OSError:
-        return 0
-    return sum(
-        (p.is_file() and p.suffix == ".bag") or (p.is_dir() and (p / "metadata.yaml").is_file())
-        for p in entries
-    )
 
 
 def _compose(tf: dict[tuple[str, str], np.ndarray], base: str, target: str) -> np.ndarray | None:

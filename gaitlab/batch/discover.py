@@ -34,6 +34,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Final, Literal
 
+from gaitlab.bags.kinds import bag_kind
 from gaitlab.bags.swdb import DEPTH_FOLDERS
 from gaitlab.errors import InputError
 from gaitlab.metadata import clean_patient_id, clean_text, parse_session_date
@@ -341,13 +342,11 @@ def smartwalker_metadata(folder: Path, /) -> SessionMetadata:
 
 def session_kind(path: Path, /) -> SessionKind | None:
     """What kind of session ``path`` is, or ``None`` when it is none."""
-    if path.is_file() and path.suffix == ".bag":
-        return "ros1"
-    if path.is_dir():
-        if (path / "metadata.yaml").is_file():
-            return "ros2"
-        if all((path / name).is_dir() for name in SWD_CAMERA_FOLDERS):
-            return "smartwalker"
+    kind = bag_kind(path)
+    if kind is not None:
+        return kind
+    if path.is_dir() and all((path / name).is_dir() for name in SWD_CAMERA_FOLDERS):
+        return "smartwalker"
     return None
 
 
