@@ -321,7 +321,8 @@ def half_size_agreement(bag: Path, *, limit: int) -> dict[str, float]:
     with SessionReader(bag) as reader:
         for half in (False, True):
             stream = iter_frame_sets(reader, gray=True, jpeg_half=half)
-            tracks.append(estimate_track(itertools.islice(stream, limit), estimator, reader.rig))
+            tracks.append(estimate_track(itertools.islice(stream, limit), estimator, reader.rig,
+                                         knees=AnalyzeConfig().knees))
     full, half_ = tracks
     uv = np.linalg.norm(full.uv_px - half_.uv_px, axis=-1)
     found = [np.isfinite(t.keypoints_walker_m).all(-1) for t in tracks]

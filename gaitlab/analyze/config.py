@@ -17,8 +17,11 @@ from pathlib import Path
 from typing import Any
 
 from gaitlab.errors import InputError
-from gaitlab.gait.events import EVENT_METHODS, HS_CORRECTIONS
-from gaitlab.pose.stream import DEFAULT_KNEE_METHOD, KNEE_METHODS
+
+# This module imports no part of the engine at its top: the command line reads its options'
+# defaults from here at start-up (``gaitlab.cli._analysis``), before anything heavy loads. The
+# method names are checked against their owners (the gait engine, the pose stream) when a
+# configuration is made.
 
 FILTERS: tuple[str, ...] = ("lowpass", "one_euro", "none")
 """Temporal filters: zero-phase Butterworth (offline default), the paper's One-Euro, none."""
@@ -155,7 +158,7 @@ class AnalyzeConfig:
     one_euro_min_cutoff_hz: float = 1.5
     one_euro_beta: float = 0.15
     one_euro_d_cutoff_hz: float = 1.0
-    knees: str = DEFAULT_KNEE_METHOD
+    knees: str = "shank_depth"
     segment_fit: bool = False
     event_method: str = "zeni"
     hs_correction: str = "zeni_lead"
@@ -174,6 +177,9 @@ class AnalyzeConfig:
     rig_check_angle_deg: float = 2.0
 
     def __post_init__(self) -> None:
+        from gaitlab.gait.events import EVENT_METHODS, HS_CORRECTIONS
+        from gaitlab.pose.stream import KNEE_METHODS
+
         if self.filter not in FILTERS:
             raise InputError(f"filter must be one of {', '.join(FILTERS)}, got {self.filter!r}")
         if self.knees not in KNEE_METHODS:

@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 
 PRELOAD_MODULES: tuple[str, ...] = (
     "gaitlab.batch.task",
-    "gaitlab.analyze",
+    "gaitlab.analyze.pipeline",
     "gaitlab.pose.onnx",
     "gaitlab.bags.read",
     "gaitlab.bags.sync",

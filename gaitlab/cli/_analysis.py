@@ -14,6 +14,8 @@ from typing import Annotated, Any, TypeVar
 
 import typer
 
+from gaitlab.analyze.config import config_from_options
+
 __all__ = ["ANALYSIS_OPTIONS", "analysis_options"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
@@ -21,83 +23,89 @@ _F = TypeVar("_F", bound=Callable[..., Any])
 _CONFIG = "config"
 
 
+_DEFAULTS = inspect.signature(config_from_options).parameters
+
+
 def _option(
-    name: str, annotation: Any, default: Any, *decls: str, help: str, **more: Any
+    name: str, annotation: Any, *decls: str, help: str, default: Any = inspect.Parameter.empty,
+    **more: Any,
 ) -> inspect.Parameter:
+    """A keyword of :func:`config_from_options` as a typer option, with its default."""
     return inspect.Parameter(
         name,
         inspect.Parameter.KEYWORD_ONLY,
-        default=default,
+        default=_DEFAULTS[name].default if default is inspect.Parameter.empty else default,
         annotation=Annotated[annotation, typer.Option(*decls, help=help, **more)],
     )
 
 
-# One entry per keyword of config_from_options, in the order --help lists them; the defaults are
-# config_from_options' own (tests/cli/test_cli_options.py checks that they agree).
+# One entry per keyword of config_from_options, in the order --help lists them; each default is
+# config_from_options' own (so AnalyzeConfig's), except where typer needs another spelling of
+# "not given" (None for a repeatable option).
 ANALYSIS_OPTIONS: tuple[inspect.Parameter, ...] = (
-    _option("model_dir", Path | None, None,
+    _option("model_dir", Path | None,
             help="Folder with pose2d.onnx and lift3d.onnx (default: the shipped models)."),
-    _option("calibration", list[Path] | None, None, metavar="<file>",
+    _option("calibration", list[Path] | None, metavar="<file>", default=None,
             help="Calibration file overriding the bag's camera_info and /tf_static "
             "(repeatable: a Smart Walker Database intrinsic + extrinsic pair)."),
-    _option("posture_from_gait", Path | None, None, metavar="<file>",
+    _option("posture_from_gait", Path | None, metavar="<file>",
             help="With no /tf_static and no calibration file: the measured gait → posture "
             "camera transform (the recorder's extrinsics.json, a Smart Walker Database "
             "extrinsic file or a gaitlab calibration); the gait camera's pose comes from its "
             "floor, the posture camera's through this (default: the documented mounting)."),
-    _option("profile", Path | None, None, help="Topic profile file (TOML or JSON)."),
-    _option("topic", list[str] | None, None, metavar="<stream=topic>",
+    _option("profile", Path | None, help="Topic profile file (TOML or JSON)."),
+    _option("topic", list[str] | None, metavar="<stream=topic>", default=None,
             help="Topic override STREAM=TOPIC (repeatable); STREAM in posture_color, "
             "posture_depth, gait_color, gait_depth, odom."),
-    _option("single_camera", bool, False, "--single-camera",
+    _option("single_camera", bool, "--single-camera",
             help="Accept a bag with one camera only: the half of the body that camera sees is "
             "analysed, the other half is left out."),
-    _option("depth_only", bool, False, "--depth-only", help="Ignore the colour streams."),
-    _option("filter", str, "lowpass", "--filter",
+    _option("depth_only", bool, "--depth-only", help="Ignore the colour streams."),
+    _option("filter", str, "--filter",
             help="Temporal filter: lowpass (zero-phase Butterworth), one_euro or none."),
-    _option("cutoff_hz", float, 6.0, help="Butterworth cut-off, Hz."),
-    _option("knees", str, "shank_depth", "--knees",
+    _option("cutoff_hz", float, help="Butterworth cut-off, Hz."),
+    _option("knees", str, "--knees",
             help="Where the knees come from: shank_depth (each shank's axis measured in the gait "
             "camera's depth; the ankle put on it, the knee a shank length up it), lifted (the "
             "3D-Stage's) or leg_depth (also the thigh in the posture camera's depth: the knee "
             "where thigh and shank meet; experimental, docs/measurements.md)."),
-    _option("segment_fit", bool, False, "--segment-fit/--no-segment-fit",
+    _option("segment_fit", bool, "--segment-fit/--no-segment-fit",
             help="Fit the knees to one thigh and one shank length per session (for models that "
             "pull the knee toward the mean pose)."),
-    _option("conf_threshold", float | None, None,
+    _option("conf_threshold", float | None,
             help="One 2D confidence threshold for every keypoint: below it a keypoint is a gap "
             "(default: the model's, per keypoint where its contract has them)."),
-    _option("event_method", str, "zeni",
+    _option("event_method", str,
             help="Gait event method: zeni, velocity or zeni+velocity."),
-    _option("hs_correction", str, "zeni_lead",
+    _option("hs_correction", str,
             help="Heel-strike correction of the zeni method: zeni_lead (its typical 37 ms "
             "lead) or heel_landing (each heel's landing, for marker-clean heels)."),
-    _option("norms", str | None, None,
+    _option("norms", str | None,
             help="Normative reference for the report (file or shipped name)."),
-    _option("report", bool, True, help="Write report.html (and report.pdf)."),
-    _option("pdf", bool, True, help="Write report.pdf as well as report.html."),
-    _option("threads", int | None, None,
+    _option("report", bool, help="Write report.html (and report.pdf)."),
+    _option("pdf", bool, help="Write report.pdf as well as report.html."),
+    _option("threads", int | None,
             help="ONNX Runtime threads per model run (default: analyze 1, with one run per "
             "core in flight; batch: cores / jobs per session)."),
-    _option("decode_threads", int | None, None,
+    _option("decode_threads", int | None,
             help="Image decoding threads (default: one per core, at most 4, on compressed bags; "
             "1 on raw bags)."),
-    _option("batch_size", int, 16, help="Frame sets per model call."),
-    _option("overlay", int, 0,
+    _option("batch_size", int, help="Frame sets per model call."),
+    _option("overlay", int,
             help="Draw the detected skeleton on N frame sets into overlay.png (0: none)."),
-    _option("rig_check", bool, True, "--rig-check/--no-rig-check",
+    _option("rig_check", bool, "--rig-check/--no-rig-check",
             help="Compare the calibration with the floor each camera sees and warn when they "
             "disagree (docs/floor-calibration.md)."),
-    _option("rig_check_cm", float, 2.0,
+    _option("rig_check_cm", float,
             help="Rig self-check: largest height difference, cm."),
-    _option("rig_check_deg", float, 2.0,
+    _option("rig_check_deg", float,
             help="Rig self-check: largest pitch or roll difference, degrees."),
-    _option("video", bool, False, "--video",
+    _option("video", bool, "--video",
             help="Write overlay.mp4: the whole session with the skeleton and the gait events "
             "(needs gaitlab[video])."),
-    _option("language", str | None, None, "--language", metavar="<pt|es|en>",
+    _option("language", str | None, "--language", metavar="<pt|es|en>",
             help="Language of the report (default: the environment's locale, else English)."),
-    _option("export_trc", bool, False, "--export-trc",
+    _option("export_trc", bool, "--export-trc",
             help="Also write keypoints.trc: the keypoints as an OpenSim TRC file (m, Y up)."),
 )
 """The typer parameters of the shared options (keyword names of ``config_from_options``)."""
@@ -126,8 +134,6 @@ def analysis_options(command: _F) -> _F:
 
     @functools.wraps(command)
     def with_config(**kwargs: Any) -> Any:
-        from gaitlab.analyze.config import config_from_options
-
         options = {name: kwargs.pop(name) for name in names}
         for name in ("calibration", "topic"):  # typer gives None for a repeatable option not given
             options[name] = options[name] or ()

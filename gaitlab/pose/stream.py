@@ -25,16 +25,14 @@ from gaitlab.calibration import Rig
 from gaitlab.errors import GaitlabError, InputError
 from gaitlab.progress import Progress
 
-__all__ = ["DEFAULT_KNEE_METHOD", "KNEE_METHODS", "PoseTrack", "estimate_track"]
+__all__ = ["KNEE_METHODS", "PoseTrack", "estimate_track"]
 
 KNEE_METHODS: tuple[str, ...] = ("shank_depth", "lifted", "leg_depth")
 """Where the knees (and the ankles across their shank) come from: the shank's axis measured in
 the gait camera's depth (:mod:`gaitlab.pose.shank`; default), the 3D-Stage's own, or where the
 thigh measured in the posture camera's depth from the 3D-Stage's hip meets that shank (where
-both are measured; else as ``shank_depth``)."""
-
-DEFAULT_KNEE_METHOD = "shank_depth"
-"""The knee method of :func:`estimate_track` and of ``analyze`` (:attr:`AnalyzeConfig.knees`)."""
+both are measured; else as ``shank_depth``). ``analyze``'s default is
+:attr:`gaitlab.analyze.config.AnalyzeConfig.knees`."""
 
 
 @dataclass
@@ -357,7 +355,7 @@ def estimate_track(
     batch_size: int = 16,
     pose_workers: int = 1,
     progress: Progress | None = None,
-    knees: str = DEFAULT_KNEE_METHOD,
+    knees: str,
 ) -> PoseTrack:
     """Run the pose stages over a stream of frame sets.
 
@@ -379,9 +377,10 @@ def estimate_track(
     progress : Progress, optional
         Updated once per frame set.
     knees : str
-        One of :data:`KNEE_METHODS` (default :data:`DEFAULT_KNEE_METHOD`): ``shank_depth``
-        puts each ankle on its shank's axis measured in the gait camera's depth and the knee a
-        shank length up it (:mod:`gaitlab.pose.shank`); ``lifted`` keeps the 3D-Stage's;
+        One of :data:`KNEE_METHODS` (``analyze``'s default: ``AnalyzeConfig.knees``):
+        ``shank_depth`` puts each ankle on its shank's axis measured in the gait camera's
+        depth and the knee a shank length up it (:mod:`gaitlab.pose.shank`); ``lifted`` keeps
+        the 3D-Stage's;
         ``leg_depth`` also fits the thighs in the posture camera's depth and puts each knee
         where its thigh and shank meet.
 

@@ -217,7 +217,7 @@ def test_a_model_failure_stops_the_loop_with_one_error(
         GaitlabError, match="pose estimation failed: simulated ONNX Runtime failure"
     ):
         estimate_track(iter_frame_sets(reader, gray=True), failing, reader.rig, batch_size=4,
-                       pose_workers=2)
+                       pose_workers=2, knees="shank_depth")
 
 
 def test_a_reader_failure_is_raised_as_it_was(
@@ -229,7 +229,7 @@ def test_a_reader_failure_is_raised_as_it_was(
 
     with SessionReader(short_session) as reader, pytest.raises(BagError, match="truncated"):
         estimate_track(broken(iter_frame_sets(reader, gray=True)), estimators[1], reader.rig,
-                       batch_size=4, pose_workers=2)
+                       batch_size=4, pose_workers=2, knees="shank_depth")
 
 
 def test_progress_reports_the_frame_sets_done(
@@ -241,6 +241,6 @@ def test_progress_reports_the_frame_sets_done(
         with Progress(expected, label="t", enabled=False,
                       on_update=lambda d, t: reports.append((d, t))) as bar:
             track = estimate_track(iter_frame_sets(reader, gray=True), estimators[1], reader.rig,
-                                   progress=bar)
+                                   progress=bar, knees="shank_depth")
     assert reports[-1] == (len(track.time_ns), expected)
     assert [d for d, _ in reports] == sorted(d for d, _ in reports)

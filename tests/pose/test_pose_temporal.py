@@ -171,7 +171,7 @@ def test_the_pose_loop_lifts_across_batches_as_one_recording(
         with SessionReader(short_session) as reader:
             stream = iter_frame_sets(reader, gray=True)
             tracks.append(estimate_track(stream, est, reader.rig, batch_size=batch_size,
-                                         pose_workers=workers))
+                                         pose_workers=workers, knees="shank_depth"))
             rig = reader.rig
     small, whole = tracks
     # windows reach across batches of 4: the same numbers as one batch holding everything
