@@ -44,6 +44,7 @@ from gaitlab.report.i18n import (
     active_language,
     format_date,
     format_datetime,
+    ngettext,
     resolve_language,
     use_language,
 )
@@ -889,7 +890,10 @@ def _key_findings(session: Session, norms: Norms | None, /) -> dict[str, Any]:
               "cycles' spread (t · SD / √n) combined with the pose pipeline's measured error "
               "per side ({source}); an asymmetry whose interval holds 0 is shown as within "
               "the uncertainty, not as a finding.").format(
-                source=measurement.source)
+                source=ngettext("{file}, {n} held-out simulated session",
+                                "{file}, {n} held-out simulated sessions",
+                                measurement.n_sessions).format(
+                    file=measurement.source, n=measurement.n_sessions))
             if measurement is not None else
             _("Below each mean and symmetry index, its 95 % interval (low … high) from the "
               "cycles' spread alone (t · SD / √n): the measurement error of these pose models "

@@ -77,8 +77,9 @@ class MeasurementError:
     """The pipeline's u95 per parameter (``cycles.csv`` column, SI units) and side."""
 
     u95: dict[str, dict[str, float]]  # column -> {"left", "right", "symmetry_index"} -> u95
-    source: str
+    source: str  # the table's file name
     sd: dict[str, dict[str, float]] = field(default_factory=dict)  # the errors' SD, same keys
+    n_sessions: int = 0  # the held-out simulated sessions the table was measured on
 
     def for_side(self, column: str, side: str) -> float | None:
         """u95 of a side's session mean, in the column's SI unit; None when not measured."""
@@ -153,8 +154,7 @@ def _measurement_error(
         for part in ("left", "right"):
             if isinstance(entry.get(part), dict):
                 n = max(n, int(entry[part].get("n_sessions", 0)))
-    return MeasurementError(tables["u95"], source=f"{path.name} ({n} held-out simulated "
-                            "sessions)", sd=tables["sd"])
+    return MeasurementError(tables["u95"], source=path.name, sd=tables["sd"], n_sessions=n)
 
 
 def cycles_half_width(sd: float, n: int, /) -> float | None:

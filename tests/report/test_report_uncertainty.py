@@ -82,6 +82,18 @@ def test_the_shipped_table_applies_to_the_shipped_models_only(tmp_path: Path) ->
         for part in ("left", "right", "symmetry_index"):
             assert shipped.u95[column][part] > 0, (column, part)
     assert measurement_error_for(("ab" * 32, "cd" * 32)) is None
+    assert shipped.source == MEASUREMENT_ERROR_FILE.name and shipped.n_sessions >= 8
+
+
+def test_the_measured_errors_source_is_said_in_the_reports_language(tmp_path: Path) -> None:
+    folder = write_session(tmp_path / "s", n_cycles=10)
+    run = json.loads((folder / "run.json").read_text("utf-8"))
+    record = json.loads(MEASUREMENT_ERROR_FILE.read_text("utf-8"))
+    run["models"] = [{"name": f"m{i}", "sha256": s} for i, s in enumerate(record["models_sha256"])]
+    (folder / "run.json").write_text(json.dumps(run), encoding="utf-8")
+    html = write_report(folder, formats=("html",), language="pt").html_path.read_text(  # type: ignore[union-attr]
+        encoding="utf-8")
+    assert "sessões simuladas de teste" in html and "held-out" not in html
 
 
 def test_the_report_shows_the_intervals_and_says_what_they_hold(tmp_path: Path) -> None:
