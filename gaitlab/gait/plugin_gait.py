@@ -117,7 +117,7 @@ from typing import Final
 import numpy as np
 
 from gaitlab.errors import InputError
-from gaitlab.gait.joint_centres import vertical_axis
+from gaitlab.gait.joint_centres import davis_hip_centres, vertical_axis
 from gaitlab.mocap.c3d import MocapTrial
 from gaitlab.skeleton import SIDES
 
@@ -422,8 +422,6 @@ def davis_hip_centres_pig(
     θ = 0.5 rad and β = 0.314 rad (Davis' 28.4° and 18°); the formula is in the module's
     docstring.
     """
-    from gaitlab.gait.joint_centres import davis_hip_centres
-
     left, right, _lateral = davis_hip_centres(
         lasi, rasi, posterior,
         leg_length_m={side: 1e-3 * subject.leg_length_mm[side] for side in ("left", "right")},

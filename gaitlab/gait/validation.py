@@ -15,16 +15,17 @@ from gaitlab import skeleton
 from gaitlab.gait.cycles import cycle_timing
 from gaitlab.gait.kinematics import normalise_cycle
 from gaitlab.gait.lab_events import matched_events
+from gaitlab.gait.plugin_gait import PIG_OUTPUT
 
 __all__ = ["PLUG_IN_GAIT_ANGLES", "compare_angles", "compare_events", "labelled_cadence"]
 
 PLUG_IN_GAIT_ANGLES: dict[str, tuple[str, int]] = {
-    "hip_flexion_deg": ("HipAngles", 0),
-    "knee_flexion_deg": ("KneeAngles", 0),
-    "ankle_dorsiflexion_deg": ("AnkleAngles", 0),
-    "pelvic_obliquity_deg": ("PelvisAngles", 1),
+    variable: PIG_OUTPUT[variable]
+    for variable in ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg",
+                     "pelvic_obliquity_deg")
 }
-"""gaitlab variable → (Plug-in Gait point without its L/R prefix, component)."""
+"""The variables compared, each with its Plug-in Gait output point (without its L/R prefix) and
+component (:data:`gaitlab.gait.plugin_gait.PIG_OUTPUT`, their one table)."""
 
 
 def compare_events(
