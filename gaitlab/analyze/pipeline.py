@@ -20,6 +20,7 @@ import hashlib
 import json
 import logging
 import platform
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -92,6 +93,34 @@ def _sha256_of(path: Path) -> str:
             while chunk := fh.read(1 << 20):
                 h.update(chunk)
     return h.hexdigest()
+
+
+class _Beside:
+    """A value computed on a daemon thread beside the analysis; :meth:`result` waits for it.
+
+    Daemon: Ctrl-C does not wait for it. Its error, if any, is raised by :meth:`result`.
+    """
+
+    def __init__(self, function: Callable[..., Any], /, *args: Any) -> None:
+        self._value: Any = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(
+            target=self._run, args=(function, args), daemon=True, name="gaitlab-beside"
+        )
+        self._thread.start()
+
+    def _run(self, function: Callable[..., Any], args: tuple[Any, ...]) -> None:
+        try:
+            self._value = function(*args)
+        except BaseException as err:  # re-raised by result() in the caller's thread
+            self._error = err
+
+    def result(self) -> Any:
+        """The value, once computed; the function's error, raised here."""
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._value
 
 
 def _model_dir(config: AnalyzeConfig) -> Path:
@@ -428,7 +457,7 @@ def _analyze(
         require_av()
     t_start = time.perf_counter()
     models = _load_models(config)
-    input_sha = _sha256_of(session)
+    input_sha = _Beside(_sha256_of, session)  # hashed while the pose loop runs (2 s for 1.8 GB)
     reading = _read_session(session, config, models, progress=progress, on_frames=on_frames)
     warnings = list(reading.warnings)  # run.json's list: every later step appends to it
     timings = reading.timings
@@ -441,7 +470,7 @@ def _analyze(
         warnings=warnings, timings=timings,
     )
     run = _run_record(
-        session, config, models, reading, traj, metrics, input_sha=input_sha,
+        session, config, models, reading, traj, metrics, input_sha=input_sha.result(),
         metadata=metadata, warnings=warnings,
     )
     _write_session_folder(

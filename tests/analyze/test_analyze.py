@@ -4,6 +4,7 @@ import shutil
 import numpy as np
 import pandas as pd
 import pytest
+from support.bags import gait_camera_only
 
 from gaitlab import skeleton
 from gaitlab.analyze import AnalyzeConfig, analyze_session, default_output_dir
@@ -213,27 +214,11 @@ def test_shipped_models_filtered_trajectories_are_accurate_and_smooth(short_sess
         assert filt["jitter_m_s2"] < 0.6 * raw["jitter_m_s2"], (name, filt, raw)
 
 
-def _gait_camera_only(src, dst):
-    """Copy a simulated bag's gait camera topics, /tf_static and /odom into a new ROS1 bag."""
-    from rosbags.highlevel import AnyReader
-    from test_bag_read import RawBag
-
-    bag = RawBag(dst)
-    with AnyReader([src], default_typestore=bag.store) as reader:
-        conns = [
-            c for c in reader.connections
-            if c.topic.startswith("/gait_camera/") or c.topic in ("/tf_static", "/odom")
-        ]
-        for conn, record_ns, raw in reader.messages(connections=conns):
-            bag.write(conn.topic, reader.deserialize(raw, conn.msgtype), record_ns)
-    bag.close()
-
-
 @pytest.fixture(scope="module")
 def legs_bag(short_session, tmp_path_factory):
     """The short session with the gait camera only (no posture camera topics at all)."""
     half = tmp_path_factory.mktemp("single_camera") / "legs.bag"
-    _gait_camera_only(short_session, half)
+    gait_camera_only(short_session, half)
     return half
 
 

@@ -133,12 +133,12 @@ def test_batch_of_two_visits_is_done_with_a_history(recordings: Path, tmp_path: 
 
 def test_the_gait_camera_alone_gives_the_cadence(recordings: Path, tmp_path: Path) -> None:
     """A recording of the gait camera only, analysed with --single-camera: the legs alone."""
-    from test_analyze import _gait_camera_only
+    from support.bags import gait_camera_only
 
     from gaitlab.evaluation.accuracy import compare_to_truth
 
     legs = tmp_path / "legs.bag"
-    _gait_camera_only(recordings / "visit1.bag", legs)
+    gait_camera_only(recordings / "visit1.bag", legs)
     out = tmp_path / "legs.gaitlab"
     config = AnalyzeConfig(single_camera=True, report_formats=("html",))
     analyze_session(legs, out, config=config, progress=False)

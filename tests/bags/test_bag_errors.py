@@ -7,7 +7,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_bag_read import PERIOD, STAMP0, H, RawBag, W, frames, small_rig, write_session
+from support.bags import (
+    PERIOD,
+    STAMP0,
+    H,
+    RawBag,
+    W,
+    frames,
+    one_camera_bag,
+    small_rig,
+    write_session,
+)
 
 from gaitlab.bags import images
 from gaitlab.bags.calibration_files import load_calibration
@@ -71,21 +81,6 @@ def test_truncated_ros2_bag(tmp_path: Path) -> None:
     assert "s_mcap" in one_line(err)
 
 
-def one_camera_bag(path: Path, *, info: bool = True) -> None:
-    rig = small_rig()
-    bag = RawBag(path)
-    bag.tf(STAMP0, [("walker", "gait_camera_optical_frame", rig.gait.walker_from_camera)])
-    for i in range(3):
-        f, s = frames(i), STAMP0 + i * PERIOD
-        bag.image(
-            "/gait_camera/color/image_raw", s, "gait_camera_optical_frame", "rgb8", f["gait_color"]
-        )
-        bag.image(
-            "/gait_camera/depth/image_raw", s, "gait_camera_optical_frame", "16UC1", f["gait_depth"]
-        )
-        if info:
-            bag.info("/gait_camera/color/camera_info", s, "gait_camera_optical_frame", rig.gait)
-    bag.close()
 
 
 def test_one_camera_only(tmp_path: Path) -> None:

@@ -7,8 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_bag_errors import one_camera_bag
-from test_bag_read import PERIOD, STAMP0, frames, small_rig
+from support.bags import PERIOD, STAMP0, frames, one_camera_bag, small_rig
 
 from gaitlab.bags.inspect import inspect_session
 from gaitlab.bags.swdb import write_swdb_trial

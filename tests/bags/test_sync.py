@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_bag_read import STAMP0, frames, small_rig
+from support.bags import STAMP0, frames, small_rig
 
 from gaitlab.bags.read import STREAMS, SessionReader
 from gaitlab.bags.sync import Synchronizer, iter_frame_sets
