@@ -328,8 +328,15 @@ def calibration_text(run: Mapping[str, Any], /) -> str:
     """How the cameras' pose was found: from the floor (no tf), or checked against it.
 
     The figures are ``run.json``'s ``input.floor_calibration`` and ``rig_check``; "" when
-    neither is recorded.
+    neither is recorded, "not available" when they are not of the shape analyze writes.
     """
+    try:
+        return _calibration_text(run)
+    except (AttributeError, KeyError, TypeError, ValueError):  # a record of another shape
+        return _("not available")
+
+
+def _calibration_text(run: Mapping[str, Any], /) -> str:
     inp = run.get("input") if isinstance(run.get("input"), Mapping) else {}
     floor = inp.get("floor_calibration") if isinstance(inp, Mapping) else None
     if isinstance(floor, Mapping):

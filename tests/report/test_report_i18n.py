@@ -280,3 +280,8 @@ def test_filter_calibration_and_training_records_are_shown_in_the_reports_langua
                             "d_cutoff_hz": 1.0}).startswith("One-Euro (Casiez")
         assert training_data_text("a trainer's own words") == "a trainer's own words"
     assert filter_text({"name": "other", "x": 1}) == "name = other, x = 1"  # as recorded
+    for odd in ({"input": {"floor_calibration": {"cameras": {"gait_camera": {"height_m": "x"}}}}},
+                {"input": {"floor_calibration": {"cameras": [1, 2]}}},
+                {"rig_check": {"tolerance": "3 cm", "cameras": {}}},
+                {"rig_check": {"cameras": {"gait_camera": "ok"}}}):
+        assert calibration_text(odd) == "not available"  # a hand-edited record: no traceback
