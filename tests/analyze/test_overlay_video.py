@@ -246,8 +246,10 @@ def test_stills_show_valid_cycles_in_words_readable_on_paper(analysed: Path) -> 
         assert all(np.min(np.abs(t - valid_starts - 0.05)) < 0.15 for t in times)
     stills = cv2.imread(str(analysed / STILLS_FILE))
     assert stills.shape[1] == video.N_STILLS * video.STILL_WIDTH_PX
-    # the report prints the strip across the text width: the stills' words in points on paper
-    frame_w = 640
+    # the report prints the strip across the text width: the stills' words in points on paper,
+    # the words drawn on a frame as wide as the video's, then the frame scaled to its tile
+    info, _frames = _decode(analysed / VIDEO_FILE)
+    frame_w = info["size"][0]  # type: ignore[index]
     em_px = video._TEXT_PX * video.STILL_TEXT_SCALE * video.STILL_WIDTH_PX / frame_w
     assert em_px * PRINT_TEXT_WIDTH_PT / stills.shape[1] >= 6.0
 
