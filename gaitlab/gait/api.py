@@ -389,6 +389,9 @@ ANGLE_MODELS: dict[str, str] = {
     "vertical, no hip angle (no pelvis frame), the knee and ankle from the ankle joint",
     "plugin_gait": "Plug-in Gait lower body from the markers (gaitlab.gait.plugin_gait): the "
     "pelvis, hip, knee, ankle and foot progression; the thigh, trunk and arms from the keypoints",
+    "cgm2_1_style": "CGM 2.1-style lower body from a CGM 2.x trial's markers (Plug-in Gait "
+    "segments, Harrington 2007 hip centres; gaitlab.gait.plugin_gait.CGM21_STYLE): the same "
+    "variables as plugin_gait; what it does not reproduce of CGM 2.1 is in angle_model_notes",
 }
 """``summary.json``'s ``angle_model``: which model gave the lower-limb angles."""
 
@@ -397,8 +400,8 @@ PLUGIN_GAIT_CURVES: tuple[str, ...] = (
     "pelvic_tilt_deg", "pelvic_rotation_deg", "hip_adduction_deg", "hip_rotation_deg",
     "foot_progression_deg",
 )
-"""The curves.csv variables Plug-in Gait gives where a file's markers allow it (same names,
-same signs: :mod:`gaitlab.gait.plugin_gait`)."""
+"""The curves.csv variables Plug-in Gait (and the CGM 2.1-style model on its segments) gives
+where a file's markers allow it (same names, same signs: :mod:`gaitlab.gait.plugin_gait`)."""
 
 
 def _given_angles(
@@ -1041,23 +1044,31 @@ def metrics_from_c3d(
 
 
 def _plugin_gait_model(motion: RecordedMotion, /) -> tuple[Any, str]:
-    """Plug-in Gait's angles of a Plug-in Gait trial with its markers, else ``None`` and why."""
-    from gaitlab.gait.plugin_gait import plugin_gait_angles
+    """The angles of a Plug-in Gait or CGM 2.x trial with its markers, else ``None`` and why.
 
-    if motion.info.get("marker_set_key") != "plugin_gait":
+    The model is the marker set's (:data:`gaitlab.gait.plugin_gait.MODEL_FOR_MARKER_SET`):
+    Plug-in Gait for a Plug-in Gait trial, the CGM 2.1-style model (Harrington's hip centres)
+    for a CGM 2.x one.
+    """
+    from gaitlab.gait.plugin_gait import MODEL_FOR_MARKER_SET, plugin_gait_angles
+
+    model = MODEL_FOR_MARKER_SET.get(str(motion.info.get("marker_set_key")))
+    if model is None:
         what = motion.info.get("marker_set") or "a user mapping"
-        return None, f"angles from the keypoints: {what} is not a Plug-in Gait marker set"
+        return None, (
+            f"angles from the keypoints: {what} is not a Plug-in Gait or CGM 2.x marker set"
+        )
     try:
-        pig = plugin_gait_angles(motion.trial)
+        pig = plugin_gait_angles(motion.trial, model=model)
     except InputError as err:
         return None, f"angles from the keypoints: {err}"
     if len(pig.time_s) != len(motion.time_s):
-        return None, "angles from the keypoints: Plug-in Gait's frames differ from the file's"
+        return None, f"angles from the keypoints: {model.name}'s frames differ from the file's"
     return pig, ""
 
 
 def _with_plugin_gait_centres(kp: np.ndarray, pig: Any, info: Mapping[str, Any], /) -> np.ndarray:
-    """The keypoints with Plug-in Gait's knee and ankle joint centres (the chord function).
+    """The keypoints with the model's knee and ankle joint centres (Plug-in Gait's chord function).
 
     Per side and joint, Plug-in Gait's centre replaces the keypoint where it is complete enough
     (:func:`gaitlab.gait.plugin_gait.fallback_reason`: finite in most frames where the keypoint
@@ -1148,7 +1159,7 @@ def metrics_from_motion(
             source=str(path),
             labelled_events=choice.events,
             angles=angles,
-            angle_model="plugin_gait",
+            angle_model="keypoints" if pig is None else pig.model.key,
         )
     except MetricsError as err:
         partial = getattr(err, "partial", None)

@@ -43,7 +43,9 @@ __all__ = [
     "CORE_KEYPOINTS",
     "DAVIS_BETA_RAD",
     "DAVIS_THETA_RAD",
+    "MARKER_DIAMETER_NAMES",
     "REAR_FOOT_KEYPOINTS",
+    "SUBJECT_PARAMETER_NAMES",
     "VIRTUAL_HEEL_LANDING_FRACTION",
     "build_keypoints",
     "davis_hip_centres",
@@ -75,19 +77,28 @@ _DEFAULT_KNEE_WIDTH_M = 0.100
 _DEFAULT_ANKLE_WIDTH_M = 0.070
 _MARKER_RADIUS_M = 0.007  # a 14 mm marker, the usual for gait
 
-#: Subject parameters (PROCESSING group) by what they measure, mm as written; 0 = not measured.
-_WIDTH_KEYS: dict[str, dict[str, tuple[str, ...]]] = {
-    "knee": {
+SUBJECT_PARAMETER_NAMES: dict[str, dict[str, tuple[str, ...]]] = {
+    "KneeWidth": {
         "left": ("LKneeWidth", "Knee width left"),
         "right": ("RKneeWidth", "Knee width right"),
     },
-    "ankle": {
+    "AnkleWidth": {
         "left": ("LAnkleWidth", "Ankle width left"),
         "right": ("RAnkleWidth", "Ankle width right"),
     },
-    "leg": {"left": ("LLegLength", "Leg length left"), "right": ("RLegLength", "Leg length right")},
+    "LegLength": {
+        "left": ("LLegLength", "Leg length left"),
+        "right": ("RLegLength", "Leg length right"),
+    },
 }
+"""The names a ``PROCESSING`` group gives each side's subject parameter (mm as written; 0 = not
+measured): Vicon's (``LKneeWidth``), then Qualisys' (``Knee width left``). The one table of
+them: :mod:`gaitlab.gait.plugin_gait` reads it too."""
 
+MARKER_DIAMETER_NAMES: tuple[str, ...] = ("MarkerDiameter", "Marker Diameter", "Marker diameter")
+"""The names of the marker diameter (mm) in a ``PROCESSING`` group: Vicon's, then Qualisys'."""
+
+_PARAMETER_OF: dict[str, str] = {"knee": "KneeWidth", "ankle": "AnkleWidth", "leg": "LegLength"}
 
 
 # --- joint centres ---------------------------------------------------------------------------
@@ -282,7 +293,7 @@ def _role(
 
 
 def _subject_value_m(processing: Mapping[str, float], what: str, side: str) -> float | None:
-    for key in _WIDTH_KEYS[what][side]:
+    for key in SUBJECT_PARAMETER_NAMES[_PARAMETER_OF[what]][side]:
         value = processing.get(key)
         if value is not None and value > 0:
             return float(value) * 1e-3

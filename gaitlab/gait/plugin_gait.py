@@ -14,7 +14,9 @@ Markers
 
 Subject parameters (``PROCESSING``, mm and radians as Vicon writes them)
     ``LLegLength`` / ``RLegLength``, ``InterAsisDistance``, ``L/RAsisTrocanterDistance``,
-    ``L/RKneeWidth``, ``L/RAnkleWidth``, ``MarkerDiameter`` (also ``Marker Diameter``),
+    ``L/RKneeWidth``, ``L/RAnkleWidth``, ``MarkerDiameter`` (the leg lengths, widths and marker
+    diameter also under Qualisys' names, ``Leg length left``, ``Knee width left``, ``Marker
+    diameter`` …: :data:`gaitlab.gait.joint_centres.SUBJECT_PARAMETER_NAMES`),
     ``L/RTibialTorsion``, ``L/RThighRotation``, ``L/RShankRotation``, ``L/RStaticPlantFlex``,
     ``L/RStaticRotOff``. What is missing is assumed and said in
     :attr:`PluginGaitAngles.assumptions`.
@@ -94,6 +96,18 @@ Agreement with Vicon's outputs (``examples/pig_validation.py``, docs/metrics-val
     the pelvis (which needs no parameter) to 0.1° on all four; where widths, marker diameter or
     calibration offsets are missing or unusual the table says what remains and why.
 
+CGM 2.1-style (:data:`CGM21_STYLE`, the model of a CGM 2.x trial)
+    pyCGM2 describes CGM 2.1 as CGM 1.1 (Leboeuf et al. 2019: Plug-in Gait with a reversed
+    pelvis sequence, one tibia frame, moments in the joint frame) with Harrington et al. 2007's
+    hip joint centres. Computed here: every structure above (segment frames, chord-function
+    knee and ankle centres, Cardan orders and signs), on hip centres placed by Harrington's
+    regression in the pelvis frame (:func:`hip_centres`). What one dynamic trial cannot give
+    (the static calibration, a KAD), and what differs from pyCGM2's CGM 2.1 (its pelvis
+    sequence; its later releases' Hara et al. 2016 hip centres), is in
+    :attr:`LowerLimbModel.notes`, the first lines of the assumptions. No CGM 2 reference outputs
+    are at hand: the hip centres are checked against an independent computation of the
+    regression, the knee against the keypoints' (docs/metrics-validation.md).
+
 References
 ----------
 Davis RB, Õunpuu S, Tyburski D, Gage JR (1991), "A gait analysis data collection and reduction
@@ -102,6 +116,14 @@ Kadaba MP, Ramakrishnan HK, Wootten ME (1990), "Measurement of lower extremity k
 during level walking", J Orthop Res 8:383–392.
 Vicon Motion Systems, *Plug-in Gait Reference Guide* (Nexus 2 documentation): the marker set,
 the chord function, the segment axes, the Y-X-Z Cardan order and the static offsets.
+Harrington ME, Zavatsky AB, Lawson SEM, Yuan Z, Theologis TN (2007), "Prediction of the hip
+joint centre in adults, children, and patients with cerebral palsy based on magnetic resonance
+imaging", J Biomech 40:595–602.
+Leboeuf F, Baker R, Barré A, Reay J, Jones R, Sangeux M (2019), "The conventional gait model, an
+open-source implementation that reproduces the past but prepares for the future", Gait Posture
+69:126–129; and pyCGM2's documentation, "CGM2.1 Overview" (pycgm2.github.io).
+Baker R (2001), "Pelvic angles: a mathematically rigorous definition which is consistent with a
+conventional clinical understanding of the terms", Gait Posture 13:1–6.
 """
 
 from __future__ import annotations
@@ -117,13 +139,23 @@ from typing import Final
 import numpy as np
 
 from gaitlab.errors import InputError
-from gaitlab.gait.joint_centres import davis_hip_centres, vertical_axis
+from gaitlab.gait.joint_centres import (
+    MARKER_DIAMETER_NAMES,
+    SUBJECT_PARAMETER_NAMES,
+    davis_hip_centres,
+    harrington_hip_centres,
+    vertical_axis,
+)
 from gaitlab.mocap.c3d import MocapTrial
 from gaitlab.skeleton import SIDES
 
 __all__ = [
     "ANGLE_NAMES",
+    "CGM21_STYLE",
+    "MODEL_FOR_MARKER_SET",
     "PLAUSIBLE_RANGES",
+    "PLUGIN_GAIT",
+    "LowerLimbModel",
     "OutputComparison",
     "PluginGaitAngles",
     "PluginGaitSubject",
@@ -133,6 +165,7 @@ __all__ = [
     "davis_hip_centres_pig",
     "fallback_reason",
     "file_model_labels",
+    "hip_centres",
     "markers_only",
     "missing_inputs",
     "plugin_gait_angles",
@@ -174,6 +207,74 @@ PIG_OUTPUT: Final[dict[str, tuple[str, int]]] = {
     "foot_progression_deg": ("FootProgressAngles", 2),
 }
 """Each variable's Plug-in Gait output point (without the side letter) and component."""
+
+
+
+@dataclass(frozen=True)
+class LowerLimbModel:
+    """One variant of the conventional gait model this module computes.
+
+    Attributes
+    ----------
+    key : str
+        ``summary.json``'s ``angle_model`` (:data:`gaitlab.gait.api.ANGLE_MODELS`).
+    name : str
+        What the messages call it (``Plug-in Gait``, ``CGM 2.1-style``).
+    hip_centres : str
+        ``"davis"`` (:func:`davis_hip_centres_pig`) or ``"harrington"``
+        (:func:`gaitlab.gait.joint_centres.harrington_hip_centres`).
+    notes : tuple of str
+        What the model, as computed here, is and is not: the first line of
+        :attr:`PluginGaitAngles.assumptions`.
+    """
+
+    key: str
+    name: str
+    hip_centres: str
+    notes: tuple[str, ...] = ()
+
+
+PLUGIN_GAIT: Final = LowerLimbModel(key="plugin_gait", name="Plug-in Gait", hip_centres="davis")
+"""Vicon's Plug-in Gait lower body (CGM 1.0): Davis hip centres with PiG's constants."""
+
+CGM21_STYLE: Final = LowerLimbModel(
+    key="cgm2_1_style",
+    name="CGM 2.1-style",
+    hip_centres="harrington",
+    notes=(
+        "CGM 2.1-style (Plug-in Gait segments, Harrington 2007 hip centres): Plug-in Gait's "
+        "segment axes, chord-function knee and ankle centres and Cardan orders, with the hip "
+        "centres of Harrington et al. 2007 (pelvis width and depth from the ASIS and PSIS "
+        "markers, their median over this trial, no marker-radius correction); not pyCGM2's CGM "
+        "2.1 output, which no reference here checks",
+        "no static trial used: CGM 2.x calibrates the hip centres in the pelvis and the thigh, "
+        "shank and foot offsets on a static trial; here the hip centres are placed in every frame "
+        "of this walk and each offset (thigh and shank rotation, tibial torsion, static plantar "
+        "flexion and rotation of the foot) is the PROCESSING group's, else 0: the ankle "
+        "dorsiflexion is then the AJC → TOE line against the shank, not corrected for the "
+        "foot's shape",
+        "no knee alignment device (KAD) or medial knee marker: the knee's flexion axis comes "
+        "from the plane of HJC, THI and KNE (the thigh wand), so the hip and knee rotations "
+        "carry the wand's placement",
+        "the pelvis angles in Plug-in Gait's order (tilt, obliquity, rotation), not CGM 1.1's "
+        "reversed sequence (Baker 2001) that pyCGM2's CGM 2.x reports; with no tibial torsion "
+        "the knee and ankle share one tibia frame, as in CGM 1.1",
+        "not used: the CGM 2.3/2.4 thigh and shank clusters (THAP, THAD, TIAP, TIAD), the CGM "
+        "2.4 foot markers, inverse kinematics (CGM 2.2 and later); the CGM 2.1 of pyCGM2's "
+        "later releases and Vicon's places the hip by Hara et al. 2016 (leg length), not "
+        "Harrington's regression",
+    ),
+)
+"""The CGM 2.1 idea (pyCGM2: CGM 1.1 with Harrington's hip centres) on Plug-in Gait's segments,
+from one dynamic trial."""
+
+MODEL_FOR_MARKER_SET: Final[dict[str, LowerLimbModel]] = {
+    "plugin_gait": PLUGIN_GAIT,
+    "cgm2": CGM21_STYLE,
+}
+"""The model a recognised marker set (:func:`gaitlab.mocap.markersets.recognise`'s key) gets its
+lower-limb angles from: the hip centres of the file's own model (Davis for Plug-in Gait,
+Harrington for CGM 2.x)."""
 
 _DEFAULT_MARKER_DIAMETER_MM: Final = 14.0
 _DEFAULT_KNEE_WIDTH_MM: Final = 100.0
@@ -258,6 +359,8 @@ class PluginGaitAngles:
         The lab's up axis, e.g. ``"+z"``.
     subject : PluginGaitSubject
         The parameters used.
+    model : LowerLimbModel
+        The variant computed (:data:`PLUGIN_GAIT`, :data:`CGM21_STYLE`).
     sources : list of str
         The markers each structure was built from.
     assumptions : list of str
@@ -279,6 +382,7 @@ class PluginGaitAngles:
     progression: str
     vertical: str
     subject: PluginGaitSubject
+    model: LowerLimbModel = PLUGIN_GAIT
     sources: list[str] = field(default_factory=list)
     assumptions: list[str] = field(default_factory=list)
     inputs: dict[str, dict[str, tuple[str, ...]]] = field(default_factory=dict)
@@ -434,15 +538,72 @@ def davis_hip_centres_pig(
     return {"left": left, "right": right}
 
 
+def hip_centres(
+    lasi: np.ndarray,
+    rasi: np.ndarray,
+    posterior: np.ndarray,
+    /,
+    *,
+    subject: PluginGaitSubject,
+    model: LowerLimbModel,
+) -> tuple[dict[str, np.ndarray], str]:
+    """The hip joint centres of ``model``, and how they were placed (for the sources).
+
+    Parameters
+    ----------
+    lasi, rasi, posterior : ndarray, shape (n_frames, 3)
+        ASIS markers and the mid-PSIS (or sacral) point, m.
+    subject : PluginGaitSubject
+        The subject parameters (Davis' only: Harrington's regression takes none).
+    model : LowerLimbModel
+        :data:`PLUGIN_GAIT` (Davis) or :data:`CGM21_STYLE` (Harrington).
+
+    Returns
+    -------
+    centres : dict of str to ndarray, shape (n_frames, 3)
+        ``{"left": …, "right": …}``, m, in the frame of the inputs.
+    how : str
+        The method, for :attr:`PluginGaitAngles.sources`.
+
+    Notes
+    -----
+    Davis: :func:`davis_hip_centres_pig`. Harrington et al. 2007 (J Biomech 40:595–602), the
+    regression on pelvis width PW and depth PD: in the pelvis frame (origin mid-ASIS, x anterior,
+    y superior, z to the right), x = −0.24·PD − 9.9 mm, y = −0.30·PW − 10.9 mm,
+    z = ±(0.33·PW + 7.3) mm; PW the LASI–RASI distance and PD the mid-ASIS to mid-PSIS distance
+    along x, their medians over the trial (:func:`gaitlab.gait.joint_centres.
+    harrington_hip_centres`, the one implementation). The pelvis frame is Plug-in Gait's (y along
+    RASI → LASI, x in the plane of the ASIS and the posterior point), the same axes.
+    """
+    if model.hip_centres == "davis":
+        return (davis_hip_centres_pig(lasi, rasi, posterior, subject=subject),
+                "Davis 1991 (PiG constants) from the pelvis markers")
+    if model.hip_centres != "harrington":
+        raise ValueError(f"hip_centres must be 'davis' or 'harrington', got {model.hip_centres!r}")
+    left, right, _lateral = harrington_hip_centres(lasi, rasi, posterior)
+    return {"left": left, "right": right}, "Harrington 2007 from the pelvis markers (PW, PD)"
+
+
 # --- subject parameters -------------------------------------------------------------------------
 
 
 def _first(processing: Mapping[str, float], *keys: str) -> float | None:
-    for key in keys:
+    return _named(processing, keys)[0]
+
+
+def _named(processing: Mapping[str, float], names: tuple[str, ...]) -> tuple[float | None, str]:
+    """The first of ``names`` the group carries (a finite number), and how the notes name it.
+
+    ``names`` lists Vicon's name first, then other vendors' (:data:`gaitlab.gait.joint_centres.
+    SUBJECT_PARAMETER_NAMES`); a value found under another name is named as the file names it
+    with Vicon's after it (``Knee width left (LKneeWidth)``), so every note names the Plug-in
+    Gait parameter; a parameter found under no name is named as Vicon names it.
+    """
+    for key in names:
         value = processing.get(key)
         if value is not None and math.isfinite(value):
-            return float(value)
-    return None
+            return float(value), key if key == names[0] else f"{key} ({names[0]})"
+    return None, names[0]
 
 
 def subject_parameters(
@@ -453,7 +614,9 @@ def subject_parameters(
     Parameters
     ----------
     processing : mapping of str to float
-        :attr:`gaitlab.mocap.c3d.MocapTrial.processing` (mm and radians as Vicon writes them).
+        :attr:`gaitlab.mocap.c3d.MocapTrial.processing` (mm and radians as Vicon writes them;
+        the leg lengths, knee and ankle widths and the marker diameter also under Qualisys'
+        names, ``Knee width left`` …: :data:`gaitlab.gait.joint_centres.SUBJECT_PARAMETER_NAMES`).
     leg_length_from_markers_mm : float, optional
         Leg length to use where the file has none (e.g. ASIS → lateral malleolus), mm.
 
@@ -490,8 +653,8 @@ def subject_parameters(
         return None
 
     def width(kind: str, side: str, default: float) -> float:
-        key = f"{_LETTER[side]}{kind}Width"
-        value = plausible(key, f"{kind}Width", _first(processing, key))
+        found, key = _named(processing, SUBJECT_PARAMETER_NAMES[f"{kind}Width"][side])
+        value = plausible(key, f"{kind}Width", found)
         if value is None:
             notes.append(f"{key} absent or 0: {default:.0f} mm assumed")
             return default
@@ -502,8 +665,8 @@ def subject_parameters(
         "LegLength from the markers", "LegLength", leg_length_from_markers_mm
     )
     for side in SIDES:
-        key = f"{_LETTER[side]}LegLength"
-        value = plausible(key, "LegLength", _first(processing, key))
+        found, key = _named(processing, SUBJECT_PARAMETER_NAMES["LegLength"][side])
+        value = plausible(key, "LegLength", found)
         if value is None:
             if from_markers is not None:
                 value = from_markers
@@ -527,14 +690,11 @@ def subject_parameters(
     )
     if inter_asis is None:
         notes.append("InterAsisDistance absent or 0: measured from LASI–RASI (trial median)")
-    diameter = plausible(
-        "MarkerDiameter",
-        "MarkerDiameter",
-        _first(processing, "MarkerDiameter", "Marker Diameter", "Marker diameter"),
-    )
+    found, key = _named(processing, MARKER_DIAMETER_NAMES)
+    diameter = plausible(key, "MarkerDiameter", found)
     if diameter is None:
         diameter = _DEFAULT_MARKER_DIAMETER_MM
-        notes.append(f"MarkerDiameter absent: {diameter:.0f} mm assumed")
+        notes.append(f"{key} absent: {diameter:.0f} mm assumed")
     plant_raw = [_first(processing, f"{_LETTER[s]}StaticPlantFlex") for s in SIDES]
     # Above π/2 is impossible in radians; above 90 impossible in degrees too (ignored below).
     in_degrees = any(
@@ -577,12 +737,12 @@ def subject_parameters(
 # --- the model ----------------------------------------------------------------------------------
 
 
-def _marker(trial: MocapTrial, *names: str) -> tuple[np.ndarray, str]:
+def _marker(trial: MocapTrial, *names: str, model: LowerLimbModel) -> tuple[np.ndarray, str]:
     for name in names:
         if name in trial.markers:
             return np.asarray(trial.markers[name], dtype=np.float64), name
     raise InputError(
-        f"{trial.path}: no {' / '.join(names)} marker, which Plug-in Gait's lower body needs"
+        f"{trial.path}: no {' / '.join(names)} marker, which the {model.name} lower body needs"
     )
 
 
@@ -645,13 +805,20 @@ _FILE_CENTRE_MAX_M: Final[dict[str, tuple[str, float]]] = {
 """A file's centre is only used where its median distance to this marker is under the bound (m):
 a point of that name from an unrelated model is ignored."""
 
+_HIP_PARAMETERS: Final[dict[str, tuple[str, ...]]] = {
+    "davis": ("LegLength", "AsisTrocanterDistance", "InterAsisDistance", "MarkerDiameter"),
+    "harrington": (),
+}
+"""The subject parameters each hip-centre method (:attr:`LowerLimbModel.hip_centres`) needs:
+Harrington's regression takes the pelvis's width and depth from the markers."""
+
 _PARAMETERS_OF: Final[dict[str, tuple[str, ...]]] = {
-    "hip": ("LegLength", "AsisTrocanterDistance", "InterAsisDistance", "MarkerDiameter"),
     "knee": ("KneeWidth", "MarkerDiameter", "ThighRotation"),
     "ankle": ("AnkleWidth", "MarkerDiameter", "ShankRotation"),
     "foot": ("StaticPlantFlex", "StaticRotOff", "static offsets"),
 }
-"""The subject parameters each derived structure needs (to keep only the notes that matter)."""
+"""The subject parameters each other derived structure needs (to keep only the notes that
+matter)."""
 
 
 _MODEL_POINT_LABELS: Final[frozenset[str]] = frozenset(
@@ -742,9 +909,17 @@ def _file_frame(trial: MocapTrial, prefix: str) -> np.ndarray | None:
 
 
 def plugin_gait_angles(
-    trial: MocapTrial, /, *, subject: PluginGaitSubject | None = None
+    trial: MocapTrial,
+    /,
+    *,
+    subject: PluginGaitSubject | None = None,
+    model: LowerLimbModel = PLUGIN_GAIT,
 ) -> PluginGaitAngles:
     """Plug-in Gait-compatible lower-limb angles and joint centres of a trial.
+
+    With ``model`` :data:`CGM21_STYLE` the same segments, centres and angles rest on Harrington
+    et al. 2007's hip centres instead of Davis' (:func:`hip_centres`); its
+    :attr:`LowerLimbModel.notes` open the assumptions.
 
     Where the file carries the lab's own model outputs (Vicon's ``LKJC`` … joint centres, the
     ``LFEO`` … segment points: :func:`file_model_labels`), its joint centres and segment frames
@@ -759,6 +934,8 @@ def plugin_gait_angles(
     subject : PluginGaitSubject, optional
         Subject parameters; by default :func:`subject_parameters` of the trial's
         ``PROCESSING`` group.
+    model : LowerLimbModel
+        :data:`PLUGIN_GAIT` (default) or :data:`CGM21_STYLE` (:data:`MODEL_FOR_MARKER_SET`).
 
     Returns
     -------
@@ -770,8 +947,8 @@ def plugin_gait_angles(
     InputError
         A marker the model needs is absent (the message names the file and the marker).
     """
-    lasi, _ = _marker(trial, "LASI")
-    rasi, _ = _marker(trial, "RASI")
+    lasi, _ = _marker(trial, "LASI", model=model)
+    rasi, _ = _marker(trial, "RASI", model=model)
     pelvis_sources = "LASI, RASI"
     pelvis_labels = ["LASI", "RASI"]
     if "LPSI" in trial.markers and "RPSI" in trial.markers:
@@ -779,14 +956,16 @@ def plugin_gait_angles(
         pelvis_sources += ", LPSI+RPSI (midpoint)"
         pelvis_labels += ["LPSI", "RPSI"]
     else:
-        posterior, name = _marker(trial, "SACR", "VSAC")
+        posterior, name = _marker(trial, "SACR", "VSAC", model=model)
         pelvis_sources += f", {name}"
         pelvis_labels.append(name)
     legs: dict[str, dict[str, np.ndarray]] = {}
     for side in SIDES:
         letter = _LETTER[side]
-        legs[side] = {m: _marker(trial, f"{letter}{m}")[0] for m in ("THI", "KNE", "TIB", "ANK")}
-        legs[side]["TOE"] = _marker(trial, f"{letter}TOE")[0]
+        legs[side] = {
+            m: _marker(trial, f"{letter}{m}", model=model)[0]
+            for m in ("THI", "KNE", "TIB", "ANK", "TOE")
+        }
     subject_notes: list[str] = []
     if subject is None:
         subject, subject_notes = subject_parameters(
@@ -804,7 +983,7 @@ def plugin_gait_angles(
         sources = [f"pelvis: the file's PELO/PELA/PELL/PELP (frames missing: {pelvis_sources})"]
     else:
         sources = [f"pelvis: {pelvis_sources}"]
-    davis = davis_hip_centres_pig(lasi, rasi, posterior, subject=subject)
+    hips, hip_how = hip_centres(lasi, rasi, posterior, subject=subject, model=model)
 
     used_labels: dict[str, list[str]] = {}  # the file's points each structure ("left knee") used
 
@@ -851,7 +1030,7 @@ def plugin_gait_angles(
         m = legs[side]
         sign = -1.0 if side == "left" else 1.0  # adduction and internal rotation, PiG's sign
         d = subject.marker_diameter_mm
-        hjc = centre("hip", side, davis[side], "Davis 1991 (PiG constants) from the pelvis markers")
+        hjc = centre("hip", side, hips[side], hip_how)
         kjc = centre(
             "knee",
             side,
@@ -964,7 +1143,8 @@ def plugin_gait_angles(
             "joint centres and segment frames from the file's own model outputs where present "
             "(see sources): those angles re-decompose the lab's model rather than re-derive it",
         )
-    used = {k for joint in derived for k in _PARAMETERS_OF[joint]}
+    parameters_of = {**_PARAMETERS_OF, "hip": _HIP_PARAMETERS[model.hip_centres]}
+    used = {k for joint in derived for k in parameters_of[joint]}
     assumptions = [n for n in subject_notes if any(k in n.split(" absent")[0] for k in used)]
     return PluginGaitAngles(
         time_s=trial.time_s,
@@ -973,8 +1153,9 @@ def plugin_gait_angles(
         progression=progression,
         vertical=vertical,
         subject=subject,
+        model=model,
         sources=sources,
-        assumptions=[*assumptions, *notes],
+        assumptions=[*model.notes, *assumptions, *notes],
         inputs=inputs,
         marker_gaps=marker_gaps,
     )
@@ -1130,8 +1311,8 @@ def fallback_reason(
         else "no marker it needs is missing there"
     )
     return (
-        f"Plug-in Gait's {name} is missing in {100 * (1 - share):.0f} % of the {int(frames.sum())} "
-        f"frames ({why})"
+        f"{result.model.name}'s {name} is missing in {100 * (1 - share):.0f} % of the "
+        f"{int(frames.sum())} frames ({why})"
     )
 
 

@@ -1,0 +1,177 @@
+"""CGM 2.x trials: the CGM 2.1-style lower body (Plug-in Gait segments, Harrington hip centres).
+
+The Qualisys CGM 2.4 file of tests/data carries no CGM 2 model outputs, so the checks are an
+independent computation of Harrington's regression, the keypoints' knee, and physiological
+ranges (the figures: docs/metrics-validation.md, "CGM 2.x trials").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gaitlab import skeleton
+from gaitlab.cli import main
+from gaitlab.gait import compute_gait
+from gaitlab.gait.api import ANGLE_MODELS, PLUGIN_GAIT_CURVES, metrics_from_c3d
+from gaitlab.gait.kinematics import N_PCT
+from gaitlab.gait.motion import read_motion
+from gaitlab.gait.plugin_gait import (
+    CGM21_STYLE,
+    MODEL_FOR_MARKER_SET,
+    PLUGIN_GAIT,
+    plugin_gait_angles,
+    subject_parameters,
+)
+
+CGM24 = Path(__file__).resolve().parents[1] / "data" / "mocap" / (
+    "c3d_qualisys_cgm24_gait1_with_events.c3d"
+)
+MODEL_NAME = "CGM 2.1-style (Plug-in Gait segments, Harrington 2007 hip centres)"
+
+
+@pytest.fixture(scope="module")
+def motion():
+    return read_motion(CGM24)
+
+
+@pytest.fixture(scope="module")
+def result():
+    logging.disable(logging.WARNING)
+    try:
+        return metrics_from_c3d(CGM24)[0]
+    finally:
+        logging.disable(logging.NOTSET)
+
+
+def _harrington_by_hand(markers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Harrington et al. 2007 (J Biomech 40:595–602) written out again, in Plug-in Gait's pelvis
+    frame (x anterior, y left, z up): x = −0.24·PD − 9.9, superior −0.30·PW − 10.9, lateral
+    0.33·PW + 7.3 mm; PW the median ASIS distance, PD the median mid-ASIS–mid-PSIS distance."""
+    lasi, rasi = markers["LASI"], markers["RASI"]
+    mid_asis = 0.5 * (lasi + rasi)
+    mid_psis = 0.5 * (markers["LPSI"] + markers["RPSI"])
+    y = (lasi - rasi) / np.linalg.norm(lasi - rasi, axis=1, keepdims=True)
+    z = np.cross(mid_asis - mid_psis, y)
+    z /= np.linalg.norm(z, axis=1, keepdims=True)
+    x = np.cross(y, z)
+    pw_mm = 1e3 * np.median(np.linalg.norm(lasi - rasi, axis=1))
+    pd_mm = 1e3 * np.median(np.linalg.norm(mid_asis - mid_psis, axis=1))
+    forward, up, out = -0.24 * pd_mm - 9.9, -0.30 * pw_mm - 10.9, 0.33 * pw_mm + 7.3
+    return {
+        side: mid_asis + 1e-3 * (forward * x + up * z + sign * out * y)
+        for side, sign in (("left", 1.0), ("right", -1.0))
+    }
+
+
+def test_a_cgm2_trial_gets_harrington_hip_centres(motion) -> None:
+    assert motion.info["marker_set_key"] == "cgm2"
+    model = MODEL_FOR_MARKER_SET[motion.info["marker_set_key"]]
+    assert model is CGM21_STYLE and MODEL_FOR_MARKER_SET["plugin_gait"] is PLUGIN_GAIT
+    cgm = plugin_gait_angles(motion.trial, model=model)
+    davis = plugin_gait_angles(motion.trial, model=PLUGIN_GAIT)
+    expected = _harrington_by_hand(motion.trial.markers)
+    for side in skeleton.SIDES:
+        ours = cgm.joint_centres["hip"][side]
+        assert np.isfinite(ours).all()
+        assert np.max(np.linalg.norm(ours - expected[side], axis=1)) < 1e-3, side
+        # not Davis' (measured 23.7 mm apart on this file: docs/metrics-validation.md)
+        apart = np.median(np.linalg.norm(ours - davis.joint_centres["hip"][side], axis=1))
+        assert 0.010 < apart < 0.040, (side, apart)
+    # the hip centres are medial to the ASIS, below and behind them
+    gap = cgm.joint_centres["hip"]["left"] - cgm.joint_centres["hip"]["right"]
+    assert 0.12 < np.median(np.linalg.norm(gap, axis=1)) < 0.22
+
+
+def test_the_cgm2_angles_exist_and_are_physiological(result, motion) -> None:
+    assert result.summary["angle_model"] == CGM21_STYLE.key
+    valid = result.cycles[result.cycles.valid]
+    assert (valid.side == "left").sum() >= 2 and (valid.side == "right").sum() >= 2
+    for variable in ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg"):
+        for side in skeleton.SIDES:
+            curve = result.curves[(result.curves.variable == variable)
+                                  & (result.curves.side == side)]["mean"].to_numpy()
+            assert len(curve) == N_PCT and np.isfinite(curve).all(), (variable, side)
+    # measured 49.7–70.5° (knee) and 42.3–55.6° (hip) per cycle
+    assert valid.knee_rom_deg.between(45.0, 75.0).all(), valid.knee_rom_deg.tolist()
+    assert valid.hip_rom_deg.between(30.0, 60.0).all(), valid.hip_rom_deg.tolist()
+    # the hip is the thigh against the pelvis: its ROM is the thigh's against the vertical
+    # within the pelvic tilt's few degrees of excursion (measured −0.7 … +3.5°)
+    assert (valid.hip_rom_deg - valid.thigh_rom_deg).abs().max() < 5.0
+    for side in skeleton.SIDES:
+        hip = result.curves[(result.curves.variable == "hip_flexion_deg")
+                            & (result.curves.side == side)]["mean"].to_numpy()
+        # flexed at heel strike, extended in late stance (30–60 % of the cycle)
+        assert 30 <= int(np.argmin(hip)) * 100 // (N_PCT - 1) <= 60, side
+        assert hip[0] - hip.min() > 25.0, side
+
+
+def test_the_cgm2_knee_agrees_with_the_keypoint_knee(result, motion) -> None:
+    """The same cycles with the keypoint angles (knee from KNE moved medially by half the knee
+    width, ankle the ANK marker): per-cycle knee ROM within 3° (measured ≤ 1.3°)."""
+    logging.disable(logging.WARNING)
+    try:
+        keypoints = compute_gait(
+            skeleton.keypoints_to_table(motion.time_s, motion.keypoints_m),
+            labelled_events=result.events,
+        )
+    finally:
+        logging.disable(logging.NOTSET)
+    assert keypoints.summary["angle_model"] == "keypoints"
+    ours = result.cycles[result.cycles.valid].set_index("start_s").knee_rom_deg
+    theirs = keypoints.cycles[keypoints.cycles.valid].set_index("start_s").knee_rom_deg
+    common = ours.index.intersection(theirs.index)
+    assert len(common) >= 4
+    assert (ours[common] - theirs[common]).abs().max() < 3.0
+
+
+def test_the_summary_and_report_name_the_model_and_what_it_lacks(tmp_path: Path) -> None:
+    out = tmp_path / "cgm"
+    logging.disable(logging.WARNING)
+    try:
+        assert main(["metrics", str(CGM24), "--out", str(out)]) == 0
+    finally:
+        logging.disable(logging.NOTSET)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["angle_model"] == "cgm2_1_style" and "cgm2_1_style" in ANGLE_MODELS
+    notes = summary["angle_model_notes"]
+    assert notes[0].startswith(MODEL_NAME)
+    for lacking in ("static trial", "KAD", "Hara"):
+        assert any(lacking in n for n in notes), lacking
+    # the file's zero widths are defaults, named as the file names them
+    assert any(n.startswith("Knee width left (LKneeWidth) absent or 0") for n in notes)
+    # no Plug-in Gait output name for what is not Plug-in Gait's
+    assert not any("Plug-in Gait's left" in n or "Plug-in Gait's right" in n for n in notes)
+    curves = {str(v) for v in pd.read_csv(out / "curves.csv").variable}
+    assert set(PLUGIN_GAIT_CURVES) <= curves
+    from gaitlab.report import write_report
+
+    write_report(out, formats=("html",))  # the report's method names the model too
+    html = (out / "report.html").read_text()
+    assert "CGM 2.1-style lower-body model" in html and "Harrington et al. 2007" in html
+    assert "computed from keypoints" not in html
+
+
+def test_qualisys_subject_parameters_are_read_and_checked(motion) -> None:
+    processing = {**motion.trial.processing, "Knee width left": 120.0, "Ankle width right": 75.0,
+                  "Leg length left": 880.0, "Leg length right": 0.89, "Marker diameter": 12.0}
+    subject, notes = subject_parameters(processing)
+    assert subject.knee_width_mm == {"left": 120.0, "right": 100.0}
+    assert subject.ankle_width_mm == {"left": 70.0, "right": 75.0}
+    assert subject.marker_diameter_mm == 12.0
+    # a leg length in metres is outside the plausible range: treated as absent, and said so
+    assert subject.leg_length_mm == {"left": 880.0, "right": 850.0}
+    assert any(n.startswith("Leg length right (RLegLength) = 0.89 mm outside the plausible")
+               for n in notes)
+    # the widths reach the chord function: the knee centre at (width + marker) / 2 from KNE
+    trial = dataclasses.replace(motion.trial, processing=processing)
+    cgm = plugin_gait_angles(trial, model=CGM21_STYLE)
+    dist = np.linalg.norm(cgm.joint_centres["knee"]["left"] - trial.markers["LKNE"], axis=1)
+    np.testing.assert_allclose(dist, 0.5e-3 * (120.0 + 12.0), atol=1e-9)
+    assert not any("Knee width left" in n for n in cgm.assumptions)
