@@ -4,7 +4,7 @@ Usage::
 
     .venv/bin/python benchmarks/impairment_table.py [--cache data-cache/impairment]
         [--duration-s 30] [--workers 2] [--knees shank_depth|lifted] [--models DIR]
-        [--simulate-only] [--json OUT.json]
+        [--simulate-only] [--json OUT.json] [--label NAME]
 
 Simulates 16 held-out sessions (seeds 9800–9815: subjects never trained on, validated on or
 used to choose a constant) of 1.50–1.95 m subjects: a stiff knee of 0.3, 0.5, 0.7 and 0.8 on
@@ -281,7 +281,12 @@ def main() -> None:
     ap.add_argument("--reverse", action="store_true",
                     help="simulate the last sessions first (a second process on one cache)")
     ap.add_argument("--json", type=Path, default=None, help="store every figure here")
+    ap.add_argument("--label", default=None,
+                    help="the analysed folders' name, s<seed>.<label>.gaitlab (default: the "
+                         "knee method, followed by the models folder's name with --models, so "
+                         "that other models never read another's cached analyses)")
     args = ap.parse_args()
+    label = args.label or (f"{args.knees}.{args.models.name}" if args.models else args.knees)
     t0 = time.perf_counter()
     simulate_all(args.cache, args.duration_s, args.workers, reverse=args.reverse,
                  seed_offset=args.seed_offset)
@@ -293,7 +298,7 @@ def main() -> None:
     rows: list[dict[str, Any]] = []
     for sc in scenarios(args.duration_s, args.seed_offset):
         bag = args.cache / f"s{sc.seed}.bag"
-        out = args.cache / f"s{sc.seed}.{args.knees}.gaitlab"
+        out = args.cache / f"s{sc.seed}.{label}.gaitlab"
         if not (out / "run.json").is_file():
             analyze_session(bag, out, config=config, overwrite=out.exists(), progress=False)
         refresh_truth(truth_path(bag), sc)

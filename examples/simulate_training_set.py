@@ -37,7 +37,7 @@ import numpy as np
 
 from gaitlab.errors import GaitlabError
 from gaitlab.io.atomic import write_text_atomic
-from gaitlab.simulate.scenario import IMPAIRMENTS, PATHS, Scenario
+from gaitlab.simulate.scenario import IMPAIRMENTS, PATHS, SIDES, Scenario
 from gaitlab.simulate.session import simulate_session, truth_path
 from gaitlab.train.dataset import SESSION_FILE, cache_simulated_session
 
@@ -51,28 +51,72 @@ def draw_scenario(
     duration_s: float,
     height_m: float | None = None,
     body_width: float | None = None,
+    impairments: dict[str, float] | None = None,
+    impaired_side: str | None = None,
 ) -> Scenario:
-    """A random subject and walk covering the protocol (speeds, paths, impairments)."""
-    impairments: dict[str, float] = {}
+    """A random subject and walk covering the protocol (speeds, paths, impairments).
+
+    ``impairments`` and ``impaired_side``, where given, replace the drawn ones (the random
+    draws are made all the same, so every other draw stays as it was).
+    """
+    drawn: dict[str, float] = {}
     if rng.random() < 0.45:
         for name in rng.choice(list(IMPAIRMENTS), size=int(rng.integers(1, 3)), replace=False):
-            impairments[str(name)] = float(np.round(rng.uniform(0.3, 1.0), 2))
+            drawn[str(name)] = float(np.round(rng.uniform(0.3, 1.0), 2))
+    speed = float(np.round(rng.choice([0.3, 0.5, 0.7]) + rng.uniform(-0.05, 0.05), 3))
+    height = float(np.round(height_m if height_m is not None else rng.uniform(1.50, 1.95), 3))
+    width = float(np.round(body_width if body_width is not None else rng.uniform(0.8, 1.25), 3))
+    path = str(rng.choice(PATHS))
+    turn_radius = float(np.round(rng.uniform(2.0, 5.0), 2))
+    side = str(rng.choice(["left", "right"]))
     return Scenario(
         seed=seed,
         duration_s=duration_s,
-        speed_m_s=float(np.round(rng.choice([0.3, 0.5, 0.7]) + rng.uniform(-0.05, 0.05), 3)),
-        height_m=float(np.round(height_m if height_m is not None else rng.uniform(1.50, 1.95), 3)),
-        body_width=float(
-            np.round(body_width if body_width is not None else rng.uniform(0.8, 1.25), 3)
-        ),
-        path=str(rng.choice(PATHS)),
-        turn_radius_m=float(np.round(rng.uniform(2.0, 5.0), 2)),
-        impairments=impairments,
-        impaired_side=str(rng.choice(["left", "right"])),
+        speed_m_s=speed,
+        height_m=height,
+        body_width=width,
+        path=path,
+        turn_radius_m=turn_radius,
+        impairments=drawn if impairments is None else impairments,
+        impaired_side=side if impaired_side is None else impaired_side,
         # walker distance and camera mounting: drawn from the seed (where the hands reach the
         # handles; the ASBGo rig ± RIG_VARIATION), recorded in each session's scenario.json
         fps=10.0,
     )
+
+
+BALANCED_BLOCK: tuple[tuple[str, ...], ...] = (
+    (), (),
+    ("stiff_knee",), ("stiff_knee",), ("stiff_knee",),
+    ("asymmetry",), ("asymmetry",),
+    ("stiff_knee", "asymmetry"), ("stiff_knee", "asymmetry"),
+    ("other",),
+)
+"""The ``--impairments balanced`` design, a block of ten subjects: two healthy, three with a
+stiff knee, two with a hemiparetic asymmetry, two with both (the hemiparetic pattern), one with
+an impairment of both sides (shuffling, wide base, forward lean) or a lateral lean. The sides
+alternate within a block and from one block to the next, so every two blocks carry each
+one-sided impairment on the left and on the right in equal shares."""
+
+BALANCED_HEIGHTS_M = (1.45, 1.95)
+BALANCED_MAGNITUDE = (0.3, 0.9)
+
+
+def draw_balanced_scenario(rng: np.random.Generator, seed: int, index: int, *,
+                           duration_s: float) -> Scenario:
+    """The ``index``-th subject of the balanced design (:data:`BALANCED_BLOCK`).
+
+    Magnitudes are drawn in :data:`BALANCED_MAGNITUDE`, heights in :data:`BALANCED_HEIGHTS_M`;
+    speed, path, body width and the rig as :func:`draw_scenario`.
+    """
+    kinds = BALANCED_BLOCK[index % len(BALANCED_BLOCK)]
+    side = SIDES[(index + index // len(BALANCED_BLOCK)) % 2]
+    if kinds == ("other",):
+        kinds = (str(rng.choice(["shuffling", "wide_base", "forward_lean", "lateral_lean"])),)
+    impairments = {k: float(np.round(rng.uniform(*BALANCED_MAGNITUDE), 2)) for k in kinds}
+    height = float(rng.uniform(*BALANCED_HEIGHTS_M))
+    return draw_scenario(rng, seed, duration_s=duration_s, height_m=height,
+                         impairments=impairments, impaired_side=side)
 
 
 def main() -> None:
@@ -95,6 +139,11 @@ def main() -> None:
     ap.add_argument("--test-rigs-at-edges", action="store_true",
                     help="also cache the held-out subjects with every camera-mounting offset at "
                     "an edge of its range, into OUT/test-edges/")
+    ap.add_argument("--impairments", choices=("drawn", "balanced"), default="drawn",
+                    help="training subjects' impairments: drawn at random (45 %% impaired, as "
+                    "the v2-v5 sets), or the balanced design (80 %% impaired: stiff knee, "
+                    "asymmetry and both, each on the left and the right in equal shares; "
+                    "heights 1.45-1.95 m)")
     ap.add_argument("--keep-bags", action="store_true")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
@@ -124,7 +173,9 @@ def simulate_training_set(args: argparse.Namespace) -> None:
     plan = []
     for i in range(args.train):
         seed = args.first_train_seed + i
-        scen = draw_scenario(rng, seed, duration_s=args.duration_s)
+        scen = (draw_balanced_scenario(rng, seed, i, duration_s=args.duration_s)
+                if args.impairments == "balanced"
+                else draw_scenario(rng, seed, duration_s=args.duration_s))
         # its own generator, so that the fraction leaves every other draw as it was
         if np.random.default_rng([args.seed, seed]).random() < args.rigs_at_edges_fraction:
             scen = dataclasses.replace(scen, rig_at_edges=True)
