@@ -144,6 +144,10 @@ def main() -> None:
                     "the v2-v5 sets), or the balanced design (80 %% impaired: stiff knee, "
                     "asymmetry and both, each on the left and the right in equal shares; "
                     "heights 1.45-1.95 m)")
+    ap.add_argument("--only", choices=("train", "test", "test-edges"), action="append",
+                    default=None,
+                    help="simulate only these splits (repeatable); the others are still drawn, "
+                    "so that the held-out draws stay those of the full command")
     ap.add_argument("--keep-bags", action="store_true")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
@@ -195,6 +199,8 @@ def simulate_training_set(args: argparse.Namespace) -> None:
         if args.test_rigs_at_edges:
             # the same subjects and walks, each camera mounting at the edges of its range
             plan.append(("test-edges", dataclasses.replace(scen, rig_at_edges=True)))
+    if args.only:
+        plan = [(split, scen) for split, scen in plan if split in args.only]
     bags = args.out / "bags"
     bags.mkdir(parents=True, exist_ok=True)
     manifest = _earlier_manifest(args.out)

@@ -123,6 +123,34 @@ def _sample_depth_m(depth_mm: np.ndarray, uv: np.ndarray, window_px: int) -> np.
     return out / 1000.0
 
 
+LEG_MAX_HOLE_PX: Final[int] = 6
+"""Longest run of pixels without a depth reading that a leg's run crosses, px. Dark fabrics
+return little of the projector's light: black trousers lose a third of their pixels or more
+(docs/simulator-realism.md), and a run that ended at its first hole made the leg half as wide,
+its axis centimetres too near the camera (docs/measurements.md, "Dark trousers")."""
+
+
+def _run_length(on_leg: np.ndarray, off_leg: np.ndarray, /) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels from the first of each (..., W) row to the last of the leg's run through it.
+
+    The run goes on across holes (pixels neither on nor off the leg) of up to
+    :data:`LEG_MAX_HOLE_PX` and ends at the first pixel off the leg or the first longer hole.
+    Returns the count up to the run's last pixel on the leg (0: the row starts off the leg),
+    and whether the run ended inside the row (its edge was found).
+    """
+    shape = on_leg.shape[:-1]
+    alive = np.ones(shape, dtype=bool)
+    hole = np.zeros(shape, dtype=np.int64)
+    last = np.zeros(shape, dtype=np.int64)
+    for k in range(on_leg.shape[-1]):
+        on, off = on_leg[..., k], off_leg[..., k]
+        alive &= ~off
+        hole = np.where(on | off, 0, hole + 1)
+        alive &= hole <= LEG_MAX_HOLE_PX
+        last = np.where(alive & on, k + 1, last)
+    return last, ~alive
+
+
 def _centre_on_leg(
     depth_mm: np.ndarray, uv: np.ndarray, z_m: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -131,9 +159,10 @@ def _centre_on_leg(
     The 2D-Stage's ankle and knee are a few pixels off the shank's image axis, which would lead
     the samples across the shank's surface instead of along it. On each sample's row the leg
     is the run of pixels, around the sample, whose depth is within :data:`LEG_DEPTH_BAND_M` of
-    the sample's; the middle of a horizontal chord of a straight band lies on its centre line,
-    whatever the band's tilt. Samples without depth stay where they are. Also returns the
-    run's half width, px (NaN where there is no run).
+    the sample's, across holes without a reading (:func:`_run_length`); the middle of a
+    horizontal chord of a straight band lies on its centre line, whatever the band's tilt.
+    Samples without depth stay where they are. Also returns the run's half width, px (NaN
+    where there is no run, or its edge lies beyond :data:`LEG_HALF_WIDTH_PX`).
     """
     height, width = CAMERA_SIZE
     half = LEG_HALF_WIDTH_PX
@@ -145,14 +174,15 @@ def _centre_on_leg(
     inside = (cols >= 0) & (cols < width)
     frame = np.arange(depth_mm.shape[0])[:, None, None]
     row = depth_mm[frame, vi[..., None], np.clip(cols, 0, width - 1)].astype(np.float64) / 1e3
-    on_leg = inside & (row > 0) & (np.abs(row - np.nan_to_num(z_m)[..., None]) <= LEG_DEPTH_BAND_M)
-    # the run through the sample: every pixel between it and the first gap on each side
-    right = np.cumprod(on_leg[..., half:], axis=-1).sum(axis=-1)
-    left = np.cumprod(on_leg[..., half::-1], axis=-1).sum(axis=-1)
+    near = np.abs(row - np.nan_to_num(z_m)[..., None]) <= LEG_DEPTH_BAND_M
+    on_leg = inside & (row > 0) & near
+    off_leg = ~inside | ((row > 0) & ~near)
+    right, right_edge = _run_length(on_leg[..., half:], off_leg[..., half:])
+    left, left_edge = _run_length(on_leg[..., half::-1], off_leg[..., half::-1])
     shift = np.where(finite & (left > 0) & (right > 0), (right - left) / 2.0, 0.0)
     out = uv.copy()
     out[..., 0] = uv[..., 0] + shift
-    found = finite & (left > 0) & (right > 0) & (left < half + 1) & (right < half + 1)
+    found = finite & (left > 0) & (right > 0) & left_edge & right_edge
     return out, np.where(found, (left + right - 1) / 2.0, np.nan)
 
 

@@ -102,6 +102,33 @@ def test_a_shank_direction_and_axis_come_back_from_its_depth(tilt_deg: float) ->
     assert off_axis < 0.012
 
 
+def _off_axis_m(obs: ShankObservation, ankle: np.ndarray, knee: np.ndarray) -> float:
+    p = obs.axis_point_walker[0, 1]
+    axis = (knee - ankle) / np.linalg.norm(knee - ankle)
+    return float(np.linalg.norm((p - ankle) - ((p - ankle) @ axis) * axis))
+
+
+@pytest.mark.parametrize("lost", [0.35, 0.5])
+def test_dark_trousers_with_holes_in_their_depth_keep_the_axis(lost: float) -> None:
+    """Black fabric returns little infrared: a share of the leg's pixels has no reading.
+
+    The leg's run on each row crosses those holes, so its width, and the axis one radius
+    behind the surface, stay where they are (a run that stopped at its first hole put the axis
+    3-5 cm too near the camera on simulated black trousers)."""
+    ankle, knee = _leg(20.0)
+    depth = _ray_cast([(ankle, knee, RADIUS_M)])
+    whole = observe_shanks(depth, *_keypoints_2d(ankle, knee), RIG)
+    on_leg = _ray_cast([]).astype(np.int64) - depth.astype(np.int64) > 30  # nearer than floor
+    rng = np.random.default_rng(5)
+    holed = np.where(on_leg & (rng.random(depth.shape) < lost), 0, depth).astype(np.uint16)
+    obs = observe_shanks(holed, *_keypoints_2d(ankle, knee), RIG)
+    assert obs.measured[0, 1]
+    assert _angle_deg(obs.direction_walker[0, 1], knee - ankle) < 1.5
+    assert _off_axis_m(obs, ankle, knee) < 0.012
+    assert _off_axis_m(obs, ankle, knee) == pytest.approx(_off_axis_m(whole, ankle, knee),
+                                                          abs=0.005)
+
+
 def test_a_thigh_in_front_and_2d_points_off_the_leg_do_not_tilt_the_shank() -> None:
     ankle, knee = _leg(30.0)
     thigh_end = knee + 0.3 * np.array([0.6, 0.0, 0.8])  # toward the camera and up
