@@ -198,6 +198,37 @@ def print_rows(rows: list[dict[str, Any]]) -> None:
         print(" | ".join(cells))
 
 
+def markdown_rows(rows: list[dict[str, Any]]) -> str:
+    """The per-session table of the model card (models/README.md), impaired sides in bold."""
+    lines = ["| session | side | knee ROM median \\|err\\| ° (mean err) | ankle ROM median "
+             "\\|err\\| ° | knee SI est / true pp | step SI est / true pp | cycles valid / "
+             "with knee |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        first = r["side"] == "left"
+        side = bool(r["impaired"])
+        where = f"{r['impairment']} ({_impaired_side(rows, r)})" if r["impairment"] != "healthy" \
+            else "healthy"
+        head = (f"{r['seed']} {r['height_m']:.2f} m, {where}, pitch {r['gait_pitch_deg']:.0f}°"
+                + (" (edges)" if r["mounting"] == "edges" else "")) if first else ""
+        shared = (f"{_fmt(r['knee_si_estimate_pp'], '+.1f')} / "
+                  f"{_fmt(r['knee_si_truth_pp'], '+.1f')} | "
+                  f"{_fmt(r['step_si_estimate_pp'], '+.1f')} / "
+                  f"{_fmt(r['step_si_truth_pp'], '+.1f')}") if first else "″ | ″"
+        lines.append(
+            f"| {head} | {'**' + r['side'] + '**' if side else r['side']} | "
+            f"{_fmt(r['knee_rom_median_abs_deg'], '.1f')} "
+            f"({_fmt(r['knee_rom_mean_error_deg'], '+.1f')}) | "
+            f"{_fmt(r['ankle_rom_median_abs_deg'], '.1f')} | {shared} | "
+            f"{_fmt(100 * r['valid_fraction'], '.0f')} % / "
+            f"{_fmt(100 * r['knee_fraction'], '.0f')} % |"
+        )
+    return "\n".join(lines)
+
+
+def _impaired_side(rows: list[dict[str, Any]], row: dict[str, Any]) -> str:
+    return next(r["side"] for r in rows if r["seed"] == row["seed"] and r["impaired"])
+
+
 def _median(values: list[float]) -> float:
     finite = [v for v in values if math.isfinite(v)]
     return statistics.median(finite) if finite else math.nan
@@ -281,6 +312,8 @@ def main() -> None:
     ap.add_argument("--reverse", action="store_true",
                     help="simulate the last sessions first (a second process on one cache)")
     ap.add_argument("--json", type=Path, default=None, help="store every figure here")
+    ap.add_argument("--markdown", action="store_true",
+                    help="also print the per-session table as the model card has it")
     ap.add_argument("--label", default=None,
                     help="the analysed folders' name, s<seed>.<label>.gaitlab (default: the "
                          "knee method, followed by the models folder's name with --models, so "
@@ -304,6 +337,8 @@ def main() -> None:
         refresh_truth(truth_path(bag), sc)
         rows.extend(session_rows(sc, out, truth_path(bag)))
     print_rows(rows)
+    if args.markdown:
+        print(markdown_rows(rows))
     summary = {"groups": groups(rows), "targets": targets(rows)}
     print(json.dumps(summary, indent=1))
     if args.json:

@@ -4,7 +4,7 @@ Usage::
 
     .venv/bin/python benchmarks/measure_side_error.py [--cache data-cache/side-error]
         [--duration-s 20] [--models DIR] [--knees shank_depth|lifted] [--write]
-        [--with-caches data-cache/impairment …]
+        [--with-caches data-cache/impairment …] [--label NAME]
 
 Simulates a fixed set of held-out sessions (seeds 9600…, subjects never trained on, validated
 on or tested) that carry one-sided impairments on each side in equal shares (stiff knee,
@@ -85,13 +85,14 @@ def session_errors(gait: dict[str, Any]) -> dict[str, dict[str, float]]:
     return out
 
 
-def cached_errors(cache: Path, knees: str) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+def cached_errors(cache: Path, label: str) -> list[tuple[dict[str, Any], dict[str, Any]]]:
     """Each session analysed in an ``impairment_table.py`` cache: its scenario and its errors.
 
-    A session whose metrics failed (no cycles) is left out, as it would be here.
+    The analyses are the folders ``s<seed>.<label>.gaitlab``. A session whose metrics failed
+    (no cycles) is left out, as it would be here.
     """
     out = []
-    for folder in sorted(cache.glob(f"s*.{knees}.gaitlab")):
+    for folder in sorted(cache.glob(f"s*.{label}.gaitlab")):
         truth = cache / f"{folder.name.split('.')[0]}.truth"
         gait = compare_to_truth(folder, truth).get("gait")
         if gait:
@@ -133,6 +134,9 @@ def main() -> None:
     ap.add_argument("--with-caches", type=Path, nargs="*", default=[],
                     help="also the held-out sessions benchmarks/impairment_table.py simulated "
                          "and analysed with the same --knees in these caches")
+    ap.add_argument("--label", default=None,
+                    help="the cached analyses' name there, s<seed>.<label>.gaitlab (default: "
+                         "the knee method; as impairment_table.py's --label)")
     args = ap.parse_args()
     config = AnalyzeConfig(model_dir=str(args.models) if args.models else None,
                            knees=args.knees, report_formats=())
@@ -158,7 +162,7 @@ def main() -> None:
         ) + " (report units)", flush=True)
     also = []
     for cache in args.with_caches:
-        cached = cached_errors(cache, args.knees)
+        cached = cached_errors(cache, args.label or args.knees)
         errors.extend(e for _, e in cached)
         also.append({"cache": str(cache), "sessions": [sc for sc, _ in cached]})
         print(f"{cache}: {len(cached)} sessions", flush=True)
@@ -181,6 +185,7 @@ def main() -> None:
                      "pp; knee_rom_deg: deg); symmetry indices: pp",
             "models_sha256": model_hashes(config),
             "knees": args.knees,
+            "cached_label": args.label or args.knees,
             "duration_s": args.duration_s,
             "sessions": [sc.to_dict() for sc in scenarios(args.duration_s)],
             "also_sessions": also,
