@@ -93,6 +93,8 @@ def cached_errors(cache: Path, label: str) -> list[tuple[dict[str, Any], dict[st
     """
     out = []
     for folder in sorted(cache.glob(f"s*.{label}.gaitlab")):
+        if folder.name.split(".", 1)[1] != f"{label}.gaitlab":  # not s<seed>.<other>.<label>
+            continue
         truth = cache / f"{folder.name.split('.')[0]}.truth"
         gait = compare_to_truth(folder, truth).get("gait")
         if gait:

@@ -210,6 +210,22 @@ def _single_camera_note(cameras: Sequence[str], left_out: Sequence[str], /) -> s
 # --- filtering ------------------------------------------------------------------------------
 
 
+def despike_track(
+    time_s: np.ndarray, keypoints_m: np.ndarray, /, *, config: AnalyzeConfig
+) -> tuple[np.ndarray, dict[str, float] | None]:
+    """The toes' spikes against their ankles replaced (:mod:`gaitlab.filters.despike`).
+
+    Part of the filtering: not with ``filter="none"``, which keeps the models' outputs as
+    they are. Returns the trajectories and, per toe, the share of frames replaced (None where
+    not run).
+    """
+    if config.filter == "none":
+        return keypoints_m, None
+    from gaitlab.filters.despike import despike_segments
+
+    return despike_segments(time_s, keypoints_m)
+
+
 def filter_track(
     time_s: np.ndarray, keypoints_m: np.ndarray, /, *, config: AnalyzeConfig
 ) -> np.ndarray:
@@ -644,6 +660,7 @@ class _Trajectories:
     empty_frames: int
     filtered: np.ndarray
     segment_lengths: Any  # SegmentLengths the knees were fitted to, or None
+    despiked: dict[str, float] | None  # per toe, the share of frames replaced (None: not run)
     raw_table: pd.DataFrame
     table: pd.DataFrame
 
@@ -677,7 +694,8 @@ def _trajectories(
     origin_ns = int(track.time_ns[0])
     time_s = (track.time_ns - origin_ns) * 1e-9
     t0 = time.perf_counter()
-    filtered = filter_track(time_s, track.keypoints_walker_m, config=config)
+    despiked, replaced = despike_track(time_s, track.keypoints_walker_m, config=config)
+    filtered = filter_track(time_s, despiked, config=config)
     filtered, lengths = fit_segments(filtered, config=config, warnings=warnings)
     timings["filter"] = time.perf_counter() - t0
     conf_f = np.where(np.isfinite(filtered).all(axis=2), track.conf, 0.0)
@@ -688,6 +706,7 @@ def _trajectories(
         empty_frames=empty_frames,
         filtered=filtered,
         segment_lengths=lengths,
+        despiked=replaced,
         raw_table=skeleton.keypoints_to_table(time_s, track.keypoints_walker_m, conf=track.conf),
         table=skeleton.keypoints_to_table(time_s, filtered, conf=conf_f),
     )
@@ -847,6 +866,7 @@ def _run_record(
         },
         "filter": _filter_record(config),
         "segment_lengths": _segment_record(traj.segment_lengths),
+        "toe_despike": _despike_record(traj.despiked),
         "knees": _knees_record(config, track),
         "event_method": config.event_method,
         "hs_correction": config.hs_correction,
@@ -1009,6 +1029,20 @@ def _filter_record(config: AnalyzeConfig) -> dict[str, Any]:
             "reference": "Casiez, Roussel & Vogel 2012",
         }
     return {"name": "none"}
+
+
+def _despike_record(replaced: dict[str, float] | None) -> dict[str, Any] | None:
+    if replaced is None:
+        return None
+    from gaitlab.filters import despike
+
+    return {
+        "method": "Hampel identifier on each toe's offset from its ankle, before the low-pass",
+        "half_window_s": despike.HALF_WINDOW_S,
+        "k_mad": despike.K_MAD,
+        "floor_m": despike.FLOOR_M,
+        "replaced_fraction": {k: round(v, 4) for k, v in replaced.items()},
+    }
 
 
 def _segment_record(lengths: Any) -> dict[str, Any] | None:
