@@ -331,7 +331,7 @@ def half_size_agreement(bag: Path, *, limit: int) -> dict[str, float]:
     # what the user's trajectories.csv holds: after analyze's default filter
     time_s = (full.time_ns - full.time_ns[0]) * 1e-9
     filtered = [
-        filter_track(time_s, t.keypoints_walker_m, config=AnalyzeConfig()) for t in tracks
+        filter_track(time_s, t.keypoints_walker_m, config=AnalyzeConfig())[0] for t in tracks
     ]
     f_mm = 1e3 * np.linalg.norm(filtered[0] - filtered[1], axis=-1)
     f_mm = f_mm[np.isfinite(f_mm)]

@@ -101,7 +101,7 @@ def gait_against_truth(
     """
     t, kp, conf = skeleton.table_to_keypoints(raw)
     cfg = AnalyzeConfig(segment_fit=segment_fit)
-    filtered, _ = fit_segments(filter_track(t, kp, config=cfg), config=cfg, warnings=[])
+    filtered, _ = fit_segments(filter_track(t, kp, config=cfg)[0], config=cfg, warnings=[])
     table = skeleton.keypoints_to_table(t, filtered, conf=conf)
     gait = session_gait(table, odometry, config=cfg, min_cycle_conf=min_cycle_conf)
     valid = gait.cycles[gait.cycles["valid"].astype(bool)]
@@ -200,7 +200,7 @@ def main() -> None:
         raw = pd.read_csv(out / "trajectories_raw.csv")
         t, kp, conf = skeleton.table_to_keypoints(raw)
         for name, fcfg in FILTERS.items():
-            filtered = filter_track(t, kp, config=fcfg)
+            filtered, _ = filter_track(t, kp, config=fcfg)
             est, gt = align_to_truth(
                 skeleton.keypoints_to_table(t, filtered, conf=conf), truth, shift_s=shift
             )

@@ -96,7 +96,10 @@ BALANCED_BLOCK: tuple[tuple[str, ...], ...] = (
 stiff knee, two with a hemiparetic asymmetry, two with both (the hemiparetic pattern), one with
 an impairment of both sides (shuffling, wide base, forward lean) or a lateral lean. The sides
 alternate within a block and from one block to the next, so every two blocks carry each
-one-sided impairment on the left and on the right in equal shares."""
+one-sided impairment on the left and on the right in equal shares (an odd number of blocks
+leaves one more on one side). The held-out split of the same command is drawn after the
+training subjects from the same generator, so this design draws other held-out subjects than
+the default for one ``--seed``."""
 
 BALANCED_HEIGHTS_M = (1.45, 1.95)
 BALANCED_MAGNITUDE = (0.3, 0.9)

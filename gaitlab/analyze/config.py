@@ -14,7 +14,7 @@ import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 from gaitlab.errors import InputError
 
@@ -37,6 +37,12 @@ docs/measurements.md), so the metrics engine's default (0.5, meant for calibrate
 would reject every cycle."""
 
 # Options that change how fast a result comes, never what it is: left out of the fingerprint.
+ANALYSIS_REVISION: Final[str] = "2026-12-24"
+"""The analysis's own revision, part of :meth:`AnalyzeConfig.fingerprint`: changed whenever a
+change of gaitlab changes the numbers of a session analysed with the same options and models
+(2026-12-24: the shank's width measured across dark fabric's depth holes; the toes' despike),
+so that ``gaitlab batch`` analyses such a session again instead of keeping its older result."""
+
 _SPEED_ONLY = frozenset(
     {"threads", "decode_threads", "batch_size", "pose_workers", "overlay_frames",
      "video", "language", "export_trc"}  # the overlay video, the report's language and the
@@ -84,7 +90,8 @@ class AnalyzeConfig:
         ``None`` takes the model's recommendation (metadata ``min_cycle_conf``), else
         :data:`DEFAULT_MIN_CYCLE_CONF`.
     filter : str
-        ``lowpass`` (zero-phase Butterworth; default, see README for the measured errors),
+        ``lowpass`` (zero-phase Butterworth, after the toes' spikes against their ankles are
+        replaced, :mod:`gaitlab.filters.despike`; default, see README for the measured errors),
         ``one_euro`` (causal, the paper's) or ``none``.
     cutoff_hz, filter_order : float, int
         Butterworth cut-off and order.
@@ -252,10 +259,14 @@ class AnalyzeConfig:
         return out
 
     def fingerprint(self) -> str:
-        """SHA-256 of the options that affect results (not threads or batch size)."""
+        """SHA-256 of the options that affect results and of :data:`ANALYSIS_REVISION`.
+
+        Threads and batch size are left out: they change no number.
+        """
         relevant = {
             k: v for k, v in self.to_dict().items() if k not in _SPEED_ONLY | _WARNINGS_ONLY
         }
+        relevant["analysis_revision"] = ANALYSIS_REVISION
         text = json.dumps(relevant, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
 

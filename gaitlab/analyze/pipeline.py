@@ -210,30 +210,20 @@ def _single_camera_note(cameras: Sequence[str], left_out: Sequence[str], /) -> s
 # --- filtering ------------------------------------------------------------------------------
 
 
-def despike_track(
-    time_s: np.ndarray, keypoints_m: np.ndarray, /, *, config: AnalyzeConfig
-) -> tuple[np.ndarray, dict[str, float] | None]:
-    """The toes' spikes against their ankles replaced (:mod:`gaitlab.filters.despike`).
-
-    Part of the filtering: not with ``filter="none"``, which keeps the models' outputs as
-    they are. Returns the trajectories and, per toe, the share of frames replaced (None where
-    not run).
-    """
-    if config.filter == "none":
-        return keypoints_m, None
-    from gaitlab.filters.despike import despike_segments
-
-    return despike_segments(time_s, keypoints_m)
-
-
 def filter_track(
     time_s: np.ndarray, keypoints_m: np.ndarray, /, *, config: AnalyzeConfig
-) -> np.ndarray:
-    """Apply the configured temporal filter to (n, 19, 3) trajectories; NaN gaps kept."""
+) -> tuple[np.ndarray, dict[str, float] | None]:
+    """Apply the configured temporal filter to (n, 19, 3) trajectories; NaN gaps kept.
+
+    The zero-phase low-pass (the default) is preceded by the toes' despike against their
+    ankles (:mod:`gaitlab.filters.despike`): returns the filtered trajectories and, per toe,
+    the share of frames it replaced (None with the causal One-Euro filter, which must not look
+    ahead, and with ``filter="none"``).
+    """
     from gaitlab import filters
 
     if config.filter == "none" or len(time_s) < 2:
-        return keypoints_m.copy()
+        return keypoints_m.copy(), None
     if config.filter == "one_euro":
         return np.asarray(
             filters.one_euro(
@@ -243,16 +233,19 @@ def filter_track(
                 beta=config.one_euro_beta,
                 d_cutoff_hz=config.one_euro_d_cutoff_hz,
             )
-        )
+        ), None
+    from gaitlab.filters.despike import despike_segments
+
+    despiked, replaced = despike_segments(time_s, keypoints_m)
     return np.asarray(
         filters.lowpass(
-            keypoints_m,
+            despiked,
             time_s=time_s,
             cutoff_hz=config.cutoff_hz,
             order=config.filter_order,
             max_gap_s=config.max_gap_s,
         )
-    )
+    ), replaced
 
 
 def fit_segments(
@@ -694,8 +687,7 @@ def _trajectories(
     origin_ns = int(track.time_ns[0])
     time_s = (track.time_ns - origin_ns) * 1e-9
     t0 = time.perf_counter()
-    despiked, replaced = despike_track(time_s, track.keypoints_walker_m, config=config)
-    filtered = filter_track(time_s, despiked, config=config)
+    filtered, replaced = filter_track(time_s, track.keypoints_walker_m, config=config)
     filtered, lengths = fit_segments(filtered, config=config, warnings=warnings)
     timings["filter"] = time.perf_counter() - t0
     conf_f = np.where(np.isfinite(filtered).all(axis=2), track.conf, 0.0)

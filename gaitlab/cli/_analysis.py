@@ -62,7 +62,8 @@ ANALYSIS_OPTIONS: tuple[inspect.Parameter, ...] = (
             "analysed, the other half is left out."),
     _option("depth_only", bool, "--depth-only", help="Ignore the colour streams."),
     _option("filter", str, "--filter",
-            help="Temporal filter: lowpass (zero-phase Butterworth), one_euro or none."),
+            help="Temporal filter: lowpass (zero-phase Butterworth, after the toes' spikes "
+            "against their ankles are replaced), one_euro (causal) or none."),
     _option("cutoff_hz", float, help="Butterworth cut-off, Hz."),
     _option("knees", str, "--knees",
             help="Where the knees come from: shank_depth (each shank's axis measured in the gait "

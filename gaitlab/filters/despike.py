@@ -60,10 +60,11 @@ def despike_segments(
 
     Notes
     -----
-    A frame is judged where its window (``± HALF_WINDOW_S``) has at least half its frames with
-    both keypoints present; the median and the MAD are taken per axis, the departure as the
-    Euclidean norm of the offset's difference from the median, the threshold as
-    ``max(K_MAD × 1.4826 × |MAD|, FLOOR_M)``.
+    A frame is judged where its window (``± HALF_WINDOW_S`` as a number of frames at the median
+    frame step: wider in time across dropped frames) has at least half its frames with both
+    keypoints present (at 10 fps a window of 3: a single-frame spike only); the median and the
+    MAD are taken per axis, the departure as the Euclidean norm of the offset's difference from
+    the median, the threshold as ``max(K_MAD × 1.4826 × |MAD|, FLOOR_M)``.
     """
     kp = np.array(keypoints_m, dtype=np.float64, copy=True)
     t = np.asarray(time_s, dtype=np.float64)

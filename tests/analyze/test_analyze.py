@@ -34,6 +34,9 @@ def test_analyze_writes_a_complete_session_folder(short_session, tiny_models, tm
     assert (lift["window_interval_s"] > 0) if lift["window_frames"] > 1 else (
         lift["window_interval_s"] is None)
     assert run["config"]["filter"] == "lowpass" and len(run["config_fingerprint"]) == 64
+    despike = run["toe_despike"]  # the toes' spikes, before the low-pass
+    assert despike["k_mad"] > 0 and set(despike["replaced_fraction"]) == {"l_toe", "r_toe"}
+    assert all(0.0 <= v <= 1.0 for v in despike["replaced_fraction"].values())
     assert run["input_sha256"] and run["input"]["calibration_source"]
     assert {"read_decode", "preprocess", "pose", "filter", "total"} <= set(run["timings_s"])
     assert run["threads"]["decode"] == 1  # a raw bag is read and decoded in the reader's thread
@@ -125,6 +128,33 @@ def test_bad_config_values_name_the_parameter():
         AnalyzeConfig(topics={"depth": "/x"})
     assert AnalyzeConfig(threads=1).fingerprint() == AnalyzeConfig(threads=2).fingerprint()
     assert AnalyzeConfig(cutoff_hz=5).fingerprint() != AnalyzeConfig().fingerprint()
+
+
+def test_a_new_analysis_revision_changes_the_fingerprint(monkeypatch):
+    """A batch analyses again what an older gaitlab analysed with the same options."""
+    from gaitlab.analyze import config as config_module
+
+    before = AnalyzeConfig().fingerprint()
+    monkeypatch.setattr(config_module, "ANALYSIS_REVISION", "a later revision")
+    assert AnalyzeConfig().fingerprint() != before
+
+
+def test_the_toe_despike_runs_with_the_low_pass_only():
+    from gaitlab.analyze.pipeline import filter_track
+    from gaitlab.skeleton import KEYPOINT_INDEX, N_KEYPOINTS
+
+    t = np.arange(0.0, 3.0, 1 / 30)
+    kp = np.zeros((len(t), N_KEYPOINTS, 3))
+    kp[:, :, 0] = t[:, None]  # everything walking at 1 m/s
+    kp[:, KEYPOINT_INDEX["l_toe"], 0] += 0.15
+    kp[40, KEYPOINT_INDEX["l_toe"]] += [0.0, 0.12, 0.0]  # a spike
+    low, replaced = filter_track(t, kp, config=AnalyzeConfig())
+    assert replaced is not None and replaced["l_toe"] == pytest.approx(1 / len(t))
+    assert abs(low[40, KEYPOINT_INDEX["l_toe"], 1]) < 0.005
+    for name in ("one_euro", "none"):
+        out, replaced = filter_track(t, kp, config=AnalyzeConfig(filter=name))
+        assert replaced is None
+        assert out[40, KEYPOINT_INDEX["l_toe"], 1] > 0.01  # left to the causal filter, or raw
 
 
 def test_not_a_bag_is_a_one_line_error(tmp_path, tiny_models, capsys):

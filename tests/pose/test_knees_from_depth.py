@@ -108,7 +108,7 @@ def _off_axis_m(obs: ShankObservation, ankle: np.ndarray, knee: np.ndarray) -> f
     return float(np.linalg.norm((p - ankle) - ((p - ankle) @ axis) * axis))
 
 
-@pytest.mark.parametrize("lost", [0.35, 0.5])
+@pytest.mark.parametrize("lost", [0.35, 0.5, 0.6])
 def test_dark_trousers_with_holes_in_their_depth_keep_the_axis(lost: float) -> None:
     """Black fabric returns little infrared: a share of the leg's pixels has no reading.
 
