@@ -298,6 +298,19 @@ def targets(rows: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+def _analysed_as(folder: Path, config: AnalyzeConfig) -> bool:
+    """Whether ``folder`` holds an analysis of this configuration and analysis revision.
+
+    Compared through its run.json's ``config_fingerprint``: a cached analysis of an older
+    gaitlab is done again.
+    """
+    try:
+        run = json.loads((folder / "run.json").read_text("utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(run, dict) and run.get("config_fingerprint") == config.fingerprint()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cache", type=Path, default=Path("data-cache/impairment"))
@@ -332,7 +345,7 @@ def main() -> None:
     for sc in scenarios(args.duration_s, args.seed_offset):
         bag = args.cache / f"s{sc.seed}.bag"
         out = args.cache / f"s{sc.seed}.{label}.gaitlab"
-        if not (out / "run.json").is_file():
+        if not _analysed_as(out, config):
             analyze_session(bag, out, config=config, overwrite=out.exists(), progress=False)
         refresh_truth(truth_path(bag), sc)
         rows.extend(session_rows(sc, out, truth_path(bag)))
