@@ -1067,39 +1067,86 @@ def _plugin_gait_model(motion: RecordedMotion, /) -> tuple[Any, str]:
     return pig, ""
 
 
-def _with_plugin_gait_centres(kp: np.ndarray, pig: Any, info: Mapping[str, Any], /) -> np.ndarray:
+def _with_plugin_gait_centres(
+    kp: np.ndarray, pig: Any, info: Mapping[str, Any], /
+) -> tuple[np.ndarray, dict[str, dict[str, str]]]:
     """The keypoints with the model's knee and ankle joint centres (Plug-in Gait's chord function).
 
     Per side and joint, Plug-in Gait's centre replaces the keypoint where it is complete enough
     (:func:`gaitlab.gait.plugin_gait.fallback_reason`: finite in most frames where the keypoint
     is), and only in the frames where it is finite; elsewhere the marker set's keypoint stays,
     and a side whose centre Plug-in Gait lacks (a marker present but untracked) keeps the
-    marker set's keypoint throughout, said in ``pig.assumptions``.
+    marker set's keypoint throughout, said in ``pig.assumptions``. A model that keeps medial
+    midpoints (:attr:`gaitlab.gait.plugin_gait.LowerLimbModel.keep_medial_midpoints`, CGM 2.x)
+    leaves a keypoint built between a lateral and a medial marker (``info["medial_midpoints"]``)
+    as it is, said in ``pig.assumptions`` too.
 
     The centres are in the file's lab axes; the keypoints were turned Z up where the file's
     vertical is another axis (``info["z_up_turn"]``), and so are they. The hips stay those of
     :mod:`gaitlab.gait.joint_centres` (the pelvis, and so the events, do not move).
+
+    Returns
+    -------
+    keypoints : ndarray, shape (n_frames, 19, 3)
+    chosen : dict of str to dict of str to str
+        ``chosen[joint][side]``: ``"model"`` (the model's centre), ``"medial_midpoint"`` or
+        ``"keypoint"`` (the marker set's keypoint kept: the model's centre incomplete).
     """
     from gaitlab.gait.plugin_gait import fallback_reason
     from gaitlab.mocap.axes import turn_z_up
 
     out = np.array(kp, copy=True)
     turn = info.get("z_up_turn")
+    chosen: dict[str, dict[str, str]] = {"knee": {}, "ankle": {}}
+    kept: list[str] = []
     for joint in ("knee", "ankle"):
         for side in skeleton.SIDES:
             index = KP[skeleton.side_keypoint(side, joint)]
+            midpoint = (info.get("medial_midpoints") or {}).get(skeleton.side_keypoint(side, joint))
+            if pig.model.keep_medial_midpoints and midpoint is not None:
+                chosen[joint][side] = "medial_midpoint"
+                kept.append(midpoint)
+                continue
             why = fallback_reason(pig, joint, side, np.isfinite(kp[:, index]).all(axis=1))
             if why is not None:
+                chosen[joint][side] = "keypoint"
                 pig.assumptions.append(
                     f"{why}; the marker set's {side} {joint} keypoint kept for this side"
                 )
                 continue
+            chosen[joint][side] = "model"
             centre = np.asarray(pig.joint_centres[joint][side], dtype=np.float64)
             if turn is not None:
                 centre = turn_z_up(centre, axis=int(turn[0]), sign=float(turn[1]))
             finite = np.isfinite(centre).all(axis=1)
             out[finite, index] = centre[finite]
-    return out
+    if kept:
+        pig.assumptions.append(
+            f"knee and ankle keypoints (events, steps) at the midpoints of {', '.join(kept)}, "
+            "where CGM 2.x places those centres from its medial markers, not at the chord "
+            "function's centres the angles use"
+        )
+    return out, chosen
+
+
+def _angle_model_sources(pig: Any, keypoints: Mapping[str, Mapping[str, str]], /) -> dict[str, Any]:
+    """``summary.json``'s ``angle_model_sources`` of a CGM 2.x trial (docs/contracts.md).
+
+    Per structure and side where the model's centres and frames came from
+    (:attr:`gaitlab.gait.plugin_gait.PluginGaitAngles.origins`: ``harrington``, ``chord``,
+    ``markers``, ``file``, ``file+…``), the file's points each used, the medial markers found,
+    and what the knee and ankle keypoints are (:func:`_with_plugin_gait_centres`).
+    """
+    return {
+        **pig.origins,
+        "file_points": {
+            what: {side: list(labels) for side, labels in by_side.items()}
+            for what, by_side in pig.file_points.items()
+        },
+        "medial_markers": {side: list(labels) for side, labels in pig.medial_markers.items()},
+        "knee_keypoint": dict(keypoints["knee"]),
+        "ankle_keypoint": dict(keypoints["ankle"]),
+    }
 
 
 def metrics_from_motion(
@@ -1122,6 +1169,7 @@ def metrics_from_motion(
     trial, time_s, kp, info = motion.trial, motion.time_s, motion.keypoints_m, motion.info
     path = trial.path
     from gaitlab.gait.lab_events import choose_events
+    from gaitlab.gait.plugin_gait import PLUGIN_GAIT
 
     choice = choose_events(events, trial.events, time_s=time_s, source=str(path))
     for line in choice.notes:
@@ -1129,7 +1177,14 @@ def metrics_from_motion(
     pig, pig_note = _plugin_gait_model(motion)
     angles = None
     if pig is not None:
-        kp = _with_plugin_gait_centres(kp, pig, info)
+        kp, keypoint_centres = _with_plugin_gait_centres(kp, pig, info)
+        if pig.model != PLUGIN_GAIT and any(
+            o.startswith("file") for o in pig.origins["hip"].values()
+        ):
+            pig.assumptions.append(
+                "the hip keypoints (the pelvis, events and steps) are "
+                f"{info['hip_centre_method']}, not the file's hip centres the angles rest on"
+            )
         # Per side and variable, Plug-in Gait's curve where it is complete, else the keypoints'
         # (as compute_gait computes them: short gaps filled), never the two within one curve.
         from gaitlab.gait.plugin_gait import angles_in_use
@@ -1174,6 +1229,8 @@ def metrics_from_motion(
     )
     result.summary["events_mode"] = events
     result.summary["angle_model_notes"] = pig.assumptions if pig is not None else [pig_note]
+    if pig is not None and pig.model != PLUGIN_GAIT:  # Plug-in Gait's summary as before
+        result.summary["angle_model_sources"] = _angle_model_sources(pig, keypoint_centres)
     result.summary["labelled_events"] = len(trial.events)
     result.summary["hip_centre_method"] = info["hip_centre_method"]
     result.summary["marker_set"] = info.get("marker_set")

@@ -52,6 +52,7 @@ __all__ = [
     "harrington_hip_centres",
     "map_points",
     "missing_core_message",
+    "subject_value",
     "vertical_axis",
     "virtual_heel",
 ]
@@ -99,6 +100,48 @@ MARKER_DIAMETER_NAMES: tuple[str, ...] = ("MarkerDiameter", "Marker Diameter", "
 """The names of the marker diameter (mm) in a ``PROCESSING`` group: Vicon's, then Qualisys'."""
 
 _PARAMETER_OF: dict[str, str] = {"knee": "KneeWidth", "ankle": "AnkleWidth", "leg": "LegLength"}
+
+
+def subject_value(
+    processing: Mapping[str, float], names: Sequence[str], /
+) -> tuple[float | None, str]:
+    """A subject parameter: the first of ``names`` the group gives a positive value, and its name.
+
+    The one reading of a length under several names (the keypoints' knee widths and leg
+    lengths here, Plug-in Gait's widths, leg lengths and marker diameter in
+    :mod:`gaitlab.gait.plugin_gait`): 0, a negative or a non-finite number means "not measured",
+    so the next name is read (``LKneeWidth`` 0 and ``Knee width left`` 110 give 110).
+
+    Parameters
+    ----------
+    processing : mapping of str to float
+        A ``PROCESSING`` group (:attr:`gaitlab.mocap.c3d.MocapTrial.processing`).
+    names : sequence of str
+        Vicon's name first, then other vendors' (:data:`SUBJECT_PARAMETER_NAMES`,
+        :data:`MARKER_DIAMETER_NAMES`).
+
+    Returns
+    -------
+    value : float or None
+        As written (mm); ``None`` where no name gives a positive number.
+    name : str
+        How a note names it: the name the value was read under, with Vicon's after another
+        vendor's (``Knee width left (LKneeWidth)``); without a value, the first name the group
+        carries (its 0 said), else Vicon's.
+    """
+
+    def shown(key: str) -> str:
+        return key if key == names[0] else f"{key} ({names[0]})"
+
+    carried: str | None = None
+    for key in names:
+        value = processing.get(key)
+        if value is None or not math.isfinite(value):
+            continue
+        if value > 0:
+            return float(value), shown(key)
+        carried = carried or key
+    return None, shown(carried or names[0])
 
 
 # --- joint centres ---------------------------------------------------------------------------
@@ -292,12 +335,12 @@ def _role(
     return None if out is None else (out, ", else ".join(names))
 
 
-def _subject_value_m(processing: Mapping[str, float], what: str, side: str) -> float | None:
-    for key in SUBJECT_PARAMETER_NAMES[_PARAMETER_OF[what]][side]:
-        value = processing.get(key)
-        if value is not None and value > 0:
-            return float(value) * 1e-3
-    return None
+def _subject_value_m(
+    processing: Mapping[str, float], what: str, side: str
+) -> tuple[float | None, str]:
+    """A side's knee width or leg length (m) and its name (:func:`subject_value`)."""
+    value, name = subject_value(processing, SUBJECT_PARAMETER_NAMES[_PARAMETER_OF[what]][side])
+    return (None if value is None else value * 1e-3), name
 
 
 def _fill_posterior(
@@ -381,7 +424,7 @@ def _leg_length_m(
     ctx: _Context, mset: MarkerSet | None, lasi: np.ndarray, rasi: np.ndarray
 ) -> tuple[float, str]:
     """Mean leg length of both sides: the subject's parameter, else ASIS → malleolus markers."""
-    values = [_subject_value_m(ctx.processing, "leg", s) for s in skeleton.SIDES]
+    values = [_subject_value_m(ctx.processing, "leg", s)[0] for s in skeleton.SIDES]
     if all(v is not None for v in values):
         return float(np.mean(values)), "subject parameters"  # type: ignore[arg-type]
     lengths = []
@@ -409,12 +452,16 @@ def _knee(
     med = _role(ctx, mset, "knee_med", side)
     if med is not None:
         ctx.used[key] = [f"{lat[1]}+{med[1]} (midpoint)"]
+        ctx.method.setdefault("medial_midpoints", {})[key] = f"{lat[1]}+{med[1]}"
         return 0.5 * (lat[0] + med[0])
     if lateral is None:
         ctx.used[key] = [f"{lat[1]} (lateral marker; no knee width axis)"]
         return lat[0]
-    width = _subject_value_m(ctx.processing, "knee", side)
-    shown = f"{width * 1e3:.0f} mm" if width else f"{_DEFAULT_KNEE_WIDTH_M * 1e3:.0f} mm assumed"
+    width, name = _subject_value_m(ctx.processing, "knee", side)
+    shown = (
+        f"{width * 1e3:.0f} mm, {name}" if width
+        else f"{_DEFAULT_KNEE_WIDTH_M * 1e3:.0f} mm assumed"
+    )
     width = width or _DEFAULT_KNEE_WIDTH_M
     sign = 1.0 if side == "left" else -1.0  # medial is +lateral (to the right) for the left knee
     ctx.used[key] = [f"{lat[1]} moved medially by half the knee width ({shown})"]
@@ -429,6 +476,7 @@ def _ankle(ctx: _Context, mset: MarkerSet | None, side: str) -> tuple[np.ndarray
     lat = _role(ctx, mset, "ankle_lat", side)
     med = _role(ctx, mset, "ankle_med", side)
     if lat is not None and med is not None:
+        ctx.method.setdefault("medial_midpoints", {})[f"{side[0]}_ankle"] = f"{lat[1]}+{med[1]}"
         return 0.5 * (lat[0] + med[0]), f"ankle centre ({lat[1]}+{med[1]})"
     found = lat or med
     if found is None:
@@ -554,7 +602,8 @@ def build_keypoints(
     info : dict
         ``sources`` (keypoint → what it was built from), ``hip_centre_method``,
         ``pelvis_width_m``, ``heel_source`` and ``heel_fallback`` (side → the point used),
-        ``warnings``.
+        ``medial_midpoints`` (``l_knee`` … → the lateral and medial markers whose midpoint the
+        keypoint is), ``warnings``.
     """
     n = next(iter(points.values())).shape[0] if points else 0
     norm = {normalise_label(k): k for k in points}
@@ -775,6 +824,8 @@ def map_points(
         _apply_mapping(
             kps, info["sources"], tracked, mapping, info["warnings"], info["labels_used"]
         )
+        for key in mapping:
+            info.get("medial_midpoints", {}).pop(key, None)
         for side in skeleton.SIDES:
             if f"{side[0]}_heel" in mapping:
                 info.get("heel_fallback", {}).pop(side, None)

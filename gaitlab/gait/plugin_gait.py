@@ -101,10 +101,13 @@ CGM 2.1-style (:data:`CGM21_STYLE`, the model of a CGM 2.x trial)
     pelvis sequence, one tibia frame, moments in the joint frame) with Harrington et al. 2007's
     hip joint centres. Computed here: every structure above (segment frames, chord-function
     knee and ankle centres, Cardan orders and signs), on hip centres placed by Harrington's
-    regression in the pelvis frame (:func:`hip_centres`). What one dynamic trial cannot give
-    (the static calibration, a KAD), and what differs from pyCGM2's CGM 2.1 (its pelvis
-    sequence; its later releases' Hara et al. 2016 hip centres), is in
-    :attr:`LowerLimbModel.notes`, the first lines of the assumptions. No CGM 2 reference outputs
+    regression in the pelvis frame (:func:`hip_centres`), or on the file's own hip centres
+    where it carries them. What was done for the file (which centres and frames are the file's,
+    which method placed the hips, whether medial markers exist: :attr:`PluginGaitAngles.
+    origins`), what one dynamic trial cannot give (the static calibration, a KAD), and what
+    differs from pyCGM2's CGM 2.1 (its pelvis sequence; its later releases' Hara et al. 2016
+    hip centres), is in :func:`model_notes`, the first lines of the assumptions. No CGM 2
+    reference outputs
     are at hand: the hip centres are checked against an independent computation of the
     regression, the knee against the keypoints' (docs/metrics-validation.md).
 
@@ -144,15 +147,18 @@ from gaitlab.gait.joint_centres import (
     SUBJECT_PARAMETER_NAMES,
     davis_hip_centres,
     harrington_hip_centres,
+    subject_value,
     vertical_axis,
 )
 from gaitlab.mocap.c3d import MocapTrial
+from gaitlab.mocap.markersets import expand_label, marker_sets, normalise_label
 from gaitlab.skeleton import SIDES
 
 __all__ = [
     "ANGLE_NAMES",
     "CGM21_STYLE",
     "MODEL_FOR_MARKER_SET",
+    "ORIGINS",
     "PLAUSIBLE_RANGES",
     "PLUGIN_GAIT",
     "LowerLimbModel",
@@ -168,6 +174,7 @@ __all__ = [
     "hip_centres",
     "markers_only",
     "missing_inputs",
+    "model_notes",
     "plugin_gait_angles",
     "subject_parameters",
 ]
@@ -223,50 +230,27 @@ class LowerLimbModel:
     hip_centres : str
         ``"davis"`` (:func:`davis_hip_centres_pig`) or ``"harrington"``
         (:func:`gaitlab.gait.joint_centres.harrington_hip_centres`).
-    notes : tuple of str
-        What the model, as computed here, is and is not: the first line of
-        :attr:`PluginGaitAngles.assumptions`.
+    keep_medial_midpoints : bool
+        Whether a knee or ankle keypoint built as the midpoint of a lateral and a medial marker
+        stays so (CGM 2.x, whose calibration places the knee and ankle centres between the
+        epicondyles and malleoli) rather than take the chord function's centre (Plug-in Gait):
+        :func:`gaitlab.gait.api.metrics_from_motion`.
     """
 
     key: str
     name: str
     hip_centres: str
-    notes: tuple[str, ...] = ()
+    keep_medial_midpoints: bool = False
 
 
 PLUGIN_GAIT: Final = LowerLimbModel(key="plugin_gait", name="Plug-in Gait", hip_centres="davis")
 """Vicon's Plug-in Gait lower body (CGM 1.0): Davis hip centres with PiG's constants."""
 
 CGM21_STYLE: Final = LowerLimbModel(
-    key="cgm2_1_style",
-    name="CGM 2.1-style",
-    hip_centres="harrington",
-    notes=(
-        "CGM 2.1-style (Plug-in Gait segments, Harrington 2007 hip centres): Plug-in Gait's "
-        "segment axes, chord-function knee and ankle centres and Cardan orders, with the hip "
-        "centres of Harrington et al. 2007 (pelvis width and depth from the ASIS and PSIS "
-        "markers, their median over this trial, no marker-radius correction); not pyCGM2's CGM "
-        "2.1 output, which no reference here checks",
-        "no static trial used: CGM 2.x calibrates the hip centres in the pelvis and the thigh, "
-        "shank and foot offsets on a static trial; here the hip centres are placed in every frame "
-        "of this walk and each offset (thigh and shank rotation, tibial torsion, static plantar "
-        "flexion and rotation of the foot) is the PROCESSING group's, else 0: the ankle "
-        "dorsiflexion is then the AJC → TOE line against the shank, not corrected for the "
-        "foot's shape",
-        "no knee alignment device (KAD) or medial knee marker: the knee's flexion axis comes "
-        "from the plane of HJC, THI and KNE (the thigh wand), so the hip and knee rotations "
-        "carry the wand's placement",
-        "the pelvis angles in Plug-in Gait's order (tilt, obliquity, rotation), not CGM 1.1's "
-        "reversed sequence (Baker 2001) that pyCGM2's CGM 2.x reports; with no tibial torsion "
-        "the knee and ankle share one tibia frame, as in CGM 1.1",
-        "not used: the CGM 2.3/2.4 thigh and shank clusters (THAP, THAD, TIAP, TIAD), the CGM "
-        "2.4 foot markers, inverse kinematics (CGM 2.2 and later); the CGM 2.1 of pyCGM2's "
-        "later releases and Vicon's places the hip by Hara et al. 2016 (leg length), not "
-        "Harrington's regression",
-    ),
+    key="cgm2_1_style", name="CGM 2.1-style", hip_centres="harrington", keep_medial_midpoints=True
 )
 """The CGM 2.1 idea (pyCGM2: CGM 1.1 with Harrington's hip centres) on Plug-in Gait's segments,
-from one dynamic trial."""
+from one dynamic trial; what was done for a file is in :func:`model_notes`."""
 
 MODEL_FOR_MARKER_SET: Final[dict[str, LowerLimbModel]] = {
     "plugin_gait": PLUGIN_GAIT,
@@ -374,6 +358,19 @@ class PluginGaitAngles:
         built from; :func:`missing_inputs` names those missing where a value is.
     marker_gaps : dict of str to ndarray of bool, shape (n_frames,)
         Per label of :attr:`inputs`, the frames where it is missing (NaN).
+    origins : dict of str to dict of str to str
+        ``origins[structure][side]`` (:data:`ORIGINS`), structure ``hip``, ``knee``, ``ankle``
+        (joint centres), ``thigh``, ``tibia``, ``foot`` (segment frames): ``"file"`` (the
+        file's own point or frame throughout), the method that placed it (``"davis"``,
+        ``"harrington"``, ``"chord"``, ``"markers"``), or ``"file+"`` and the method (the file's
+        where present, the method in the frames without); ``foot_offsets`` too:
+        ``"processing"`` (a non-zero ``StaticPlantFlex`` / ``StaticRotOff`` applied),
+        ``"none"`` (both 0) or ``"file"`` (the file's foot frame throughout).
+    file_points : dict of str to dict of str to tuple of str
+        ``file_points[structure][side]``: the file's own points that structure used.
+    medial_markers : dict of str to tuple of str
+        Per side, the medial knee and ankle markers the file carries (the marker set's
+        ``knee_med`` and ``ankle_med`` roles); these angles never use them.
     """
 
     time_s: np.ndarray
@@ -387,6 +384,22 @@ class PluginGaitAngles:
     assumptions: list[str] = field(default_factory=list)
     inputs: dict[str, dict[str, tuple[str, ...]]] = field(default_factory=dict)
     marker_gaps: dict[str, np.ndarray] = field(default_factory=dict)
+    origins: dict[str, dict[str, str]] = field(default_factory=dict)
+    file_points: dict[str, dict[str, tuple[str, ...]]] = field(default_factory=dict)
+    medial_markers: dict[str, tuple[str, ...]] = field(default_factory=dict)
+
+
+ORIGINS: Final[dict[str, str]] = {
+    "file": "the file's own point or frame (the lab's model)",
+    "davis": "Davis 1991 with Plug-in Gait's constants, from the pelvis markers",
+    "harrington": "Harrington 2007 from the pelvis markers (pelvis width and depth)",
+    "chord": "Plug-in Gait's chord function",
+    "markers": "Plug-in Gait's axes from the markers and centres",
+    "processing": "the PROCESSING group's static offsets",
+    "none": "no static offset (0)",
+}
+"""The values of :attr:`PluginGaitAngles.origins` (``"file+"`` and a method: the file's where
+present, the method in the frames without)."""
 
 
 # --- vector helpers (rows are frames) ---------------------------------------------------------
@@ -588,22 +601,12 @@ def hip_centres(
 
 
 def _first(processing: Mapping[str, float], *keys: str) -> float | None:
-    return _named(processing, keys)[0]
-
-
-def _named(processing: Mapping[str, float], names: tuple[str, ...]) -> tuple[float | None, str]:
-    """The first of ``names`` the group carries (a finite number), and how the notes name it.
-
-    ``names`` lists Vicon's name first, then other vendors' (:data:`gaitlab.gait.joint_centres.
-    SUBJECT_PARAMETER_NAMES`); a value found under another name is named as the file names it
-    with Vicon's after it (``Knee width left (LKneeWidth)``), so every note names the Plug-in
-    Gait parameter; a parameter found under no name is named as Vicon names it.
-    """
-    for key in names:
+    """The first of ``keys`` the group carries as a finite number (0 and negatives included)."""
+    for key in keys:
         value = processing.get(key)
         if value is not None and math.isfinite(value):
-            return float(value), key if key == names[0] else f"{key} ({names[0]})"
-    return None, names[0]
+            return float(value)
+    return None
 
 
 def subject_parameters(
@@ -616,7 +619,9 @@ def subject_parameters(
     processing : mapping of str to float
         :attr:`gaitlab.mocap.c3d.MocapTrial.processing` (mm and radians as Vicon writes them;
         the leg lengths, knee and ankle widths and the marker diameter also under Qualisys'
-        names, ``Knee width left`` …: :data:`gaitlab.gait.joint_centres.SUBJECT_PARAMETER_NAMES`).
+        names, ``Knee width left`` …: :data:`gaitlab.gait.joint_centres.SUBJECT_PARAMETER_NAMES`,
+        read as the keypoints read them, :func:`gaitlab.gait.joint_centres.subject_value`: a 0
+        under one name reads the next).
     leg_length_from_markers_mm : float, optional
         Leg length to use where the file has none (e.g. ASIS → lateral malleolus), mm.
 
@@ -653,7 +658,7 @@ def subject_parameters(
         return None
 
     def width(kind: str, side: str, default: float) -> float:
-        found, key = _named(processing, SUBJECT_PARAMETER_NAMES[f"{kind}Width"][side])
+        found, key = subject_value(processing, SUBJECT_PARAMETER_NAMES[f"{kind}Width"][side])
         value = plausible(key, f"{kind}Width", found)
         if value is None:
             notes.append(f"{key} absent or 0: {default:.0f} mm assumed")
@@ -665,7 +670,7 @@ def subject_parameters(
         "LegLength from the markers", "LegLength", leg_length_from_markers_mm
     )
     for side in SIDES:
-        found, key = _named(processing, SUBJECT_PARAMETER_NAMES["LegLength"][side])
+        found, key = subject_value(processing, SUBJECT_PARAMETER_NAMES["LegLength"][side])
         value = plausible(key, "LegLength", found)
         if value is None:
             if from_markers is not None:
@@ -690,7 +695,7 @@ def subject_parameters(
     )
     if inter_asis is None:
         notes.append("InterAsisDistance absent or 0: measured from LASI–RASI (trial median)")
-    found, key = _named(processing, MARKER_DIAMETER_NAMES)
+    found, key = subject_value(processing, MARKER_DIAMETER_NAMES)
     diameter = plausible(key, "MarkerDiameter", found)
     if diameter is None:
         diameter = _DEFAULT_MARKER_DIAMETER_MM
@@ -918,8 +923,8 @@ def plugin_gait_angles(
     """Plug-in Gait-compatible lower-limb angles and joint centres of a trial.
 
     With ``model`` :data:`CGM21_STYLE` the same segments, centres and angles rest on Harrington
-    et al. 2007's hip centres instead of Davis' (:func:`hip_centres`); its
-    :attr:`LowerLimbModel.notes` open the assumptions.
+    et al. 2007's hip centres instead of Davis' (:func:`hip_centres`); :func:`model_notes`
+    (what was done for this file) opens the assumptions.
 
     Where the file carries the lab's own model outputs (Vicon's ``LKJC`` … joint centres, the
     ``LFEO`` … segment points: :func:`file_model_labels`), its joint centres and segment frames
@@ -986,20 +991,23 @@ def plugin_gait_angles(
     hips, hip_how = hip_centres(lasi, rasi, posterior, subject=subject, model=model)
 
     used_labels: dict[str, list[str]] = {}  # the file's points each structure ("left knee") used
+    origins: dict[str, dict[str, str]] = {}
 
-    def centre(joint: str, side: str, fallback: np.ndarray, how: str) -> np.ndarray:
+    def centre(joint: str, side: str, fallback: np.ndarray, how: str, method: str) -> np.ndarray:
         point, name, why = _file_centre(trial, joint, side)
         if why is not None:
             notes.append(why)
         used_labels[f"{side} {joint}"] = [name] if name is not None else []
         if point is None:
             derived.add(joint)
+            origins.setdefault(joint, {})[side] = method
             sources.append(f"{side} {joint} joint centre: {how}")
             return fallback
         n_before = len(notes)
         out = _filled(point, fallback, f"{side} {joint} joint centre ({name})", notes)
         if len(notes) > n_before:
             derived.add(joint)
+        origins.setdefault(joint, {})[side] = "file" if len(notes) == n_before else f"file+{method}"
         sources.append(f"{side} {joint} joint centre: the file's {name} (the lab's own model)")
         return out
 
@@ -1008,12 +1016,14 @@ def plugin_gait_angles(
         frame = _file_frame(trial, prefix)
         used_labels[f"{side} {seg}"] = [] if frame is None else [f"{prefix}{k}" for k in "OALP"]
         if frame is None:
+            origins.setdefault(seg, {})[side] = "markers"
             sources.append(f"{side} {seg} frame: {how}")
             if seg == "foot":
                 derived.add("foot")
             return fallback
         n_before = len(notes)
         out = _filled(frame, fallback, f"{side} {seg} frame ({prefix}O …)", notes)
+        origins.setdefault(seg, {})[side] = "file" if len(notes) == n_before else "file+markers"
         if seg == "foot" and len(notes) > n_before:
             derived.add("foot")
         sources.append(
@@ -1030,7 +1040,7 @@ def plugin_gait_angles(
         m = legs[side]
         sign = -1.0 if side == "left" else 1.0  # adduction and internal rotation, PiG's sign
         d = subject.marker_diameter_mm
-        hjc = centre("hip", side, hips[side], hip_how)
+        hjc = centre("hip", side, hips[side], hip_how, model.hip_centres)
         kjc = centre(
             "knee",
             side,
@@ -1042,6 +1052,7 @@ def plugin_gait_angles(
                 rotation_rad=sign * subject.thigh_rotation_rad[side],
             ),
             "chord function of HJC, THI, KNE",
+            "chord",
         )
         ajc = centre(
             "ankle",
@@ -1054,6 +1065,7 @@ def plugin_gait_angles(
                 rotation_rad=sign * subject.shank_rotation_rad[side],
             ),
             "chord function of KJC, TIB, ANK",
+            "chord",
         )
         centres["hip"][side], centres["knee"][side], centres["ankle"][side] = hjc, kjc, ajc
         # y to the subject's left on both sides: lateral on the left leg, medial on the right.
@@ -1146,7 +1158,15 @@ def plugin_gait_angles(
     parameters_of = {**_PARAMETERS_OF, "hip": _HIP_PARAMETERS[model.hip_centres]}
     used = {k for joint in derived for k in parameters_of[joint]}
     assumptions = [n for n in subject_notes if any(k in n.split(" absent")[0] for k in used)]
-    return PluginGaitAngles(
+    origins["foot_offsets"] = {
+        side: "file" if origins["foot"][side] == "file" else (
+            "processing"
+            if subject.static_plantar_flexion_rad[side] or subject.static_rotation_offset_rad[side]
+            else "none"
+        )
+        for side in SIDES
+    }
+    result = PluginGaitAngles(
         time_s=trial.time_s,
         angles=angles,
         joint_centres=centres,
@@ -1155,10 +1175,242 @@ def plugin_gait_angles(
         subject=subject,
         model=model,
         sources=sources,
-        assumptions=[*model.notes, *assumptions, *notes],
+        assumptions=[*assumptions, *notes],
         inputs=inputs,
         marker_gaps=marker_gaps,
+        origins=origins,
+        file_points={
+            what: {side: tuple(used_labels[f"{side} {what}"]) for side in SIDES}
+            for what in (*centres, *_FILE_SEGMENTS)
+        },
+        medial_markers={side: _medial_markers(trial, model, side) for side in SIDES},
     )
+    result.assumptions[:0] = model_notes(result, trial)
+    return result
+
+
+# --- what a variant was, for one file -----------------------------------------------------------
+
+_METHOD_NAMES: Final[dict[str, str]] = {
+    "davis": "Davis 1991",
+    "harrington": "Harrington 2007",
+    "chord": "the chord function",
+    "markers": "Plug-in Gait's axes from the markers",
+}
+"""How :func:`model_notes` names each method of :data:`ORIGINS`."""
+
+
+def _tracked_labels(
+    trial: MocapTrial, model: LowerLimbModel, side: str, templates_of: str
+) -> tuple[str, ...]:
+    """The file's tracked labels matching the model's marker sets' templates, for one side.
+
+    ``templates_of`` is ``"medial"`` (the ``knee_med`` and ``ankle_med`` roles) or ``"own"``
+    (the markers that tell the set from Plug-in Gait's, its ``detect_any``): the marker sets
+    (``gaitlab/data/markersets.toml``) own those names.
+    """
+    keys = {k for k, m in MODEL_FOR_MARKER_SET.items() if m is model}
+    tracked = {
+        normalise_label(k): k for k, v in trial.markers.items() if not np.isnan(v).all()
+    }
+    found: list[str] = []
+    for mset in (m for m in marker_sets() if m.key in keys):
+        if templates_of == "medial":
+            templates = [
+                t for role in ("knee_med", "ankle_med") for alt in mset.roles.get(role, ())
+                for t in alt
+            ]
+        else:
+            templates = list(mset.detect_any)
+        for template in templates:
+            label = tracked.get(normalise_label(expand_label(template, side)))
+            if label is not None and label not in found:
+                found.append(label)
+    return tuple(found)
+
+
+def _medial_markers(trial: MocapTrial, model: LowerLimbModel, side: str) -> tuple[str, ...]:
+    return _tracked_labels(trial, model, side, "medial")
+
+
+def _origin_phrase(result: PluginGaitAngles, structure: str) -> str:
+    """How both sides' centre or frame of ``structure`` was placed, in words."""
+    by_side: dict[str, str] = {}
+    for side in SIDES:
+        origin = result.origins[structure][side]
+        labels = "/".join(result.file_points[structure][side]) or "—"
+        if origin == "file":
+            by_side[side] = f"the file's {labels}"
+        elif origin.startswith("file+"):
+            method = _METHOD_NAMES[origin.removeprefix("file+")]
+            by_side[side] = f"the file's {labels}, {method} in the frames without it"
+        else:
+            by_side[side] = _METHOD_NAMES[origin]
+    left, right = by_side["left"], by_side["right"]
+    if left == right:
+        return left
+    if all(result.origins[structure][s] == "file" for s in SIDES):
+        both = [label for s in SIDES for label in result.file_points[structure][s]]
+        return f"the file's {' and '.join(both)}"
+    return f"left {left}, right {right}"
+
+
+def model_notes(result: PluginGaitAngles, trial: MocapTrial, /) -> list[str]:
+    """What a variant other than Plug-in Gait computed for this file, and what it is not.
+
+    The first lines of :attr:`PluginGaitAngles.assumptions` for :data:`CGM21_STYLE` (none for
+    :data:`PLUGIN_GAIT`, the model the rest describes): how the hip, knee and ankle centres were
+    placed (Harrington's regression, or the file's own points: :attr:`PluginGaitAngles.
+    origins`), what a static trial would have given, whether the file's medial markers exist
+    (they are never used here), and whether the file's own model points (in a CGM 2.2+ export,
+    inverse-kinematics frames) were taken.
+
+    Parameters
+    ----------
+    result : PluginGaitAngles
+        From :func:`plugin_gait_angles`.
+    trial : MocapTrial
+        The trial it was computed from.
+
+    Returns
+    -------
+    list of str
+        One line each.
+    """
+    if result.model == PLUGIN_GAIT:
+        return []
+    origins = result.origins
+    return [
+        _centres_note(result),
+        _static_note(result),
+        _knee_axis_note(result),
+        "the pelvis angles in Plug-in Gait's order (tilt, obliquity, rotation), not CGM 1.1's "
+        "reversed sequence (Baker 2001) that pyCGM2's CGM 2.x reports"
+        + (
+            "; with no tibial torsion the knee and ankle share one tibia frame, as in CGM 1.1"
+            if not any(result.subject.tibial_torsion_rad.values())
+            and all(origins["tibia"][s] != "file" for s in SIDES)
+            else ""
+        ),
+        _file_points_note(result, trial),
+    ]
+
+
+def _centres_note(result: PluginGaitAngles) -> str:
+    hips = {result.origins["hip"][s] for s in SIDES}
+    method = _METHOD_NAMES[result.model.hip_centres]
+    from_file = any(h.startswith("file") for h in hips)
+    computed = any(h != "file" for h in hips)
+    short = (
+        f"{method} hip centres" if not from_file
+        else "the file's own hip centres" if not computed
+        else f"the file's own hip centres, else {method}"
+    )
+    line = (
+        f"{result.model.name} (Plug-in Gait segments, {short}): Plug-in Gait's segment axes and "
+        f"Cardan orders; hip centres: {_origin_phrase(result, 'hip')}"
+    )
+    if computed and result.model.hip_centres == "harrington":
+        line += (
+            " (the pelvis width and depth from the ASIS and PSIS markers, their median over "
+            "this trial, no marker-radius correction)"
+        )
+    if from_file:
+        line += (
+            " (the file's hip centres are the lab's model's, placed by a method the file does "
+            "not record, and not recomputed here)"
+        )
+    return (
+        f"{line}; knee centres: {_origin_phrase(result, 'knee')}; ankle centres: "
+        f"{_origin_phrase(result, 'ankle')}; not pyCGM2's CGM 2.1 output, which no reference "
+        "here checks"
+    )
+
+
+def _static_note(result: PluginGaitAngles) -> str:
+    origins = result.origins
+    placed = [s for s in SIDES if origins["hip"][s] != "file"]
+    computed = [
+        seg for seg in _FILE_SEGMENTS if any(origins[seg][s] != "file" for s in SIDES)
+    ]
+    line = (
+        "no static trial used: CGM 2.x calibrates the hip centres in the pelvis and the thigh, "
+        "shank and foot offsets on a static trial"
+    )
+    if not placed and not computed:
+        return line + "; the file's own centres and segment frames carry the lab's calibration"
+    if placed:
+        line += "; here the hip centres are placed in every frame of this walk"
+    line += (
+        "; each offset (thigh and shank rotation, tibial torsion, static plantar flexion and "
+        "rotation of the foot) is the PROCESSING group's, else 0"
+    )
+    offsets = origins["foot_offsets"]
+    if all(offsets[s] == "none" for s in SIDES):
+        return line + (
+            ": the ankle dorsiflexion is then the AJC → TOE line against the shank, not "
+            "corrected for the foot's shape"
+        )
+    parts = []
+    for side in SIDES:
+        if offsets[side] == "file":
+            parts.append(f"{side}: the file's foot frame")
+        else:
+            plant = math.degrees(result.subject.static_plantar_flexion_rad[side])
+            rot = math.degrees(result.subject.static_rotation_offset_rad[side])
+            parts.append(f"{side}: StaticPlantFlex {plant:+.1f}°, StaticRotOff {rot:+.1f}°")
+    return f"{line}: the foot offsets applied ({'; '.join(parts)})"
+
+
+def _knee_axis_note(result: PluginGaitAngles) -> str:
+    medial = [label for s in SIDES for label in result.medial_markers[s]]
+    computed = [s for s in SIDES if result.origins["thigh"][s] != "file"]
+    if computed:
+        where = "" if len(computed) == len(SIDES) else f" ({computed[0]} side)"
+        axis = (
+            f"the knee's flexion axis{where} comes from the plane of HJC, THI and KNE (the thigh "
+            "wand), so the hip and knee rotations carry the wand's placement"
+        )
+    else:
+        axis = "the knee's flexion axis is the file's own thigh frame"
+    if not medial:
+        return f"no knee alignment device (KAD) or medial knee marker: {axis}"
+    return (
+        f"medial markers in the file ({', '.join(medial)}), not used by these angles (CGM 2.x "
+        "uses them on its static trial, for the knee and ankle centres and the thigh and shank "
+        f"offsets), and no knee alignment device (KAD): {axis}"
+    )
+
+
+def _file_points_note(result: PluginGaitAngles, trial: MocapTrial) -> str:
+    used = sorted(
+        {label for by_side in result.file_points.values() for t in by_side.values() for label in t}
+        | {label for label in file_model_labels(trial) if label.startswith("PEL")}
+    )
+    own = [label for s in SIDES for label in _tracked_labels(trial, result.model, s, "own")]
+    hara = any(result.origins["hip"][s] != "file" for s in SIDES) and (
+        result.model.hip_centres == "harrington"
+    )
+    if used:
+        line = (
+            f"the file's own model points used ({', '.join(used)}; see sources): in a pyCGM2 or "
+            "Nexus CGM 2.2+ export these come from the lab's inverse kinematics (segments fitted "
+            "to all their markers), which these angles then carry; gaitlab runs no inverse "
+            "kinematics itself"
+        )
+    else:
+        line = (
+            "no inverse kinematics (CGM 2.2 and later): every centre and segment frame is "
+            "computed here from the Plug-in Gait markers"
+        )
+    if own:
+        line += f"; the file's CGM 2.x markers ({', '.join(own)}) are not used"
+    if hara:
+        line += (
+            "; the CGM 2.1 of pyCGM2's later releases and Vicon's places the hip by Hara et al. "
+            "2016 (leg length), not Harrington's regression"
+        )
+    return line
 
 
 def _structure_inputs(

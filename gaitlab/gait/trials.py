@@ -101,12 +101,30 @@ def _pool_models(
         f"{n}: {note}" for n, t in zip(names, trials, strict=True)
         for note in t.get("angle_model_notes") or []
     ]
+    sources = [t["angle_model_sources"] for t in trials if t.get("angle_model_sources")]
+    if sources:
+        summary["angle_model_sources"] = _pooled(sources)
     for key in ("rear_foot", "heel_source", "heel_fallback", "events_mode"):
         values = [t.get(key) for t in trials]
         if values and all(v == values[0] for v in values):
             summary[key] = values[0]
         else:
             summary[key] = {n: v for n, v in zip(names, values, strict=True)}
+
+
+def _pooled(values: Sequence[Any], /) -> Any:
+    """The trials' ``angle_model_sources`` as one (nested dicts merged key by key).
+
+    Per key and side the value where every trial that has it agrees, else ``"mixed: a, b"``;
+    label lists joined.
+    """
+    if all(isinstance(v, Mapping) for v in values):
+        keys = dict.fromkeys(k for v in values for k in v)
+        return {k: _pooled([v[k] for v in values if k in v]) for k in keys}
+    if all(isinstance(v, list) for v in values):
+        return list(dict.fromkeys(x for v in values for x in v))
+    distinct = list(dict.fromkeys(str(v) for v in values))
+    return distinct[0] if len(distinct) == 1 else f"mixed: {', '.join(distinct)}"
 
 
 def combine_trials(

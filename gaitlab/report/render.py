@@ -1084,16 +1084,51 @@ def _no_pelvis_frame(session: Session, measure: str, /) -> str:
              "(no ASIS or PSIS); the thigh inclination from the vertical is reported instead")
 
 
-def _method(session: Session, scrub: Scrub, /) -> dict[str, str]:
+def _method(session: Session, scrub: Scrub, /) -> dict[str, Any]:
     """Section 6's recorded choices: events, filter, calibration and angle model.
 
-    The angle model is ``summary.json``'s ``angle_model`` (``keypoints`` when absent).
+    The angle model is ``summary.json``'s ``angle_model`` (``keypoints`` when absent); a CGM
+    2.x trial's method also says what its ``angle_model_sources`` recorded (:func:`_cgm_sources`).
     """
     return {
         "event_method": scrub(_event_method_text(session)),
         "filter": scrub(filter_text(session.run.get("filter"))),
         "calibration": scrub(calibration_text(session.run)),
         "angle_model": str(session.summary.get("angle_model") or "keypoints"),
+        "cgm": _cgm_sources(session.summary.get("angle_model_sources") or {}),
+    }
+
+
+def _cgm_sources(sources: Mapping[str, Any], /) -> dict[str, Any]:
+    """What the CGM method paragraph says, from ``summary.json``'s ``angle_model_sources``.
+
+    ``hips``: ``"file"`` (the file's own hip centres on both sides, in every frame),
+    ``"mixed"`` (the file's in some sides or frames, Harrington's in the others) or
+    ``"harrington"``; ``file_points``: some centre or segment frame is the file's own;
+    ``foot_offsets``: a static foot offset from ``PROCESSING`` was applied;
+    ``medial_midpoints``: a knee or ankle keypoint is a lateral–medial midpoint. A pooled
+    summary's values may be ``"mixed: …"`` (:func:`gaitlab.gait.trials.combine_trials`): any
+    trial's counts. A summary without the field (written before it) reads as Harrington's,
+    with none of the others.
+    """
+
+    def values(*keys: str) -> list[str]:
+        return [str(v) for key in keys for v in (sources.get(key) or {}).values()]
+
+    hips = values("hip")
+    return {
+        "hips": (
+            "file" if hips and all(v == "file" for v in hips)
+            else "mixed" if any("file" in v for v in hips)
+            else "harrington"
+        ),
+        "file_points": any(
+            "file" in v for v in values("hip", "knee", "ankle", "thigh", "tibia", "foot")
+        ),
+        "foot_offsets": any("processing" in v for v in values("foot_offsets")),
+        "medial_midpoints": any(
+            "medial_midpoint" in v for v in values("knee_keypoint", "ankle_keypoint")
+        ),
     }
 
 

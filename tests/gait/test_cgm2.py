@@ -19,9 +19,14 @@ import pytest
 from gaitlab import skeleton
 from gaitlab.cli import main
 from gaitlab.gait import compute_gait
-from gaitlab.gait.api import ANGLE_MODELS, PLUGIN_GAIT_CURVES, metrics_from_c3d
+from gaitlab.gait.api import (
+    ANGLE_MODELS,
+    PLUGIN_GAIT_CURVES,
+    metrics_from_c3d,
+    metrics_from_motion,
+)
 from gaitlab.gait.kinematics import N_PCT
-from gaitlab.gait.motion import read_motion
+from gaitlab.gait.motion import RecordedMotion, mocap_to_keypoints, read_motion
 from gaitlab.gait.plugin_gait import (
     CGM21_STYLE,
     MODEL_FOR_MARKER_SET,
@@ -175,3 +180,151 @@ def test_qualisys_subject_parameters_are_read_and_checked(motion) -> None:
     dist = np.linalg.norm(cgm.joint_centres["knee"]["left"] - trial.markers["LKNE"], axis=1)
     np.testing.assert_allclose(dist, 0.5e-3 * (120.0 + 12.0), atol=1e-9)
     assert not any("Knee width left" in n for n in cgm.assumptions)
+
+
+# --- what the notes, the summary and the report say follows the file ---------------------------
+
+
+def _motion_of(trial) -> RecordedMotion:
+    """A trial (changed in memory) as :func:`read_motion` would give it (the file is Z up)."""
+    time_s, kp, info = mocap_to_keypoints(trial)
+    return RecordedMotion(trial=trial, time_s=time_s, keypoints_m=kp, info=info)
+
+
+@pytest.fixture(scope="module")
+def lab_trial(motion):
+    """The CGM 2.4 trial with what a CGM 2.x lab file may carry besides: medial knee and ankle
+    markers (LKNM, LMED …; their midpoints with KNE / ANK 10 % past the chord function's
+    centres), the lab's own hip centres (LHJC, RHJC: Harrington's moved 10 mm forward) and a
+    static plantar flexion."""
+    base = plugin_gait_angles(motion.trial, model=CGM21_STYLE)
+    markers = dict(motion.trial.markers)
+    for side, letter in (("left", "L"), ("right", "R")):
+        knee, ankle = base.joint_centres["knee"][side], base.joint_centres["ankle"][side]
+        markers[f"{letter}KNM"] = markers[f"{letter}KNE"] + 2.2 * (knee - markers[f"{letter}KNE"])
+        markers[f"{letter}MED"] = markers[f"{letter}ANK"] + 2.2 * (ankle - markers[f"{letter}ANK"])
+        markers[f"{letter}HJC"] = base.joint_centres["hip"][side] + np.array([0.010, 0.0, 0.0])
+    processing = {**motion.trial.processing, "LStaticPlantFlex": 0.2}
+    return dataclasses.replace(motion.trial, markers=markers, processing=processing)
+
+
+def test_the_notes_say_what_was_done_for_this_file(motion, lab_trial) -> None:
+    plain = plugin_gait_angles(motion.trial, model=CGM21_STYLE).assumptions
+    assert any("no knee alignment device (KAD) or medial knee marker" in n for n in plain)
+    assert any(n.startswith("no inverse kinematics") for n in plain)
+    cgm = plugin_gait_angles(lab_trial, model=CGM21_STYLE)
+    np.testing.assert_allclose(
+        cgm.joint_centres["hip"]["left"], lab_trial.markers["LHJC"], atol=1e-12
+    )
+    assert cgm.origins["hip"] == {"left": "file", "right": "file"}
+    notes = cgm.assumptions
+    assert notes[0].startswith(
+        "CGM 2.1-style (Plug-in Gait segments, the file's own hip centres)"
+    ) and "the file's LHJC and RHJC" in notes[0]
+    # the file's hip centres placed the hips: Harrington is claimed nowhere
+    assert not any("Harrington" in n for n in notes), [n for n in notes if "Harrington" in n]
+    assert not any("medial knee marker" in n for n in notes)
+    assert any(n.startswith("medial markers in the file (LKNM, LMED, RKNM, RMED), not used")
+               for n in notes)
+    assert not any(n.startswith("no inverse kinematics") for n in notes)
+    assert any(n.startswith("the file's own model points used (LHJC, RHJC") for n in notes)
+    assert any("StaticPlantFlex +11.5°" in n for n in notes)
+    assert cgm.origins["foot_offsets"] == {"left": "processing", "right": "none"}
+    # one side's file centre, the other Harrington's: each said for its side
+    one = dataclasses.replace(
+        lab_trial, markers={k: v for k, v in lab_trial.markers.items() if k != "RHJC"}
+    )
+    mixed = plugin_gait_angles(one, model=CGM21_STYLE).assumptions[0]
+    assert "hip centres: left the file's LHJC, right Harrington 2007" in mixed, mixed
+
+
+def test_the_medial_midpoints_stay_the_knee_and_ankle_keypoints(lab_trial) -> None:
+    from gaitlab.gait.api import _with_plugin_gait_centres
+
+    lab = _motion_of(lab_trial)
+    assert lab.info["medial_midpoints"]["l_knee"] == "LKNE+LKNM"
+    pig = plugin_gait_angles(lab_trial, model=CGM21_STYLE)
+    kp, chosen = _with_plugin_gait_centres(lab.keypoints_m, pig, lab.info)
+    both = dict.fromkeys(skeleton.SIDES, "medial_midpoint")
+    assert chosen == {"knee": both, "ankle": both}
+    markers = lab_trial.markers
+    knee = kp[:, skeleton.KEYPOINT_INDEX["l_knee"]]
+    np.testing.assert_allclose(knee, 0.5 * (markers["LKNE"] + markers["LKNM"]), atol=1e-12)
+    assert np.nanmax(np.linalg.norm(knee - pig.joint_centres["knee"]["left"], axis=1)) > 1e-3
+    assert any(n.startswith("knee and ankle keypoints (events, steps) at the midpoints of "
+                            "LKNE+LKNM") for n in pig.assumptions)
+    # Plug-in Gait keeps its chord-function centres as the keypoints
+    pig_model = plugin_gait_angles(lab_trial, model=PLUGIN_GAIT)
+    kp_pig, chosen_pig = _with_plugin_gait_centres(lab.keypoints_m, pig_model, lab.info)
+    assert chosen_pig["knee"] == dict.fromkeys(skeleton.SIDES, "model")
+    np.testing.assert_allclose(kp_pig[:, skeleton.KEYPOINT_INDEX["l_knee"]],
+                               pig_model.joint_centres["knee"]["left"], atol=1e-12)
+
+
+def test_the_summary_records_the_sources(lab_trial) -> None:
+    logging.disable(logging.WARNING)
+    try:
+        summary = metrics_from_motion(_motion_of(lab_trial)).summary
+    finally:
+        logging.disable(logging.NOTSET)
+    sources = summary["angle_model_sources"]
+    assert sources["hip"] == {"left": "file", "right": "file"}
+    assert sources["file_points"]["hip"] == {"left": ["LHJC"], "right": ["RHJC"]}
+    assert sources["knee"] == {"left": "chord", "right": "chord"}
+    assert sources["medial_markers"] == {"left": ["LKNM", "LMED"], "right": ["RKNM", "RMED"]}
+    assert sources["knee_keypoint"] == dict.fromkeys(skeleton.SIDES, "medial_midpoint")
+    assert sources["foot_offsets"] == {"left": "processing", "right": "none"}
+    assert any("not the file's hip centres the angles rest on" in n
+               for n in summary["angle_model_notes"])
+
+
+def test_the_report_says_what_the_analysis_recorded(tmp_path: Path, lab_trial) -> None:
+    from gaitlab.report import write_report
+
+    out = tmp_path / "cgm"
+    logging.disable(logging.WARNING)
+    try:
+        assert main(["metrics", str(CGM24), "--out", str(out)]) == 0
+        lab = metrics_from_motion(_motion_of(lab_trial)).summary["angle_model_sources"]
+    finally:
+        logging.disable(logging.NOTSET)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["angle_model_sources"]["hip"] == {"left": "harrington", "right": "harrington"}
+    (out / "summary.json").write_text(json.dumps({**summary, "angle_model_sources": lab}))
+    for language, harrington, file_hips, offsets, medial in (
+        ("en", "Harrington et al. 2007", "Hip joint centres: the file's own",
+         "the foot offsets are those of the file's subject parameters", "midway between the "
+         "lateral and medial markers"),
+        ("es", "Harrington et al. 2007", "Centros articulares de la cadera: los del propio "
+         "archivo", "los desplazamientos del pie son los de los parámetros del sujeto",
+         "a medio camino entre los marcadores lateral y medial"),
+        ("pt", "Harrington et al. 2007", "Centros articulares da anca: os do próprio ficheiro",
+         "os desvios do pé são os dos parâmetros do sujeito", "a meio caminho entre os "
+         "marcadores lateral e medial"),
+    ):
+        write_report(out, formats=("html",), language=language, overwrite=True)
+        html = (out / "report.html").read_text()
+        assert "CGM 2.1" in html and file_hips in html, language
+        assert harrington not in html and offsets in html and medial in html, language
+        assert "no foot offsets" not in html and "ni desplazamientos del pie" not in html
+
+
+def test_a_zero_under_one_name_reads_the_next_name_in_both_paths(motion) -> None:
+    """``LKneeWidth`` 0 (not measured) and ``Knee width left`` 110: the keypoints and the
+    Plug-in Gait / CGM path both take 110 mm, and name the parameter they read."""
+    processing = {**motion.trial.processing, "LKneeWidth": 0.0, "Knee width left": 110.0,
+                  "RKneeWidth": 0.0, "MarkerDiameter": 0.0}
+    subject, notes = subject_parameters(processing)
+    assert subject.knee_width_mm["left"] == 110.0
+    assert subject.marker_diameter_mm == 14.0  # "Marker diameter" 14 read after the 0
+    assert not any("Knee width left" in n or "MarkerDiameter" in n for n in notes), notes
+    # nothing positive under any name: the note names the first name the file carries
+    assert any(n.startswith("RKneeWidth absent or 0: 100 mm assumed") for n in notes), notes
+    trial = dataclasses.replace(motion.trial, processing=processing)
+    _, _, info = mocap_to_keypoints(trial)
+    assert info["sources"]["l_knee"] == [
+        "LKNE moved medially by half the knee width (110 mm, Knee width left (LKneeWidth))"
+    ]
+    cgm = plugin_gait_angles(trial, model=CGM21_STYLE)
+    dist = np.linalg.norm(cgm.joint_centres["knee"]["left"] - trial.markers["LKNE"], axis=1)
+    np.testing.assert_allclose(dist, 0.5e-3 * (110.0 + 14.0), atol=1e-9)
