@@ -10,9 +10,7 @@ import pytest
 from support.bags import (
     PERIOD,
     STAMP0,
-    H,
     RawBag,
-    W,
     frames,
     one_camera_bag,
     small_rig,
@@ -234,18 +232,9 @@ def test_unstamped_messages_use_record_time(tmp_path: Path) -> None:
         f, s = frames(i), STAMP0 + i * PERIOD
         for cam in ("posture", "gait"):
             fr = f"{cam}_camera_optical_frame"
-            for kind, enc in (("color", "rgb8"), ("depth", "16UC1")):
-                data = np.ascontiguousarray(f[f"{cam}_{kind}"])
-                msg = bag.t["sensor_msgs/msg/Image"](
-                    header=bag.header(0, fr),
-                    height=H,
-                    width=W,
-                    encoding=enc,
-                    is_bigendian=0,
-                    step=data.nbytes // H,
-                    data=data.reshape(-1).view(np.uint8),
-                )
-                bag.write(f"/{cam}_camera/{kind}/image_raw", msg, s)
+            for kind, enc in (("color", "rgb8"), ("depth", "16UC1")):  # header stamp 0
+                bag.image(f"/{cam}_camera/{kind}/image_raw", 0, fr, enc, f[f"{cam}_{kind}"],
+                          record_ns=s)
             bag.info(f"/{cam}_camera/color/camera_info", s, fr, rig.camera(f"{cam}_camera"))
     bag.close()
     with SessionReader(p) as reader:

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 from scipy.spatial.transform import Rotation
+from support.bags import scaled_rig
 
 from gaitlab.bags.topics import TopicNames
 from gaitlab.bags.write import SessionBagWriter
-from gaitlab.calibration import CameraCalibration, Rig, default_rig
+from gaitlab.calibration import Rig, default_rig
 from gaitlab.errors import InputError, OutputError
 from gaitlab.io.atomic import OUTPUT_MARKER
 
@@ -20,16 +21,7 @@ PERIOD = 33_333_333
 
 
 def small_rig(width: int = 64, height: int = 48) -> Rig:
-    rig = default_rig()
-    cams = [
-        CameraCalibration(
-            name=c.name,
-            intrinsics=c.intrinsics.scaled(width, height),
-            walker_from_camera=c.walker_from_camera,
-        )
-        for c in (rig.posture, rig.gait)
-    ]
-    return Rig(posture=cams[0], gait=cams[1])
+    return scaled_rig(default_rig(), width, height)
 
 
 def out_path(tmp_path: Path, fmt: str) -> Path:

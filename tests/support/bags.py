@@ -18,7 +18,13 @@ W, H = 64, 48
 
 
 def small_rig(width: int = W, height: int = H) -> Rig:
+    """The test sessions' rig (the ASBGo mounting), its cameras' images ``width`` × ``height``."""
     rig = default_rig(posture_height_m=1.05, posture_pitch_deg=8.0, gait_pitch_deg=-40.0)
+    return scaled_rig(rig, width, height)
+
+
+def scaled_rig(rig: Rig, width: int, height: int) -> Rig:
+    """``rig`` with both cameras' intrinsics scaled to ``width`` × ``height`` images."""
     cams = [
         CameraCalibration(
             name=c.name,
@@ -93,7 +99,9 @@ class RawBag:
             self.conns[topic], record, self.store.serialize_ros1(msg, msg.__msgtype__)
         )
 
-    def image(self, topic: str, stamp: int, frame: str, enc: str, arr: np.ndarray) -> None:
+    def image(self, topic: str, stamp: int, frame: str, enc: str, arr: np.ndarray, *,
+              record_ns: int | None = None) -> None:
+        """An Image message stamped ``stamp``, recorded at ``record_ns`` (default: the stamp)."""
         data = np.ascontiguousarray(arr)
         h, w = data.shape[:2]
         msg = self.t["sensor_msgs/msg/Image"](
@@ -105,7 +113,7 @@ class RawBag:
             step=data.nbytes // h,
             data=data.reshape(-1).view(np.uint8),
         )
-        self.write(topic, msg, stamp)
+        self.write(topic, msg, stamp if record_ns is None else record_ns)
 
     def compressed(self, topic: str, stamp: int, frame: str, fmt: str, data: np.ndarray) -> None:
         msg = self.t["sensor_msgs/msg/CompressedImage"](
