@@ -1108,12 +1108,15 @@ def _cgm_sources(sources: Mapping[str, Any], /) -> dict[str, Any]:
     ``foot_offsets``: a static foot offset from ``PROCESSING`` was applied;
     ``medial_midpoints``: a knee or ankle keypoint is a lateral–medial midpoint. A pooled
     summary's values may be ``"mixed: …"`` (:func:`gaitlab.gait.trials.combine_trials`): any
-    trial's counts. A summary without the field (written before it) reads as Harrington's,
-    with none of the others.
+    trial's counts. A summary without the field (written before it), or with a field of another
+    shape, reads as Harrington's, with none of the others.
     """
 
-    def values(*keys: str) -> list[str]:
-        return [str(v) for key in keys for v in (sources.get(key) or {}).values()]
+    def values(*keys: str) -> list[str]:  # a record of another shape reads as absent
+        if not isinstance(sources, Mapping):
+            return []
+        parts = [sources.get(key) for key in keys]
+        return [str(v) for part in parts if isinstance(part, Mapping) for v in part.values()]
 
     hips = values("hip")
     return {

@@ -328,3 +328,14 @@ def test_a_zero_under_one_name_reads_the_next_name_in_both_paths(motion) -> None
     cgm = plugin_gait_angles(trial, model=CGM21_STYLE)
     dist = np.linalg.norm(cgm.joint_centres["knee"]["left"] - trial.markers["LKNE"], axis=1)
     np.testing.assert_allclose(dist, 0.5e-3 * (110.0 + 14.0), atol=1e-9)
+
+
+def test_a_sources_record_of_another_shape_reads_as_absent() -> None:
+    """A hand-edited summary.json: the report's CGM paragraph falls back, no traceback."""
+    from gaitlab.report.render import _cgm_sources
+
+    absent = {"hips": "harrington", "file_points": False, "foot_offsets": False,
+              "medial_midpoints": False}
+    for odd in ("file", ["hip"], {"hip": "file", "knee_keypoint": 3}, {"hip": None}):
+        assert _cgm_sources(odd) == absent, odd  # type: ignore[arg-type]
+    assert _cgm_sources({"hip": {"left": "file", "right": "file"}})["hips"] == "file"
