@@ -19,7 +19,7 @@ from gaitlab.report.keytable import SIDE_NAMES
 
 __all__ = [
     "CAMERA_NAMES", "calibration_source_text", "calibration_text", "camera_names",
-    "curve_title", "filter_text",
+    "curve_title", "despike_text", "filter_text",
     "reason_text", "speed_source_text", "training_data_text", "unmeasured_by_variable",
     "warning_text",
 ]
@@ -286,6 +286,28 @@ def filter_text(recorded: Any, /) -> str:
     if name == "none":
         return _("none")
     return ", ".join(f"{k} = {v}" for k, v in recorded.items())
+
+
+def despike_text(recorded: Any, /) -> str:
+    """``run.json``'s ``toe_despike`` as a sentence; empty where none ran.
+
+    What the Hampel identifier of :func:`gaitlab.filters.despike.despike_segments` did before the
+    low-pass: its window, threshold and floor, and the share of each toe's frames it replaced.
+    """
+    if not isinstance(recorded, Mapping) or not recorded:
+        return ""
+    try:
+        replaced = recorded["replaced_fraction"]
+        left, right = (100.0 * float(replaced[f"{p}toe"]) for p in ("l_", "r_"))
+        return _("toe spikes replaced before it (Hampel identifier on each toe's offset from its "
+                 "ankle, ± {window} s, {k} scaled MADs, at least {floor} cm): {left} % of the "
+                 "left toe's frames, {right} % of the right's").format(
+            window=_number(f"{float(recorded['half_window_s']):g}"),
+            k=_number(f"{float(recorded['k_mad']):g}"),
+            floor=_number(f"{100.0 * float(recorded['floor_m']):g}"),
+            left=_number(f"{left:.1f}"), right=_number(f"{right:.1f}"))
+    except (KeyError, TypeError, ValueError):
+        return ", ".join(f"{k} = {v}" for k, v in recorded.items())  # as recorded
 
 
 _STATUSES: Final[dict[str, str]] = {

@@ -68,6 +68,7 @@ from gaitlab.report.recorded import (
     calibration_text,
     camera_names,
     curve_title,
+    despike_text,
     filter_text,
     reason_text,
     speed_source_text,
@@ -1092,7 +1093,8 @@ def _method(session: Session, scrub: Scrub, /) -> dict[str, Any]:
     """
     return {
         "event_method": scrub(_event_method_text(session)),
-        "filter": scrub(filter_text(session.run.get("filter"))),
+        "filter": scrub("; ".join(t for t in (filter_text(session.run.get("filter")),
+                                               despike_text(session.run.get("toe_despike"))) if t)),
         "calibration": scrub(calibration_text(session.run)),
         "angle_model": str(session.summary.get("angle_model") or "keypoints"),
         "cgm": _cgm_sources(session.summary.get("angle_model_sources") or {}),

@@ -285,3 +285,38 @@ def test_filter_calibration_and_training_records_are_shown_in_the_reports_langua
                 {"rig_check": {"tolerance": "3 cm", "cameras": {}}},
                 {"rig_check": {"cameras": {"gait_camera": "ok"}}}):
         assert calibration_text(odd) == "not available"  # a hand-edited record: no traceback
+
+
+
+def test_the_toe_despike_is_stated_beside_the_filter_in_the_reports_language(
+    tmp_path: Path,
+) -> None:
+    import json
+
+    from gaitlab.report.i18n import use_language
+    from gaitlab.report.recorded import despike_text
+    from gaitlab.report.render import build_context
+    from gaitlab.report.session import load_session
+
+    despike = {"method": "Hampel identifier on each toe's offset from its ankle, before the "
+                         "low-pass", "half_window_s": 0.1, "k_mad": 3.0, "floor_m": 0.02,
+               "replaced_fraction": {"l_toe": 0.005, "r_toe": 0.0734}}
+    assert despike_text(despike) == (
+        "toe spikes replaced before it (Hampel identifier on each toe's offset from its ankle, "
+        "± 0.1 s, 3 scaled MADs, at least 2 cm): 0.5 % of the left toe's frames, 7.3 % of the "
+        "right's")
+    with use_language("pt"):
+        assert "7,3 % do direito" in despike_text(despike)
+    assert despike_text({"half_window_s": 0.1}) == "half_window_s = 0.1"  # as recorded
+    folder = write_session(tmp_path / "s", n_cycles=4, seed=1)
+    run = json.loads((folder / "run.json").read_text())
+    run["filter"] = {"name": "butterworth_zero_phase", "cutoff_hz": 6.0, "order": 4,
+                     "max_gap_s": 0.2}
+    run["toe_despike"] = despike
+    (folder / "run.json").write_text(json.dumps(run))
+    shown = build_context(load_session(folder))["method"]["filter"]
+    assert shown.startswith("zero-phase Butterworth") and "; toe spikes replaced" in shown
+    # no despike ran (the One-Euro filter, --filter none, an older run.json): nothing said
+    del run["toe_despike"]
+    (folder / "run.json").write_text(json.dumps(run))
+    assert "toe" not in build_context(load_session(folder))["method"]["filter"]
