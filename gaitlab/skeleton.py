@@ -214,6 +214,14 @@ AXES: Final[tuple[str, str, str]] = ("x", "y", "z")
 PIXEL_AXES: Final[tuple[str, str]] = ("u", "v")
 
 
+UNSEEN_CONF: Final[float] = 0.0
+"""The confidence of a keypoint whose position in a trajectory table is an estimate the cameras
+did not see (a gait-camera ankle at its image's top edge,
+:func:`gaitlab.pose.keypoints.at_the_top_edge`): the gait events and steps use the position, the
+joint angles leave it out (:func:`gaitlab.gait.compute_gait`). A keypoint missing altogether
+is NaN, whatever its confidence."""
+
+
 def trajectory_columns(keypoints: Sequence[str] = KEYPOINTS) -> list[str]:
     """Column names of a trajectory table: ``time_s``, then ``{name}_x/_y/_z/_conf`` each."""
     cols = [TIME_COLUMN]
@@ -239,8 +247,8 @@ def keypoints_to_table(
         Keypoint positions in metres, in one named frame (the walker frame for trajectories).
         NaN marks a keypoint that is missing in a frame.
     conf : ndarray, shape (n_frames, 19), optional
-        Confidence in [0, 1] per keypoint; 1 where a keypoint is present and 0 where it is NaN
-        when not given.
+        Confidence in [0, 1] per keypoint (:data:`UNSEEN_CONF` with a position: an unseen
+        estimate); 1 where a keypoint is present and 0 where it is NaN when not given.
 
     Returns
     -------

@@ -37,10 +37,12 @@ docs/measurements.md), so the metrics engine's default (0.5, meant for calibrate
 would reject every cycle."""
 
 # Options that change how fast a result comes, never what it is: left out of the fingerprint.
-ANALYSIS_REVISION: Final[str] = "2026-12-24"
+ANALYSIS_REVISION: Final[str] = "2026-12-24b"
 """The analysis's own revision, part of :meth:`AnalyzeConfig.fingerprint`: changed whenever a
 change of gaitlab changes the numbers of a session analysed with the same options and models
-(2026-12-24: the shank's width measured across dark fabric's depth holes; the toes' despike),
+(2026-12-24: the shank's width measured across dark fabric's depth holes; the toes' despike;
+2026-12-24b: ankles at the gait image's top edge unseen for the angles, the shank length bounded
+by half the leg),
 so that ``gaitlab batch`` analyses such a session again instead of keeping its older result."""
 
 _SPEED_ONLY = frozenset(

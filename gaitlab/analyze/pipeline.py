@@ -43,6 +43,7 @@ from gaitlab.errors import (
 )
 from gaitlab.filters.smoothness import jitter_m_s2
 from gaitlab.io.atomic import atomic_path, check_output_path, json_ready, output_claim
+from gaitlab.pose.keypoints import TOP_EDGE_BAND_PX, TOP_EDGE_KEYPOINTS, at_the_top_edge
 from gaitlab.pose.stream import PoseTrack, estimate_track
 from gaitlab.pose.thresholds import ConfidenceThresholds
 from gaitlab.progress import Progress
@@ -654,6 +655,7 @@ class _Trajectories:
     filtered: np.ndarray
     segment_lengths: Any  # SegmentLengths the knees were fitted to, or None
     despiked: dict[str, float] | None  # per toe, the share of frames replaced (None: not run)
+    unseen: np.ndarray  # (n, 19) bool: positions that are unseen estimates (_mark_unseen)
     raw_table: pd.DataFrame
     table: pd.DataFrame
 
@@ -690,7 +692,9 @@ def _trajectories(
     filtered, replaced = filter_track(time_s, track.keypoints_walker_m, config=config)
     filtered, lengths = fit_segments(filtered, config=config, warnings=warnings)
     timings["filter"] = time.perf_counter() - t0
-    conf_f = np.where(np.isfinite(filtered).all(axis=2), track.conf, 0.0)
+    conf = _mark_unseen(track)
+    unseen = (conf == skeleton.UNSEEN_CONF) & found
+    conf_f = np.where(np.isfinite(filtered).all(axis=2), conf, 0.0)
     return _Trajectories(
         origin_ns=origin_ns,
         time_s=time_s,
@@ -699,9 +703,23 @@ def _trajectories(
         filtered=filtered,
         segment_lengths=lengths,
         despiked=replaced,
-        raw_table=skeleton.keypoints_to_table(time_s, track.keypoints_walker_m, conf=track.conf),
+        unseen=unseen,
+        raw_table=skeleton.keypoints_to_table(time_s, track.keypoints_walker_m, conf=conf),
         table=skeleton.keypoints_to_table(time_s, filtered, conf=conf_f),
     )
+
+
+def _mark_unseen(track: PoseTrack, /) -> np.ndarray:
+    """The track's confidences, :data:`gaitlab.skeleton.UNSEEN_CONF` where a keypoint is unseen.
+
+    Unseen: a gait-camera ankle at the image's top edge (:func:`gaitlab.pose.keypoints.
+    at_the_top_edge`), whose 3D-Stage position the events keep and the angles leave out.
+    """
+    k = skeleton.N_POSE_KEYPOINTS
+    unseen = np.zeros(track.conf.shape, dtype=bool)
+    unseen[:, :k] = at_the_top_edge(track.uv_px[:, :k], track.camera_index[:, :k])
+    unseen &= np.isfinite(track.keypoints_walker_m).all(axis=2)
+    return np.asarray(np.where(unseen, skeleton.UNSEEN_CONF, track.conf))
 
 
 @dataclass
@@ -859,6 +877,11 @@ def _run_record(
         "filter": _filter_record(config),
         "segment_lengths": _segment_record(traj.segment_lengths),
         "toe_despike": _despike_record(traj.despiked),
+        "unseen_at_the_top_edge": {
+            "band_px": TOP_EDGE_BAND_PX,
+            "fraction": {skeleton.KEYPOINTS[j]: float(traj.unseen[:, j].mean())
+                         for j in TOP_EDGE_KEYPOINTS},
+        },
         "knees": _knees_record(config, track),
         "event_method": config.event_method,
         "hs_correction": config.hs_correction,

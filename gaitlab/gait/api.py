@@ -295,11 +295,13 @@ def compute_gait(
     """
     options = event_options or EventOptions(method=event_method)
     warnings: list[str] = []
-    time_s, kp_seen, conf, rate_hz = _read_table(table, source=source)
+    time_s, kp_table, conf, rate_hz = _read_table(table, source=source)
     # the events' keypoints: a pelvis seen too little is stood in by the legs; the angles keep
-    # the keypoints as seen
-    kp_raw, core_idx = _stand_in_for_an_unseen_pelvis(time_s, kp_seen, warnings=warnings)
-    if kp_raw is not kp_seen:  # a pelvis off its place over the knees is no pelvis for angles
+    # the keypoints as seen, without the unseen estimates (confidence 0)
+    kp_raw, core_idx = _stand_in_for_an_unseen_pelvis(time_s, kp_table, warnings=warnings)
+    unseen = (conf == skeleton.UNSEEN_CONF) & np.isfinite(kp_table).all(axis=2)
+    kp_seen = _seen(kp_table, unseen)
+    if kp_raw is not kp_table:  # a pelvis off its place over the knees is no pelvis for angles
         kp_seen = kp_seen.copy()
         kp_seen[_pelvis_unseen(kp_seen, kp_seen[:, [KP["l_knee"], KP["r_knee"]]]), KP["pelvis"]] \
             = np.nan
@@ -333,7 +335,8 @@ def compute_gait(
     every_angle = {**joint_angles(kp_angles, frame), **given}
     cycle_curves, kin_cols = _cycle_kinematics(time_s, every_angle, timing)
     unmeasured = _unmeasured_angles(
-        time_s, kp_seen, conf, timing, cycle_curves, kin_cols, given=given, validity=validity
+        time_s, kp_seen, conf, timing, cycle_curves, kin_cols, given=given, validity=validity,
+        unseen=unseen,
     )
     mean_conf, valid, reasons = _validate_cycles(
         timing, time_s, kp_raw, conf, kp, frame, spatial, odometry=odom, validity=validity,
@@ -444,6 +447,20 @@ def _read_table(
     if not np.all(np.isfinite(time_s)) or np.any(dt <= 0):
         raise InputError(f"{source}: time_s must increase strictly from row to row")
     return time_s, kp_raw, conf, 1.0 / float(np.median(dt))
+
+
+def _seen(kp: np.ndarray, unseen: np.ndarray, /) -> np.ndarray:
+    """The keypoints as the angles take them: NaN where a position is an ``unseen`` estimate.
+
+    A position with confidence :data:`gaitlab.skeleton.UNSEEN_CONF` is where the pose stages
+    put a keypoint the cameras did not see (an ankle beyond the gait image's top edge): the
+    events and steps use it, the angles do not. Returns ``kp`` itself where there is none.
+    """
+    if not unseen.any():
+        return kp
+    out = kp.copy()
+    out[unseen] = np.nan
+    return out
 
 
 LEGS_ONLY_PELVIS_WINDOW_S: float = 1.5
@@ -672,8 +689,12 @@ def _unmeasured_angles(
     *,
     given: Mapping[str, Any],
     validity: ValidityOptions | None,
+    unseen: np.ndarray,
 ) -> list[str]:
     """Per cycle, the angles it does not measure and why; those angles are blanked in place.
+
+    ``unseen`` (n, 19) marks the positions left out of ``kp_raw`` as unseen estimates
+    (:data:`gaitlab.skeleton.UNSEEN_CONF`), which the reason names.
 
     Each angle of each cycle is judged on its own keypoints
     (:func:`gaitlab.gait.kinematics.angle_keypoints`; a variable in ``given`` on its own
@@ -704,12 +725,17 @@ def _unmeasured_angles(
             missing, mean_conf = _cycle_data_quality(
                 time_s, kp_raw, conf, timing.iloc[rows], core_idx=[KP[n] for n in names]
             ) if names else (np.zeros(len(rows)), np.full(len(rows), np.nan))
+            beyond = _cycle_fraction(
+                time_s, np.asarray(unseen[:, [KP[n] for n in names]].any(axis=1)),
+                timing.iloc[rows],
+            ) if names else np.zeros(len(rows))
             gaps = np.isnan(curves).mean(axis=1)
             left_out = np.zeros(len(rows), dtype=bool)
             for j, row in enumerate(rows.tolist()):
                 why = unmeasured_reason(
                     missing_fraction=float(missing[j]), mean_conf=float(mean_conf[j]),
                     gap_fraction=float(gaps[j]), options=validity,
+                    unseen_fraction=float(beyond[j]),
                 )
                 if why:
                     reasons[row].append(f"{variable}: {why}")
@@ -728,6 +754,14 @@ def _cycle_frames(time_s: np.ndarray, timing: pd.DataFrame, /) -> tuple[np.ndarr
     return i0, i1
 
 
+def _cycle_fraction(time_s: np.ndarray, flagged: np.ndarray, timing: pd.DataFrame, /
+                    ) -> np.ndarray:
+    """Per cycle, the fraction of its frames that are ``flagged`` (n_frames,) bool."""
+    i0, i1 = _cycle_frames(time_s, timing)
+    cum = np.concatenate([[0.0], np.cumsum(flagged)])
+    return np.asarray((cum[i1] - cum[i0]) / np.maximum(i1 - i0, 1))
+
+
 def _cycle_data_quality(
     time_s: np.ndarray, kp_raw: np.ndarray, conf: np.ndarray, timing: pd.DataFrame, /,
     *, core_idx: list[int],
@@ -738,10 +772,9 @@ def _cycle_data_quality(
     confidence is NaN for a cycle without any.
     """
     i0, i1 = _cycle_frames(time_s, timing)
-    count = np.maximum(i1 - i0, 1)
-    core_missing_raw = np.isnan(kp_raw).any(axis=2)[:, core_idx].any(axis=1)
-    cum_missing = np.concatenate([[0.0], np.cumsum(core_missing_raw)])
-    missing_fraction = (cum_missing[i1] - cum_missing[i0]) / count
+    missing_fraction = _cycle_fraction(
+        time_s, np.isnan(kp_raw).any(axis=2)[:, core_idx].any(axis=1), timing
+    )
     core_conf = conf[:, core_idx]
     conf_ok = np.isfinite(core_conf)
     cum_conf = np.concatenate([[0.0], np.cumsum(np.where(conf_ok, core_conf, 0.0).sum(axis=1))])

@@ -296,6 +296,7 @@ def unmeasured_reason(
     mean_conf: float,
     gap_fraction: float,
     options: ValidityOptions | None = None,
+    unseen_fraction: float = 0.0,
 ) -> str:
     """Why one cycle does not measure one angle; ``""`` when it does.
 
@@ -312,11 +313,17 @@ def unmeasured_reason(
         Fraction of the cycle's angle curve still missing after short gaps are filled.
     options : ValidityOptions, optional
         ``max_missing_fraction`` and ``min_mean_conf`` (the thresholds a cycle's timing meets).
+    unseen_fraction : float
+        Fraction of the cycle's frames where one of the keypoints is an unseen estimate
+        (:data:`gaitlab.skeleton.UNSEEN_CONF`: beyond its image's edge), counted in
+        ``missing_fraction`` too; said beside it.
     """
     options = options or ValidityOptions()
     why = []
     if missing_fraction > options.max_missing_fraction:
-        why.append(f"missing data ({100 * missing_fraction:.0f} % of frames)")
+        beyond = (f", {100 * unseen_fraction:.0f} % beyond the image's edge"
+                  if unseen_fraction >= 0.005 else "")
+        why.append(f"missing data ({100 * missing_fraction:.0f} % of frames{beyond})")
     elif gap_fraction > MAX_CURVE_GAP_FRACTION:
         why.append(f"gaps over {100 * gap_fraction:.0f} % of the cycle")
     if mean_conf < options.min_mean_conf:

@@ -6,6 +6,7 @@
   robust to dead pixels: the median of the valid pixels in a small window, NaN and a flag when
   the window has none.
 - :func:`normalize_2d` and :func:`lifter_features`: what the 3D-Stage takes in.
+- :func:`at_the_top_edge`: the gait camera's ankles that may lie beyond its image's top edge.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from gaitlab.calibration import Rig
 from gaitlab.errors import InputError
 from gaitlab.pose.preprocess import CAMERA_SIZE, DEPTH_RANGE_M
 from gaitlab.pose.projection import backproject_to_posture
+from gaitlab.skeleton import KEYPOINT_INDEX
 from gaitlab.skeleton import N_POSE_KEYPOINTS as N_KEYPOINTS
 
 DEPTH_WINDOW_PX: Final[int] = 5
@@ -50,6 +52,40 @@ RIG_FEATURES: Final[tuple[str, ...]] = tuple(
 ``rig_features``): for each camera, the first two columns of the rotation of its
 ``walker_from_camera`` transform (the 6D rotation representation of Zhou et al. 2019) and its
 position in the walker frame, m."""
+
+
+TOP_EDGE_BAND_PX: Final[float] = 20.0
+"""Rows of the gait camera's image, from its top edge (640×480 px), where a 2D-Stage ankle is not
+taken as seen: a heatmap puts a keypoint beyond the edge on its first rows, with full
+confidence. With a tall subject or a steep mounting the ankle leaves the top of the image in
+swing. Chosen on the validation sessions: docs/measurements.md, "Ankles beyond the top edge"."""
+
+TOP_EDGE_KEYPOINTS: Final[tuple[int, ...]] = (KEYPOINT_INDEX["r_ankle"], KEYPOINT_INDEX["l_ankle"])
+"""The keypoints :func:`at_the_top_edge` applies to. The knees at the top edge are the shank's
+business (:mod:`gaitlab.pose.shank`); the toes never reach it."""
+
+
+def at_the_top_edge(uv_camera_px: np.ndarray, camera_index: np.ndarray, /) -> np.ndarray:
+    """(N, 17) bool: gait-camera ankles within :data:`TOP_EDGE_BAND_PX` of the image's top edge.
+
+    They get no 3D position (:meth:`gaitlab.pose.onnx.PoseEstimator.observe`): where the ankle
+    is beyond the edge the 2D-Stage still marks it on the edge's rows, and its 3D is then
+    12–16 cm off (the shank's fit needs the ankle too, so the knee of such a frame set is the
+    3D-Stage's).
+    """
+    uv = np.asarray(uv_camera_px, dtype=np.float64)
+    cam = np.asarray(camera_index)
+    if uv.ndim != 3 or uv.shape[1:] != (N_KEYPOINTS, 2) or cam.shape != uv.shape[:2]:
+        raise InputError(
+            f"at_the_top_edge: expected keypoints (N, {N_KEYPOINTS}, 2) and camera indices "
+            f"(N, {N_KEYPOINTS}), got {uv.shape} and {cam.shape}"
+        )
+    out = np.zeros(cam.shape, dtype=bool)
+    rows = uv[:, TOP_EDGE_KEYPOINTS, 1]
+    out[:, TOP_EDGE_KEYPOINTS] = (cam[:, TOP_EDGE_KEYPOINTS] == 1) & (
+        np.nan_to_num(rows, nan=np.inf) < TOP_EDGE_BAND_PX
+    )
+    return out
 
 
 def rig_features(rig: Rig, /) -> np.ndarray:

@@ -555,6 +555,19 @@ too little to move it where they cross."""
 MIN_FRAMES_FOR_SHANK: Final[int] = 30
 """Fewest frame sets with a 3D-Stage knee and ankle that a side's shank length may rest on."""
 
+LEG_EXTENDED_PERCENTILE: Final[float] = 95.0
+"""The percentile of a side's 3D-Stage hip–ankle distances taken as its leg's length: the leg
+near full extension (heel strike, terminal stance), past the odd frame set off its place."""
+
+MAX_SHANK_OF_HALF_LEG: Final[float] = 1.25
+"""Longest a side's shank length (the median 3D-Stage knee–ankle distance) may be against half
+its leg's length (:data:`LEG_EXTENDED_PERCENTILE`) before that median is taken for knees the
+3D-Stage put off their place (a knee beyond both images) and half the leg is used instead:
+thigh and shank are of one length within a few per cent (0.245 and 0.246 of the height, Winter
+2009, "Biomechanics and Motor Control of Human Movement", Table 4.1). Set in the gap the
+validation sessions show: their sides' median reaches 0.95–1.09 of half the leg, the knees off
+their place 1.50–1.77 (docs/measurements.md, "A shank length off its place")."""
+
 
 @dataclass(frozen=True)
 class PlacedKnees:
@@ -636,8 +649,9 @@ def place_knees(
     -----
     The shank length of a side is the median 3D-Stage knee–ankle distance over the session
     (a bone does not change length, and the median of a few hundred frames is steady where each
-    frame's knee is not). The ankle keeps the 3D-Stage's position along the measured axis and
-    loses what it had across it: it goes to the nearest point of the axis. The knee is then
+    frame's knee is not), bounded by half the leg (:func:`_shank_length`). The ankle keeps the
+    3D-Stage's position along the measured axis and loses what it had across it: it goes to the
+    nearest point of the axis. The knee is then
     ``ankle + length × direction``, or, with the thigh measured too, where the thigh's line from
     the 3D-Stage's hip meets the shank's (the hip's position is the 3D-Stage's strength, the
     thigh's direction its weakness). Where the shank was not measured, or the ankle has no 3D
@@ -651,9 +665,7 @@ def place_knees(
     for s, side in enumerate(SIDES):
         knee, ankle = index[SIDE_PREFIX[side] + "knee"], index[SIDE_PREFIX[side] + "ankle"]
         lifted = np.isfinite(kp[:, knee]).all(axis=-1)
-        bone = np.linalg.norm(kp[:, knee] - kp[:, ankle], axis=-1)
-        bone = bone[np.isfinite(bone)]
-        length = float(np.median(bone)) if bone.size >= MIN_FRAMES_FOR_SHANK else float("nan")
+        length = _shank_length(kp[:, index[SIDE_PREFIX[side] + "hip"]], kp[:, knee], kp[:, ankle])
         lengths[side] = length
         source[lifted, s] = KNEE_SOURCES.index("lifted")
         if not np.isfinite(length):
@@ -671,6 +683,27 @@ def place_knees(
             _meet_thighs(kp, source, placed, s, thighs, index=index, shank_m=length,
                          lifted=np.asarray(keypoints_m, dtype=np.float64))
     return PlacedKnees(keypoints_m=kp, conf=cf, source=source, shank_m=lengths)
+
+
+def _shank_length(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, /) -> float:
+    """A side's shank length from the 3D-Stage's hip, knee and ankle (M, 3) over a session, m.
+
+    The median knee–ankle distance; where it is over :data:`MAX_SHANK_OF_HALF_LEG` times half
+    the leg's length (hip–ankle, :data:`LEG_EXTENDED_PERCENTILE`), half the leg. NaN with fewer
+    than :data:`MIN_FRAMES_FOR_SHANK` frame sets to rest on.
+    """
+    bone = np.linalg.norm(knee - ankle, axis=-1)
+    bone = bone[np.isfinite(bone)]
+    if bone.size < MIN_FRAMES_FOR_SHANK:
+        return float("nan")
+    length = float(np.median(bone))
+    leg = np.linalg.norm(hip - ankle, axis=-1)
+    leg = leg[np.isfinite(leg)]
+    if leg.size >= MIN_FRAMES_FOR_SHANK:
+        half_leg = 0.5 * float(np.percentile(leg, LEG_EXTENDED_PERCENTILE))
+        if length > MAX_SHANK_OF_HALF_LEG * half_leg:
+            return half_leg
+    return length
 
 
 def _meet_thighs(

@@ -37,6 +37,8 @@ def test_analyze_writes_a_complete_session_folder(short_session, tiny_models, tm
     despike = run["toe_despike"]  # the toes' spikes, before the low-pass
     assert despike["k_mad"] > 0 and set(despike["replaced_fraction"]) == {"l_toe", "r_toe"}
     assert all(0.0 <= v <= 1.0 for v in despike["replaced_fraction"].values())
+    edge = run["unseen_at_the_top_edge"]  # ankles beyond the gait image's top edge
+    assert edge["band_px"] > 0 and set(edge["fraction"]) == {"l_ankle", "r_ankle"}
     assert run["input_sha256"] and run["input"]["calibration_source"]
     assert {"read_decode", "preprocess", "pose", "filter", "total"} <= set(run["timings_s"])
     assert run["threads"]["decode"] == 1  # a raw bag is read and decoded in the reader's thread

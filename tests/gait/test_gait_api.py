@@ -165,6 +165,33 @@ def test_a_cycle_keeps_every_measure_its_data_allow(walk: tuple) -> None:
                for w in result.warnings)
 
 
+def test_an_unseen_estimate_keeps_the_steps_and_leaves_out_the_angles(walk: tuple) -> None:
+    # The left ankle beyond the gait image's top edge in every swing (its position the pose
+    # stages' estimate, 15 cm off, confidence UNSEEN_CONF): the events and steps still use the
+    # position; the knee and ankle angles of those cycles are left out, their reason naming it.
+    time_s, kp, _ = walk
+    whole = compute_gait(skeleton.keypoints_to_table(time_s, kp))
+    lifted = kp[:, KP["l_ankle"], 2] > np.percentile(kp[:, KP["l_ankle"], 2], 70)  # in swing
+    kp = kp.copy()
+    kp[lifted, KP["l_ankle"], 2] -= 0.15
+    conf = np.where(np.isfinite(kp).all(axis=2), 1.0, 0.0)
+    conf[lifted, KP["l_ankle"]] = skeleton.UNSEEN_CONF
+    result = compute_gait(skeleton.keypoints_to_table(time_s, kp, conf=conf))
+    c, w = result.cycles, whole.cycles
+    assert c.valid.sum() == w.valid.sum()
+    np.testing.assert_allclose(c.stance_pct, w.stance_pct, atol=2.0)
+    np.testing.assert_allclose(c.step_length_m, w.step_length_m, atol=0.02)
+    left = c.side == "left"
+    assert c.loc[left, ["knee_rom_deg", "ankle_rom_deg"]].isna().all().all()
+    assert c[left].unmeasured.str.contains(
+        r"ankle_dorsiflexion_deg: missing data \(\d+ % of frames, \d+ % beyond the image's "
+        r"edge\)").all()
+    assert c.loc[~left, "knee_rom_deg"].notna().all() and c.loc[~left, "unmeasured"].eq("").all()
+    # Without the mark the same table reads the estimate as seen: a wrong angle, not an empty one
+    marked_seen = compute_gait(skeleton.keypoints_to_table(time_s, kp)).cycles
+    assert marked_seen.loc[marked_seen.side == "left", "ankle_rom_deg"].notna().all()
+
+
 def test_knees_never_seen_leave_the_spatiotemporal_measures(walk: tuple) -> None:
     # Knees out of view in every frame (a tall subject, a steep mounting): the session is
     # still measured, its knee angles empty with their reason.

@@ -202,6 +202,27 @@ def test_knees_are_placed_a_shank_length_up_the_measured_axis() -> None:
     assert (placed.source[:, 0] == KNEE_SOURCES.index("none")).all()
 
 
+def test_a_shank_longer_than_half_the_leg_is_half_the_leg() -> None:
+    # The 3D-Stage's knees off their place (beyond both images): 0.80 m from the ankle on a leg
+    # of 0.96 m. The shank is placed at half the leg instead; a plausible median is kept.
+    n = 60
+    ankle, _ = _leg(0.0)
+    up = np.array([0.0, 0.0, 1.0])
+    for knee_m, hip_m, expected in ((0.80, 0.96, 0.48), (0.44, 0.90, 0.44), (0.58, 0.96, 0.58)):
+        kp, conf = _track(n, ankle, ankle + knee_m * up)
+        kp[:, KEYPOINT_INDEX["r_hip"]] = ankle + hip_m * up
+        kp[: n // 2, KEYPOINT_INDEX["r_hip"], 2] -= 0.05  # a flexed knee: a shorter hip–ankle
+        shanks = ShankObservation(
+            direction_walker=np.tile([[np.nan] * 3, up], (n, 1, 1)),
+            support=np.tile([0.0, 0.8], (n, 1)), rms_m=np.tile([np.nan, 0.002], (n, 1)),
+            axis_point_walker=np.tile([[np.nan] * 3, ankle], (n, 1, 1)),
+        )
+        placed = place_knees(kp, conf, shanks, index=KEYPOINT_INDEX)
+        assert placed.shank_m["right"] == pytest.approx(expected, abs=1e-6)
+        np.testing.assert_allclose(placed.keypoints_m[:, KEYPOINT_INDEX["r_knee"]],
+                                   np.tile(ankle + expected * up, (n, 1)), atol=1e-9)
+
+
 THIGH_M = 0.42
 THIGH_RADIUS_M = 0.075
 

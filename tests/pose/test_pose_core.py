@@ -220,6 +220,33 @@ def test_missing_predictions_count_as_wrong_in_pck():
         metrics.mpjpe(pred[:, :5], gt)
 
 
+def test_an_ankle_at_the_gait_images_top_edge_is_not_taken_as_seen():
+    from gaitlab.analyze.pipeline import _mark_unseen
+    from gaitlab.pose.stream import PoseTrack
+    from gaitlab.skeleton import KEYPOINT_INDEX, N_KEYPOINTS, UNSEEN_CONF
+
+    la, ra, lk = KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"], KEYPOINT_INDEX["l_knee"]
+    uv = np.full((4, N_POSE_KEYPOINTS, 2), 300.0)
+    cam = np.ones((4, N_POSE_KEYPOINTS), dtype=np.int8)
+    uv[0, la, 1] = 8.0  # beyond the edge, marked on its first rows
+    uv[1, la, 1] = kpm.TOP_EDGE_BAND_PX + 1.0  # in view
+    uv[2, la, 1], cam[2, la] = 8.0, 0  # the posture camera's: not its business
+    uv[3, [lk, ra], 1] = 8.0  # a knee at the edge is the shank's; a missing ankle stays missing
+    edge = kpm.at_the_top_edge(uv, cam)
+    assert edge[0, la] and edge.sum() == 2 and edge[3, ra]
+    kp = np.zeros((4, N_KEYPOINTS, 3))
+    kp[3, ra] = np.nan
+    track = PoseTrack(time_ns=np.arange(4), keypoints_walker_m=kp,
+                      conf=np.full((4, N_KEYPOINTS), 0.9),
+                      uv_px=np.concatenate([uv, np.zeros((4, 2, 2))], axis=1),
+                      camera_index=np.concatenate([cam, np.full((4, 2), -1, np.int8)], axis=1))
+    conf = _mark_unseen(track)
+    assert conf[0, la] == UNSEEN_CONF and (conf[np.arange(4) != 0] == 0.9).all()
+    assert (np.delete(conf[0], la) == 0.9).all()
+    with pytest.raises(InputError, match="at_the_top_edge"):
+        kpm.at_the_top_edge(uv[:, :5], cam)
+
+
 def test_n_keypoints_matches_skeleton():
     assert len(kpm.LIFTER_FEATURES) * N_POSE_KEYPOINTS == 119
 
