@@ -694,6 +694,7 @@ def _trajectories(
     timings["filter"] = time.perf_counter() - t0
     conf = _mark_unseen(track)
     unseen = (conf == skeleton.UNSEEN_CONF) & found
+    _warn_unseen(unseen, warnings=warnings)
     conf_f = np.where(np.isfinite(filtered).all(axis=2), conf, 0.0)
     return _Trajectories(
         origin_ns=origin_ns,
@@ -720,6 +721,24 @@ def _mark_unseen(track: PoseTrack, /) -> np.ndarray:
     unseen[:, :k] = at_the_top_edge(track.uv_px[:, :k], track.camera_index[:, :k])
     unseen &= np.isfinite(track.keypoints_walker_m).all(axis=2)
     return np.asarray(np.where(unseen, skeleton.UNSEEN_CONF, track.conf))
+
+
+UNSEEN_WARNING_FRACTION: float = 0.01
+"""Share of the frame sets with an ankle beyond the gait image's top edge from which analyze
+warns (a tall subject, or a mounting too steep for the subject)."""
+
+
+def _warn_unseen(unseen: np.ndarray, /, *, warnings: list[str]) -> None:
+    """A warning per ankle at the gait image's top edge in more than a few frame sets."""
+    for side in skeleton.SIDES:
+        share = float(unseen[:, skeleton.KEYPOINT_INDEX[skeleton.SIDE_PREFIX[side] + "ankle"]]
+                      .mean())
+        if share >= UNSEEN_WARNING_FRACTION:
+            warnings.append(
+                f"the {side} ankle is at the top edge of the gait camera's image in "
+                f"{100 * share:.0f} % of the frame sets (beyond it in swing: a tall subject or a "
+                "steep mounting); the knee and ankle angles leave those frame sets out"
+            )
 
 
 @dataclass

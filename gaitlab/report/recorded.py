@@ -165,6 +165,13 @@ _WARNINGS: Final[tuple[tuple[re.Pattern[str], str, Callable[..., dict[str, str]]
      lambda cam, src, parts, cm, deg: {"camera": camera_names(cam), "source": src,
                                        "parts": _rig_parts(parts), "cm": _number(cm),
                                        "deg": _number(deg)}),
+    (re.compile(r"the (left|right) ankle is at the top edge of the gait camera's image in "
+                r"(\d+) % of the frame sets \(beyond it in swing: a tall subject or a steep "
+                r"mounting\); the knee and ankle angles leave those frame sets out"),
+     N_("the {side} ankle is at the top edge of the gait camera's image in {a} % of the frame "
+        "sets (beyond it in swing: a tall subject or a steep mounting); the knee and ankle "
+        "angles leave those frame sets out"),
+     lambda side, a: {"side": _(SIDE_NAMES[side]), "a": a}),
     (re.compile(r"rig self-check not done: (.+)"), N_("rig self-check not done: {a}"),
      lambda a: {"a": a}),
     (re.compile(r"recording cut short: (.+) could not be read as written \((.+)\); (\d+) "

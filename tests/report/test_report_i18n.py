@@ -225,7 +225,27 @@ RECORDED_WARNINGS = (
     "recording cut short: visit2.bag could not be read as written (Bag index looks damaged); "
     "310 complete messages were recovered by reading it front to back, up to 7.75 s after its "
     "first message — the session ends there",
+    "the left ankle is at the top edge of the gait camera's image in 27 % of the frame sets "
+    "(beyond it in swing: a tall subject or a steep mounting); the knee and ankle angles leave "
+    "those frame sets out",
 )
+
+
+def test_the_unseen_ankle_warning_is_the_one_the_report_knows() -> None:
+    import numpy as np
+
+    from gaitlab import skeleton
+    from gaitlab.analyze.pipeline import _warn_unseen
+
+    unseen = np.zeros((100, skeleton.N_KEYPOINTS), dtype=bool)
+    unseen[:27, skeleton.KEYPOINT_INDEX["l_ankle"]] = True
+    unseen[:1, skeleton.KEYPOINT_INDEX["r_ankle"]] = True  # 1 %: warned too
+    warnings: list[str] = []
+    _warn_unseen(unseen, warnings=warnings)
+    assert warnings[0] == RECORDED_WARNINGS[-1] and warnings[1].startswith("the right ankle")
+    warnings.clear()
+    _warn_unseen(unseen[1:], warnings=warnings)  # under 1 % of the right's: not warned
+    assert len(warnings) == 1
 
 
 @pytest.mark.parametrize("recorded", RECORDED_WARNINGS)
