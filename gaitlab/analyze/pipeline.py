@@ -473,7 +473,7 @@ def _analyze(
     timings = reading.timings
     traj = _trajectories(
         session.name, reading.track, config=config, models=models, warnings=warnings,
-        timings=timings,
+        timings=timings, rig=reading.rig,
     )
     metrics = _gait_metrics(
         session.name, traj, reading.odometry, config=config, models=models,
@@ -565,6 +565,7 @@ class _Reading:
     rig_check: dict[str, Any] | None = None  # gaitlab.floor.rig_self_check's record
     recording: dict[str, Any] | None = None  # how much of a cut-short bag was recovered
     decode_threads: int | None = None  # the threads that decoded the images, when the source says
+    rig: Any = None  # the session's Rig, as the pose stages used it
 
 
 def _rig_check(source: Any, config: AnalyzeConfig, /) -> tuple[dict[str, Any] | None, list[str]]:
@@ -625,6 +626,7 @@ def _read_session(
             cameras=cameras,
             keypoints_left_out=left_out,
             kept=keeper.kept,
+            rig=source.rig,
             decode_threads=getattr(source, "decode_threads_used", None),
             sync_stats=source.sync_stats(stream),
             odometry=source.odometry(),
@@ -656,6 +658,7 @@ class _Trajectories:
     segment_lengths: Any  # SegmentLengths the knees were fitted to, or None
     despiked: dict[str, float] | None  # per toe, the share of frames replaced (None: not run)
     unseen: np.ndarray  # (n, 19) bool: positions that are unseen estimates (_mark_unseen)
+    feet_off_2d_px: dict[str, float]  # per foot keypoint, the median reprojection distance
     raw_table: pd.DataFrame
     table: pd.DataFrame
 
@@ -669,8 +672,13 @@ def _trajectories(
     models: _Models,
     warnings: list[str],
     timings: dict[str, float],
+    rig: Any = None,
 ) -> _Trajectories:
-    """Check that somebody was seen, then filter the trajectories (NaN gaps kept)."""
+    """Check that somebody was seen, then filter the trajectories (NaN gaps kept).
+
+    With the session's ``rig``, also how far the 3D feet lie from their 2D points
+    (:func:`feet_off_their_2d_px`), with a warning where a foot is off them.
+    """
     n = len(track.time_ns)
     if n == 0:
         raise BagError(f"{name}: no synchronised frame set could be formed")
@@ -695,6 +703,8 @@ def _trajectories(
     conf = _mark_unseen(track)
     unseen = (conf == skeleton.UNSEEN_CONF) & found
     _warn_unseen(unseen, warnings=warnings)
+    feet_px = feet_off_their_2d_px(track, rig) if rig is not None else {}
+    _warn_feet_off(feet_px, warnings=warnings)
     conf_f = np.where(np.isfinite(filtered).all(axis=2), conf, 0.0)
     return _Trajectories(
         origin_ns=origin_ns,
@@ -705,6 +715,7 @@ def _trajectories(
         segment_lengths=lengths,
         despiked=replaced,
         unseen=unseen,
+        feet_off_2d_px=feet_px,
         raw_table=skeleton.keypoints_to_table(time_s, track.keypoints_walker_m, conf=conf),
         table=skeleton.keypoints_to_table(time_s, filtered, conf=conf_f),
     )
@@ -738,6 +749,47 @@ def _warn_unseen(unseen: np.ndarray, /, *, warnings: list[str]) -> None:
                 f"the {side} ankle is at the top edge of the gait camera's image in "
                 f"{100 * share:.0f} % of the frame sets (beyond it in swing: a tall subject or a "
                 "steep mounting); the knee and ankle angles leave those frame sets out"
+            )
+
+
+FEET_OFF_2D_PX: float = 25.0
+"""Median distance in the gait camera's image, px (640×480), between a foot keypoint's 3D
+position projected back and the 2D-Stage's point it was lifted from, beyond which the 3D foot
+is not what the camera saw. Held-out sessions stay within 2–15 px; with a short subject's hips
+on the posture image's bottom edge the 3D-Stage moves a foot 11–23 cm while its 2D points are
+right, 40–67 px (docs/measurements.md, "Feet off their 2D points")."""
+
+
+def feet_off_their_2d_px(track: PoseTrack, rig: Any, /) -> dict[str, float]:
+    """Per ankle and toe, the median reprojection distance of its 3D position, gait camera px.
+
+    Over the frame sets where the keypoint has a 3D position and was found in the gait
+    camera's image; NaN where there is none.
+    """
+    out: dict[str, float] = {}
+    for name in ("l_ankle", "l_toe", "r_ankle", "r_toe"):
+        j = skeleton.KEYPOINT_INDEX[name]
+        seen = (track.camera_index[:, j] == 1) & np.isfinite(track.keypoints_walker_m[:, j]).all(
+            axis=1) & np.isfinite(track.uv_px[:, j]).all(axis=1)
+        if not seen.any():
+            out[name] = float("nan")
+            continue
+        uv = rig.gait.project_walker(track.keypoints_walker_m[seen, j])
+        out[name] = float(np.nanmedian(np.linalg.norm(uv - track.uv_px[seen, j], axis=1)))
+    return out
+
+
+def _warn_feet_off(feet_px: dict[str, float], /, *, warnings: list[str]) -> None:
+    """A warning per side whose ankle or toe lies off its 2D points (:data:`FEET_OFF_2D_PX`)."""
+    for side in skeleton.SIDES:
+        p = skeleton.SIDE_PREFIX[side]
+        worst = max((feet_px.get(p + k, float("nan")) for k in ("ankle", "toe")),
+                    key=lambda v: -1.0 if v != v else v)
+        if worst == worst and worst > FEET_OFF_2D_PX:
+            warnings.append(
+                f"the {side} foot's 3D position lies {worst:.0f} px (median) from the points the "
+                "gait camera saw it at: the step lengths, their symmetry index and the ankle "
+                "angle of that side are not reliable"
             )
 
 
@@ -896,6 +948,7 @@ def _run_record(
         "filter": _filter_record(config),
         "segment_lengths": _segment_record(traj.segment_lengths),
         "toe_despike": _despike_record(traj.despiked),
+        "feet_off_their_2d_px": {"limit_px": FEET_OFF_2D_PX, "median": traj.feet_off_2d_px},
         "unseen_at_the_top_edge": {
             "band_px": TOP_EDGE_BAND_PX,
             "fraction": {skeleton.KEYPOINTS[j]: float(traj.unseen[:, j].mean())

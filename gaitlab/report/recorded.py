@@ -172,6 +172,13 @@ _WARNINGS: Final[tuple[tuple[re.Pattern[str], str, Callable[..., dict[str, str]]
         "sets (beyond it in swing: a tall subject or a steep mounting); the knee and ankle "
         "angles leave those frame sets out"),
      lambda side, a: {"side": _(SIDE_NAMES[side]), "a": a}),
+    (re.compile(r"the (left|right) foot's 3D position lies (\d+) px \(median\) from the points "
+                r"the gait camera saw it at: the step lengths, their symmetry index and the ankle "
+                r"angle of that side are not reliable"),
+     N_("the {side} foot's 3D position lies {a} px (median) from the points the gait camera saw "
+        "it at: the step lengths, their symmetry index and the ankle angle of that side are not "
+        "reliable"),
+     lambda side, a: {"side": _(SIDE_NAMES[side]), "a": a}),
     (re.compile(r"rig self-check not done: (.+)"), N_("rig self-check not done: {a}"),
      lambda a: {"a": a}),
     (re.compile(r"recording cut short: (.+) could not be read as written \((.+)\); (\d+) "

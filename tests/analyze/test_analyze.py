@@ -39,6 +39,9 @@ def test_analyze_writes_a_complete_session_folder(short_session, tiny_models, tm
     assert all(0.0 <= v <= 1.0 for v in despike["replaced_fraction"].values())
     edge = run["unseen_at_the_top_edge"]  # ankles beyond the gait image's top edge
     assert edge["band_px"] > 0 and set(edge["fraction"]) == {"l_ankle", "r_ankle"}
+    feet = run["feet_off_their_2d_px"]  # the 3D feet projected back onto their 2D points
+    assert set(feet["median"]) == {"l_ankle", "l_toe", "r_ankle", "r_toe"}
+    assert all(v < feet["limit_px"] for v in feet["median"].values() if v is not None)
     assert run["input_sha256"] and run["input"]["calibration_source"]
     assert {"read_decode", "preprocess", "pose", "filter", "total"} <= set(run["timings_s"])
     assert run["threads"]["decode"] == 1  # a raw bag is read and decoded in the reader's thread

@@ -228,7 +228,37 @@ RECORDED_WARNINGS = (
     "the left ankle is at the top edge of the gait camera's image in 27 % of the frame sets "
     "(beyond it in swing: a tall subject or a steep mounting); the knee and ankle angles leave "
     "those frame sets out",
+    "the right foot's 3D position lies 67 px (median) from the points the gait camera saw it at: "
+    "the step lengths, their symmetry index and the ankle angle of that side are not reliable",
 )
+
+
+def test_a_3d_foot_off_its_2d_points_is_measured_and_warned() -> None:
+    import numpy as np
+
+    from gaitlab import skeleton
+    from gaitlab.analyze.pipeline import FEET_OFF_2D_PX, _warn_feet_off, feet_off_their_2d_px
+    from gaitlab.calibration import default_rig
+    from gaitlab.pose.stream import PoseTrack
+
+    rig, n, k = default_rig(), 20, skeleton.N_KEYPOINTS
+    kp = np.full((n, k, 3), np.nan)
+    feet = {"l_ankle": [-0.75, 0.12, 0.1], "l_toe": [-0.6, 0.12, 0.03],
+            "r_ankle": [-0.75, -0.12, 0.1], "r_toe": [-0.6, -0.12, 0.03]}
+    for name, p in feet.items():
+        kp[:, skeleton.KEYPOINT_INDEX[name]] = p
+    uv = rig.gait.project_walker(kp)
+    uv[:, skeleton.KEYPOINT_INDEX["r_toe"], 0] += FEET_OFF_2D_PX + 15.0  # lifted 40 px off its 2D
+    cam = np.ones((n, k), dtype=np.int8)
+    cam[: n // 2, skeleton.KEYPOINT_INDEX["l_toe"]] = 0  # found in the other image: not judged
+    track = PoseTrack(time_ns=np.arange(n), keypoints_walker_m=kp, conf=np.ones((n, k)),
+                      uv_px=uv, camera_index=cam)
+    off = feet_off_their_2d_px(track, rig)
+    assert off["r_toe"] == pytest.approx(FEET_OFF_2D_PX + 15.0)
+    assert max(off["l_ankle"], off["l_toe"], off["r_ankle"]) < 1e-6
+    warnings: list[str] = []
+    _warn_feet_off(off, warnings=warnings)
+    assert warnings == [RECORDED_WARNINGS[-1].replace("67 px", "40 px")]
 
 
 def test_the_unseen_ankle_warning_is_the_one_the_report_knows() -> None:
@@ -242,7 +272,7 @@ def test_the_unseen_ankle_warning_is_the_one_the_report_knows() -> None:
     unseen[:1, skeleton.KEYPOINT_INDEX["r_ankle"]] = True  # 1 %: warned too
     warnings: list[str] = []
     _warn_unseen(unseen, warnings=warnings)
-    assert warnings[0] == RECORDED_WARNINGS[-1] and warnings[1].startswith("the right ankle")
+    assert warnings[0] == RECORDED_WARNINGS[-2] and warnings[1].startswith("the right ankle")
     warnings.clear()
     _warn_unseen(unseen[1:], warnings=warnings)  # under 1 % of the right's: not warned
     assert len(warnings) == 1
