@@ -763,8 +763,8 @@ right, 40–67 px (docs/measurements.md, "Feet off their 2D points")."""
 def feet_off_their_2d_px(track: PoseTrack, rig: Any, /) -> dict[str, float]:
     """Per ankle and toe, the median reprojection distance of its 3D position, gait camera px.
 
-    Over the frame sets where the keypoint has a 3D position and was found in the gait
-    camera's image; NaN where there is none.
+    Over the frame sets where the keypoint has a 3D position in front of the gait camera and
+    was found in its image; NaN where there is none.
     """
     out: dict[str, float] = {}
     for name in ("l_ankle", "l_toe", "r_ankle", "r_toe"):
@@ -775,7 +775,9 @@ def feet_off_their_2d_px(track: PoseTrack, rig: Any, /) -> dict[str, float]:
             out[name] = float("nan")
             continue
         uv = rig.gait.project_walker(track.keypoints_walker_m[seen, j])
-        out[name] = float(np.nanmedian(np.linalg.norm(uv - track.uv_px[seen, j], axis=1)))
+        off = np.linalg.norm(uv - track.uv_px[seen, j], axis=1)
+        off = off[np.isfinite(off)]  # a 3D point behind the camera projects nowhere
+        out[name] = float(np.median(off)) if off.size else float("nan")
     return out
 
 
