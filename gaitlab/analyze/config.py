@@ -36,7 +36,6 @@ models are right the core keypoints' mean peak stays well below 0.5 (measured:
 docs/measurements.md), so the metrics engine's default (0.5, meant for calibrated confidences)
 would reject every cycle."""
 
-# Options that change how fast a result comes, never what it is: left out of the fingerprint.
 ANALYSIS_REVISION: Final[str] = "2026-12-24b"
 """The analysis's own revision, part of :meth:`AnalyzeConfig.fingerprint`: changed whenever a
 change of gaitlab changes the numbers of a session analysed with the same options and models
@@ -45,6 +44,7 @@ change of gaitlab changes the numbers of a session analysed with the same option
 by half the leg),
 so that ``gaitlab batch`` analyses such a session again instead of keeping its older result."""
 
+# Options that change how fast a result comes, never what it is: left out of the fingerprint.
 _SPEED_ONLY = frozenset(
     {"threads", "decode_threads", "batch_size", "pose_workers", "overlay_frames",
      "video", "language", "export_trc"}  # the overlay video, the report's language and the

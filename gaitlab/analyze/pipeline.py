@@ -756,8 +756,9 @@ FEET_OFF_2D_PX: float = 25.0
 """Median distance in the gait camera's image, px (640×480), between a foot keypoint's 3D
 position projected back and the 2D-Stage's point it was lifted from, beyond which the 3D foot
 is not what the camera saw. Held-out sessions stay within 2–15 px; with a short subject's hips
-on the posture image's bottom edge the 3D-Stage moves a foot 11–23 cm while its 2D points are
-right, 40–67 px (docs/measurements.md, "Feet off their 2D points")."""
+on the posture image's bottom edge the 3D-Stage moves a foot 15–23 cm while its 2D points are
+right, 40–67 px (docs/measurements.md, "A second validation split, and feet off their 2D
+points")."""
 
 
 def feet_off_their_2d_px(track: PoseTrack, rig: Any, /) -> dict[str, float]:
@@ -785,9 +786,11 @@ def _warn_feet_off(feet_px: dict[str, float], /, *, warnings: list[str]) -> None
     """A warning per side whose ankle or toe lies off its 2D points (:data:`FEET_OFF_2D_PX`)."""
     for side in skeleton.SIDES:
         p = skeleton.SIDE_PREFIX[side]
-        worst = max((feet_px.get(p + k, float("nan")) for k in ("ankle", "toe")),
-                    key=lambda v: -1.0 if v != v else v)
-        if worst == worst and worst > FEET_OFF_2D_PX:
+        values = np.array([feet_px.get(p + k, np.nan) for k in ("ankle", "toe")], dtype=float)
+        if not np.isfinite(values).any():
+            continue
+        worst = float(np.nanmax(values))
+        if worst > FEET_OFF_2D_PX:
             warnings.append(
                 f"the {side} foot's 3D position lies {worst:.0f} px (median) from the points the "
                 "gait camera saw it at: the step lengths, their symmetry index and the ankle "

@@ -68,10 +68,10 @@ business (:mod:`gaitlab.pose.shank`); the toes never reach it."""
 def at_the_top_edge(uv_camera_px: np.ndarray, camera_index: np.ndarray, /) -> np.ndarray:
     """(N, 17) bool: gait-camera ankles within :data:`TOP_EDGE_BAND_PX` of the image's top edge.
 
-    They get no 3D position (:meth:`gaitlab.pose.onnx.PoseEstimator.observe`): where the ankle
-    is beyond the edge the 2D-Stage still marks it on the edge's rows, and its 3D is then
-    12–16 cm off (the shank's fit needs the ankle too, so the knee of such a frame set is the
-    3D-Stage's).
+    Where the ankle is beyond the edge the 2D-Stage still marks it on the edge's rows, and its
+    3D is then 12–16 cm off. analyze keeps such an ankle's position for the events and steps
+    and marks it unseen for the angles (confidence :data:`gaitlab.skeleton.UNSEEN_CONF`,
+    :func:`gaitlab.analyze.pipeline._mark_unseen`).
     """
     uv = np.asarray(uv_camera_px, dtype=np.float64)
     cam = np.asarray(camera_index)

@@ -259,6 +259,9 @@ def test_a_3d_foot_off_its_2d_points_is_measured_and_warned() -> None:
     warnings: list[str] = []
     _warn_feet_off(off, warnings=warnings)
     assert warnings == [RECORDED_WARNINGS[-1].replace("67 px", "40 px")]
+    warnings.clear()
+    _warn_feet_off({name: float("nan") for name in off}, warnings=warnings)  # no foot in view
+    assert warnings == []
 
 
 def test_the_unseen_ankle_warning_is_the_one_the_report_knows() -> None:
